@@ -1,0 +1,85 @@
+"""Turn-then-drive unicycle kinematics in REP 103, and the paper's equations (2.2)/(2.3).
+
+A control window turns the robot in place by ``heading`` (rad, CCW positive) and then
+drives ``distance`` (m, >= 0) straight ahead. The target is static in the world; seen
+from the robot it moves. The paper states its step in the frame of step k; the frame that
+matters to the next step is the one the robot has *after* turning, so
+:func:`relative_after` re-expresses the target there (see the paper notes).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from rfid_core.units import wrap_angle
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    """A planar pose: position (m) and yaw (rad) in a fixed frame."""
+
+    x: float = 0.0
+    y: float = 0.0
+    yaw: float = 0.0
+
+    def compose_motion(self, heading: float, distance: float) -> Pose2D:
+        """Pose after turning by ``heading`` then driving ``distance`` forward."""
+        yaw = wrap_angle(self.yaw + heading)
+        return Pose2D(self.x + distance * math.cos(yaw), self.y + distance * math.sin(yaw), yaw)
+
+    def to_local(self, x: float, y: float) -> tuple[float, float]:
+        """A fixed-frame point expressed in this pose's body frame."""
+        dx, dy = x - self.x, y - self.y
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return c * dx + s * dy, -s * dx + c * dy
+
+    def to_world(self, x: float, y: float) -> tuple[float, float]:
+        """A body-frame point expressed in the fixed frame."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return self.x + c * x - s * y, self.y + s * x + c * y
+
+
+def polar_to_xy(r, bearing):
+    """Range/bearing (m, rad) to x/y (m); works on scalars and numpy arrays."""
+    return r * np.cos(bearing), r * np.sin(bearing)
+
+
+def xy_to_polar(x, y):
+    """x/y (m) to range/bearing (m, rad in [-pi, pi]); scalars or numpy arrays."""
+    return np.hypot(x, y), np.arctan2(y, x)
+
+
+def relative_after(r, bearing, heading, distance):
+    """Target range/bearing in the robot frame after one turn-then-drive window.
+
+    Vectorised over numpy arrays (broadcasting). ``bearing`` is the target's bearing before
+    the window; the returned bearing is measured from the robot's new heading.
+    """
+    rel = np.asarray(bearing) - np.asarray(heading)
+    x = r * np.cos(rel) - distance
+    y = r * np.sin(rel)
+    return np.hypot(x, y), np.arctan2(y, x)
+
+
+def paper_step(r_cm: float, theta_deg: float, u_r_cm: float, u_theta_deg: float,
+               reexpress: bool = True) -> tuple[float, float]:
+    """The paper's (2.3) in its own units and frame (cm, deg, 90 = ahead).
+
+    With ``reexpress`` false this is (2.3) exactly as printed: the new target angle in the
+    frame of step k. With it true the angle is re-expressed in the turned robot's frame by
+    adding ``u_theta`` (a right turn makes the target appear further left), which is what
+    the next window must act on.
+    """
+    th = math.radians(theta_deg)
+    a = math.radians(90.0 - u_theta_deg)
+    r_next = math.sqrt(max(0.0, r_cm ** 2 + u_r_cm ** 2
+                           - 2.0 * r_cm * u_r_cm * math.cos(th + math.radians(u_theta_deg)
+                                                           - math.pi / 2.0)))
+    theta_next = math.degrees(math.atan2(r_cm * math.sin(th) - u_r_cm * math.sin(a),
+                                         r_cm * math.cos(th) - u_r_cm * math.cos(a)))
+    if reexpress:
+        theta_next += u_theta_deg
+    return r_next, theta_next

@@ -1,0 +1,28 @@
+import os
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'rfid_localizer'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        (os.path.join('share', PACKAGE), ['package.xml']),
+        (os.path.join('share', PACKAGE, 'config'), glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='RFID approach maintainers',
+    maintainer_email='maintainers@rfid-approach.dev',
+    description='RFID localizer node: read sequences in, polar-grid / likelihood / fused target estimates out.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'localizer_node = rfid_localizer.localizer_node:main',
+        ],
+    },
+)

@@ -1,0 +1,1 @@
+"""Model predictive planner: target estimates in, the first window's (distance, heading) command out."""

@@ -1,0 +1,28 @@
+import os
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'rfid_mpc_planner'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        (os.path.join('share', PACKAGE), ['package.xml']),
+        (os.path.join('share', PACKAGE, 'config'), glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='RFID approach maintainers',
+    maintainer_email='maintainers@rfid-approach.dev',
+    description='Model predictive planner: target estimates in, the first windows (distance, heading) command out.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'planner_node = rfid_mpc_planner.planner_node:main',
+        ],
+    },
+)

@@ -1,0 +1,1 @@
+"""UHF RFID reader driver: scan sequencing and reader backends (simulated and serial)."""

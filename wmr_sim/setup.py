@@ -1,0 +1,29 @@
+import os
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'wmr_sim'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        (os.path.join('share', PACKAGE), ['package.xml']),
+        (os.path.join('share', PACKAGE, 'config'), glob('config/*.yaml')),
+        (os.path.join('share', PACKAGE, 'launch'), glob('launch/*.launch.py')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='RFID approach maintainers',
+    maintainer_email='maintainers@rfid-approach.dev',
+    description='Simulated wheeled mobile robot: executes turn-then-drive windows, publishes odometry, ground truth and /clock.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'wmr_sim_node = wmr_sim.wmr_sim_node:main',
+        ],
+    },
+)

@@ -1,0 +1,1 @@
+"""Simulated wheeled mobile robot: executes turn-then-drive windows, publishes odometry, ground truth and /clock."""
