@@ -1,5 +1,5 @@
-import os
 from glob import glob
+import os
 
 from setuptools import find_packages, setup
 
@@ -18,7 +18,7 @@ setup(
     zip_safe=True,
     maintainer='RFID approach maintainers',
     maintainer_email='maintainers@rfid-approach.dev',
-    description='ROS-free models shared by the RFID approach nodes: units, sensor model, kinematics.',
+    description='ROS-free models shared by the RFID approach nodes.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -1,5 +1,5 @@
-import os
 from glob import glob
+import os
 
 from setuptools import find_packages, setup
 
@@ -18,7 +18,7 @@ setup(
     zip_safe=True,
     maintainer='RFID approach maintainers',
     maintainer_email='maintainers@rfid-approach.dev',
-    description='RFID localizer node: read sequences in, polar-grid / likelihood / fused target estimates out.',
+    description='RFID localizer: reads in, target estimates out.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -1,5 +1,5 @@
-import os
 from glob import glob
+import os
 
 from setuptools import find_packages, setup
 
@@ -19,11 +19,12 @@ setup(
     zip_safe=True,
     maintainer='RFID approach maintainers',
     maintainer_email='maintainers@rfid-approach.dev',
-    description='Simulated wheeled mobile robot: executes turn-then-drive windows, publishes odometry, ground truth and /clock.',
+    description='Simulated wheeled mobile robot for the RFID approach.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'wmr_sim_node = wmr_sim.wmr_sim_node:main',
+            'approach_monitor = wmr_sim.approach_monitor:main',
         ],
     },
 )

@@ -1,1 +1,2 @@
-"""Simulated wheeled mobile robot: executes turn-then-drive windows, publishes odometry, ground truth and /clock."""
+"""Simulated wheeled mobile robot: executes turn-then-drive windows, publishes
+odometry, ground truth and /clock; the headless tools of the simulation."""

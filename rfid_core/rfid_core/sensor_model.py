@@ -1,0 +1,424 @@
+"""The reader's sensor model: how likely the tag is found at each (intensity, angle) of a scan.
+
+A scan reads the tag at every relative intensity (dB) of a :class:`ScanPlan` with the antenna
+at every one of its angles (rad, REP 103 base frame). The outcome is a *code*: a bool array of
+shape ``(n_intensities, n_angles)``, rows in ascending intensity, columns in ascending angle.
+Flattened (messages, dict keys) it is in C order, ``index = i_intensity * n_angles + i_angle``.
+The reader visits the pairs angle-major instead (:meth:`ScanPlan.read_order`), because turning
+the antenna is the slow part.
+
+Two models are provided:
+
+* :class:`RangeTableModel`: a read range per intensity and a beam of fixed half-width around
+  each antenna angle; the simple model the localizer uses by default.
+* :class:`LinkBudgetModel`: the forward-link budget of a passive tag (transmit power, antenna
+  pattern, free-space loss, tag sensitivity) with soft edges.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+import math
+from typing import Any
+
+import numpy as np
+
+PROB_CLIP = 1e-9
+SPEED_OF_LIGHT = 299_792_458.0
+
+
+def _finite(name: str, value: Any) -> float:
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f'{name} must be a number, got {value!r}') from None
+    if isinstance(value, bool) or not math.isfinite(out):
+        raise ValueError(f'{name} must be a finite number, got {value!r}')
+    return out
+
+
+def _float_tuple(name: str, values: Any) -> tuple[float, ...]:
+    if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
+        raise ValueError(f'{name} must be a sequence of numbers, got {values!r}')
+    out = tuple(_finite(f'{name}[{i}]', v) for i, v in enumerate(values))
+    if not out:
+        raise ValueError(f'{name} must not be empty')
+    return out
+
+
+def _probability(name: str, value: Any, upper: float = 1.0) -> float:
+    p = _finite(name, value)
+    if not 0.0 <= p < upper:
+        raise ValueError(f'{name} must be in [0, {upper}), got {p}')
+    return p
+
+
+def _strictly_ascending(name: str, values: tuple[float, ...]) -> None:
+    if any(b <= a for a, b in zip(values, values[1:], strict=False)):
+        raise ValueError(f'{name} must be strictly ascending, got {values}')
+
+
+def _sigmoid(z: np.ndarray) -> np.ndarray:
+    # tanh form: no overflow warnings for large |z|
+    return 0.5 * (1.0 + np.tanh(0.5 * z))
+
+
+@dataclass(frozen=True)
+class ScanPlan:
+    """The intensities (relative dB) and antenna angles (rad, base frame) of one scan."""
+
+    intensities_db: tuple[float, ...] = (3.0, 6.0, 9.0, 12.0)
+    angles: tuple[float, ...] = (-math.pi / 4.0, 0.0, math.pi / 4.0)
+
+    def __post_init__(self) -> None:
+        intensities = _float_tuple('intensities_db', self.intensities_db)
+        angles = _float_tuple('angles', self.angles)
+        _strictly_ascending('intensities_db', intensities)
+        _strictly_ascending('angles', angles)
+        if angles[0] < -math.pi or angles[-1] > math.pi:
+            raise ValueError(f'angles must lie in [-pi, pi] rad, got {angles}')
+        object.__setattr__(self, 'intensities_db', intensities)
+        object.__setattr__(self, 'angles', angles)
+
+    @property
+    def n_intensities(self) -> int:
+        return len(self.intensities_db)
+
+    @property
+    def n_angles(self) -> int:
+        return len(self.angles)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Shape of a canonical code."""
+        return (self.n_intensities, self.n_angles)
+
+    @property
+    def n_reads(self) -> int:
+        return self.n_intensities * self.n_angles
+
+    def read_order(self) -> list[tuple[int, int]]:
+        """``(i_intensity, i_angle)`` in the order a scan reads them: angle-major."""
+        return [(i, j) for j in range(self.n_angles) for i in range(self.n_intensities)]
+
+    def code_from_reads(self, reads: Sequence[bool]) -> np.ndarray:
+        """Canonical code from found flags listed in :meth:`read_order`."""
+        flat = self._bits(reads, 'reads')
+        code = np.zeros(self.shape, dtype=bool)
+        for found, (i, j) in zip(flat, self.read_order(), strict=False):
+            code[i, j] = found
+        return code
+
+    def validate_code(self, code: Any) -> np.ndarray:
+        """A canonical bool code from a canonical or flattened code; ValueError otherwise."""
+        arr = np.asarray(code)
+        if arr.shape not in (self.shape, (self.n_reads,)):
+            raise ValueError(
+                f'code must have shape {self.shape} or ({self.n_reads},), got {arr.shape}')
+        return self._bits(arr.reshape(-1), 'code').reshape(self.shape)
+
+    def flatten(self, code: Any) -> tuple[bool, ...]:
+        """Canonical code to a flat tuple in C order."""
+        return tuple(bool(b) for b in self.validate_code(code).reshape(-1))
+
+    def unflatten(self, bits: Sequence[bool]) -> np.ndarray:
+        """A flat C-order code (length n_reads) to the canonical array."""
+        return self._bits(bits, 'bits').reshape(self.shape)
+
+    def all_false(self) -> np.ndarray:
+        return np.zeros(self.shape, dtype=bool)
+
+    def _bits(self, bits: Any, name: str) -> np.ndarray:
+        arr = np.asarray(bits)
+        if arr.ndim != 1 or arr.size != self.n_reads:
+            raise ValueError(f'{name} must hold {self.n_reads} flags, got shape {arr.shape}')
+        if arr.dtype == bool:
+            return arr.copy()
+        if arr.dtype.kind not in 'iuf':
+            raise ValueError(f'{name} must hold booleans or 0/1, got dtype {arr.dtype}')
+        if not np.all((arr == 0) | (arr == 1)):
+            raise ValueError(f'{name} must hold booleans or 0/1, got {arr.tolist()}')
+        return arr.astype(bool)
+
+
+class SensorModel(abc.ABC):
+    """P(tag found | tag at x, y in the base frame) for every read of a :class:`ScanPlan`."""
+
+    plan: ScanPlan
+
+    @property
+    @abc.abstractmethod
+    def max_range(self) -> float:
+        """Beyond this range (m) the tag is found only by false reads."""
+
+    @property
+    @abc.abstractmethod
+    def p_miss(self) -> float:
+        """Probability that a tag well inside a read's region is not found."""
+
+    @property
+    @abc.abstractmethod
+    def p_false(self) -> float:
+        """Probability that a read reports a tag well outside its region."""
+
+    @abc.abstractmethod
+    def _p_inside(self, r: np.ndarray, bearing: np.ndarray) -> np.ndarray:
+        """Noise-free P(found) in [0, 1], shape ``r.shape + plan.shape``."""
+
+    @abc.abstractmethod
+    def to_params(self) -> dict[str, object]:
+        """The flat parameter dict :func:`model_from_params` rebuilds this model from."""
+
+    def p_found(self, x: Any, y: Any) -> np.ndarray:
+        """P(found) for a tag at ``x, y`` (m, arrays of one shape S): shape S + plan.shape."""
+        xa, ya = self._xy(x, y)
+        r = np.hypot(xa, ya)
+        bearing = np.arctan2(ya, xa)
+        inside = self._p_inside(r, bearing)
+        return self.p_false + (1.0 - self.p_miss - self.p_false) * inside
+
+    def sample(self, x: Any, y: Any, rng: np.random.Generator) -> np.ndarray:
+        """Random codes for tags at ``x, y``: bool, shape S + plan.shape."""
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError('rng must be a numpy.random.Generator')
+        p = self.p_found(x, y)
+        return rng.random(p.shape) < p
+
+    def log_likelihood(self, code: Any, x: Any, y: Any) -> np.ndarray:
+        """log P(code | tag at x, y), shape S; always finite."""
+        c = self.plan.validate_code(code)
+        p = np.clip(self.p_found(x, y), PROB_CLIP, 1.0 - PROB_CLIP)
+        return np.where(c, np.log(p), np.log1p(-p)).sum(axis=(-2, -1))
+
+    def expected_code(self, x: Any, y: Any) -> np.ndarray:
+        """The most likely code (P(found) > 0.5) for tags at ``x, y``."""
+        return self.p_found(x, y) > 0.5
+
+    @staticmethod
+    def _xy(x: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
+        try:
+            xa = np.asarray(x, dtype=float)
+            ya = np.asarray(y, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError('x and y must be numeric') from None
+        if xa.shape != ya.shape:
+            raise ValueError(f'x and y must have one shape, got {xa.shape} and {ya.shape}')
+        if not (np.all(np.isfinite(xa)) and np.all(np.isfinite(ya))):
+            raise ValueError('x and y must be finite')
+        return xa, ya
+
+    def _off_boresight(self, bearing: np.ndarray) -> np.ndarray:
+        """|bearing - antenna angle| wrapped to [0, pi], shape bearing.shape + (1, n_angles)."""
+        angles = np.asarray(self.plan.angles)
+        d = bearing[..., None, None] - angles[None, :]
+        return np.abs((d + math.pi) % (2.0 * math.pi) - math.pi)
+
+
+class RangeTableModel(SensorModel):
+    """A read range per intensity and a beam of fixed half-width around each antenna angle.
+
+    With ``edge_width`` 0 the edges are hard (found iff ``r <= range`` and the off-boresight
+    angle ``<= beam_half_width``); with ``edge_width > 0`` (m) both edges are logistic, the
+    angular one over ``edge_width / ranges[-1]`` rad (the edge's arc length at the longest
+    range), one width for all reads so that P(found) never grows along a ray nor falls with
+    power.
+    """
+
+    def __init__(self, plan: ScanPlan | None = None,
+                 ranges: Sequence[float] = (1.0, 2.0, 3.0, 4.0),
+                 beam_half_width: float = math.pi / 4.0, p_miss: float = 0.0,
+                 p_false: float = 0.0, edge_width: float = 0.0) -> None:
+        self.plan = plan if plan is not None else ScanPlan()
+        if not isinstance(self.plan, ScanPlan):
+            raise ValueError('plan must be a ScanPlan')
+        self.ranges = _float_tuple('ranges', ranges)
+        if len(self.ranges) != self.plan.n_intensities:
+            raise ValueError(f'ranges needs one value per intensity '
+                             f'({self.plan.n_intensities}), got {len(self.ranges)}')
+        if any(r <= 0.0 for r in self.ranges):
+            raise ValueError(f'ranges must be > 0 m, got {self.ranges}')
+        if any(b < a for a, b in zip(self.ranges, self.ranges[1:], strict=False)):
+            raise ValueError(f'ranges must not shrink with intensity, got {self.ranges}')
+        self.beam_half_width = _finite('beam_half_width', beam_half_width)
+        if not 0.0 < self.beam_half_width <= math.pi:
+            raise ValueError(f'beam_half_width must be in (0, pi] rad, got {beam_half_width}')
+        self._p_miss = _probability('p_miss', p_miss, 0.5)
+        self._p_false = _probability('p_false', p_false, 0.5)
+        self.edge_width = _finite('edge_width', edge_width)
+        if self.edge_width < 0.0:
+            raise ValueError(f'edge_width must be >= 0 m, got {edge_width}')
+
+    @property
+    def max_range(self) -> float:
+        # a logistic edge is below 1e-3 beyond ~7 widths
+        return self.ranges[-1] + 6.9 * self.edge_width
+
+    @property
+    def p_miss(self) -> float:
+        return self._p_miss
+
+    @property
+    def p_false(self) -> float:
+        return self._p_false
+
+    def _p_inside(self, r: np.ndarray, bearing: np.ndarray) -> np.ndarray:
+        ranges = np.asarray(self.ranges)[:, None]
+        off = self._off_boresight(bearing)
+        rr = r[..., None, None]
+        if self.edge_width == 0.0:
+            return ((rr <= ranges) & (off <= self.beam_half_width)).astype(float)
+        w = self.edge_width
+        reach = self.ranges[-1]
+        return _sigmoid((ranges - rr) / w) * _sigmoid(reach * (self.beam_half_width - off) / w)
+
+    def to_params(self) -> dict[str, object]:
+        return {
+            'model': 'range_table',
+            'intensities_db': list(self.plan.intensities_db),
+            'angles': list(self.plan.angles),
+            'ranges': list(self.ranges),
+            'beam_half_width': self.beam_half_width,
+            'p_miss': self.p_miss,
+            'p_false': self.p_false,
+            'edge_width': self.edge_width,
+        }
+
+
+class LinkBudgetModel(SensorModel):
+    """Forward-link budget of a passive tag with a directional reader antenna.
+
+    Margin ``m = P_tx + G(phi) + G_tag - FSPL(r) - sensitivity`` (dB), where
+    ``P_tx = offset_dbm + intensity_db`` (the plan's levels are relative), ``phi`` the angle
+    off the antenna's boresight, and ``G(phi) = G_peak - min(12 (phi / beamwidth)^2,
+    front_to_back_db)`` (the parabolic-in-dB main lobe of 3GPP TR 36.814, -3 dB at
+    ``phi = beamwidth / 2``, floored at the back lobe, so a close tag behind the antenna still
+    answers at high power). ``FSPL = 20 log10(4 pi r f / c)``.
+    ``P(found) = p_false + (1 - p_miss - p_false) * sigmoid(m / softness_db)``.
+
+    With the defaults, boresight read ranges are 1.38, 1.96, 2.76 and 3.90 m at 3, 6, 9 and
+    12 dB (0.56 times that 45 deg off boresight, 0.1 times behind), and a tag straight ahead
+    between 0.78 and 1.10 m gives the paper's Table 1 code (found at 12, 9 and 6 dB on all
+    three angles, at 3 dB only at 0 rad); 0.93 m is the middle of that band in dB.
+    """
+
+    def __init__(self, plan: ScanPlan | None = None, offset_dbm: float = 5.5,
+                 antenna_gain_dbi: float = 6.0, beamwidth: float = math.radians(70.0),
+                 front_to_back_db: float = 20.0, tag_gain_dbi: float = 2.0,
+                 tag_sensitivity_dbm: float = -18.0, frequency_hz: float = 915e6,
+                 softness_db: float = 1.0, p_miss: float = 0.0, p_false: float = 0.0) -> None:
+        self.plan = plan if plan is not None else ScanPlan()
+        if not isinstance(self.plan, ScanPlan):
+            raise ValueError('plan must be a ScanPlan')
+        self.offset_dbm = _finite('offset_dbm', offset_dbm)
+        self.antenna_gain_dbi = _finite('antenna_gain_dbi', antenna_gain_dbi)
+        self.beamwidth = _finite('beamwidth', beamwidth)
+        if not 0.0 < self.beamwidth <= 2.0 * math.pi:
+            raise ValueError(f'beamwidth must be in (0, 2 pi] rad, got {beamwidth}')
+        self.front_to_back_db = _finite('front_to_back_db', front_to_back_db)
+        if self.front_to_back_db < 0.0:
+            raise ValueError(f'front_to_back_db must be >= 0, got {front_to_back_db}')
+        self.tag_gain_dbi = _finite('tag_gain_dbi', tag_gain_dbi)
+        self.tag_sensitivity_dbm = _finite('tag_sensitivity_dbm', tag_sensitivity_dbm)
+        self.frequency_hz = _finite('frequency_hz', frequency_hz)
+        if not 1e6 <= self.frequency_hz <= 1e11:
+            raise ValueError(f'frequency_hz must be in [1 MHz, 100 GHz], got {frequency_hz}')
+        self.softness_db = _finite('softness_db', softness_db)
+        if self.softness_db <= 0.0:
+            raise ValueError(f'softness_db must be > 0 dB, got {softness_db}')
+        self._p_miss = _probability('p_miss', p_miss, 0.5)
+        self._p_false = _probability('p_false', p_false, 0.5)
+        for name in ('offset_dbm', 'antenna_gain_dbi', 'tag_gain_dbi', 'tag_sensitivity_dbm'):
+            if abs(getattr(self, name)) > 100.0:
+                raise ValueError(f'{name} must be within +-100 dB, got {getattr(self, name)}')
+
+    @property
+    def p_miss(self) -> float:
+        return self._p_miss
+
+    @property
+    def p_false(self) -> float:
+        return self._p_false
+
+    def gain_dbi(self, off_boresight: Any) -> np.ndarray:
+        """Reader antenna gain (dBi) at an angle off boresight (rad)."""
+        phi = np.abs(np.asarray(off_boresight, dtype=float))
+        return self.antenna_gain_dbi - np.minimum(12.0 * (phi / self.beamwidth) ** 2,
+                                                  self.front_to_back_db)
+
+    def fspl_db(self, r: Any) -> np.ndarray:
+        """Free-space path loss (dB) at range ``r`` (m)."""
+        r = np.maximum(np.asarray(r, dtype=float), 1e-3)
+        return 20.0 * np.log10(4.0 * math.pi * r * self.frequency_hz / SPEED_OF_LIGHT)
+
+    def read_range(self, intensity_db: float, off_boresight: float = 0.0) -> float:
+        """Range (m) at which the margin is 0 dB: P(found) crosses one half."""
+        budget = (self.offset_dbm + intensity_db + float(self.gain_dbi(off_boresight))
+                  + self.tag_gain_dbi - self.tag_sensitivity_dbm)
+        return SPEED_OF_LIGHT / (4.0 * math.pi * self.frequency_hz) * 10.0 ** (budget / 20.0)
+
+    @property
+    def max_range(self) -> float:
+        # where the logistic drops below 1e-3 at full power on boresight
+        budget_r = self.read_range(self.plan.intensities_db[-1])
+        return budget_r * 10.0 ** (6.9 * self.softness_db / 20.0)
+
+    def margin_db(self, r: np.ndarray, bearing: np.ndarray) -> np.ndarray:
+        """Forward-link margin (dB), shape ``r.shape + plan.shape``."""
+        ptx = self.offset_dbm + np.asarray(self.plan.intensities_db)[:, None]
+        gain = self.gain_dbi(self._off_boresight(bearing))
+        loss = self.fspl_db(r)[..., None, None]
+        return ptx + gain + self.tag_gain_dbi - loss - self.tag_sensitivity_dbm
+
+    def _p_inside(self, r: np.ndarray, bearing: np.ndarray) -> np.ndarray:
+        return _sigmoid(self.margin_db(r, bearing) / self.softness_db)
+
+    def to_params(self) -> dict[str, object]:
+        return {
+            'model': 'link_budget',
+            'intensities_db': list(self.plan.intensities_db),
+            'angles': list(self.plan.angles),
+            'offset_dbm': self.offset_dbm,
+            'antenna_gain_dbi': self.antenna_gain_dbi,
+            'beamwidth': self.beamwidth,
+            'front_to_back_db': self.front_to_back_db,
+            'tag_gain_dbi': self.tag_gain_dbi,
+            'tag_sensitivity_dbm': self.tag_sensitivity_dbm,
+            'frequency_hz': self.frequency_hz,
+            'softness_db': self.softness_db,
+            'p_miss': self.p_miss,
+            'p_false': self.p_false,
+        }
+
+
+_MODEL_KEYS = {
+    'range_table': ('ranges', 'beam_half_width', 'p_miss', 'p_false', 'edge_width'),
+    'link_budget': ('offset_dbm', 'antenna_gain_dbi', 'beamwidth', 'front_to_back_db',
+                    'tag_gain_dbi', 'tag_sensitivity_dbm', 'frequency_hz', 'softness_db',
+                    'p_miss', 'p_false'),
+}
+
+
+def model_from_params(params: Mapping[str, object]) -> SensorModel:
+    """Build a sensor model from a flat dict (e.g. ROS parameters).
+
+    Keys: ``model`` ('range_table' (default) or 'link_budget'), ``intensities_db``,
+    ``angles`` (rad, base frame), and the keyword arguments of the chosen model's
+    constructor. Unknown keys are refused so that a misspelt parameter is not ignored.
+    """
+    if not isinstance(params, Mapping):
+        raise ValueError(f'params must be a mapping, got {type(params).__name__}')
+    kind = params.get('model', 'range_table')
+    if kind not in _MODEL_KEYS:
+        raise ValueError(f'model must be one of {sorted(_MODEL_KEYS)}, got {kind!r}')
+    allowed = {'model', 'intensities_db', 'angles', *_MODEL_KEYS[kind]}
+    unknown = sorted(str(k) for k in params if k not in allowed)
+    if unknown:
+        raise ValueError(f'unknown {kind} parameter(s): {unknown}; allowed: {sorted(allowed)}')
+    plan_kw = {k: params[k] for k in ('intensities_db', 'angles') if k in params}
+    plan = ScanPlan(**plan_kw)  # type: ignore[arg-type]
+    kwargs = {k: params[k] for k in _MODEL_KEYS[kind] if k in params}
+    cls = RangeTableModel if kind == 'range_table' else LinkBudgetModel
+    return cls(plan, **kwargs)  # type: ignore[arg-type]
+

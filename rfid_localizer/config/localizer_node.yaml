@@ -1,0 +1,26 @@
+# Defaults of localizer_node (REP 103: metres, radians, seconds). Every parameter is
+# described in the node (ros2 param describe /rfid_localizer <name>) and in the README.
+rfid_localizer:
+  ros__parameters:
+    method: fused
+    frame_id: base_link
+    scan_timeout: 5.0
+    odom_wait: 1.0
+    grid_range_step: 0.01
+    grid_bearing_step: 0.008726646259971648
+    sensor.model: range_table
+    sensor.intensities_db: [3.0, 6.0, 9.0, 12.0]
+    sensor.angles: [-0.7853981633974483, 0.0, 0.7853981633974483]
+    sensor.ranges: [1.0, 2.0, 3.0, 4.0]
+    sensor.beam_half_width: 0.7853981633974483
+    sensor.edge_width: 0.0
+    sensor.p_miss: 0.0
+    sensor.p_false: 0.0
+    sensor.offset_dbm: 5.5
+    sensor.antenna_gain_dbi: 6.0
+    sensor.beamwidth: 1.2217304763960306
+    sensor.front_to_back_db: 20.0
+    sensor.tag_gain_dbi: 2.0
+    sensor.tag_sensitivity_dbm: -18.0
+    sensor.frequency_hz: 915000000.0
+    sensor.softness_db: 1.0

@@ -1,0 +1,140 @@
+"""Assemble scans from individual reads, ROS-free, refusing reads that cannot be right.
+
+Reads arrive one message at a time and may be lost, duplicated, reordered, corrupted or
+interleaved with another scan. The assembler keeps one scan open at a time; a scan completes
+when every read of the plan has arrived. A failed read fails its scan (a failed read is not a
+"not found"); a scan that stops receiving reads times out. Every dropped read and every scan
+that did not complete is counted by reason.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from rfid_core.sensor_model import ScanPlan
+
+ANGLE_TOLERANCE = 1e-3  # rad; float32 on the wire
+INTENSITY_TOLERANCE = 1e-3  # dB
+
+
+@dataclass(frozen=True)
+class Read:
+    """The fields of one RfidRead the localizer needs (stamp in seconds)."""
+
+    scan_id: int
+    index: int
+    count: int
+    intensity_db: float
+    angle: float
+    ok: bool
+    found: bool
+    stamp: float
+
+
+@dataclass(frozen=True)
+class Scan:
+    """A complete scan: its code (shape plan.shape) and when it was taken."""
+
+    scan_id: int
+    code: np.ndarray
+    start: float
+    end: float
+
+
+class ScanAssembler:
+    """Collects reads into scans; see the module docstring for the rules."""
+
+    def __init__(self, plan: ScanPlan, timeout: float) -> None:
+        if not (math.isfinite(timeout) and timeout > 0.0):
+            raise ValueError(f'timeout must be finite and positive, got {timeout}')
+        self.plan = plan
+        self.timeout = timeout
+        self._order = plan.read_order()
+        self.dropped: Counter[str] = Counter()
+        self.incomplete: Counter[str] = Counter()
+        self.completed = 0
+        self._scan_id: int | None = None
+        self._bits: dict[int, bool] = {}
+        self._start = 0.0
+        self._last = 0.0
+        self._failed = False
+        self._last_closed: int | None = None
+
+    @property
+    def open_scan(self) -> int | None:
+        """The id of the scan being assembled, if any."""
+        return self._scan_id
+
+    def _drop(self, reason: str) -> None:
+        self.dropped[reason] += 1
+
+    def _close(self, reason: str | None) -> None:
+        if reason is not None:
+            self.incomplete[reason] += 1
+        self._last_closed = self._scan_id
+        self._scan_id = None
+        self._bits = {}
+        self._failed = False
+
+    def _check(self, read: Read) -> str | None:
+        numbers = (read.intensity_db, read.angle, read.stamp)
+        if not all(math.isfinite(v) for v in numbers):
+            return 'non_finite'
+        if read.count != self.plan.n_reads:
+            return 'wrong_count'
+        if not 0 <= read.index < read.count:
+            return 'index_out_of_range'
+        i_int, i_ang = self._order[read.index]
+        if abs(read.intensity_db - self.plan.intensities_db[i_int]) > INTENSITY_TOLERANCE:
+            return 'unknown_intensity'
+        if abs(read.angle - self.plan.angles[i_ang]) > ANGLE_TOLERANCE:
+            return 'unknown_angle'
+        return None
+
+    def add(self, read: Read) -> Scan | None:
+        """Add one read; returns the scan it completes, if any."""
+        reason = self._check(read)
+        if reason:
+            self._drop(reason)
+            return None
+        if self._scan_id is not None and read.scan_id != self._scan_id:
+            if read.scan_id == self._last_closed or read.stamp < self._start:
+                self._drop('late_or_mixed_scan')
+                return None
+            self._close('superseded')
+        if self._scan_id is None:
+            if read.scan_id == self._last_closed:
+                self._drop('late_or_mixed_scan')
+                return None
+            self._scan_id = read.scan_id
+            self._start = read.stamp
+        if read.index in self._bits:
+            self._drop('duplicate')
+            return None
+        self._bits[read.index] = read.found
+        self._last = max(self._last, read.stamp)
+        self._start = min(self._start, read.stamp)
+        if not read.ok:
+            self._failed = True
+        if len(self._bits) < self.plan.n_reads:
+            return None
+        if self._failed:
+            self._close('failed_reads')
+            return None
+        bits = [self._bits[i] for i in range(self.plan.n_reads)]
+        code = self.plan.code_from_reads(bits)
+        scan = Scan(self._scan_id, code, self._start, self._last)
+        self.completed += 1
+        self._close(None)
+        return scan
+
+    def expire(self, now: float) -> bool:
+        """Time out the open scan if its last read is older than the timeout."""
+        if self._scan_id is not None and now - self._last > self.timeout:
+            self._close('timeout')
+            return True
+        return False

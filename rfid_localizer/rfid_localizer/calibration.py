@@ -1,0 +1,368 @@
+"""Fit the sensor model to recorded scans, by maximum likelihood.
+
+Recordings are a CSV file with a header row and one row per scan of a tag at a known position
+relative to the robot::
+
+    x,y,s0,s1,...,s11
+    1.20,-0.35,1,1,0,1,1,0,1,1,0,1,1,1
+
+``x``, ``y``: the tag in the base frame at scan time (m, REP 103: x forward, y left).
+``s<k>`` (0 or 1): whether the tag was found at read ``k`` of the code in canonical flattened
+order, ``k = i_intensity * n_angles + i_angle`` (intensities ascending, angles ascending, i.e.
+right to left). The number of ``s`` columns must match the scan plan (12 by default).
+
+The fit maximises the summed log-likelihood of the recorded codes over the chosen parameters
+of the model (bounded Powell search, started from the given model with the read ranges
+re-estimated from the data). A hard-edged range table has a piecewise-constant likelihood,
+so its ``edge_width`` is kept at least ``MIN_EDGE_WIDTH`` while fitting.
+
+Command line (``main``)::
+
+    calibrate recordings.csv --out localizer_params.yaml [--model range_table|link_budget]
+        [--init params.yaml] [--fit ranges,p_miss] [--codebook codebook.yaml]
+        [--node-name rfid_localizer]
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Mapping, Sequence
+import csv
+from dataclasses import dataclass
+import math
+from pathlib import Path
+import sys
+
+import numpy as np
+from scipy.optimize import minimize
+import yaml
+
+from rfid_core.sensor_model import model_from_params, PROB_CLIP, ScanPlan, SensorModel
+from rfid_localizer.codebook import Codebook
+
+MIN_EDGE_WIDTH = 0.01
+
+DEFAULT_FIT = {
+    'range_table': ('ranges', 'beam_half_width', 'p_miss', 'p_false', 'edge_width'),
+    'link_budget': ('offset_dbm', 'beamwidth', 'front_to_back_db', 'softness_db', 'p_miss',
+                    'p_false'),
+}
+
+BOUNDS = {
+    'ranges': (0.02, 50.0),
+    'beam_half_width': (0.02, math.pi),
+    'p_miss': (1e-4, 0.45),
+    'p_false': (1e-4, 0.45),
+    'edge_width': (MIN_EDGE_WIDTH, 2.0),
+    'offset_dbm': (-60.0, 60.0),
+    'antenna_gain_dbi': (-20.0, 30.0),
+    'beamwidth': (0.05, 2.0 * math.pi),
+    'front_to_back_db': (0.0, 60.0),
+    'tag_gain_dbi': (-20.0, 20.0),
+    'tag_sensitivity_dbm': (-60.0, 10.0),
+    'softness_db': (0.05, 20.0),
+}
+
+
+@dataclass(frozen=True)
+class Recordings:
+    """Scans at known tag positions: x, y (N,) and codes (N, n_intensities, n_angles)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    codes: np.ndarray
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """The fitted model and how well it explains the recordings."""
+
+    model: SensorModel
+    neg_log_likelihood: float
+    initial_neg_log_likelihood: float
+    n_scans: int
+    success: bool
+    message: str
+
+
+def read_recordings(path: str | Path, plan: ScanPlan | None = None) -> Recordings:
+    """Read a recordings CSV (see the module docstring); ValueError on any bad row."""
+    plan = plan if plan is not None else ScanPlan()
+    expected = ['x', 'y'] + [f's{k}' for k in range(plan.n_reads)]
+    xs, ys, codes = [], [], []
+    with open(path, newline='') as f:
+        reader = csv.reader(f)
+        header = next(reader, None)
+        if header is None or [h.strip() for h in header] != expected:
+            raise ValueError(f'{path}: header must be {",".join(expected)}, got {header}')
+        for line, row in enumerate(reader, start=2):
+            if not row or all(not c.strip() for c in row):
+                continue
+            if len(row) != len(expected):
+                raise ValueError(f'{path}:{line}: expected {len(expected)} fields, '
+                                 f'got {len(row)}')
+            try:
+                x, y = float(row[0]), float(row[1])
+            except ValueError:
+                raise ValueError(f'{path}:{line}: x and y must be numbers') from None
+            if not (math.isfinite(x) and math.isfinite(y)):
+                raise ValueError(f'{path}:{line}: x and y must be finite')
+            bits = [c.strip() for c in row[2:]]
+            if any(b not in ('0', '1') for b in bits):
+                raise ValueError(f'{path}:{line}: read flags must be 0 or 1, got {bits}')
+            xs.append(x)
+            ys.append(y)
+            codes.append(plan.unflatten([b == '1' for b in bits]))
+    if not xs:
+        raise ValueError(f'{path}: no recordings')
+    return Recordings(np.array(xs), np.array(ys), np.array(codes, dtype=bool))
+
+
+def write_recordings(path: str | Path, rec: Recordings, plan: ScanPlan | None = None) -> None:
+    """Write recordings in the CSV format :func:`read_recordings` reads."""
+    plan = plan if plan is not None else ScanPlan()
+    with open(path, 'w', newline='') as f:
+        w = csv.writer(f)
+        w.writerow(['x', 'y'] + [f's{k}' for k in range(plan.n_reads)])
+        for x, y, code in zip(rec.x, rec.y, rec.codes, strict=False):
+            w.writerow([repr(float(x)), repr(float(y))]
+                       + ['1' if b else '0' for b in plan.flatten(code)])
+
+
+def _initial_ranges(rec: Recordings, plan: ScanPlan) -> list[float]:
+    # per intensity, the range threshold that best splits "found at any angle" from not,
+    # among the tags within the span of antenna angles (where every beam can reach)
+    r = np.hypot(rec.x, rec.y)
+    bearing = np.arctan2(rec.y, rec.x)
+    front = (bearing >= plan.angles[0]) & (bearing <= plan.angles[-1])
+    use = np.flatnonzero(front) if np.count_nonzero(front) >= 20 else np.arange(r.size)
+    order = use[np.argsort(r[use])]
+    rs = r[order]
+    out = []
+    for i in range(plan.n_intensities):
+        found = rec.codes[order, i, :].any(axis=1)
+        # errors if the threshold sits after sample j: misses beyond plus false reads within
+        miss_after = np.concatenate([[found.sum()], found.sum() - np.cumsum(found)])
+        false_within = np.concatenate([[0], np.cumsum(~found)])
+        j = int(np.argmin(miss_after + false_within))
+        if j == 0:
+            out.append(float(rs[0]))
+        elif j == rs.size:
+            out.append(float(rs[-1]))
+        else:
+            out.append(float(0.5 * (rs[j - 1] + rs[j])))
+    return list(np.maximum.accumulate(np.maximum(out, BOUNDS['ranges'][0])))
+
+
+def fit_model(rec: Recordings, initial: SensorModel | Mapping[str, object],
+              fit: Sequence[str] | None = None, max_iterations: int = 4000) -> FitResult:
+    """Maximum-likelihood fit of ``fit`` parameters of ``initial`` to the recordings."""
+    params = dict(initial.to_params() if isinstance(initial, SensorModel) else initial)
+    model0 = model_from_params(params)
+    params = model0.to_params()
+    kind = str(params['model'])
+    keys = tuple(fit) if fit is not None else DEFAULT_FIT[kind]
+    unknown = [k for k in keys if k not in params or k not in BOUNDS]
+    if unknown:
+        raise ValueError(f'cannot fit {unknown} of a {kind} model; fittable: '
+                         f'{sorted(k for k in BOUNDS if k in params)}')
+    codes = np.asarray(rec.codes, dtype=bool)
+    n = codes.shape[0]
+    if n == 0 or codes.shape[1:] != model0.plan.shape or rec.x.shape != (n,) \
+            or rec.y.shape != (n,):
+        raise ValueError('recordings do not match the model scan plan')
+    if kind == 'range_table' and 'ranges' in keys:
+        params['ranges'] = _initial_ranges(rec, model0.plan)
+    nll0 = float(-_ll_many(model0, codes, rec).sum())
+    stages: list[float | None] = [None]
+    restore_edge = None
+    if kind == 'range_table' and 'edge_width' in keys:
+        params['edge_width'] = max(float(params['edge_width']), 0.05)  # type: ignore[arg-type]
+    elif kind == 'range_table' and float(params['edge_width']) < MIN_EDGE_WIDTH:  # type: ignore
+        # a hard edge gives no slope to follow: fit with ever harder soft edges, then
+        # report the hard one
+        restore_edge = params['edge_width']
+        stages = [0.1, 0.03, MIN_EDGE_WIDTH]
+    message, success = '', True
+    others = tuple(k for k in keys if k != 'ranges')
+    if kind == 'range_table' and 'ranges' in keys and others:
+        # the error rates first, with the data's ranges: started at zero error rates the
+        # search may rather push a range beyond the data and call every read there a miss
+        params, success, message = _powell(params, others, codes, rec, max_iterations)
+    for edge in stages:
+        if edge is not None:
+            params['edge_width'] = edge
+        params, ok, message = _powell(params, keys, codes, rec, max_iterations)
+        success = success and ok
+    if restore_edge is not None:
+        params['edge_width'] = restore_edge
+    best = model_from_params(params)
+    nll_best = float(-_ll_many(best, codes, rec).sum())
+    return FitResult(best, nll_best, nll0, n, success, message)
+
+
+def _powell(params: dict[str, object], keys: Sequence[str], codes: np.ndarray,
+            rec: Recordings, max_iterations: int) -> tuple[dict[str, object], bool, str]:
+    layout: list[tuple[str, int]] = []
+    x0: list[float] = []
+    bounds: list[tuple[float, float]] = []
+    for k in keys:
+        v = params[k]
+        lo, hi = BOUNDS[k]
+        if k == 'ranges':
+            # the first range and the non-negative steps between ranges keep them ordered
+            rs = [min(max(float(r), lo), hi) for r in v]  # type: ignore[union-attr]
+            for idx, item in enumerate(rs):
+                layout.append((k, idx))
+                x0.append(item if idx == 0 else max(item - rs[idx - 1], 0.0))
+                bounds.append((lo, hi) if idx == 0 else (0.0, hi))
+            continue
+        layout.append((k, -1))
+        x0.append(min(max(float(v), lo), hi))  # type: ignore[arg-type]
+        bounds.append((lo, hi))
+    # search directions that move one range at a time (its step up, the next step down)
+    direc = np.eye(len(x0))
+    for i, (k, idx) in enumerate(layout):
+        if k == 'ranges' and i + 1 < len(layout) and layout[i + 1] == (k, idx + 1):
+            direc[i, i + 1] = -1.0
+
+    def build(vec: np.ndarray) -> dict[str, object]:
+        p = dict(params)
+        for (k, idx), val in zip(layout, vec, strict=False):
+            if idx < 0:
+                p[k] = float(val)
+            else:
+                seq = list(p[k])  # type: ignore[call-overload]
+                seq[idx] = float(val) + (seq[idx - 1] if idx > 0 else 0.0)
+                p[k] = seq
+        return p
+
+    def nll(vec: np.ndarray) -> float:
+        try:
+            m = model_from_params(build(vec))
+        except ValueError:
+            return 1e30
+        return -float(_ll_many(m, codes, rec).sum())
+
+    start = np.array(x0)
+    res = minimize(nll, start, method='Powell', bounds=bounds,
+                   options={'maxiter': max_iterations, 'xtol': 1e-4, 'ftol': 1e-9,
+                            'direc': direc})
+    # a bounded Powell line search can end above its start on a rugged likelihood
+    best = res.x if res.fun <= nll(start) else start
+    return build(best), bool(res.success), str(res.message)
+
+
+def _ll_many(model: SensorModel, codes: np.ndarray, rec: Recordings) -> np.ndarray:
+    # log P(code_n | x_n, y_n) per recording
+    p = np.clip(model.p_found(rec.x, rec.y), PROB_CLIP, 1.0 - PROB_CLIP)
+    return np.where(codes, np.log(p), np.log1p(-p)).sum(axis=(1, 2))
+
+
+def empirical_codebook(rec: Recordings, model: SensorModel, min_count: int = 3) -> Codebook:
+    """A codebook of the codes actually recorded, nominal points from their positions.
+
+    Read errors make rare variants of every real code. A code becomes a cell only if it was
+    recorded at least ``min_count`` times and not so rarely that it is explained as a
+    variant of a code one read away: a code seen ``n`` times has about ``q n`` one-error
+    variants, ``q`` the larger of the model's ``p_miss`` and ``p_false``, and a code seen no
+    more than ``q n + 3 sqrt(q n)`` times next to it is taken for one. The scans of the
+    dropped codes go to their most likely remaining cell, so that frequencies still sum to
+    one with the not-found share.
+    """
+    if isinstance(min_count, bool) or not isinstance(min_count, int) or min_count < 1:
+        raise ValueError(f'min_count must be an int >= 1, got {min_count!r}')
+    plan = model.plan
+    flat = np.asarray(rec.codes, dtype=bool).reshape(len(rec.x), plan.n_reads)
+    uniq, inverse, counts = np.unique(flat, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.ravel()
+    nonzero = uniq.any(axis=1)
+    distance = (uniq[:, None, :] != uniq[None, :, :]).sum(axis=2)
+    q = max(model.p_miss, model.p_false)
+    variants = q * counts + 3.0 * np.sqrt(q * counts)
+    dominated = ((distance == 1) & (counts[:, None] <= variants[None, :])).any(axis=1)
+    keep = nonzero & (counts >= min_count) & ~dominated
+    kept_rows = np.flatnonzero(np.isin(inverse, np.flatnonzero(keep)) | ~nonzero[inverse])
+    if not keep.any():
+        return Codebook.from_samples(plan, rec.x, rec.y, rec.codes, model.p_miss,
+                                     model.p_false)
+    base = Codebook.from_samples(plan, rec.x[kept_rows], rec.y[kept_rows], flat[kept_rows],
+                                 model.p_miss, model.p_false)
+    relabelled = flat.copy()
+    for u in np.flatnonzero(nonzero & ~keep):
+        cell = base.decode(uniq[u]).cell
+        if cell is not None:
+            relabelled[inverse == u] = cell.code
+    return Codebook.from_samples(plan, rec.x, rec.y, relabelled, model.p_miss, model.p_false)
+
+
+def _plain(value: object) -> object:
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, (np.floating, float)):
+        return float(value)
+    return value
+
+
+def write_params_yaml(path: str | Path, model: SensorModel,
+                      node_name: str = 'rfid_localizer') -> None:
+    """Write the model's parameters as a ROS 2 parameters file for ``node_name``."""
+    params = {k: _plain(v) for k, v in model.to_params().items()}
+    doc = {node_name: {'ros__parameters': params}}
+    Path(path).write_text(yaml.safe_dump(doc, sort_keys=False))
+
+
+def load_params_yaml(path: str | Path) -> dict[str, object]:
+    """Model parameters from a flat YAML dict or a ROS 2 parameters file (first node)."""
+    try:
+        doc = yaml.safe_load(Path(path).read_text())
+    except yaml.YAMLError as exc:
+        raise ValueError(f'{path}: not valid YAML: {exc}') from None
+    if not isinstance(doc, dict):
+        raise ValueError(f'{path}: expected a mapping')
+    for value in doc.values():
+        if isinstance(value, dict) and 'ros__parameters' in value:
+            doc = value['ros__parameters']
+            break
+    if not isinstance(doc, dict):
+        raise ValueError(f'{path}: ros__parameters must be a mapping')
+    return dict(doc)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Fit a sensor model to a recordings CSV and write a localizer parameters file."""
+    ap = argparse.ArgumentParser(prog='calibrate', description=main.__doc__)
+    ap.add_argument('recordings', help='CSV: x,y,s0..s11 (see the module docs)')
+    ap.add_argument('--out', required=True, help='parameters YAML to write')
+    ap.add_argument('--model', choices=sorted(DEFAULT_FIT), default=None,
+                    help="model to fit (default: the --init file's, else range_table)")
+    ap.add_argument('--init', help='starting parameters YAML (flat or ROS 2 params file)')
+    ap.add_argument('--fit', help='comma-separated parameters to fit (default: per model)')
+    ap.add_argument('--codebook', help='also write the empirical codebook YAML here')
+    ap.add_argument('--node-name', default='rfid_localizer')
+    args = ap.parse_args(argv)
+    try:
+        params: dict[str, object] = load_params_yaml(args.init) if args.init else {}
+        if args.model is not None and params.get('model', args.model) != args.model:
+            params = {k: v for k, v in params.items() if k in ('intensities_db', 'angles')}
+        if args.model is not None:
+            params['model'] = args.model
+        initial = model_from_params(params)
+        rec = read_recordings(args.recordings, initial.plan)
+        fit = [k.strip() for k in args.fit.split(',') if k.strip()] if args.fit else None
+        result = fit_model(rec, initial, fit)
+        write_params_yaml(args.out, result.model, args.node_name)
+        if args.codebook:
+            empirical_codebook(rec, result.model).to_yaml(args.codebook)
+    except (OSError, ValueError) as exc:
+        print(f'calibrate: error: {exc}', file=sys.stderr)
+        return 2
+    print(f'{result.n_scans} scans; -log L {result.initial_neg_log_likelihood:.1f} -> '
+          f'{result.neg_log_likelihood:.1f} ({result.message})')
+    for k, v in result.model.to_params().items():
+        print(f'  {k}: {_plain(v)}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

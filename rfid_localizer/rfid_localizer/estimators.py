@@ -1,0 +1,224 @@
+"""Target estimators: one scan's code (and the robot's odometry) in, a range/bearing out.
+
+* ``grid``: the paper's method. The code names a cell of the self-generated polar grid; the
+  estimate is the cell's nominal point and its stddevs are the cell's spread.
+* ``ml``: single-scan maximum likelihood under the sensor model over a fine polar grid.
+  Where the likelihood is flat (hard-edged models) the point is the middle of its plateau;
+  the stddevs are the spread of the normalised likelihood about that point.
+* ``fused``: recursive Bayes over the static tag's odom-frame position
+  (:mod:`rfid_localizer.fusion`); the mean and spread of the belief at scan time.
+
+Every estimate is in the base frame at scan time. When the code says nothing was found (and,
+for ``fused``, no belief exists), ``found`` is False and the numbers are NaN.
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass
+import math
+from typing import Any
+
+import numpy as np
+
+from rfid_core.kinematics import Pose2D
+from rfid_core.sensor_model import PROB_CLIP, SensorModel
+from rfid_localizer.codebook import Codebook
+from rfid_localizer.fusion import FusionConfig, TagBelief, UpdateResult
+
+METHODS = ('grid', 'ml', 'fused')
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Where the target is, seen from the robot at scan time (base frame, m, rad)."""
+
+    found: bool
+    range: float
+    bearing: float
+    range_stddev: float
+    bearing_stddev: float
+    x: float
+    y: float
+    code: tuple[bool, ...]
+    cell: int = -1
+    exact: bool = True
+
+    @classmethod
+    def not_found(cls, code: tuple[bool, ...], exact: bool = True) -> Estimate:
+        nan = math.nan
+        return cls(False, nan, nan, nan, nan, nan, nan, code, -1, exact)
+
+
+class Estimator(abc.ABC):
+    """Turns scans into estimates; may keep state between scans."""
+
+    def __init__(self, model: SensorModel, codebook: Codebook) -> None:
+        self.model = model
+        self.codebook = codebook
+
+    @abc.abstractmethod
+    def update(self, code: np.ndarray, odom_pose: Pose2D | None = None) -> Estimate:
+        """Estimate from one scan; ``odom_pose`` is the robot's odom-frame pose at scan time."""
+
+    @abc.abstractmethod
+    def reset(self) -> None:
+        """Forget any state between scans."""
+
+    def _check(self, code: Any, odom_pose: Pose2D | None) -> tuple[np.ndarray, tuple[bool, ...]]:
+        c = self.model.plan.validate_code(code)
+        if odom_pose is not None:
+            if not isinstance(odom_pose, Pose2D):
+                raise ValueError(f'odom_pose must be a Pose2D or None, got {odom_pose!r}')
+            if not all(math.isfinite(v) for v in (odom_pose.x, odom_pose.y, odom_pose.yaw)):
+                raise ValueError(f'odom_pose must be finite, got {odom_pose!r}')
+        return c, tuple(bool(b) for b in c.reshape(-1))
+
+
+class GridEstimator(Estimator):
+    """The paper's estimate: the nominal point of the code's cell."""
+
+    def reset(self) -> None:
+        return None  # stateless
+
+    def update(self, code: np.ndarray, odom_pose: Pose2D | None = None) -> Estimate:
+        c, flat = self._check(code, odom_pose)
+        d = self.codebook.decode(c)
+        if not d.found or d.cell is None:
+            return Estimate.not_found(flat, d.exact)
+        cell = d.cell
+        return Estimate(True, cell.range, cell.bearing, cell.range_stddev,
+                        cell.bearing_stddev, cell.x, cell.y, flat, cell.index, d.exact)
+
+
+class MLEstimator(Estimator):
+    """Single-scan maximum likelihood over a polar grid of candidate positions."""
+
+    def __init__(self, model: SensorModel, codebook: Codebook, r_max: float | None = None,
+                 dr: float = 0.02, dbearing: float = math.radians(1.0),
+                 tie_tolerance: float = 1e-6) -> None:
+        super().__init__(model, codebook)
+        r_max = model.max_range * 1.1 if r_max is None else r_max
+        for name, v in (('r_max', r_max), ('dr', dr), ('dbearing', dbearing),
+                        ('tie_tolerance', tie_tolerance)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+                    or v <= 0:
+                raise ValueError(f'{name} must be a finite number > 0, got {v!r}')
+        n_r, n_b = int(math.ceil(r_max / dr)), max(int(round(2 * math.pi / dbearing)), 4)
+        if n_r * n_b > 2_000_000:
+            raise ValueError(f'{n_r} x {n_b} candidates is too fine')
+        db = 2 * math.pi / n_b
+        r = (np.arange(n_r) + 0.5) * dr
+        b = -math.pi + (np.arange(n_b) + 0.5) * db
+        R, B = np.meshgrid(r, b, indexing='ij')
+        self._r, self._b = R.ravel(), B.ravel()
+        self._x, self._y = self._r * np.cos(self._b), self._r * np.sin(self._b)
+        self._log_area = np.log(self._r * dr * db)
+        p = np.clip(model.p_found(self._x, self._y), PROB_CLIP, 1.0 - PROB_CLIP)
+        p = p.reshape(self._r.size, -1)
+        self._log_q = np.log1p(-p).sum(axis=1)
+        self._log_ratio = np.log(p) - np.log1p(-p)
+        self.tie_tolerance = float(tie_tolerance)
+
+    def reset(self) -> None:
+        return None  # stateless
+
+    def log_likelihood(self, code: np.ndarray) -> np.ndarray:
+        """log P(code | tag at each candidate); candidates in ``self.candidates``."""
+        c = self.model.plan.validate_code(code).reshape(-1)
+        return self._log_q + self._log_ratio @ c.astype(float)
+
+    @property
+    def candidates(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._x, self._y
+
+    def update(self, code: np.ndarray, odom_pose: Pose2D | None = None) -> Estimate:
+        c, flat = self._check(code, odom_pose)
+        d = self.codebook.decode(c)
+        if not c.any():
+            return Estimate.not_found(flat, True)
+        ll = self.log_likelihood(c)
+        top = ll.max()
+        tie = ll >= top - self.tie_tolerance
+        area = np.exp(self._log_area[tie])
+        cx = float((area * self._x[tie]).sum() / area.sum())
+        cy = float((area * self._y[tie]).sum() / area.sum())
+        idx = np.flatnonzero(tie)
+        best = idx[np.argmin((self._x[idx] - cx) ** 2 + (self._y[idx] - cy) ** 2)]
+        r0, b0 = float(self._r[best]), float(self._b[best])
+        post = np.exp(ll - top + self._log_area - self._log_area.max())
+        post /= post.sum()
+        r_sd = math.sqrt(float((post * (self._r - r0) ** 2).sum()))
+        db = (self._b - b0 + np.pi) % (2 * np.pi) - np.pi
+        b_sd = math.sqrt(float((post * db * db).sum()))
+        cell = d.cell.index if d.cell is not None else -1
+        return Estimate(True, r0, b0, r_sd, b_sd, float(self._x[best]), float(self._y[best]),
+                        flat, cell, d.exact)
+
+
+class FusedEstimator(Estimator):
+    """Recursive Bayes over the tag position in the odom frame.
+
+    Without an odometry pose the scans cannot be related, so each one is then estimated on
+    its own (the belief is restarted).
+    """
+
+    def __init__(self, model: SensorModel, codebook: Codebook,
+                 config: FusionConfig | None = None) -> None:
+        super().__init__(model, codebook)
+        self.belief = TagBelief(model, config)
+        self.last_update: UpdateResult | None = None
+
+    def reset(self) -> None:
+        self.belief.reset()
+
+    def update(self, code: np.ndarray, odom_pose: Pose2D | None = None) -> Estimate:
+        c, flat = self._check(code, odom_pose)
+        if odom_pose is None:
+            self.belief.reset()
+            odom_pose = Pose2D()
+        d = self.codebook.decode(c)
+        self.last_update = self.belief.update(c, odom_pose)
+        if not self.last_update.initialized:
+            return Estimate.not_found(flat, d.exact)
+        s = self.belief.summary(odom_pose)
+        cell = d.cell.index if d.cell is not None else -1
+        return Estimate(True, s.range, s.bearing, s.range_stddev, s.bearing_stddev, s.x, s.y,
+                        flat, cell, d.exact)
+
+
+_PARAMS = {
+    'grid': (),
+    'ml': ('r_max', 'dr', 'dbearing', 'tie_tolerance'),
+    'fused': ('cell_size', 'radius', 'drift_per_m', 'drift_per_rad', 'floor',
+              'reset_log_ratio'),
+}
+
+
+def make_estimator(method: str, model: SensorModel, codebook: Codebook | None = None,
+                   **params: Any) -> Estimator:
+    """Build an estimator by name ('grid', 'ml' or 'fused').
+
+    The codebook is generated from the model when not given (every method reports the
+    code's cell). ``params`` are the method's tuning: ml: ``r_max``, ``dr``, ``dbearing``,
+    ``tie_tolerance``; fused: the fields of :class:`FusionConfig`.
+    """
+    if method not in _PARAMS:
+        raise ValueError(f'method must be one of {METHODS}, got {method!r}')
+    if not isinstance(model, SensorModel):
+        raise ValueError('model must be a SensorModel')
+    unknown = sorted(set(params) - set(_PARAMS[method]))
+    if unknown:
+        raise ValueError(f'unknown {method} parameter(s) {unknown}; allowed: '
+                         f'{list(_PARAMS[method])}')
+    if codebook is None:
+        codebook = Codebook.generate(model)
+    elif not isinstance(codebook, Codebook):
+        raise ValueError('codebook must be a Codebook or None')
+    if codebook.plan != model.plan:
+        raise ValueError('codebook and model have different scan plans')
+    if method == 'grid':
+        return GridEstimator(model, codebook)
+    if method == 'ml':
+        return MLEstimator(model, codebook, **params)
+    return FusedEstimator(model, codebook, FusionConfig(**params))

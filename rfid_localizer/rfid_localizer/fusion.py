@@ -1,0 +1,246 @@
+"""Recursive Bayes over the static tag's position in the odom frame (a histogram filter).
+
+The belief lives on a square grid of the odom frame that follows the robot in whole cells
+(shifting the array is exact, no resampling), sized to hold a disc of ``radius`` about it.
+Each scan:
+
+1. *predict*: the tag does not move, but odometry drifts, so the belief is blurred with a
+   Gaussian whose stddev grows with the distance driven and the angle turned since the last
+   scan, and a small share ``floor`` of a fresh prior is mixed in so that no hypothesis is
+   ever wiped out for good;
+2. *check*: if the scan is far less likely under the predicted belief than under a fresh
+   prior (``reset_log_ratio`` nats), the belief is wrong (odometry jump, tag moved, a
+   wrong early scan) and is replaced by the fresh prior;
+3. *update*: multiply by the scan's likelihood under the sensor model, misses and false
+   reads included (the model's probabilities are clipped away from 0 and 1).
+
+The fresh prior is uniform over the disc of ``radius`` about the robot: where a tag that
+can be read at all must be. No belief is started by an all-false scan: it only says the tag
+is not near, which is no target to approach.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+from scipy.ndimage import gaussian_filter
+
+from rfid_core.kinematics import Pose2D
+from rfid_core.sensor_model import PROB_CLIP, SensorModel
+from rfid_core.units import wrap_angle
+
+
+@dataclass(frozen=True)
+class FusionConfig:
+    """Tuning of :class:`TagBelief`; lengths in m, angles in rad."""
+
+    cell_size: float | None = None  # default: radius / 90, at least 0.05 m
+    radius: float | None = None  # default: the model's max_range * 1.1
+    drift_per_m: float = 0.05  # odometry position drift stddev per metre driven
+    drift_per_rad: float = 0.05  # bearing drift stddev (rad) per rad turned, times range
+    floor: float = 1e-4
+    reset_log_ratio: float = 6.9  # nats, e^6.9 ~ 1000
+
+    def __post_init__(self) -> None:
+        for name in ('drift_per_m', 'drift_per_rad', 'floor', 'reset_log_ratio'):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f'{name} must be a finite number, got {v!r}')
+        if self.drift_per_m < 0.0 or self.drift_per_rad < 0.0:
+            raise ValueError('drift_per_m and drift_per_rad must be >= 0')
+        if not 0.0 < self.floor < 0.5:
+            raise ValueError(f'floor must be in (0, 0.5), got {self.floor}')
+        if self.reset_log_ratio <= 0.0:
+            raise ValueError(f'reset_log_ratio must be > 0, got {self.reset_log_ratio}')
+        for name in ('radius', 'cell_size'):
+            v = getattr(self, name)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
+                                  or not math.isfinite(v) or v <= 0.0):
+                raise ValueError(f'{name} must be a finite number > 0 m, got {v!r}')
+
+
+@dataclass(frozen=True)
+class BeliefSummary:
+    """The belief seen from the robot at scan time (base frame)."""
+
+    x: float
+    y: float
+    range: float
+    bearing: float
+    range_stddev: float
+    bearing_stddev: float
+    cov: tuple[tuple[float, float], tuple[float, float]]
+
+
+@dataclass(frozen=True)
+class UpdateResult:
+    """What one update did."""
+
+    initialized: bool  # a belief exists after the update
+    reset: bool  # the predicted belief was discarded for a fresh prior
+    log_ratio: float  # log evidence under the prediction minus under a fresh prior
+
+
+class TagBelief:
+    """A histogram filter over the tag's odom-frame position."""
+
+    def __init__(self, model: SensorModel, config: FusionConfig | None = None) -> None:
+        if not isinstance(model, SensorModel):
+            raise ValueError('model must be a SensorModel')
+        self.model = model
+        self.config = config if config is not None else FusionConfig()
+        if not isinstance(self.config, FusionConfig):
+            raise ValueError('config must be a FusionConfig')
+        self.radius = float(self.config.radius if self.config.radius is not None
+                            else model.max_range * 1.1)
+        self.cs = float(self.config.cell_size if self.config.cell_size is not None
+                        else max(0.05, self.radius / 90.0))
+        self.half = int(math.ceil(self.radius / self.cs)) + 1
+        if (2 * self.half + 1) ** 2 > 1_000_000:
+            raise ValueError('cell_size is too fine for this radius')
+        k = np.arange(-self.half, self.half + 1) * self.cs
+        # offsets of the cell centres from the grid centre, indexed [ix, iy]
+        self._dx, self._dy = np.meshgrid(k, k, indexing='ij')
+        self._disc = (np.hypot(self._dx, self._dy) <= self.radius).astype(float)
+        self._disc /= self._disc.sum()
+        self._build_table()
+        self.reset()
+
+    def _build_table(self) -> None:
+        # The scan likelihood is a fixed function of the robot-frame position: tabulate the
+        # per-read log-probabilities once on a grid twice as fine as the belief's, so an
+        # update is a lookup instead of a model evaluation per cell.
+        self._ts = 0.5 * self.cs
+        reach = self.radius + 2.0 * self.cs * (1.0 + math.sqrt(2.0))
+        self._tn = int(math.ceil(reach / self._ts))
+        k = np.arange(-self._tn, self._tn + 1) * self._ts
+        tx, ty = np.meshgrid(k, k, indexing='ij')
+        p = np.clip(self.model.p_found(tx, ty), PROB_CLIP, 1.0 - PROB_CLIP)
+        p = p.reshape(tx.size, -1)
+        self._log_q = np.log1p(-p).sum(axis=1)
+        self._log_ratio = np.log(p) - np.log1p(-p)
+
+    def _scan_log_likelihood(self, code: np.ndarray, pose: Pose2D) -> np.ndarray:
+        lx, ly = self._local(pose)
+        n = 2 * self._tn + 1
+        ix = np.clip(np.rint(lx / self._ts).astype(np.int64) + self._tn, 0, n - 1)
+        iy = np.clip(np.rint(ly / self._ts).astype(np.int64) + self._tn, 0, n - 1)
+        idx = ix * n + iy
+        return self._log_q[idx] + self._log_ratio[idx] @ code.reshape(-1).astype(float)
+
+    @property
+    def initialized(self) -> bool:
+        return self._p is not None
+
+    def reset(self) -> None:
+        """Forget everything."""
+        self._p: np.ndarray | None = None
+        self._centre = (0, 0)
+        self._pose: Pose2D | None = None
+        self._mean_range = math.nan
+
+    def probabilities(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """(x, y, p) of the grid in the odom frame, or None before the first belief."""
+        if self._p is None:
+            return None
+        cx, cy = self._centre_xy()
+        return cx + self._dx, cy + self._dy, self._p.copy()
+
+    def _centre_xy(self) -> tuple[float, float]:
+        return self._centre[0] * self.cs, self._centre[1] * self.cs
+
+    def _local(self, pose: Pose2D) -> tuple[np.ndarray, np.ndarray]:
+        cx, cy = self._centre_xy()
+        dx = cx + self._dx - pose.x
+        dy = cy + self._dy - pose.y
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        return c * dx + s * dy, -s * dx + c * dy
+
+    def _fresh_prior(self, pose: Pose2D) -> np.ndarray:
+        # the disc about the robot, the grid being centred on the robot's cell
+        return self._disc
+
+    def _recentre(self, pose: Pose2D) -> None:
+        new = (int(round(pose.x / self.cs)), int(round(pose.y / self.cs)))
+        if self._p is not None and new != self._centre:
+            sx, sy = new[0] - self._centre[0], new[1] - self._centre[1]
+            n = self._p.shape[0]
+            shifted = np.zeros_like(self._p)
+            if abs(sx) < n and abs(sy) < n:
+                src_x = slice(max(sx, 0), n + min(sx, 0))
+                dst_x = slice(max(-sx, 0), n + min(-sx, 0))
+                src_y = slice(max(sy, 0), n + min(sy, 0))
+                dst_y = slice(max(-sy, 0), n + min(-sy, 0))
+                shifted[dst_x, dst_y] = self._p[src_x, src_y]
+            self._p = shifted
+        self._centre = new
+
+    def _predict(self, pose: Pose2D) -> None:
+        assert self._p is not None and self._pose is not None
+        last = self._pose
+        moved = math.hypot(pose.x - last.x, pose.y - last.y)
+        turned = abs(wrap_angle(pose.yaw - last.yaw))
+        mean_range = self._mean_range if math.isfinite(self._mean_range) else 0.0
+        sigma = self.config.drift_per_m * moved + self.config.drift_per_rad * turned * mean_range
+        if sigma > 0.1 * self.cs:
+            self._p = gaussian_filter(self._p, sigma / self.cs, mode='constant', truncate=3.0)
+        self._recentre(pose)
+        total = self._p.sum()
+        if total > 0.0:
+            self._p = self._p / total
+        f = self.config.floor
+        self._p = (1.0 - f) * self._p + f * self._fresh_prior(pose)
+
+    def update(self, code: np.ndarray, pose: Pose2D) -> UpdateResult:
+        """Fuse one scan taken at ``pose`` (robot in the odom frame)."""
+        c = self.model.plan.validate_code(code)
+        if not isinstance(pose, Pose2D) or not all(
+                math.isfinite(v) for v in (pose.x, pose.y, pose.yaw)):
+            raise ValueError(f'pose must be a finite Pose2D, got {pose!r}')
+        if self._p is None:
+            if not c.any():
+                return UpdateResult(False, False, 0.0)
+            self._recentre(pose)
+            self._p = self._fresh_prior(pose).copy()
+            self._pose = pose
+            reset = False
+            log_ratio = 0.0
+            ll = self._scan_log_likelihood(c, pose)
+        else:
+            self._predict(pose)
+            ll = self._scan_log_likelihood(c, pose)
+            top = ll.max()
+            lik = np.exp(ll - top)
+            ev_pred = float((self._p * lik).sum())
+            ev_fresh = float((self._fresh_prior(pose) * lik).sum())
+            log_ratio = math.log(max(ev_pred, 1e-300)) - math.log(max(ev_fresh, 1e-300))
+            reset = log_ratio < -self.config.reset_log_ratio
+            if reset:
+                if not c.any():
+                    self.reset()
+                    return UpdateResult(False, True, log_ratio)
+                self._p = self._fresh_prior(pose).copy()
+        self._pose = pose
+        post = self._p * np.exp(ll - ll.max())
+        self._p = post / post.sum()
+        self._mean_range = self.summary(pose).range
+        return UpdateResult(True, reset, log_ratio)
+
+    def summary(self, pose: Pose2D) -> BeliefSummary:
+        """Mean position of the belief in the robot's frame at ``pose``, with its spread."""
+        nan = math.nan
+        if self._p is None:
+            return BeliefSummary(nan, nan, nan, nan, nan, nan, ((nan, nan), (nan, nan)))
+        lx, ly = self._local(pose)
+        p = self._p
+        mx, my = float((p * lx).sum()), float((p * ly).sum())
+        ex, ey = lx - mx, ly - my
+        sxx, sxy, syy = (float((p * ex * ex).sum()), float((p * ex * ey).sum()),
+                         float((p * ey * ey).sum()))
+        rng, brg = math.hypot(mx, my), math.atan2(my, mx)
+        r_sd = math.sqrt(float((p * (np.hypot(lx, ly) - rng) ** 2).sum()))
+        db = (np.arctan2(ly, lx) - brg + np.pi) % (2.0 * np.pi) - np.pi
+        b_sd = math.sqrt(float((p * db * db).sum()))
+        return BeliefSummary(mx, my, rng, brg, r_sd, b_sd, ((sxx, sxy), (sxy, syy)))

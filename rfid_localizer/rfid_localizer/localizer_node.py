@@ -1,0 +1,164 @@
+"""localizer_node: assembles scans from ``rfid/reads`` and publishes ``rfid/estimate``."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.time import Time
+
+from rfid_core.kinematics import Pose2D
+from rfid_core.ros.health import Health, OK, WARN
+from rfid_core.ros.main import run_node
+from rfid_core.ros.params import Param, Parameters
+from rfid_core.ros.sensor_params import check_sensor, sensor_model_from, SENSOR_PARAMS
+from rfid_interfaces.msg import RfidRead, TargetEstimate
+from rfid_localizer.assembler import Read, ScanAssembler
+from rfid_localizer.codebook import Codebook
+from rfid_localizer.estimators import Estimate, make_estimator
+from rfid_localizer.odom_history import OdomHistory
+
+PARAMS = (
+    Param('method', 'fused',
+          'Estimator: grid (the paper: cell nominal point), ml (single-scan maximum '
+          'likelihood) or fused (recursive Bayes across scans).',
+          choices=('grid', 'ml', 'fused')),
+    Param('frame_id', 'base_link', 'Frame of the estimates (the robot base).'),
+    Param('scan_timeout', 5.0, 'A scan with no new read for this long is dropped (s).',
+          0.01, 600.0),
+    Param('odom_wait', 1.0,
+          'How long a complete scan may wait for odometry to reach its stamp (s); after it '
+          'the newest pose is used.', 0.0, 60.0),
+    Param('grid_range_step', 0.01, 'Range step of the polar sampling that builds the grid (m).',
+          0.001, 0.5),
+    Param('grid_bearing_step', math.radians(0.5),
+          'Bearing step of the polar sampling that builds the grid (rad).', 1e-4, 0.5),
+) + SENSOR_PARAMS
+
+
+def _seconds(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+class LocalizerNode(Node):
+    """Reads in, one estimate per complete scan out."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('rfid_localizer', **kwargs)
+        self.params = Parameters(self, PARAMS, cross_check=check_sensor,
+                                 on_change=lambda _: self._configure())
+        self.health = Health(self, 'localizer', 'rfid_localizer', status=self._status)
+        self._odom = OdomHistory()
+        self._waiting: list = []
+        self._pub = self.create_publisher(TargetEstimate, 'rfid/estimate', 10)
+        self.create_subscription(RfidRead, 'rfid/reads', self._on_read, 100)
+        self.create_subscription(Odometry, 'odom', self._on_odom, 10)
+        self._configure()
+        self._expiry = self.create_timer(0.5, self._expire)
+
+    def _configure(self) -> None:
+        p = self.params
+        self.model = sensor_model_from(p.values)
+        self.codebook = Codebook.generate(self.model, dr=p['grid_range_step'],
+                                          dbearing=p['grid_bearing_step'])
+        self.estimator = make_estimator(p['method'], self.model, self.codebook)
+        self.assembler = ScanAssembler(self.model.plan, p['scan_timeout'])
+        self.get_logger().info(f'{p["method"]} estimator on a grid of '
+                               f'{len(self.codebook.cells)} cells')
+
+    def _status(self) -> tuple[bytes, str]:
+        a = self.assembler
+        if sum(a.dropped.values()) or sum(a.incomplete.values()):
+            return WARN, 'dropped reads or incomplete scans (see counters)'
+        return OK, f'{a.completed} scans localized'
+
+    def _on_odom(self, msg: Odometry) -> None:
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        if not all(math.isfinite(v) for v in (p.x, p.y, q.z, q.w)):
+            self.health.problem('bad_odom', 'non-finite odometry ignored')
+            return
+        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        self._odom.add(_seconds(msg.header.stamp), Pose2D(p.x, p.y, yaw))
+        self._drain()
+
+    def _drain(self, force: bool = False) -> None:
+        # Reads and odometry arrive on separate topics; a scan is localized with the pose the
+        # robot had when it ended, so it waits (boundedly) for odometry to reach that stamp.
+        now = self.get_clock().now().nanoseconds * 1e-9
+        while self._waiting:
+            scan = self._waiting[0]
+            pose = self._odom.pose_at(scan.end)
+            late = force or now - scan.end > self.params['odom_wait']
+            if pose is None and not late:
+                return
+            self._waiting.pop(0)
+            if pose is None:
+                latest = self._odom.latest_stamp
+                self.health.problem('odom_lag', f'no odometry up to scan {scan.scan_id}; '
+                                    f'newest is {"none" if latest is None else latest}')
+                pose = self._odom.pose_at(latest) if latest is not None else None
+            self._publish(scan, self.estimator.update(scan.code, pose))
+
+    def _on_read(self, msg: RfidRead) -> None:
+        read = Read(msg.scan_id, msg.index, msg.count, msg.intensity_db, msg.angle,
+                    msg.status == RfidRead.STATUS_OK, bool(msg.found), _seconds(msg.header.stamp))
+        if msg.status not in (RfidRead.STATUS_OK, RfidRead.STATUS_FAILED):
+            self.health.problem('dropped.bad_status', f'read with unknown status {msg.status}')
+            return
+        before = (sum(self.assembler.dropped.values()), sum(self.assembler.incomplete.values()))
+        scan = self.assembler.add(read)
+        self._report(before)
+        if scan is None:
+            return
+        self._waiting.append(scan)
+        self._drain()
+
+    def _report(self, before: tuple[int, int]) -> None:
+        a = self.assembler
+        if sum(a.dropped.values()) > before[0]:
+            reason = max(a.dropped, key=lambda k: a.dropped[k])
+            self.health.problem('dropped_reads', f'dropped a read ({reason})')
+        if sum(a.incomplete.values()) > before[1]:
+            self.health.problem('incomplete_scans', 'a scan did not complete')
+
+    def _expire(self) -> None:
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if self.assembler.expire(now):
+            self.health.problem('incomplete_scans', 'a scan timed out')
+        self._drain()
+
+    def _publish(self, scan, e: Estimate) -> None:
+        numbers = (e.range, e.bearing, e.range_stddev, e.bearing_stddev, e.x, e.y)
+        if e.found and not all(math.isfinite(v) for v in numbers):
+            # Never hand the planner a number it cannot trust.
+            self.health.problem('bad_estimates', f'non-finite estimate for scan {scan.scan_id}')
+            return
+        msg = TargetEstimate()
+        msg.header.stamp = Time(nanoseconds=int(round(scan.end * 1e9))).to_msg()
+        msg.header.frame_id = self.params['frame_id']
+        msg.scan_start = Time(nanoseconds=int(round(scan.start * 1e9))).to_msg()
+        msg.scan_id = scan.scan_id
+        msg.found = bool(e.found)
+        msg.range = float(e.range) if e.found else 0.0
+        msg.bearing = float(e.bearing) if e.found else 0.0
+        msg.range_stddev = float(e.range_stddev) if e.found else 0.0
+        msg.bearing_stddev = float(e.bearing_stddev) if e.found else 0.0
+        msg.position.x = float(e.x) if e.found else 0.0
+        msg.position.y = float(e.y) if e.found else 0.0
+        msg.code = [bool(b) for b in e.code]
+        msg.cell = int(e.cell)
+        msg.exact = bool(e.exact)
+        msg.method = self.params['method']
+        self.health.count('estimates')
+        self._pub.publish(msg)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of `ros2 run rfid_localizer localizer_node`."""
+    return run_node(LocalizerNode, 'localizer_node', args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

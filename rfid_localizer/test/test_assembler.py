@@ -1,0 +1,83 @@
+import math
+
+import numpy as np
+import pytest
+
+from rfid_core.sensor_model import ScanPlan
+from rfid_localizer.assembler import Read, ScanAssembler
+
+PLAN = ScanPlan()
+
+
+def reads(scan_id: int, code: np.ndarray, t0: float = 10.0, ok=True) -> list[Read]:
+    out = []
+    for index, (i, j) in enumerate(PLAN.read_order()):
+        out.append(Read(scan_id, index, PLAN.n_reads, PLAN.intensities_db[i], PLAN.angles[j],
+                        ok, bool(code[i, j]), t0 + 0.1 * index))
+    return out
+
+
+def feed(asm: ScanAssembler, items):
+    done = [asm.add(r) for r in items]
+    return [s for s in done if s is not None]
+
+
+def test_complete_scan_gives_its_code_and_times():
+    code = np.zeros(PLAN.shape, bool)
+    code[3, :] = True
+    code[2, 1] = True
+    asm = ScanAssembler(PLAN, timeout=2.0)
+    scans = feed(asm, reads(7, code))
+    assert len(scans) == 1
+    assert np.array_equal(scans[0].code, code)
+    assert scans[0].scan_id == 7
+    assert scans[0].start == pytest.approx(10.0) and scans[0].end == pytest.approx(11.1)
+
+
+def test_order_does_not_matter_but_duplicates_are_dropped():
+    code = np.eye(4, 3, dtype=bool)
+    items = reads(1, code)
+    asm = ScanAssembler(PLAN, timeout=2.0)
+    scans = feed(asm, [items[0], items[0]] + items[1:][::-1])
+    assert len(scans) == 1 and np.array_equal(scans[0].code, code)
+    assert asm.dropped['duplicate'] == 1
+
+
+def test_a_failed_read_fails_the_scan():
+    items = reads(1, np.ones(PLAN.shape, bool))
+    items[4] = Read(**{**items[4].__dict__, 'ok': False})
+    asm = ScanAssembler(PLAN, timeout=2.0)
+    assert feed(asm, items) == []
+    assert asm.incomplete['failed_reads'] == 1
+
+
+@pytest.mark.parametrize('change, reason', [
+    ({'intensity_db': 5.0}, 'unknown_intensity'), ({'angle': 0.3}, 'unknown_angle'),
+    ({'index': 12}, 'index_out_of_range'), ({'count': 11}, 'wrong_count'),
+    ({'angle': math.nan}, 'non_finite'), ({'stamp': math.inf}, 'non_finite')])
+def test_reads_that_cannot_be_right_are_dropped(change, reason):
+    items = reads(1, np.ones(PLAN.shape, bool))
+    bad = Read(**{**items[0].__dict__, **change})
+    asm = ScanAssembler(PLAN, timeout=2.0)
+    assert asm.add(bad) is None
+    assert asm.dropped[reason] == 1
+    assert asm.open_scan is None
+
+
+def test_mixed_scans_supersede_and_late_reads_are_dropped():
+    asm = ScanAssembler(PLAN, timeout=2.0)
+    first = reads(1, np.ones(PLAN.shape, bool))
+    second = reads(2, np.zeros(PLAN.shape, bool), t0=20.0)
+    feed(asm, first[:6])
+    scans = feed(asm, second[:3] + first[6:7] + second[3:])
+    assert [s.scan_id for s in scans] == [2]
+    assert asm.incomplete['superseded'] == 1
+    assert asm.dropped['late_or_mixed_scan'] == 1
+
+
+def test_a_stalled_scan_times_out():
+    asm = ScanAssembler(PLAN, timeout=2.0)
+    feed(asm, reads(1, np.ones(PLAN.shape, bool))[:5])
+    assert not asm.expire(now=11.0)
+    assert asm.expire(now=13.0)
+    assert asm.incomplete['timeout'] == 1 and asm.open_scan is None

@@ -1,0 +1,46 @@
+"""The simulated system as data: which executables, with which parameters and remappings.
+
+Both the launch file (for a real Jazzy install) and scripts/bringup.py (which starts the
+same installed executables where ros2 launch is not available) build from this one table.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of the system."""
+
+    package: str
+    executable: str
+    name: str
+    config: str  # file name under share/<package>/config
+    parameters: dict[str, object] = field(default_factory=dict)
+    remappings: tuple[tuple[str, str], ...] = ()
+
+
+def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5,
+               mode: str = 'paper', method: str = 'fused', real_time_factor: float = 1.0,
+               overrides: dict[str, dict[str, object]] | None = None) -> list[NodeSpec]:
+    """The four nodes of the closed loop in simulation.
+
+    ``overrides`` maps a node name (wmr_sim, rfid_reader, rfid_localizer, rfid_planner) to
+    extra parameter values.
+    """
+    overrides = overrides or {}
+    specs = [
+        NodeSpec('wmr_sim', 'wmr_sim_node', 'wmr_sim', 'wmr_sim_node.yaml',
+                 {'real_time_factor': real_time_factor}),
+        NodeSpec('rfid_reader_driver', 'reader_node', 'rfid_reader', 'reader_node.yaml',
+                 {'use_sim_time': True, 'backend': 'sim', 'tag_x': target_x,
+                  'tag_y': target_y}),
+        NodeSpec('rfid_localizer', 'localizer_node', 'rfid_localizer', 'localizer_node.yaml',
+                 {'use_sim_time': True, 'method': method}),
+        NodeSpec('rfid_mpc_planner', 'planner_node', 'rfid_planner', 'planner_node.yaml',
+                 {'use_sim_time': True, 'mode': mode, 'alpha': alpha}),
+    ]
+    return [NodeSpec(s.package, s.executable, s.name, s.config,
+                     {**s.parameters, **overrides.get(s.name, {})}, s.remappings)
+            for s in specs]
