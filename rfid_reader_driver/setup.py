@@ -1,5 +1,5 @@
-import os
 from glob import glob
+import os
 
 from setuptools import find_packages, setup
 
@@ -18,7 +18,7 @@ setup(
     zip_safe=True,
     maintainer='RFID approach maintainers',
     maintainer_email='maintainers@rfid-approach.dev',
-    description='UHF RFID reader node: scan sequencing over transmit intensities and antenna angles, with a simulated and a serial (M100/QM100) backend.',
+    description='UHF RFID reader node with simulated and serial backends.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

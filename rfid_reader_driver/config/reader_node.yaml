@@ -1,0 +1,29 @@
+# Defaults of reader_node (REP 103: metres, radians, seconds). Every parameter is
+# described in the node (ros2 param describe /rfid_reader <name>) and in the README.
+rfid_reader:
+  ros__parameters:
+    backend: sim
+    frame_id: base_link
+    read_period: 0.1
+    scan_when_still: true
+    still_speed: 0.005
+    tag_epc: E28011606000020663A1B2C3
+    tag_x: 1.2
+    tag_y: -1.5
+    seed: 0
+    sensor.model: range_table
+    sensor.intensities_db: [3.0, 6.0, 9.0, 12.0]
+    sensor.angles: [-0.7853981633974483, 0.0, 0.7853981633974483]
+    sensor.ranges: [1.0, 2.0, 3.0, 4.0]
+    sensor.beam_half_width: 0.7853981633974483
+    sensor.edge_width: 0.0
+    sensor.p_miss: 0.0
+    sensor.p_false: 0.0
+    sensor.offset_dbm: 5.5
+    sensor.antenna_gain_dbi: 6.0
+    sensor.beamwidth: 1.2217304763960306
+    sensor.front_to_back_db: 20.0
+    sensor.tag_gain_dbi: 2.0
+    sensor.tag_sensitivity_dbm: -18.0
+    sensor.frequency_hz: 915000000.0
+    sensor.softness_db: 1.0
