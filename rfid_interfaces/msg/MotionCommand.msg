@@ -21,3 +21,6 @@ float64 next_distance
 float64 cost
 # scan_id of the estimate the command was planned from.
 uint32 scan_id
+# Why the planner stopped (arrived, tag not found, stale estimate, cancelled, shutdown...);
+# empty for MOVE.
+string reason
