@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Every test: bootstrap if needed, lint, then the unit tests of each package and the
+# integration tests of test/ (rclpy executors in-process, and nodes as separate processes),
+# with line coverage. Extra arguments go to pytest.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$ROOT"
+# shellcheck disable=SC1091
+source "$ROOT/scripts/env.sh"
+# Each run gets its own DDS domain, so parallel runs on one machine never see each other.
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 1 ))}"
+echo "[test] ROS_DOMAIN_ID=$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE"
+echo "[test] ruff"
+ruff check .
+exec python3 -m pytest "$@"
