@@ -1,5 +1,5 @@
-import os
 from glob import glob
+import os
 
 from setuptools import find_packages, setup
 
@@ -18,7 +18,7 @@ setup(
     zip_safe=True,
     maintainer='RFID approach maintainers',
     maintainer_email='maintainers@rfid-approach.dev',
-    description='Model predictive planner: target estimates in, the first windows (distance, heading) command out.',
+    description='MPC planner: target estimates in, motion commands out.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -21,6 +21,7 @@ random direction at every window; windows to arrive and how often the first wind
 passes the true tag or comes closer than 5 cm to it.
 
 Usage: PYTHONPATH=rfid_core:rfid_mpc_planner python scripts/bench_planner.py [--instances N]
+       [--runs N] [--error M] [--closed-loop-only]
 """
 
 from __future__ import annotations
@@ -182,8 +183,8 @@ def do_mpc_peer():
         current['d'] = split_distances(r0, config)
         controller.reset_history()
         controller.x0 = np.array([r0, b0])
-        controller.opt_x_num.master[:] = 0.0
-        controller.opt_x_num['_x', :, 0, 0] = [np.array([r0, b0])] * 3
+        controller.u0 = np.zeros(1)
+        controller.set_initial_guess()
         controller.make_step(np.array([[r0], [b0]]))
         heads = np.array([float(controller.opt_x_num['_u', k, 0]) for k in range(2)])
         return heads, np.array(current['d'])
@@ -330,11 +331,14 @@ def main() -> None:
     parser.add_argument('--runs', type=int, default=300, help='closed-loop tags')
     parser.add_argument('--error', type=float, default=0.25, help='estimate error radius (m)')
     parser.add_argument('--seed', type=int, default=2012)
+    parser.add_argument('--closed-loop-only', action='store_true',
+                        help='skip table 1 (the solver comparison)')
     args = parser.parse_args()
     if args.instances < 1 or args.runs < 1 or not args.error >= 0.0:
         parser.error('--instances and --runs must be >= 1, --error >= 0')
     t0 = time.perf_counter()
-    run_solvers(make_instances(args.instances, args.seed))
+    if not args.closed_loop_only:
+        run_solvers(make_instances(args.instances, args.seed))
     closed_loop(args.runs, args.error, args.seed)
     print(f'Total benchmark time {time.perf_counter() - t0:.0f} s.')
 

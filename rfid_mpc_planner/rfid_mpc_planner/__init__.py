@@ -1,1 +1,1 @@
-"""Model predictive planner: target estimates in, the first window's (distance, heading) command out."""
+"""ROS-free model predictive planner that drives the robot to the RFID tag."""

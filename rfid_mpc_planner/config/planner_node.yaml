@@ -1,0 +1,21 @@
+# Defaults of planner_node (REP 103: metres, radians, seconds). Every parameter is
+# described in the node (ros2 param describe /rfid_planner <name>) and in the README.
+rfid_planner:
+  ros__parameters:
+    mode: paper
+    alpha: 0.5
+    eps: 0.3
+    standoff: 0.15
+    horizon: 2
+    w_theta: [1.0, 1.0]
+    w_r: [0.0, 1.0]
+    window: 10.0
+    max_speed: 0.2
+    max_turn: 3.141592653589793
+    min_distance: 0.1
+    arrival_confidence: 0.5
+    safety_sigma: 1.0
+    min_step: 0.01
+    max_estimate_age: 5.0
+    autostart: true
+    frame_id: base_link
