@@ -23,6 +23,7 @@ setup(
     entry_points={
         'console_scripts': [
             'reader_node = rfid_reader_driver.reader_node:main',
+            'reader_emulator = rfid_reader_driver.emulator:main',
         ],
     },
 )

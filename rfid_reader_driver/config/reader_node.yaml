@@ -11,6 +11,16 @@ rfid_reader:
     tag_x: 1.2
     tag_y: -1.5
     seed: 0
+    target_epc: ''
+    serial.port: /dev/ttyUSB0
+    serial.baudrate: 115200
+    serial.attempts: 3
+    serial.power_offset_dbm: 8.0
+    serial.max_power_dbm: 0.0
+    serial.timeout: 0.3
+    pointing: none
+    pan_tolerance: 0.02
+    pan_timeout: 5.0
     sensor.model: range_table
     sensor.intensities_db: [3.0, 6.0, 9.0, 12.0]
     sensor.angles: [-0.7853981633974483, 0.0, 0.7853981633974483]

@@ -1,14 +1,24 @@
 """reader_node: scans the tag over every (antenna angle, intensity) pair and publishes each
-read on ``rfid/reads``. The backend (simulated or serial) answers the reads."""
+read on ``rfid/reads``. The backend (simulated or serial) answers the reads.
+
+With ``pointing: pan`` the node points the antenna before the reads of each angle: it
+publishes the angle on ``rfid/antenna/command`` and holds the reads until
+``rfid/antenna/state`` reports it (within ``pan_tolerance``), or fails the rest of the scan
+after ``pan_timeout``. With ``pointing: none`` the antenna is fixed and the angles are only
+labels of the reads."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 import math
 import sys
+import time
+from typing import Any
 
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from std_msgs.msg import Float64
 
 from rfid_core.kinematics import Pose2D
 from rfid_core.ros.health import ERROR, Health, OK, WARN
@@ -17,8 +27,14 @@ from rfid_core.ros.params import Param, ParameterError, Parameters
 from rfid_core.ros.sensor_params import check_sensor, sensor_model_from, SENSOR_PARAMS
 from rfid_interfaces.msg import RfidRead
 from rfid_reader_driver.backend import ReaderBackend, ReadResult, ReadStatus
+from rfid_reader_driver.pointing import PanPointer, PointStatus
 from rfid_reader_driver.scanner import ReadSlot, Scanner
+from rfid_reader_driver.serial_backend import normalise_epc, SerialBackend
 from rfid_reader_driver.sim_backend import SimBackend
+
+# Reconnect probes of a lost serial reader (s), as SerialBackend's default backoff.
+_PROBE_FIRST = 0.5
+_PROBE_MAX = 30.0
 
 PARAMS = (
     Param('backend', 'sim', 'Reader backend: sim (sensor model) or serial (M100/QM100 reader).',
@@ -33,7 +49,46 @@ PARAMS = (
     Param('tag_x', 1.2, 'sim: x of the tag in the world frame (m).', -1e4, 1e4),
     Param('tag_y', -1.5, 'sim: y of the tag in the world frame (m).', -1e4, 1e4),
     Param('seed', 0, 'sim: seed of the read outcomes.', 0, 2**31 - 1),
+    Param('target_epc', '',
+          'EPC (hex) of the tag to find; empty = any tag. Reads of other tags are not found.',
+          read_only=True),
+    Param('serial.port', '/dev/ttyUSB0', 'serial: device path or pyserial URL of the reader.',
+          read_only=True),
+    Param('serial.baudrate', 115200, 'serial: line speed (baud).', 1200, 4000000,
+          read_only=True),
+    Param('serial.attempts', 3,
+          'serial: clean inventory rounds without the target before a read is "not found".',
+          1, 100, read_only=True),
+    Param('serial.power_offset_dbm', 8.0,
+          'serial: transmit power (dBm) at relative intensity 0 dB (dBm = offset + intensity).',
+          -100.0, 100.0, read_only=True),
+    Param('serial.max_power_dbm', 0.0,
+          'serial: transmit power ceiling (dBm); 0 = learn it from the hardware version of the '
+          'module (20 dBm when unknown).', 0.0, 655.35, read_only=True),
+    Param('serial.timeout', 0.3, 'serial: time to wait for an answer of the reader (s).',
+          0.001, 60.0, read_only=True),
+    Param('pointing', 'none',
+          'Antenna pointing: none (fixed antenna) or pan (command rfid/antenna/command and '
+          'wait for rfid/antenna/state before the reads of each angle).',
+          choices=('none', 'pan'), read_only=True),
+    Param('pan_tolerance', 0.02,
+          'pan: antenna state within this of the commanded angle counts as there (rad).',
+          1e-4, math.pi),
+    Param('pan_timeout', 5.0,
+          'pan: time for the antenna to reach an angle before the rest of the scan fails (s).',
+          0.01, 600.0),
 ) + SENSOR_PARAMS
+
+
+def check_params(values: Mapping[str, Any]) -> str | None:
+    """Cross-field check: why the parameter set is refused, or None."""
+    try:
+        normalise_epc(values['target_epc'])
+    except ValueError as err:
+        return f'target_epc: {err}'
+    if values['backend'] == 'serial' and not values['serial.port'].strip():
+        return 'serial.port must not be empty with backend serial'
+    return check_sensor(values)
 
 
 def _yaw(q) -> float:
@@ -45,13 +100,19 @@ class ReaderNode(Node):
 
     def __init__(self, backend: ReaderBackend | None = None, **kwargs) -> None:
         super().__init__('rfid_reader', **kwargs)
-        self.params = Parameters(self, PARAMS, cross_check=check_sensor)
+        self.params = Parameters(self, PARAMS, cross_check=check_params)
         p = self.params
         model = sensor_model_from(p.values)
         self.scanner = Scanner(model.plan)
         self._true_pose: Pose2D | None = None
         self._odom_seen = False
         self._still = False
+        self._target = normalise_epc(p['target_epc'])
+        self._pending: ReadSlot | None = None
+        self._last_angle: float | None = None
+        self._pointer: PanPointer | None = None
+        self._waiting_antenna = False
+        self._probe_delay, self._next_probe = _PROBE_FIRST, 0.0
         self.backend = backend or self._make_backend(model)
         self.health = Health(self, 'reader', p['backend'], status=self._status,
                              extra=self._extra)
@@ -59,6 +120,10 @@ class ReaderNode(Node):
         self.create_subscription(Odometry, 'odom', self._on_odom, 10)
         if p['backend'] == 'sim':
             self.create_subscription(PoseStamped, 'ground_truth/pose', self._on_truth, 10)
+        if p['pointing'] == 'pan':
+            self._pointer = PanPointer(p['pan_tolerance'], p['pan_timeout'])
+            self._pan_pub = self.create_publisher(Float64, 'rfid/antenna/command', 10)
+            self.create_subscription(Float64, 'rfid/antenna/state', self._on_antenna, 10)
         self._timer = self.create_timer(p['read_period'], self._tick)
 
     def _make_backend(self, model) -> ReaderBackend:
@@ -66,7 +131,14 @@ class ReaderNode(Node):
         if p['backend'] == 'sim':
             return SimBackend(model, p['tag_x'], p['tag_y'], p['tag_epc'],
                               lambda: self._true_pose, seed=p['seed'])
-        raise ParameterError('backend serial is not available in this build')
+        max_power = p['serial.max_power_dbm']
+        try:
+            return SerialBackend(
+                p['serial.port'], baudrate=p['serial.baudrate'], target_epc=self._target,
+                attempts=p['serial.attempts'], intensity_to_dbm=p['serial.power_offset_dbm'],
+                timeout=p['serial.timeout'], max_power_dbm=max_power if max_power > 0 else None)
+        except ValueError as err:
+            raise ParameterError(f'serial: {err}') from None
 
     def _status(self) -> tuple[bytes, str]:
         h = self.backend.health()
@@ -74,11 +146,16 @@ class ReaderNode(Node):
             return ERROR, f'reader not connected: {h.last_error}'
         if self.health.counters.get('failed_reads', 0):
             return WARN, 'some reads failed'
-        return OK, 'scanning' if self.scanner.in_scan else 'waiting for the robot to stand still'
+        if self._in_scan and self._waiting_antenna:
+            return OK, 'waiting for the antenna'
+        return OK, 'scanning' if self._in_scan else 'waiting for the robot to stand still'
 
     def _extra(self) -> dict[str, object]:
         h = self.backend.health()
         out: dict[str, object] = {'connected': h.connected, 'hardware': h.hardware}
+        if self._pointer is not None:
+            out['antenna.target'] = self._pointer.target
+            out['antenna.state'] = self._pointer.last_state
         out.update({f'backend.{k}': v for k, v in h.counters.items()})
         if h.last_error:
             out['backend.last_error'] = h.last_error
@@ -91,6 +168,10 @@ class ReaderNode(Node):
             self.health.problem('bad_truth', 'non-finite ground-truth pose ignored')
             return
         self._true_pose = Pose2D(p.x, p.y, _yaw(q))
+
+    def _on_antenna(self, msg: Float64) -> None:
+        if not self._pointer.on_state(msg.data):
+            self.health.problem('bad_antenna_state', 'non-finite antenna state ignored')
 
     def _on_odom(self, msg: Odometry) -> None:
         t = msg.twist.twist
@@ -109,28 +190,96 @@ class ReaderNode(Node):
             return True
         return self._odom_seen and self._still
 
+    @property
+    def _in_scan(self) -> bool:
+        return self._pending is not None or self.scanner.in_scan
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _abort(self, why: str, counter: str) -> None:
+        """Publish the rest of the scan in progress as failed reads."""
+        rest = ([self._pending] if self._pending is not None else []) + self.scanner.abort()
+        self._pending = None
+        self._last_angle = None
+        self._waiting_antenna = False
+        if self._pointer is not None:
+            self._pointer.reset()
+        for slot in rest:
+            self._publish(slot, ReadResult.failed(why))
+        self.health.problem(counter, f'scan aborted: {why}')
+
+    def _probe(self) -> None:
+        """Give a lost serial reader its chance to reconnect.
+
+        SerialBackend reopens the device only within a read (and not before its backoff
+        has passed), so while it is lost the node makes reads it does not publish.
+        """
+        if not isinstance(self.backend, SerialBackend) or self.backend.health().connected:
+            self._probe_delay, self._next_probe = _PROBE_FIRST, 0.0
+            return
+        now = time.monotonic()
+        if now < self._next_probe:
+            return
+        # Probes follow the backend's own backoff, so each one is a real reconnect attempt.
+        self._next_probe = now + self._probe_delay
+        self._probe_delay = min(2.0 * self._probe_delay, _PROBE_MAX)
+        plan = self.scanner.plan
+        try:
+            self.backend.read(plan.intensities_db[0], plan.angles[0])
+        except Exception as err:
+            self.health.problem('probe_errors', f'reconnect probe failed: {err}')
+
     def _tick(self) -> None:
-        if not self.scanner.in_scan:
+        if not self._in_scan:
             if not self._may_scan():
+                self._probe()
                 return
             self.scanner.start()
         elif not self._may_scan():
             why = ('reader disconnected' if not self.backend.health().connected
                    else 'robot moved during the scan')
-            for slot in self.scanner.abort():
-                self._publish(slot, ReadResult.failed(why))
-            self.health.problem('aborted_scans', f'scan aborted: {why}')
+            self._abort(why, 'aborted_scans')
             return
-        slot = self.scanner.next_read()
-        if slot is None:
-            return
+        if self._pending is None:
+            self._pending = self.scanner.next_read()
+            if self._pending is None:
+                return
+            slot = self._pending
+            new_angle = slot.index == 0 or self._last_angle != slot.angle
+            self._last_angle = slot.angle
+            if self._pointer is not None and new_angle:
+                self._pointer.command(slot.angle, self._now())
+                self._pan_pub.publish(Float64(data=float(slot.angle)))
+        slot = self._pending
+        if self._pointer is not None:
+            self._pointer.tolerance = self.params['pan_tolerance']
+            self._pointer.timeout = self.params['pan_timeout']
+            status = self._pointer.check(self._now())
+            self._waiting_antenna = status == PointStatus.WAIT
+            if status == PointStatus.WAIT:
+                return
+            if status == PointStatus.TIMED_OUT:
+                self._abort(f'antenna did not reach {slot.angle:.4f} rad within '
+                            f'{self._pointer.timeout:g} s', 'pan_timeouts')
+                return
+        self._pending = None
         try:
             result = self.backend.read(slot.intensity_db, slot.angle)
         except Exception as err:
             result = ReadResult.failed(f'backend error: {err}')
+        if self._target and result.status == ReadStatus.OK and result.found \
+                and not self._is_target(result.epc):
+            result = ReadResult(ReadStatus.OK, False)
         self._publish(slot, result)
         if slot.index == slot.count - 1:
             self.health.count('scans')
+
+    def _is_target(self, epc: str) -> bool:
+        try:
+            return normalise_epc(epc) == self._target
+        except ValueError:
+            return False
 
     def _publish(self, slot: ReadSlot, result: ReadResult) -> None:
         msg = RfidRead()
