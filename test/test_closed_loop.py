@@ -1,0 +1,97 @@
+"""The closed loop reaches the tag from the paper's two starting points.
+
+In one process (the four nodes and a monitor on a MultiThreadedExecutor with a private
+Context) and as separate processes started the way `ros2 run` starts them.
+"""
+
+from __future__ import annotations
+
+import os
+
+from conftest import spin_until
+import pytest
+from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+from rfid_core.units import paper_xy_to_base
+from rfid_localizer.localizer_node import LocalizerNode
+from rfid_mpc_planner.planner_node import PlannerNode
+from rfid_reader_driver.reader_node import ReaderNode
+from wmr_sim.approach_monitor import ApproachMonitor
+from wmr_sim.bringup import System
+from wmr_sim.system import sim_system
+from wmr_sim.wmr_sim_node import WmrSimNode
+
+CASES = [paper_xy_to_base(150.0, 120.0), paper_xy_to_base(150.0, 50.0)]
+RTF = 20.0
+WALL_TIMEOUT = 120.0
+
+
+def _params(**values) -> list[Parameter]:
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
+def _check(monitor: ApproachMonitor) -> None:
+    record = monitor.record
+    assert monitor.done, 'the approach did not finish'
+    assert record.outcome == 'arrived', record.summary()
+    assert record.final_true_range < record.eps, record.summary()
+    # Never onto the tag: the closest approach is the end of the approach, short of it.
+    assert record.closest_approach > 0.02, record.summary()
+    assert 1 <= len(record.windows) <= 20
+
+
+@pytest.mark.parametrize('target', CASES, ids=['150_120cm', '150_50cm'])
+def test_four_nodes_in_one_process_reach_the_tag(context, target):
+    tx, ty = target
+    sim = WmrSimNode(context=context, parameter_overrides=_params(real_time_factor=RTF))
+    nodes = [
+        sim,
+        ReaderNode(context=context, parameter_overrides=_params(
+            use_sim_time=True, tag_x=tx, tag_y=ty)),
+        LocalizerNode(context=context, parameter_overrides=_params(use_sim_time=True)),
+        PlannerNode(context=context, parameter_overrides=_params(use_sim_time=True, alpha=0.5)),
+    ]
+    monitor = ApproachMonitor(context=context, parameter_overrides=_params(
+        use_sim_time=True, target_x=tx, target_y=ty, quiet=True))
+    executor = MultiThreadedExecutor(num_threads=4, context=context)
+    for n in nodes + [monitor]:
+        executor.add_node(n)
+    try:
+        spin_until(executor, lambda: monitor.done, WALL_TIMEOUT)
+        _check(monitor)
+        assert nodes[3].outcome == 'arrived'
+        assert not sim.robot.moving
+    finally:
+        executor.shutdown()
+        for n in nodes + [monitor]:
+            n.destroy_node()
+
+
+@pytest.mark.parametrize('target', CASES, ids=['150_120cm', '150_50cm'])
+def test_four_executables_as_processes_reach_the_tag(context, target, tmp_path):
+    tx, ty = target
+    monitor = ApproachMonitor(context=context, parameter_overrides=_params(
+        use_sim_time=True, target_x=tx, target_y=ty, quiet=True))
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(monitor)
+    specs = sim_system(tx, ty, alpha=0.5, real_time_factor=RTF)
+    try:
+        with System(specs, log_dir=tmp_path, env=dict(os.environ)) as system:
+            system.start('wmr_sim')
+            assert spin_until(executor, lambda: monitor.connected, 60.0)
+            for spec in specs[1:]:
+                system.start(spec.name)
+            spin_until(executor, lambda: monitor.done or not all(system.alive().values()),
+                       WALL_TIMEOUT)
+            assert all(system.alive().values()), 'a node died: ' + ', '.join(
+                (tmp_path / f'{n}.log').read_text()[-500:] for n, up in system.alive().items()
+                if not up)
+            codes = system.stop()
+        _check(monitor)
+        # SIGINT is a clean shutdown for every node.
+        bad = {n: (tmp_path / f'{n}.log').read_text()[-1500:] for n, c in codes.items() if c}
+        assert not bad, f'exit codes {codes}: {bad}'
+    finally:
+        executor.shutdown()
+        monitor.destroy_node()

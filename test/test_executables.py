@@ -1,0 +1,72 @@
+"""Every executable resolves through the ament index exactly as `ros2 run` finds it."""
+
+from pathlib import Path
+import subprocess
+
+from ament_index_python.packages import get_package_share_directory
+import pytest
+import yaml
+
+from wmr_sim.bringup import node_command, resolve_executable
+from wmr_sim.system import sim_system
+
+EXECUTABLES = [
+    ('rfid_reader_driver', 'reader_node'),
+    ('rfid_localizer', 'localizer_node'),
+    ('rfid_mpc_planner', 'planner_node'),
+    ('wmr_sim', 'wmr_sim_node'),
+    ('wmr_sim', 'approach_monitor'),
+]
+
+
+@pytest.mark.parametrize('package, executable', EXECUTABLES)
+def test_executable_resolves_like_ros2_run(package, executable):
+    path = resolve_executable(package, executable)
+    assert path.parent.name == package and path.parent.parent.name == 'lib'
+
+
+def test_missing_executable_is_reported():
+    with pytest.raises(FileNotFoundError):
+        resolve_executable('wmr_sim', 'no_such_node')
+
+
+@pytest.mark.parametrize('module, package, config', [
+    ('rfid_reader_driver.reader_node', 'rfid_reader_driver', 'reader_node.yaml'),
+    ('rfid_localizer.localizer_node', 'rfid_localizer', 'localizer_node.yaml'),
+    ('rfid_mpc_planner.planner_node', 'rfid_mpc_planner', 'planner_node.yaml'),
+    ('wmr_sim.wmr_sim_node', 'wmr_sim', 'wmr_sim_node.yaml'),
+])
+def test_installed_yaml_holds_exactly_the_declared_defaults(module, package, config):
+    import importlib
+    params = importlib.import_module(module).PARAMS
+    path = Path(get_package_share_directory(package)) / 'config' / config
+    data = yaml.safe_load(path.read_text())
+    (node, section), = data.items()
+    values = section['ros__parameters']
+    declared = {p.name: list(p.default) if isinstance(p.default, tuple) else p.default
+                for p in params}
+    assert values == declared
+
+
+def test_bringup_command_carries_params_and_yaml():
+    spec = sim_system(1.0, 2.0, alpha=0.3)[3]
+    cmd = node_command(spec)
+    assert cmd[0].endswith('lib/rfid_mpc_planner/planner_node')
+    assert '--params-file' in cmd and cmd[cmd.index('--params-file') + 1].endswith(
+        'planner_node.yaml')
+    assert 'alpha:=0.3' in cmd and '__node:=rfid_planner' in cmd
+
+
+@pytest.mark.parametrize('package, executable, bad', [
+    ('rfid_mpc_planner', 'planner_node', 'alpha:=1.5'),
+    ('rfid_mpc_planner', 'planner_node', 'standoff:=0.5'),
+    ('rfid_localizer', 'localizer_node', 'method:=magic'),
+    ('rfid_reader_driver', 'reader_node', 'sensor.ranges:=[4.0, 3.0, 2.0, 1.0]'),
+    ('wmr_sim', 'wmr_sim_node', 'max_speed:=-1.0'),
+])
+def test_a_bad_parameter_stops_the_node_with_a_reason(package, executable, bad):
+    exe = resolve_executable(package, executable)
+    proc = subprocess.run([str(exe), '--ros-args', '-p', bad], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    assert 'invalid parameters' in proc.stderr
