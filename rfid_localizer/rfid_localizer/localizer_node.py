@@ -6,6 +6,7 @@ import math
 import sys
 
 from nav_msgs.msg import Odometry
+import numpy as np
 from rclpy.node import Node
 from rclpy.time import Time
 
@@ -42,6 +43,11 @@ def _seconds(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
+def _moved(a: Pose2D, b: Pose2D, tol: float = 1e-3) -> bool:
+    return (math.hypot(a.x - b.x, a.y - b.y) > tol
+            or abs(math.remainder(a.yaw - b.yaw, math.tau)) > tol)
+
+
 class LocalizerNode(Node):
     """Reads in, one estimate per complete scan out."""
 
@@ -52,6 +58,7 @@ class LocalizerNode(Node):
         self.health = Health(self, 'localizer', 'rfid_localizer', status=self._status)
         self._odom = OdomHistory()
         self._waiting: list = []
+        self._last_fused: tuple | None = None
         self._pub = self.create_publisher(TargetEstimate, 'rfid/estimate', 10)
         self.create_subscription(RfidRead, 'rfid/reads', self._on_read, 100)
         self.create_subscription(Odometry, 'odom', self._on_odom, 10)
@@ -64,6 +71,7 @@ class LocalizerNode(Node):
         self.codebook = Codebook.generate(self.model, dr=p['grid_range_step'],
                                           dbearing=p['grid_bearing_step'])
         self.estimator = make_estimator(p['method'], self.model, self.codebook)
+        self._last_fused = None
         self.assembler = ScanAssembler(self.model.plan, p['scan_timeout'])
         self.get_logger().info(f'{p["method"]} estimator on a grid of '
                                f'{len(self.codebook.cells)} cells')
@@ -94,12 +102,29 @@ class LocalizerNode(Node):
             if pose is None and not late:
                 return
             self._waiting.pop(0)
+            start = self._odom.pose_at(scan.start)
+            if pose is not None and start is not None and _moved(start, pose):
+                # Reads from two poses describe no single place: never fuse such a scan.
+                self.health.problem('moving_scans', f'scan {scan.scan_id} dropped: the robot '
+                                    'moved during it')
+                continue
             if pose is None:
                 latest = self._odom.latest_stamp
                 self.health.problem('odom_lag', f'no odometry up to scan {scan.scan_id}; '
                                     f'newest is {"none" if latest is None else latest}')
                 pose = self._odom.pose_at(latest) if latest is not None else None
-            self._publish(scan, self.estimator.update(scan.code, pose))
+            last = self._last_fused
+            if (last is not None and pose is not None and not _moved(last[0], pose)
+                    and np.array_equal(last[1], scan.code)):
+                # The same code from the same pose says nothing new; fusing it again would
+                # only make the belief overconfident (and depend on how long the robot waits).
+                self.health.count('repeated_scans')
+                self._publish(scan, last[2])
+                continue
+            estimate = self.estimator.update(scan.code, pose)
+            if pose is not None:
+                self._last_fused = (pose, scan.code.copy(), estimate)
+            self._publish(scan, estimate)
 
     def _on_read(self, msg: RfidRead) -> None:
         read = Read(msg.scan_id, msg.index, msg.count, msg.intensity_db, msg.angle,
