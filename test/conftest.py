@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 import os
+import sys
+import threading
 import time
 
 import pytest
@@ -29,4 +31,30 @@ def spin_until(executor, condition: Callable[[], bool], timeout: float) -> bool:
         if condition():
             return True
         executor.spin_once(timeout_sec=0.05)
+    return condition()
+
+
+@pytest.fixture
+def fast_thread_switching() -> Iterator[None]:
+    """A MultiThreadedExecutor hands every callback from its spinning thread to a worker;
+    with CPython's default 5 ms GIL switch interval each hand-off can wait that long, which
+    caps a whole in-process system at a few hundred callbacks per second (a simulation at
+    20x real time needs thousands). A shorter interval restores the throughput."""
+    before = sys.getswitchinterval()
+    sys.setswitchinterval(1e-4)
+    try:
+        yield
+    finally:
+        sys.setswitchinterval(before)
+
+
+def wait_while_spinning(executor, condition: Callable[[], bool], timeout: float) -> bool:
+    """Spin ``executor`` in a thread (as `rclpy.spin` would) until ``condition()`` holds or
+    ``timeout`` wall seconds pass; the executor keeps spinning until it is shut down."""
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    done = threading.Event()
+    deadline = time.monotonic() + timeout
+    while not condition() and time.monotonic() < deadline:
+        done.wait(0.05)
     return condition()

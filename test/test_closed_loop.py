@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 
-from conftest import spin_until
+from conftest import spin_until, wait_while_spinning
 import pytest
 from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -42,7 +42,7 @@ def _check(monitor: ApproachMonitor) -> None:
 
 
 @pytest.mark.parametrize('target', CASES, ids=['150_120cm', '150_50cm'])
-def test_four_nodes_in_one_process_reach_the_tag(context, target):
+def test_four_nodes_in_one_process_reach_the_tag(context, fast_thread_switching, target):
     tx, ty = target
     sim = WmrSimNode(context=context, parameter_overrides=_params(real_time_factor=RTF))
     nodes = [
@@ -58,7 +58,7 @@ def test_four_nodes_in_one_process_reach_the_tag(context, target):
     for n in nodes + [monitor]:
         executor.add_node(n)
     try:
-        spin_until(executor, lambda: monitor.done, WALL_TIMEOUT)
+        wait_while_spinning(executor, lambda: monitor.done, WALL_TIMEOUT)
         _check(monitor)
         assert nodes[3].outcome == 'arrived'
         assert not sim.robot.moving
