@@ -12,4 +12,13 @@ export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 1 ))}"
 echo "[test] ROS_DOMAIN_ID=$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE"
 echo "[test] ruff"
 ruff check .
-exec python3 -m pytest "$@"
+# Line coverage of the packages as installed (the copies the tests import), reported
+# against the sources (see [tool.coverage.paths] in pyproject.toml).
+cov=()
+for pkg in rfid_core rfid_reader_driver rfid_localizer rfid_mpc_planner wmr_sim; do
+  for dir in "$ROOT"/install/"$pkg"/lib/python3*/site-packages/"$pkg"; do
+    [ -d "$dir" ] && cov+=("--cov=$dir")
+  done
+done
+rm -f "$ROOT"/.coverage "$ROOT"/.coverage.*
+exec pytest "${cov[@]}" --cov-report=term:skip-covered "$@"
