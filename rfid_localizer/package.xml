@@ -18,6 +18,9 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <!-- calibrate reads recorded bags with rosbags (PyPI, requirements/runtime.txt) -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -23,6 +23,7 @@ setup(
     entry_points={
         'console_scripts': [
             'localizer_node = rfid_localizer.localizer_node:main',
+            'calibrate = rfid_localizer.calibration:main',
         ],
     },
 )

@@ -25,6 +25,7 @@ setup(
         'console_scripts': [
             'wmr_sim_node = wmr_sim.wmr_sim_node:main',
             'approach_monitor = wmr_sim.approach_monitor:main',
+            'evaluate = wmr_sim.evaluate:main',
         ],
     },
 )

@@ -5,9 +5,16 @@ rfid_localizer:
     method: fused
     frame_id: base_link
     scan_timeout: 5.0
-    odom_wait: 1.0
+    odom_wait: 5.0
     grid_range_step: 0.01
     grid_bearing_step: 0.008726646259971648
+    markers.outlines: true
+    fusion.cell_size: 0.0
+    fusion.radius: 0.0
+    fusion.drift_per_m: 0.05
+    fusion.drift_per_rad: 0.05
+    fusion.floor: 0.0001
+    fusion.reset_log_ratio: 6.9
     sensor.model: range_table
     sensor.intensities_db: [3.0, 6.0, 9.0, 12.0]
     sensor.angles: [-0.7853981633974483, 0.0, 0.7853981633974483]

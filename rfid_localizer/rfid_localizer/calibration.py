@@ -16,11 +16,19 @@ of the model (bounded Powell search, started from the given model with the read 
 re-estimated from the data). A hard-edged range table has a piecewise-constant likelihood,
 so its ``edge_width`` is kept at least ``MIN_EDGE_WIDTH`` while fitting.
 
+Recordings may also come from a recorded ROS 2 bag (MCAP or sqlite3) of ``rfid/reads``
+(RfidRead) and the robot's ground-truth world pose (geometry_msgs/PoseStamped), with the tag at
+a known world position: :func:`read_bag_recordings` assembles the reads into scans exactly as
+the localizer does and records each scan the robot stood still through, with the tag in the
+base frame at the scan's end.
+
 Command line (``main``)::
 
-    calibrate recordings.csv --out localizer_params.yaml [--model range_table|link_budget]
+    calibrate recordings.csv|bag --out localizer_params.yaml [--model range_table|link_budget]
         [--init params.yaml] [--fit ranges,p_miss] [--codebook codebook.yaml]
         [--node-name rfid_localizer]
+        [--tag X Y] [--reads-topic rfid/reads] [--pose-topic ground_truth/pose]
+        [--save-csv recordings.csv]
 """
 
 from __future__ import annotations
@@ -37,7 +45,9 @@ import numpy as np
 from scipy.optimize import minimize
 import yaml
 
+from rfid_core.kinematics import Pose2D
 from rfid_core.sensor_model import model_from_params, PROB_CLIP, ScanPlan, SensorModel
+from rfid_localizer.assembler import Read, ScanAssembler
 from rfid_localizer.codebook import Codebook
 
 MIN_EDGE_WIDTH = 0.01
@@ -127,6 +137,137 @@ def write_recordings(path: str | Path, rec: Recordings, plan: ScanPlan | None = 
         for x, y, code in zip(rec.x, rec.y, rec.codes, strict=False):
             w.writerow([repr(float(x)), repr(float(y))]
                        + ['1' if b else '0' for b in plan.flatten(code)])
+
+
+STILL_TOLERANCE = 1e-3  # m and rad: the robot counts as standing still through a scan
+BAG_SUFFIXES = ('.mcap', '.db3')
+RFID_READ = 'rfid_interfaces/msg/RfidRead'
+READ_OK, READ_FAILED = 0, 1  # RfidRead.STATUS_OK, STATUS_FAILED
+POSE_STAMPED = 'geometry_msgs/msg/PoseStamped'
+
+
+def is_bag(path: str | Path) -> bool:
+    """A rosbag2 directory (with metadata.yaml) or one of its storage files."""
+    p = Path(path)
+    return (p.is_dir() and (p / 'metadata.yaml').is_file()) or p.suffix in BAG_SUFFIXES
+
+
+def _rfid_read_definition() -> str:
+    from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
+    try:
+        share = Path(get_package_share_directory('rfid_interfaces'))
+    except PackageNotFoundError:
+        raise ValueError('rfid_interfaces is not installed: cannot decode RfidRead') from None
+    return (share / 'msg' / 'RfidRead.msg').read_text()
+
+
+def bag_typestore():
+    """A rosbags typestore of ROS 2 Jazzy with RfidRead registered."""
+    from rosbags.typesys import get_types_from_msg, get_typestore, Stores
+    store = get_typestore(Stores.ROS2_JAZZY)
+    store.register(get_types_from_msg(_rfid_read_definition(), RFID_READ))
+    return store
+
+
+def _topic(name: str) -> str:
+    return '/' + name.lstrip('/')
+
+
+def _seconds(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def _moved(a: Pose2D, b: Pose2D) -> bool:
+    return (math.hypot(a.x - b.x, a.y - b.y) > STILL_TOLERANCE
+            or abs(math.remainder(a.yaw - b.yaw, math.tau)) > STILL_TOLERANCE)
+
+
+def read_bag_recordings(path: str | Path, tag_xy: tuple[float, float],
+                        plan: ScanPlan | None = None, reads_topic: str = 'rfid/reads',
+                        pose_topic: str = 'ground_truth/pose',
+                        scan_timeout: float = 5.0) -> tuple[Recordings, dict[str, int]]:
+    """Recordings from a bag of RfidRead and ground-truth PoseStamped, the tag at world
+    ``tag_xy``; also the counts of what was left out (dropped reads, incomplete scans,
+    scans the robot moved through or that have no pose). ValueError if nothing is usable."""
+    from rosbags.rosbag2 import Reader
+    plan = plan if plan is not None else ScanPlan()
+    tx, ty = (float(v) for v in tag_xy)
+    if not (math.isfinite(tx) and math.isfinite(ty)):
+        raise ValueError('the tag position must be finite')
+    bag = Path(path)
+    if bag.suffix in BAG_SUFFIXES and bag.is_file():
+        bag = bag.parent
+    store = bag_typestore()
+    assembler = ScanAssembler(plan, scan_timeout)
+    pose_stamps: list[float] = []
+    poses: list[Pose2D] = []
+    scans = []
+    skipped: dict[str, int] = {'bad_pose': 0, 'bad_read': 0}
+    try:
+        with Reader(bag) as reader:
+            wanted = {_topic(reads_topic): RFID_READ, _topic(pose_topic): POSE_STAMPED}
+            conns = [c for c in reader.connections if wanted.get(c.topic) == c.msgtype]
+            if {c.topic for c in conns} != set(wanted):
+                have = sorted(f'{c.topic} ({c.msgtype})' for c in reader.connections)
+                raise ValueError(f'{path}: needs {sorted(wanted)} of types '
+                                 f'{sorted(wanted.values())}; the bag has {have}')
+            for conn, _, raw in reader.messages(connections=conns):
+                try:
+                    msg = store.deserialize_cdr(raw, conn.msgtype)
+                except Exception:
+                    skipped['bad_read' if conn.msgtype == RFID_READ else 'bad_pose'] += 1
+                    continue
+                if conn.msgtype == POSE_STAMPED:
+                    p, q = msg.pose.position, msg.pose.orientation
+                    if not all(math.isfinite(v) for v in (p.x, p.y, q.x, q.y, q.z, q.w)):
+                        skipped['bad_pose'] += 1
+                        continue
+                    yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y),
+                                     1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+                    pose_stamps.append(_seconds(msg.header.stamp))
+                    poses.append(Pose2D(p.x, p.y, yaw))
+                    continue
+                if msg.status not in (READ_OK, READ_FAILED):
+                    skipped['bad_read'] += 1
+                    continue
+                read = Read(msg.scan_id, msg.index, msg.count, msg.intensity_db, msg.angle,
+                            msg.status == READ_OK, bool(msg.found), _seconds(msg.header.stamp))
+                assembler.expire(read.stamp)
+                scan = assembler.add(read)
+                if scan is not None:
+                    scans.append(scan)
+    except ValueError:
+        raise
+    except Exception as exc:
+        raise ValueError(f'{path}: cannot read the bag: {exc}') from None
+    skipped.update({f'dropped.{k}': v for k, v in assembler.dropped.items()})
+    skipped.update({f'incomplete.{k}': v for k, v in assembler.incomplete.items()})
+    skipped['moved'] = skipped['no_pose'] = 0
+    order = np.argsort(pose_stamps, kind='stable')
+    stamps = np.asarray(pose_stamps, dtype=float)[order]
+
+    def pose_at(t: float) -> Pose2D | None:
+        # the newest pose at or before t, if the poses reach t at all
+        k = int(np.searchsorted(stamps, t, side='right')) - 1
+        return poses[order[k]] if k >= 0 and stamps[-1] >= t else None
+
+    xs, ys, codes = [], [], []
+    for scan in scans:
+        start, end = pose_at(scan.start), pose_at(scan.end)
+        if start is None or end is None:
+            skipped['no_pose'] += 1
+            continue
+        if _moved(start, end):
+            skipped['moved'] += 1
+            continue
+        dx, dy = tx - end.x, ty - end.y
+        c, s = math.cos(end.yaw), math.sin(end.yaw)
+        xs.append(c * dx + s * dy)
+        ys.append(-s * dx + c * dy)
+        codes.append(scan.code)
+    if not xs:
+        raise ValueError(f'{path}: no complete scan with a ground-truth pose ({skipped})')
+    return Recordings(np.array(xs), np.array(ys), np.array(codes, dtype=bool)), skipped
 
 
 def _initial_ranges(rec: Recordings, plan: ScanPlan) -> list[float]:
@@ -330,9 +471,11 @@ def load_params_yaml(path: str | Path) -> dict[str, object]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Fit a sensor model to a recordings CSV and write a localizer parameters file."""
+    """Fit a sensor model to recordings (a CSV or a ROS 2 bag) and write a localizer
+    parameters file."""
     ap = argparse.ArgumentParser(prog='calibrate', description=main.__doc__)
-    ap.add_argument('recordings', help='CSV: x,y,s0..s11 (see the module docs)')
+    ap.add_argument('recordings', help='CSV: x,y,s0..s11 (see the module docs), or a ROS 2 '
+                    'bag (directory, .mcap or .db3) of RfidRead and ground-truth poses')
     ap.add_argument('--out', required=True, help='parameters YAML to write')
     ap.add_argument('--model', choices=sorted(DEFAULT_FIT), default=None,
                     help="model to fit (default: the --init file's, else range_table)")
@@ -340,6 +483,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument('--fit', help='comma-separated parameters to fit (default: per model)')
     ap.add_argument('--codebook', help='also write the empirical codebook YAML here')
     ap.add_argument('--node-name', default='rfid_localizer')
+    bag = ap.add_argument_group('bags')
+    bag.add_argument('--tag', nargs=2, type=float, metavar=('X', 'Y'),
+                     help='world position of the tag (m); required for a bag')
+    bag.add_argument('--reads-topic', default='rfid/reads', help='RfidRead topic')
+    bag.add_argument('--pose-topic', default='ground_truth/pose',
+                     help='geometry_msgs/PoseStamped topic of the robot world pose')
+    bag.add_argument('--scan-timeout', type=float, default=5.0,
+                     help='a scan with no new read for this long is dropped (s)')
+    bag.add_argument('--save-csv', help="also write the bag's recordings as CSV here")
     args = ap.parse_args(argv)
     try:
         params: dict[str, object] = load_params_yaml(args.init) if args.init else {}
@@ -348,7 +500,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.model is not None:
             params['model'] = args.model
         initial = model_from_params(params)
-        rec = read_recordings(args.recordings, initial.plan)
+        if is_bag(args.recordings):
+            if args.tag is None:
+                raise ValueError('a bag needs --tag X Y, the world position of the tag')
+            rec, skipped = read_bag_recordings(args.recordings, tuple(args.tag), initial.plan,
+                                               args.reads_topic, args.pose_topic,
+                                               args.scan_timeout)
+            left_out = {k: v for k, v in skipped.items() if v}
+            print(f'{len(rec.x)} scans from the bag; left out: {left_out or "nothing"}')
+            if args.save_csv:
+                write_recordings(args.save_csv, rec, initial.plan)
+        else:
+            rec = read_recordings(args.recordings, initial.plan)
         fit = [k.strip() for k in args.fit.split(',') if k.strip()] if args.fit else None
         result = fit_model(rec, initial, fit)
         write_params_yaml(args.out, result.model, args.node_name)

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 import math
 import sys
+from typing import Any
 
 from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.time import Time
+from visualization_msgs.msg import MarkerArray
 
 from rfid_core.kinematics import Pose2D
 from rfid_core.ros.health import Health, OK, WARN
@@ -19,7 +23,12 @@ from rfid_interfaces.msg import RfidRead, TargetEstimate
 from rfid_localizer.assembler import Read, ScanAssembler
 from rfid_localizer.codebook import Codebook
 from rfid_localizer.estimators import Estimate, make_estimator
+from rfid_localizer.fusion import FusionConfig
+from rfid_localizer.markers import cell_markers, estimate_markers
 from rfid_localizer.odom_history import OdomHistory
+
+FUSION = 'fusion.'
+MAX_BELIEF_CELLS = 1_000_000  # the most TagBelief accepts
 
 PARAMS = (
     Param('method', 'fused',
@@ -29,14 +38,59 @@ PARAMS = (
     Param('frame_id', 'base_link', 'Frame of the estimates (the robot base).'),
     Param('scan_timeout', 5.0, 'A scan with no new read for this long is dropped (s).',
           0.01, 600.0),
-    Param('odom_wait', 1.0,
+    Param('odom_wait', 5.0,
           'How long a complete scan may wait for odometry to reach its stamp (s); after it '
-          'the newest pose is used.', 0.0, 60.0),
+          'the fused method drops the scan, the single-scan methods do without the pose.',
+          0.0, 60.0),
     Param('grid_range_step', 0.01, 'Range step of the polar sampling that builds the grid (m).',
           0.001, 0.5),
     Param('grid_bearing_step', math.radians(0.5),
           'Bearing step of the polar sampling that builds the grid (rad).', 1e-4, 0.5),
+    Param('markers.outlines', True,
+          'Draw the outline of every grid cell on rfid/markers (else only nominal points).'),
+    Param(FUSION + 'cell_size', 0.0,
+          'fused: cell size of the belief histogram (m); 0 for auto (radius / 90, at least '
+          '0.05 m).', 0.0, 10.0),
+    Param(FUSION + 'radius', 0.0,
+          "fused: radius of the belief histogram (m); 0 for auto (1.1 times the model's "
+          'maximum read range).', 0.0, 200.0),
+    Param(FUSION + 'drift_per_m', FusionConfig.drift_per_m,
+          'fused: odometry position drift stddev per metre driven.', 0.0, 10.0),
+    Param(FUSION + 'drift_per_rad', FusionConfig.drift_per_rad,
+          'fused: bearing drift stddev (rad) per rad turned, times the range.', 0.0, 10.0),
+    Param(FUSION + 'floor', FusionConfig.floor,
+          'fused: smallest probability of a belief cell relative to uniform.', 1e-9, 0.49),
+    Param(FUSION + 'reset_log_ratio', FusionConfig.reset_log_ratio,
+          'fused: a scan this much (nats) better explained by a fresh prior than by the '
+          'prediction resets the belief.', 1e-3, 1000.0),
 ) + SENSOR_PARAMS
+
+
+def fusion_params(values: Mapping[str, Any]) -> dict[str, Any]:
+    """FusionConfig keyword arguments from the node's ``fusion.*`` values (0 size = auto)."""
+    out = {k[len(FUSION):]: float(v) for k, v in values.items() if k.startswith(FUSION)}
+    for key in ('cell_size', 'radius'):
+        if out.get(key) == 0.0:
+            out[key] = None
+    return out
+
+
+def check_params(values: Mapping[str, Any]) -> str | None:
+    """Cross-field check: the sensor model, and a belief histogram of a workable size."""
+    reason = check_sensor(values)
+    if reason or values['method'] != 'fused':
+        return reason
+    try:
+        config = FusionConfig(**fusion_params(values))
+    except ValueError as err:
+        return f'fusion: {err}'
+    radius = config.radius or sensor_model_from(values).max_range * 1.1
+    cell = config.cell_size or max(0.05, radius / 90.0)
+    side = 2 * (math.ceil(radius / cell) + 1) + 1
+    if side * side > MAX_BELIEF_CELLS:
+        return (f'fusion: {side}^2 belief cells exceed {MAX_BELIEF_CELLS}: fusion.cell_size '
+                f'{cell} m is too fine for radius {radius} m')
+    return None
 
 
 def _seconds(stamp) -> float:
@@ -53,13 +107,18 @@ class LocalizerNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__('rfid_localizer', **kwargs)
-        self.params = Parameters(self, PARAMS, cross_check=check_sensor,
+        self.params = Parameters(self, PARAMS, cross_check=check_params,
                                  on_change=lambda _: self._configure())
         self.health = Health(self, 'localizer', 'rfid_localizer', status=self._status)
         self._odom = OdomHistory()
         self._waiting: list = []
         self._last_fused: tuple | None = None
         self._pub = self.create_publisher(TargetEstimate, 'rfid/estimate', 10)
+        # Both latched, each keeping its own last message: a viewer that joins late gets the
+        # grid and the latest estimate.
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self._cells_pub = self.create_publisher(MarkerArray, 'rfid/markers', latched)
+        self._estimate_markers_pub = self.create_publisher(MarkerArray, 'rfid/markers', latched)
         self.create_subscription(RfidRead, 'rfid/reads', self._on_read, 100)
         self.create_subscription(Odometry, 'odom', self._on_odom, 10)
         self._configure()
@@ -70,9 +129,12 @@ class LocalizerNode(Node):
         self.model = sensor_model_from(p.values)
         self.codebook = Codebook.generate(self.model, dr=p['grid_range_step'],
                                           dbearing=p['grid_bearing_step'])
-        self.estimator = make_estimator(p['method'], self.model, self.codebook)
+        tuning = fusion_params(p.values) if p['method'] == 'fused' else {}
+        self.estimator = make_estimator(p['method'], self.model, self.codebook, **tuning)
         self._last_fused = None
         self.assembler = ScanAssembler(self.model.plan, p['scan_timeout'])
+        self._cells_pub.publish(cell_markers(self.codebook.cells, p['frame_id'],
+                                             p['markers.outlines']))
         self.get_logger().info(f'{p["method"]} estimator on a grid of '
                                f'{len(self.codebook.cells)} cells')
 
@@ -108,11 +170,12 @@ class LocalizerNode(Node):
                 self.health.problem('moving_scans', f'scan {scan.scan_id} dropped: the robot '
                                     'moved during it')
                 continue
-            if pose is None:
+            if pose is None and self.params['method'] == 'fused':
+                # Fusing with a pose from before the scan would put it in the wrong place.
                 latest = self._odom.latest_stamp
-                self.health.problem('odom_lag', f'no odometry up to scan {scan.scan_id}; '
-                                    f'newest is {"none" if latest is None else latest}')
-                pose = self._odom.pose_at(latest) if latest is not None else None
+                self.health.problem('odom_lag', f'scan {scan.scan_id} dropped: no odometry up '
+                                    f'to its end (newest {"none" if latest is None else latest})')
+                continue
             last = self._last_fused
             if (last is not None and pose is not None and not _moved(last[0], pose)
                     and np.array_equal(last[1], scan.code)):
@@ -178,6 +241,8 @@ class LocalizerNode(Node):
         msg.method = self.params['method']
         self.health.count('estimates')
         self._pub.publish(msg)
+        self._estimate_markers_pub.publish(
+            estimate_markers(e, msg.header.frame_id, msg.header.stamp))
 
 
 def main(args: list[str] | None = None) -> int:

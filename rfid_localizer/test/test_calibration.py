@@ -119,3 +119,115 @@ def test_main_writes_params_and_codebook(tmp_path, capsys):
     assert len(extras) <= 4 and sum(c.frequency for c in extras) < 0.02
     assert main([str(tmp_path / 'missing.csv'), '--out', str(out)]) == 2
     assert 'error' in capsys.readouterr().err
+
+
+TAG = (2.0, 1.0)  # world position of the tag in the bag tests (m)
+
+
+def write_bag(path, model, n, seed, storage='mcap', moving=(), corrupt=()):
+    """A bag of simulated scans: per scan a ground-truth pose, 12 reads, the pose again.
+
+    Scans listed in ``moving`` get a different pose halfway through; in ``corrupt`` one extra
+    read with a NaN angle. Returns the recordings the bag should give.
+    """
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from rfid_localizer.calibration import bag_typestore, POSE_STAMPED, RFID_READ
+
+    store = bag_typestore()
+    types = store.types
+    rng = np.random.default_rng(seed)
+    plan = model.plan
+    order = plan.read_order()
+    plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
+    xs, ys, codes = [], [], []
+
+    def header(t):
+        sec = int(t)
+        stamp = types['builtin_interfaces/msg/Time'](sec=sec, nanosec=int(round((t - sec) * 1e9)))
+        return types['std_msgs/msg/Header'](stamp=stamp, frame_id='base_link')
+
+    def pose(t, x, y, yaw):
+        msg = types[POSE_STAMPED](
+            header=header(t),
+            pose=types['geometry_msgs/msg/Pose'](
+                position=types['geometry_msgs/msg/Point'](x=x, y=y, z=0.0),
+                orientation=types['geometry_msgs/msg/Quaternion'](
+                    x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))))
+        return store.serialize_cdr(msg, POSE_STAMPED)
+
+    def read(t, scan_id, k, found, angle=None):
+        i, j = order[k]
+        msg = types[RFID_READ](
+            header=header(t), scan_id=scan_id, index=k, count=plan.n_reads,
+            intensity_db=plan.intensities_db[i],
+            angle=plan.angles[j] if angle is None else angle, status=0, found=bool(found),
+            epc='E2' if found else '', rssi=math.nan, error='')
+        return store.serialize_cdr(msg, RFID_READ)
+
+    with Writer(path, version=9, storage_plugin=plugin) as w:
+        reads = w.add_connection('/rfid/reads', RFID_READ, typestore=store)
+        poses = w.add_connection('/ground_truth/pose', POSE_STAMPED, typestore=store)
+        t = 1.0
+        for s in range(n):
+            r = math.sqrt(rng.uniform(0.0, 4.5 ** 2))
+            b, yaw = rng.uniform(-math.pi, math.pi, 2)
+            # the robot where the tag is at (r, b) in its frame
+            rx = TAG[0] - r * math.cos(b + yaw)
+            ry = TAG[1] - r * math.sin(b + yaw)
+            code = model.sample(np.array([r * math.cos(b)]), np.array([r * math.sin(b)]),
+                                rng)[0]
+            w.write(poses, int(t * 1e9), pose(t, rx, ry, yaw))
+            for k, (i, j) in enumerate(order):
+                t += 0.01
+                w.write(reads, int(t * 1e9), read(t, s + 1, k, code[i, j]))
+                if s in corrupt and k == 3:
+                    w.write(reads, int(t * 1e9), read(t, s + 1, k + 1, True, angle=math.nan))
+                if s in moving and k == 6:
+                    rx += 0.2
+                    w.write(poses, int(t * 1e9), pose(t + 0.005, rx, ry, yaw))
+            t += 0.01
+            w.write(poses, int(t * 1e9), pose(t, rx, ry, yaw))
+            if s not in moving:
+                xs.append(r * math.cos(b))
+                ys.append(r * math.sin(b))
+                codes.append(code)
+            t += 1.0
+    return Recordings(np.array(xs), np.array(ys), np.array(codes, dtype=bool))
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_bag_gives_the_recorded_scans(tmp_path, storage):
+    from rfid_localizer.calibration import read_bag_recordings
+
+    truth = RangeTableModel(ranges=TRUE_RANGES, p_miss=0.05, p_false=0.02)
+    expected = write_bag(tmp_path / 'bag', truth, 30, 8, storage, moving={4}, corrupt={7})
+    rec, skipped = read_bag_recordings(tmp_path / 'bag', TAG, truth.plan)
+    assert skipped['moved'] == 1 and skipped['dropped.non_finite'] == 1
+    np.testing.assert_array_equal(rec.codes, expected.codes)
+    np.testing.assert_allclose(rec.x, expected.x, atol=1e-6)
+    np.testing.assert_allclose(rec.y, expected.y, atol=1e-6)
+
+
+def test_bag_with_wrong_topics_is_refused(tmp_path):
+    from rfid_localizer.calibration import read_bag_recordings
+
+    write_bag(tmp_path / 'bag', RangeTableModel(), 2, 9)
+    with pytest.raises(ValueError, match='needs'):
+        read_bag_recordings(tmp_path / 'bag', TAG, pose_topic='odom')
+    with pytest.raises(ValueError):
+        read_bag_recordings(tmp_path / 'missing', TAG)
+
+
+def test_main_fits_ranges_from_a_bag(tmp_path, capsys):
+    truth = RangeTableModel(ranges=TRUE_RANGES, p_miss=0.05, p_false=0.02)
+    write_bag(tmp_path / 'bag', truth, 3000, 10)
+    out, csv_path = tmp_path / 'p.yaml', tmp_path / 'rec.csv'
+    assert main([str(tmp_path / 'bag'), '--out', str(out)]) == 2  # no --tag
+    assert '--tag' in capsys.readouterr().err
+    rc = main([str(tmp_path / 'bag'), '--out', str(out), '--tag', str(TAG[0]), str(TAG[1]),
+               '--save-csv', str(csv_path)])
+    assert rc == 0
+    fitted = model_from_params(load_params_yaml(out))
+    np.testing.assert_allclose(fitted.ranges, TRUE_RANGES, atol=0.05)
+    assert read_recordings(csv_path).codes.shape == (3000, 4, 3)

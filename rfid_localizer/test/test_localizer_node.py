@@ -1,0 +1,272 @@
+"""LocalizerNode in process: reads in, estimates and markers out, bad input refused.
+
+Nodes run on a SingleThreadedExecutor with a private Context, each test in a namespace of its
+own; every wait is a bounded spin until a condition holds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+import math
+import os
+import time
+
+from nav_msgs.msg import Odometry
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.time import Time
+from visualization_msgs.msg import Marker, MarkerArray
+
+from rfid_interfaces.msg import RfidRead, TargetEstimate
+from rfid_localizer.localizer_node import LocalizerNode
+from rfid_localizer.markers import CELLS_NS, ESTIMATE_NS
+
+TAG = (1.5, 0.3)  # the tag in the base frame (m): in the second ring, ahead
+
+
+@pytest.fixture
+def ctx() -> Iterator[object]:
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        yield context
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+class Rig:
+    """A localizer, a test node that feeds it and listens to it, and their executor."""
+
+    _count = 0
+
+    def __init__(self, ctx, **overrides) -> None:
+        Rig._count += 1
+        ns = f'/t_localizer_{os.getpid()}_{Rig._count}'
+        self.node = LocalizerNode(namespace=ns, context=ctx, parameter_overrides=[
+            Parameter(k, value=v) for k, v in overrides.items()])
+        self.peer = Node('localizer_peer', namespace=ns, context=ctx)
+        self.reads = self.peer.create_publisher(RfidRead, 'rfid/reads', 100)
+        self.odom = self.peer.create_publisher(Odometry, 'odom', 10)
+        self.estimates: list[TargetEstimate] = []
+        self.markers: list[MarkerArray] = []
+        self.peer.create_subscription(TargetEstimate, 'rfid/estimate',
+                                      self.estimates.append, 10)
+        latched = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.peer.create_subscription(MarkerArray, 'rfid/markers', self.markers.append,
+                                      latched)
+        self.executor = SingleThreadedExecutor(context=ctx)
+        self.executor.add_node(self.node)
+        self.executor.add_node(self.peer)
+        self.t0 = self.node.get_clock().now().nanoseconds * 1e-9
+        self.next_scan = 1
+
+    def spin_until(self, condition: Callable[[], bool], timeout: float = 10.0) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if condition():
+                return True
+            self.executor.spin_once(timeout_sec=0.02)
+        return condition()
+
+    def code(self) -> np.ndarray:
+        return self.node.model.p_found(np.array([TAG[0]]), np.array([TAG[1]]))[0] > 0.5
+
+    def read(self, scan_id: int, index: int, t: float, found: bool | None = None,
+             **fields) -> RfidRead:
+        """The read ``index`` of a scan of the tag at TAG, stamped t s after the start."""
+        plan = self.node.model.plan
+        i, j = plan.read_order()[index % plan.n_reads]
+        msg = RfidRead(scan_id=scan_id, index=index, count=plan.n_reads,
+                       intensity_db=plan.intensities_db[i], angle=plan.angles[j],
+                       status=RfidRead.STATUS_OK, rssi=math.nan)
+        msg.found = bool(self.code()[i, j]) if found is None else found
+        msg.header.stamp = Time(nanoseconds=int((self.t0 + t) * 1e9)).to_msg()
+        msg.header.frame_id = 'base_link'
+        for k, v in fields.items():
+            setattr(msg, k, v)
+        return msg
+
+    def scan(self, t: float) -> list[RfidRead]:
+        scan_id, self.next_scan = self.next_scan, self.next_scan + 1
+        return [self.read(scan_id, k, t + 0.01 * k) for k in range(self.node.model.plan.n_reads)]
+
+    def publish_odom(self, t: float) -> None:
+        msg = Odometry()
+        msg.header.stamp = Time(nanoseconds=int((self.t0 + t) * 1e9)).to_msg()
+        msg.pose.pose.orientation.w = 1.0
+        self.odom.publish(msg)
+
+    def feed(self, reads: list[RfidRead], odom_after: float | None = None) -> None:
+        for msg in reads:
+            self.reads.publish(msg)
+        if odom_after is not None:
+            self.publish_odom(odom_after)
+
+    def dropped(self) -> int:
+        return sum(self.node.assembler.dropped.values())
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.peer.destroy_node()
+
+
+@pytest.fixture
+def make_rig(ctx) -> Iterator[Callable[..., Rig]]:
+    rigs: list[Rig] = []
+
+    def make(**overrides) -> Rig:
+        rig = Rig(ctx, **overrides)
+        rigs.append(rig)
+        return rig
+    yield make
+    for rig in rigs:
+        rig.close()
+
+
+def _markers(arrays: list[MarkerArray], ns: str) -> list[Marker]:
+    return [m for a in arrays for m in a.markers if m.ns == ns]
+
+
+@pytest.mark.parametrize('method', ['grid', 'fused'])
+def test_a_complete_scan_gives_one_estimate_of_its_cell(make_rig, method):
+    rig = make_rig(method=method)
+    rig.publish_odom(-1.0)
+    rig.feed(rig.scan(0.0), odom_after=1.0)
+    assert rig.spin_until(lambda: rig.estimates)
+    e, = rig.estimates
+    expected = rig.node.codebook.cell_for_code(rig.code())
+    assert e.found and e.scan_id == 1 and e.method == method
+    assert e.cell == expected.index and e.exact
+    assert list(e.code) == list(rig.node.model.plan.flatten(rig.code()))
+    if method == 'grid':
+        assert e.range == pytest.approx(expected.range, abs=1e-6)
+        assert e.position.x == pytest.approx(expected.x, abs=1e-6)
+    assert math.hypot(e.position.x - TAG[0], e.position.y - TAG[1]) < 1.0
+
+
+def test_malformed_reads_are_dropped_and_counted(make_rig):
+    rig = make_rig(method='grid')
+    rig.publish_odom(-1.0)
+    good = rig.scan(0.0)
+    first = good[0]
+    bad = [
+        rig.read(1, 1, 0.2, angle=math.nan),
+        rig.read(1, 2, 0.2, intensity_db=4.5),
+        rig.read(1, 0, 0.2, found=not first.found),  # duplicate of read 0, flipped
+        rig.read(1, 12, 0.2),
+        rig.read(99, 3, -0.5),  # another scan, older than this one
+    ]
+    rig.feed(good[:-1] + bad)
+    assert rig.spin_until(lambda: rig.dropped() == len(bad))
+    a = rig.node.assembler
+    assert {k: v for k, v in a.dropped.items() if v} == {
+        'non_finite': 1, 'unknown_intensity': 1, 'duplicate': 1, 'index_out_of_range': 1,
+        'late_or_mixed_scan': 1}
+    assert rig.node.health.counters['dropped_reads'] == len(bad)
+    assert rig.estimates == []
+    # the scan survives them: its last read completes it with the code it had
+    rig.feed(good[-1:], odom_after=1.0)
+    assert rig.spin_until(lambda: rig.estimates)
+    e, = rig.estimates
+    assert e.scan_id == 1
+    assert list(e.code) == list(rig.node.model.plan.flatten(rig.code()))
+
+
+def test_unknown_status_is_dropped(make_rig):
+    rig = make_rig(method='grid')
+    rig.feed([rig.read(1, 0, 0.0, status=7)])
+    assert rig.spin_until(lambda: rig.node.health.counters['dropped.bad_status'] == 1)
+    assert rig.node.assembler.open_scan is None
+
+
+def test_a_failed_read_gives_no_estimate(make_rig):
+    rig = make_rig(method='grid')
+    rig.publish_odom(-1.0)
+    reads = rig.scan(0.0)
+    reads[5].status = RfidRead.STATUS_FAILED
+    reads[5].found = False
+    reads[5].error = 'timeout'
+    rig.feed(reads, odom_after=1.0)
+    assert rig.spin_until(lambda: rig.node.assembler.incomplete['failed_reads'] == 1)
+    assert rig.estimates == []
+    rig.feed(rig.scan(2.0), odom_after=3.0)
+    assert rig.spin_until(lambda: rig.estimates)
+    assert [e.scan_id for e in rig.estimates] == [2]
+
+
+def test_markers_show_the_cells_latched_and_each_estimate(make_rig):
+    rig = make_rig(method='grid')
+    n_cells = len(rig.node.codebook.cells)
+    assert rig.spin_until(lambda: _markers(rig.markers, CELLS_NS))
+    points = [m for m in _markers(rig.markers, CELLS_NS) if m.type == Marker.SPHERE_LIST]
+    assert len(points) == 1 and len(points[0].points) == n_cells
+    assert points[0].header.frame_id == 'base_link'
+    lines = [m for m in _markers(rig.markers, CELLS_NS) if m.type == Marker.LINE_LIST]
+    assert len(lines) == 1 and len(lines[0].points) % 2 == 0 and lines[0].points
+
+    rig.publish_odom(-1.0)
+    rig.feed(rig.scan(0.0), odom_after=1.0)
+    assert rig.spin_until(lambda: rig.estimates and _markers(rig.markers, ESTIMATE_NS))
+    e = rig.estimates[0]
+    ellipse, = [m for m in _markers(rig.markers, ESTIMATE_NS) if m.type == Marker.CYLINDER]
+    assert ellipse.action == Marker.ADD
+    assert ellipse.pose.position.x == pytest.approx(e.position.x)
+    assert ellipse.pose.position.y == pytest.approx(e.position.y)
+    assert ellipse.scale.x == pytest.approx(max(2.0 * e.range_stddev, 0.02), rel=1e-6)
+    assert ellipse.header.stamp == e.header.stamp
+
+    # a late viewer still gets the grid and the last estimate
+    late: list[MarkerArray] = []
+    latched = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    rig.peer.create_subscription(MarkerArray, 'rfid/markers', late.append, latched)
+    assert rig.spin_until(lambda: _markers(late, CELLS_NS) and _markers(late, ESTIMATE_NS))
+
+    # a reconfiguration publishes the grid again; without outlines, they are deleted
+    before = len(rig.markers)
+    assert rig.node.set_parameters([Parameter('markers.outlines', value=False)])[0].successful
+    assert rig.spin_until(lambda: len(rig.markers) > before)
+    again = _markers(rig.markers[before:], CELLS_NS)
+    assert [(m.id, m.action) for m in again] == [(0, Marker.ADD), (1, Marker.DELETE)]
+
+
+def test_not_found_deletes_the_estimate_marker(make_rig):
+    rig = make_rig(method='grid')
+    rig.publish_odom(-1.0)
+    reads = rig.scan(0.0)
+    for r in reads:
+        r.found = False
+    rig.feed(reads, odom_after=1.0)
+    assert rig.spin_until(lambda: rig.estimates and _markers(rig.markers, ESTIMATE_NS))
+    assert not rig.estimates[0].found
+    assert {m.action for m in _markers(rig.markers, ESTIMATE_NS)} == {Marker.DELETE}
+
+
+def test_fusion_parameters_reach_the_estimator(make_rig):
+    rig = make_rig(**{'fusion.drift_per_m': 0.2, 'fusion.cell_size': 0.1})
+    config = rig.node.estimator.belief.config
+    assert config.drift_per_m == 0.2 and config.cell_size == 0.1 and config.radius is None
+    assert rig.node.set_parameters([Parameter('fusion.reset_log_ratio', value=3.0)])[0] \
+        .successful
+    assert rig.node.estimator.belief.config.reset_log_ratio == 3.0
+
+
+@pytest.mark.parametrize('name, value, reason', [
+    ('fusion.drift_per_m', -0.1, 'out of range'),
+    ('fusion.reset_log_ratio', math.nan, 'out of range'),
+    ('fusion.cell_size', 0.001, 'too fine'),
+    ('method', 'magic', 'one of'),
+    ('sensor.ranges', [4.0, 3.0, 2.0, 1.0], 'sensor'),
+])
+def test_bad_parameters_are_refused_with_a_reason(make_rig, name, value, reason):
+    rig = make_rig()
+    estimator = rig.node.estimator
+    result, = rig.node.set_parameters([Parameter(name, value=value)])
+    assert not result.successful
+    assert reason in result.reason
+    assert rig.node.estimator is estimator
