@@ -21,6 +21,8 @@ rfid_reader:
     pointing: none
     pan_tolerance: 0.02
     pan_timeout: 5.0
+    base_turn_duration: 5.0
+    base_scan_pause: 2.0
     sensor.model: range_table
     sensor.intensities_db: [3.0, 6.0, 9.0, 12.0]
     sensor.angles: [-0.7853981633974483, 0.0, 0.7853981633974483]

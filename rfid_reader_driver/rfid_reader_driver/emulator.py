@@ -273,13 +273,16 @@ class M100Emulator:
             raise EmulatorError(f'cannot maintain link {self.path}: {exc}') from exc
 
     def _close_pty(self) -> None:
-        for fd in (self._master, self._slave):
+        # Not connected from before the device vanishes: a client that sees the pty close
+        # must never find the emulator still connected.
+        fds = (self._master, self._slave)
+        self._master = self._slave = None
+        for fd in fds:
             if fd is not None:
                 try:
                     os.close(fd)
                 except OSError:
                     pass
-        self._master = self._slave = None
         self._pty_name = ''
         self._outbox.clear()
         self._multi_poll_rounds = 0

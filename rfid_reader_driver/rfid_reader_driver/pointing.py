@@ -1,13 +1,21 @@
-"""Antenna pointing, ROS-free: command a pan angle and wait until the antenna reports it.
+"""Antenna pointing, ROS-free: aim the antenna at each scan angle and say when it is there.
 
-Before the first read at each angle the reader node calls :meth:`PanPointer.command` and
-publishes the angle; :meth:`PanPointer.check` then says whether the read may go ahead.
-Only a state received after the command counts: a stale report from before it says nothing
-about whether the antenna obeyed.
+:class:`PanPointer` (``pointing: pan``): before the first read at each angle the reader node
+calls :meth:`PanPointer.command` and publishes the angle; :meth:`PanPointer.check` then says
+whether the read may go ahead. Only a state received after the command counts: a stale report
+from before it says nothing about whether the antenna obeyed.
+
+:class:`BasePointer` (``pointing: base``): the antenna is fixed on the robot, so the robot
+itself turns in place to each scan angle (heading-only MOVE commands) and turns back to the
+heading it had when the scan began. Odometry confirms every turn. The reads keep the angle of
+the *original* base frame, so a scan pointed this way means what a pan scan means.
+
+:class:`ScanRate` counts completed scans over the last minute of a clock.
 """
 
 from __future__ import annotations
 
+from collections import deque
 import enum
 import math
 
@@ -90,3 +98,145 @@ class PanPointer:
         self._target = None
         self._reached = False
         self._fresh = None
+
+
+def _finite_angle(value: object, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not math.isfinite(value):
+        raise ValueError(f'{name} must be a finite number, got {value!r}')
+    return float(value)
+
+
+class BasePointer:
+    """Turns the robot to each scan angle and back, confirmed by odometry (rad, s).
+
+    The node feeds every odometry sample to :meth:`on_odom`. At the start of a scan
+    :meth:`begin` takes the current heading as the scan's origin; :meth:`command` gives the
+    in-place turn (relative, within [-pi, pi]) that brings the robot to ``origin + angle``,
+    or None when it is already there; :meth:`finish` gives the turn back to the origin.
+    :meth:`check` says READY once odometry received after the command puts the yaw within
+    ``tolerance`` of the wanted one with the robot still, TIMED_OUT after ``timeout``.
+    Once an angle is reached, :meth:`disturbed` tells whether the robot has since moved.
+    """
+
+    def __init__(self, tolerance: float, timeout: float) -> None:
+        self.tolerance = _positive(tolerance, 'tolerance')
+        self.timeout = _positive(timeout, 'timeout')
+        self.yaw: float | None = None
+        self.still = False
+        self._origin: float | None = None
+        self._wanted: float | None = None
+        self._commanded_at = 0.0
+        self._reached = False
+        self._fresh = False
+        self.returning = False
+
+    @property
+    def origin(self) -> float | None:
+        """The heading the scan began at (odometry yaw), None outside a scan."""
+        return self._origin
+
+    @property
+    def target(self) -> float | None:
+        """The yaw wanted now (odometry frame), None when no turn is pending."""
+        return self._wanted
+
+    def on_odom(self, yaw: float, still: bool) -> bool:
+        """Take an odometry sample; False (and ignored) when the yaw is not finite."""
+        if isinstance(yaw, bool) or not isinstance(yaw, (int, float)) or not math.isfinite(yaw):
+            return False
+        self.yaw = float(yaw)
+        self.still = bool(still)
+        if self._wanted is not None:
+            self._fresh = True
+        return True
+
+    def begin(self) -> bool:
+        """Start a scan at the current heading; False while no odometry has been seen."""
+        if self.yaw is None:
+            return False
+        self._origin = self.yaw
+        self._wanted = None
+        self._reached = False
+        self.returning = False
+        return True
+
+    def _turn_to(self, wanted: float, now: float) -> float | None:
+        self._wanted = wanted
+        self._commanded_at = now
+        self._reached = False
+        turn = math.remainder(wanted - self.yaw, math.tau)
+        # Already there: the odometry at hand confirms it, no motion is needed.
+        self._fresh = abs(turn) <= self.tolerance
+        return None if self._fresh else turn
+
+    def command(self, angle: float, now: float) -> float | None:
+        """The turn that points the antenna at ``angle`` of the scan's origin frame."""
+        angle = _finite_angle(angle, 'angle')
+        if self._origin is None or self.yaw is None:
+            raise RuntimeError('command() before begin()')
+        self.returning = False
+        return self._turn_to(math.remainder(self._origin + angle, math.tau), now)
+
+    def finish(self, now: float) -> float | None:
+        """The turn back to the scan's origin heading (the end of the scan)."""
+        if self._origin is None or self.yaw is None:
+            raise RuntimeError('finish() before begin()')
+        self.returning = True
+        return self._turn_to(self._origin, now)
+
+    def check(self, now: float) -> PointStatus:
+        """Whether the robot stands still at the wanted yaw at time ``now`` (s)."""
+        if self._wanted is None:
+            raise RuntimeError('check() before command()')
+        if self._reached:
+            return PointStatus.READY
+        if self._fresh and self.still and self.yaw is not None \
+                and _angle_error(self.yaw, self._wanted) <= self.tolerance:
+            self._reached = True
+            return PointStatus.READY
+        if now - self._commanded_at >= self.timeout:
+            return PointStatus.TIMED_OUT
+        return PointStatus.WAIT
+
+    def disturbed(self) -> bool:
+        """True when the robot moved or drifted off a reached angle (reads would be wrong)."""
+        if not self._reached or self._wanted is None or self.yaw is None:
+            return False
+        return not self.still or _angle_error(self.yaw, self._wanted) > self.tolerance
+
+    def turned_away(self) -> bool:
+        """True when the robot is (or may be) off the scan's origin heading."""
+        if self._origin is None:
+            return False
+        return self.yaw is None or _angle_error(self.yaw, self._origin) > self.tolerance
+
+    def reset(self) -> None:
+        """Forget the scan (it ended or broke); the next scan begins afresh."""
+        self._origin = None
+        self._wanted = None
+        self._reached = False
+        self._fresh = False
+        self.returning = False
+
+
+class ScanRate:
+    """Completed scans within the last ``window`` seconds of a clock, per minute."""
+
+    def __init__(self, window: float = 60.0) -> None:
+        self.window = _positive(window, 'window')
+        self._times: deque[float] = deque()
+
+    def add(self, now: float) -> None:
+        """A scan completed at ``now`` (s)."""
+        if self._times and now < self._times[-1]:
+            self._times.clear()  # the clock went back (a simulation restarted)
+        self._times.append(now)
+
+    def per_minute(self, now: float) -> float:
+        """Scans per minute over the window ending at ``now``."""
+        if self._times and now < self._times[-1]:
+            self._times.clear()
+        while self._times and self._times[0] <= now - self.window:
+            self._times.popleft()
+        return len(self._times) * 60.0 / self.window

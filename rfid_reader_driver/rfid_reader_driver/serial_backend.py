@@ -169,6 +169,8 @@ class SerialBackend:
         self._backoff = self._backoff_initial
         self._next_connect = -math.inf
         self._last_error = ''
+        # Why the device is not connected: the root cause, never a read's message about it.
+        self._cause = ''
         self._counters: dict[str, int] = {
             'reads': 0, 'reads_found': 0, 'reads_failed': 0, 'timeouts': 0,
             'refused_power': 0, 'clamped_power': 0, 'reader_errors': 0, 'reconnects': 0,
@@ -250,6 +252,7 @@ class SerialBackend:
 
     def _schedule_reconnect(self, reason: str) -> None:
         self._last_error = reason
+        self._cause = reason
         self._next_connect = self._clock() + self._backoff
         self._backoff = min(self._backoff * 2.0, self._backoff_max)
 
@@ -309,9 +312,9 @@ class SerialBackend:
             wait = self._next_connect - self._clock()
             if wait > 0:
                 return ReadResult.failed(
-                    f'not connected ({self._last_error}); next attempt in {wait:.2f} s')
+                    f'not connected ({self._cause}); next attempt in {wait:.2f} s')
             if not self._try_connect():
-                return ReadResult.failed(f'not connected: {self._last_error}')
+                return ReadResult.failed(f'not connected: {self._cause}')
         if not self._hardware:
             self._query_version()
         budget = self._retries

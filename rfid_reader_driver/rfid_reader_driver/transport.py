@@ -58,7 +58,7 @@ class SerialTransport:
         *,
         poll_interval: float = 0.005,
         write_timeout: float = 0.5,
-        idle_gap: float = 0.02,
+        idle_gap: float = 0.1,
         serial_factory: Callable[..., Any] = serial.serial_for_url,
     ) -> None:
         if not isinstance(port, str) or not port.strip():
@@ -70,7 +70,9 @@ class SerialTransport:
         self.poll_interval = _positive(poll_interval, 'poll_interval')
         self.write_timeout = _positive(write_timeout, 'write_timeout')
         # A reader sends a frame in one burst; a partial frame followed by this much silence
-        # will never be completed.
+        # will never be completed. The gap must exceed a USB adapter's latency timer (16 ms on
+        # FTDI) plus scheduling delays on a loaded host, or a frame split across two USB
+        # transfers is flushed as truncated.
         self.idle_gap = _positive(idle_gap, 'idle_gap')
         self._factory = serial_factory
         self._serial: Any = None

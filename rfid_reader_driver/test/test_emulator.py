@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -168,7 +169,9 @@ def test_disconnect_after_answers_then_vanishes(emulator, client):
     assert client.ask(m100.encode_get_power()).done
     with pytest.raises(TransportError):
         client.ask(m100.encode_get_power(), timeout=0.2)
-        for _ in range(100):  # bounded wait for the emulator thread to close the pty
+        # Bounded wait for the emulator thread to close the pty (generous: a loaded host).
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline:
             client.ask(None, lambda e: False, timeout=0.01)
     assert not emulator.connected and emulator.stats['commands'] == 2
 

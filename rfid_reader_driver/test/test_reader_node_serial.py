@@ -1,4 +1,5 @@
-"""ReaderNode with the serial backend against the pty emulator, and antenna pointing (pan).
+"""ReaderNode with the serial backend against the pty emulator, antenna pointing (pan, and
+base: a fake base in the test answers cmd_motion with odometry) and the diagnostics.
 
 Nodes run on a SingleThreadedExecutor with a private Context; every wait is a bounded spin
 until a condition holds.
@@ -12,6 +13,8 @@ import math
 import os
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -19,7 +22,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
 
-from rfid_interfaces.msg import RfidRead
+from rfid_core.ros.params import ParameterError
+from rfid_interfaces.msg import MotionCommand, RfidRead
 from rfid_reader_driver.emulator import M100Emulator, static_tags, StaticTag
 from rfid_reader_driver.reader_node import ReaderNode
 
@@ -94,7 +98,7 @@ class Rig:
 
     def __init__(self, ctx, port: str, **overrides) -> None:
         values = {'backend': 'serial', 'serial.port': port, 'scan_when_still': False,
-                  'read_period': 0.02, 'serial.timeout': 0.15, 'target_epc': TARGET,
+                  'read_period': 0.02, 'serial.timeout': 0.5, 'target_epc': TARGET,
                   'serial.power_offset_dbm': OFFSET_DBM, **overrides}
         # A namespace of its own: other nodes in the ROS domain must not reach this rig.
         Rig._count += 1
@@ -257,3 +261,134 @@ def test_pan_timeout_fails_the_rest_of_the_scan(make_rig, emulator, ctx, answer)
     assert rig.reader.health.counters['pan_timeouts'] >= 1
     # Every scan starts by pointing at its first angle and never gets further.
     assert set(antenna.commands) == {ANGLES[0]}
+
+
+ORIGIN = 0.3
+TURN_DURATION = 2.5
+
+
+class FakeBase:
+    """A base that turns at once on a MOVE (when ``obey``) and reports odometry."""
+
+    def __init__(self, node: Node, yaw: float, obey: bool = True) -> None:
+        self.node = node
+        self.yaw = yaw
+        self.obey = obey
+        self.commands: list[MotionCommand] = []
+        self.reads_at_command: list[int] = []
+        self.reads: list[RfidRead] = []
+        self._odom = node.create_publisher(Odometry, 'odom', 10)
+        self._cmd = node.create_publisher(MotionCommand, 'cmd_motion', 10)
+        node.create_subscription(MotionCommand, 'cmd_motion', self._on_command, 10)
+        node.create_subscription(RfidRead, 'rfid/reads', self.reads.append, 100)
+        self.publish()
+
+    def _on_command(self, msg: MotionCommand) -> None:
+        self.commands.append(msg)
+        self.reads_at_command.append(len(self.reads))
+        if self.obey and msg.mode == MotionCommand.MOVE and msg.distance == 0.0:
+            self.yaw = math.remainder(self.yaw + msg.heading, math.tau)
+        self.publish()
+
+    def publish(self, moving: bool = False) -> None:
+        odom = Odometry()
+        odom.header.stamp = self.node.get_clock().now().to_msg()
+        odom.pose.pose.orientation.z = math.sin(self.yaw / 2.0)
+        odom.pose.pose.orientation.w = math.cos(self.yaw / 2.0)
+        odom.twist.twist.angular.z = 0.5 if moving else 0.0
+        self._odom.publish(odom)
+
+    def command_as_planner(self) -> None:
+        cmd = MotionCommand()
+        cmd.header.stamp = self.node.get_clock().now().to_msg()
+        cmd.mode = MotionCommand.MOVE
+        cmd.heading, cmd.distance, cmd.duration = 0.1, 0.5, 10.0
+        self._cmd.publish(cmd)
+
+
+def base_rig(make_rig, emulator, ctx, obey: bool = True, **overrides) -> tuple[Rig, FakeBase]:
+    values = {'pointing': 'base', 'scan_when_still': True, 'pan_timeout': 1.0,
+              'base_turn_duration': TURN_DURATION, 'base_scan_pause': 0.0, **overrides}
+    rig = make_rig(emulator.path, **values)
+    node = Node('fake_base', namespace=rig.namespace, context=ctx)
+    rig.add(node)
+    return rig, FakeBase(node, ORIGIN, obey)
+
+
+def test_base_turns_to_each_angle_and_back_then_publishes_the_last_read(
+        make_rig, emulator, ctx):
+    rig, base = base_rig(make_rig, emulator, ctx)
+    col = rig.collector
+    assert rig.spin_until(lambda: len(col.complete()) >= 1), 'no complete scan'
+    scan = col.complete()[0]
+    assert_good_scan(scan)  # the angles are the scan's, in the original base frame
+    turns = base.commands[:4]
+    assert [c.heading for c in turns] == pytest.approx([-math.pi / 4, math.pi / 4,
+                                                        math.pi / 4, -math.pi / 4])
+    assert all(c.mode == MotionCommand.MOVE and c.distance == 0.0
+               and c.duration == TURN_DURATION for c in turns)
+    # The robot is back at its heading before the scan's last read comes out.
+    assert base.reads_at_command[3] == 11
+    assert base.yaw == pytest.approx(ORIGIN)
+    # The reads of each angle were made with the robot at origin + angle.
+    assert [base.reads_at_command[i] for i in range(3)] == [0, 4, 8]
+    assert rig.reader.health.counters['base_turns'] >= 4
+
+
+def test_base_timeout_fails_the_rest_of_the_scan(make_rig, emulator, ctx):
+    rig, base = base_rig(make_rig, emulator, ctx, obey=False, pan_timeout=0.3)
+    col = rig.collector
+    assert rig.spin_until(lambda: len(col.complete()) >= 1)
+    scan = col.complete()[0]
+    assert all(r.status == RfidRead.STATUS_FAILED and not r.found for r in scan)
+    assert all('robot did not reach' in r.error for r in scan)
+    assert rig.reader.health.counters['base_timeouts'] >= 1
+
+
+def test_a_planner_command_aborts_the_scan_without_turning_back(make_rig, emulator, ctx):
+    rig, base = base_rig(make_rig, emulator, ctx)
+    col = rig.collector
+    assert rig.spin_until(lambda: len(col.reads) >= 5)
+    scan_id = col.reads[0].scan_id
+    sent = len(base.commands)
+    base.command_as_planner()
+    assert rig.spin_until(lambda: len(col.scans[scan_id]) == 12)
+    assert col.scans[scan_id][11].status == RfidRead.STATUS_FAILED
+    assert 'another node' in col.scans[scan_id][11].error
+    assert rig.reader.health.counters['aborted_scans'] >= 1
+    # No turn back, and no new scan before the planner's window is over.
+    n_reads = len(col.reads)
+    assert not rig.spin_until(lambda: len(col.reads) > n_reads, 0.5)
+    assert len(base.commands) == sent + 1
+
+
+def test_moving_robot_aborts_a_scan_between_turns(make_rig, emulator, ctx):
+    rig, base = base_rig(make_rig, emulator, ctx)
+    col = rig.collector
+    assert rig.spin_until(lambda: len(col.reads) >= 2)
+    scan_id = col.reads[0].scan_id
+    base.publish(moving=True)
+    assert rig.spin_until(lambda: len(col.scans[scan_id]) == 12)
+    failed = [r for r in col.scans[scan_id].values() if r.status == RfidRead.STATUS_FAILED]
+    assert failed and all('moved' in r.error for r in failed)
+
+
+def test_base_pointing_needs_scan_when_still(make_rig, emulator):
+    with pytest.raises(ParameterError):
+        make_rig(emulator.path, pointing='base', scan_when_still=False)
+
+
+def test_diagnostics_carry_the_power_limits_and_the_scan_rate(make_rig, emulator, ctx):
+    rig = make_rig(emulator.path)
+    statuses = []
+    rig.listener.create_subscription(
+        DiagnosticArray, '/diagnostics',
+        lambda m: statuses.extend(s for s in m.status if rig.reader.get_name() in s.name), 10)
+    assert rig.spin_until(lambda: len(rig.collector.complete()) >= 2)
+    n = len(statuses)
+    assert rig.spin_until(lambda: len(statuses) > n, 5.0)
+    values = {kv.key: kv.value for kv in statuses[-1].values}
+    assert float(values['min_power_dbm']) == 0.0
+    assert float(values['max_power_dbm']) == 26.0
+    assert 11.0 <= float(values['power_dbm']) <= 20.0  # 8 dBm + 3..12 dB
+    assert float(values['scans_per_minute']) >= 2.0

@@ -290,6 +290,25 @@ def test_reconnect_failure_backs_off_again(make, emulator, clock):
     assert backend.read(6.0, 0.0).found
 
 
+def test_error_stays_bounded_over_an_outage(make, emulator, clock):
+    backend = make(backoff_initial=1.0, backoff_max=4.0)
+    emulator.disconnect()
+    first = backend.read(6.0, 0.0)
+    assert first.status == ReadStatus.FAILED
+    lengths = []
+    for _ in range(100):
+        clock.now += 0.3  # some reads wait out the backoff, some try to reopen
+        result = backend.read(6.0, 0.0)
+        assert result.status == ReadStatus.FAILED
+        lengths.append(len(result.error))
+        assert len(backend.health().last_error) <= 300
+    assert max(lengths) <= 300
+    # The reason is the root cause, said once: never a read's message about a read's message.
+    last = backend.health().last_error
+    assert last.count('not connected') <= 1 and last.count('next attempt') <= 1
+    assert backend.health().counters['connect_failures'] >= 5
+
+
 def test_closed_backend_fails_reads(make):
     backend = make()
     backend.close()

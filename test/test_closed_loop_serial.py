@@ -1,0 +1,171 @@
+"""The closed loop reaches the tag with the serial reader backend in place of the simulated one.
+
+One process: the simulated base, a reader node with ``backend: serial`` on the M100 pty
+emulator, the localizer, the planner and the monitor. The emulator answers inventories as the
+simulated sensor model says a tag at the target would, from the robot's true pose and the
+antenna angle of the read in progress (``pointing: pan``: this test is the pan unit, it
+answers every command with the commanded angle and remembers it).
+
+Serial exchanges take real wall time while the rest runs in simulated time: the real-time
+factor and the read period leave each read about 50 ms of wall time, several times what a
+read takes through the emulator at 115200 baud.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+
+from conftest import wait_while_spinning
+from nav_msgs.msg import Odometry
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+from std_msgs.msg import Float64
+from test_closed_loop import _check, _params
+
+from rfid_core.sensor_model import RangeTableModel
+from rfid_core.units import paper_xy_to_base
+from rfid_interfaces.msg import RfidRead
+from rfid_localizer.localizer_node import LocalizerNode
+from rfid_mpc_planner.planner_node import PlannerNode
+from rfid_reader_driver.emulator import M100Emulator
+from rfid_reader_driver.reader_node import ReaderNode
+from wmr_sim.approach_monitor import ApproachMonitor
+from wmr_sim.wmr_sim_node import WmrSimNode
+
+TARGET = paper_xy_to_base(150.0, 120.0)  # (1.2, -1.5) m
+EPC = 'E28011700000020ABCDEF001'
+OFFSET_DBM = 8.0
+RTF = 8.0
+READ_PERIOD = 0.4  # simulated s: 50 ms of wall time a read at RTF 8
+WALL_TIMEOUT = 120.0
+NAMESPACE = '/t_closed_loop_serial'
+
+
+class ModelTag:
+    """``tags_for`` of the emulator: the sensor model at the true pose and antenna angle."""
+
+    def __init__(self, sim: WmrSimNode, tag_xy: tuple[float, float]) -> None:
+        self.model = RangeTableModel()
+        self.sim = sim
+        self.tag_xy = tag_xy
+        self.angle: float | None = None  # set by the pan unit, read by the emulator thread
+        self.unknown = 0
+        self._lock = threading.Lock()
+
+    def point(self, angle: float) -> None:
+        with self._lock:
+            self.angle = angle
+
+    def _index(self, values, value: float) -> int | None:
+        return next((i for i, v in enumerate(values) if math.isclose(v, value, abs_tol=1e-6)),
+                    None)
+
+    def __call__(self, power_dbm: float) -> list[tuple[str, float]]:
+        with self._lock:
+            angle = self.angle
+        plan = self.model.plan
+        i = self._index(plan.intensities_db, power_dbm - OFFSET_DBM)
+        j = None if angle is None else self._index(plan.angles, angle)
+        if i is None or j is None:
+            self.unknown += 1
+            return []
+        x, y = self.sim.robot.true_pose.to_local(*self.tag_xy)
+        if self.model.p_found(x, y)[i, j] < 0.5:
+            return []
+        return [(EPC, -45.0 - 20.0 * math.log10(max(math.hypot(x, y), 0.05)))]
+
+
+class Observer(Node):
+    """The pan unit, and a record of the reads and of the base's motion."""
+
+    def __init__(self, context, tag: ModelTag) -> None:
+        super().__init__('observer', namespace=NAMESPACE, context=context)
+        self.tag = tag
+        self.commands: list[float] = []
+        self.reads: list[RfidRead] = []
+        self.motion: list[tuple[int, bool]] = []  # (odom stamp ns, moving)
+        self._state = self.create_publisher(Float64, 'rfid/antenna/state', 10)
+        self.create_subscription(Float64, 'rfid/antenna/command', self._on_command, 10)
+        self.create_subscription(RfidRead, 'rfid/reads', self.reads.append, 100)
+        self.create_subscription(Odometry, 'odom', self._on_odom, 50)
+
+    def _on_command(self, msg: Float64) -> None:
+        self.commands.append(msg.data)
+        self.tag.point(msg.data)
+        self._state.publish(Float64(data=msg.data))
+
+    def _on_odom(self, msg: Odometry) -> None:
+        t = msg.twist.twist
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self.motion.append((stamp, abs(t.linear.x) > 1e-9 or abs(t.angular.z) > 1e-9))
+
+    def complete_scans(self) -> list[list[RfidRead]]:
+        scans: dict[int, dict[int, RfidRead]] = {}
+        for r in self.reads:
+            scans.setdefault(r.scan_id, {})[r.index] = r
+        return [[s[i] for i in range(12)] for s in scans.values()
+                if len(s) == 12 and all(r.status == RfidRead.STATUS_OK for r in s.values())]
+
+
+def _stamp_ns(msg: RfidRead) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def test_serial_reader_in_the_closed_loop_reaches_the_tag(context, fast_thread_switching):
+    tx, ty = TARGET
+    sim = WmrSimNode(namespace=NAMESPACE, context=context,
+                     parameter_overrides=_params(real_time_factor=RTF))
+    tag = ModelTag(sim, TARGET)
+    with M100Emulator(tag, max_power_dbm=26.0, hardware='M100 26dBm V1.0') as emulator:
+        reader = ReaderNode(namespace=NAMESPACE, context=context, parameter_overrides=_params(
+            use_sim_time=True, backend='serial', **{'serial.port': emulator.path},
+            target_epc=EPC, **{'serial.power_offset_dbm': OFFSET_DBM}, pointing='pan',
+            read_period=READ_PERIOD, scan_when_still=True))
+        nodes = [
+            sim, reader,
+            LocalizerNode(namespace=NAMESPACE, context=context,
+                          parameter_overrides=_params(use_sim_time=True)),
+            PlannerNode(namespace=NAMESPACE, context=context,
+                        parameter_overrides=_params(use_sim_time=True, alpha=0.5)),
+            Observer(context, tag),
+        ]
+        monitor = ApproachMonitor(namespace=NAMESPACE, context=context,
+                                  parameter_overrides=_params(
+                                      use_sim_time=True, target_x=tx, target_y=ty, quiet=True))
+        executor = MultiThreadedExecutor(num_threads=4, context=context)
+        for n in nodes + [monitor]:
+            executor.add_node(n)
+        try:
+            wait_while_spinning(executor, lambda: monitor.done, WALL_TIMEOUT)
+            _check(monitor)
+            assert monitor.record.success
+            assert nodes[3].outcome == 'arrived'
+            observer = nodes[4]
+            health = reader.backend.health()
+            assert health.connected and health.hardware == 'M100 26dBm V1.0'
+            assert health.max_power_dbm == 26.0
+            assert health.counters['timeouts'] == 0, health.counters
+            # Every read was made at a power of the plan and with the antenna at a scan angle.
+            assert tag.unknown == 0
+            assert set(observer.commands) <= set(reader.scanner.plan.angles)
+            # scan_when_still: every complete scan was taken while the base stood still, and
+            # a read published after the base started moving (made just before) was the last
+            # of its scan: the scan was aborted.
+            motion = sorted(observer.motion)
+            moving_reads = 0
+            for r in observer.reads:
+                before = [m for s, m in motion if s <= _stamp_ns(r)]
+                moving_reads += r.status == RfidRead.STATUS_OK and bool(before) and before[-1]
+            assert moving_reads <= reader.health.counters['aborted_scans']
+            complete = observer.complete_scans()
+            assert len(complete) >= len(monitor.record.windows)
+            for scan in complete:
+                first, last = _stamp_ns(scan[0]), _stamp_ns(scan[-1])
+                assert not any(moving for stamp, moving in observer.motion
+                               if first <= stamp <= last), f'scan {scan[0].scan_id} moved'
+                assert any(r.found for r in scan)
+        finally:
+            executor.shutdown()
+            for n in nodes + [monitor]:
+                n.destroy_node()
