@@ -17,5 +17,9 @@ rfid_planner:
     safety_sigma: 1.0
     min_step: 0.01
     max_estimate_age: 5.0
+    search.leg: 0.5
+    search.max_legs: 6
+    search.max_steps: 20
+    search.max_travel: 4.0
     autostart: true
     frame_id: base_link

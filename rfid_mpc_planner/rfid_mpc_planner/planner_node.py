@@ -2,22 +2,48 @@
 
 One command per control window: after a MOVE the planner waits for a scan that started once
 the window was over (the robot stood still for the whole scan), plans from it and commands
-again; inside the stop circle it commands STOP and the approach is over.
+again; inside the stop circle it commands STOP and the approach is over. A scan that does not
+see the tag drives the search pattern instead; a search that gives up stops with 'tag not
+found'. The decisions themselves live in :mod:`rfid_mpc_planner.approach`.
+
+An approach runs either by itself (``autostart``: whatever the localizer reports) or as a goal
+of the ``approach_tag`` action (rfid_interfaces/action/ApproachTag), one goal at a time. The
+goal is driven from the estimate callback and completed there: the execute callback only
+awaits a future, so it never blocks an executor. Every window's plan is published as a
+nav_msgs/Path on ``rfid/plan``.
 """
 
 from __future__ import annotations
 
 import math
 import sys
+import threading
 
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.task import Future
 from rclpy.time import Time
 
 from rfid_core.ros.health import Health, OK, WARN
 from rfid_core.ros.main import run_node
 from rfid_core.ros.params import Param, Parameters
+from rfid_interfaces.action import ApproachTag
 from rfid_interfaces.msg import MotionCommand, TargetEstimate
-from rfid_mpc_planner.mpc import MpcConfig, Plan, plan
+from rfid_mpc_planner.approach import (
+    Approach,
+    ApproachSettings,
+    ARRIVED,
+    check_estimate,
+    check_stop_radius,
+    Estimate,
+    plan_poses,
+)
+from rfid_mpc_planner.mpc import MpcConfig, Plan
+from rfid_mpc_planner.search import SearchConfig, SearchPolicy
 
 PARAMS = (
     Param('mode', 'paper',
@@ -46,9 +72,20 @@ PARAMS = (
     Param('min_step', 0.01,
           'Inside eps, a final step shorter than this (m) counts as arrived.', 0.0, 1.0),
     Param('max_estimate_age', 5.0, 'Estimates older than this are ignored (s).', 0.01, 600.0),
+    Param('search.leg', 0.5,
+          'First leg of the search spiral when the tag is not seen (m); legs grow by this '
+          'every second leg.', 0.01, 10.0),
+    Param('search.max_legs', 6, 'Search legs before the search gives up.', 0, 100),
+    Param('search.max_steps', 20, 'Search commands before the search gives up.', 0, 1000),
+    Param('search.max_travel', 4.0, 'Distance the search may drive before giving up (m).',
+          0.0, 100.0),
     Param('autostart', True, 'Approach whatever the localizer reports, without a goal.'),
     Param('frame_id', 'base_link', 'Frame of the commands (the robot base).'),
 )
+
+CANCELLED = 'cancelled'
+# How often a cancelled goal is checked for completion (s, steady clock).
+_CANCEL_POLL = 0.05
 
 
 def _config(values) -> MpcConfig:
@@ -59,9 +96,22 @@ def _config(values) -> MpcConfig:
                      max_turn=values['max_turn'], min_distance=values['min_distance'])
 
 
+def _settings(values) -> ApproachSettings:
+    return ApproachSettings(arrival_confidence=values['arrival_confidence'],
+                            safety_sigma=values['safety_sigma'], min_step=values['min_step'])
+
+
+def _search_config(values) -> SearchConfig:
+    return SearchConfig(leg=values['search.leg'], max_legs=values['search.max_legs'],
+                        max_steps=values['search.max_steps'],
+                        max_travel=values['search.max_travel'])
+
+
 def _check(values) -> str | None:
     try:
         _config(values)
+        _settings(values)
+        _search_config(values)
     except ValueError as err:
         return str(err)
     return None
@@ -71,91 +121,123 @@ def _seconds(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
+def _estimate(msg: TargetEstimate) -> Estimate:
+    return Estimate(found=bool(msg.found), range=msg.range, bearing=msg.bearing,
+                    range_stddev=msg.range_stddev, bearing_stddev=msg.bearing_stddev)
+
+
 class PlannerNode(Node):
     """Receding-horizon approach: plan from each fresh estimate, apply the first window."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__('rfid_planner', **kwargs)
-        self.params = Parameters(self, PARAMS, cross_check=_check,
-                                 on_change=lambda v: setattr(self, 'config', _config(v)))
+        self.params = Parameters(self, PARAMS, cross_check=_check, on_change=self._on_params)
         self.config = _config(self.params.values)
+        self.settings = _settings(self.params.values)
+        self.approach = Approach(SearchPolicy(_search_config(self.params.values)))
         self.health = Health(self, 'planner', 'rfid_mpc_planner', status=self._status)
+        self._lock = threading.RLock()
         self.active = bool(self.params['autostart'])
         self.windows = 0
         self.outcome = ''
+        self._eps: float | None = None
         self._ready_at = self._now()
+        self._started = self._now()
+        self._last_estimate = TargetEstimate()
+        # The action goal being executed: its handle, the future its execute callback awaits,
+        # whether a cancel was accepted; _busy is set from acceptance to the result.
+        self._goal = None
+        self._goal_done: Future | None = None
+        self._cancelling = False
+        self._busy = False
         self._pub = self.create_publisher(MotionCommand, 'cmd_motion', 10)
+        self._plan_pub = self.create_publisher(Path, 'rfid/plan', 10)
         self.create_subscription(TargetEstimate, 'rfid/estimate', self._on_estimate, 10)
+        group = ReentrantCallbackGroup()
+        self._action = ActionServer(self, ApproachTag, 'approach_tag',
+                                    execute_callback=self._execute,
+                                    goal_callback=self._on_goal,
+                                    cancel_callback=self._on_cancel,
+                                    callback_group=group)
+        self.create_timer(_CANCEL_POLL, self._complete_cancel, callback_group=group,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _on_params(self, values) -> None:
+        with self._lock:
+            self.config = _config(values)
+            self.settings = _settings(values)
+            search = _search_config(values)
+            if search != self.approach.search.config:
+                self.approach = Approach(SearchPolicy(search))
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _status(self) -> tuple[bytes, str]:
-        if self.outcome and self.outcome != 'arrived':
+        if self.outcome and self.outcome != ARRIVED:
             return WARN, self.outcome
         if self.outcome:
             return OK, f'arrived after {self.windows} windows'
         return OK, f'approaching, window {self.windows}' if self.active else 'idle'
 
-    def _valid(self, msg: TargetEstimate) -> str | None:
-        numbers = (msg.range, msg.bearing, msg.range_stddev, msg.bearing_stddev)
-        if msg.found and not all(math.isfinite(v) for v in numbers):
-            return 'non-finite estimate'
-        if msg.found and (msg.range < 0.0 or msg.range_stddev < 0.0 or msg.bearing_stddev < 0.0):
-            return 'negative range or stddev'
-        if msg.found and abs(msg.bearing) > math.pi + 1e-6:
-            return 'bearing outside [-pi, pi]'
-        return None
+    # --- the approach, driven by the estimates ---------------------------------------------
+
+    def _begin(self, eps: float | None) -> None:
+        self.active = True
+        self.windows = 0
+        self.outcome = ''
+        self._eps = eps
+        self._started = self._now()
+        self._last_estimate = TargetEstimate()
+        self.approach.reset()
+
+    def _finish(self, success: bool, reason: str) -> None:
+        self.active = False
+        self.outcome = reason
+        if self._goal_done is not None and not self._goal_done.done():
+            self._goal_done.set_result((success, reason))
 
     def _on_estimate(self, msg: TargetEstimate) -> None:
-        reason = self._valid(msg)
+        estimate = _estimate(msg)
+        reason = check_estimate(estimate)
         if reason:
             self.health.problem('bad_estimates', f'estimate ignored: {reason}')
             return
-        if not self.active:
-            return
-        now = self._now()
-        if _seconds(msg.scan_start) < self._ready_at - 1e-6:
-            # Taken before or during the last window: the robot was (or may have been) moving.
-            self.health.count('scans_before_window_end')
-            return
-        if now - _seconds(msg.header.stamp) > self.params['max_estimate_age']:
-            self.health.problem('stale_estimates', 'estimate too old, ignored')
-            return
-        if not msg.found:
-            self.health.problem('not_found', f'scan {msg.scan_id}: the tag answered nothing')
-            self.stop('tag not found', msg.scan_id)
-            return
-        cfg = self.config
-        confident = msg.range + self.params['arrival_confidence'] * msg.range_stddev < cfg.eps
-        safe = max(0.0, msg.range - self.params['safety_sigma'] * msg.range_stddev
-                   - cfg.min_distance)
-        # Inside eps but not sure of it yet: step straight at the estimate, toward the
-        # stand-off, by the first-window share (the MPC's cost is flat inside eps).
-        final_step = min(safe, cfg.alpha * max(0.0, msg.range - cfg.standoff)) \
-            if msg.range < cfg.eps else math.inf
-        if confident or final_step < self.params['min_step']:
-            self.outcome = 'arrived'
-            self.active = False
-            self.stop('arrived', msg.scan_id)
+        with self._lock:
+            if not self.active or self._cancelling:
+                return
+            now = self._now()
+            if _seconds(msg.scan_start) < self._ready_at - 1e-6:
+                # Taken before or during the last window: the robot was (or may have been)
+                # moving.
+                self.health.count('scans_before_window_end')
+                return
+            if now - _seconds(msg.header.stamp) > self.params['max_estimate_age']:
+                self.health.problem('stale_estimates', 'estimate too old, ignored')
+                return
+            self._last_estimate = msg
+            decision = self.approach.decide(estimate, self.config, self.settings, self._eps)
+            if decision.stop:
+                self._end(decision, msg)
+                return
+            if decision.search:
+                self.health.problem('not_found', f'scan {msg.scan_id}: the tag answered '
+                                    f'nothing; {decision.detail}')
+            if decision.clamped:
+                self.health.count('clamped_windows')
+            self._move(decision.plan, msg)
+
+    def _end(self, decision, msg: TargetEstimate) -> None:
+        self.stop(decision.reason, msg.scan_id)
+        if decision.success:
             self.get_logger().info(f'arrived after {self.windows} windows (estimated range '
                                    f'{msg.range:.3f} +- {msg.range_stddev:.3f} m)')
-            return
-        try:
-            if math.isfinite(final_step):
-                p = Plan((msg.bearing, 0.0), (final_step, 0.0), 0.0,
-                         ((msg.range - final_step, 0.0), (msg.range - final_step, 0.0)), False)
-            else:
-                p = plan(msg.range, msg.bearing, cfg, msg.range_stddev, msg.bearing_stddev)
-        except ValueError as err:
-            self.health.problem('planning_failures', f'planning failed: {err}')
-            self.stop(f'planning failed: {err}', msg.scan_id)
-            return
-        if p.distances[0] > safe:
-            # A vague estimate: go no further than its near edge allows, then look again.
-            self.health.count('clamped_windows')
-            p = Plan(p.headings, (safe,) + tuple(p.distances[1:]), p.cost, p.predicted, False)
-        self._move(p, msg.scan_id)
+        elif decision.reason.startswith('planning failed'):
+            self.health.problem('planning_failures', decision.reason)
+        else:
+            self.get_logger().warn(f'approach failed: {decision.reason}'
+                                   + (f' ({decision.detail})' if decision.detail else ''))
+        self._finish(decision.success, decision.reason)
 
     def _command(self, mode: int, scan_id: int, reason: str = '') -> MotionCommand:
         cmd = MotionCommand()
@@ -166,32 +248,119 @@ class PlannerNode(Node):
         cmd.reason = reason
         return cmd
 
-    def _move(self, p, scan_id: int) -> None:
-        values = (p.headings[0], p.distances[0], p.cost)
-        if not all(math.isfinite(v) for v in values) or p.distances[0] < 0.0:
-            self.health.problem('planning_failures', f'unsafe plan refused: {values}')
-            self.stop('planner produced an unsafe plan', scan_id)
-            return
-        cmd = self._command(MotionCommand.MOVE, scan_id)
-        cmd.heading = float(max(-math.pi, min(math.pi, p.headings[0])))
-        cmd.distance = float(p.distances[0])
+    def _move(self, p: Plan, msg: TargetEstimate) -> None:
+        cmd = self._command(MotionCommand.MOVE, msg.scan_id)
+        cmd.heading = p.headings[0]
+        cmd.distance = p.distances[0]
         cmd.duration = float(self.config.window)
-        cmd.next_heading = float(p.headings[1]) if len(p.headings) > 1 else 0.0
-        cmd.next_distance = float(p.distances[1]) if len(p.distances) > 1 else 0.0
-        cmd.cost = float(p.cost)
+        cmd.next_heading = p.headings[1] if len(p.headings) > 1 else 0.0
+        cmd.next_distance = p.distances[1] if len(p.distances) > 1 else 0.0
+        cmd.cost = p.cost
         self.windows += 1
         self._ready_at = self._now() + cmd.duration
         self.health.count('move_commands')
         self._pub.publish(cmd)
+        self._publish_plan(p, cmd)
+        if self._goal is not None:
+            self._goal.publish_feedback(ApproachTag.Feedback(window=self.windows, estimate=msg,
+                                                             command=cmd))
+
+    def _publish_plan(self, p: Plan, cmd: MotionCommand) -> None:
+        path = Path()
+        path.header = cmd.header
+        for x, y, yaw in plan_poses(Plan(p.headings[:2], p.distances[:2], p.cost, (), False)):
+            pose = PoseStamped()
+            pose.header = cmd.header
+            pose.pose.position.x = x
+            pose.pose.position.y = y
+            pose.pose.orientation.z = math.sin(yaw / 2.0)
+            pose.pose.orientation.w = math.cos(yaw / 2.0)
+            path.poses.append(pose)
+        self._plan_pub.publish(path)
 
     def stop(self, reason: str, scan_id: int = 0) -> None:
         """Command STOP now."""
-        self.health.count('stop_commands')
-        self._pub.publish(self._command(MotionCommand.STOP, scan_id, reason))
+        with self._lock:
+            self.health.count('stop_commands')
+            # The base stops at once: a scan that starts from now on sees it standing.
+            self._ready_at = min(self._ready_at, self._now())
+            self._pub.publish(self._command(MotionCommand.STOP, scan_id, reason))
 
     def on_shutdown(self) -> None:
         """A planner that goes away leaves the robot stopped."""
-        self.stop('planner shutdown')
+        with self._lock:
+            self.active = False
+            self.stop('planner shutdown')
+
+    def destroy_node(self) -> None:
+        # The action server first: left to the node, its pending take fails on a destroyed
+        # handle and the failure is reported as never retrieved.
+        self._action.destroy()
+        super().destroy_node()
+
+    # --- the approach_tag action -----------------------------------------------------------
+
+    def _on_goal(self, goal: ApproachTag.Goal) -> GoalResponse:
+        with self._lock:
+            if self._busy:
+                self.get_logger().warn(f'approach goal (epc {goal.epc!r}) rejected: another '
+                                       'approach goal is active; cancel it first')
+                self.health.count('goals_rejected')
+                return GoalResponse.REJECT
+            reason = check_stop_radius(goal.stop_radius, self.config)
+            if reason:
+                self.get_logger().warn(f'approach goal rejected: {reason}')
+                self.health.count('goals_rejected')
+                return GoalResponse.REJECT
+            self._busy = True
+            return GoalResponse.ACCEPT
+
+    async def _execute(self, goal_handle) -> ApproachTag.Result:
+        request = goal_handle.request
+        done = Future()
+        with self._lock:
+            self._goal = goal_handle
+            self._goal_done = done
+            self._cancelling = False
+            self._begin(request.stop_radius if request.stop_radius > 0.0 else None)
+            self.health.count('goals_accepted')
+            self.get_logger().info(
+                f'approach goal accepted (epc {request.epc or "any"}, stop radius '
+                f'{self._eps if self._eps is not None else self.config.eps} m)')
+        success, reason = await done
+        with self._lock:
+            result = ApproachTag.Result(success=success, windows=self.windows,
+                                        elapsed=max(0.0, self._now() - self._started),
+                                        final_estimate=self._last_estimate,
+                                        reason='' if success else reason)
+            if reason == CANCELLED:
+                goal_handle.canceled()
+            elif success:
+                goal_handle.succeed()
+            else:
+                goal_handle.abort()
+            self._goal = None
+            self._goal_done = None
+            self._cancelling = False
+            self._busy = False
+            self._eps = None
+        return result
+
+    def _on_cancel(self, goal_handle) -> CancelResponse:
+        with self._lock:
+            if goal_handle is not self._goal or self._goal_done is None:
+                return CancelResponse.REJECT
+            self._cancelling = True
+            self.stop(CANCELLED)
+            self.get_logger().info('approach goal cancelled: robot stopped')
+            return CancelResponse.ACCEPT
+
+    def _complete_cancel(self) -> None:
+        # The goal may only end as canceled once the server has moved it to CANCELING.
+        with self._lock:
+            if self._cancelling and self._goal is not None and self._goal.is_cancel_requested:
+                self._cancelling = False
+                self._finish(False, CANCELLED)
 
 
 def main(args: list[str] | None = None) -> int:
