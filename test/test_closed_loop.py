@@ -95,3 +95,31 @@ def test_four_executables_as_processes_reach_the_tag(context, target, tmp_path):
     finally:
         executor.shutdown()
         monitor.destroy_node()
+
+
+
+def test_the_headless_evaluator_gives_the_nodes_windows(context, tmp_path):
+    """Same scenario, same modules: the processes and the evaluator command the same windows."""
+    from wmr_sim.evaluate import Evaluator, Scenario
+    tx, ty = CASES[0]
+    monitor = ApproachMonitor(context=context, parameter_overrides=_params(
+        use_sim_time=True, target_x=tx, target_y=ty, quiet=True))
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(monitor)
+    specs = sim_system(tx, ty, alpha=0.5, real_time_factor=RTF)
+    try:
+        with System(specs, log_dir=tmp_path, env=dict(os.environ)) as system:
+            system.start('wmr_sim')
+            assert spin_until(executor, lambda: monitor.connected, 60.0)
+            for spec in specs[1:]:
+                system.start(spec.name)
+            spin_until(executor, lambda: monitor.done, WALL_TIMEOUT)
+    finally:
+        executor.shutdown()
+        monitor.destroy_node()
+    headless = Evaluator(Scenario(alpha=0.5)).run((tx, ty))
+    nodes = [v for w in monitor.record.windows for v in (w.heading, w.distance)]
+    evaluated = [v for w in headless.log for v in (w.heading, w.distance)]
+    assert len(nodes) == len(evaluated)
+    assert nodes == pytest.approx(evaluated, abs=1e-6)
+    assert monitor.record.outcome == headless.outcome == 'arrived'

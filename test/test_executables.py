@@ -16,6 +16,9 @@ EXECUTABLES = [
     ('rfid_mpc_planner', 'planner_node'),
     ('wmr_sim', 'wmr_sim_node'),
     ('wmr_sim', 'approach_monitor'),
+    ('wmr_sim', 'evaluate'),
+    ('rfid_localizer', 'calibrate'),
+    ('rfid_reader_driver', 'reader_emulator'),
 ]
 
 
