@@ -21,4 +21,8 @@ for pkg in rfid_core rfid_reader_driver rfid_localizer rfid_mpc_planner wmr_sim;
   done
 done
 rm -f "$ROOT"/.coverage "$ROOT"/.coverage.*
-exec pytest "${cov[@]}" --cov-report=term:skip-covered "$@"
+pytest "${cov[@]}" --cov-report=term:skip-covered "$@"
+# The floor holds for the ROS-free modules (the algorithms); node wrappers are exercised by
+# the integration tests, partly in other processes that coverage does not follow.
+echo "[test] line coverage of the ROS-free modules (floor 90 %)"
+coverage report --fail-under=90 --omit='*_node.py,*/approach_monitor.py,*/rfid_core/ros/*,*/setup.py,*/test/*'
