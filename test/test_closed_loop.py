@@ -68,8 +68,9 @@ def test_four_nodes_in_one_process_reach_the_tag(context, fast_thread_switching,
             n.destroy_node()
 
 
-@pytest.mark.parametrize('target', CASES, ids=['150_120cm', '150_50cm'])
-def test_four_executables_as_processes_reach_the_tag(context, target, tmp_path):
+def _run_processes(context, target, log_dir) -> tuple[ApproachMonitor, dict[str, int]]:
+    """The four executables as separate processes, watched by a monitor in this process;
+    returns the monitor and the nodes' exit codes after SIGINT."""
     tx, ty = target
     monitor = ApproachMonitor(context=context, parameter_overrides=_params(
         use_sim_time=True, target_x=tx, target_y=ty, quiet=True))
@@ -77,7 +78,8 @@ def test_four_executables_as_processes_reach_the_tag(context, target, tmp_path):
     executor.add_node(monitor)
     specs = sim_system(tx, ty, alpha=0.5, real_time_factor=RTF)
     try:
-        with System(specs, log_dir=tmp_path, env=dict(os.environ)) as system:
+        with System(specs, log_dir=log_dir, env=dict(os.environ)) as system:
+            # The base first, then the rest once the monitor sees it: no window unrecorded.
             system.start('wmr_sim')
             assert spin_until(executor, lambda: monitor.connected, 60.0)
             for spec in specs[1:]:
@@ -85,39 +87,29 @@ def test_four_executables_as_processes_reach_the_tag(context, target, tmp_path):
             spin_until(executor, lambda: monitor.done or not all(system.alive().values()),
                        WALL_TIMEOUT)
             assert all(system.alive().values()), 'a node died: ' + ', '.join(
-                (tmp_path / f'{n}.log').read_text()[-500:] for n, up in system.alive().items()
+                (log_dir / f'{n}.log').read_text()[-500:] for n, up in system.alive().items()
                 if not up)
             codes = system.stop()
-        _check(monitor)
-        # SIGINT is a clean shutdown for every node.
-        bad = {n: (tmp_path / f'{n}.log').read_text()[-1500:] for n, c in codes.items() if c}
-        assert not bad, f'exit codes {codes}: {bad}'
     finally:
         executor.shutdown()
         monitor.destroy_node()
+    return monitor, codes
 
+
+@pytest.mark.parametrize('target', CASES, ids=['150_120cm', '150_50cm'])
+def test_four_executables_as_processes_reach_the_tag(context, target, tmp_path):
+    monitor, codes = _run_processes(context, target, tmp_path)
+    _check(monitor)
+    # SIGINT is a clean shutdown for every node.
+    bad = {n: (tmp_path / f'{n}.log').read_text()[-1500:] for n, c in codes.items() if c}
+    assert not bad, f'exit codes {codes}: {bad}'
 
 
 def test_the_headless_evaluator_gives_the_nodes_windows(context, tmp_path):
     """Same scenario, same modules: the processes and the evaluator command the same windows."""
     from wmr_sim.evaluate import Evaluator, Scenario
-    tx, ty = CASES[0]
-    monitor = ApproachMonitor(context=context, parameter_overrides=_params(
-        use_sim_time=True, target_x=tx, target_y=ty, quiet=True))
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(monitor)
-    specs = sim_system(tx, ty, alpha=0.5, real_time_factor=RTF)
-    try:
-        with System(specs, log_dir=tmp_path, env=dict(os.environ)) as system:
-            system.start('wmr_sim')
-            assert spin_until(executor, lambda: monitor.connected, 60.0)
-            for spec in specs[1:]:
-                system.start(spec.name)
-            spin_until(executor, lambda: monitor.done, WALL_TIMEOUT)
-    finally:
-        executor.shutdown()
-        monitor.destroy_node()
-    headless = Evaluator(Scenario(alpha=0.5)).run((tx, ty))
+    monitor, _ = _run_processes(context, CASES[0], tmp_path)
+    headless = Evaluator(Scenario(alpha=0.5)).run(CASES[0])
     nodes = [v for w in monitor.record.windows for v in (w.heading, w.distance)]
     evaluated = [v for w in headless.log for v in (w.heading, w.distance)]
     assert len(nodes) == len(evaluated)

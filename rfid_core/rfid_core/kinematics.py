@@ -42,6 +42,11 @@ class Pose2D:
         return self.x + c * x - s * y, self.y + s * x + c * y
 
 
+def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
+    """Yaw (rad) of a rotation quaternion; the rotation about z of a planar pose."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
 def polar_to_xy(r, bearing):
     """Range/bearing (m, rad) to x/y (m); works on scalars and numpy arrays."""
     return r * np.cos(bearing), r * np.sin(bearing)

@@ -65,3 +65,10 @@ def test_polar_round_trip_vectorised():
     x, y = polar_to_xy(r, b)
     r2, b2 = xy_to_polar(x, y)
     assert np.allclose(r2, r) and np.allclose(b2, b)
+
+
+def test_yaw_from_quaternion_round_trip():
+    from rfid_core.kinematics import yaw_from_quaternion
+    for yaw in (-3.0, -1.0, 0.0, 0.5, 3.0):
+        assert yaw_from_quaternion(0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)) == \
+            pytest.approx(yaw)

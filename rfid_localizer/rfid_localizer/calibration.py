@@ -45,7 +45,7 @@ import numpy as np
 from scipy.optimize import minimize
 import yaml
 
-from rfid_core.kinematics import Pose2D
+from rfid_core.kinematics import Pose2D, yaw_from_quaternion
 from rfid_core.sensor_model import model_from_params, PROB_CLIP, ScanPlan, SensorModel
 from rfid_localizer.assembler import Read, ScanAssembler
 from rfid_localizer.codebook import Codebook
@@ -222,8 +222,7 @@ def read_bag_recordings(path: str | Path, tag_xy: tuple[float, float],
                     if not all(math.isfinite(v) for v in (p.x, p.y, q.x, q.y, q.z, q.w)):
                         skipped['bad_pose'] += 1
                         continue
-                    yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y),
-                                     1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+                    yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
                     pose_stamps.append(_seconds(msg.header.stamp))
                     poses.append(Pose2D(p.x, p.y, yaw))
                     continue

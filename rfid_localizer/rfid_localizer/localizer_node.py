@@ -14,7 +14,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.time import Time
 from visualization_msgs.msg import MarkerArray
 
-from rfid_core.kinematics import Pose2D
+from rfid_core.kinematics import Pose2D, yaw_from_quaternion
 from rfid_core.ros.health import Health, OK, WARN
 from rfid_core.ros.main import run_node
 from rfid_core.ros.params import Param, Parameters
@@ -146,10 +146,10 @@ class LocalizerNode(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         p, q = msg.pose.pose.position, msg.pose.pose.orientation
-        if not all(math.isfinite(v) for v in (p.x, p.y, q.z, q.w)):
+        if not all(math.isfinite(v) for v in (p.x, p.y, q.x, q.y, q.z, q.w)):
             self.health.problem('bad_odom', 'non-finite odometry ignored')
             return
-        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
         self._odom.add(_seconds(msg.header.stamp), Pose2D(p.x, p.y, yaw))
         self._drain()
 

@@ -42,7 +42,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
 
-from rfid_core.kinematics import Pose2D
+from rfid_core.kinematics import Pose2D, yaw_from_quaternion
 from rfid_core.ros.health import ERROR, Health, OK, WARN
 from rfid_core.ros.main import run_node
 from rfid_core.ros.params import Param, ParameterError, Parameters
@@ -123,7 +123,7 @@ def check_params(values: Mapping[str, Any]) -> str | None:
 
 
 def _yaw(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return yaw_from_quaternion(q.x, q.y, q.z, q.w)
 
 
 class ReaderNode(Node):

@@ -13,7 +13,7 @@ import sys
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 
-from rfid_core.kinematics import Pose2D
+from rfid_core.kinematics import Pose2D, yaw_from_quaternion
 from rfid_core.ros.main import run_node
 from rfid_core.ros.params import Param, Parameters
 from rfid_interfaces.msg import MotionCommand, TargetEstimate
@@ -32,7 +32,7 @@ PARAMS = (
 
 
 def _yaw(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return yaw_from_quaternion(q.x, q.y, q.z, q.w)
 
 
 class ApproachMonitor(Node):
