@@ -13,6 +13,7 @@ rfid_planner:
     max_speed: 0.2
     max_turn: 3.141592653589793
     min_distance: 0.1
+    scenario_sigma: 1.0
     arrival_confidence: 0.5
     safety_sigma: 1.0
     min_step: 0.01

@@ -124,7 +124,9 @@ class MpcConfig:
     max_turn: float = math.pi
     min_distance: float = 0.10
     gate_heading: bool = True
-    scenario_sigma: float = 2.0
+    # One sigma: with two, a fused estimate's stddev near the tag (about 0.1 m) keeps the robot
+    # 2 sigma + min_distance away, outside eps, and the approach never ends.
+    scenario_sigma: float = 1.0
 
     def __post_init__(self) -> None:
         # Lists are accepted for the weights but stored as tuples so the config stays hashable.

@@ -62,6 +62,8 @@ PARAMS = (
     Param('max_turn', math.pi, 'Largest turn of one window (rad).', 0.01, math.pi),
     Param('min_distance', 0.10, 'Never plan to end closer than this to the estimate (m).',
           0.0, 10.0),
+    Param('scenario_sigma', 1.0,
+          'robust mode: how many stddevs of range and bearing its scenarios reach.', 0.0, 5.0),
     Param('arrival_confidence', 0.5,
           'Arrived once range + this many range stddevs is inside eps (0: range alone).',
           0.0, 10.0),
@@ -93,7 +95,8 @@ def _config(values) -> MpcConfig:
                      standoff=values['standoff'], horizon=values['horizon'],
                      w_theta=tuple(values['w_theta']), w_r=tuple(values['w_r']),
                      window=values['window'], max_speed=values['max_speed'],
-                     max_turn=values['max_turn'], min_distance=values['min_distance'])
+                     max_turn=values['max_turn'], min_distance=values['min_distance'],
+                     scenario_sigma=values['scenario_sigma'])
 
 
 def _settings(values) -> ApproachSettings:

@@ -12,7 +12,8 @@ from rfid_mpc_planner.mpc import MpcConfig, plan
 from rfid_mpc_planner.robust import safe_distance, scenarios
 
 PAPER_07 = MpcConfig(mode='paper', alpha=0.7)
-ROBUST = MpcConfig(mode='robust')
+# Scenarios reach 2 sd, and every case below puts the truth within 2 sd of the estimate.
+ROBUST = MpcConfig(mode='robust', scenario_sigma=2.0)
 
 
 def _violates(true_r: float, true_b: float, heading: float, distance: float,

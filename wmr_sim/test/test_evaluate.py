@@ -22,6 +22,12 @@ def test_the_paper_case_arrives_without_touching_the_tag():
     assert r.log[0].heading == pytest.approx(r.log[0].est_bearing)
 
 
+@pytest.mark.parametrize('target', [(1.2, -1.5), (0.5, -1.5)])
+def test_robust_mode_arrives_from_the_paper_cases(target):
+    r = Evaluator(Scenario(mode='robust')).run(target)
+    assert r.success, (r.outcome, r.windows, r.final_range)
+
+
 def test_a_tag_out_of_reach_is_reported_not_found():
     r = Evaluator(Scenario(max_windows=60)).run((-8.0, 0.0))
     assert not r.success and r.outcome == 'tag not found'

@@ -53,6 +53,7 @@ class Scenario:
     planner_max_speed: float = 0.2
     arrival_confidence: float = 0.5
     safety_sigma: float = 1.0
+    scenario_sigma: float = 1.0    # robust mode, as planner_node
 
 
 @dataclass
@@ -101,7 +102,8 @@ class Evaluator:
         self.truth, self.belief = _models(scenario)
         self.codebook = Codebook.generate(self.belief)
         self.config = MpcConfig(mode=scenario.mode, alpha=scenario.alpha, eps=scenario.eps,
-                                window=scenario.window, max_speed=scenario.planner_max_speed)
+                                window=scenario.window, max_speed=scenario.planner_max_speed,
+                                scenario_sigma=scenario.scenario_sigma)
         self.settings = ApproachSettings(arrival_confidence=scenario.arrival_confidence,
                                          safety_sigma=scenario.safety_sigma)
 
