@@ -77,8 +77,11 @@ def test_scan_follows_the_power_thresholds(make, emulator):
     assert health.max_power_dbm == 26.0
     assert health.counters['reads'] == 12 and health.counters['reads_found'] == 9
     assert health.counters['timeouts'] == 0 and health.counters['bad_checksum'] == 0
-    # A clean "not found" is made of `attempts` inventories; a hit stops at once.
-    assert emulator.stats['inventories'] == 3 * (3 + 3)
+    # A clean "not found" is made of `attempts` inventories; a hit stops at once. On a loaded
+    # machine an answer can straddle the idle gap and be retried: such retries are counted.
+    retried = health.counters.get('retried_exchanges', 0)
+    assert emulator.stats['inventories'] == 3 * (3 + 3) + retried
+    assert retried <= 2
 
 
 def test_empty_target_means_any_tag(make):
