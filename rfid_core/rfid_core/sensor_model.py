@@ -153,15 +153,19 @@ class SensorModel(abc.ABC):
     def max_range(self) -> float:
         """Beyond this range (m) the tag is found only by false reads."""
 
-    @property
-    @abc.abstractmethod
-    def p_miss(self) -> float:
-        """Probability that a tag well inside a read's region is not found."""
+    # Subclasses validate and set these two in their constructors.
+    _p_miss: float
+    _p_false: float
 
     @property
-    @abc.abstractmethod
+    def p_miss(self) -> float:
+        """Probability that a tag well inside a read's region is not found."""
+        return self._p_miss
+
+    @property
     def p_false(self) -> float:
         """Probability that a read reports a tag well outside its region."""
+        return self._p_false
 
     @abc.abstractmethod
     def _p_inside(self, r: np.ndarray, bearing: np.ndarray) -> np.ndarray:
@@ -255,14 +259,6 @@ class RangeTableModel(SensorModel):
         # a logistic edge is below 1e-3 beyond ~7 widths
         return self.ranges[-1] + 6.9 * self.edge_width
 
-    @property
-    def p_miss(self) -> float:
-        return self._p_miss
-
-    @property
-    def p_false(self) -> float:
-        return self._p_false
-
     def _p_inside(self, r: np.ndarray, bearing: np.ndarray) -> np.ndarray:
         ranges = np.asarray(self.ranges)[:, None]
         off = self._off_boresight(bearing)
@@ -332,14 +328,6 @@ class LinkBudgetModel(SensorModel):
         for name in ('offset_dbm', 'antenna_gain_dbi', 'tag_gain_dbi', 'tag_sensitivity_dbm'):
             if abs(getattr(self, name)) > 100.0:
                 raise ValueError(f'{name} must be within +-100 dB, got {getattr(self, name)}')
-
-    @property
-    def p_miss(self) -> float:
-        return self._p_miss
-
-    @property
-    def p_false(self) -> float:
-        return self._p_false
 
     def gain_dbi(self, off_boresight: Any) -> np.ndarray:
         """Reader antenna gain (dBi) at an angle off boresight (rad)."""

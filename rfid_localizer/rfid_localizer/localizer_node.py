@@ -153,14 +153,14 @@ class LocalizerNode(Node):
         self._odom.add(_seconds(msg.header.stamp), Pose2D(p.x, p.y, yaw))
         self._drain()
 
-    def _drain(self, force: bool = False) -> None:
+    def _drain(self) -> None:
         # Reads and odometry arrive on separate topics; a scan is localized with the pose the
         # robot had when it ended, so it waits (boundedly) for odometry to reach that stamp.
-        now = self.get_clock().now().nanoseconds * 1e-9
         while self._waiting:
             scan = self._waiting[0]
             pose = self._odom.pose_at(scan.end)
-            late = force or now - scan.end > self.params['odom_wait']
+            now = self.get_clock().now().nanoseconds * 1e-9
+            late = now - scan.end > self.params['odom_wait']
             if pose is None and not late:
                 return
             self._waiting.pop(0)

@@ -55,7 +55,6 @@ class Window:
     distance: float
     start: float
     end: float
-    true_heading: float
     true_distance: float
 
 
@@ -103,7 +102,7 @@ class SimRobot:
         turn_error = self._rng.normal(0.0, self.noise.heading_stddev) \
             if self.noise.heading_stddev > 0.0 else 0.0
         self._window = Window(heading, distance, now, now + duration,
-                              heading + turn_error, max(0.0, distance * scale))
+                              max(0.0, distance * scale))
         # The heading error is a slip the odometry never sees: the truth takes it at once.
         self.true_pose = Pose2D(self.true_pose.x, self.true_pose.y,
                                 wrap_angle(self.true_pose.yaw + turn_error))
