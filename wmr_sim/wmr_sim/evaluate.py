@@ -69,6 +69,7 @@ class WindowLog:
     distance: float
     true_range: float
     true_bearing: float
+    pose: tuple[float, float, float] = (0.0, 0.0, 0.0)  # robot's true (x, y, yaw) at the scan
 
 
 @dataclass
@@ -84,6 +85,7 @@ class RunResult:
     path_length: float = 0.0
     closest_approach: float = math.inf
     final_range: float = math.nan
+    final_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
     log: list[WindowLog] = field(default_factory=list)
 
 
@@ -135,7 +137,9 @@ class Evaluator:
             tr, tb = target_in_base(robot.true_pose, *target)
             result.log.append(WindowLog(k, estimate.range, estimate.bearing,
                                         estimate.range_stddev, estimate.bearing_stddev,
-                                        heading, distance, tr, tb))
+                                        heading, distance, tr, tb,
+                                        (robot.true_pose.x, robot.true_pose.y,
+                                         robot.true_pose.yaw)))
             robot.command(heading, distance, s.window, now)
             end = now + s.window
             while robot.moving and now < end - 1e-9:
@@ -147,6 +151,7 @@ class Evaluator:
         result.windows = len(result.log)
         result.travel_time = result.windows * s.window
         result.path_length = robot.path_length
+        result.final_pose = (robot.true_pose.x, robot.true_pose.y, robot.true_pose.yaw)
         result.final_range = math.hypot(target[0] - robot.true_pose.x,
                                         target[1] - robot.true_pose.y)
         result.success = (result.outcome == 'arrived' and result.final_range < s.eps
