@@ -72,6 +72,7 @@ class BeliefSummary:
     range_stddev: float
     bearing_stddev: float
     cov: tuple[tuple[float, float], tuple[float, float]]
+    range_lower: float = math.nan  # P(range < range_lower) <= the lower quantile asked for
 
 
 @dataclass(frozen=True)
@@ -81,6 +82,34 @@ class UpdateResult:
     initialized: bool  # a belief exists after the update
     reset: bool  # the predicted belief was discarded for a fresh prior
     log_ratio: float  # log evidence under the prediction minus under a fresh prior
+
+
+# Sub-samples per cell side: the likelihood of a cell is averaged over SUBSAMPLES^2 points.
+SUBSAMPLES = 3
+
+
+def _likelihood_table(model: SensorModel, step: float, tn: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per-read log-probability tables on a square grid of ``step``, ``2 tn + 1`` points wide.
+
+    The scan likelihood is a fixed function of the robot-frame position, so an update is a
+    lookup instead of a model evaluation per point. Tables are shared between beliefs over
+    the same model and grid (an evaluator builds thousands of beliefs).
+    """
+    key = (repr(sorted(model.to_params().items())), type(model).__name__, float(step), int(tn))
+    hit = _TABLES.get(key)
+    if hit is not None:
+        return hit
+    k = np.arange(-tn, tn + 1) * step
+    tx, ty = np.meshgrid(k, k, indexing='ij')
+    p = np.clip(model.p_found(tx, ty), PROB_CLIP, 1.0 - PROB_CLIP).reshape(tx.size, -1)
+    table = (np.log1p(-p).sum(axis=1), np.log(p) - np.log1p(-p))
+    if len(_TABLES) >= 4:
+        _TABLES.pop(next(iter(_TABLES)))
+    _TABLES[key] = table
+    return table
+
+
+_TABLES: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
 
 
 class TagBelief:
@@ -109,26 +138,35 @@ class TagBelief:
         self.reset()
 
     def _build_table(self) -> None:
-        # The scan likelihood is a fixed function of the robot-frame position: tabulate the
-        # per-read log-probabilities once on a grid twice as fine as the belief's, so an
-        # update is a lookup instead of a model evaluation per cell.
-        self._ts = 0.5 * self.cs
+        # Sub-sample points sit on the table's grid when the robot sits on the belief's.
+        self._ts = self.cs / SUBSAMPLES
         reach = self.radius + 2.0 * self.cs * (1.0 + math.sqrt(2.0))
         self._tn = int(math.ceil(reach / self._ts))
-        k = np.arange(-self._tn, self._tn + 1) * self._ts
-        tx, ty = np.meshgrid(k, k, indexing='ij')
-        p = np.clip(self.model.p_found(tx, ty), PROB_CLIP, 1.0 - PROB_CLIP)
-        p = p.reshape(tx.size, -1)
-        self._log_q = np.log1p(-p).sum(axis=1)
-        self._log_ratio = np.log(p) - np.log1p(-p)
+        self._log_q, self._log_ratio = _likelihood_table(self.model, self._ts, self._tn)
+        k = ((np.arange(SUBSAMPLES) + 0.5) / SUBSAMPLES - 0.5) * self.cs
+        ox, oy = np.meshgrid(k, k, indexing='ij')
+        self._sub = np.stack([ox.ravel(), oy.ravel()], axis=1)
 
     def _scan_log_likelihood(self, code: np.ndarray, pose: Pose2D) -> np.ndarray:
+        # A cell's likelihood is the mean over points of its area of the whole scan's
+        # likelihood. Averaging each read's probability instead would treat the reads of a
+        # cell that a beam or range edge cuts as independent, and a few scans would then wipe
+        # out a tag that sits close to the robot, where cells span many degrees of bearing.
         lx, ly = self._local(pose)
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
         n = 2 * self._tn + 1
-        ix = np.clip(np.rint(lx / self._ts).astype(np.int64) + self._tn, 0, n - 1)
-        iy = np.clip(np.rint(ly / self._ts).astype(np.int64) + self._tn, 0, n - 1)
-        idx = ix * n + iy
-        return self._log_q[idx] + self._log_ratio[idx] @ code.reshape(-1).astype(float)
+        weights = code.reshape(-1).astype(float)
+        lls = []
+        for ox, oy in self._sub:
+            sx = lx + c * ox + s * oy
+            sy = ly - s * ox + c * oy
+            ix = np.clip(np.rint(sx / self._ts).astype(np.int64) + self._tn, 0, n - 1)
+            iy = np.clip(np.rint(sy / self._ts).astype(np.int64) + self._tn, 0, n - 1)
+            idx = ix * n + iy
+            lls.append(self._log_q[idx] + self._log_ratio[idx] @ weights)
+        stacked = np.stack(lls)
+        top = stacked.max(axis=0)
+        return top + np.log(np.exp(stacked - top).mean(axis=0))
 
     @property
     def initialized(self) -> bool:
@@ -228,11 +266,16 @@ class TagBelief:
         self._mean_range = self.summary(pose).range
         return UpdateResult(True, reset, log_ratio)
 
-    def summary(self, pose: Pose2D) -> BeliefSummary:
-        """Mean position of the belief in the robot's frame at ``pose``, with its spread."""
+    def summary(self, pose: Pose2D, lower_quantile: float = 0.02) -> BeliefSummary:
+        """Mean position of the belief in the robot's frame at ``pose``, with its spread.
+
+        ``range_lower`` is the ``lower_quantile`` of the tag's range, less half a cell (the
+        tag can be anywhere in its cell): a straight drive of ``range_lower - c`` stays ``c``
+        clear of the tag with at least that probability, whatever the belief's shape.
+        """
         nan = math.nan
         if self._p is None:
-            return BeliefSummary(nan, nan, nan, nan, nan, nan, ((nan, nan), (nan, nan)))
+            return BeliefSummary(nan, nan, nan, nan, nan, nan, ((nan, nan), (nan, nan)), nan)
         lx, ly = self._local(pose)
         p = self._p
         mx, my = float((p * lx).sum()), float((p * ly).sum())
@@ -240,7 +283,23 @@ class TagBelief:
         sxx, sxy, syy = (float((p * ex * ex).sum()), float((p * ex * ey).sum()),
                          float((p * ey * ey).sum()))
         rng, brg = math.hypot(mx, my), math.atan2(my, mx)
-        r_sd = math.sqrt(float((p * (np.hypot(lx, ly) - rng) ** 2).sum()))
+        ranges = np.hypot(lx, ly)
+        r_sd = math.sqrt(float((p * (ranges - rng) ** 2).sum()))
+        lower = max(0.0, weighted_quantile(ranges, p, lower_quantile) - 0.5 * self.cs)
         db = (np.arctan2(ly, lx) - brg + np.pi) % (2.0 * np.pi) - np.pi
         b_sd = math.sqrt(float((p * db * db).sum()))
-        return BeliefSummary(mx, my, rng, brg, r_sd, b_sd, ((sxx, sxy), (sxy, syy)))
+        return BeliefSummary(mx, my, rng, brg, r_sd, b_sd, ((sxx, sxy), (sxy, syy)), lower)
+
+
+def weighted_quantile(values: np.ndarray, weights: np.ndarray, q: float) -> float:
+    """The smallest value whose cumulative weight reaches ``q`` of the total (0 <= q <= 1)."""
+    v = np.asarray(values, dtype=float).ravel()
+    w = np.asarray(weights, dtype=float).ravel()
+    keep = w > 0.0
+    if not keep.any():
+        return math.nan
+    v, w = v[keep], w[keep]
+    order = np.argsort(v, kind='stable')
+    cum = np.cumsum(w[order])
+    i = int(np.searchsorted(cum, q * cum[-1], side='left'))
+    return float(v[order][min(i, v.size - 1)])

@@ -7,7 +7,7 @@ import pytest
 
 from rfid_core.kinematics import Pose2D
 from rfid_core.sensor_model import RangeTableModel, ScanPlan
-from rfid_localizer.fusion import FusionConfig, TagBelief
+from rfid_localizer.fusion import FusionConfig, SUBSAMPLES, TagBelief
 
 
 def omni_model(p_miss=0.2, p_false=0.1):
@@ -30,17 +30,26 @@ def test_bayes_update_matches_hand_computation():
     found = np.ones((1, 1), dtype=bool)
     assert belief.update(found, pose).initialized
     x, y, _ = belief.probabilities()
-    r = np.hypot(x, y)
-    a0 = np.count_nonzero(r <= 1.03) / np.count_nonzero(r <= 2.03)
-    # first scan: prior share a0 inside, P(found | inside) = 0.8, P(found | outside) = 0.1
-    a1 = a0 * 0.8 / (a0 * 0.8 + (1 - a0) * 0.1)
-    assert inside_mass(belief, pose, 1.03) == pytest.approx(a1, rel=1e-9)
+    # P(found) of a cell is averaged over SUBSAMPLES x SUBSAMPLES points of its area
+    k = ((np.arange(SUBSAMPLES) + 0.5) / SUBSAMPLES - 0.5) * 0.1
+    share = np.mean([np.hypot(x + a, y + b) <= 1.03 for a in k for b in k], axis=0)
+    q = 0.1 + 0.7 * share
+    prior = (np.hypot(x, y) <= 2.03).astype(float)
+    prior /= prior.sum()
+    inside = np.hypot(x, y) <= 1.03
+
+    def mass(p):
+        return float(p[inside].sum() / p.sum())
+
+    # first scan: found
+    post = prior * q
+    assert inside_mass(belief, pose, 1.03) == pytest.approx(mass(post), rel=1e-9)
     # second scan, no motion: predict mixes in the floor, then a miss
-    pred = (1 - 1e-3) * a1 + 1e-3 * a0
-    a2 = pred * 0.2 / (pred * 0.2 + (1 - pred) * 0.9)
+    post = post / post.sum()
+    pred = (1 - 1e-3) * post + 1e-3 * prior
     result = belief.update(np.zeros((1, 1), dtype=bool), pose)
     assert not result.reset
-    assert inside_mass(belief, pose, 1.03) == pytest.approx(a2, rel=1e-9)
+    assert inside_mass(belief, pose, 1.03) == pytest.approx(mass(pred * (1 - q)), rel=1e-9)
 
 
 def test_all_false_first_scan_starts_no_belief():
