@@ -24,7 +24,7 @@ import numpy as np
 from rfid_core.kinematics import Pose2D
 from rfid_core.sensor_model import PROB_CLIP, SensorModel
 from rfid_localizer.codebook import Codebook
-from rfid_localizer.fusion import FusionConfig, TagBelief, UpdateResult
+from rfid_localizer.fusion import FusionConfig, TagBelief, UpdateResult, weighted_quantile
 
 METHODS = ('grid', 'ml', 'fused')
 
@@ -43,19 +43,26 @@ class Estimate:
     code: tuple[bool, ...]
     cell: int = -1
     exact: bool = True
+    # The tag is farther than this with probability >= 1 - the estimator's lower_quantile.
+    range_lower: float = math.nan
 
     @classmethod
     def not_found(cls, code: tuple[bool, ...], exact: bool = True) -> Estimate:
         nan = math.nan
-        return cls(False, nan, nan, nan, nan, nan, nan, code, -1, exact)
+        return cls(False, nan, nan, nan, nan, nan, nan, code, -1, exact, nan)
 
 
 class Estimator(abc.ABC):
     """Turns scans into estimates; may keep state between scans."""
 
-    def __init__(self, model: SensorModel, codebook: Codebook) -> None:
+    def __init__(self, model: SensorModel, codebook: Codebook,
+                 lower_quantile: float = 0.02) -> None:
         self.model = model
         self.codebook = codebook
+        if (isinstance(lower_quantile, bool) or not isinstance(lower_quantile, (int, float))
+                or not 0.0 <= lower_quantile < 0.5):
+            raise ValueError(f'lower_quantile must be in [0, 0.5), got {lower_quantile!r}')
+        self.lower_quantile = float(lower_quantile)
 
     @abc.abstractmethod
     def update(self, code: np.ndarray, odom_pose: Pose2D | None = None) -> Estimate:
@@ -76,7 +83,8 @@ class Estimator(abc.ABC):
 
 
 class GridEstimator(Estimator):
-    """The paper's estimate: the nominal point of the code's cell."""
+    """The paper's estimate: the nominal point of the code's cell (its inner edge as the
+    lower range)."""
 
     def reset(self) -> None:
         return None  # stateless
@@ -88,7 +96,8 @@ class GridEstimator(Estimator):
             return Estimate.not_found(flat, d.exact)
         cell = d.cell
         return Estimate(True, cell.range, cell.bearing, cell.range_stddev,
-                        cell.bearing_stddev, cell.x, cell.y, flat, cell.index, d.exact)
+                        cell.bearing_stddev, cell.x, cell.y, flat, cell.index, d.exact,
+                        float(cell.range_extent[0]))
 
 
 class MLEstimator(Estimator):
@@ -96,8 +105,8 @@ class MLEstimator(Estimator):
 
     def __init__(self, model: SensorModel, codebook: Codebook, r_max: float | None = None,
                  dr: float = 0.02, dbearing: float = math.radians(1.0),
-                 tie_tolerance: float = 1e-6) -> None:
-        super().__init__(model, codebook)
+                 tie_tolerance: float = 1e-6, lower_quantile: float = 0.02) -> None:
+        super().__init__(model, codebook, lower_quantile)
         r_max = model.max_range * 1.1 if r_max is None else r_max
         for name, v in (('r_max', r_max), ('dr', dr), ('dbearing', dbearing),
                         ('tie_tolerance', tie_tolerance)):
@@ -119,6 +128,7 @@ class MLEstimator(Estimator):
         self._log_q = np.log1p(-p).sum(axis=1)
         self._log_ratio = np.log(p) - np.log1p(-p)
         self.tie_tolerance = float(tie_tolerance)
+        self._dr = float(dr)
 
     def reset(self) -> None:
         return None  # stateless
@@ -152,8 +162,9 @@ class MLEstimator(Estimator):
         db = (self._b - b0 + np.pi) % (2 * np.pi) - np.pi
         b_sd = math.sqrt(float((post * db * db).sum()))
         cell = d.cell.index if d.cell is not None else -1
+        lower = max(0.0, weighted_quantile(self._r, post, self.lower_quantile) - 0.5 * self._dr)
         return Estimate(True, r0, b0, r_sd, b_sd, float(self._x[best]), float(self._y[best]),
-                        flat, cell, d.exact)
+                        flat, cell, d.exact, lower)
 
 
 class FusedEstimator(Estimator):
@@ -164,8 +175,8 @@ class FusedEstimator(Estimator):
     """
 
     def __init__(self, model: SensorModel, codebook: Codebook,
-                 config: FusionConfig | None = None) -> None:
-        super().__init__(model, codebook)
+                 config: FusionConfig | None = None, lower_quantile: float = 0.02) -> None:
+        super().__init__(model, codebook, lower_quantile)
         self.belief = TagBelief(model, config)
         self.last_update: UpdateResult | None = None
 
@@ -181,10 +192,10 @@ class FusedEstimator(Estimator):
         self.last_update = self.belief.update(c, odom_pose)
         if not self.last_update.initialized:
             return Estimate.not_found(flat, d.exact)
-        s = self.belief.summary(odom_pose)
+        s = self.belief.summary(odom_pose, self.lower_quantile)
         cell = d.cell.index if d.cell is not None else -1
         return Estimate(True, s.range, s.bearing, s.range_stddev, s.bearing_stddev, s.x, s.y,
-                        flat, cell, d.exact)
+                        flat, cell, d.exact, s.range_lower)
 
 
 _PARAMS = {
@@ -196,11 +207,12 @@ _PARAMS = {
 
 
 def make_estimator(method: str, model: SensorModel, codebook: Codebook | None = None,
-                   **params: Any) -> Estimator:
+                   lower_quantile: float = 0.02, **params: Any) -> Estimator:
     """Build an estimator by name ('grid', 'ml' or 'fused').
 
     The codebook is generated from the model when not given (every method reports the
-    code's cell). ``params`` are the method's tuning: ml: ``r_max``, ``dr``, ``dbearing``,
+    code's cell). ``lower_quantile`` sets every estimate's ``range_lower``. ``params`` are
+    the method's tuning: ml: ``r_max``, ``dr``, ``dbearing``,
     ``tie_tolerance``; fused: the fields of :class:`FusionConfig`.
     """
     if method not in _PARAMS:
@@ -218,7 +230,7 @@ def make_estimator(method: str, model: SensorModel, codebook: Codebook | None = 
     if codebook.plan != model.plan:
         raise ValueError('codebook and model have different scan plans')
     if method == 'grid':
-        return GridEstimator(model, codebook)
+        return GridEstimator(model, codebook, lower_quantile)
     if method == 'ml':
-        return MLEstimator(model, codebook, **params)
-    return FusedEstimator(model, codebook, FusionConfig(**params))
+        return MLEstimator(model, codebook, lower_quantile=lower_quantile, **params)
+    return FusedEstimator(model, codebook, FusionConfig(**params), lower_quantile)

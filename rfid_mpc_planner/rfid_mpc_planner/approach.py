@@ -26,8 +26,9 @@ class ApproachSettings:
     """Arrival and safety settings; validated on construction (ValueError with the reason).
 
     Arrived once ``range + arrival_confidence * range_stddev < eps``; a window is at most
-    ``range - safety_sigma * range_stddev - min_distance`` long; inside eps a final step
-    shorter than ``min_step`` counts as arrived.
+    ``min(range - safety_sigma * range_stddev, range_lower) - min_distance`` long (the
+    estimate's lower range bound, when it has one); inside eps a final step shorter than
+    ``min_step`` counts as arrived.
     """
 
     arrival_confidence: float = 0.5
@@ -45,13 +46,17 @@ class ApproachSettings:
 
 @dataclass(frozen=True)
 class Estimate:
-    """The part of a TargetEstimate the decision needs (range in m, bearing in rad)."""
+    """The part of a TargetEstimate the decision needs (range in m, bearing in rad).
+
+    ``range_lower``: the tag is at least this far with high probability (NaN: not known).
+    """
 
     found: bool
     range: float = math.nan
     bearing: float = math.nan
     range_stddev: float = 0.0
     bearing_stddev: float = 0.0
+    range_lower: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -87,6 +92,11 @@ def check_estimate(estimate: Estimate) -> str | None:
         return 'negative range or stddev'
     if abs(estimate.bearing) > math.pi + 1e-6:
         return 'bearing outside [-pi, pi]'
+    lower = estimate.range_lower
+    if not isinstance(lower, numbers.Real) or math.isinf(lower):
+        return 'non-finite range_lower'
+    if lower < 0.0 or lower > estimate.range + 1e-9:
+        return f'range_lower {lower} outside [0, range]'
     return None
 
 
@@ -141,10 +151,15 @@ class Approach:
         cfg = config if eps is None or eps == config.eps else replace(config, eps=eps)
         r, sr = estimate.range, estimate.range_stddev
         confident = r + settings.arrival_confidence * sr < cfg.eps
-        safe = max(0.0, r - settings.safety_sigma * sr - cfg.min_distance)
+        near = r - settings.safety_sigma * sr
+        if not math.isnan(estimate.range_lower):
+            near = min(near, estimate.range_lower)
+        safe = max(0.0, near - cfg.min_distance)
         # Inside eps but not sure of it yet: step straight at the estimate, toward the
-        # stand-off, by the first-window share (the MPC's cost is flat inside eps).
-        final_step = (min(safe, cfg.alpha * max(0.0, r - cfg.standoff)) if r < cfg.eps
+        # stand-off, by the first-window share in paper mode and all the way in the others
+        # (the MPC's cost is flat inside eps).
+        share = cfg.alpha if cfg.mode == 'paper' else 1.0
+        final_step = (min(safe, share * max(0.0, r - cfg.standoff)) if r < cfg.eps
                       else math.inf)
         if confident or final_step < settings.min_step:
             return Decision(stop=True, reason=ARRIVED, done=True, success=True)

@@ -27,7 +27,12 @@ Modes: 'paper' fixes the distances by the split and optimises the headings; 'fre
 both within the limits (``max_turn`` per window in every mode; ``max_speed * window`` per
 window and a clearance of ``min_distance`` along every drive in 'free' and 'robust'); 'robust'
 caps the first window of the free plan so that it is safe for every plausible tag position
-(see :mod:`rfid_mpc_planner.robust`).
+(see :mod:`rfid_mpc_planner.robust`); 'active' fixes the distances and optimises the
+headings like 'paper', but while the estimate is vague its first window is a probe
+(:func:`probe_distance`): it ends where one of the reader's read ranges passes through the
+estimate, so the next scan splits the belief at its centre instead of confirming what is
+known; once the estimate is sharp the first window drives as far toward the stand-off as
+``max_speed * window`` allows.
 
 The solver is global: structure-aware candidates (aiming points, the stand-off and stop-circle
 geometry, ``b`` itself, 0, the turn limits, +-pi) checked against a lower bound that certifies
@@ -48,7 +53,9 @@ import numpy as np
 from rfid_core.kinematics import relative_after
 from rfid_core.units import wrap_angle
 
-MODES = ('paper', 'free', 'robust')
+MODES = ('paper', 'free', 'robust', 'active')
+# A probe shorter than this (m) is not worth a window: the plan drives on instead.
+_MIN_PROBE = 0.02
 
 # Cost ties within this (relative or absolute) are settled by the tie-break.
 _TIE_TOL = 1e-9
@@ -127,10 +134,17 @@ class MpcConfig:
     # One sigma: with two, a fused estimate's stddev near the tag (about 0.1 m) keeps the robot
     # 2 sigma + min_distance away, outside eps, and the approach never ends.
     scenario_sigma: float = 1.0
+    # 'active' mode: the reader's read ranges (m, ascending; the default reader's at 3, 6, 9
+    # and 12 dB) and the range stddev (m) below which the estimate counts as sharp.
+    probe_edges: tuple[float, ...] = (1.0, 2.0, 3.0, 4.0)
+    probe_sharp: float = 0.06
+    # Inside the innermost edge nothing tells ranges apart any more, so that edge is crossed
+    # only once the range stddev is below this (m) while an outer edge can still be used.
+    probe_inner_sharp: float = 0.15
 
     def __post_init__(self) -> None:
         # Lists are accepted for the weights but stored as tuples so the config stays hashable.
-        for name in ('w_theta', 'w_r'):
+        for name in ('w_theta', 'w_r', 'probe_edges'):
             value = getattr(self, name)
             if isinstance(value, list):
                 object.__setattr__(self, name, tuple(value))
@@ -141,7 +155,15 @@ class MpcConfig:
         if self.mode not in MODES:
             raise ValueError(f'mode must be one of {MODES}, got {self.mode!r}')
         values = {f.name: _real(f.name, getattr(self, f.name)) for f in fields(self)
-                  if f.name not in ('mode', 'horizon', 'w_theta', 'w_r', 'gate_heading')}
+                  if f.name not in ('mode', 'horizon', 'w_theta', 'w_r', 'gate_heading',
+                                    'probe_edges')}
+        edges = _weights('probe_edges', self.probe_edges)
+        if any(e <= 0.0 for e in edges) or any(
+                b <= a for a, b in zip(edges, edges[1:], strict=False)):
+            raise ValueError(f'probe_edges must be > 0 m and ascending, got {edges}')
+        for name in ('probe_sharp', 'probe_inner_sharp'):
+            if values[name] < 0.0:
+                raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
         if not 0.0 <= values['alpha'] <= 1.0:
             raise ValueError(f'alpha must be in [0, 1], got {self.alpha}')
         if values['eps'] <= 0.0:
@@ -597,10 +619,43 @@ def plan(r: float, bearing: float, config: MpcConfig, range_stddev: float = 0.0,
         h, d = _solve(prob, r, b, fixed)
     elif config.mode == 'free':
         h, d = _solve(prob, r, b, None)
+    elif config.mode == 'active':
+        # Distances fixed (a probe, or as far toward the stand-off as one window goes) and
+        # headings optimised: the robot keeps facing the estimate, so every scan also has
+        # the beam edge ahead splitting the bearing.
+        probe = probe_distance(r, sr, config)
+        first = probe if probe is not None else min(config.max_distance,
+                                                    max(0.0, r - config.standoff))
+        rest = max(0.0, r - config.standoff - first) / (n - 1)
+        h, d = _solve(prob, r, b, np.array([first] + [rest] * (n - 1)))
     else:
         from rfid_mpc_planner.robust import robust_controls
         h, d = robust_controls(prob, r, b, sr, sb, config.scenario_sigma)
     return _make_plan(prob, r, b, h, d, False)
+
+
+def probe_distance(r: float, range_stddev: float, config: MpcConfig) -> float | None:
+    """First-window drive that puts one of ``config.probe_edges`` on the estimated tag.
+
+    The reader's read ranges are where its answers change, so a scan from a pose that has an
+    edge through the middle of the belief halves the range uncertainty whichever way the
+    answer goes (and aiming at the estimate does the same for the bearing, with the beam edge
+    straight ahead). Of the drives that do so the longest within ``max_distance`` and short of
+    the stand-off is taken, except that the innermost edge waits for ``probe_inner_sharp``
+    while another is in reach: crossing it fixes the range for the rest of the approach, so
+    it should be crossed by a short step. None when the estimate is already sharp
+    (``range_stddev <= probe_sharp``) or no edge is in reach: then the plan simply drives on.
+    """
+    if range_stddev <= config.probe_sharp:
+        return None
+    limit = min(config.max_distance, r - config.standoff)
+    edges = [e for e in config.probe_edges if _MIN_PROBE < r - e <= limit]
+    if not edges:
+        return None
+    if (edges[0] == config.probe_edges[0] and len(edges) > 1
+            and range_stddev > config.probe_inner_sharp):
+        edges = edges[1:]
+    return r - edges[0]
 
 
 def _controls(name: str, value: object, n: int) -> np.ndarray:
