@@ -14,17 +14,21 @@ import time
 
 from action_msgs.msg import GoalStatus
 from conftest import wait_while_spinning
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Path
 import pytest
 from rclpy.action import ActionClient
+from rclpy.duration import Duration
 from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import LivelinessPolicy, QoSProfile
+from rosgraph_msgs.msg import Clock
 
 from rfid_core.kinematics import relative_after
 from rfid_interfaces.action import ApproachTag
 from rfid_interfaces.msg import MotionCommand, TargetEstimate
-from rfid_mpc_planner.planner_node import PlannerNode
+from rfid_mpc_planner.planner_node import liveliness_qos, PlannerNode
 
 TIMEOUT = 20.0
 
@@ -33,18 +37,23 @@ class FakeLocalizer(Node):
     """Publishes the tag's true (range, bearing); the robot does exactly what it is told."""
 
     def __init__(self, context, namespace: str, r: float, b: float, found: bool = True,
-                 moves: bool = True) -> None:
-        super().__init__('fake_localizer', context=context, namespace=namespace)
+                 moves: bool = True, qos=None, period: float = 0.05, **node_kwargs) -> None:
+        super().__init__('fake_localizer', context=context, namespace=namespace,
+                         **node_kwargs)
         self.r, self.b, self.found, self.moves = r, b, found, moves
         self.override: TargetEstimate | None = None
+        self.enabled = True
         self.commands: list[MotionCommand] = []
         self.paths: list[Path] = []
         self.published = 0
-        self._pub = self.create_publisher(TargetEstimate, 'rfid/estimate', 10)
+        # The planner requests liveliness on the estimates: a writer must offer it.
+        self._pub = self.create_publisher(TargetEstimate, 'rfid/estimate',
+                                          qos or liveliness_qos(0.2))
+        self.diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(MotionCommand, 'cmd_motion', self._on_command, 10)
         self.create_subscription(Path, 'rfid/plan', self.paths.append, 10)
         self.client = ActionClient(self, ApproachTag, 'approach_tag')
-        self.create_timer(0.05, self._tick)
+        self.create_timer(period, self._tick)
 
     def _on_command(self, msg: MotionCommand) -> None:
         if msg.mode == MotionCommand.MOVE and self.moves:
@@ -53,6 +62,8 @@ class FakeLocalizer(Node):
         self.commands.append(msg)
 
     def _tick(self) -> None:
+        if not self.enabled:
+            return
         msg = self.override if self.override is not None else TargetEstimate()
         now = self.get_clock().now().to_msg()
         msg.header.stamp = now
@@ -292,3 +303,176 @@ def test_shutdown_commands_stop(harness):
     assert _wait(lambda: h.fake.stops_sent())
     assert h.fake.stops_sent()[-1].reason == 'planner shutdown'
     assert not h.planner.active
+
+
+# --- faults, on simulated time ---------------------------------------------------------------
+
+class SimClock(Node):
+    """Publishes simulated time: ``step`` s of it every 20 ms of wall clock."""
+
+    def __init__(self, context, namespace: str, step: float = 0.1, **node_kwargs) -> None:
+        super().__init__('sim_clock', context=context, namespace=namespace, **node_kwargs)
+        self.time = 1.0
+        self.step = step
+        self._pub = self.create_publisher(Clock, '/clock', 10)
+        self.create_timer(0.02, self._tick)
+
+    def _tick(self) -> None:
+        self.time += self.step
+        sec = int(self.time)
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = sec, int(round((self.time - sec) * 1e9))
+        self._pub.publish(msg)
+
+
+class SimHarness:
+    """Planner (autostart), fake localizer and clock on simulated time; /clock remapped into
+    the test's namespace so parallel tests keep their own time."""
+
+    def __init__(self, context, namespace: str, qos=None, **params) -> None:
+        remap = {'cli_args': ['--ros-args', '-r', f'/clock:={namespace}/clock']}
+        values = dict(use_sim_time=True, window=1.0, estimate_timeout=3.0, autostart=True,
+                      fault_statuses=[f'{namespace[1:]}: localizer'])
+        values.update(params)
+        self.status_name = values['fault_statuses'][0]
+        self.clock = SimClock(context, namespace, **remap)
+        self.planner = PlannerNode(context=context, namespace=namespace, parameter_overrides=[
+            Parameter(k, value=v) for k, v in values.items()], **remap)
+        # A tag far away and a robot that does not move: the approach never ends by itself.
+        self.fake = FakeLocalizer(context, namespace, 50.0, 0.3, moves=False, qos=qos,
+                                  period=0.2, parameter_overrides=[
+                                      Parameter('use_sim_time', value=True)], **remap)
+        self.executor = MultiThreadedExecutor(num_threads=4, context=context)
+        for n in (self.clock, self.planner, self.fake):
+            self.executor.add_node(n)
+        wait_while_spinning(self.executor, lambda: True, 0.0)
+
+    def last(self) -> MotionCommand | None:
+        return self.fake.commands[-1] if self.fake.commands else None
+
+    def moving_again_after(self, n: int) -> bool:
+        return any(c.mode == MotionCommand.MOVE for c in list(self.fake.commands)[n:])
+
+    def report(self, level: bytes) -> None:
+        self.fake.diagnostics.publish(DiagnosticArray(status=[DiagnosticStatus(
+            level=level, name=self.status_name, message='test fault')]))
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        for n in (self.planner, self.fake, self.clock):
+            n.destroy_node()
+
+
+@pytest.fixture
+def sim_harness(context, fast_thread_switching) -> Iterator[Callable[..., SimHarness]]:
+    made: list[SimHarness] = []
+
+    def make(*args, **kwargs) -> SimHarness:
+        made.append(SimHarness(context, *args, **kwargs))
+        return made[-1]
+
+    yield make
+    for h in made:
+        h.close()
+
+
+def _held(h: SimHarness, words: str) -> bool:
+    last = h.last()
+    return (last is not None and last.mode == MotionCommand.STOP
+            and last.reason.startswith('hold: ') and words in last.reason)
+
+
+def test_no_estimate_for_longer_than_the_timeout_stops_holds_and_resumes(sim_harness):
+    h = sim_harness('/t_planner_stale')
+    assert _wait(lambda: len(h.fake.moves_sent()) >= 2)
+    h.fake.enabled = False
+    assert _wait(lambda: _held(h, 'no estimate for'))
+    stop = h.last()
+    # Stopped by the timer of the node's (simulated) clock, after the timeout.
+    t_stop = stop.header.stamp.sec + stop.header.stamp.nanosec * 1e-9
+    assert t_stop > h.clock.time - 5.0
+    assert h.planner.active and h.planner.watchdog.holding
+    assert h.planner.health.counters['holds'] == 1
+    n = len(h.fake.commands)
+    h.fake.enabled = True
+    assert _wait(lambda: h.moving_again_after(n))
+    resumed = [c for c in h.fake.commands[n:] if c.mode == MotionCommand.MOVE][0]
+    # Planned from a scan that started after the STOP.
+    assert resumed.scan_id >= 0 and h.planner.health.counters['resumes'] == 1
+    assert not h.planner.watchdog.holding and h.planner.active
+
+
+def test_a_lost_estimate_publisher_stops_and_holds_until_it_is_back(sim_harness):
+    # The fake asserts its liveliness only by publishing: silence is a hung localizer.
+    qos = QoSProfile(depth=10, liveliness=LivelinessPolicy.MANUAL_BY_TOPIC,
+                     liveliness_lease_duration=Duration(seconds=0.1))
+    h = sim_harness('/t_planner_writer', qos=qos, estimate_timeout=1000.0,
+                    estimate_lease=0.3)
+    assert _wait(lambda: len(h.fake.moves_sent()) >= 2)
+    h.fake.enabled = False
+    assert _wait(lambda: _held(h, 'estimate publisher lost'))
+    assert h.planner.health.counters['estimate_writers_lost'] == 1
+    assert h.planner.active
+    n = len(h.fake.commands)
+    h.fake.enabled = True
+    assert _wait(lambda: h.moving_again_after(n))
+    assert not h.planner.watchdog.holding
+
+
+def test_an_error_status_of_a_watched_node_stops_and_holds_until_it_clears(sim_harness):
+    h = sim_harness('/t_planner_diag')
+    assert _wait(lambda: len(h.fake.moves_sent()) >= 2)
+    h.report(DiagnosticStatus.WARN)
+    h.report(DiagnosticStatus.ERROR)
+    assert _wait(lambda: _held(h, 'reports ERROR'))
+    assert h.status_name in h.last().reason
+    n = len(h.fake.commands)
+    # Estimates keep coming, the status stays ERROR: nothing moves.
+    published = h.fake.published
+    assert _wait(lambda: h.fake.published > published + 10)
+    assert not h.moving_again_after(n)
+    assert h.planner.health.counters['estimates_while_holding'] > 0
+    h.report(DiagnosticStatus.OK)
+    assert _wait(lambda: h.moving_again_after(n))
+
+
+def test_an_unwatched_error_status_changes_nothing(sim_harness):
+    h = sim_harness('/t_planner_diag_other')
+    assert _wait(lambda: len(h.fake.moves_sent()) >= 1)
+    h.fake.diagnostics.publish(DiagnosticArray(status=[DiagnosticStatus(
+        level=DiagnosticStatus.ERROR, name='someone else: localizer', message='x')]))
+    n = len(h.fake.moves_sent())
+    assert _wait(lambda: len(h.fake.moves_sent()) >= n + 2)
+    assert not h.fake.stops_sent()
+
+
+def test_a_hold_longer_than_the_fault_budget_aborts_the_goal(sim_harness):
+    h = sim_harness('/t_planner_budget', autostart=False, fault_budget=2.0)
+    handle = h.fake.client.send_goal_async(ApproachTag.Goal(epc='E200'))
+    assert _wait(handle.done) and handle.result().accepted
+    assert _wait(lambda: len(h.fake.moves_sent()) >= 1)
+    h.report(DiagnosticStatus.ERROR)
+    result = handle.result().get_result_async()
+    assert _wait(result.done)
+    assert result.result().status == GoalStatus.STATUS_ABORTED
+    reason = result.result().result.reason
+    assert 'fault_budget' in reason and 'reports ERROR' in reason
+    assert _wait(lambda: h.last().mode == MotionCommand.STOP and 'fault_budget' in h.last().reason)
+    assert not h.planner.active and h.planner.health.counters['fault_aborts'] == 1
+
+
+def test_an_exception_in_a_callback_ends_in_a_stop(sim_harness):
+    h = sim_harness('/t_planner_raise')
+    assert _wait(lambda: len(h.fake.moves_sent()) >= 1)
+
+    def broken(*_args, **_kwargs):
+        raise RuntimeError('broken solver')
+
+    h.planner.approach.decide = broken
+    assert _wait(lambda: h.last().mode == MotionCommand.STOP
+                 and 'broken solver' in h.last().reason)
+    assert h.last().reason.startswith('approach failed: planner error in _on_estimate')
+    assert not h.planner.active
+    assert h.planner.health.counters['callback_errors'] == 1
+    # The node lives on: its diagnostics still say what happened.
+    assert 'broken solver' in h.planner.health.last_problem

@@ -8,6 +8,7 @@ rfid_localizer:
     odom_wait: 5.0
     grid_range_step: 0.01
     grid_bearing_step: 0.008726646259971648
+    liveliness_lease: 0.5
     markers.outlines: true
     fusion.cell_size: 0.0
     fusion.radius: 0.0

@@ -112,6 +112,7 @@ class ScanAssembler:
                 return None
             self._scan_id = read.scan_id
             self._start = read.stamp
+            self._last = read.stamp
         if read.index in self._bits:
             self._drop('duplicate')
             return None

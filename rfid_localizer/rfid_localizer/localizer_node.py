@@ -18,6 +18,7 @@ from rfid_core.kinematics import Pose2D, yaw_from_quaternion
 from rfid_core.ros.health import Health, OK, WARN
 from rfid_core.ros.main import run_node
 from rfid_core.ros.params import Param, Parameters
+from rfid_core.ros.qos import liveliness_qos
 from rfid_core.ros.sensor_params import check_sensor, sensor_model_from, SENSOR_PARAMS
 from rfid_interfaces.msg import RfidRead, TargetEstimate
 from rfid_localizer.assembler import Read, ScanAssembler
@@ -46,6 +47,10 @@ PARAMS = (
           0.001, 0.5),
     Param('grid_bearing_step', math.radians(0.5),
           'Bearing step of the polar sampling that builds the grid (rad).', 1e-4, 0.5),
+    Param('liveliness_lease', 0.5,
+          'Liveliness lease offered on rfid/estimate (AUTOMATIC, s of wall clock); shorter '
+          'than the lease the planner requests. 0: none offered.', 0.0, 3600.0,
+          read_only=True),
     Param('markers.outlines', True,
           'Draw the outline of every grid cell on rfid/markers (else only nominal points).'),
     Param(FUSION + 'cell_size', 0.0,
@@ -113,7 +118,9 @@ class LocalizerNode(Node):
         self._odom = OdomHistory()
         self._waiting: list = []
         self._last_fused: tuple | None = None
-        self._pub = self.create_publisher(TargetEstimate, 'rfid/estimate', 10)
+        # AUTOMATIC liveliness: the planner learns within its lease that this node is gone.
+        self._pub = self.create_publisher(TargetEstimate, 'rfid/estimate',
+                                          liveliness_qos(self.params['liveliness_lease']))
         # Both latched, each keeping its own last message: a viewer that joins late gets the
         # grid and the latest estimate.
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -194,6 +201,12 @@ class LocalizerNode(Node):
                     msg.status == RfidRead.STATUS_OK, bool(msg.found), _seconds(msg.header.stamp))
         if msg.status not in (RfidRead.STATUS_OK, RfidRead.STATUS_FAILED):
             self.health.problem('dropped.bad_status', f'read with unknown status {msg.status}')
+            return
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if now > 0.0 and read.stamp - now > self.params['scan_timeout']:
+            # A scan ending in the future would wait for odometry that never comes.
+            self.health.problem('dropped.future_stamp',
+                                f'read stamped {read.stamp - now:.3g} s in the future')
             return
         before = (sum(self.assembler.dropped.values()), sum(self.assembler.incomplete.values()))
         scan = self.assembler.add(read)

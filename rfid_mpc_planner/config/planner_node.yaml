@@ -18,6 +18,11 @@ rfid_planner:
     safety_sigma: 1.0
     min_step: 0.01
     max_estimate_age: 5.0
+    estimate_timeout: 15.0
+    fault_budget: 60.0
+    fault_statuses: ['rfid_localizer: localizer', 'rfid_reader: reader']
+    liveliness_lease: 0.5
+    estimate_lease: 1.0
     search.leg: 0.5
     search.max_legs: 6
     search.max_steps: 20

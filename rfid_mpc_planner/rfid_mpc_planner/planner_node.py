@@ -11,6 +11,16 @@ of the ``approach_tag`` action (rfid_interfaces/action/ApproachTag), one goal at
 goal is driven from the estimate callback and completed there: the execute callback only
 awaits a future, so it never blocks an executor. Every window's plan is published as a
 nav_msgs/Path on ``rfid/plan``.
+
+The approach fails safe (:mod:`rfid_mpc_planner.watchdog` decides): when the estimate
+publisher loses its liveliness (``estimate_lease``), when no usable estimate arrives for
+``estimate_timeout`` (a timer on the node's clock), or when a node named in
+``fault_statuses`` reports ERROR on /diagnostics, the planner commands STOP with the reason
+and holds; the approach (and its goal) stays active and resumes from the first scan that
+started after the STOP once every fault has cleared, or aborts after ``fault_budget``. An
+exception in any callback commands STOP and ends the approach with the reason. The commands
+offer AUTOMATIC liveliness (``liveliness_lease``) so that the base stops by itself when this
+node dies.
 """
 
 from __future__ import annotations
@@ -18,19 +28,23 @@ from __future__ import annotations
 import math
 import sys
 import threading
+import traceback
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.task import Future
 from rclpy.time import Time
 
-from rfid_core.ros.health import Health, OK, WARN
+from rfid_core.ros.health import ERROR, Health, OK, WARN
 from rfid_core.ros.main import run_node
 from rfid_core.ros.params import Param, Parameters
+from rfid_core.ros.qos import liveliness_qos
 from rfid_interfaces.action import ApproachTag
 from rfid_interfaces.msg import MotionCommand, TargetEstimate
 from rfid_mpc_planner.approach import (
@@ -44,6 +58,7 @@ from rfid_mpc_planner.approach import (
 )
 from rfid_mpc_planner.mpc import MpcConfig, Plan
 from rfid_mpc_planner.search import SearchConfig, SearchPolicy
+from rfid_mpc_planner.watchdog import ABORT, RESUME, STATUS, STOP, Watchdog, WatchdogConfig
 
 PARAMS = (
     Param('mode', 'paper',
@@ -74,6 +89,21 @@ PARAMS = (
     Param('min_step', 0.01,
           'Inside eps, a final step shorter than this (m) counts as arrived.', 0.0, 1.0),
     Param('max_estimate_age', 5.0, 'Estimates older than this are ignored (s).', 0.01, 600.0),
+    Param('estimate_timeout', 15.0,
+          'An approach with no usable estimate for this long (s) is stopped and held until '
+          'estimates arrive again; longer than a window plus a scan.', 0.01, 3600.0),
+    Param('fault_budget', 60.0,
+          'An approach held by faults (estimates lost or stale, a watched node at ERROR) for '
+          'longer than this (s) is aborted.', 0.01, 1e6),
+    Param('fault_statuses', ('rfid_localizer: localizer', 'rfid_reader: reader'),
+          '/diagnostics status names whose ERROR level stops and holds the approach.'),
+    Param('liveliness_lease', 0.5,
+          'Liveliness lease offered on cmd_motion (AUTOMATIC, s of wall clock); shorter than '
+          'the lease the base requests. 0: none offered.', 0.0, 3600.0, read_only=True),
+    Param('estimate_lease', 1.0,
+          'Liveliness lease requested on rfid/estimate (s of wall clock): its publisher is '
+          'lost after this long without a sign of life, and must offer a shorter lease to be '
+          'heard at all. 0: liveliness not watched.', 0.0, 3600.0, read_only=True),
     Param('search.leg', 0.5,
           'First leg of the search spiral when the tag is not seen (m); legs grow by this '
           'every second leg.', 0.01, 10.0),
@@ -88,6 +118,8 @@ PARAMS = (
 CANCELLED = 'cancelled'
 # How often a cancelled goal is checked for completion (s, steady clock).
 _CANCEL_POLL = 0.05
+# How often the watchdog checks the estimate timeout and the fault budget (s, node clock).
+_WATCH_PERIOD = 0.5
 
 
 def _config(values) -> MpcConfig:
@@ -110,14 +142,29 @@ def _search_config(values) -> SearchConfig:
                         max_travel=values['search.max_travel'])
 
 
+def _watchdog_config(values) -> WatchdogConfig:
+    return WatchdogConfig(estimate_timeout=values['estimate_timeout'],
+                          fault_budget=values['fault_budget'])
+
+
 def _check(values) -> str | None:
     try:
         _config(values)
         _settings(values)
         _search_config(values)
+        _watchdog_config(values)
     except ValueError as err:
         return str(err)
+    if values['estimate_timeout'] <= values['window']:
+        return (f'estimate_timeout ({values["estimate_timeout"]}) must be longer than the '
+                f'window ({values["window"]}): no estimate arrives while the robot moves')
     return None
+
+
+def _is_error(status: DiagnosticStatus) -> bool:
+    level = status.level
+    value = level[0] if isinstance(level, (bytes, bytearray)) and level else level
+    return isinstance(value, int) and value == ERROR[0]
 
 
 def _seconds(stamp) -> float:
@@ -138,6 +185,7 @@ class PlannerNode(Node):
         self.config = _config(self.params.values)
         self.settings = _settings(self.params.values)
         self.approach = Approach(SearchPolicy(_search_config(self.params.values)))
+        self.watchdog = Watchdog(_watchdog_config(self.params.values))
         self.health = Health(self, 'planner', 'rfid_mpc_planner', status=self._status)
         self._lock = threading.RLock()
         self.active = bool(self.params['autostart'])
@@ -153,9 +201,20 @@ class PlannerNode(Node):
         self._goal_done: Future | None = None
         self._cancelling = False
         self._busy = False
-        self._pub = self.create_publisher(MotionCommand, 'cmd_motion', 10)
+        self._pub = self.create_publisher(MotionCommand, 'cmd_motion',
+                                          liveliness_qos(self.params['liveliness_lease']))
         self._plan_pub = self.create_publisher(Path, 'rfid/plan', 10)
-        self.create_subscription(TargetEstimate, 'rfid/estimate', self._on_estimate, 10)
+        events = SubscriptionEventCallbacks(
+            liveliness=self._guarded(self._on_estimate_liveliness))
+        self.create_subscription(TargetEstimate, 'rfid/estimate',
+                                 self._guarded(self._on_estimate),
+                                 liveliness_qos(self.params['estimate_lease']),
+                                 event_callbacks=events)
+        self.create_subscription(DiagnosticArray, '/diagnostics',
+                                 self._guarded(self._on_diagnostics), 50)
+        self.create_timer(_WATCH_PERIOD, self._guarded(self._watch))
+        if self.active:
+            self._act(self.watchdog.start(self._clock_time()))
         group = ReentrantCallbackGroup()
         self._action = ActionServer(self, ApproachTag, 'approach_tag',
                                     execute_callback=self._execute,
@@ -172,11 +231,19 @@ class PlannerNode(Node):
             search = _search_config(values)
             if search != self.approach.search.config:
                 self.approach = Approach(SearchPolicy(search))
+            self.watchdog.config = _watchdog_config(values)
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
+    def _clock_time(self) -> float | None:
+        """The node's time, None while simulated time is not set yet."""
+        now = self._now()
+        return now if now > 0.0 else None
+
     def _status(self) -> tuple[bytes, str]:
+        if self.watchdog.holding:
+            return WARN, f'holding: {self.watchdog.reason}'
         if self.outcome and self.outcome != ARRIVED:
             return WARN, self.outcome
         if self.outcome:
@@ -193,12 +260,80 @@ class PlannerNode(Node):
         self._started = self._now()
         self._last_estimate = TargetEstimate()
         self.approach.reset()
+        self._act(self.watchdog.start(self._clock_time()))
 
     def _finish(self, success: bool, reason: str) -> None:
         self.active = False
         self.outcome = reason
+        self.watchdog.end()
         if self._goal_done is not None and not self._goal_done.done():
             self._goal_done.set_result((success, reason))
+
+    # --- faults: the watchdog's inputs and actions -----------------------------------------
+
+    def _guarded(self, callback):
+        """``callback``, but an exception in it commands STOP and ends the approach instead
+        of ending the node's spin with the robot still executing its last window."""
+        def run(*args):
+            try:
+                return callback(*args)
+            except Exception as err:  # any failure must end in a STOP
+                self._on_callback_error(callback.__name__, err)
+                return None
+        return run
+
+    def _on_callback_error(self, name: str, err: Exception) -> None:
+        reason = f'approach failed: planner error in {name}: {type(err).__name__}: {err}'
+        self.get_logger().error(f'{reason}\n{traceback.format_exc()}')
+        self.health.problem('callback_errors', reason)
+        with self._lock:
+            self.stop(reason)
+            if self.active:
+                self._finish(False, reason)
+
+    def _act(self, action) -> None:
+        if action.kind == STOP:
+            self.health.problem('holds', action.reason)
+            self.stop(action.reason)
+        elif action.kind == RESUME:
+            self.health.count('resumes')
+            self.get_logger().info(f'approach resumes: {action.reason}')
+        elif action.kind == ABORT:
+            self.health.problem('fault_aborts', action.reason)
+            self.stop(action.reason)
+            self._finish(False, action.reason)
+
+    def _on_estimate_liveliness(self, info) -> None:
+        with self._lock:
+            now = self._now()
+            if info.alive_count == 0 and info.alive_count_change < 0:
+                self.health.problem('estimate_writers_lost',
+                                    'the estimate publisher lost its liveliness')
+                self._act(self.watchdog.writer(False, now))
+            elif info.alive_count > 0 and info.alive_count_change > 0:
+                self._act(self.watchdog.writer(True, now))
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        watched = self.params['fault_statuses']
+        with self._lock:
+            for status in msg.status:
+                if status.name not in watched:
+                    continue
+                error = _is_error(status)
+                if error and STATUS + status.name not in self.watchdog.faults:
+                    self.health.problem('fault_statuses', f'{status.name} reports ERROR: '
+                                        f'{status.message}')
+                self._act(self.watchdog.status(status.name, error, self._now()))
+
+    def _watch(self) -> None:
+        now = self._clock_time()
+        if now is None:
+            return
+        with self._lock:
+            if self.active and not self._cancelling:
+                self._act(self.watchdog.tick(now))
+
+    # --- the estimates ---------------------------------------------------------------------
 
     def _on_estimate(self, msg: TargetEstimate) -> None:
         estimate = _estimate(msg)
@@ -207,16 +342,20 @@ class PlannerNode(Node):
             self.health.problem('bad_estimates', f'estimate ignored: {reason}')
             return
         with self._lock:
-            if not self.active or self._cancelling:
-                return
             now = self._now()
-            if _seconds(msg.scan_start) < self._ready_at - 1e-6:
-                # Taken before or during the last window: the robot was (or may have been)
-                # moving.
-                self.health.count('scans_before_window_end')
-                return
             if now - _seconds(msg.header.stamp) > self.params['max_estimate_age']:
                 self.health.problem('stale_estimates', 'estimate too old, ignored')
+                return
+            self._act(self.watchdog.estimate(now))
+            if not self.active or self._cancelling:
+                return
+            if self.watchdog.holding:
+                self.health.count('estimates_while_holding')
+                return
+            if _seconds(msg.scan_start) < self._ready_at - 1e-6:
+                # Taken before or during the last window, or before a STOP: the robot was (or
+                # may have been) moving.
+                self.health.count('scans_before_window_end')
                 return
             self._last_estimate = msg
             decision = self.approach.decide(estimate, self.config, self.settings, self._eps)

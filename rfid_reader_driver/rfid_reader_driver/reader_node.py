@@ -46,6 +46,7 @@ from rfid_core.kinematics import Pose2D, yaw_from_quaternion
 from rfid_core.ros.health import ERROR, Health, OK, WARN
 from rfid_core.ros.main import run_node
 from rfid_core.ros.params import Param, ParameterError, Parameters
+from rfid_core.ros.qos import liveliness_qos
 from rfid_core.ros.sensor_params import check_sensor, sensor_model_from, SENSOR_PARAMS
 from rfid_interfaces.msg import MotionCommand, RfidRead
 from rfid_reader_driver.backend import ReaderBackend, ReadResult, ReadStatus
@@ -106,6 +107,10 @@ PARAMS = (
     Param('base_scan_pause', 2.0,
           'base: after a scan, time the planner has to command the base before the next '
           'scan turns the robot (s).', 0.0, 600.0),
+    Param('liveliness_lease', 0.5,
+          'base: liveliness lease offered on cmd_motion (AUTOMATIC, s of wall clock); '
+          'shorter than the lease the base requests. 0: none offered.', 0.0, 3600.0,
+          read_only=True),
 ) + SENSOR_PARAMS
 
 
@@ -165,7 +170,8 @@ class ReaderNode(Node):
             self._base = BasePointer(p['pan_tolerance'], p['pan_timeout'])
             self._pointer = self._base
             reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-            self._cmd_pub = self.create_publisher(MotionCommand, 'cmd_motion', reliable)
+            self._cmd_pub = self.create_publisher(MotionCommand, 'cmd_motion',
+                                                  liveliness_qos(p['liveliness_lease']))
             self.create_subscription(MotionCommand, 'cmd_motion', self._on_command, reliable)
         self._timer = self.create_timer(p['read_period'], self._tick)
 

@@ -10,6 +10,7 @@ wmr_sim:
     max_turn_rate: 1.0
     max_window: 60.0
     max_command_age: 1.0
+    command_lease: 1.0
     distance_scale_stddev: 0.0
     heading_stddev: 0.0
     seed: 0

@@ -1,5 +1,13 @@
 """wmr_sim_node: the simulated base. Executes MotionCommand windows, publishes /clock,
-odometry and the ground-truth pose the simulated reader needs."""
+odometry and the ground-truth pose the simulated reader needs.
+
+It follows the contract of a base: a MOVE runs within its duration, then the base stands
+still; STOP stops at once; stale, non-finite or out-of-range commands are refused and
+counted. And a base never keeps moving for a commander that is gone: ``cmd_motion`` is read
+with AUTOMATIC liveliness (``command_lease``), and when the last live writer of it is lost
+(a planner killed or hung) the robot stops at once and reports WARN on /diagnostics until a
+writer is alive again.
+"""
 
 from __future__ import annotations
 
@@ -8,8 +16,8 @@ import sys
 
 from geometry_msgs.msg import PoseStamped, Quaternion
 from nav_msgs.msg import Odometry
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 
@@ -17,6 +25,7 @@ from rfid_core.kinematics import Pose2D
 from rfid_core.ros.health import Health, OK, WARN
 from rfid_core.ros.main import run_node
 from rfid_core.ros.params import Param, Parameters
+from rfid_core.ros.qos import liveliness_qos
 from rfid_interfaces.msg import MotionCommand
 from wmr_sim.robot import ActuationNoise, RobotLimits, SimRobot
 
@@ -35,6 +44,11 @@ PARAMS = (
     Param('max_window', 60.0, 'Longest command duration accepted (s).', 0.1, 3600.0),
     Param('max_command_age', 1.0,
           'Commands stamped longer ago than this (s) are ignored as stale.', 0.0, 60.0),
+    Param('command_lease', 1.0,
+          'Liveliness lease requested on cmd_motion (AUTOMATIC, s of wall clock): a writer is '
+          'lost after this long without a sign of life, and the base stops when the last one '
+          'is; writers must offer a shorter lease to be heard. 0: liveliness not watched '
+          '(any writer is heard).', 0.0, 3600.0, read_only=True),
     Param('distance_scale_stddev', 0.0,
           'Actuation noise: stddev of the per-window distance scale error (fraction).', 0.0, 1.0),
     Param('heading_stddev', 0.0,
@@ -68,8 +82,11 @@ class WmrSimNode(Node):
         self._clock_pub = self.create_publisher(Clock, '/clock', 10)
         self._odom_pub = self.create_publisher(Odometry, 'odom', 10)
         self._truth_pub = self.create_publisher(PoseStamped, 'ground_truth/pose', 10)
-        self.create_subscription(MotionCommand, 'cmd_motion', self._on_command,
-                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self.writers_alive = 0
+        self._commander_lost = False
+        self.create_subscription(
+            MotionCommand, 'cmd_motion', self._on_command, liveliness_qos(p['command_lease']),
+            event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_liveliness))
         self._timer = None
         self._reset_timer()
         self._publish()
@@ -81,12 +98,27 @@ class WmrSimNode(Node):
         self._timer = self.create_timer(dt / self.params['real_time_factor'], self._tick)
 
     def _status(self) -> tuple[bytes, str]:
+        if self._commander_lost:
+            return WARN, 'stopped: no live writer of cmd_motion'
         if self.health.counters.get('rejected_commands', 0):
             return WARN, 'rejected commands (see last_problem)'
         return OK, 'moving' if self.robot.moving else 'standing still'
 
     def _stamp(self):
         return Time(nanoseconds=int(round(self.sim_time * 1e9))).to_msg()
+
+    def _on_liveliness(self, info) -> None:
+        """Liveliness of the cmd_motion writers changed: stop when the last one is lost."""
+        self.writers_alive = info.alive_count
+        if info.alive_count == 0 and info.alive_count_change < 0:
+            self.robot.stop()
+            self._commander_lost = True
+            self.health.problem('commanders_lost',
+                                'last live writer of cmd_motion lost: robot stopped')
+        elif info.alive_count > 0:
+            if self._commander_lost:
+                self.get_logger().info('a live writer of cmd_motion is back')
+            self._commander_lost = False
 
     def _on_command(self, msg: MotionCommand) -> None:
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
