@@ -3,8 +3,9 @@
 
 The same executables `ros2 run` / `ros2 launch wmr_sim sim_approach.launch.py` start, found
 through the ament index. Prints one line per window and the outcome; writes run.json,
-run.png and the nodes' logs to --out. Run it in a shell that sourced scripts/env.sh
-(scripts/demo.sh does that for you).
+run.png and the nodes' logs to --out. With --record, bag_recorder records every topic to
+<out>/bag (MCAP), run.png is drawn from that bag, and a paragraph sums the run up. Run it in
+a shell that sourced scripts/env.sh (scripts/demo.sh does that for you).
 """
 
 from __future__ import annotations
@@ -13,8 +14,13 @@ import argparse
 import os
 from pathlib import Path
 import random
+import shutil
 import sys
 import time
+
+# Topics the recorder must have subscribed to before the nodes that publish first start.
+BASE_TOPICS = ('/clock', '/odom', '/ground_truth/pose', '/cmd_motion', '/rfid/estimate')
+LOOP_TOPICS = ('/rfid/reads', '/rfid/plan')
 
 
 def _value(text: str) -> object:
@@ -42,6 +48,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument('--rtf', type=float, default=20.0, help='real-time factor of the sim')
     ap.add_argument('--timeout', type=float, default=600.0, help='sim seconds before giving up')
     ap.add_argument('--out', type=Path, default=Path('out/demo'), help='output directory')
+    ap.add_argument('--record', action='store_true',
+                    help='record every topic to <out>/bag (MCAP, replaced if there) and '
+                         'draw run.png from it')
     ap.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
                     help='extra parameter, e.g. rfid_reader.sensor.p_miss=0.05 (repeatable)')
     args = ap.parse_args(argv)
@@ -71,7 +80,12 @@ def main(argv: list[str] | None = None) -> int:
     from wmr_sim.system import sim_system
 
     tx, ty = args.target
-    specs = sim_system(tx, ty, args.alpha, args.mode, args.method, args.rtf, args.overrides)
+    bag = args.out / 'bag'
+    if args.record and bag.exists():
+        shutil.rmtree(bag)
+    args.out.mkdir(parents=True, exist_ok=True)
+    specs = sim_system(tx, ty, args.alpha, args.mode, args.method, args.rtf, args.overrides,
+                       record=str(bag.resolve()) if args.record else None)
     eps = float(args.overrides.get('rfid_planner', {}).get('eps', 0.30))
     print(f'Approach in simulation: tag at ({tx:.2f}, {ty:.2f}) m, mode {args.mode}, '
           f'alpha {args.alpha}, localizer {args.method}, real-time factor {args.rtf:g} '
@@ -83,15 +97,33 @@ def main(argv: list[str] | None = None) -> int:
         Parameter('timeout', value=args.timeout), Parameter('output_dir', value=str(args.out))])
     executor = SingleThreadedExecutor()
     executor.add_node(monitor)
+
+    def spin_until(condition, seconds: float) -> bool:
+        deadline = time.monotonic() + seconds
+        while not condition() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        return condition()
+
+    def recording(topics) -> bool:
+        return all(any(i.node_name == 'bag_recorder'
+                       for i in monitor.get_subscriptions_info_by_topic(t)) for t in topics)
+
     wall_limit = time.monotonic() + args.timeout / args.rtf + 60.0
+    codes: dict[str, int] = {}
     with System(specs, log_dir=args.out / 'logs') as system:
-        # The base first, then the rest once the monitor sees it: no window goes unrecorded.
+        # The base first (after the recorder), then the rest once the monitor sees it: no
+        # window goes unrecorded. The reader starts last: its reads begin the loop.
+        if args.record:
+            system.start('bag_recorder')
         system.start('wmr_sim')
-        ready_by = time.monotonic() + 30.0
-        while not monitor.connected and time.monotonic() < ready_by:
-            executor.spin_once(timeout_sec=0.1)
-        for spec in specs[1:]:
-            system.start(spec.name)
+        spin_until(lambda: monitor.connected, 30.0)
+        if args.record and not spin_until(lambda: recording(BASE_TOPICS), 30.0):
+            print('bag_recorder is not recording the base yet; going on', file=sys.stderr)
+        system.start('rfid_localizer')
+        system.start('rfid_planner')
+        if args.record and not spin_until(lambda: recording(LOOP_TOPICS), 30.0):
+            print('bag_recorder is not recording the loop yet; going on', file=sys.stderr)
+        system.start('rfid_reader')
         while not monitor.done and time.monotonic() < wall_limit:
             executor.spin_once(timeout_sec=0.1)
             dead = [n for n, up in system.alive().items() if not up]
@@ -99,14 +131,35 @@ def main(argv: list[str] | None = None) -> int:
                 print(f'node(s) exited early: {", ".join(dead)}; see {args.out / "logs"}',
                       file=sys.stderr)
                 break
+        codes = system.stop()
     if not monitor.done:
         monitor._finish('timeout', 'no outcome within the wall-clock limit')
     success = monitor.record.success
     monitor.destroy_node()
     rclpy.try_shutdown()
     print(f'Wrote {args.out / "run.png"} and {args.out / "run.json"}')
+    if args.record:
+        plot_from_bag(bag, args.out / 'run.png', codes.get('bag_recorder'))
     return 0 if success else 1
 
+
+def plot_from_bag(bag: Path, png: Path, code: int | None) -> None:
+    """Draw the run from its bag and sum it up in a paragraph."""
+    from wmr_sim.bag import read_run
+    from wmr_sim.plot_tool import record_from_bag, run_summary
+    from wmr_sim.run_record import plot_run
+
+    if code != 0:
+        print(f'bag_recorder ended with status {code}; the bag may be incomplete',
+              file=sys.stderr)
+    try:
+        record = record_from_bag(read_run(bag))
+    except Exception as err:  # no bag, an unreadable bag: the run itself is reported above
+        print(f'cannot read the bag {bag}: {err}', file=sys.stderr)
+        return
+    plot_run(record, png)
+    print()
+    print(run_summary(record, png, bag))
 
 if __name__ == '__main__':
     sys.exit(main())

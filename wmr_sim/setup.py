@@ -26,6 +26,8 @@ setup(
             'wmr_sim_node = wmr_sim.wmr_sim_node:main',
             'approach_monitor = wmr_sim.approach_monitor:main',
             'evaluate = wmr_sim.evaluate:main',
+            'bag_recorder = wmr_sim.bag_recorder:main',
+            'plot_run = wmr_sim.plot_tool:main',
         ],
     },
 )

@@ -1,6 +1,8 @@
 """The closed loop in simulation: `ros2 launch wmr_sim sim_approach.launch.py`.
 
-Arguments: target_x, target_y (m, world frame), alpha, mode, method, real_time_factor.
+Arguments: target_x, target_y (m, world frame), alpha, mode, method, real_time_factor, and
+record (a bag directory, not existing yet; empty: no bag) to record every topic with
+bag_recorder.
 """
 
 import os
@@ -14,14 +16,14 @@ from launch_ros.actions import Node
 from wmr_sim.system import sim_system
 
 ARGS = {'target_x': '1.2', 'target_y': '-1.5', 'alpha': '0.5', 'mode': 'paper',
-        'method': 'fused', 'real_time_factor': '1.0'}
+        'method': 'fused', 'real_time_factor': '1.0', 'record': ''}
 
 
 def _nodes(context):
     value = {k: LaunchConfiguration(k).perform(context) for k in ARGS}
     specs = sim_system(float(value['target_x']), float(value['target_y']),
                        float(value['alpha']), value['mode'], value['method'],
-                       float(value['real_time_factor']))
+                       float(value['real_time_factor']), record=value['record'] or None)
     return [Node(package=s.package, executable=s.executable, name=s.name, output='screen',
                  parameters=[os.path.join(get_package_share_directory(s.package), 'config',
                                           s.config), s.parameters],

@@ -42,3 +42,32 @@ def test_json_and_plot_are_written(tmp_path):
 def test_window_line_reports_degrees():
     line = window_line(_record().windows[0])
     assert 'window  1' in line and 'deg' in line and 'drive  0.70 m' in line
+
+
+def test_plot_leaves_out_what_is_not_known(tmp_path):
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    rec = _record()
+    rec.windows[0].next_heading = math.nan            # no second window (evaluator log)
+    rec.windows[1].est_range = math.nan               # estimate not received
+    saved = []
+    savefig = plt.Figure.savefig
+
+    def keep(fig, *args, **kwargs):
+        saved.append(fig)
+        return savefig(fig, *args, **kwargs)
+
+    plt.Figure.savefig = keep
+    try:
+        plot_run(rec, tmp_path / 'run.png', title='custom title')
+    finally:
+        plt.Figure.savefig = savefig
+    (ax,) = saved[0].axes
+    dashed = [line for line in ax.lines if line.get_linestyle() == '--']
+    crosses = [line for line in ax.lines if line.get_marker() == 'x']
+    assert len(dashed) == 2 and len(crosses) == 2
+    assert ax.get_title() == 'custom title'
+    labels = ax.get_legend_handles_labels()[1]
+    assert {'start', 'end', 'planned first window', 'planned second window'} <= set(labels)

@@ -100,8 +100,11 @@ def window_line(w: WindowRecord) -> str:
 
 
 def plot_run(record: RunRecord, path: Path, title: str = '') -> None:
-    """Trajectory plot: the true path, the tag and stop circle, each window's estimate with
-    its uncertainty and the planned windows (first solid, second dashed)."""
+    """Trajectory plot in the manner of the paper's figures (top view, metres, x forward):
+    the true path with start and end, the tag and stop circle, each window's estimate with
+    its 1-sigma uncertainty (an ellipse at the estimate, in the world frame at the scan
+    pose) and the planned windows (first solid, second dashed; a second window that is not
+    known, NaN, is not drawn). The title carries the outcome."""
     import matplotlib
     matplotlib.use('Agg')
     from matplotlib.patches import Circle, Ellipse
@@ -116,31 +119,39 @@ def plot_run(record: RunRecord, path: Path, title: str = '') -> None:
         xs = [p[1] for p in record.path]
         ys = [p[2] for p in record.path]
         ax.plot(xs, ys, color='black', lw=1.5, label='robot path (truth)')
-        ax.plot([xs[0]], [ys[0]], marker='o', color='black', ls='none')
+        ax.plot([xs[0]], [ys[0]], marker='o', color='black', ls='none', label='start')
+        ax.plot([xs[-1]], [ys[-1]], marker='s', color='black', mfc='none', ls='none',
+                label='end')
+    second = False
     for i, w in enumerate(record.windows):
         pose = Pose2D(*w.pose)
-        ex, ey = pose.to_world(w.est_range * math.cos(w.est_bearing),
-                               w.est_range * math.sin(w.est_bearing))
-        ax.plot([ex], [ey], marker='x', color='tab:blue', ls='none',
-                label='estimate (1 sigma)' if i == 0 else None)
-        width = 2.0 * max(w.est_range_stddev, 1e-3)
-        height = 2.0 * max(w.est_range * w.est_bearing_stddev, 1e-3)
-        angle = math.degrees(pose.yaw + w.est_bearing)
-        ax.add_patch(Ellipse((ex, ey), width, height, angle=angle, fill=False,
-                             color='tab:blue', alpha=0.5))
+        if all(math.isfinite(v) for v in (w.est_range, w.est_bearing)):
+            ex, ey = pose.to_world(w.est_range * math.cos(w.est_bearing),
+                                   w.est_range * math.sin(w.est_bearing))
+            ax.plot([ex], [ey], marker='x', color='tab:blue', ls='none',
+                    label='estimate (1 sigma)' if i == 0 else None)
+            sr = w.est_range_stddev if math.isfinite(w.est_range_stddev) else 0.0
+            sb = w.est_bearing_stddev if math.isfinite(w.est_bearing_stddev) else 0.0
+            width = 2.0 * max(sr, 1e-3)
+            height = 2.0 * max(w.est_range * sb, 1e-3)
+            angle = math.degrees(pose.yaw + w.est_bearing)
+            ax.add_patch(Ellipse((ex, ey), width, height, angle=angle, fill=False,
+                                 color='tab:blue', alpha=0.5))
         p1 = pose.compose_motion(w.heading, w.distance)
-        p2 = p1.compose_motion(w.next_heading, w.next_distance)
         ax.plot([pose.x, p1.x], [pose.y, p1.y], color='tab:green', lw=1,
                 label='planned first window' if i == 0 else None)
-        ax.plot([p1.x, p2.x], [p1.y, p2.y], color='tab:green', lw=1, ls='--',
-                label='planned second window' if i == 0 else None)
+        if math.isfinite(w.next_heading) and math.isfinite(w.next_distance):
+            p2 = p1.compose_motion(w.next_heading, w.next_distance)
+            ax.plot([p1.x, p2.x], [p1.y, p2.y], color='tab:green', lw=1, ls='--',
+                    label=None if second else 'planned second window')
+            second = True
         ax.annotate(str(w.window), (pose.x, pose.y), textcoords='offset points', xytext=(4, 4),
                     fontsize=8)
     ax.set_aspect('equal', adjustable='datalim')
     ax.set_xlabel('x (m, forward at start)')
     ax.set_ylabel('y (m, left at start)')
     ax.grid(True, alpha=0.3)
-    ax.set_title(title or record.summary().split(';')[0])
+    ax.set_title(title or record.summary().split(';')[0], fontsize=10)
     ax.legend(loc='best', fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

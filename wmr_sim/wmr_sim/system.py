@@ -23,11 +23,14 @@ class NodeSpec:
 
 def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5,
                mode: str = 'paper', method: str = 'fused', real_time_factor: float = 1.0,
-               overrides: dict[str, dict[str, object]] | None = None) -> list[NodeSpec]:
-    """The four nodes of the closed loop in simulation.
+               overrides: dict[str, dict[str, object]] | None = None,
+               record: str | None = None) -> list[NodeSpec]:
+    """The four nodes of the closed loop in simulation, and with ``record`` (a bag
+    directory that must not exist yet) a fifth, bag_recorder, that records every topic; the
+    bag's metadata holds the tag position and the stop radius the run is judged by.
 
-    ``overrides`` maps a node name (wmr_sim, rfid_reader, rfid_localizer, rfid_planner) to
-    extra parameter values.
+    ``overrides`` maps a node name (wmr_sim, rfid_reader, rfid_localizer, rfid_planner,
+    bag_recorder) to extra parameter values.
     """
     overrides = overrides or {}
     specs = [
@@ -41,6 +44,12 @@ def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5
         NodeSpec('rfid_mpc_planner', 'planner_node', 'rfid_planner', 'planner_node.yaml',
                  {'use_sim_time': True, 'mode': mode, 'alpha': alpha}),
     ]
+    if record:
+        eps = float(overrides.get('rfid_planner', {}).get('eps', 0.30))
+        specs.append(NodeSpec('wmr_sim', 'bag_recorder', 'bag_recorder', 'bag_recorder.yaml',
+                              {'use_sim_time': True, 'output': str(record),
+                               'metadata': f'target_x={float(target_x)!r},'
+                                           f'target_y={float(target_y)!r},eps={eps!r}'}))
     return [NodeSpec(s.package, s.executable, s.name, s.config,
                      {**s.parameters, **overrides.get(s.name, {})}, s.remappings)
             for s in specs]

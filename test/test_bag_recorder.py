@@ -1,0 +1,169 @@
+"""bag_recorder in-process: discovers the topics, records the raw messages, closes the bag."""
+
+from __future__ import annotations
+
+from conftest import spin_until
+import pytest
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+from rfid_core.ros.params import ParameterError
+from rfid_interfaces.msg import MotionCommand, TargetEstimate
+from wmr_sim.bag import read_messages
+from wmr_sim.bag_recorder import BagRecorder, parse_metadata
+
+NS = '/t_bagrec'
+
+
+def _recorder(context, output, **values) -> BagRecorder:
+    params = {'output': str(output), 'discovery_period': 0.05, **values}
+    return BagRecorder(context=context, namespace=NS,
+                       parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+
+
+def test_recorder_writes_what_was_published(context, tmp_path):
+    bag = tmp_path / 'bag'
+    rec = _recorder(context, bag, metadata='target_x=1.2, target_y=-1.5',
+                    exclude=['/rosout', '/parameter_events', f'{NS}/ignored'])
+    talker = Node('talker', namespace=NS, context=context)
+    est_pub = talker.create_publisher(TargetEstimate, 'rfid/estimate', 10)
+    cmd_pub = talker.create_publisher(MotionCommand, 'cmd_motion', 10)
+    latched = talker.create_publisher(String, 'latched', QoSProfile(
+        depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    lossy = talker.create_publisher(String, 'lossy', QoSProfile(
+        depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    ignored = talker.create_publisher(String, 'ignored', 10)
+    latched.publish(String(data='before the recorder subscribed'))
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(rec)
+    executor.add_node(talker)
+    pubs = (est_pub, cmd_pub, latched, lossy)
+    try:
+        assert spin_until(executor, lambda: all(p.get_subscription_count() for p in pubs), 20.0)
+        assert ignored.get_subscription_count() == 0
+        assert rec.topics[f'{NS}/rfid/estimate'] == 'rfid_interfaces/msg/TargetEstimate'
+        sent = []
+        for k in range(5):
+            est = TargetEstimate(scan_id=k, found=True, range=1.0 + k, bearing=-0.5,
+                                 range_stddev=0.2, bearing_stddev=0.1, method='fused',
+                                 code=[True] * 12)
+            cmd = MotionCommand(mode=MotionCommand.MOVE, heading=0.1 * k, distance=0.5,
+                                duration=10.0, scan_id=k)
+            est_pub.publish(est)
+            cmd_pub.publish(cmd)
+            ignored.publish(String(data='no'))
+            sent.append((est, cmd))
+        lossy.publish(String(data='best effort'))
+
+        def counts():
+            return rec.writer.counts
+
+        assert spin_until(executor, lambda: counts().get(f'{NS}/rfid/estimate') == 5
+                          and counts().get(f'{NS}/cmd_motion') == 5
+                          and counts().get(f'{NS}/latched') == 1
+                          and counts().get(f'{NS}/lossy') == 1, 20.0), counts()
+        rec.on_shutdown()
+        assert rec.writer.closed
+        rec.on_shutdown()  # twice is harmless
+    finally:
+        executor.shutdown()
+        talker.destroy_node()
+        rec.destroy_node()
+
+    msgs = [m for m in read_messages(bag) if m.topic.startswith(NS)]
+    estimates = [m.msg for m in msgs if m.topic == f'{NS}/rfid/estimate']
+    commands = [m.msg for m in msgs if m.topic == f'{NS}/cmd_motion']
+    assert [e.scan_id for e in estimates] == [0, 1, 2, 3, 4]
+    assert [e.range for e in estimates] == [1.0, 2.0, 3.0, 4.0, 5.0]
+    assert all(list(e.code) == [True] * 12 and e.method == 'fused' for e in estimates)
+    assert [c.heading for c in commands] == pytest.approx([0.0, 0.1, 0.2, 0.3, 0.4])
+    assert [m.msg.data for m in msgs if m.topic == f'{NS}/latched'] == [
+        'before the recorder subscribed']
+    assert not any(m.topic == f'{NS}/ignored' for m in msgs)
+    stamps = [m.stamp_ns for m in msgs]
+    assert stamps == sorted(stamps) and stamps[0] > 0
+    assert (bag / 'metadata.yaml').read_text().count('target_x') == 1
+
+
+def test_recorder_refuses_bad_parameters(context, tmp_path):
+    with pytest.raises(ParameterError):
+        _recorder(context, tmp_path / 'a', storage='rosbag1')
+    with pytest.raises(ParameterError):
+        _recorder(context, tmp_path / 'b', metadata='novalue')
+    (tmp_path / 'exists').mkdir()
+    with pytest.raises(ValueError, match='cannot open the bag'):
+        _recorder(context, tmp_path / 'exists')
+    assert parse_metadata(' a=1, ,b = x=y ') == {'a': '1', 'b': 'x=y'}
+
+
+def test_message_classes_are_found_by_type_name():
+    from wmr_sim.bag_recorder import message_class
+    assert message_class('std_msgs/msg/String') is String
+    assert message_class('rfid_interfaces/msg/MotionCommand') is MotionCommand
+    for bad in ('std_msgs/srv/String', 'nonsense', 'std_msgs/msg/1x'):
+        with pytest.raises(ValueError):
+            message_class(bad)
+    with pytest.raises(ImportError):
+        message_class('no_such_pkg/msg/X')
+    with pytest.raises(AttributeError):
+        message_class('std_msgs/msg/NoSuchMessage')
+
+
+def test_recorder_counts_what_it_cannot_record(context, tmp_path, monkeypatch):
+    from std_msgs.msg import Bool, Float64
+
+    import wmr_sim.bag_recorder as mod
+
+    ns = '/t_bagrec_bad'
+    real_class = mod.message_class
+
+    def message_class(msgtype):
+        if msgtype == 'std_msgs/msg/Float64':
+            raise ImportError('not built')
+        return real_class(msgtype)
+
+    monkeypatch.setattr(mod, 'message_class', message_class)
+    rec = BagRecorder(context=context, namespace=ns, parameter_overrides=[
+        Parameter('output', value=str(tmp_path / 'bag')), Parameter('use_sim_time', value=True),
+        Parameter('discovery_period', value=0.05)])
+    real_add = rec.writer.add_topic
+    monkeypatch.setattr(rec.writer, 'add_topic',
+                        lambda t, mt: mt != 'std_msgs/msg/Bool' and real_add(t, mt))
+    talker = Node('talker', namespace=ns, context=context)
+    talker.create_publisher(Float64, 'no_class', 10)
+    talker.create_publisher(Bool, 'no_definition', 10)
+    early = talker.create_publisher(String, 'early', 10)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(rec)
+    executor.add_node(talker)
+    c = rec.health.counters
+    try:
+        assert spin_until(executor, lambda: c['unknown_type'] == 2
+                          and early.get_subscription_count() == 1, 20.0), c
+        assert f'{ns}/no_class' not in rec.topics and f'{ns}/no_definition' not in rec.topics
+        # use_sim_time and no /clock yet: nothing can be stamped.
+        early.publish(String(data='too early'))
+        assert spin_until(executor, lambda: c['before_clock'] == 1, 20.0), c
+        rec.set_parameters([Parameter('use_sim_time', value=False)])
+        rec._on_message(f'{ns}/early', 'not bytes')
+        assert c['not_raw'] == 1
+
+        def broken(*_):
+            raise OSError('disk full')
+
+        monkeypatch.setattr(rec.writer, 'write', broken)
+        rec._on_message(f'{ns}/early', b'\x00\x01\x00\x00')
+        assert c['write_failed'] == 1 and rec.writer.counts.get(f'{ns}/early', 0) == 0
+        assert rec._status()[1].startswith('recording')
+        rec.close()
+        assert rec._status()[1] == 'bag closed'
+        rec._on_message(f'{ns}/early', b'')
+        rec.discover()
+        assert c['not_raw'] == 1 and not rec._subs
+    finally:
+        executor.shutdown()
+        talker.destroy_node()
+        rec.destroy_node()
