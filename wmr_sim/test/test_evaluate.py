@@ -3,6 +3,7 @@ import math
 
 import pytest
 
+from rfid_mpc_planner.approach import Approach, Estimate
 from wmr_sim.evaluate import Evaluator, main, random_targets, Scenario, summarize
 
 
@@ -52,3 +53,56 @@ def test_summary_and_json_output(tmp_path, capsys):
     printed = json.loads(capsys.readouterr().out)
     assert printed == data['summary']
     assert summarize([])['runs'] == 0
+
+
+@pytest.mark.parametrize('settings', [{'method': 'grid', 'alpha': 0.3}, {'mode': 'naive'},
+                                      {'mode': 'robust'}])
+def test_same_seed_same_result_in_every_mode(settings):
+    s = Scenario(p_miss=0.05, mismatch=0.1, distance_noise=0.05, heading_noise=0.05,
+                 max_windows=12, **settings)
+    a = Evaluator(s).run((2.0, 1.0), seed=3)
+    b = Evaluator(s).run((2.0, 1.0), seed=3)
+    assert a == b
+    c = Evaluator(s).run((2.0, 1.0), seed=4)
+    assert [w.true_range for w in c.log] != [w.true_range for w in a.log]
+
+
+def test_naive_aims_at_the_estimate_and_drives_all_the_way():
+    s = Scenario(mode='naive')
+    r = Evaluator(s).run((3.5, 0.5))
+    reach = s.planner_max_speed * s.window
+    assert r.log, 'the naive strategy must have moved'
+    for w in r.log:
+        assert w.heading == pytest.approx(w.est_bearing)
+        assert w.distance == pytest.approx(min(w.est_range - 0.5 * s.eps, reach))
+    # from 3.5 m the first window is clipped to one window's reach
+    assert r.log[0].distance == pytest.approx(reach)
+    # it stopped because the last estimate said "inside eps", with no confidence margin
+    assert r.outcome == 'arrived'
+
+
+def test_naive_decision_cases():
+    ev = Evaluator(Scenario(mode='naive'))
+    approach = Approach()
+    d = ev.naive_decision(Estimate(True, 0.25, 0.3, 0.5, 0.5), approach)
+    assert d.stop and d.reason == 'arrived'
+    d = ev.naive_decision(Estimate(True, 1.0, 0.4, 0.9, 0.5), approach)
+    # no safety clamp: the near edge of a vague estimate does not shorten the window
+    assert not d.stop and d.plan.headings[0] == pytest.approx(0.4)
+    assert d.plan.distances[0] == pytest.approx(0.85)
+    d = ev.naive_decision(Estimate(True, 1.0, 4.0), approach)
+    assert d.plan.headings[0] == pytest.approx(math.pi)
+    for bad in (Estimate(True, math.nan, 0.0), Estimate(True, 1.0, math.inf),
+                Estimate(True, -1.0, 0.0)):
+        d = ev.naive_decision(bad, approach)
+        assert d.stop and d.plan is None and d.reason.startswith('planning failed')
+    d = ev.naive_decision(Estimate(False), approach)
+    assert not d.stop and d.plan.distances[0] >= 0.0   # the planner's search
+
+
+def test_naive_mode_on_the_command_line(capsys):
+    assert main(['--mode', 'naive', '--paper-target', '150', '120', '--quiet',
+                 '--progress']) == 0
+    out = capsys.readouterr()
+    assert json.loads(out.out)['runs'] == 1
+    assert '1/1' in out.err

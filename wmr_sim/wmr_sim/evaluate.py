@@ -7,6 +7,11 @@ planner decides (:class:`rfid_mpc_planner.approach.Approach`, exactly what plann
 and the base executes the first window (:class:`wmr_sim.robot.SimRobot`, exactly what
 wmr_sim_node does, at the same integration step). Thousands of approaches take minutes.
 
+Besides the planner's modes ('paper', 'free', 'robust'), ``mode='naive'`` is a baseline with
+no MPC and no safety clamp: aim at the estimate and drive all the way, ``heading = bearing``,
+``distance = range - eps / 2`` clipped to the window's reach (``planner_max_speed * window``),
+and stop once the estimate is inside eps. A tag not seen is searched for as the planner does.
+
 Run ``python3 -m wmr_sim.evaluate --help`` (or the installed ``evaluate`` executable).
 """
 
@@ -27,16 +32,19 @@ from rfid_core.sensor_model import RangeTableModel, SensorModel
 from rfid_core.units import paper_xy_to_base
 from rfid_localizer.codebook import Codebook
 from rfid_localizer.estimators import make_estimator
-from rfid_mpc_planner.approach import Approach, ApproachSettings, Estimate
-from rfid_mpc_planner.mpc import MpcConfig
+from rfid_mpc_planner.approach import Approach, ApproachSettings, ARRIVED, Decision, Estimate
+from rfid_mpc_planner.mpc import MpcConfig, Plan
 from wmr_sim.robot import ActuationNoise, RobotLimits, SimRobot, target_in_base
+
+NAIVE = 'naive'
+MODES = ('paper', 'free', 'robust', NAIVE)
 
 
 @dataclass(frozen=True)
 class Scenario:
     """Everything one batch of runs shares."""
 
-    mode: str = 'paper'
+    mode: str = 'paper'            # 'paper', 'free', 'robust' (planner) or 'naive'
     alpha: float = 0.5
     method: str = 'fused'
     eps: float = 0.30
@@ -103,11 +111,34 @@ class Evaluator:
         self.s = scenario
         self.truth, self.belief = _models(scenario)
         self.codebook = Codebook.generate(self.belief)
-        self.config = MpcConfig(mode=scenario.mode, alpha=scenario.alpha, eps=scenario.eps,
+        # The naive baseline plans nothing; its config only carries eps, window and speed.
+        planner_mode = 'paper' if scenario.mode == NAIVE else scenario.mode
+        self.config = MpcConfig(mode=planner_mode, alpha=scenario.alpha, eps=scenario.eps,
                                 window=scenario.window, max_speed=scenario.planner_max_speed,
                                 scenario_sigma=scenario.scenario_sigma)
         self.settings = ApproachSettings(arrival_confidence=scenario.arrival_confidence,
                                          safety_sigma=scenario.safety_sigma)
+
+    def naive_decision(self, estimate: Estimate, approach: Approach) -> Decision:
+        """Aim at the estimate and drive all the way (less eps / 2), within one window's reach.
+
+        Not found: the planner's search. Inside eps (by the estimate alone): arrived.
+        """
+        if not estimate.found:
+            return approach.decide(estimate, self.config, self.settings)
+        approach.search.reset()
+        r, b = estimate.range, estimate.bearing
+        if not (math.isfinite(r) and math.isfinite(b)) or r < 0.0:
+            return Decision(stop=True, reason=f'planning failed: estimate ({r}, {b})',
+                            done=True)
+        if r < self.s.eps:
+            return Decision(stop=True, reason=ARRIVED, done=True, success=True)
+        reach = self.s.planner_max_speed * self.s.window
+        distance = min(max(0.0, r - 0.5 * self.s.eps), reach)
+        heading = max(-math.pi, min(math.pi, b))
+        left = r - distance
+        return Decision(stop=False, plan=Plan((heading, 0.0), (distance, 0.0), 0.0,
+                                              ((left, 0.0), (left, 0.0)), False))
 
     def run(self, target: tuple[float, float], seed: int = 0) -> RunResult:
         """One approach to a tag at ``target`` (world frame, m)."""
@@ -129,7 +160,8 @@ class Evaluator:
             estimate = Estimate(bool(e.found), float(e.range), float(e.bearing),
                                 float(e.range_stddev), float(e.bearing_stddev)) \
                 if e.found else Estimate(False)
-            decision = approach.decide(estimate, self.config, self.settings)
+            decision = (self.naive_decision(estimate, approach) if s.mode == NAIVE
+                        else approach.decide(estimate, self.config, self.settings))
             if decision.stop:
                 result.outcome = decision.reason
                 break
@@ -188,8 +220,8 @@ def summarize(results: Sequence[RunResult]) -> dict[str, float]:
     }
 
 
-def _progress(i: int, n: int) -> None:
-    if n >= 20 and sys.stderr.isatty():
+def _progress(i: int, n: int, force: bool = False) -> None:
+    if force or (n >= 20 and sys.stderr.isatty()):
         width = 30
         done = int(width * i / n)
         sys.stderr.write(f'\r[{"#" * done}{"." * (width - done)}] {i}/{n}')
@@ -209,7 +241,8 @@ def main(argv: list[str] | None = None) -> int:
     where.add_argument('--random', type=int, metavar='N',
                        help='N tags uniform in the field, 0.5 to 4 m, +-90 deg')
     ap.add_argument('--seed', type=int, default=0)
-    ap.add_argument('--mode', default='paper', choices=('paper', 'free', 'robust'))
+    ap.add_argument('--mode', default='paper', choices=MODES,
+                    help="planner mode, or 'naive': aim at the estimate and drive all the way")
     ap.add_argument('--alpha', type=float, default=0.5)
     ap.add_argument('--method', default='fused', choices=('grid', 'ml', 'fused'))
     ap.add_argument('--p-miss', type=float, default=0.0, help='read-miss probability')
@@ -224,6 +257,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--max-windows', type=int, default=30)
     ap.add_argument('--json', type=Path, help='write the runs and the summary as JSON')
     ap.add_argument('--quiet', action='store_true', help='no per-run table')
+    ap.add_argument('--progress', action='store_true',
+                    help='a progress bar on stderr even when it is not a terminal')
     args = ap.parse_args(argv)
     scenario = Scenario(mode=args.mode, alpha=args.alpha, method=args.method, eps=args.eps,
                         window=args.window, max_windows=args.max_windows, p_miss=args.p_miss,
@@ -242,7 +277,7 @@ def main(argv: list[str] | None = None) -> int:
     results = []
     for i, target in enumerate(targets):
         results.append(evaluator.run(target, seed=args.seed + i))
-        _progress(i + 1, len(targets))
+        _progress(i + 1, len(targets), args.progress)
     if not args.quiet:
         print('| run | target x, y (m) | outcome | windows | final range (m) | closest (m) |')
         print('|---|---|---|---|---|---|')

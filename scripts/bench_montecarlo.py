@@ -1,0 +1,102 @@
+#!/usr/bin/env python3
+"""Monte Carlo benchmark of the approach strategies; prints a markdown table.
+
+Every strategy of ``wmr_sim.montecarlo.STRATEGIES`` (the paper's fixed split at alpha 0.3,
+0.5 and 0.7 with the single-scan grid and with the fused localizer, the naive "aim and drive"
+baseline, robust mode) meets the same N tags under the same disturbances (a named preset:
+'benchmark' or 'noise-free'). Writes out/bench/MONTECARLO.md, out/bench/montecarlo.json and
+out/bench/success_vs_time.png (success rate against mean travel time per strategy).
+
+Usage: source scripts/env.sh && python3 scripts/bench_montecarlo.py [--runs N] [--preset P]
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import replace
+import json
+import os
+from pathlib import Path
+import sys
+import time
+
+from wmr_sim.montecarlo import (
+    markdown_table,
+    plot_success_vs_time,
+    PRESETS,
+    run_benchmark,
+    STRATEGIES,
+    strategy_by_name,
+    summarise,
+    to_json,
+)
+
+
+def _progress(done: int, total: int) -> None:
+    step = max(1, total // 50)
+    if done % step == 0 or done == total:
+        width = 40
+        k = int(width * done / total)
+        sys.stderr.write(f'\r[{"#" * k}{"." * (width - k)}] {done}/{total} runs')
+        if done == total:
+            sys.stderr.write('\n')
+        sys.stderr.flush()
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('--runs', type=int, default=500, help='tags per strategy (default 500)')
+    ap.add_argument('--preset', default='benchmark', choices=sorted(PRESETS))
+    ap.add_argument('--seed', type=int, help="override the preset's seed")
+    ap.add_argument('--workers', type=int, default=2, help='processes (default 2)')
+    ap.add_argument('--strategy', action='append', metavar='NAME',
+                    help='run only these strategies (repeatable); default all')
+    ap.add_argument('--out', type=Path, default=Path('out/bench'))
+    args = ap.parse_args(argv)
+    if args.runs < 1 or args.workers < 1:
+        ap.error('--runs and --workers must be >= 1')
+    preset = PRESETS[args.preset]
+    if args.seed is not None:
+        preset = replace(preset, seed=args.seed)
+    try:
+        strategies = ([strategy_by_name(n) for n in args.strategy] if args.strategy
+                      else list(STRATEGIES))
+    except ValueError as err:
+        ap.error(str(err))
+    t0 = time.perf_counter()
+    results = run_benchmark(preset, strategies, args.runs, args.workers, _progress)
+    elapsed = time.perf_counter() - t0
+    scenarios = {s.name: s.scenario(preset) for s in strategies}
+    summaries = {name: summarise(rs, scenarios[name].collision, scenarios[name].eps)
+                 for name, rs in results.items()}
+    collision = scenarios[strategies[0].name].collision
+    table = markdown_table(summaries)
+    args.out.mkdir(parents=True, exist_ok=True)
+    plot_success_vs_time(summaries, str(args.out / 'success_vs_time.png'),
+                         f'{args.runs} tags per strategy, preset {preset.name}')
+    p = preset
+    header = (f'# Monte Carlo benchmark\n\n'
+              f'Preset `{p.name}`: {args.runs} tags uniform by area in the field (0.5 to 4 m, '
+              f'+-90 deg, seed {p.seed}); p_miss {p.p_miss}, model mismatch {p.mismatch} '
+              f'(truth read ranges x {1 + p.mismatch:g}), distance noise {p.distance_noise} '
+              f'(scale stddev), heading noise {p.heading_noise} rad per window; at most '
+              f'{p.max_windows} windows of 10 s. Success: arrived, final true range < eps '
+              f'(0.30 m), never closer than {collision} m to the tag. '
+              f'{len(strategies) * args.runs} runs on {args.workers} process(es) in '
+              f'{elapsed:.0f} s.\n\n')
+    outcomes = '\n'.join(f'- {name}: ' + ', '.join(f'{k} {v}' for k, v in s['outcomes'].items())
+                         for name, s in summaries.items())
+    md = (header + table + '\n\nOutcomes:\n\n' + outcomes
+          + '\n\n![success vs time](success_vs_time.png)\n')
+    (args.out / 'MONTECARLO.md').write_text(md)
+    (args.out / 'montecarlo.json').write_text(json.dumps(
+        to_json(preset, strategies, results, summaries, elapsed_s=elapsed,
+                workers=args.workers, cpus=os.cpu_count()), indent=1))
+    print(table)
+    print(f'\n{len(strategies) * args.runs} runs in {elapsed:.1f} s; wrote {args.out}/',
+          file=sys.stderr)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
