@@ -43,7 +43,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                        help="tag in the paper's frame (cm; x right, y forward); "
                             "default 150 120, the paper's first case")
     ap.add_argument('--alpha', type=float, default=0.5, help='first-window share (paper mode)')
-    ap.add_argument('--mode', default='paper', choices=('paper', 'free', 'robust'))
+    ap.add_argument('--mode', default='active',
+                    choices=('paper', 'free', 'robust', 'active'))
     ap.add_argument('--method', default='fused', choices=('grid', 'ml', 'fused'))
     ap.add_argument('--rtf', type=float, default=20.0, help='real-time factor of the sim')
     ap.add_argument('--timeout', type=float, default=600.0, help='sim seconds before giving up')

@@ -17,6 +17,8 @@ EXECUTABLES = [
     ('wmr_sim', 'wmr_sim_node'),
     ('wmr_sim', 'approach_monitor'),
     ('wmr_sim', 'evaluate'),
+    ('wmr_sim', 'bag_recorder'),
+    ('wmr_sim', 'plot_run'),
     ('rfid_localizer', 'calibrate'),
     ('rfid_reader_driver', 'reader_emulator'),
 ]
@@ -38,6 +40,7 @@ def test_missing_executable_is_reported():
     ('rfid_localizer.localizer_node', 'rfid_localizer', 'localizer_node.yaml'),
     ('rfid_mpc_planner.planner_node', 'rfid_mpc_planner', 'planner_node.yaml'),
     ('wmr_sim.wmr_sim_node', 'wmr_sim', 'wmr_sim_node.yaml'),
+    ('wmr_sim.bag_recorder', 'wmr_sim', 'bag_recorder.yaml'),
 ])
 def test_installed_yaml_holds_exactly_the_declared_defaults(module, package, config):
     import importlib
@@ -66,6 +69,7 @@ def test_bringup_command_carries_params_and_yaml():
     ('rfid_localizer', 'localizer_node', 'method:=magic'),
     ('rfid_reader_driver', 'reader_node', 'sensor.ranges:=[4.0, 3.0, 2.0, 1.0]'),
     ('wmr_sim', 'wmr_sim_node', 'max_speed:=-1.0'),
+    ('wmr_sim', 'bag_recorder', 'storage:=rosbag1'),
 ])
 def test_a_bad_parameter_stops_the_node_with_a_reason(package, executable, bad):
     exe = resolve_executable(package, executable)

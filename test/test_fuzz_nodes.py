@@ -146,9 +146,10 @@ def estimates(draw, now: float) -> TargetEstimate:
         msg.bearing = draw(st.floats(-math.pi, math.pi))
         msg.range_stddev = draw(st.floats(0.0, 2.0))
         msg.bearing_stddev = draw(st.floats(0.0, 2.0))
+        msg.range_lower = draw(st.one_of(st.just(math.nan), st.floats(0.0, msg.range)))
     else:
-        msg.range, msg.bearing, msg.range_stddev, msg.bearing_stddev = (
-            draw(floats64) for _ in range(4))
+        msg.range, msg.bearing, msg.range_stddev, msg.bearing_stddev, msg.range_lower = (
+            draw(floats64) for _ in range(5))
     msg.position.x, msg.position.y, msg.position.z = (draw(floats64) for _ in range(3))
     msg.code = draw(st.lists(st.booleans(), max_size=40))
     msg.cell = draw(int32)

@@ -26,9 +26,10 @@ from rclpy.qos import LivelinessPolicy, QoSProfile
 from rosgraph_msgs.msg import Clock
 
 from rfid_core.kinematics import relative_after
+from rfid_core.ros.qos import liveliness_qos
 from rfid_interfaces.action import ApproachTag
 from rfid_interfaces.msg import MotionCommand, TargetEstimate
-from rfid_mpc_planner.planner_node import liveliness_qos, PlannerNode
+from rfid_mpc_planner.planner_node import PlannerNode
 
 TIMEOUT = 20.0
 
@@ -42,6 +43,7 @@ class FakeLocalizer(Node):
                          **node_kwargs)
         self.r, self.b, self.found, self.moves = r, b, found, moves
         self.override: TargetEstimate | None = None
+        self.lower = math.nan  # range_lower of the estimates (NaN: no bound)
         self.enabled = True
         self.commands: list[MotionCommand] = []
         self.paths: list[Path] = []
@@ -74,6 +76,7 @@ class FakeLocalizer(Node):
             msg.found = self.found
             msg.range = self.r if self.found else math.nan
             msg.bearing = self.b if self.found else math.nan
+            msg.range_lower = self.lower
         self._pub.publish(msg)
         self.published += 1
 
@@ -275,10 +278,12 @@ def test_a_tag_never_found_searches_then_fails_with_a_reason(harness):
 
 @pytest.mark.parametrize('case, field, value', [
     ('nan_range', 'range', math.nan), ('inf_bearing', 'bearing', math.inf),
-    ('nan_stddev', 'range_stddev', math.nan), ('negative_range', 'range', -1.0)])
+    ('nan_stddev', 'range_stddev', math.nan), ('negative_range', 'range', -1.0),
+    ('inf_lower', 'range_lower', math.inf), ('negative_lower', 'range_lower', -0.5),
+    ('lower_beyond_range', 'range_lower', 3.0)])
 def test_a_bad_estimate_is_ignored_and_counted(harness, case, field, value):
     h = harness(f'/t_planner_bad_{case}', autostart=True)
-    bad = TargetEstimate(found=True, range=2.0, bearing=0.0)
+    bad = TargetEstimate(found=True, range=2.0, bearing=0.0, range_lower=math.nan)
     setattr(bad, field, value)
     h.fake.override = bad
     assert _wait(lambda: h.planner.health.counters['bad_estimates'] >= 5)
@@ -294,6 +299,16 @@ def test_autostart_approaches_without_a_goal(harness):
     assert h.fake.r < 0.30
     assert _wait(lambda: h.fake.stops_sent())
     assert h.fake.stops_sent()[-1].reason == 'arrived'
+
+
+def test_no_window_drives_past_the_estimates_lower_range_bound(harness):
+    h = harness('/t_planner_lower', autostart=True)
+    h.fake.moves = False  # the estimate stays put: every window is planned from it
+    h.fake.lower = 0.5
+    assert _wait(lambda: len(h.fake.moves_sent()) >= 2)
+    min_distance = h.planner.params['min_distance']
+    assert all(m.distance <= 0.5 - min_distance + 1e-9 for m in h.fake.moves_sent())
+    assert any(m.distance > 0.0 for m in h.fake.moves_sent())
 
 
 def test_shutdown_commands_stop(harness):

@@ -13,6 +13,9 @@ float64 range
 float64 bearing
 float64 range_stddev
 float64 bearing_stddev
+# The tag is at least this far (m) with probability 1 - the localizer's lower_quantile, whatever
+# the belief's shape: a straight drive of range_lower - c stays c clear of it. NaN: no bound.
+float64 range_lower
 # The same point in Cartesian form (m, base frame; z = 0).
 geometry_msgs/Point position
 # The scan's found bits, intensity-major ascending, angles ascending (right to left).

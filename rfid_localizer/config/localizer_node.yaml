@@ -3,6 +3,7 @@
 rfid_localizer:
   ros__parameters:
     method: fused
+    lower_quantile: 0.02
     frame_id: base_link
     scan_timeout: 5.0
     odom_wait: 5.0

@@ -36,6 +36,8 @@ PARAMS = (
           'Estimator: grid (the paper: cell nominal point), ml (single-scan maximum '
           'likelihood) or fused (recursive Bayes across scans).',
           choices=('grid', 'ml', 'fused')),
+    Param('lower_quantile', 0.02,
+          "Share of the belief allowed nearer than an estimate's range_lower.", 0.0, 0.49),
     Param('frame_id', 'base_link', 'Frame of the estimates (the robot base).'),
     Param('scan_timeout', 5.0, 'A scan with no new read for this long is dropped (s).',
           0.01, 600.0),
@@ -137,7 +139,8 @@ class LocalizerNode(Node):
         self.codebook = Codebook.generate(self.model, dr=p['grid_range_step'],
                                           dbearing=p['grid_bearing_step'])
         tuning = fusion_params(p.values) if p['method'] == 'fused' else {}
-        self.estimator = make_estimator(p['method'], self.model, self.codebook, **tuning)
+        self.estimator = make_estimator(p['method'], self.model, self.codebook,
+                                        p['lower_quantile'], **tuning)
         self._last_fused = None
         self.assembler = ScanAssembler(self.model.plan, p['scan_timeout'])
         self._cells_pub.publish(cell_markers(self.codebook.cells, p['frame_id'],
@@ -246,6 +249,7 @@ class LocalizerNode(Node):
         msg.bearing = float(e.bearing) if e.found else 0.0
         msg.range_stddev = float(e.range_stddev) if e.found else 0.0
         msg.bearing_stddev = float(e.bearing_stddev) if e.found else 0.0
+        msg.range_lower = float(e.range_lower) if e.found else math.nan
         msg.position.x = float(e.x) if e.found else 0.0
         msg.position.y = float(e.y) if e.found else 0.0
         msg.code = [bool(b) for b in e.code]

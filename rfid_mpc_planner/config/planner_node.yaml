@@ -2,7 +2,7 @@
 # described in the node (ros2 param describe /rfid_planner <name>) and in the README.
 rfid_planner:
   ros__parameters:
-    mode: paper
+    mode: active
     alpha: 0.5
     eps: 0.3
     standoff: 0.15
@@ -14,8 +14,13 @@ rfid_planner:
     max_turn: 3.141592653589793
     min_distance: 0.1
     scenario_sigma: 1.0
+    probe_edges: [1.0, 2.0, 3.0, 4.0]
+    probe_sharp: 0.06
+    probe_inner_sharp: 0.15
     arrival_confidence: 0.5
     safety_sigma: 1.0
+    use_range_lower: false
+    creep: 0.1
     min_step: 0.01
     max_estimate_age: 5.0
     estimate_timeout: 15.0

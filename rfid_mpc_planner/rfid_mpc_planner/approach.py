@@ -26,18 +26,25 @@ class ApproachSettings:
     """Arrival and safety settings; validated on construction (ValueError with the reason).
 
     Arrived once ``range + arrival_confidence * range_stddev < eps``; a window is at most
-    ``min(range - safety_sigma * range_stddev, range_lower) - min_distance`` long (the
-    estimate's lower range bound, when it has one); inside eps a final step shorter than
-    ``min_step`` counts as arrived.
+    ``range - safety_sigma * range_stddev - min_distance`` long, and with ``use_range_lower``
+    at most ``range_lower - min_distance`` too (the estimate's lower range bound, when it has
+    one) unless that leaves less than ``min_step`` outside eps, where ``creep`` is the limit;
+    inside eps a final step shorter than ``min_step`` counts as arrived.
     """
 
     arrival_confidence: float = 0.5
     safety_sigma: float = 1.0
     min_step: float = 0.01
+    use_range_lower: bool = False
+    creep: float = 0.1
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
+            if f.name == 'use_range_lower':
+                if not isinstance(value, bool):
+                    raise ValueError(f'use_range_lower must be a bool, got {value!r}')
+                continue
             if isinstance(value, bool) or not isinstance(value, numbers.Real):
                 raise ValueError(f'{f.name} must be a number, got {value!r}')
             if not math.isfinite(float(value)) or value < 0.0:
@@ -152,9 +159,14 @@ class Approach:
         r, sr = estimate.range, estimate.range_stddev
         confident = r + settings.arrival_confidence * sr < cfg.eps
         near = r - settings.safety_sigma * sr
-        if not math.isnan(estimate.range_lower):
-            near = min(near, estimate.range_lower)
         safe = max(0.0, near - cfg.min_distance)
+        if settings.use_range_lower and not math.isnan(estimate.range_lower):
+            bounded = max(0.0, min(near, estimate.range_lower) - cfg.min_distance)
+            # Where the bound leaves no room outside eps (no read range tells the last metre
+            # apart) it would stall the approach; the stddev margin alone then holds.
+            safe = bounded if bounded >= settings.min_step or r < cfg.eps else min(
+                safe, settings.creep)
+
         # Inside eps but not sure of it yet: step straight at the estimate, toward the
         # stand-off, by the first-window share in paper mode and all the way in the others
         # (the MPC's cost is flat inside eps).

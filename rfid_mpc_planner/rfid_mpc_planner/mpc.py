@@ -626,7 +626,7 @@ def plan(r: float, bearing: float, config: MpcConfig, range_stddev: float = 0.0,
         probe = probe_distance(r, sr, config)
         first = probe if probe is not None else min(config.max_distance,
                                                     max(0.0, r - config.standoff))
-        rest = max(0.0, r - config.standoff - first) / (n - 1)
+        rest = min(config.max_distance, max(0.0, r - config.standoff - first) / (n - 1))
         h, d = _solve(prob, r, b, np.array([first] + [rest] * (n - 1)))
     else:
         from rfid_mpc_planner.robust import robust_controls

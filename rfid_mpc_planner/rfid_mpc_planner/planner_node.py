@@ -61,10 +61,12 @@ from rfid_mpc_planner.search import SearchConfig, SearchPolicy
 from rfid_mpc_planner.watchdog import ABORT, RESUME, STATUS, STOP, Watchdog, WatchdogConfig
 
 PARAMS = (
-    Param('mode', 'paper',
+    Param('mode', 'active',
           'paper: split fixed by alpha, headings optimised; free: distances and headings '
-          'optimised within the limits; robust: first window chosen over the estimate spread.',
-          choices=('paper', 'free', 'robust')),
+          'optimised within the limits; robust: first window chosen over the estimate spread; '
+          'active: while the estimate is vague the first window puts a read range of the '
+          'reader on it (probe_edges), then drives to the stand-off.',
+          choices=('paper', 'free', 'robust', 'active')),
     Param('alpha', 0.5, 'Share of the distance the first window travels (paper mode).', 0.0, 1.0),
     Param('eps', 0.30, 'Stop radius: the approach ends once the tag is closer (m).', 0.01, 10.0),
     Param('standoff', 0.15, 'Distance short of the tag the plan aims at (m), < eps.', 0.0, 10.0),
@@ -79,12 +81,27 @@ PARAMS = (
           0.0, 10.0),
     Param('scenario_sigma', 1.0,
           'robust mode: how many stddevs of range and bearing its scenarios reach.', 0.0, 5.0),
+    Param('probe_edges', (1.0, 2.0, 3.0, 4.0),
+          "active mode: the reader's read ranges straight ahead (m, ascending), one per "
+          'intensity.', 0.01, 100.0),
+    Param('probe_sharp', 0.06,
+          'active mode: range stddev (m) below which the estimate is sharp and no probe is made.',
+          0.0, 10.0),
+    Param('probe_inner_sharp', 0.15,
+          'active mode: range stddev (m) the estimate needs before the innermost read range is '
+          'crossed while an outer one is in reach.', 0.0, 10.0),
     Param('arrival_confidence', 0.5,
           'Arrived once range + this many range stddevs is inside eps (0: range alone).',
           0.0, 10.0),
     Param('safety_sigma', 1.0,
           'Never drive further than range - safety_sigma * range_stddev - min_distance: the '
           'near edge of the estimate stays min_distance away (0: trust the estimate alone).',
+          0.0, 10.0),
+    Param('use_range_lower', False,
+          "Also never drive further than the estimate's range_lower - min_distance (where "
+          'that leaves room outside eps; else at most creep).'),
+    Param('creep', 0.1,
+          'use_range_lower: the longest window (m) when the lower bound leaves no room.',
           0.0, 10.0),
     Param('min_step', 0.01,
           'Inside eps, a final step shorter than this (m) counts as arrived.', 0.0, 1.0),
@@ -128,12 +145,15 @@ def _config(values) -> MpcConfig:
                      w_theta=tuple(values['w_theta']), w_r=tuple(values['w_r']),
                      window=values['window'], max_speed=values['max_speed'],
                      max_turn=values['max_turn'], min_distance=values['min_distance'],
-                     scenario_sigma=values['scenario_sigma'])
+                     scenario_sigma=values['scenario_sigma'],
+                     probe_edges=tuple(values['probe_edges']), probe_sharp=values['probe_sharp'],
+                     probe_inner_sharp=values['probe_inner_sharp'])
 
 
 def _settings(values) -> ApproachSettings:
     return ApproachSettings(arrival_confidence=values['arrival_confidence'],
-                            safety_sigma=values['safety_sigma'], min_step=values['min_step'])
+                            safety_sigma=values['safety_sigma'], min_step=values['min_step'],
+                            use_range_lower=values['use_range_lower'], creep=values['creep'])
 
 
 def _search_config(values) -> SearchConfig:
@@ -173,7 +193,8 @@ def _seconds(stamp) -> float:
 
 def _estimate(msg: TargetEstimate) -> Estimate:
     return Estimate(found=bool(msg.found), range=msg.range, bearing=msg.bearing,
-                    range_stddev=msg.range_stddev, bearing_stddev=msg.bearing_stddev)
+                    range_stddev=msg.range_stddev, bearing_stddev=msg.bearing_stddev,
+                    range_lower=msg.range_lower)
 
 
 class PlannerNode(Node):

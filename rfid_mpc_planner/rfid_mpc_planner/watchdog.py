@@ -4,8 +4,9 @@ An approach may only move the robot while its inputs are sound. Three kinds of f
 on hold (the planner commands STOP once, on the transition into the hold):
 
 - ``writer``: the estimate's publisher lost its liveliness (the localizer died or hangs);
-- ``stale``: no usable estimate for longer than ``estimate_timeout`` while approaching (a
-  window plus a scan is the longest normal gap);
+- ``stale``: no usable estimate for longer than ``estimate_timeout`` since the approach's
+  last one (a window plus a scan is the longest normal gap). Before its first estimate an
+  approach has commanded nothing, so a localizer that is slow to start is no fault;
 - ``status:<name>``: a watched node (localizer, reader) reports ERROR on /diagnostics.
 
 Each fault clears on its own evidence: a live writer again, a fresh estimate (which also
@@ -66,6 +67,7 @@ class Watchdog:
         self.active = False
         self._last_estimate: float | None = None
         self._hold_since: float | None = None
+        self._start_pending = False
 
     @property
     def holding(self) -> bool:
@@ -80,13 +82,15 @@ class Watchdog:
     def start(self, now: float | None) -> Action:
         """An approach begins at ``now``; STOP if a fault already stands.
 
-        ``now`` None: the clock is not set yet (simulated time before the first /clock); the
-        estimate timer then starts, and a standing fault stops, at the first tick.
+        ``now`` None: the clock is not set yet (simulated time before the first /clock); a
+        standing fault then stops at the first tick. The estimate timer starts at the
+        approach's first estimate.
         """
         self.active = True
-        self._last_estimate = now
+        self._last_estimate = None
         self.faults.pop(STALE, None)
         self._hold_since = None
+        self._start_pending = now is None
         if now is None:
             return _NOTHING
         return self._update(now, was_holding=False)
@@ -127,11 +131,11 @@ class Watchdog:
         """The periodic check: estimate timeout, then the fault budget."""
         if not self.active:
             return _NOTHING
-        if self._last_estimate is None:
-            self._last_estimate = now
+        if self._start_pending:
+            self._start_pending = False
             return self._update(now, was_holding=False)
         before = self.holding
-        gap = now - self._last_estimate
+        gap = math.nan if self._last_estimate is None else now - self._last_estimate
         if gap > self.config.estimate_timeout:
             self.faults[STALE] = (f'no estimate for {gap:.1f} s (estimate_timeout '
                                   f'{self.config.estimate_timeout:g} s)')

@@ -187,3 +187,30 @@ def test_plan_poses_follow_turn_then_drive():
 def test_settings_are_validated(field, bad):
     with pytest.raises(ValueError, match=field):
         ApproachSettings(**{field: bad})
+
+
+def test_the_lower_range_bound_clamps_windows_when_asked_to():
+    config = MpcConfig(mode='active')
+    est = Estimate(True, 2.0, 0.0, 0.02, 0.02, range_lower=0.9)
+    free = Approach().decide(est, config, SETTINGS)
+    assert free.plan.distances[0] == pytest.approx(2.0 - config.standoff)
+    bounded = Approach().decide(est, config, ApproachSettings(use_range_lower=True))
+    assert bounded.clamped
+    assert bounded.plan.distances[0] == pytest.approx(0.9 - config.min_distance)
+
+
+def test_a_lower_bound_that_leaves_no_room_outside_eps_creeps_instead_of_stalling():
+    config = MpcConfig(mode='active')
+    settings = ApproachSettings(use_range_lower=True, creep=0.07)
+    d = Approach().decide(Estimate(True, 0.8, 0.0, 0.05, 0.05, range_lower=0.05), config,
+                          settings)
+    assert not d.stop
+    assert d.plan.distances[0] == pytest.approx(0.07)
+
+
+@pytest.mark.parametrize('lower', [math.inf, -0.1, 2.5])
+def test_an_impossible_lower_bound_is_refused(lower):
+    d = Approach().decide(Estimate(True, 2.0, 0.0, 0.1, 0.1, range_lower=lower), CONFIG,
+                          SETTINGS)
+    assert d.stop and d.done and not d.success
+    assert 'range_lower' in d.reason

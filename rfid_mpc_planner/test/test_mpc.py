@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 import math
 
 import numpy as np
@@ -14,6 +15,7 @@ from rfid_mpc_planner.mpc import (
     MpcConfig,
     Plan,
     plan,
+    probe_distance,
     reference_solve,
     split_distances,
 )
@@ -283,3 +285,50 @@ def test_any_valid_input_gives_a_finite_plan_within_limits(mode):
         assert all(d >= 0.0 for d in result.distances)
         if mode != 'paper':
             assert all(d <= config.max_distance + 1e-12 for d in result.distances)
+
+
+# -- active mode ---------------------------------------------------------------------------
+
+ACTIVE = MpcConfig(mode='active')
+
+
+def test_a_vague_estimate_is_probed_with_the_longest_reachable_read_range():
+    # 2.5 m +- 0.3: the 1 m edge needs a sharper estimate first, the 2 m one is in reach
+    assert probe_distance(2.5, 0.3, ACTIVE) == pytest.approx(0.5)
+    # sharp enough to cross the innermost edge: the longest probe, onto 1 m
+    assert probe_distance(2.5, 0.1, ACTIVE) == pytest.approx(1.5)
+    # only the innermost edge is in reach: it is used whatever the spread
+    assert probe_distance(1.6, 0.3, ACTIVE) == pytest.approx(0.6)
+
+
+def test_no_probe_for_a_sharp_estimate_or_without_an_edge_in_reach():
+    assert probe_distance(2.5, ACTIVE.probe_sharp, ACTIVE) is None
+    assert probe_distance(0.8, 0.3, ACTIVE) is None  # inside the innermost edge
+    far = replace(ACTIVE, max_speed=0.01)  # 0.1 m per window: no edge within reach
+    assert probe_distance(3.5, 0.3, far) is None
+
+
+def test_active_mode_aims_at_the_estimate_and_drives_the_probe_or_to_the_standoff():
+    p = plan(2.5, 0.4, ACTIVE, 0.3, 0.2)
+    assert p.headings[0] == pytest.approx(0.4, abs=1e-6)
+    assert p.distances[0] == pytest.approx(0.5)
+    sharp = plan(1.5, -0.3, ACTIVE, 0.02, 0.02)
+    assert sharp.headings[0] == pytest.approx(-0.3, abs=1e-6)
+    assert sharp.distances[0] == pytest.approx(1.5 - ACTIVE.standoff)
+    far = plan(6.0, 0.0, ACTIVE, 0.0, 0.0)
+    assert max(far.distances) <= ACTIVE.max_distance + 1e-9
+
+
+@pytest.mark.parametrize('edges', [(2.0, 1.0), (0.0, 1.0), (1.0, 1.0), (1.0, math.nan)])
+def test_bad_probe_edges_are_refused(edges):
+    with pytest.raises(ValueError, match='probe_edges'):
+        MpcConfig(mode='active', probe_edges=edges)
+
+
+def test_active_plans_are_within_the_limits_everywhere():
+    rng = np.random.default_rng(3)
+    for _ in range(500):
+        r, b = rng.uniform(0.0, 12.0), rng.uniform(-math.pi, math.pi)
+        p = plan(r, b, ACTIVE, rng.uniform(0.0, 1.0), rng.uniform(0.0, 1.0))
+        assert all(0.0 <= d <= ACTIVE.max_distance + 1e-9 for d in p.distances)
+        assert all(abs(h) <= ACTIVE.max_turn + 1e-9 for h in p.headings)

@@ -39,6 +39,7 @@ def test_regular_estimates_never_stop():
 
 def test_no_estimate_for_longer_than_the_timeout_stops_once_then_resumes():
     dog = _dog(timeout=15.0)
+    assert dog.estimate(100.0).kind == NONE
     assert dog.tick(115.0).kind == NONE
     action = dog.tick(115.5)
     assert action.kind == STOP and 'no estimate for 15.5 s' in action.reason
@@ -51,6 +52,7 @@ def test_no_estimate_for_longer_than_the_timeout_stops_once_then_resumes():
 
 def test_a_lost_writer_holds_until_a_writer_is_alive_and_estimates_flow():
     dog = _dog(timeout=15.0)
+    dog.estimate(100.5)
     action = dog.writer(False, 101.0)
     assert action == Action(STOP, 'hold: estimate publisher lost')
     assert dog.tick(120.0).kind == NONE
@@ -121,19 +123,25 @@ def test_faults_outlive_an_approach_and_hold_the_next_from_its_start():
 
 def test_a_new_approach_restarts_the_estimate_timer():
     dog = _dog(timeout=15.0)
+    dog.estimate(100.0)
     assert dog.tick(120.0).kind == STOP
     dog.end()
     assert dog.start(200.0).kind == NONE
-    assert dog.tick(214.0).kind == NONE
-    assert dog.tick(215.5).kind == STOP
+    dog.estimate(201.0)
+    assert dog.tick(215.0).kind == NONE
+    assert dog.tick(216.5).kind == STOP
 
 
-def test_the_first_tick_starts_the_timer_when_the_clock_was_unset():
+def test_no_estimate_yet_is_no_fault_the_timer_starts_at_the_first():
+    # Nothing has been commanded before the first estimate: a slow localizer is waited for.
     dog = Watchdog(WatchdogConfig(estimate_timeout=15.0))
     assert dog.start(None).kind == NONE
     assert dog.tick(1000.0).kind == NONE
-    assert dog.tick(1015.0).kind == NONE
-    assert dog.tick(1015.5).kind == STOP
+    assert dog.tick(5000.0).kind == NONE
+    assert not dog.holding
+    assert dog.estimate(5001.0).kind == NONE
+    assert dog.tick(5016.0).kind == NONE
+    assert dog.tick(5016.5).kind == STOP
 
 
 def test_a_fault_standing_before_the_clock_is_set_stops_at_the_first_tick():

@@ -15,7 +15,7 @@ from launch_ros.actions import Node
 
 from wmr_sim.system import sim_system
 
-ARGS = {'target_x': '1.2', 'target_y': '-1.5', 'alpha': '0.5', 'mode': 'paper',
+ARGS = {'target_x': '1.2', 'target_y': '-1.5', 'alpha': '0.5', 'mode': 'active',
         'method': 'fused', 'real_time_factor': '1.0', 'record': ''}
 
 

@@ -55,6 +55,7 @@ class Msgs:
         return self.t[EST](
             header=self.header(t), scan_start=self.header(t - 1.0).stamp, scan_id=scan_id,
             found=found, range=r, bearing=b, range_stddev=0.2, bearing_stddev=0.1,
+            range_lower=max(0.0, r - 0.4),
             position=self.t['geometry_msgs/msg/Point'](x=r * math.cos(b), y=r * math.sin(b),
                                                        z=0.0),
             code=np.array([True, False] * 6, dtype=bool), cell=3, exact=True, method='fused')

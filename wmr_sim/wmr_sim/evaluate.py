@@ -7,10 +7,11 @@ planner decides (:class:`rfid_mpc_planner.approach.Approach`, exactly what plann
 and the base executes the first window (:class:`wmr_sim.robot.SimRobot`, exactly what
 wmr_sim_node does, at the same integration step). Thousands of approaches take minutes.
 
-Besides the planner's modes ('paper', 'free', 'robust'), ``mode='naive'`` is a baseline with
-no MPC and no safety clamp: aim at the estimate and drive all the way, ``heading = bearing``,
-``distance = range - eps / 2`` clipped to the window's reach (``planner_max_speed * window``),
-and stop once the estimate is inside eps. A tag not seen is searched for as the planner does.
+Besides the planner's modes ('paper', 'free', 'robust', 'active'), ``mode='naive'`` is a
+baseline with no MPC and no safety clamp: aim at the estimate and drive all the way,
+``heading = bearing``, ``distance = range - eps / 2`` clipped to the window's reach
+(``planner_max_speed * window``), and stop once the estimate is inside eps. A tag not seen
+is searched for as the planner does.
 
 Run ``python3 -m wmr_sim.evaluate --help`` (or the installed ``evaluate`` executable).
 """
@@ -37,14 +38,14 @@ from rfid_mpc_planner.mpc import MpcConfig, Plan
 from wmr_sim.robot import ActuationNoise, RobotLimits, SimRobot, target_in_base
 
 NAIVE = 'naive'
-MODES = ('paper', 'free', 'robust', NAIVE)
+MODES = ('paper', 'free', 'robust', 'active', NAIVE)
 
 
 @dataclass(frozen=True)
 class Scenario:
     """Everything one batch of runs shares."""
 
-    mode: str = 'paper'            # 'paper', 'free', 'robust' (planner) or 'naive'
+    mode: str = 'active'           # a planner mode (see MODES) or 'naive'
     alpha: float = 0.5
     method: str = 'fused'
     eps: float = 0.30
@@ -62,6 +63,11 @@ class Scenario:
     arrival_confidence: float = 0.5
     safety_sigma: float = 1.0
     scenario_sigma: float = 1.0    # robust mode, as planner_node
+    min_distance: float = 0.10     # the planner's clearance from the estimate's near edge (m)
+    lower_quantile: float = 0.02   # the localizer's, for each estimate's range_lower
+    use_range_lower: bool = False
+    creep: float = 0.1
+    belief_edge_width: float = 0.0  # the localizer's model: logistic edges this wide (m)
 
 
 @dataclass
@@ -98,7 +104,7 @@ class RunResult:
 
 
 def _models(s: Scenario) -> tuple[SensorModel, SensorModel]:
-    belief = RangeTableModel(p_miss=s.p_miss)
+    belief = RangeTableModel(p_miss=s.p_miss, edge_width=s.belief_edge_width)
     truth = RangeTableModel(ranges=tuple(r * (1.0 + s.mismatch) for r in belief.ranges),
                             p_miss=s.p_miss)
     return truth, belief
@@ -115,9 +121,12 @@ class Evaluator:
         planner_mode = 'paper' if scenario.mode == NAIVE else scenario.mode
         self.config = MpcConfig(mode=planner_mode, alpha=scenario.alpha, eps=scenario.eps,
                                 window=scenario.window, max_speed=scenario.planner_max_speed,
-                                scenario_sigma=scenario.scenario_sigma)
+                                scenario_sigma=scenario.scenario_sigma,
+                                min_distance=scenario.min_distance)
         self.settings = ApproachSettings(arrival_confidence=scenario.arrival_confidence,
-                                         safety_sigma=scenario.safety_sigma)
+                                         safety_sigma=scenario.safety_sigma,
+                                         use_range_lower=scenario.use_range_lower,
+                                         creep=scenario.creep)
 
     def naive_decision(self, estimate: Estimate, approach: Approach) -> Decision:
         """Aim at the estimate and drive all the way (less eps / 2), within one window's reach.
@@ -147,7 +156,7 @@ class Evaluator:
         robot = SimRobot(RobotLimits(s.max_speed, s.max_turn_rate),
                          ActuationNoise(s.distance_noise, s.heading_noise), Pose2D(),
                          seed=seed)
-        estimator = make_estimator(s.method, self.belief, self.codebook)
+        estimator = make_estimator(s.method, self.belief, self.codebook, s.lower_quantile)
         approach = Approach()
         result = RunResult(target, seed)
         result.closest_approach = math.hypot(*target)
@@ -158,8 +167,8 @@ class Evaluator:
             code = self.truth.sample(np.array([x]), np.array([y]), rng)[0]
             e = estimator.update(code, robot.odom_pose)
             estimate = Estimate(bool(e.found), float(e.range), float(e.bearing),
-                                float(e.range_stddev), float(e.bearing_stddev)) \
-                if e.found else Estimate(False)
+                                float(e.range_stddev), float(e.bearing_stddev),
+                                float(e.range_lower)) if e.found else Estimate(False)
             decision = (self.naive_decision(estimate, approach) if s.mode == NAIVE
                         else approach.decide(estimate, self.config, self.settings))
             if decision.stop:
@@ -241,7 +250,7 @@ def main(argv: list[str] | None = None) -> int:
     where.add_argument('--random', type=int, metavar='N',
                        help='N tags uniform in the field, 0.5 to 4 m, +-90 deg')
     ap.add_argument('--seed', type=int, default=0)
-    ap.add_argument('--mode', default='paper', choices=MODES,
+    ap.add_argument('--mode', default='active', choices=MODES,
                     help="planner mode, or 'naive': aim at the estimate and drive all the way")
     ap.add_argument('--alpha', type=float, default=0.5)
     ap.add_argument('--method', default='fused', choices=('grid', 'ml', 'fused'))

@@ -69,7 +69,8 @@ class Strategy:
         unknown = sorted(set(self.settings) - known)
         if unknown:
             raise ValueError(f'strategy {self.name}: unknown Scenario field(s) {unknown}')
-        return replace(Scenario(), **preset.scenario_fields(), **dict(self.settings))
+        # A strategy's own fields win over the preset's (e.g. a strategy without misses).
+        return replace(Scenario(), **{**preset.scenario_fields(), **dict(self.settings)})
 
 
 STRATEGIES: tuple[Strategy, ...] = (
@@ -79,6 +80,9 @@ STRATEGIES: tuple[Strategy, ...] = (
       for a in (0.3, 0.5, 0.7)),
     Strategy('naive fused', {'mode': 'naive', 'method': 'fused'}),
     Strategy('robust fused', {'mode': 'robust', 'method': 'fused'}),
+    Strategy('active fused', {'mode': 'active', 'method': 'fused'}),
+    Strategy('active fused, lower bound', {'mode': 'active', 'method': 'fused',
+                                           'use_range_lower': True}),
 )
 
 

@@ -22,7 +22,7 @@ class NodeSpec:
 
 
 def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5,
-               mode: str = 'paper', method: str = 'fused', real_time_factor: float = 1.0,
+               mode: str = 'active', method: str = 'fused', real_time_factor: float = 1.0,
                overrides: dict[str, dict[str, object]] | None = None,
                record: str | None = None) -> list[NodeSpec]:
     """The four nodes of the closed loop in simulation, and with ``record`` (a bag
