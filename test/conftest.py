@@ -53,8 +53,18 @@ def wait_while_spinning(executor, condition: Callable[[], bool], timeout: float)
     ``timeout`` wall seconds pass; the executor keeps spinning until it is shut down."""
     thread = threading.Thread(target=executor.spin, daemon=True)
     thread.start()
+    executor.test_spin_thread = thread
     done = threading.Event()
     deadline = time.monotonic() + timeout
     while not condition() and time.monotonic() < deadline:
         done.wait(0.05)
     return condition()
+
+
+def stop_spinning(executor, timeout: float = 10.0) -> None:
+    """Shut ``executor`` down and wait for the thread :func:`wait_while_spinning` started, so
+    that no spin is still using the nodes when they are destroyed."""
+    executor.shutdown(timeout_sec=timeout)
+    thread = getattr(executor, 'test_spin_thread', None)
+    if thread is not None:
+        thread.join(timeout)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 
-from conftest import spin_until, wait_while_spinning
+from conftest import spin_until, stop_spinning, wait_while_spinning
 import pytest
 from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -63,7 +63,7 @@ def test_four_nodes_in_one_process_reach_the_tag(context, fast_thread_switching,
         assert nodes[3].outcome == 'arrived'
         assert not sim.robot.moving
     finally:
-        executor.shutdown()
+        stop_spinning(executor)
         for n in nodes + [monitor]:
             n.destroy_node()
 
@@ -91,7 +91,7 @@ def _run_processes(context, target, log_dir) -> tuple[ApproachMonitor, dict[str,
                 if not up)
             codes = system.stop()
     finally:
-        executor.shutdown()
+        stop_spinning(executor)
         monitor.destroy_node()
     return monitor, codes
 

@@ -13,7 +13,7 @@ import threading
 import time
 
 from action_msgs.msg import GoalStatus
-from conftest import wait_while_spinning
+from conftest import stop_spinning, wait_while_spinning
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Path
 import pytest
@@ -127,7 +127,7 @@ class Harness:
         return future.result()
 
     def close(self) -> None:
-        self.executor.shutdown()
+        stop_spinning(self.executor)
         self.planner.destroy_node()
         self.fake.client.destroy()
         self.fake.destroy_node()
@@ -373,7 +373,7 @@ class SimHarness:
             level=level, name=self.status_name, message='test fault')]))
 
     def close(self) -> None:
-        self.executor.shutdown()
+        stop_spinning(self.executor)
         for n in (self.planner, self.fake, self.clock):
             n.destroy_node()
 

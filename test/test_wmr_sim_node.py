@@ -11,7 +11,7 @@ import math
 import threading
 import time
 
-from conftest import wait_while_spinning
+from conftest import stop_spinning, wait_while_spinning
 import pytest
 from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks
@@ -69,7 +69,7 @@ class Rig:
         return math.hypot(p.x, p.y)
 
     def close(self) -> None:
-        self.executor.shutdown()
+        stop_spinning(self.executor)
         self.sim.destroy_node()
         self.peer.destroy_node()
 
