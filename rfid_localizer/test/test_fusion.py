@@ -120,3 +120,29 @@ def test_bad_inputs_refused():
         belief.update(np.zeros((2, 3), dtype=bool), Pose2D())
     with pytest.raises(ValueError):
         TagBelief('model')
+
+
+def test_a_tag_close_to_the_robot_is_never_ruled_out():
+    # Approach tags ahead, halving the distance to the belief each scan: in the last half
+    # metre beam edges cut the 5 cm cells; the cell holding the tag must keep its share.
+    model = RangeTableModel()
+    rng = np.random.default_rng(7)
+    worst = 1.0
+    for _ in range(12):
+        tag = np.array([rng.uniform(0.8, 2.0), rng.uniform(-0.4, 0.4)])
+        belief = TagBelief(model)
+        pose = Pose2D()
+        for _ in range(7):
+            lx, ly = pose.to_local(*tag)
+            belief.update(model.expected_code(np.array([lx]), np.array([ly]))[0], pose)
+            if not belief.initialized:
+                break
+            x, y, p = belief.probabilities()
+            near = np.hypot(x - tag[0], y - tag[1]) < 0.06
+            if math.hypot(lx, ly) < 0.5:
+                worst = min(worst, float(p[near].sum()))
+            s = belief.summary(pose)
+            yaw = pose.yaw + s.bearing
+            step = 0.5 * max(0.0, s.range - 0.1)
+            pose = Pose2D(pose.x + step * math.cos(yaw), pose.y + step * math.sin(yaw), yaw)
+    assert worst > 1e-3
