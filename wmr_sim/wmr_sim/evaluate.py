@@ -64,6 +64,7 @@ class Scenario:
     safety_sigma: float = 1.0
     scenario_sigma: float = 1.0    # robust mode, as planner_node
     min_distance: float = 0.10     # the planner's clearance from the estimate's near edge (m)
+    standoff: float = 0.15         # where the planner's plans end, short of the tag (m)
     lower_quantile: float = 0.02   # the localizer's, for each estimate's range_lower
     use_range_lower: bool = False
     creep: float = 0.1
@@ -122,7 +123,8 @@ class Evaluator:
         self.config = MpcConfig(mode=planner_mode, alpha=scenario.alpha, eps=scenario.eps,
                                 window=scenario.window, max_speed=scenario.planner_max_speed,
                                 scenario_sigma=scenario.scenario_sigma,
-                                min_distance=scenario.min_distance)
+                                min_distance=scenario.min_distance,
+                                standoff=scenario.standoff)
         self.settings = ApproachSettings(arrival_confidence=scenario.arrival_confidence,
                                          safety_sigma=scenario.safety_sigma,
                                          use_range_lower=scenario.use_range_lower,

@@ -83,6 +83,8 @@ STRATEGIES: tuple[Strategy, ...] = (
     Strategy('active fused', {'mode': 'active', 'method': 'fused'}),
     Strategy('active fused, lower bound', {'mode': 'active', 'method': 'fused',
                                            'use_range_lower': True}),
+    Strategy('active fused, stand-off 0.10', {'mode': 'active', 'method': 'fused',
+                                              'standoff': 0.10, 'min_distance': 0.05}),
 )
 
 
