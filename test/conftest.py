@@ -68,3 +68,18 @@ def stop_spinning(executor, timeout: float = 10.0) -> None:
     thread = getattr(executor, 'test_spin_thread', None)
     if thread is not None:
         thread.join(timeout)
+
+
+# Start order of the simulated system after the base: each node's listeners exist before the
+# node that talks to them, so no window is commanded before the base and a watcher hear it.
+START_ORDER = (('rfid_planner', '/cmd_motion'), ('rfid_localizer', '/rfid/estimate'),
+               ('rfid_reader', '/rfid/reads'))
+
+
+def start_after_base(system, executor, watcher, timeout: float = 30.0) -> None:
+    """Start the planner, the localizer and the reader (processes of ``system``), each once
+    ``watcher`` (a node spun by ``executor``) sees the previous one's output topic."""
+    for name, topic in START_ORDER:
+        system.start(name)
+        assert spin_until(executor, lambda t=topic: watcher.count_publishers(t) >= 1, timeout), \
+            f'{name} never published {topic}'

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 
-from conftest import spin_until, stop_spinning, wait_while_spinning
+from conftest import spin_until, start_after_base, stop_spinning, wait_while_spinning
 import pytest
 from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -82,8 +82,7 @@ def _run_processes(context, target, log_dir) -> tuple[ApproachMonitor, dict[str,
             # The base first, then the rest once the monitor sees it: no window unrecorded.
             system.start('wmr_sim')
             assert spin_until(executor, lambda: monitor.connected, 60.0)
-            for spec in specs[1:]:
-                system.start(spec.name)
+            start_after_base(system, executor, monitor)
             spin_until(executor, lambda: monitor.done or not all(system.alive().values()),
                        WALL_TIMEOUT)
             assert all(system.alive().values()), 'a node died: ' + ', '.join(

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import os
 
-from conftest import spin_until
+from conftest import spin_until, start_after_base
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
@@ -112,8 +112,7 @@ def _kill_and_restart(context, tmp_path, victim: str) -> tuple[ApproachMonitor, 
         with System(specs, log_dir=tmp_path, env=dict(os.environ)) as system:
             system.start('wmr_sim')
             assert spin_until(executor, lambda: monitor.connected, 60.0)
-            for spec in specs[1:]:
-                system.start(spec.name)
+            start_after_base(system, executor, monitor)
             # Mid-approach: the robot drives its second window.
             assert spin_until(executor, lambda: probe.moves() >= 2 and probe.moving,
                               WALL_TIMEOUT), 'the approach never reached a second window'
