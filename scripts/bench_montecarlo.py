@@ -20,6 +20,7 @@ from pathlib import Path
 import sys
 import time
 
+from wmr_sim.evaluate import progress_bar, summarize
 from wmr_sim.montecarlo import (
     markdown_table,
     plot_success_vs_time,
@@ -27,20 +28,12 @@ from wmr_sim.montecarlo import (
     run_benchmark,
     STRATEGIES,
     strategy_by_name,
-    summarise,
     to_json,
 )
 
 
 def _progress(done: int, total: int) -> None:
-    step = max(1, total // 50)
-    if done % step == 0 or done == total:
-        width = 40
-        k = int(width * done / total)
-        sys.stderr.write(f'\r[{"#" * k}{"." * (width - k)}] {done}/{total} runs')
-        if done == total:
-            sys.stderr.write('\n')
-        sys.stderr.flush()
+    progress_bar(done, total, ' runs', force=True)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -67,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     results = run_benchmark(preset, strategies, args.runs, args.workers, _progress)
     elapsed = time.perf_counter() - t0
     scenarios = {s.name: s.scenario(preset) for s in strategies}
-    summaries = {name: summarise(rs, scenarios[name].collision, scenarios[name].eps)
+    summaries = {name: summarize(rs, scenarios[name].collision, scenarios[name].eps)
                  for name, rs in results.items()}
     collision = scenarios[strategies[0].name].collision
     table = markdown_table(summaries)

@@ -263,8 +263,13 @@ class TagBelief:
         self._pose = pose
         post = self._p * np.exp(ll - ll.max())
         self._p = post / post.sum()
-        self._mean_range = self.summary(pose).range
+        self._mean_range = self._mean_range_from(pose)
         return UpdateResult(True, reset, log_ratio)
+
+    def _mean_range_from(self, pose: Pose2D) -> float:
+        # Only the drift blur of the next prediction needs it: no spread, no quantile sort.
+        lx, ly = self._local(pose)
+        return math.hypot(float((self._p * lx).sum()), float((self._p * ly).sum()))
 
     def summary(self, pose: Pose2D, lower_quantile: float = 0.02) -> BeliefSummary:
         """Mean position of the belief in the robot's frame at ``pose``, with its spread.

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from wmr_sim.evaluate import random_targets, RunResult, Scenario
+from wmr_sim.evaluate import random_targets, RunResult, Scenario, summarize, wilson_interval
 from wmr_sim.montecarlo import (
     markdown_table,
     plot_success_vs_time,
@@ -15,8 +15,6 @@ from wmr_sim.montecarlo import (
     STRATEGIES,
     Strategy,
     strategy_by_name,
-    summarise,
-    wilson_interval,
 )
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -33,7 +31,7 @@ def test_summarise_hand_made_results():
           _result(False, 30, 0.01, 'max windows', path=5.0),
           _result(False, 8, 0.04, 'arrived', path=3.0),              # touched the tag
           _result(False, 5, 0.50, 'arrived', path=2.5, final=0.4)]   # stopped outside eps
-    s = summarise(rs, collision=0.05, eps=0.30)
+    s = summarize(rs, collision=0.05, eps=0.30)
     assert s['runs'] == 5 and s['successes'] == 2 and s['success_rate'] == 0.4
     assert s['windows_mean'] == pytest.approx(9.8) and s['windows_median'] == 5.0
     assert s['windows_p95'] == pytest.approx(8 + 0.8 * 22)
@@ -44,7 +42,7 @@ def test_summarise_hand_made_results():
     assert s['outcomes'] == {'arrived': 4, 'max windows': 1}
     lo, hi = s['success_ci95']
     assert lo < 0.4 < hi
-    empty = summarise([], collision=0.05)
+    empty = summarize([], collision=0.05)
     assert empty['runs'] == 0 and math.isnan(empty['success_rate'])
     assert math.isnan(empty['windows_mean']) and empty['collisions'] == 0
 
@@ -96,7 +94,7 @@ def test_pool_and_serial_give_the_same_results():
 
 
 def test_table_plot_and_script(tmp_path, capsys):
-    s = summarise([_result(True, 2, 0.2), _result(False, 30, 0.01, 'max windows')], 0.05)
+    s = summarize([_result(True, 2, 0.2), _result(False, 30, 0.01, 'max windows')], 0.05)
     table = markdown_table({'a': s, 'b': s})
     assert table.count('\n') == 3 and '| a | 50.0 % |' in table
     assert table.endswith('| 1 | 0 |')

@@ -19,12 +19,13 @@ Run ``python3 -m wmr_sim.evaluate --help`` (or the installed ``evaluate`` execut
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 import json
 import math
 from pathlib import Path
 import sys
+from typing import Any
 
 import numpy as np
 
@@ -212,33 +213,73 @@ def random_targets(n: int, seed: int, r_min: float = 0.5, r_max: float = 4.0,
                                                                                  strict=True)]
 
 
-def summarize(results: Sequence[RunResult]) -> dict[str, float]:
-    """Success rate, windows, time, path length and closest approach over the runs."""
-    def pct(values, q):
-        return float(np.percentile(values, q)) if len(values) else math.nan
-    windows = [r.windows for r in results]
-    times = [r.travel_time for r in results]
+def _stats(values: Sequence[float]) -> tuple[float, float, float]:
+    if not len(values):
+        return math.nan, math.nan, math.nan
+    a = np.asarray(values, dtype=float)
+    return float(a.mean()), float(np.median(a)), float(np.percentile(a, 95))
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a success rate."""
+    if n <= 0:
+        return math.nan, math.nan
+    p = successes / n
+    d = 1.0 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return max(0.0, c - h), min(1.0, c + h)
+
+
+def summarize(results: Iterable[RunResult], collision: float = 0.05,
+              eps: float = 0.30) -> dict[str, Any]:
+    """Metrics of one strategy's runs.
+
+    Windows, travel time (s) and path length (m): mean, median and 95th percentile over all
+    runs; closest approach (m): minimum and median; collisions: runs that came closer than
+    ``collision`` to the tag; false arrivals: runs that stopped as arrived with the true range
+    not below ``eps``; outcomes: how many runs ended with each reason.
+    """
+    rs = list(results)
+    n = len(rs)
+    wins = sum(bool(r.success) for r in rs)
+    w = _stats([r.windows for r in rs])
+    t = _stats([r.travel_time for r in rs])
+    p = _stats([r.path_length for r in rs])
+    closest = [r.closest_approach for r in rs]
+    outcomes: dict[str, int] = {}
+    for r in rs:
+        outcomes[r.outcome] = outcomes.get(r.outcome, 0) + 1
+    lo, hi = wilson_interval(wins, n)
     return {
-        'runs': len(results),
-        'success_rate': float(np.mean([r.success for r in results])) if results else math.nan,
-        'windows_mean': float(np.mean(windows)) if results else math.nan,
-        'windows_median': pct(windows, 50), 'windows_p95': pct(windows, 95),
-        'time_median': pct(times, 50), 'time_p95': pct(times, 95),
-        'path_length_mean': float(np.mean([r.path_length for r in results])) if results
-        else math.nan,
-        'closest_approach_min': min((r.closest_approach for r in results), default=math.nan),
-        'collisions': sum(r.closest_approach < 0.05 for r in results),
+        'runs': n,
+        'successes': wins,
+        'success_rate': wins / n if n else math.nan,
+        'success_ci95': [lo, hi],
+        'windows_mean': w[0], 'windows_median': w[1], 'windows_p95': w[2],
+        'time_mean': t[0], 'time_median': t[1], 'time_p95': t[2],
+        'path_mean': p[0], 'path_median': p[1], 'path_p95': p[2],
+        'closest_min': float(min(closest)) if n else math.nan,
+        'closest_median': float(np.median(closest)) if n else math.nan,
+        'collisions': sum(c < collision for c in closest),
+        'false_arrivals': sum(r.outcome == 'arrived' and not r.final_range < eps for r in rs),
+        'outcomes': dict(sorted(outcomes.items())),
     }
 
 
-def _progress(i: int, n: int, force: bool = False) -> None:
-    if force or (n >= 20 and sys.stderr.isatty()):
-        width = 30
-        done = int(width * i / n)
-        sys.stderr.write(f'\r[{"#" * done}{"." * (width - done)}] {i}/{n}')
-        if i == n:
-            sys.stderr.write('\n')
-        sys.stderr.flush()
+def progress_bar(done: int, total: int, unit: str = '', force: bool = False) -> None:
+    """A progress bar on stderr, drawn when stderr is a terminal (or ``force``) and the batch
+    is long enough to need one; redrawn about 50 times over a batch."""
+    if not (force or (total >= 20 and sys.stderr.isatty())):
+        return
+    if done % max(1, total // 50) and done != total:
+        return
+    width = 40
+    k = int(width * done / total)
+    sys.stderr.write(f'\r[{"#" * k}{"." * (width - k)}] {done}/{total}{unit}')
+    if done == total:
+        sys.stderr.write('\n')
+    sys.stderr.flush()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -288,14 +329,14 @@ def main(argv: list[str] | None = None) -> int:
     results = []
     for i, target in enumerate(targets):
         results.append(evaluator.run(target, seed=args.seed + i))
-        _progress(i + 1, len(targets), args.progress)
+        progress_bar(i + 1, len(targets), force=args.progress)
     if not args.quiet:
         print('| run | target x, y (m) | outcome | windows | final range (m) | closest (m) |')
         print('|---|---|---|---|---|---|')
         for i, r in enumerate(results):
             print(f'| {i} | {r.target[0]:.2f}, {r.target[1]:.2f} | {r.outcome} | {r.windows} | '
                   f'{r.final_range:.3f} | {r.closest_approach:.3f} |')
-    summary = summarize(results)
+    summary = summarize(results, scenario.collision, scenario.eps)
     print(json.dumps(summary, indent=1))
     if args.json:
         args.json.write_text(json.dumps({'scenario': asdict(scenario), 'summary': summary,

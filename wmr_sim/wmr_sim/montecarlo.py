@@ -18,15 +18,17 @@ robot never came closer than the collision distance, all within the window budge
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
-import math
 import multiprocessing
 from typing import Any
 
-import numpy as np
-
-from wmr_sim.evaluate import Evaluator, random_targets, RunResult, Scenario
+from wmr_sim.evaluate import (
+    Evaluator,
+    random_targets,
+    RunResult,
+    Scenario,
+)
 
 
 @dataclass(frozen=True)
@@ -145,60 +147,6 @@ def run_benchmark(preset: Preset, strategies: Sequence[Strategy], n: int, worker
     return {s.name: list(out[k * n:(k + 1) * n]) for k, s in enumerate(strategies)}
 
 
-# -- summarising ---------------------------------------------------------------------------
-
-def _stats(values: Sequence[float]) -> tuple[float, float, float]:
-    if not len(values):
-        return math.nan, math.nan, math.nan
-    a = np.asarray(values, dtype=float)
-    return float(a.mean()), float(np.median(a)), float(np.percentile(a, 95))
-
-
-def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """95 % Wilson score interval of a success rate."""
-    if n <= 0:
-        return math.nan, math.nan
-    p = successes / n
-    d = 1.0 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return max(0.0, c - h), min(1.0, c + h)
-
-
-def summarise(results: Iterable[RunResult], collision: float,
-              eps: float = 0.30) -> dict[str, Any]:
-    """Metrics of one strategy's runs.
-
-    Windows, travel time (s) and path length (m): mean, median and 95th percentile over all
-    runs; closest approach (m): minimum and median; collisions: runs that came closer than
-    ``collision`` to the tag; false arrivals: runs that stopped as arrived with the true range
-    not below ``eps``; outcomes: how many runs ended with each reason.
-    """
-    rs = list(results)
-    n = len(rs)
-    wins = sum(bool(r.success) for r in rs)
-    w = _stats([r.windows for r in rs])
-    t = _stats([r.travel_time for r in rs])
-    p = _stats([r.path_length for r in rs])
-    closest = [r.closest_approach for r in rs]
-    outcomes: dict[str, int] = {}
-    for r in rs:
-        outcomes[r.outcome] = outcomes.get(r.outcome, 0) + 1
-    lo, hi = wilson_interval(wins, n)
-    return {
-        'runs': n,
-        'successes': wins,
-        'success_rate': wins / n if n else math.nan,
-        'success_ci95': [lo, hi],
-        'windows_mean': w[0], 'windows_median': w[1], 'windows_p95': w[2],
-        'time_mean': t[0], 'time_median': t[1], 'time_p95': t[2],
-        'path_mean': p[0], 'path_median': p[1], 'path_p95': p[2],
-        'closest_min': float(min(closest)) if n else math.nan,
-        'closest_median': float(np.median(closest)) if n else math.nan,
-        'collisions': sum(c < collision for c in closest),
-        'false_arrivals': sum(r.outcome == 'arrived' and not r.final_range < eps for r in rs),
-        'outcomes': dict(sorted(outcomes.items())),
-    }
 
 
 def markdown_table(summaries: Mapping[str, Mapping[str, Any]]) -> str:
