@@ -133,17 +133,22 @@ class Harness:
         self.fake.destroy_node()
 
 
-@pytest.fixture
-def harness(context, fast_thread_switching) -> Iterator[Callable[..., Harness]]:
-    made: list[Harness] = []
+def _factory(cls, context) -> Iterator[Callable[..., object]]:
+    """A maker of ``cls(context, ...)`` rigs, all closed at the end of the test."""
+    made: list = []
 
-    def make(*args, **kwargs) -> Harness:
-        made.append(Harness(context, *args, **kwargs))
+    def make(*args, **kwargs):
+        made.append(cls(context, *args, **kwargs))
         return made[-1]
 
     yield make
     for h in made:
         h.close()
+
+
+@pytest.fixture
+def harness(context, fast_thread_switching) -> Iterator[Callable[..., Harness]]:
+    yield from _factory(Harness, context)
 
 
 def _finite_and_within_limits(cmd: MotionCommand) -> bool:
@@ -380,15 +385,7 @@ class SimHarness:
 
 @pytest.fixture
 def sim_harness(context, fast_thread_switching) -> Iterator[Callable[..., SimHarness]]:
-    made: list[SimHarness] = []
-
-    def make(*args, **kwargs) -> SimHarness:
-        made.append(SimHarness(context, *args, **kwargs))
-        return made[-1]
-
-    yield make
-    for h in made:
-        h.close()
+    yield from _factory(SimHarness, context)
 
 
 def _held(h: SimHarness, words: str) -> bool:
