@@ -3,24 +3,24 @@
 <package format="3">
   <name>rfid_localizer</name>
   <version>0.1.0</version>
-  <description>RFID localizer node: read sequences in, polar-grid / likelihood / fused target estimates out.</description>
+  <description>RFID localizer node: read sequences in, polar-grid / likelihood / fused target estimates out; calibration of the reader model from recordings.</description>
   <maintainer email="maintainers@rfid-approach.dev">RFID approach maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rfid_interfaces</exec_depend>
   <exec_depend>rfid_core</exec_depend>
+  <exec_depend>rfid_ros</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
-  <exec_depend>visualization_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>ament_index_python</exec_depend>
-  <!-- calibrate reads recorded bags with rosbags (PyPI, requirements/runtime.txt) -->
+  <!-- rosbags (PyPI, requirements/runtime.txt; no rosdep key): reads and writes ROS 2 bags without a rosbag2 install -->
 
   <test_depend>python3-pytest</test_depend>
 

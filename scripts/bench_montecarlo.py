@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Monte Carlo benchmark of the approach strategies; prints a markdown table.
 
-Every strategy of ``wmr_sim.montecarlo.STRATEGIES`` (the paper's fixed split at alpha 0.3,
+Every strategy of ``rfid_eval.montecarlo.STRATEGIES`` (the paper's fixed split at alpha 0.3,
 0.5 and 0.7 with the single-scan grid and with the fused localizer, the naive "aim and drive"
 baseline, robust mode) meets the same N tags under the same disturbances (a named preset:
 'benchmark' or 'noise-free'). Writes out/bench/MONTECARLO.md, out/bench/montecarlo.json and
@@ -20,8 +20,8 @@ from pathlib import Path
 import sys
 import time
 
-from wmr_sim.evaluate import progress_bar, summarize
-from wmr_sim.montecarlo import (
+from rfid_eval.evaluate import progress_bar, summarize
+from rfid_eval.montecarlo import (
     markdown_table,
     plot_success_vs_time,
     PRESETS,

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Run the closed loop in simulation: the four installed nodes as separate processes.
 
-The same executables `ros2 run` / `ros2 launch wmr_sim sim_approach.launch.py` start, found
+The same executables `ros2 run` / `ros2 launch rfid_bringup sim_approach.launch.py` start, found
 through the ament index. Prints one line per window and the outcome; writes run.json,
 run.png and the nodes' logs to --out. With --record, bag_recorder records every topic to
 <out>/bag (MCAP), run.png is drawn from that bag, and a paragraph sums the run up. Run it in
@@ -76,9 +76,9 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
-    from wmr_sim.approach_monitor import ApproachMonitor
-    from wmr_sim.bringup import System
-    from wmr_sim.system import sim_system
+    from rfid_bringup.approach_monitor import ApproachMonitor
+    from rfid_bringup.bringup import System
+    from rfid_bringup.system import sim_system
 
     tx, ty = args.target
     bag = args.out / 'bag'
@@ -146,9 +146,9 @@ def main(argv: list[str] | None = None) -> int:
 
 def plot_from_bag(bag: Path, png: Path, code: int | None) -> None:
     """Draw the run from its bag and sum it up in a paragraph."""
-    from wmr_sim.bag import read_run
-    from wmr_sim.plot_tool import record_from_bag, run_summary
-    from wmr_sim.run_record import plot_run
+    from rfid_eval.plot_tool import record_from_bag, run_summary
+    from rfid_eval.run_data import read_run
+    from rfid_eval.run_record import plot_run
 
     if code != 0:
         print(f'bag_recorder ended with status {code}; the bag may be incomplete',

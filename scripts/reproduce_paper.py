@@ -15,7 +15,7 @@ from pathlib import Path
 import sys
 import time
 
-from wmr_sim.report import write_report
+from rfid_eval.report import write_report
 
 
 def main(argv: list[str] | None = None) -> int:

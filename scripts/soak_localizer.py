@@ -39,11 +39,11 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from rfid_core.ros.sensor_params import sensor_model_from
+from rfid_bringup.bringup import System
+from rfid_bringup.system import NodeSpec
 from rfid_interfaces.msg import RfidRead, TargetEstimate
 from rfid_localizer.localizer_node import PARAMS
-from wmr_sim.bringup import System
-from wmr_sim.system import NodeSpec
+from rfid_ros.sensor_params import sensor_model_from
 
 NODE_NAME = 'rfid_localizer'
 # Localizer counters of scans that were assembled whole (then estimated or refused).

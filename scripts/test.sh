@@ -15,7 +15,7 @@ ruff check .
 # Line coverage of the packages as installed (the copies the tests import), reported
 # against the sources (see [tool.coverage.paths] in pyproject.toml).
 cov=()
-for pkg in rfid_core rfid_reader_driver rfid_localizer rfid_mpc_planner wmr_sim; do
+for pkg in rfid_core rfid_ros rfid_reader_driver rfid_localizer rfid_mpc_planner wmr_sim rfid_eval rfid_bringup; do
   for dir in "$ROOT"/install/"$pkg"/lib/python3*/site-packages/"$pkg"; do
     [ -d "$dir" ] && cov+=("--cov=$dir")
   done
@@ -25,4 +25,4 @@ pytest "${cov[@]}" --cov-report=term:skip-covered "$@"
 # The floor holds for the ROS-free modules (the algorithms); node wrappers are exercised by
 # the integration tests, partly in other processes that coverage does not follow.
 echo "[test] line coverage of the ROS-free modules (floor 90 %)"
-coverage report --fail-under=90 --omit='*_node.py,*/approach_monitor.py,*/rfid_core/ros/*,*/setup.py,*/test/*'
+coverage report --fail-under=90 --omit='*_node.py,*/approach_monitor.py,*/rfid_ros/*,*/setup.py,*/test/*'

@@ -10,10 +10,10 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
-from rfid_core.ros.params import ParameterError
+from rfid_bringup.bag_recorder import BagRecorder, parse_metadata
+from rfid_core.bag import read_messages
 from rfid_interfaces.msg import MotionCommand, TargetEstimate
-from wmr_sim.bag import read_messages
-from wmr_sim.bag_recorder import BagRecorder, parse_metadata
+from rfid_ros.params import ParameterError
 
 NS = '/t_bagrec'
 
@@ -100,7 +100,7 @@ def test_recorder_refuses_bad_parameters(context, tmp_path):
 
 
 def test_message_classes_are_found_by_type_name():
-    from wmr_sim.bag_recorder import message_class
+    from rfid_bringup.bag_recorder import message_class
     assert message_class('std_msgs/msg/String') is String
     assert message_class('rfid_interfaces/msg/MotionCommand') is MotionCommand
     for bad in ('std_msgs/srv/String', 'nonsense', 'std_msgs/msg/1x'):
@@ -115,7 +115,7 @@ def test_message_classes_are_found_by_type_name():
 def test_recorder_counts_what_it_cannot_record(context, tmp_path, monkeypatch):
     from std_msgs.msg import Bool, Float64
 
-    import wmr_sim.bag_recorder as mod
+    import rfid_bringup.bag_recorder as mod
 
     ns = '/t_bagrec_bad'
     real_class = mod.message_class

@@ -13,13 +13,13 @@ import pytest
 from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
+from rfid_bringup.approach_monitor import ApproachMonitor
+from rfid_bringup.bringup import System
+from rfid_bringup.system import sim_system
 from rfid_core.units import paper_xy_to_base
 from rfid_localizer.localizer_node import LocalizerNode
 from rfid_mpc_planner.planner_node import PlannerNode
 from rfid_reader_driver.reader_node import ReaderNode
-from wmr_sim.approach_monitor import ApproachMonitor
-from wmr_sim.bringup import System
-from wmr_sim.system import sim_system
 from wmr_sim.wmr_sim_node import WmrSimNode
 
 CASES = [paper_xy_to_base(150.0, 120.0), paper_xy_to_base(150.0, 50.0)]
@@ -106,7 +106,7 @@ def test_four_executables_as_processes_reach_the_tag(context, target, tmp_path):
 
 def test_the_headless_evaluator_gives_the_nodes_windows(context, tmp_path):
     """Same scenario, same modules: the processes and the evaluator command the same windows."""
-    from wmr_sim.evaluate import Evaluator, Scenario
+    from rfid_eval.evaluate import Evaluator, Scenario
     monitor, _ = _run_processes(context, CASES[0], tmp_path)
     headless = Evaluator(Scenario(alpha=0.5)).run(CASES[0])
     nodes = [v for w in monitor.record.windows for v in (w.heading, w.distance)]

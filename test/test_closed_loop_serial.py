@@ -23,6 +23,7 @@ from rclpy.node import Node
 from std_msgs.msg import Float64
 from test_closed_loop import _check, _params
 
+from rfid_bringup.approach_monitor import ApproachMonitor
 from rfid_core.sensor_model import RangeTableModel
 from rfid_core.units import paper_xy_to_base
 from rfid_interfaces.msg import RfidRead
@@ -30,7 +31,6 @@ from rfid_localizer.localizer_node import LocalizerNode
 from rfid_mpc_planner.planner_node import PlannerNode
 from rfid_reader_driver.emulator import M100Emulator
 from rfid_reader_driver.reader_node import ReaderNode
-from wmr_sim.approach_monitor import ApproachMonitor
 from wmr_sim.wmr_sim_node import WmrSimNode
 
 TARGET = paper_xy_to_base(150.0, 120.0)  # (1.2, -1.5) m

@@ -7,18 +7,18 @@ from ament_index_python.packages import get_package_share_directory
 import pytest
 import yaml
 
-from wmr_sim.bringup import node_command, resolve_executable
-from wmr_sim.system import sim_system
+from rfid_bringup.bringup import node_command, resolve_executable
+from rfid_bringup.system import sim_system
 
 EXECUTABLES = [
     ('rfid_reader_driver', 'reader_node'),
     ('rfid_localizer', 'localizer_node'),
     ('rfid_mpc_planner', 'planner_node'),
     ('wmr_sim', 'wmr_sim_node'),
-    ('wmr_sim', 'approach_monitor'),
-    ('wmr_sim', 'evaluate'),
-    ('wmr_sim', 'bag_recorder'),
-    ('wmr_sim', 'plot_run'),
+    ('rfid_bringup', 'approach_monitor'),
+    ('rfid_eval', 'evaluate'),
+    ('rfid_bringup', 'bag_recorder'),
+    ('rfid_eval', 'plot_run'),
     ('rfid_localizer', 'calibrate'),
     ('rfid_reader_driver', 'reader_emulator'),
 ]
@@ -40,7 +40,7 @@ def test_missing_executable_is_reported():
     ('rfid_localizer.localizer_node', 'rfid_localizer', 'localizer_node.yaml'),
     ('rfid_mpc_planner.planner_node', 'rfid_mpc_planner', 'planner_node.yaml'),
     ('wmr_sim.wmr_sim_node', 'wmr_sim', 'wmr_sim_node.yaml'),
-    ('wmr_sim.bag_recorder', 'wmr_sim', 'bag_recorder.yaml'),
+    ('rfid_bringup.bag_recorder', 'rfid_bringup', 'bag_recorder.yaml'),
 ])
 def test_installed_yaml_holds_exactly_the_declared_defaults(module, package, config):
     import importlib
@@ -69,7 +69,7 @@ def test_bringup_command_carries_params_and_yaml():
     ('rfid_localizer', 'localizer_node', 'method:=magic'),
     ('rfid_reader_driver', 'reader_node', 'sensor.ranges:=[4.0, 3.0, 2.0, 1.0]'),
     ('wmr_sim', 'wmr_sim_node', 'max_speed:=-1.0'),
-    ('wmr_sim', 'bag_recorder', 'storage:=rosbag1'),
+    ('rfid_bringup', 'bag_recorder', 'storage:=rosbag1'),
 ])
 def test_a_bad_parameter_stops_the_node_with_a_reason(package, executable, bad):
     exe = resolve_executable(package, executable)

@@ -25,11 +25,11 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from rfid_bringup.approach_monitor import ApproachMonitor
+from rfid_bringup.bringup import System
+from rfid_bringup.system import sim_system
 from rfid_core.units import paper_xy_to_base
 from rfid_interfaces.msg import MotionCommand
-from wmr_sim.approach_monitor import ApproachMonitor
-from wmr_sim.bringup import System
-from wmr_sim.system import sim_system
 
 TARGET = paper_xy_to_base(150.0, 120.0)
 # Slow enough that a window's drive lasts longer than the liveliness lease: the stop seen is

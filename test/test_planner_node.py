@@ -26,10 +26,10 @@ from rclpy.qos import LivelinessPolicy, QoSProfile
 from rosgraph_msgs.msg import Clock
 
 from rfid_core.kinematics import relative_after
-from rfid_core.ros.qos import liveliness_qos
 from rfid_interfaces.action import ApproachTag
 from rfid_interfaces.msg import MotionCommand, TargetEstimate
 from rfid_mpc_planner.planner_node import PlannerNode
+from rfid_ros.qos import liveliness_qos
 
 TIMEOUT = 20.0
 

@@ -21,8 +21,8 @@ from rclpy.parameter import Parameter
 from rclpy.qos import LivelinessPolicy, QoSProfile
 from rclpy.time import Time
 
-from rfid_core.ros.health import OK, WARN
 from rfid_interfaces.msg import MotionCommand
+from rfid_ros.health import OK, WARN
 from wmr_sim.wmr_sim_node import WmrSimNode
 
 TIMEOUT = 20.0

@@ -10,15 +10,11 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rfid_interfaces</exec_depend>
   <exec_depend>rfid_core</exec_depend>
+  <exec_depend>rfid_ros</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
-  <!-- rosbags (PyPI): writes and reads the run's bags without a rosbag2 install -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -13,7 +13,6 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         (os.path.join('share', PACKAGE), ['package.xml']),
         (os.path.join('share', PACKAGE, 'config'), glob('config/*.yaml')),
-        (os.path.join('share', PACKAGE, 'launch'), glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -24,10 +23,6 @@ setup(
     entry_points={
         'console_scripts': [
             'wmr_sim_node = wmr_sim.wmr_sim_node:main',
-            'approach_monitor = wmr_sim.approach_monitor:main',
-            'evaluate = wmr_sim.evaluate:main',
-            'bag_recorder = wmr_sim.bag_recorder:main',
-            'plot_run = wmr_sim.plot_tool:main',
         ],
     },
 )

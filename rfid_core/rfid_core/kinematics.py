@@ -88,3 +88,9 @@ def paper_step(r_cm: float, theta_deg: float, u_r_cm: float, u_theta_deg: float,
     if reexpress:
         theta_next += u_theta_deg
     return r_next, theta_next
+
+
+def target_in_base(pose: Pose2D, target_x: float, target_y: float) -> tuple[float, float]:
+    """Range and bearing of a world point seen from ``pose`` (for truth reporting)."""
+    x, y = pose.to_local(target_x, target_y)
+    return math.hypot(x, y), wrap_angle(math.atan2(y, x))

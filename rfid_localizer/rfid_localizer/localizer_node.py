@@ -15,11 +15,6 @@ from rclpy.time import Time
 from visualization_msgs.msg import MarkerArray
 
 from rfid_core.kinematics import Pose2D, yaw_from_quaternion
-from rfid_core.ros.health import Health, OK, WARN
-from rfid_core.ros.main import run_node
-from rfid_core.ros.params import Param, Parameters
-from rfid_core.ros.qos import liveliness_qos
-from rfid_core.ros.sensor_params import check_sensor, sensor_model_from, SENSOR_PARAMS
 from rfid_interfaces.msg import RfidRead, TargetEstimate
 from rfid_localizer.assembler import Read, ScanAssembler
 from rfid_localizer.codebook import Codebook
@@ -27,6 +22,11 @@ from rfid_localizer.estimators import Estimate, make_estimator
 from rfid_localizer.fusion import FusionConfig
 from rfid_localizer.markers import cell_markers, estimate_markers
 from rfid_localizer.odom_history import OdomHistory
+from rfid_ros.health import Health, OK, WARN
+from rfid_ros.main import run_node
+from rfid_ros.params import Param, Parameters
+from rfid_ros.qos import liveliness_qos
+from rfid_ros.sensor_params import check_sensor, sensor_model_from, SENSOR_PARAMS
 
 FUSION = 'fusion.'
 MAX_BELIEF_CELLS = 1_000_000  # the most TagBelief accepts

@@ -41,10 +41,6 @@ from rclpy.node import Node
 from rclpy.task import Future
 from rclpy.time import Time
 
-from rfid_core.ros.health import ERROR, Health, OK, WARN
-from rfid_core.ros.main import run_node
-from rfid_core.ros.params import Param, Parameters
-from rfid_core.ros.qos import liveliness_qos
 from rfid_interfaces.action import ApproachTag
 from rfid_interfaces.msg import MotionCommand, TargetEstimate
 from rfid_mpc_planner.approach import (
@@ -59,6 +55,10 @@ from rfid_mpc_planner.approach import (
 from rfid_mpc_planner.mpc import MpcConfig, Plan
 from rfid_mpc_planner.search import SearchConfig, SearchPolicy
 from rfid_mpc_planner.watchdog import ABORT, RESUME, STATUS, STOP, Watchdog, WatchdogConfig
+from rfid_ros.health import ERROR, Health, OK, WARN
+from rfid_ros.main import run_node
+from rfid_ros.params import Param, Parameters
+from rfid_ros.qos import liveliness_qos
 
 PARAMS = (
     Param('mode', 'active',

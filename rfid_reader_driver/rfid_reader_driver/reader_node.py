@@ -43,17 +43,17 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
 
 from rfid_core.kinematics import Pose2D, yaw_from_quaternion
-from rfid_core.ros.health import ERROR, Health, OK, WARN
-from rfid_core.ros.main import run_node
-from rfid_core.ros.params import Param, ParameterError, Parameters
-from rfid_core.ros.qos import liveliness_qos
-from rfid_core.ros.sensor_params import check_sensor, sensor_model_from, SENSOR_PARAMS
 from rfid_interfaces.msg import MotionCommand, RfidRead
 from rfid_reader_driver.backend import ReaderBackend, ReadResult, ReadStatus
 from rfid_reader_driver.pointing import BasePointer, PanPointer, PointStatus, ScanRate
 from rfid_reader_driver.scanner import ReadSlot, Scanner
 from rfid_reader_driver.serial_backend import normalise_epc, SerialBackend, SerialBackendHealth
 from rfid_reader_driver.sim_backend import SimBackend
+from rfid_ros.health import ERROR, Health, OK, WARN
+from rfid_ros.main import run_node
+from rfid_ros.params import Param, ParameterError, Parameters
+from rfid_ros.qos import liveliness_qos
+from rfid_ros.sensor_params import check_sensor, sensor_model_from, SENSOR_PARAMS
 
 # Reconnect probes of a lost serial reader (s), as SerialBackend's default backoff.
 _PROBE_FIRST = 0.5

@@ -22,10 +22,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
 
-from rfid_core.ros.params import ParameterError
 from rfid_interfaces.msg import MotionCommand, RfidRead
 from rfid_reader_driver.emulator import M100Emulator, static_tags, StaticTag
 from rfid_reader_driver.reader_node import ReaderNode
+from rfid_ros.params import ParameterError
 
 TARGET = 'E28011700000020ABCDEF001'
 OTHER = 'E28011700000020ABCDEF999'

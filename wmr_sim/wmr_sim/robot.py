@@ -144,9 +144,3 @@ class SimRobot:
         self.path_length += abs(true_drive)
         self.linear_velocity = drive / dt if dt > 0.0 else 0.0
         self.angular_velocity = turn / dt if dt > 0.0 else 0.0
-
-
-def target_in_base(pose: Pose2D, target_x: float, target_y: float) -> tuple[float, float]:
-    """Range and bearing of a world point seen from ``pose`` (for truth reporting)."""
-    x, y = pose.to_local(target_x, target_y)
-    return math.hypot(x, y), wrap_angle(math.atan2(y, x))

@@ -22,11 +22,11 @@ from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 
 from rfid_core.kinematics import Pose2D
-from rfid_core.ros.health import Health, OK, WARN
-from rfid_core.ros.main import run_node
-from rfid_core.ros.params import Param, Parameters
-from rfid_core.ros.qos import liveliness_qos
 from rfid_interfaces.msg import MotionCommand
+from rfid_ros.health import Health, OK, WARN
+from rfid_ros.main import run_node
+from rfid_ros.params import Param, Parameters
+from rfid_ros.qos import liveliness_qos
 from wmr_sim.robot import ActuationNoise, RobotLimits, SimRobot
 
 # Simulated time starts here rather than at 0, which ROS tools read as "time not set".

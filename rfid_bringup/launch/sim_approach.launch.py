@@ -1,0 +1,36 @@
+"""The closed loop in simulation: `ros2 launch rfid_bringup sim_approach.launch.py`.
+
+Arguments: target_x, target_y (m, world frame), alpha, mode, method, real_time_factor, and
+record (a bag directory, not existing yet; empty: no bag) to record every topic with
+bag_recorder.
+"""
+
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+from rfid_bringup.system import sim_system
+
+ARGS = {'target_x': '1.2', 'target_y': '-1.5', 'alpha': '0.5', 'mode': 'active',
+        'method': 'fused', 'real_time_factor': '1.0', 'record': ''}
+
+
+def _nodes(context):
+    value = {k: LaunchConfiguration(k).perform(context) for k in ARGS}
+    specs = sim_system(float(value['target_x']), float(value['target_y']),
+                       float(value['alpha']), value['mode'], value['method'],
+                       float(value['real_time_factor']), record=value['record'] or None)
+    return [Node(package=s.package, executable=s.executable, name=s.name, output='screen',
+                 parameters=[os.path.join(get_package_share_directory(s.package), 'config',
+                                          s.config), s.parameters],
+                 remappings=list(s.remappings))
+            for s in specs]
+
+
+def generate_launch_description():
+    return LaunchDescription([DeclareLaunchArgument(k, default_value=v) for k, v in ARGS.items()]
+                             + [OpaqueFunction(function=_nodes)])

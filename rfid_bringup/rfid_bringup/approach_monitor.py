@@ -1,0 +1,139 @@
+"""approach_monitor: watches an approach (estimates, commands, ground truth) and records it.
+
+Prints one line per window and the outcome; with ``output_dir`` set it writes the record as
+JSON and the trajectory as PNG when the approach ends.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+import sys
+
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+
+from rfid_core.kinematics import Pose2D, target_in_base, yaw_from_quaternion
+from rfid_eval.run_record import plot_run, RunRecord, window_line, WindowRecord
+from rfid_interfaces.msg import MotionCommand, TargetEstimate
+from rfid_ros.main import run_node
+from rfid_ros.params import Param, Parameters
+
+PARAMS = (
+    Param('target_x', 1.2, 'x of the tag in the world frame (m).', -1e4, 1e4),
+    Param('target_y', -1.5, 'y of the tag in the world frame (m).', -1e4, 1e4),
+    Param('eps', 0.30, 'Stop radius the approach is judged by (m).', 0.01, 10.0),
+    Param('timeout', 600.0, 'The approach fails if not over after this long (s, sim time).',
+          1.0, 1e6),
+    Param('output_dir', '', 'Where to write run.json and run.png; empty: nowhere.'),
+    Param('quiet', False, 'Do not print the per-window lines.'),
+)
+
+
+def _yaw(q) -> float:
+    return yaw_from_quaternion(q.x, q.y, q.z, q.w)
+
+
+class ApproachMonitor(Node):
+    """Records one approach until the planner stops it or the timeout passes."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('approach_monitor', **kwargs)
+        self.params = Parameters(self, PARAMS)
+        p = self.params
+        self.record = RunRecord((p['target_x'], p['target_y']), p['eps'])
+        self.done = False
+        self._pose: Pose2D | None = None
+        self._estimates: dict[int, TargetEstimate] = {}
+        self._t0: float | None = None  # first command: the approach's clock starts
+        self._sim_start: float | None = None
+        self._pending: list[WindowRecord] = []
+        self.create_subscription(PoseStamped, 'ground_truth/pose', self._on_pose, 10)
+        self.create_subscription(TargetEstimate, 'rfid/estimate', self._on_estimate, 10)
+        self.create_subscription(MotionCommand, 'cmd_motion', self._on_command, 10)
+        self.create_timer(0.5, self._check_timeout)
+
+    @property
+    def connected(self) -> bool:
+        """True once the ground truth of the base is arriving."""
+        return self._pose is not None
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self._pose = Pose2D(msg.pose.position.x, msg.pose.position.y, _yaw(msg.pose.orientation))
+        if self._sim_start is None:
+            self._sim_start = t
+        if self._t0 is not None and not self.done:
+            self.record.note_pose(t, self._pose)
+
+    def _on_estimate(self, msg: TargetEstimate) -> None:
+        self._estimates[msg.scan_id] = msg
+        while len(self._estimates) > 100:
+            self._estimates.pop(next(iter(self._estimates)))
+        self._flush()
+
+    def _flush(self) -> None:
+        # Topics are delivered independently: a command may arrive before the estimate it
+        # was planned from, so its window is completed and printed once both are here.
+        while self._pending and self._pending[0].scan_id in self._estimates:
+            w = self._pending.pop(0)
+            est = self._estimates[w.scan_id]
+            w.est_range, w.est_bearing = est.range, est.bearing
+            w.est_range_stddev, w.est_bearing_stddev = est.range_stddev, est.bearing_stddev
+            if not self.params['quiet']:
+                print(window_line(w), flush=True)
+
+    def _on_command(self, msg: MotionCommand) -> None:
+        if self.done or self._pose is None:
+            return
+        if msg.mode == MotionCommand.STOP:
+            if msg.reason in ('arrived', 'tag not found') or 'fail' in msg.reason:
+                self._finish('arrived' if msg.reason == 'arrived' else 'stopped', msg.reason)
+            return
+        r, b = target_in_base(self._pose, *self.record.target)
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        if self._t0 is None:
+            self._t0 = t
+            self.record.start_time = t
+            self.record.note_pose(t, self._pose)
+        w = WindowRecord(len(self.record.windows) + 1, t - (self._t0 or 0.0), msg.scan_id,
+                         math.nan, math.nan, math.nan, math.nan,
+                         msg.heading, msg.distance, msg.next_heading, msg.next_distance, r, b,
+                         (self._pose.x, self._pose.y, self._pose.yaw))
+        self.record.windows.append(w)
+        self._pending.append(w)
+        self._flush()
+
+    def _check_timeout(self) -> None:
+        if not self.done and self._sim_start is not None \
+                and self._now() - self._sim_start > self.params['timeout']:
+            self._finish('timeout', f'not over after {self.params["timeout"]:.0f} s')
+
+    def _finish(self, outcome: str, reason: str) -> None:
+        self._flush()
+        for w in self._pending:
+            if not self.params['quiet']:
+                print(window_line(w) + '  (estimate not received)', flush=True)
+        self._pending = []
+        self.record.outcome = outcome
+        self.record.reason = '' if outcome == 'arrived' else reason
+        self.done = True
+        out = self.params['output_dir']
+        if out:
+            Path(out).mkdir(parents=True, exist_ok=True)
+            self.record.to_json(Path(out) / 'run.json')
+            plot_run(self.record, Path(out) / 'run.png')
+        if not self.params['quiet']:
+            print(self.record.summary(), flush=True)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of `ros2 run rfid_bringup approach_monitor`."""
+    return run_node(ApproachMonitor, 'approach_monitor', args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,42 @@
+"""The system table: which nodes, with which parameters, and what the runner passes them."""
+
+from __future__ import annotations
+
+import pytest
+
+from rfid_bringup.bringup import _ros_value
+from rfid_bringup.system import sim_system
+
+
+def test_the_simulated_system_is_the_four_nodes_of_the_loop():
+    specs = sim_system()
+    assert [s.name for s in specs] == ['wmr_sim', 'rfid_reader', 'rfid_localizer',
+                                       'rfid_planner']
+    assert {s.package for s in specs} == {'wmr_sim', 'rfid_reader_driver', 'rfid_localizer',
+                                          'rfid_mpc_planner'}
+    # Every node but the clock's source runs on simulated time.
+    assert all(s.parameters.get('use_sim_time') for s in specs if s.name != 'wmr_sim')
+
+
+def test_the_target_goes_to_the_simulated_reader_and_overrides_win():
+    specs = {s.name: s for s in sim_system(2.0, 0.5, overrides={'rfid_planner': {'eps': 0.2},
+                                                                'rfid_reader': {'tag_x': 3.0}})}
+    assert specs['rfid_reader'].parameters['tag_x'] == 3.0
+    assert specs['rfid_reader'].parameters['tag_y'] == 0.5
+    assert specs['rfid_planner'].parameters['eps'] == 0.2
+
+
+def test_recording_adds_the_recorder_with_the_run_in_its_metadata(tmp_path):
+    bag = tmp_path / 'bag'
+    specs = sim_system(1.2, -1.5, overrides={'rfid_planner': {'eps': 0.25}}, record=str(bag))
+    recorder = specs[-1]
+    assert (recorder.package, recorder.executable) == ('rfid_bringup', 'bag_recorder')
+    assert recorder.parameters['output'] == str(bag)
+    assert 'target_x=1.2' in recorder.parameters['metadata']
+    assert 'eps=0.25' in recorder.parameters['metadata']
+
+
+@pytest.mark.parametrize('value, text', [(True, 'true'), (False, 'false'), (2, '2'),
+                                         (0.5, '0.5'), ('fused', 'fused')])
+def test_values_are_passed_as_ros_parameters(value, text):
+    assert _ros_value(value) == text

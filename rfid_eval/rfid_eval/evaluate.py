@@ -1,0 +1,348 @@
+"""Headless evaluator: the closed loop in-process without ROS, from the nodes' own modules.
+
+One run: the robot starts at the origin facing +x, the tag is static at (x, y). Each window
+the reader scans from the robot's true pose with the *truth* sensor model, the localizer's
+estimator (with its own *belief* model) updates from the code and the odometry pose, the
+planner decides (:class:`rfid_mpc_planner.approach.Approach`, exactly what planner_node does)
+and the base executes the first window (:class:`wmr_sim.robot.SimRobot`, exactly what
+wmr_sim_node does, at the same integration step). Thousands of approaches take minutes.
+
+Besides the planner's modes ('paper', 'free', 'robust', 'active'), ``mode='naive'`` is a
+baseline with no MPC and no safety clamp: aim at the estimate and drive all the way,
+``heading = bearing``, ``distance = range - eps / 2`` clipped to the window's reach
+(``planner_max_speed * window``), and stop once the estimate is inside eps. A tag not seen
+is searched for as the planner does.
+
+Run ``python3 -m rfid_eval.evaluate --help`` (or the installed ``evaluate`` executable).
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Iterable, Sequence
+from dataclasses import asdict, dataclass, field
+import json
+import math
+from pathlib import Path
+import sys
+from typing import Any
+
+import numpy as np
+
+from rfid_core.kinematics import Pose2D, target_in_base
+from rfid_core.sensor_model import RangeTableModel, SensorModel
+from rfid_core.units import paper_xy_to_base
+from rfid_localizer.codebook import Codebook
+from rfid_localizer.estimators import make_estimator
+from rfid_mpc_planner.approach import Approach, ApproachSettings, ARRIVED, Decision, Estimate
+from rfid_mpc_planner.mpc import MpcConfig, Plan
+from wmr_sim.robot import ActuationNoise, RobotLimits, SimRobot
+
+NAIVE = 'naive'
+MODES = ('paper', 'free', 'robust', 'active', NAIVE)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything one batch of runs shares."""
+
+    mode: str = 'active'           # a planner mode (see MODES) or 'naive'
+    alpha: float = 0.5
+    method: str = 'fused'
+    eps: float = 0.30
+    window: float = 10.0
+    max_windows: int = 30
+    p_miss: float = 0.0
+    mismatch: float = 0.0          # truth read ranges = belief ranges * (1 + mismatch)
+    distance_noise: float = 0.0    # per-window distance scale stddev (fraction)
+    heading_noise: float = 0.0     # per-window heading error stddev (rad)
+    collision: float = 0.05        # closer than this to the tag counts as hitting it
+    rate_hz: float = 20.0          # integration step of the base, as wmr_sim_node
+    max_speed: float = 0.25
+    max_turn_rate: float = 1.0
+    planner_max_speed: float = 0.2
+    arrival_confidence: float = 0.5
+    safety_sigma: float = 1.0
+    scenario_sigma: float = 1.0    # robust mode, as planner_node
+    min_distance: float = 0.10     # the planner's clearance from the estimate's near edge (m)
+    standoff: float = 0.15         # where the planner's plans end, short of the tag (m)
+    lower_quantile: float = 0.02   # the localizer's, for each estimate's range_lower
+    use_range_lower: bool = False
+    creep: float = 0.1
+    belief_edge_width: float = 0.0  # the localizer's model: logistic edges this wide (m)
+
+
+@dataclass
+class WindowLog:
+    """One window: estimate, command, truth."""
+
+    window: int
+    est_range: float
+    est_bearing: float
+    est_range_stddev: float
+    est_bearing_stddev: float
+    heading: float
+    distance: float
+    true_range: float
+    true_bearing: float
+    pose: tuple[float, float, float] = (0.0, 0.0, 0.0)  # robot's true (x, y, yaw) at the scan
+
+
+@dataclass
+class RunResult:
+    """One approach."""
+
+    target: tuple[float, float]
+    seed: int
+    outcome: str = 'max windows'
+    success: bool = False
+    windows: int = 0
+    travel_time: float = 0.0
+    path_length: float = 0.0
+    closest_approach: float = math.inf
+    final_range: float = math.nan
+    final_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    log: list[WindowLog] = field(default_factory=list)
+
+
+def _models(s: Scenario) -> tuple[SensorModel, SensorModel]:
+    belief = RangeTableModel(p_miss=s.p_miss, edge_width=s.belief_edge_width)
+    truth = RangeTableModel(ranges=tuple(r * (1.0 + s.mismatch) for r in belief.ranges),
+                            p_miss=s.p_miss)
+    return truth, belief
+
+
+class Evaluator:
+    """Runs approaches of one scenario; the codebook is built once."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.s = scenario
+        self.truth, self.belief = _models(scenario)
+        self.codebook = Codebook.generate(self.belief)
+        # The naive baseline plans nothing; its config only carries eps, window and speed.
+        planner_mode = 'paper' if scenario.mode == NAIVE else scenario.mode
+        self.config = MpcConfig(mode=planner_mode, alpha=scenario.alpha, eps=scenario.eps,
+                                window=scenario.window, max_speed=scenario.planner_max_speed,
+                                scenario_sigma=scenario.scenario_sigma,
+                                min_distance=scenario.min_distance,
+                                standoff=scenario.standoff)
+        self.settings = ApproachSettings(arrival_confidence=scenario.arrival_confidence,
+                                         safety_sigma=scenario.safety_sigma,
+                                         use_range_lower=scenario.use_range_lower,
+                                         creep=scenario.creep)
+
+    def naive_decision(self, estimate: Estimate, approach: Approach) -> Decision:
+        """Aim at the estimate and drive all the way (less eps / 2), within one window's reach.
+
+        Not found: the planner's search. Inside eps (by the estimate alone): arrived.
+        """
+        if not estimate.found:
+            return approach.decide(estimate, self.config, self.settings)
+        approach.search.reset()
+        r, b = estimate.range, estimate.bearing
+        if not (math.isfinite(r) and math.isfinite(b)) or r < 0.0:
+            return Decision(stop=True, reason=f'planning failed: estimate ({r}, {b})',
+                            done=True)
+        if r < self.s.eps:
+            return Decision(stop=True, reason=ARRIVED, done=True, success=True)
+        reach = self.s.planner_max_speed * self.s.window
+        distance = min(max(0.0, r - 0.5 * self.s.eps), reach)
+        heading = max(-math.pi, min(math.pi, b))
+        left = r - distance
+        return Decision(stop=False, plan=Plan((heading, 0.0), (distance, 0.0), 0.0,
+                                              ((left, 0.0), (left, 0.0)), False))
+
+    def run(self, target: tuple[float, float], seed: int = 0) -> RunResult:
+        """One approach to a tag at ``target`` (world frame, m)."""
+        s = self.s
+        rng = np.random.default_rng(seed)
+        robot = SimRobot(RobotLimits(s.max_speed, s.max_turn_rate),
+                         ActuationNoise(s.distance_noise, s.heading_noise), Pose2D(),
+                         seed=seed)
+        estimator = make_estimator(s.method, self.belief, self.codebook, s.lower_quantile)
+        approach = Approach()
+        result = RunResult(target, seed)
+        result.closest_approach = math.hypot(*target)
+        dt = 1.0 / s.rate_hz
+        now = 0.0
+        for k in range(1, s.max_windows + 1):
+            x, y = robot.true_pose.to_local(*target)
+            code = self.truth.sample(np.array([x]), np.array([y]), rng)[0]
+            e = estimator.update(code, robot.odom_pose)
+            estimate = Estimate(bool(e.found), float(e.range), float(e.bearing),
+                                float(e.range_stddev), float(e.bearing_stddev),
+                                float(e.range_lower)) if e.found else Estimate(False)
+            decision = (self.naive_decision(estimate, approach) if s.mode == NAIVE
+                        else approach.decide(estimate, self.config, self.settings))
+            if decision.stop:
+                result.outcome = decision.reason
+                break
+            heading, distance = decision.plan.headings[0], decision.plan.distances[0]
+            tr, tb = target_in_base(robot.true_pose, *target)
+            result.log.append(WindowLog(k, estimate.range, estimate.bearing,
+                                        estimate.range_stddev, estimate.bearing_stddev,
+                                        heading, distance, tr, tb,
+                                        (robot.true_pose.x, robot.true_pose.y,
+                                         robot.true_pose.yaw)))
+            robot.command(heading, distance, s.window, now)
+            end = now + s.window
+            while robot.moving and now < end - 1e-9:
+                now += dt
+                robot.step(now, dt)
+                d = math.hypot(target[0] - robot.true_pose.x, target[1] - robot.true_pose.y)
+                result.closest_approach = min(result.closest_approach, d)
+            now = end
+        result.windows = len(result.log)
+        result.travel_time = result.windows * s.window
+        result.path_length = robot.path_length
+        result.final_pose = (robot.true_pose.x, robot.true_pose.y, robot.true_pose.yaw)
+        result.final_range = math.hypot(target[0] - robot.true_pose.x,
+                                        target[1] - robot.true_pose.y)
+        result.success = (result.outcome == 'arrived' and result.final_range < s.eps
+                          and result.closest_approach >= s.collision)
+        return result
+
+
+def random_targets(n: int, seed: int, r_min: float = 0.5, r_max: float = 4.0,
+                   half_fov: float = math.pi / 2) -> list[tuple[float, float]]:
+    """Tags uniform (by area) in the reader's field: ranges r_min..r_max, bearings +-half_fov."""
+    rng = np.random.default_rng(seed)
+    r = np.sqrt(rng.uniform(r_min ** 2, r_max ** 2, n))
+    b = rng.uniform(-half_fov, half_fov, n)
+    return [(float(ri * math.cos(bi)), float(ri * math.sin(bi))) for ri, bi in zip(r, b,
+                                                                                 strict=True)]
+
+
+def _stats(values: Sequence[float]) -> tuple[float, float, float]:
+    if not len(values):
+        return math.nan, math.nan, math.nan
+    a = np.asarray(values, dtype=float)
+    return float(a.mean()), float(np.median(a)), float(np.percentile(a, 95))
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a success rate."""
+    if n <= 0:
+        return math.nan, math.nan
+    p = successes / n
+    d = 1.0 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return max(0.0, c - h), min(1.0, c + h)
+
+
+def summarize(results: Iterable[RunResult], collision: float = 0.05,
+              eps: float = 0.30) -> dict[str, Any]:
+    """Metrics of one strategy's runs.
+
+    Windows, travel time (s) and path length (m): mean, median and 95th percentile over all
+    runs; closest approach (m): minimum and median; collisions: runs that came closer than
+    ``collision`` to the tag; false arrivals: runs that stopped as arrived with the true range
+    not below ``eps``; outcomes: how many runs ended with each reason.
+    """
+    rs = list(results)
+    n = len(rs)
+    wins = sum(bool(r.success) for r in rs)
+    w = _stats([r.windows for r in rs])
+    t = _stats([r.travel_time for r in rs])
+    p = _stats([r.path_length for r in rs])
+    closest = [r.closest_approach for r in rs]
+    outcomes: dict[str, int] = {}
+    for r in rs:
+        outcomes[r.outcome] = outcomes.get(r.outcome, 0) + 1
+    lo, hi = wilson_interval(wins, n)
+    return {
+        'runs': n,
+        'successes': wins,
+        'success_rate': wins / n if n else math.nan,
+        'success_ci95': [lo, hi],
+        'windows_mean': w[0], 'windows_median': w[1], 'windows_p95': w[2],
+        'time_mean': t[0], 'time_median': t[1], 'time_p95': t[2],
+        'path_mean': p[0], 'path_median': p[1], 'path_p95': p[2],
+        'closest_min': float(min(closest)) if n else math.nan,
+        'closest_median': float(np.median(closest)) if n else math.nan,
+        'collisions': sum(c < collision for c in closest),
+        'false_arrivals': sum(r.outcome == 'arrived' and not r.final_range < eps for r in rs),
+        'outcomes': dict(sorted(outcomes.items())),
+    }
+
+
+def progress_bar(done: int, total: int, unit: str = '', force: bool = False) -> None:
+    """A progress bar on stderr, drawn when stderr is a terminal (or ``force``) and the batch
+    is long enough to need one; redrawn about 50 times over a batch."""
+    if not (force or (total >= 20 and sys.stderr.isatty())):
+        return
+    if done % max(1, total // 50) and done != total:
+        return
+    width = 40
+    k = int(width * done / total)
+    sys.stderr.write(f'\r[{"#" * k}{"." * (width - k)}] {done}/{total}{unit}')
+    if done == total:
+        sys.stderr.write('\n')
+    sys.stderr.flush()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line: one target or a random batch; a per-run table and a summary."""
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    where = ap.add_mutually_exclusive_group()
+    where.add_argument('--target', nargs=2, type=float, metavar=('X', 'Y'),
+                       help='tag in the world frame (m, REP 103)')
+    where.add_argument('--paper-target', nargs=2, type=float, metavar=('X_CM', 'Y_CM'),
+                       help="tag in the paper's frame (cm; x right, y forward)")
+    where.add_argument('--random', type=int, metavar='N',
+                       help='N tags uniform in the field, 0.5 to 4 m, +-90 deg')
+    ap.add_argument('--seed', type=int, default=0)
+    ap.add_argument('--mode', default='active', choices=MODES,
+                    help="planner mode, or 'naive': aim at the estimate and drive all the way")
+    ap.add_argument('--alpha', type=float, default=0.5)
+    ap.add_argument('--method', default='fused', choices=('grid', 'ml', 'fused'))
+    ap.add_argument('--p-miss', type=float, default=0.0, help='read-miss probability')
+    ap.add_argument('--mismatch', type=float, default=0.0,
+                    help='truth read ranges = belief ranges * (1 + mismatch)')
+    ap.add_argument('--distance-noise', type=float, default=0.0,
+                    help='per-window distance scale error stddev (fraction)')
+    ap.add_argument('--heading-noise', type=float, default=0.0,
+                    help='per-window heading error stddev (rad)')
+    ap.add_argument('--window', type=float, default=10.0, help='control window (s)')
+    ap.add_argument('--eps', type=float, default=0.30, help='stop radius (m)')
+    ap.add_argument('--max-windows', type=int, default=30)
+    ap.add_argument('--json', type=Path, help='write the runs and the summary as JSON')
+    ap.add_argument('--quiet', action='store_true', help='no per-run table')
+    ap.add_argument('--progress', action='store_true',
+                    help='a progress bar on stderr even when it is not a terminal')
+    args = ap.parse_args(argv)
+    scenario = Scenario(mode=args.mode, alpha=args.alpha, method=args.method, eps=args.eps,
+                        window=args.window, max_windows=args.max_windows, p_miss=args.p_miss,
+                        mismatch=args.mismatch, distance_noise=args.distance_noise,
+                        heading_noise=args.heading_noise)
+    if args.random:
+        targets = random_targets(args.random, args.seed)
+    elif args.target:
+        targets = [tuple(args.target)]
+    else:
+        targets = [paper_xy_to_base(*(args.paper_target or (150.0, 120.0)))]
+    try:
+        evaluator = Evaluator(scenario)
+    except ValueError as err:
+        ap.error(str(err))
+    results = []
+    for i, target in enumerate(targets):
+        results.append(evaluator.run(target, seed=args.seed + i))
+        progress_bar(i + 1, len(targets), force=args.progress)
+    if not args.quiet:
+        print('| run | target x, y (m) | outcome | windows | final range (m) | closest (m) |')
+        print('|---|---|---|---|---|---|')
+        for i, r in enumerate(results):
+            print(f'| {i} | {r.target[0]:.2f}, {r.target[1]:.2f} | {r.outcome} | {r.windows} | '
+                  f'{r.final_range:.3f} | {r.closest_approach:.3f} |')
+    summary = summarize(results, scenario.collision, scenario.eps)
+    print(json.dumps(summary, indent=1))
+    if args.json:
+        args.json.write_text(json.dumps({'scenario': asdict(scenario), 'summary': summary,
+                                         'runs': [asdict(r) for r in results]}, indent=1))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,165 @@
+"""plot_run: draw one approach from a recorded bag or from the evaluator's JSON (ROS-free).
+
+    python3 -m rfid_eval.plot_tool <bag dir | evaluator json> [--run N] -o out.png
+
+A bag (written by bag_recorder) gives the whole run: the true path, every estimate, both
+windows of every plan and the outcome of the planner's STOP; the tag position and the stop
+radius come from the bag's metadata or from --target / --eps. An evaluator JSON
+(`python3 -m rfid_eval.evaluate ... --json F`) holds many runs; --run picks one. It has no
+planned second window, so only the first is drawn, and its path joins the scan poses.
+The figure is run_record.plot_run's, the one approach_monitor writes as run.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+import sys
+
+from rfid_core.kinematics import Pose2D, target_in_base
+from rfid_eval.run_data import read_run, RunData, STOP
+from rfid_eval.run_record import plot_run, RunRecord, WindowRecord
+
+FINAL_REASONS = ('arrived', 'tag not found')
+
+
+def _outcome(data: RunData) -> tuple[str, str, float]:
+    """(outcome, reason, end time) as approach_monitor judges it: the first STOP that ends
+    the approach, else the last STOP, else unfinished at the end of the recording."""
+    stops = [c for c in data.commands if c.mode == STOP]
+    for c in stops:
+        if c.reason in FINAL_REASONS or 'fail' in c.reason:
+            return ('arrived', '', c.t) if c.reason == 'arrived' else ('stopped', c.reason, c.t)
+    if stops:
+        return 'stopped', stops[-1].reason, stops[-1].t
+    return 'unfinished', 'no final STOP in the recording', math.inf
+
+
+def record_from_bag(data: RunData, target: tuple[float, float] | None = None,
+                    eps: float | None = None) -> RunRecord:
+    """The RunRecord of a bag's run: one window per MOVE, with the estimate of its scan and
+    the true pose when it was commanded; the path from the first command to the STOP that
+    ended the approach.
+
+    ``target`` / ``eps`` override the bag's metadata; ValueError if the tag is unknown.
+    """
+    target = target if target is not None else data.target
+    if target is None:
+        raise ValueError('the tag position is not in the bag: give it with --target X Y')
+    record = RunRecord((float(target[0]), float(target[1])),
+                       float(eps if eps is not None else data.eps))
+    moves = data.moves
+    t0 = moves[0].t if moves else (data.truth[0].t if data.truth else 0.0)
+    estimates = {e.scan_id: e for e in data.estimates}
+    for k, c in enumerate(moves, start=1):
+        truth = data.truth_at(c.t)
+        pose = Pose2D(truth.x, truth.y, truth.yaw) if truth else Pose2D()
+        e = estimates.get(c.scan_id)
+        est = (e.range, e.bearing, e.range_stddev, e.bearing_stddev) if e and e.found \
+            else (math.nan,) * 4
+        r, b = target_in_base(pose, *record.target)
+        record.windows.append(WindowRecord(k, c.t - t0, c.scan_id, *est, c.heading, c.distance,
+                                           c.next_heading, c.next_distance, r, b,
+                                           (pose.x, pose.y, pose.yaw)))
+    record.outcome, record.reason, end = _outcome(data)
+    record.start_time = t0
+    start = data.truth_at(t0)
+    for p in data.truth:
+        if (p.t >= t0 or p is start) and p.t <= end:
+            record.note_pose(max(p.t, t0), Pose2D(p.x, p.y, p.yaw))
+    return record
+
+
+def record_from_evaluator(doc: dict, run: int = 0) -> RunRecord:
+    """The RunRecord of run ``run`` of an evaluator JSON document; IndexError / ValueError
+    when there is no such run or it is malformed."""
+    runs = doc.get('runs') if isinstance(doc, dict) else None
+    if not isinstance(runs, list) or not runs:
+        raise ValueError('not an evaluator JSON: no runs')
+    if not 0 <= run < len(runs):
+        raise IndexError(f'run {run} out of range: the file has {len(runs)} runs')
+    scenario = doc.get('scenario') or {}
+    window = float(scenario.get('window', 10.0))
+    r = runs[run]
+    try:
+        record = RunRecord((float(r['target'][0]), float(r['target'][1])),
+                           float(scenario.get('eps', 0.30)))
+        for w in r['log']:
+            pose = tuple(float(v) for v in w['pose'])
+            record.windows.append(WindowRecord(
+                int(w['window']), (int(w['window']) - 1) * window, int(w['window']),
+                float(w['est_range']), float(w['est_bearing']),
+                float(w['est_range_stddev']), float(w['est_bearing_stddev']),
+                float(w['heading']), float(w['distance']), math.nan, math.nan,
+                float(w['true_range']), float(w['true_bearing']), pose))
+            record.note_pose(record.windows[-1].time, Pose2D(*pose))
+        final = Pose2D(*(float(v) for v in r['final_pose']))
+        record.note_pose(float(r.get('travel_time', len(record.windows) * window)), final)
+        record.closest_approach = float(r.get('closest_approach', record.closest_approach))
+        record.final_true_range = float(r.get('final_range', record.final_true_range))
+        outcome = str(r.get('outcome', ''))
+    except (KeyError, TypeError, ValueError, IndexError) as err:
+        raise ValueError(f'run {run} is malformed: {err!r}') from None
+    record.outcome = 'arrived' if outcome == 'arrived' else 'stopped'
+    record.reason = '' if outcome == 'arrived' else outcome
+    return record
+
+
+def run_summary(record: RunRecord, plot: Path | None = None, bag: Path | None = None) -> str:
+    """One plain-English paragraph on the run and where its plot and bag are."""
+    verdict = ('reached the tag' if record.success
+               else f'did not reach the tag ({record.outcome}'
+                    f'{": " + record.reason if record.reason else ""})')
+    inside = 'inside' if record.final_true_range < record.eps else 'outside'
+    text = (f'The robot {verdict} in {len(record.windows)} windows and '
+            f'{record.elapsed:.1f} s of simulated time. It ended '
+            f'{record.final_true_range:.2f} m from the tag, {inside} the stop radius of '
+            f'{record.eps:.2f} m; its closest approach was {record.closest_approach:.2f} m '
+            f'and it drove a path of {record.path_length():.2f} m.')
+    where = [f'the plot is {plot}' if plot else '', f'the bag is {bag}' if bag else '']
+    where = [w for w in where if w]
+    if where:
+        text += ' ' + (' and '.join(where)).capitalize() + '.'
+    return text
+
+
+def load(source: Path, run: int = 0, target: tuple[float, float] | None = None,
+         eps: float | None = None) -> RunRecord:
+    """A RunRecord from a bag directory (or its .mcap / .db3) or an evaluator JSON."""
+    if source.is_file() and source.suffix == '.json':
+        return record_from_evaluator(json.loads(source.read_text()), run)
+    return record_from_bag(read_run(source), target, eps)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of `ros2 run rfid_eval plot_run`."""
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('source', type=Path, help='bag directory (or .mcap) or evaluator JSON')
+    ap.add_argument('--run', type=int, default=0, help='which run of an evaluator JSON')
+    ap.add_argument('-o', '--output', type=Path, default=Path('run.png'), help='PNG to write')
+    ap.add_argument('--target', nargs=2, type=float, metavar=('X', 'Y'),
+                    help='tag in the world frame (m), when the bag does not say')
+    ap.add_argument('--eps', type=float, help='stop radius (m), when the bag does not say')
+    args = ap.parse_args(argv)
+    if args.eps is not None and not (math.isfinite(args.eps) and args.eps > 0.0):
+        ap.error('--eps must be positive')
+    try:
+        record = load(args.source, args.run, tuple(args.target) if args.target else None,
+                      args.eps)
+    except (OSError, ValueError, IndexError, json.JSONDecodeError) as err:
+        print(f'plot_run: {args.source}: {err}', file=sys.stderr)
+        return 2
+    status = 'SUCCESS' if record.success else 'FAILURE'
+    title = (f'{status}: {record.outcome}{" (" + record.reason + ")" if record.reason else ""}'
+             f', {len(record.windows)} windows, final range {record.final_true_range:.2f} m')
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    plot_run(record, args.output, title)
+    print(run_summary(record, args.output,
+                      None if args.source.suffix == '.json' else args.source))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,56 @@
+"""The entry point every node's `main` shares: start, spin, stop cleanly, refuse bad config."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+import signal
+import sys
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from rfid_ros.params import ParameterError
+
+EXIT_BAD_CONFIG = 2
+
+
+def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> int:
+    """Create the node, spin it until SIGINT/SIGTERM; exit 2 with a clear message on bad
+    parameters.
+
+    The signals only set a flag: rclpy's own handler raises KeyboardInterrupt wherever the
+    interpreter happens to be, including inside a message conversion, which then fails with
+    an unrelated error. Here the loop ends between callbacks, and ``on_shutdown`` of the
+    node, when it has one, still runs with the middleware up, so a planner can say STOP.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+
+    def request_stop(signum, _frame) -> None:
+        stop.append(signum)
+
+    signal.signal(signal.SIGINT, request_stop)
+    signal.signal(signal.SIGTERM, request_stop)
+    try:
+        node = factory()
+    except (ParameterError, ValueError) as err:
+        print(f'{name}: invalid parameters: {err}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return EXIT_BAD_CONFIG
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while not stop and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except ExternalShutdownException:
+        pass
+    finally:
+        hook = getattr(node, 'on_shutdown', None)
+        if hook is not None and rclpy.ok():
+            hook()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,71 @@
+"""The sensor model as ROS parameters (``sensor.*``), shared by the reader and the localizer.
+
+The simulated reader uses these values as the truth, the localizer as its belief; giving
+them different values is how model mismatch is tested.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+import math
+from typing import Any
+
+from rfid_core.sensor_model import LinkBudgetModel, model_from_params, RangeTableModel, SensorModel
+from rfid_ros.params import Param
+
+PREFIX = 'sensor.'
+
+SENSOR_PARAMS = (
+    Param(PREFIX + 'model', 'range_table', 'Sensor model: range_table or link_budget.',
+          choices=('range_table', 'link_budget')),
+    Param(PREFIX + 'intensities_db', (3.0, 6.0, 9.0, 12.0),
+          'Relative transmit intensities of a scan (dB), ascending.', 0.0, 60.0),
+    Param(PREFIX + 'angles', (-math.pi / 4.0, 0.0, math.pi / 4.0),
+          'Antenna angles of a scan in the base frame (rad), ascending.', -math.pi, math.pi),
+    Param(PREFIX + 'ranges', (1.0, 2.0, 3.0, 4.0),
+          'range_table: read range per intensity (m).', 0.01, 100.0),
+    Param(PREFIX + 'beam_half_width', math.pi / 4.0,
+          'range_table: half-width of each antenna beam (rad).', 0.01, math.pi),
+    Param(PREFIX + 'edge_width', 0.0,
+          'range_table: width of a soft range edge (m); 0 for hard edges.', 0.0, 10.0),
+    Param(PREFIX + 'p_miss', 0.0, 'Probability that a tag in range is not read.', 0.0, 0.49),
+    Param(PREFIX + 'p_false', 0.0, 'Probability of a read with no tag in range.', 0.0, 0.49),
+    Param(PREFIX + 'offset_dbm', 5.5,
+          'link_budget: transmit power (dBm) at relative intensity 0 dB.', -100.0, 100.0),
+    Param(PREFIX + 'antenna_gain_dbi', 6.0, 'link_budget: reader antenna gain (dBi).',
+          -100.0, 100.0),
+    Param(PREFIX + 'beamwidth', math.radians(70.0),
+          'link_budget: -3 dB beamwidth of the reader antenna (rad).', 0.01, 2.0 * math.pi),
+    Param(PREFIX + 'front_to_back_db', 20.0, 'link_budget: antenna front-to-back ratio (dB).',
+          0.0, 100.0),
+    Param(PREFIX + 'tag_gain_dbi', 2.0, 'link_budget: tag antenna gain (dBi).', -100.0, 100.0),
+    Param(PREFIX + 'tag_sensitivity_dbm', -18.0, 'link_budget: tag chip sensitivity (dBm).',
+          -100.0, 100.0),
+    Param(PREFIX + 'frequency_hz', 915e6, 'link_budget: carrier frequency (Hz).', 1e6, 1e11),
+    Param(PREFIX + 'softness_db', 1.0,
+          'link_budget: width of the read-probability edge in link margin (dB).', 0.01, 100.0),
+)
+
+_KEYS = {
+    'range_table': tuple(RangeTableModel().to_params()),
+    'link_budget': tuple(LinkBudgetModel().to_params()),
+}
+
+
+def sensor_model_from(values: Mapping[str, Any]) -> SensorModel:
+    """Build the sensor model from a node's parameter values; ValueError with the reason."""
+    kind = values[PREFIX + 'model']
+    if kind not in _KEYS:
+        raise ValueError(f'sensor.model must be one of {sorted(_KEYS)}, got {kind!r}')
+    params = {k: values[PREFIX + k] for k in _KEYS[kind] if PREFIX + k in values}
+    params['model'] = kind
+    return model_from_params(params)
+
+
+def check_sensor(values: Mapping[str, Any]) -> str | None:
+    """Cross-field check for Parameters: why the sensor parameters are refused, or None."""
+    try:
+        sensor_model_from(values)
+    except ValueError as err:
+        return f'sensor: {err}'
+    return None

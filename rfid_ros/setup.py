@@ -1,0 +1,25 @@
+import os
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'rfid_ros'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        (os.path.join('share', PACKAGE), ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='RFID approach maintainers',
+    maintainer_email='maintainers@rfid-approach.dev',
+    description='rclpy helpers shared by the RFID approach nodes.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+        ],
+    },
+)

@@ -1,0 +1,133 @@
+"""Every package.xml declares what its package imports (ROS-free: reads files only).
+
+A module's imports are read with ``ast``; each top-level name that is not the standard
+library nor the package itself must be an ``exec_depend`` (or ``depend``) of the package, and
+each name its tests import a ``test_depend`` (or an exec one). Python libraries are named by
+their rosdep keys. Interface packages declare every package their definitions name.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+import re
+import sys
+import xml.etree.ElementTree as ET
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = sorted(p.parent.name for p in ROOT.glob('*/package.xml'))
+
+# Import name -> rosdep key, for what is not a ROS package of the same name.
+ROSDEP = {
+    'numpy': 'python3-numpy',
+    'scipy': 'python3-scipy',
+    'yaml': 'python3-yaml',
+    'serial': 'python3-serial',
+    'matplotlib': 'python3-matplotlib',
+    'pytest': 'python3-pytest',
+    'hypothesis': 'python3-hypothesis',
+    'dask': 'python3-dask',
+    'distributed': 'python3-distributed',
+}
+# PyPI-only libraries with no rosdep key: the manifest names them in a comment instead.
+PIP_ONLY = {'rosbags'}
+# Modules of the build itself, never imported at run time by a node.
+IGNORED = {'setuptools'}
+
+
+def _manifest(pkg: str) -> ET.Element:
+    return ET.parse(ROOT / pkg / 'package.xml').getroot()
+
+
+def _declared(pkg: str, *tags: str) -> set[str]:
+    return {e.text.strip() for tag in tags for e in _manifest(pkg).iter(tag) if e.text}
+
+
+def _imports(files: list[Path]) -> set[str]:
+    names: set[str] = set()
+    for path in files:
+        tree = ast.parse(path.read_text(), str(path))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                names.update(a.name.split('.')[0] for a in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names.add(node.module.split('.')[0])
+    return names
+
+
+def _needed(pkg: str, names: set[str]) -> set[str]:
+    local = {p.stem for p in (ROOT / pkg / 'test').glob('*.py')} | {'conftest'}
+    out = set()
+    for name in names - set(sys.stdlib_module_names) - IGNORED - local - {pkg}:
+        out.add(ROSDEP.get(name, name))
+    return out
+
+
+def _python_packages() -> list[str]:
+    return [p for p in PACKAGES if (ROOT / p / p).is_dir()]
+
+
+def test_the_workspace_has_the_packages_the_readme_names():
+    assert {'rfid_interfaces', 'rfid_core', 'rfid_ros', 'rfid_reader_driver', 'rfid_localizer',
+            'rfid_mpc_planner', 'wmr_sim', 'rfid_eval', 'rfid_bringup'} <= set(PACKAGES)
+
+
+@pytest.mark.parametrize('pkg', _python_packages())
+def test_every_import_of_a_package_is_an_exec_depend(pkg):
+    files = [f for f in (ROOT / pkg / pkg).rglob('*.py')]
+    files += list((ROOT / pkg / 'launch').glob('*.py'))
+    needed = _needed(pkg, _imports(files))
+    declared = _declared(pkg, 'exec_depend', 'depend')
+    text = (ROOT / pkg / 'package.xml').read_text()
+    missing = {n for n in needed - declared if not (n in PIP_ONLY and n in text)}
+    assert not missing, f'{pkg}/package.xml lacks exec_depend on {sorted(missing)}'
+
+
+@pytest.mark.parametrize('pkg', _python_packages())
+def test_every_import_of_a_packages_tests_is_declared(pkg):
+    files = list((ROOT / pkg / 'test').glob('*.py'))
+    needed = _needed(pkg, _imports(files))
+    declared = _declared(pkg, 'exec_depend', 'depend', 'test_depend')
+    text = (ROOT / pkg / 'package.xml').read_text()
+    missing = {n for n in needed - declared if not (n in PIP_ONLY and n in text)}
+    assert not missing, f'{pkg}/package.xml lacks test_depend on {sorted(missing)}'
+
+
+@pytest.mark.parametrize('pkg', _python_packages())
+def test_no_package_declares_what_it_never_imports(pkg):
+    """A stale dependency (declared, never imported) misleads a packager."""
+    files = [f for f in (ROOT / pkg / pkg).rglob('*.py')]
+    files += list((ROOT / pkg / 'launch').glob('*.py'))
+    files += list((ROOT / pkg / 'test').glob('*.py'))
+    needed = _needed(pkg, _imports(files))
+    declared = _declared(pkg, 'exec_depend', 'depend', 'test_depend')
+    # Packages needed at run time without an import: the launch tools and message
+    # packages of the installed config files.
+    allowed = {'ros2launch', 'launch', 'launch_ros'}
+    stale = declared - needed - allowed
+    assert not stale, f'{pkg}/package.xml declares {sorted(stale)} but imports none of it'
+
+
+def test_interface_definitions_declare_the_packages_they_name():
+    pkg = 'rfid_interfaces'
+    named: set[str] = set()
+    for path in (ROOT / pkg).glob('*/*.*'):
+        if path.suffix not in ('.msg', '.srv', '.action'):
+            continue
+        for line in path.read_text().splitlines():
+            line = line.split('#')[0].strip()
+            m = re.match(r'([A-Za-z_][\w]*)/[A-Z]\w*', line)
+            if m:
+                named.add(m.group(1))
+        if path.suffix == '.action':
+            named.add('action_msgs')
+    declared = _declared(pkg, 'depend', 'build_depend', 'exec_depend')
+    assert named - {pkg} <= declared, sorted(named - declared)
+
+
+def test_the_interface_cmake_finds_what_the_manifest_declares():
+    cmake = (ROOT / 'rfid_interfaces' / 'CMakeLists.txt').read_text()
+    for dep in _declared('rfid_interfaces', 'depend'):
+        assert f'find_package({dep} REQUIRED)' in cmake, dep
