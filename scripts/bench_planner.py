@@ -34,7 +34,8 @@ import warnings
 import numpy as np
 
 from rfid_core.kinematics import polar_to_xy, relative_after
-from rfid_mpc_planner.mpc import cost, MpcConfig, plan, reference_solve, split_distances
+from rfid_mpc_planner.config import MpcConfig
+from rfid_mpc_planner.mpc import cost, plan, reference_solve, split_distances
 
 
 def tolerance(ref: float) -> float:

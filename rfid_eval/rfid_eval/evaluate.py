@@ -35,7 +35,8 @@ from rfid_core.units import paper_xy_to_base
 from rfid_localizer.codebook import Codebook
 from rfid_localizer.estimators import make_estimator
 from rfid_mpc_planner.approach import Approach, ApproachSettings, ARRIVED, Decision, Estimate
-from rfid_mpc_planner.mpc import MpcConfig, Plan
+from rfid_mpc_planner.config import MpcConfig
+from rfid_mpc_planner.mpc import Plan
 from wmr_sim.robot import ActuationNoise, RobotLimits, SimRobot
 
 NAIVE = 'naive'

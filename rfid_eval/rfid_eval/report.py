@@ -38,7 +38,7 @@ from rfid_core.units import (
 )
 from rfid_eval.evaluate import Evaluator, RunResult, Scenario
 from rfid_localizer.codebook import Codebook
-from rfid_mpc_planner.mpc import MpcConfig
+from rfid_mpc_planner.config import MpcConfig
 
 PAPER_INTENSITIES_DB = (12.0, 9.0, 6.0, 3.0)  # the order of the paper's Table 1
 PAPER_ANGLES_DEG = (45.0, 90.0, 135.0)

@@ -14,7 +14,8 @@ from dataclasses import dataclass, fields, replace
 import math
 import numbers
 
-from rfid_mpc_planner.mpc import MpcConfig, Plan, plan
+from rfid_mpc_planner.config import MpcConfig
+from rfid_mpc_planner.mpc import Plan, plan
 from rfid_mpc_planner.search import SearchPolicy
 
 ARRIVED = 'arrived'

@@ -52,7 +52,8 @@ from rfid_mpc_planner.approach import (
     Estimate,
     plan_poses,
 )
-from rfid_mpc_planner.mpc import MpcConfig, Plan
+from rfid_mpc_planner.config import MpcConfig
+from rfid_mpc_planner.mpc import Plan
 from rfid_mpc_planner.search import SearchConfig, SearchPolicy
 from rfid_mpc_planner.watchdog import ABORT, RESUME, STATUS, STOP, Watchdog, WatchdogConfig
 from rfid_ros.health import ERROR, Health, OK, WARN

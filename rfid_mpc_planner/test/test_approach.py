@@ -19,7 +19,8 @@ from rfid_mpc_planner.approach import (
     plan_poses,
     safe_command,
 )
-from rfid_mpc_planner.mpc import MpcConfig, Plan, plan
+from rfid_mpc_planner.config import MpcConfig
+from rfid_mpc_planner.mpc import Plan, plan
 from rfid_mpc_planner.search import SearchConfig, SearchPolicy
 
 CONFIG = MpcConfig()

@@ -9,16 +9,8 @@ import numpy as np
 import pytest
 
 from rfid_core.kinematics import relative_after
-from rfid_mpc_planner.mpc import (
-    cost,
-    extend_weights,
-    MpcConfig,
-    Plan,
-    plan,
-    probe_distance,
-    reference_solve,
-    split_distances,
-)
+from rfid_mpc_planner.config import extend_weights, MpcConfig
+from rfid_mpc_planner.mpc import cost, Plan, plan, probe_distance, reference_solve, split_distances
 
 
 def _tol(reference: float) -> float:

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from rfid_core.kinematics import polar_to_xy, relative_after
-from rfid_mpc_planner.mpc import MpcConfig, plan
+from rfid_mpc_planner.config import MpcConfig
+from rfid_mpc_planner.mpc import plan
 from rfid_mpc_planner.robust import safe_distance, scenarios
 
 PAPER_07 = MpcConfig(mode='paper', alpha=0.7)
