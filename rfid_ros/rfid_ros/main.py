@@ -7,6 +7,7 @@ import signal
 import sys
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -14,6 +15,26 @@ from rclpy.signals import SignalHandlerOptions
 from rfid_ros.params import ParameterError
 
 EXIT_BAD_CONFIG = 2
+
+# Parameters rclpy itself declares on every node.
+_BUILTIN_PARAMETERS = frozenset({'use_sim_time', 'start_type_description_service'})
+
+
+def unknown_parameters(node: Node) -> list[str]:
+    """Names given to ``node`` (by -p or a params file) that it does not declare.
+
+    rclpy silently drops overrides of undeclared parameters, so a misspelt name would run the
+    node with the default; the entry point refuses them instead.
+    """
+    overrides = getattr(node, '_parameter_overrides', {}) or {}
+    declared = set(node._parameters) | _BUILTIN_PARAMETERS
+    return sorted(name for name in overrides if name not in declared)
+
+
+def _rcl_reason(err: Exception) -> str:
+    """The first sentence of an rcl error: what was wrong, without the C source locations."""
+    text = str(err).removeprefix('failed to initialize rcl: ')
+    return text.split(', at /')[0]
 
 
 def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> int:
@@ -25,7 +46,12 @@ def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = No
     an unrelated error. Here the loop ends between callbacks, and ``on_shutdown`` of the
     node, when it has one, still runs with the middleware up, so a planner can say STOP.
     """
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as err:
+        # A malformed command line (`-p name` without a value, a missing params file).
+        print(f'{name}: invalid arguments: {_rcl_reason(err)}', file=sys.stderr)
+        return EXIT_BAD_CONFIG
     stop = []
 
     def request_stop(signum, _frame) -> None:
@@ -37,6 +63,14 @@ def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = No
         node = factory()
     except (ParameterError, ValueError) as err:
         print(f'{name}: invalid parameters: {err}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return EXIT_BAD_CONFIG
+    unknown = unknown_parameters(node)
+    if unknown:
+        valid = ', '.join(sorted(set(node._parameters) - _BUILTIN_PARAMETERS))
+        print(f'{name}: invalid parameters: unknown {", ".join(unknown)}; '
+              f'valid names: {valid}', file=sys.stderr)
+        node.destroy_node()
         rclpy.try_shutdown()
         return EXIT_BAD_CONFIG
     executor = SingleThreadedExecutor()
