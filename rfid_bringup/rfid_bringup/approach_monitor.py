@@ -14,6 +14,7 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 
 from rfid_core.kinematics import Pose2D, target_in_base, yaw_from_quaternion
+from rfid_eval.run_data import final_outcome
 from rfid_eval.run_record import plot_run, RunRecord, window_line, WindowRecord
 from rfid_interfaces.msg import MotionCommand, TargetEstimate
 from rfid_ros.main import run_node
@@ -90,8 +91,9 @@ class ApproachMonitor(Node):
         if self.done or self._pose is None:
             return
         if msg.mode == MotionCommand.STOP:
-            if msg.reason in ('arrived', 'tag not found') or 'fail' in msg.reason:
-                self._finish('arrived' if msg.reason == 'arrived' else 'stopped', msg.reason)
+            outcome = final_outcome(msg.mode, msg.outcome)
+            if outcome is not None:
+                self._finish(outcome, msg.reason)
             return
         r, b = target_in_base(self._pose, *self.record.target)
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9

@@ -19,10 +19,8 @@ from pathlib import Path
 import sys
 
 from rfid_core.kinematics import Pose2D, target_in_base
-from rfid_eval.run_data import read_run, RunData, STOP
+from rfid_eval.run_data import final_outcome, read_run, RunData, STOP
 from rfid_eval.run_record import plot_run, RunRecord, WindowRecord
-
-FINAL_REASONS = ('arrived', 'tag not found')
 
 
 def _outcome(data: RunData) -> tuple[str, str, float]:
@@ -30,8 +28,9 @@ def _outcome(data: RunData) -> tuple[str, str, float]:
     the approach, else the last STOP, else unfinished at the end of the recording."""
     stops = [c for c in data.commands if c.mode == STOP]
     for c in stops:
-        if c.reason in FINAL_REASONS or 'fail' in c.reason:
-            return ('arrived', '', c.t) if c.reason == 'arrived' else ('stopped', c.reason, c.t)
+        outcome = final_outcome(c.mode, c.outcome)
+        if outcome is not None:
+            return outcome, ('' if outcome == 'arrived' else c.reason), c.t
     if stops:
         return 'stopped', stops[-1].reason, stops[-1].t
     return 'unfinished', 'no final STOP in the recording', math.inf
@@ -69,6 +68,10 @@ def record_from_bag(data: RunData, target: tuple[float, float] | None = None,
     for p in data.truth:
         if (p.t >= t0 or p is start) and p.t <= end:
             record.note_pose(max(p.t, t0), Pose2D(p.x, p.y, p.yaw))
+    if math.isfinite(end) and moves:
+        # The approach lasts until the STOP that ended it, not until the last pose sample
+        # recorded before that STOP.
+        record.elapsed = end - t0
     return record
 
 

@@ -15,10 +15,28 @@ ESTIMATE_TOPIC = 'rfid/estimate'
 COMMAND_TOPIC = 'cmd_motion'
 PLAN_TOPIC = 'rfid/plan'
 
-# MotionCommand.mode and .outcome (rfid_interfaces), as the bag stores them
+# MotionCommand.mode and .outcome (rfid_interfaces), as the bag stores them; a test checks
+# them against the message.
 STOP = 0
 MOVE = 1
+OUTCOME_NONE = 0
 OUTCOME_ARRIVED = 1
+OUTCOME_NOT_FOUND = 2
+OUTCOME_FAILED = 3
+OUTCOME_HOLD = 4
+OUTCOME_CANCELED = 5
+OUTCOME_SHUTDOWN = 6
+# Outcomes of a STOP after which the approach does not go on.
+FINAL_OUTCOMES = (OUTCOME_ARRIVED, OUTCOME_NOT_FOUND, OUTCOME_FAILED, OUTCOME_CANCELED,
+                  OUTCOME_SHUTDOWN)
+
+
+def final_outcome(mode: int, outcome: int) -> str | None:
+    """How a command ends a recorded approach: 'arrived', 'stopped' (not found, failed,
+    cancelled, shut down), or None when the approach goes on (a MOVE, a HOLD)."""
+    if mode != STOP or outcome not in FINAL_OUTCOMES:
+        return None
+    return 'arrived' if outcome == OUTCOME_ARRIVED else 'stopped'
 
 @dataclass(frozen=True)
 class PoseSample:
@@ -46,10 +64,12 @@ class EstimateSample:
 
 @dataclass(frozen=True)
 class CommandSample:
-    """A MotionCommand: MOVE (turn ``heading``, drive ``distance``) or STOP (``reason``)."""
+    """A MotionCommand: MOVE (turn ``heading``, drive ``distance``) or STOP (``outcome``,
+    and the ``reason`` in words)."""
 
     t: float
     mode: int
+    outcome: int
     heading: float
     distance: float
     duration: float
@@ -149,7 +169,8 @@ def read_run(path: str | Path, namespace: str = '') -> RunData:
                     float(msg.range_stddev), float(msg.bearing_stddev), str(msg.method)))
             elif kind == COMMAND_TOPIC and msg.mode in (MOVE, STOP):
                 data.commands.append(CommandSample(
-                    t, int(msg.mode), float(msg.heading), float(msg.distance),
+                    t, int(msg.mode), int(getattr(msg, 'outcome', OUTCOME_NONE)),
+                    float(msg.heading), float(msg.distance),
                     float(msg.duration), float(msg.next_heading), float(msg.next_distance),
                     int(msg.scan_id), str(msg.reason)))
             elif kind == PLAN_TOPIC:

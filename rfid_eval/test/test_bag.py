@@ -9,7 +9,15 @@ import pytest
 
 from rfid_core.bag import bag_metadata, BagWriter, ensure_type, make_typestore, read_messages
 from rfid_core.kinematics import Pose2D
-from rfid_eval.run_data import MOVE, plan_in_world, read_run, STOP
+from rfid_eval.run_data import (
+    MOVE,
+    OUTCOME_ARRIVED,
+    OUTCOME_NONE,
+    OUTCOME_SHUTDOWN,
+    plan_in_world,
+    read_run,
+    STOP,
+)
 
 EST = 'rfid_interfaces/msg/TargetEstimate'
 CMD = 'rfid_interfaces/msg/MotionCommand'
@@ -52,8 +60,8 @@ class Msgs:
             code=np.array([True, False] * 6, dtype=bool), cell=3, exact=True, method='fused')
 
     def command(self, t: float, scan_id: int, heading: float, distance: float,
-                mode: int = MOVE, reason: str = ''):
-        return self.t[CMD](header=self.header(t), mode=mode, heading=heading,
+                mode: int = MOVE, reason: str = '', outcome: int = OUTCOME_NONE):
+        return self.t[CMD](header=self.header(t), mode=mode, outcome=outcome, heading=heading,
                            distance=distance, duration=10.0, next_heading=0.1,
                            next_distance=distance / 2, cost=1.5, scan_id=scan_id,
                            reason=reason)
@@ -174,8 +182,10 @@ def write_run_bag(path, store, target=(1.2, -1.5), metadata=True, junk=False):
             put('/rfid/plan', PATH, t, m.plan(t, []))
             put('/cmd_motion', CMD, t, m.command(t, 9, 0.0, 0.0, mode=7))
         put('/rfid/estimate', EST, t, m.estimate(t, 3, 0.1, 0.0))
-        put('/cmd_motion', CMD, t + 0.01, m.command(t, 3, 0.0, 0.0, STOP, 'arrived'))
-        put('/cmd_motion', CMD, t + 1.0, m.command(t, 3, 0.0, 0.0, STOP, 'planner shutdown'))
+        put('/cmd_motion', CMD, t + 0.01, m.command(t, 3, 0.0, 0.0, STOP, 'arrived',
+                                                         OUTCOME_ARRIVED))
+        put('/cmd_motion', CMD, t + 1.0, m.command(t, 3, 0.0, 0.0, STOP,
+                                                        'planner shutdown', OUTCOME_SHUTDOWN))
         # After the approach ended: not part of it.
         put('/ground_truth/pose', POSE, t + 2.0, m.truth(t + 2.0, 5.0, 5.0, 0.0))
     return path

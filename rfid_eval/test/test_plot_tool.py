@@ -12,7 +12,7 @@ from test_bag import write_run_bag
 from rfid_core.bag import make_typestore
 from rfid_eval.evaluate import Evaluator, Scenario
 from rfid_eval.plot_tool import main, record_from_bag, record_from_evaluator, run_summary
-from rfid_eval.run_data import MOVE, read_run
+from rfid_eval.run_data import MOVE, read_run, STOP
 
 PNG = b'\x89PNG\r\n\x1a\n'
 
@@ -36,7 +36,7 @@ def test_evaluator_run_becomes_a_record(evaluator_json):
         assert len(rec.windows) == run.windows == len(run.log)
         assert rec.target == run.target
         assert rec.final_true_range == pytest.approx(run.final_range)
-        assert rec.success == (run.outcome == 'arrived' and run.final_range < 0.30)
+        assert rec.success == run.success  # the record judges as the evaluator did
         assert rec.path[0][1:] == pytest.approx(run.log[0].pose[:2])
         assert rec.path[-1][1:] == pytest.approx(run.final_pose[:2])
         assert [w.est_range for w in rec.windows] == [w.est_range for w in run.log]
@@ -71,10 +71,11 @@ def test_bag_run_becomes_a_record(tmp_path):
     assert w1.next_distance == pytest.approx(0.4)
     assert w1.time == 0.0 and w2.time == pytest.approx(10.0)
     assert w2.pose[:2] == pytest.approx((0.8 * math.cos(-0.9), 0.8 * math.sin(-0.9)))
-    assert len(rec.path) == 3 and rec.elapsed == pytest.approx(14.99)
+    stop = next(c for c in data.commands if c.mode == STOP)
+    assert len(rec.path) == 3 and rec.elapsed == pytest.approx(stop.t - data.moves[0].t)
     assert rec.final_true_range < 0.30 and rec.success
     summary = run_summary(rec, tmp_path / 'p.png', tmp_path / 'bag')
-    assert 'reached the tag in 2 windows and 15.0 s' in summary
+    assert f'reached the tag in 2 windows and {stop.t - data.moves[0].t:.1f} s' in summary
     assert 'inside the stop radius of 0.30 m' in summary and 'p.png' in summary
     rec = record_from_bag(data, target=(5.0, 5.0), eps=0.1)
     assert rec.target == (5.0, 5.0) and not rec.success

@@ -1,6 +1,8 @@
 import json
 import math
 
+import pytest
+
 from rfid_core.kinematics import Pose2D
 from rfid_eval.run_record import plot_run, RunRecord, window_line, WindowRecord
 
@@ -20,14 +22,20 @@ def _record() -> RunRecord:
     return rec
 
 
-def test_summary_judges_by_the_true_range():
-    rec = _record()
-    assert rec.elapsed == 30.0
-    assert rec.path_length() > 1.3
-    assert rec.success == (rec.final_true_range < 0.30)
-    assert ('SUCCESS' if rec.success else 'FAILURE') in rec.summary()
-    rec.outcome = 'timeout'
-    assert not rec.success and 'FAILURE' in rec.summary()
+@pytest.mark.parametrize('end_x, outcome, success', [
+    (1.0, 'arrived', True),     # stopped 0.20 m short of the tag: inside eps
+    (0.8, 'arrived', False),    # stopped 0.40 m short: a false arrival
+    (1.0, 'timeout', False),    # close enough, but the planner never said it arrived
+])
+def test_summary_judges_by_the_true_range_and_the_outcome(end_x, outcome, success):
+    rec = RunRecord((1.2, 0.0), 0.30)
+    rec.note_pose(0.0, Pose2D())
+    rec.note_pose(25.0, Pose2D(end_x, 0.0, 0.0))
+    rec.outcome = outcome
+    assert rec.final_true_range == pytest.approx(1.2 - end_x)
+    assert rec.elapsed == 25.0 and rec.path_length() == pytest.approx(end_x)
+    assert rec.success is success
+    assert ('SUCCESS' if success else 'FAILURE') in rec.summary()
 
 
 def test_json_and_plot_are_written(tmp_path):

@@ -1,0 +1,27 @@
+"""The ROS-free readers of recorded runs use MotionCommand's constants, value for value."""
+
+from rfid_eval import run_data
+from rfid_interfaces.action import ApproachTag
+from rfid_interfaces.msg import MotionCommand
+
+
+def test_run_data_knows_every_mode_and_outcome_of_the_message():
+    names = [n for n in dir(MotionCommand) if n.isupper() and not n.startswith('_')]
+    consts = {n: getattr(MotionCommand, n) for n in names
+              if isinstance(getattr(MotionCommand, n), int)}
+    assert {'STOP', 'MOVE', 'OUTCOME_ARRIVED', 'OUTCOME_HOLD'} <= set(consts)
+    for name, value in consts.items():
+        assert getattr(run_data, name) == value, name
+
+
+def test_a_default_command_is_a_stop_with_no_outcome():
+    cmd = MotionCommand()
+    assert cmd.mode == MotionCommand.STOP and cmd.outcome == MotionCommand.OUTCOME_NONE
+
+
+def test_the_action_result_shares_the_final_outcomes():
+    result = ApproachTag.Result
+    for name in ('ARRIVED', 'NOT_FOUND', 'FAILED', 'CANCELED', 'SHUTDOWN'):
+        assert getattr(result, f'OUTCOME_{name}') == getattr(MotionCommand, f'OUTCOME_{name}')
+    assert set(run_data.FINAL_OUTCOMES) == {getattr(MotionCommand, f'OUTCOME_{n}') for n in (
+        'ARRIVED', 'NOT_FOUND', 'FAILED', 'CANCELED', 'SHUTDOWN')}
