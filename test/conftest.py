@@ -6,32 +6,18 @@ from collections.abc import Callable, Iterator
 import os
 import sys
 import threading
-import time
 
 import pytest
+
+from rfid_ros.testing import private_context, spin_until, wait_until
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 
 @pytest.fixture
 def context() -> Iterator[object]:
-    import rclpy
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    try:
+    with private_context() as ctx:
         yield ctx
-    finally:
-        rclpy.try_shutdown(context=ctx)
-
-
-def spin_until(executor, condition: Callable[[], bool], timeout: float) -> bool:
-    """Spin ``executor`` until ``condition()`` holds or ``timeout`` wall seconds pass."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        executor.spin_once(timeout_sec=0.05)
-    return condition()
 
 
 @pytest.fixture
@@ -54,11 +40,7 @@ def wait_while_spinning(executor, condition: Callable[[], bool], timeout: float)
     thread = threading.Thread(target=executor.spin, daemon=True)
     thread.start()
     executor.test_spin_thread = thread
-    done = threading.Event()
-    deadline = time.monotonic() + timeout
-    while not condition() and time.monotonic() < deadline:
-        done.wait(0.05)
-    return condition()
+    return wait_until(condition, timeout)
 
 
 def stop_spinning(executor, timeout: float = 10.0) -> None:

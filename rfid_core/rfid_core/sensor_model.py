@@ -127,9 +127,6 @@ class ScanPlan:
         """A flat C-order code (length n_reads) to the canonical array."""
         return self._bits(bits, 'bits').reshape(self.shape)
 
-    def all_false(self) -> np.ndarray:
-        return np.zeros(self.shape, dtype=bool)
-
     def _bits(self, bits: Any, name: str) -> np.ndarray:
         arr = np.asarray(bits)
         if arr.ndim != 1 or arr.size != self.n_reads:
