@@ -16,6 +16,7 @@ setup(
         (os.path.join('share', PACKAGE, 'launch'), glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],
+    extras_require={'test': ['pytest']},
     zip_safe=True,
     maintainer='RFID approach maintainers',
     maintainer_email='maintainers@rfid-approach.dev',

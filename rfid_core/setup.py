@@ -15,6 +15,7 @@ setup(
         (os.path.join('share', PACKAGE, 'config'), glob('config/*.yaml')),
     ],
     install_requires=['setuptools'],
+    extras_require={'test': ['pytest']},
     zip_safe=True,
     maintainer='RFID approach maintainers',
     maintainer_email='maintainers@rfid-approach.dev',

@@ -13,6 +13,7 @@ setup(
         (os.path.join('share', PACKAGE), ['package.xml']),
     ],
     install_requires=['setuptools'],
+    extras_require={'test': ['pytest']},
     zip_safe=True,
     maintainer='RFID approach maintainers',
     maintainer_email='maintainers@rfid-approach.dev',
