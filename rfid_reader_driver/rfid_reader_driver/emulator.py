@@ -222,13 +222,6 @@ class M100Emulator:
         with self._lock:
             return dict(self._faults)
 
-    def clear_faults(self) -> None:
-        with self._lock:
-            self._faults = {f: 0 for f in Fault}
-            self._silent = False
-            self._refuse = None
-            self._disconnect_countdown = None
-
     def disconnect_after(self, commands: int) -> None:
         """Vanish once ``commands`` more commands have been answered (lost mid-scan)."""
         if isinstance(commands, bool) or not isinstance(commands, int) or commands < 0:

@@ -39,22 +39,60 @@ def _angle_error(a: float, b: float) -> float:
     return abs(math.remainder(a - b, math.tau))
 
 
-class PanPointer:
-    """Tracks one commanded pan angle and the antenna's reports (rad, s)."""
+class _Aim:
+    """The state machine both pointers share: one wanted angle at a time (rad, s).
+
+    After :meth:`_aim` the angle is not reached until :meth:`_confirmed` (a sample received
+    after the command puts the antenna there); once reached it stays reached until the next
+    command, so the reads at one angle do not wait again; without confirmation the angle
+    times out ``timeout`` after the command.
+    """
 
     def __init__(self, tolerance: float, timeout: float) -> None:
         self.tolerance = _positive(tolerance, 'tolerance')
         self.timeout = _positive(timeout, 'timeout')
-        self._target: float | None = None
+        self._wanted: float | None = None
         self._commanded_at = 0.0
         self._reached = False
+
+    def _aim(self, wanted: float, now: float) -> None:
+        self._wanted = wanted
+        self._commanded_at = now
+        self._reached = False
+
+    def _confirmed(self) -> bool:
+        raise NotImplementedError
+
+    def check(self, now: float) -> PointStatus:
+        """READY, WAIT or TIMED_OUT for the wanted angle at time ``now`` (s)."""
+        if self._wanted is None:
+            raise RuntimeError('check() before command()')
+        if self._reached:
+            return PointStatus.READY
+        if self._confirmed():
+            self._reached = True
+            return PointStatus.READY
+        if now - self._commanded_at >= self.timeout:
+            return PointStatus.TIMED_OUT
+        return PointStatus.WAIT
+
+    def _forget(self) -> None:
+        self._wanted = None
+        self._reached = False
+
+
+class PanPointer(_Aim):
+    """Tracks one commanded pan angle and the antenna's reports (rad, s)."""
+
+    def __init__(self, tolerance: float, timeout: float) -> None:
+        super().__init__(tolerance, timeout)
         self._fresh: float | None = None
         self.last_state: float | None = None
 
     @property
     def target(self) -> float | None:
         """The angle last commanded, None before the first command or after a reset."""
-        return self._target
+        return self._wanted
 
     def on_state(self, angle: float) -> bool:
         """Take an antenna report; False (and ignored) when it is not a finite number."""
@@ -62,41 +100,22 @@ class PanPointer:
                 or not math.isfinite(angle):
             return False
         self.last_state = float(angle)
-        if self._target is not None:
+        if self._wanted is not None:
             self._fresh = float(angle)
         return True
 
     def command(self, angle: float, now: float) -> None:
         """Point at ``angle`` from time ``now`` (s); the caller publishes the command."""
-        if isinstance(angle, bool) or not isinstance(angle, (int, float)) \
-                or not math.isfinite(angle):
-            raise ValueError(f'angle must be a finite number, got {angle!r}')
-        self._target = float(angle)
-        self._commanded_at = now
-        self._reached = False
+        self._aim(_finite_angle(angle, 'angle'), now)
         self._fresh = None
 
-    def check(self, now: float) -> PointStatus:
-        """Whether the antenna is at the commanded angle at time ``now`` (s).
-
-        Once reached, the angle stays reached until the next command: the reads at one
-        angle do not wait again.
-        """
-        if self._target is None:
-            raise RuntimeError('check() before command()')
-        if self._reached:
-            return PointStatus.READY
-        if self._fresh is not None and _angle_error(self._fresh, self._target) <= self.tolerance:
-            self._reached = True
-            return PointStatus.READY
-        if now - self._commanded_at >= self.timeout:
-            return PointStatus.TIMED_OUT
-        return PointStatus.WAIT
+    def _confirmed(self) -> bool:
+        return self._fresh is not None \
+            and _angle_error(self._fresh, self._wanted) <= self.tolerance
 
     def reset(self) -> None:
         """Forget the command (a scan ended early); the next read commands again."""
-        self._target = None
-        self._reached = False
+        self._forget()
         self._fresh = None
 
 
@@ -107,7 +126,7 @@ def _finite_angle(value: object, name: str) -> float:
     return float(value)
 
 
-class BasePointer:
+class BasePointer(_Aim):
     """Turns the robot to each scan angle and back, confirmed by odometry (rad, s).
 
     The node feeds every odometry sample to :meth:`on_odom`. At the start of a scan
@@ -120,14 +139,10 @@ class BasePointer:
     """
 
     def __init__(self, tolerance: float, timeout: float) -> None:
-        self.tolerance = _positive(tolerance, 'tolerance')
-        self.timeout = _positive(timeout, 'timeout')
+        super().__init__(tolerance, timeout)
         self.yaw: float | None = None
         self.still = False
         self._origin: float | None = None
-        self._wanted: float | None = None
-        self._commanded_at = 0.0
-        self._reached = False
         self._fresh = False
         self.returning = False
 
@@ -156,15 +171,12 @@ class BasePointer:
         if self.yaw is None:
             return False
         self._origin = self.yaw
-        self._wanted = None
-        self._reached = False
+        self._forget()
         self.returning = False
         return True
 
     def _turn_to(self, wanted: float, now: float) -> float | None:
-        self._wanted = wanted
-        self._commanded_at = now
-        self._reached = False
+        self._aim(wanted, now)
         turn = math.remainder(wanted - self.yaw, math.tau)
         # Already there: the odometry at hand confirms it, no motion is needed.
         self._fresh = abs(turn) <= self.tolerance
@@ -185,19 +197,9 @@ class BasePointer:
         self.returning = True
         return self._turn_to(self._origin, now)
 
-    def check(self, now: float) -> PointStatus:
-        """Whether the robot stands still at the wanted yaw at time ``now`` (s)."""
-        if self._wanted is None:
-            raise RuntimeError('check() before command()')
-        if self._reached:
-            return PointStatus.READY
-        if self._fresh and self.still and self.yaw is not None \
-                and _angle_error(self.yaw, self._wanted) <= self.tolerance:
-            self._reached = True
-            return PointStatus.READY
-        if now - self._commanded_at >= self.timeout:
-            return PointStatus.TIMED_OUT
-        return PointStatus.WAIT
+    def _confirmed(self) -> bool:
+        return self._fresh and self.still and self.yaw is not None \
+            and _angle_error(self.yaw, self._wanted) <= self.tolerance
 
     def disturbed(self) -> bool:
         """True when the robot moved or drifted off a reached angle (reads would be wrong)."""
@@ -214,8 +216,7 @@ class BasePointer:
     def reset(self) -> None:
         """Forget the scan (it ended or broke); the next scan begins afresh."""
         self._origin = None
-        self._wanted = None
-        self._reached = False
+        self._forget()
         self._fresh = False
         self.returning = False
 

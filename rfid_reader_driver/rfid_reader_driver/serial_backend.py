@@ -213,6 +213,21 @@ class SerialBackend:
                 min_power_dbm=self._min_power, max_power_dbm=self.max_power_dbm,
                 power_dbm=self._power)
 
+    def reconnect(self) -> bool:
+        """Reopen a lost device now if its backoff has passed; True when connected.
+
+        The backend reopens the device within a read too; this lets a caller that makes no
+        reads while the reader is lost (no scan starts then) give it its chance.
+        """
+        with self._lock:
+            if self._closed:
+                return False
+            if self._connected:
+                return True
+            if self._clock() < self._next_connect:
+                return False
+            return self._try_connect()
+
     def close(self) -> None:
         """Release the port; later reads fail with 'backend closed'."""
         with self._lock:
