@@ -36,13 +36,13 @@ def _truth(x: float = 0.0, y: float = 0.0) -> PoseStamped:
 
 def _ticks(node, n: int) -> None:
     for _ in range(n):
-        node._tick()
+        node.tick()
 
 
 def test_reader_odometry_and_truth(context):
     """Odometry and ground truth of any shape between ticks: reads stay within the plan."""
     node = build(ReaderNode, 'reader', context, read_period=10.0)
-    reads = capture(node._pub)
+    reads = capture(node.reads_pub)
     plan = node.scanner.plan
     now = now_of(node)
 
@@ -53,13 +53,13 @@ def test_reader_odometry_and_truth(context):
         for msg in msgs:
             if isinstance(msg, Odometry):
                 before = node.health.counters['bad_odom']
-                node._on_odom(msg)
+                node.on_odom(msg)
                 t = msg.twist.twist
                 if not finite(t.linear.x, t.linear.y, t.angular.z):
                     assert node.health.counters['bad_odom'] == before + 1
             else:
                 before = node.health.counters['bad_truth']
-                node._on_truth(msg)
+                node.on_truth(msg)
                 p, q = msg.pose.position, msg.pose.orientation
                 if not finite(p.x, p.y, q.x, q.y, q.z, q.w):
                     assert node.health.counters['bad_truth'] == before + 1
@@ -78,18 +78,18 @@ def test_reader_pan_antenna_state(context):
     """Antenna states of any value: non-finite ones are counted, pan commands stay angles."""
     node = build(ReaderNode, 'reader', context, read_period=10.0, pointing='pan',
                   scan_when_still=False, pan_timeout=0.01)
-    reads = capture(node._pub)
-    pans = capture(node._pan_pub)
+    reads = capture(node.reads_pub)
+    pans = capture(node.antenna_pub)
     plan = node.scanner.plan
 
     @FUZZ
     @given(st.lists(st.one_of(floats64, st.sampled_from([float(a) for a in plan.angles])),
                     min_size=1, max_size=4), st.integers(1, 14))
     def run(states, ticks):
-        node._on_truth(_truth())  # the simulated reader reads once it knows where it is
+        node.on_truth(_truth())  # the simulated reader reads once it knows where it is
         for value in states:
             before = node.health.counters['bad_antenna_state']
-            node._on_antenna(Float64(data=value))
+            node.on_antenna(Float64(data=value))
             if not math.isfinite(value):
                 assert node.health.counters['bad_antenna_state'] == before + 1
             _ticks(node, ticks)
@@ -110,8 +110,8 @@ def test_reader_base_pointing(context):
     safe MOVEs."""
     node = build(ReaderNode, 'reader', context, read_period=10.0, pointing='base',
                   pan_timeout=0.01, base_scan_pause=0.0)
-    reads = capture(node._pub)
-    turns = capture(node._cmd_pub)
+    reads = capture(node.reads_pub)
+    turns = capture(node.cmd_pub)
     plan = node.scanner.plan
     now = now_of(node)
 
@@ -119,13 +119,13 @@ def test_reader_base_pointing(context):
     @given(st.lists(st.one_of(odometry(now), motion_commands(now)), min_size=1, max_size=4),
            st.integers(1, 14))
     def run(msgs, ticks):
-        node._on_truth(_truth())
+        node.on_truth(_truth())
         for msg in msgs:
             if isinstance(msg, Odometry):
-                node._on_odom(msg)
+                node.on_odom(msg)
             else:
                 before = node.health.counters['bad_commands']
-                node._on_command(msg)
+                node.on_command(msg)
                 bad = not (math.isfinite(msg.duration) and msg.duration > 0.0)
                 if msg.mode == MotionCommand.MOVE and bad:
                     assert node.health.counters['bad_commands'] == before + 1

@@ -13,9 +13,10 @@ angle) and :class:`BasePointing` (the robot turns in place, confirmed by odometr
 back before the scan's last read is published; it shares the base with the planner through a
 :class:`~rfid_reader_driver.arbitration.CommandArbiter`). The node's docstring says how.
 
-Health: ERROR while the reader is not connected, or once every read the backend made has
-failed for ``failure_window`` seconds (so that a planner, which holds on ERROR, holds); WARN
-while a problem was counted within the last ``failure_window`` seconds; OK otherwise.
+Health: ERROR while the reader is not connected, or once every read the backend made (and
+every angle the antenna had to reach) has failed for ``failure_window`` seconds, so that a
+planner, which holds on ERROR, holds; WARN while a problem was counted within the last
+``failure_window`` seconds; OK otherwise.
 """
 
 from __future__ import annotations
@@ -599,6 +600,10 @@ class ReaderCore:
         self._held = None
         self._last_angle = None
         self._waiting = False
+        if counter == self.pointing.timeout_counter:
+            # The antenna never got there: as good as a failed read (unlike motion, which
+            # aborts scans in normal operation).
+            self._failures.add(False, now, why)
         out += self.pointing.aborted(now, scan_id)
         self.pointing.reset()
         for slot in rest:

@@ -1,0 +1,320 @@
+"""The reader core without ROS: each pointing kind, sharing the base, reconnecting, health."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from reader_rig import answer_pan, Base, EPC, FakeBackend, Log
+
+from rfid_core.sensor_model import ScanPlan
+from rfid_reader_driver.arbitration import Command, MAX_WINDOW, MOVE, STAMP_LEAD, STOP
+from rfid_reader_driver.backend import ReadResult, ReadStatus
+from rfid_reader_driver.reader_core import (
+    Alarm,
+    Count,
+    ERROR,
+    OK,
+    PointAntenna,
+    ReaderCore,
+    Settings,
+    TurnBase,
+    WARN,
+)
+from rfid_reader_driver.serial_backend import SerialBackend
+from rfid_reader_driver.transport import TransportError
+
+PLAN = ScanPlan()
+Q = math.pi / 4.0
+DT = 0.1
+
+
+def core_of(pointing='none', backend=None, **settings) -> ReaderCore:
+    values = {'scan_when_still': pointing == 'base', 'timeout': 1.0, 'turn_duration': 2.0,
+              'scan_pause': 0.0, **settings}
+    return ReaderCore(PLAN, backend or FakeBackend(), pointing, Settings(**values))
+
+
+def scans(log: Log) -> dict[int, list]:
+    out: dict[int, list] = {}
+    for r in log.reads:
+        out.setdefault(r.slot.scan_id, []).append(r)
+    return out
+
+
+# --- pointing: none ---
+
+def test_fixed_antenna_reads_every_pair_once_per_scan():
+    core, log = core_of(), Log()
+    for k in range(PLAN.n_reads):
+        log.add(core.tick(k * DT))
+    reads = log.reads
+    assert [(r.slot.i_intensity, r.slot.i_angle) for r in reads] == list(PLAN.read_order())
+    assert [r.result.found for r in reads] == [r.slot.intensity_db >= 6.0 for r in reads]
+    assert Count('scans') in log.actions and not core.in_scan
+    assert not log.of(PointAntenna) and not log.of(TurnBase)
+
+
+def test_scan_when_still_waits_for_odometry_and_aborts_on_motion():
+    core, log = core_of(scan_when_still=True), Log()
+    log.add(core.tick(0.0))
+    assert not log.reads  # no odometry yet
+    log.add(core.on_odom(None, (0.0, 0.0, 0.0)))  # the yaw is not needed without base
+    log.add(core.tick(0.1))
+    log.add(core.tick(0.2))
+    log.add(core.on_odom(0.0, (0.1, 0.0, 0.0)))
+    log.add(core.tick(0.3))
+    scan = scans(log)[1]
+    assert len(scan) == PLAN.n_reads
+    assert [r.result.status for r in scan[:2]] == [ReadStatus.OK] * 2
+    assert all(r.result.status == ReadStatus.FAILED and 'moved' in r.result.error
+               for r in scan[2:])
+    assert log.problems('aborted_scans')
+
+
+def test_a_read_of_another_tag_is_not_found_and_found_reads_name_their_tag():
+    other = FakeBackend(lambda i, a: ReadResult(ReadStatus.OK, True, 'E2 00 99', -50.0))
+    core = ReaderCore(PLAN, other, 'none', Settings(scan_when_still=False), target_epc=EPC)
+    log = Log()
+    log.add(core.tick(0.0))
+    assert not log.reads[0].result.found
+    anonymous = FakeBackend(lambda i, a: ReadResult(ReadStatus.OK, True, '', -50.0))
+    core, log = core_of(backend=anonymous), Log()
+    log.add(core.tick(0.0))
+    assert log.reads[0].result.status == ReadStatus.FAILED
+
+
+# --- pointing: pan ---
+
+def test_pan_points_at_each_angle_and_waits_for_its_state():
+    core, log = core_of('pan'), Log()
+    log.add(core.tick(0.0))
+    assert log.of(PointAntenna) == [PointAntenna(PLAN.angles[0])] and not log.reads
+    log.add(core.tick(0.1))
+    assert not log.reads  # no state yet
+    log.add(core.on_antenna(PLAN.angles[0] + 0.01))
+    t = 0.2
+    while core.in_scan or not log.reads:
+        answer_pan(core, log, t)
+        t += DT
+    assert [a.angle for a in log.of(PointAntenna)] == list(PLAN.angles)
+    assert all(r.result.status == ReadStatus.OK for r in log.reads)
+    assert core.status(t) == (OK, 'waiting for the robot to stand still') \
+        or core.status(t)[0] == OK
+
+
+def test_pan_timeout_fails_the_rest_of_the_scan():
+    core, log = core_of('pan', timeout=0.5), Log()
+    for k in range(7):
+        log.add(core.tick(k * DT))
+    scan = scans(log)[1]
+    assert len(scan) == PLAN.n_reads
+    assert all('antenna did not reach' in r.result.error for r in scan)
+    assert log.problems('pan_timeouts')
+    log.add(core.on_antenna(math.nan))
+    assert log.problems('bad_antenna_state')
+
+
+def test_a_pan_unit_that_never_answers_is_an_error():
+    core, log = core_of('pan', timeout=0.5, failure_window=1.0), Log()
+    levels = []
+    for k in range(40):
+        log.add(core.tick(k * DT))
+        levels.append(core.status(k * DT)[0])
+    # Timeouts at 0.5, 1.0, 1.5... s: an error once they have gone on for 1 s.
+    assert levels[3] == OK and levels[6] == WARN and levels[-1] == ERROR
+    assert 'antenna did not reach' in core.status(39 * DT)[1]
+
+
+# --- pointing: base ---
+
+def run_base(core: ReaderCore, log: Log, base: Base, t0: float, until) -> float:
+    t = t0
+    for _ in range(500):
+        base.step(t)
+        t += DT
+        if until():
+            return t
+    raise AssertionError('condition not reached')
+
+
+def test_base_turns_to_each_angle_and_back_before_the_last_read():
+    core, log = core_of('base'), Log()
+    base = Base(core, log, yaw=0.3)
+    run_base(core, log, base, 0.0, lambda: Count('scans') in log.actions)
+    assert [t.heading for t in base.turns] == pytest.approx([-Q, Q, Q, -Q])
+    assert base.yaw == pytest.approx(0.3)
+    assert all(r.result.status == ReadStatus.OK for r in log.reads)
+    # The own commands, received back, were neither foreign nor refused.
+    assert not log.problems('aborted_scans') and not log.problems('bad_commands')
+
+
+def test_base_timeout_fails_the_rest_of_the_scan():
+    core, log = core_of('base', timeout=0.5), Log()
+    base = Base(core, log, obey=False)
+    run_base(core, log, base, 0.0, lambda: len(log.reads) >= PLAN.n_reads)
+    assert all('robot did not reach' in r.result.error for r in log.reads[:PLAN.n_reads])
+    assert log.problems('base_timeouts')
+
+
+def test_a_planner_stop_stamped_like_the_own_turn_is_foreign():
+    """The planner's STOP in the same clock tick as the reader's turn aborts the scan."""
+    core, log = core_of('base'), Log()
+    base = Base(core, log)
+    t = run_base(core, log, base, 0.0, lambda: len(log.reads) >= 2)
+    turn = base.turns[-1]
+    stamp = t - DT  # the stamp the turn was sent with
+    log.add(core.on_command(Command(STOP, stamp), t))
+    base.step(t)
+    scan = scans(log)[1]
+    assert len(scan) == PLAN.n_reads
+    assert 'another node commanded the base (STOP)' in scan[-1].result.error
+    # A copy of the turn from someone else, with the nonce removed, is foreign too.
+    core, log = core_of('base'), Log()
+    base = Base(core, log)
+    t = run_base(core, log, base, 0.0, lambda: len(log.reads) >= 2)
+    turn = base.turns[-1]
+    log.add(core.on_command(Command(MOVE, t, turn.heading, 0.0, turn.duration, turn.scan_id,
+                                    'planner'), t))
+    base.step(t)
+    assert 'another node commanded the base (MOVE)' in scans(log)[1][-1].result.error
+
+
+def test_no_scan_until_a_foreign_window_is_over():
+    core, log = core_of('base'), Log()
+    base = Base(core, log)
+    log.add(core.on_command(Command(MOVE, 0.0, 0.1, 0.5, 3.0), 0.0))
+    t = run_base(core, log, base, 0.0, lambda: bool(log.reads))
+    assert t >= 3.0
+
+
+@pytest.mark.parametrize('stamp', [1e6, 2.0**31 - 1 + 0.999999999], ids=['1e6_ahead', 'max'])
+def test_a_move_stamped_in_the_future_is_refused_and_does_not_stop_the_scans(stamp):
+    core, log = core_of('base'), Log()
+    base = Base(core, log)
+    log.add(core.on_command(Command(MOVE, stamp, 0.1, 0.5, 10.0), 0.0))
+    assert log.problems('future_commands')
+    run_base(core, log, base, 0.0, lambda: Count('scans') in log.actions)
+    # ...and in the middle of a scan it does not abort it.
+    n = len(log.problems('future_commands'))
+    run_base(core, log, base, 100.0, lambda: core.in_scan)
+    log.add(core.on_command(Command(MOVE, 100.0 + STAMP_LEAD + 0.5, 0.1, 0.5, 10.0), 100.0))
+    assert len(log.problems('future_commands')) == n + 1
+    run_base(core, log, base, 100.1, lambda: not core.in_scan)
+    assert not log.problems('aborted_scans')
+
+
+@pytest.mark.parametrize('duration', [0.0, -1.0, math.nan, math.inf, MAX_WINDOW * 2])
+def test_a_move_with_a_bad_duration_is_refused(duration):
+    core, log = core_of('base'), Log()
+    log.add(core.on_command(Command(MOVE, 0.0, 0.1, 0.5, duration), 0.0))
+    log.add(core.on_command(Command(7, 0.0), 0.0))
+    assert len(log.problems('bad_commands')) == 2
+
+
+def test_a_moved_scan_turns_back_and_pauses():
+    core, log = core_of('base'), Log()
+    base = Base(core, log)
+    run_base(core, log, base, 0.0, lambda: len(log.reads) >= 2)  # at the first angle, -pi/4
+    log.add(core.on_odom(base.yaw, (0.2, 0.0, 0.0)))
+    t = 10.0
+    base.step(t)
+    assert 'moved' in log.reads[-1].result.error
+    assert [turn.heading for turn in base.turns] == pytest.approx([-Q, Q])  # and back
+    reads = len(log.reads)
+    base.step(t + 1.0)
+    assert len(log.reads) == reads  # no new scan during the turn back
+
+
+# --- reconnect ---
+
+class DeadTransport:
+    """A port that can never be opened."""
+
+    def __init__(self, port: str, baudrate: int) -> None:
+        self.opens = 0
+
+    def open(self) -> None:
+        self.opens += 1
+        raise TransportError('cannot open bogus://x: protocol not known')
+
+    def close(self) -> None:
+        pass
+
+
+def test_a_lost_reader_is_probed_at_the_backends_own_backoff():
+    clock = [0.0]
+    backend = SerialBackend('bogus://x', clock=lambda: clock[0], backoff_initial=0.5,
+                            backoff_max=4.0, transport_factory=DeadTransport)
+    core, log = core_of(backend=backend), Log()
+    for k in range(1, 121):
+        clock[0] = k * DT
+        log.add(core.tick(clock[0]))
+    # Attempts at 0 (construction), 0.5, 1.5, 3.5, 7.5, 11.5 s: the backend's schedule.
+    assert backend.health().counters['connect_failures'] == 6
+    assert not log.reads
+    alarms = log.of(Alarm)
+    assert alarms and 'bogus://x' in alarms[0].message
+    assert core.status(clock[0])[0] == ERROR
+
+
+def test_a_reconnected_reader_scans_again():
+    backend = FakeBackend(connected=False, reconnects=True)
+    core, log = core_of(backend=backend), Log()
+    log.add(core.tick(0.0))
+    assert backend.reconnect_calls == 1 and log.of(Alarm) and not log.reads
+    backend.come_back = True
+    log.add(core.tick(0.1))
+    log.add(core.tick(0.2))
+    assert log.reads
+
+
+# --- health ---
+
+def failing(i: float, a: float) -> ReadResult:
+    return ReadResult.failed('read back power: bad_checksum')
+
+
+def test_every_read_failing_for_the_window_is_an_error_and_recovery_clears_it():
+    answer = [failing]
+    backend = FakeBackend(lambda i, a: answer[0](i, a))
+    core, log = core_of(backend=backend, failure_window=2.0), Log()
+    levels = []
+    for k in range(40):
+        t = k * DT
+        log.add(core.tick(t))
+        levels.append(core.status(t)[0])
+    assert levels[0] == WARN and levels[19] == WARN  # failing, but not for 2 s yet
+    assert levels[20:] == [ERROR] * 20
+    assert 'every read failed' in core.status(t)[1] and 'bad_checksum' in core.status(t)[1]
+    answer[0] = FakeBackend().answer
+    log.add(core.tick(4.0))
+    assert core.status(4.0)[0] == WARN  # the failures are recent
+    for k in range(41, 70):
+        log.add(core.tick(k * DT))
+    assert core.status(6.9)[0] == OK  # no problem in the last 2 s: WARN does not latch
+
+
+def test_failed_reads_of_aborted_scans_are_no_error():
+    core, log = core_of(scan_when_still=True, failure_window=1.0), Log()
+    t = 0.0
+    for _ in range(30):  # the robot stops for a tick and moves again, again and again
+        log.add(core.on_odom(0.0, (0.0, 0.0, 0.0)))
+        log.add(core.tick(t))
+        log.add(core.on_odom(0.0, (0.3, 0.0, 0.0)))
+        log.add(core.tick(t + DT))
+        t += 2 * DT
+        assert core.status(t)[0] != ERROR
+    assert log.problems('aborted_scans')
+
+
+def test_bad_inputs_are_counted():
+    core, log = core_of('base'), Log()
+    log.add(core.on_odom(math.nan, (0.0, 0.0, 0.0)))
+    log.add(core.on_odom(0.0, (math.inf, 0.0, 0.0)))
+    log.add(core.on_truth(None))
+    assert len(log.problems('bad_odom')) == 2 and log.problems('bad_truth')
+    with pytest.raises(ValueError):
+        core_of(timeout=math.nan)
+    with pytest.raises(ValueError):
+        core_of('sideways')
