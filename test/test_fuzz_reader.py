@@ -24,7 +24,9 @@ from nav_msgs.msg import Odometry
 from std_msgs.msg import Float64
 
 from rfid_interfaces.msg import MotionCommand
+from rfid_reader_driver.arbitration import MAX_WINDOW, STAMP_LEAD
 from rfid_reader_driver.reader_node import ReaderNode
+from rfid_ros import convert
 
 
 def _truth(x: float = 0.0, y: float = 0.0) -> PoseStamped:
@@ -125,10 +127,15 @@ def test_reader_base_pointing(context):
                 node.on_odom(msg)
             else:
                 before = node.health.counters['bad_commands']
+                early = node.health.counters['future_commands']
                 node.on_command(msg)
-                bad = not (math.isfinite(msg.duration) and msg.duration > 0.0)
+                bad = not (math.isfinite(msg.duration) and 0.0 < msg.duration <= MAX_WINDOW)
                 if msg.mode == MotionCommand.MOVE and bad:
                     assert node.health.counters['bad_commands'] == before + 1
+                # Well ahead of the clock (1 s more than the tolerance: the clock runs on).
+                ahead = convert.seconds(msg.header.stamp) - now_of(node) > STAMP_LEAD + 1.0
+                if msg.mode == MotionCommand.MOVE and not bad and ahead:
+                    assert node.health.counters['future_commands'] == early + 1
             _ticks(node, ticks)
         for r in reads:
             check_read(r, plan)

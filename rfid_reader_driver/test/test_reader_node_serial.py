@@ -13,7 +13,8 @@ import math
 import os
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 import pytest
 import rclpy
@@ -25,7 +26,10 @@ from std_msgs.msg import Float64
 from rfid_interfaces.msg import MotionCommand, RfidRead
 from rfid_reader_driver.emulator import M100Emulator, static_tags, StaticTag
 from rfid_reader_driver.reader_node import ReaderNode
+from rfid_ros import convert
 from rfid_ros.params import ParameterError
+
+OK, ERROR = DiagnosticStatus.OK, DiagnosticStatus.ERROR
 
 TARGET = 'E28011700000020ABCDEF001'
 OTHER = 'E28011700000020ABCDEF999'
@@ -392,3 +396,60 @@ def test_diagnostics_carry_the_power_limits_and_the_scan_rate(make_rig, emulator
     assert float(values['max_power_dbm']) == 26.0
     assert 11.0 <= float(values['power_dbm']) <= 20.0  # 8 dBm + 3..12 dB
     assert float(values['scans_per_minute']) >= 2.0
+
+
+def _foreign(base: FakeBase, mode: int, stamp) -> None:
+    cmd = MotionCommand()
+    cmd.header.stamp = stamp
+    cmd.mode = mode
+    cmd.heading, cmd.distance, cmd.duration = 0.1, 0.5, 10.0
+    base._cmd.publish(cmd)
+
+
+@pytest.mark.parametrize('ahead', [1e6, None], ids=['1e6_s_ahead', 'sec_max'])
+def test_a_move_stamped_in_the_future_does_not_stop_the_scans(make_rig, emulator, ctx, ahead):
+    rig, base = base_rig(make_rig, emulator, ctx)
+    col, counters = rig.collector, rig.reader.health.counters
+    assert rig.spin_until(lambda: len(col.complete()) >= 1), 'no complete scan'
+    now = rig.reader.get_clock().now().nanoseconds * 1e-9
+    stamp = convert.stamp(now + ahead) if ahead else TimeMsg(sec=2**31 - 1, nanosec=999999999)
+    _foreign(base, MotionCommand.MOVE, stamp)
+    assert rig.spin_until(lambda: counters['future_commands'] >= 1)
+    last = max(col.scans)
+    assert rig.spin_until(lambda: len(col.complete(after=last)) >= 1), 'scans stopped'
+
+
+def test_a_stop_stamped_like_the_readers_turn_aborts_the_scan(make_rig, emulator, ctx):
+    """A planner STOP in the same clock tick as the reader's turn is not the reader's own."""
+    rig, base = base_rig(make_rig, emulator, ctx)
+    col = rig.collector
+    answered = []
+
+    def stop_with_the_same_stamp(msg: MotionCommand) -> None:
+        if msg.mode == MotionCommand.MOVE and not answered and len(base.commands) >= 2:
+            answered.append(msg)
+            _foreign(base, MotionCommand.STOP, msg.header.stamp)
+    base.node.create_subscription(MotionCommand, 'cmd_motion', stop_with_the_same_stamp, 10)
+    assert rig.spin_until(lambda: answered and any(
+        'another node commanded the base (STOP)' in r.error for r in col.reads)), \
+        'the STOP was taken for the reader own command'
+
+
+def test_reads_that_all_fail_are_an_error_on_diagnostics_until_they_recover(
+        make_rig, emulator, ctx):
+    rig = make_rig(emulator.path, failure_window=0.5, **{'serial.timeout': 0.1})
+    statuses = []
+    rig.listener.create_subscription(
+        DiagnosticArray, '/diagnostics',
+        lambda m: statuses.extend(s for s in m.status if rig.reader.get_name() in s.name), 10)
+    assert rig.spin_until(lambda: len(rig.collector.complete()) >= 1)
+    emulator.silent = True  # the reader answers nothing any more, yet stays plugged in
+    assert rig.spin_until(lambda: any(s.level == ERROR for s in statuses), 20.0), \
+        [(s.level, s.message) for s in statuses]
+    error = next(s for s in statuses if s.level == ERROR)
+    assert 'every read failed' in error.message and 'no answer' in error.message
+    assert rig.reader.backend.health().connected
+    emulator.silent = False
+    n = len(statuses)
+    assert rig.spin_until(lambda: any(s.level == OK for s in statuses[n:]), 30.0), \
+        'no OK after the reader answers again'
