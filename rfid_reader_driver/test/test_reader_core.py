@@ -99,8 +99,7 @@ def test_pan_points_at_each_angle_and_waits_for_its_state():
         t += DT
     assert [a.angle for a in log.of(PointAntenna)] == list(PLAN.angles)
     assert all(r.result.status == ReadStatus.OK for r in log.reads)
-    assert core.status(t) == (OK, 'waiting for the robot to stand still') \
-        or core.status(t)[0] == OK
+    assert core.status(t)[0] == OK  # no problem on the way
 
 
 def test_pan_timeout_fails_the_rest_of_the_scan():
