@@ -85,11 +85,12 @@ def test_a_bad_parameter_stops_the_node_with_a_reason(package, executable, bad):
     (['--params-file', '/nonexistent.yaml'], "Couldn't parse params file"),
     (['-p', 'no_such_parameter:=1'], 'unknown no_such_parameter; valid names: '),
 ])
-def test_a_bad_command_line_stops_the_node_with_a_reason(package, executable, args, says):
+def test_a_bad_command_line_stops_the_node_with_a_reason(package, executable, args, says,
+                                                         tmp_path):
     """A malformed override, a missing params file or a misspelt name: exit 2 and one line
     that says which, never a traceback and never a node running on defaults."""
     exe = resolve_executable(package, executable)
     proc = subprocess.run([str(exe), '--ros-args', *args], capture_output=True, text=True,
-                          timeout=60)
+                          timeout=60, cwd=tmp_path)
     assert proc.returncode == 2, proc.stderr
     assert says in proc.stderr and 'Traceback' not in proc.stderr
