@@ -8,8 +8,10 @@ wmr_sim:
     initial_yaw: 0.0
     max_speed: 0.25
     max_turn_rate: 1.0
-    max_window: 60.0
+    max_window: 15.0
     max_command_age: 1.0
+    max_future: 0.5
+    conflict_window: 30.0
     command_lease: 1.0
     distance_scale_stddev: 0.0
     heading_stddev: 0.0

@@ -75,14 +75,29 @@ class SimRobot:
         self.linear_velocity = 0.0
         self.angular_velocity = 0.0
         self.path_length = 0.0
+        self.paused = False
 
     @property
     def moving(self) -> bool:
-        """True while a window is being executed."""
-        return self._window is not None
+        """True while a window is being executed (not paused)."""
+        return self._window is not None and not self.paused
+
+    @property
+    def window(self) -> Window | None:
+        """The window in progress (paused or not), None when standing still."""
+        return self._window
+
+    def pause(self, paused: bool = True) -> None:
+        """Stand still at once but keep the window (``paused`` False: go on with it). A
+        paused window still ends at its end: the time it was paused is lost, never added."""
+        self.paused = paused
+        if paused:
+            self.linear_velocity = 0.0
+            self.angular_velocity = 0.0
 
     def command(self, heading: float, distance: float, duration: float, now: float) -> None:
-        """Start a window now, replacing any window in progress.
+        """Start a window at ``now`` (it ends at ``now + duration``), replacing any window in
+        progress.
 
         Raises ValueError for a command no base should execute (non-finite values, a
         negative distance or duration, a turn outside [-pi, pi]).
@@ -108,10 +123,12 @@ class SimRobot:
                                 wrap_angle(self.true_pose.yaw + turn_error))
         self._done_turn = 0.0
         self._done_drive = 0.0
+        self.paused = False
 
     def stop(self) -> None:
         """Abandon the window in progress and stand still."""
         self._window = None
+        self.paused = False
         self.linear_velocity = 0.0
         self.angular_velocity = 0.0
 
@@ -119,6 +136,10 @@ class SimRobot:
         """Advance the simulation by ``dt`` seconds ending at ``now``."""
         w = self._window
         if w is None:
+            return
+        if self.paused:
+            if now >= w.end - 1e-9:
+                self.stop()
             return
         budget = min(dt, max(0.0, w.end - (now - dt)))
         turn_left = w.heading - self._done_turn

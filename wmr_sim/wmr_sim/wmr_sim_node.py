@@ -1,32 +1,38 @@
 """wmr_sim_node: the simulated base. Executes MotionCommand windows, publishes /clock,
 odometry and the ground-truth pose the simulated reader needs.
 
-It follows the contract of a base: a MOVE runs within its duration, then the base stands
-still; STOP stops at once; stale, non-finite or out-of-range commands are refused and
-counted. And a base never keeps moving for a commander that is gone: ``cmd_motion`` is read
-with AUTOMATIC liveliness (``command_lease``), and when the last live writer of it is lost
-(a planner killed or hung) the robot stops at once and reports WARN on /diagnostics until a
-writer is alive again.
+It follows the contract of a base (:mod:`wmr_sim.base_core` decides): a MOVE runs within its
+duration, then the base stands still; STOP stops at once; commands that are stale, stamped
+in the future, non-finite, out of range or longer than ``max_window`` are refused and
+counted; a window runs from its stamp. A base never keeps moving for a commander that is gone:
+``cmd_motion`` is read with AUTOMATIC liveliness (``command_lease``), and when the last live
+writer of it is lost (a planner killed or hung) the robot stands still at once and reports
+WARN on /diagnostics until a writer is alive again (which lets the window go on, if it is not
+over yet). Two writers that both command drives (two planners) are reported as
+ERROR on /diagnostics and in the log; the reader's heading-only turns are no such conflict.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
 import math
 import sys
 
-from geometry_msgs.msg import PoseStamped, Quaternion
+from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
-from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 
 from rfid_core.kinematics import Pose2D
 from rfid_interfaces.msg import MotionCommand
-from rfid_ros.health import Health, OK, WARN
+from rfid_ros import convert
+from rfid_ros.health import ERROR, Health, OK, WARN
 from rfid_ros.main import run_node
 from rfid_ros.params import Param, Parameters
 from rfid_ros.qos import liveliness_qos
+from wmr_sim import base_core
+from wmr_sim.base_core import BaseConfig, BaseCore, Command
 from wmr_sim.robot import ActuationNoise, RobotLimits, SimRobot
 
 # Simulated time starts here rather than at 0, which ROS tools read as "time not set".
@@ -41,9 +47,22 @@ PARAMS = (
           -math.pi, math.pi),
     Param('max_speed', 0.25, 'Top driving speed (m/s).', 1e-3, 5.0),
     Param('max_turn_rate', 1.0, 'Top turn rate in place (rad/s).', 1e-3, 10.0),
-    Param('max_window', 60.0, 'Longest command duration accepted (s).', 0.1, 3600.0),
+    Param('max_window', 15.0,
+          'Longest command duration accepted (s): no single command drives for longer '
+          "without a fresh one (longer than the planner's window, 10 s by default).",
+          0.1, 3600.0),
     Param('max_command_age', 1.0,
-          'Commands stamped longer ago than this (s) are ignored as stale.', 0.0, 60.0),
+          'Commands stamped longer ago than this are refused as stale (s of wall clock: the '
+          'delay a command may take to arrive; on the simulated clock real_time_factor times '
+          'as long). A command whose window is already over is refused whatever its age.',
+          0.0, 60.0),
+    Param('max_future', 0.5,
+          'Commands stamped further ahead than this (s) are refused: clocks of the commanders '
+          "never lead the base's by more.", 0.0, 60.0),
+    Param('conflict_window', 30.0,
+          'Two writers that each commanded a drive (MOVE with distance > 0) within this long '
+          "(s) are two commanders: ERROR on /diagnostics. Longer than a planner's window "
+          'plus a scan.', 0.1, 3600.0),
     Param('command_lease', 1.0,
           'Liveliness lease requested on cmd_motion (AUTOMATIC, s of wall clock): a writer is '
           'lost after this long without a sign of life, and the base stops when the last one '
@@ -59,9 +78,40 @@ PARAMS = (
     Param('world_frame', 'world', 'Frame of the ground truth.'),
 )
 
+_LEVELS = {base_core.OK: OK, base_core.WARN: WARN, base_core.ERROR: ERROR}
+_KINDS = {MotionCommand.STOP: base_core.STOP, MotionCommand.MOVE: base_core.MOVE}
 
-def _yaw_quaternion(yaw: float) -> Quaternion:
-    return Quaternion(z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0))
+
+def _base_config(values) -> BaseConfig:
+    # Delivery delays are wall-clock: at a real-time factor k they take k times as long on
+    # the simulated clock the stamps are on.
+    return BaseConfig(max_window=values['max_window'],
+                      max_command_age=values['max_command_age'] * values['real_time_factor'],
+                      max_future=values['max_future'],
+                      conflict_window=values['conflict_window'])
+
+
+def _check(values) -> str | None:
+    try:
+        _base_config(values)
+        RobotLimits(values['max_speed'], values['max_turn_rate'])
+        ActuationNoise(values['distance_scale_stddev'], values['heading_stddev'])
+    except ValueError as err:
+        return str(err)
+    return None
+
+
+def command_from_msg(msg: MotionCommand, writer: bytes = b'') -> Command:
+    """The core's view of a MotionCommand (an unknown mode keeps its number)."""
+    return Command(_KINDS.get(msg.mode, f'mode {msg.mode}'), convert.seconds(msg.header.stamp),
+                   msg.heading, msg.distance, msg.duration, writer)
+
+
+def sequence_number(info) -> int | None:
+    """The writer's publication sequence number from a subscription's message info (rclpy
+    gives no publisher GID), None when the middleware does not say."""
+    seq = info.get('publication_sequence_number') if isinstance(info, dict) else None
+    return seq if isinstance(seq, int) and seq > 0 else None
 
 
 class WmrSimNode(Node):
@@ -69,27 +119,37 @@ class WmrSimNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__('wmr_sim', **kwargs)
-        self.params = Parameters(self, PARAMS, on_change=lambda _: self._reset_timer())
+        self.params = Parameters(self, PARAMS, cross_check=_check, on_change=self._on_params)
         p = self.params
-        self.robot = SimRobot(RobotLimits(p['max_speed'], p['max_turn_rate']),
-                              ActuationNoise(p['distance_scale_stddev'], p['heading_stddev']),
-                              Pose2D(p['initial_x'], p['initial_y'], p['initial_yaw']),
-                              seed=p['seed'])
+        robot = SimRobot(RobotLimits(p['max_speed'], p['max_turn_rate']),
+                         ActuationNoise(p['distance_scale_stddev'], p['heading_stddev']),
+                         Pose2D(p['initial_x'], p['initial_y'], p['initial_yaw']),
+                         seed=p['seed'])
+        self.core = BaseCore(robot, _base_config(p.values))
         self.sim_time = SIM_START
         self.health = Health(self, 'base', 'wmr_sim', status=self._status,
                              extra=lambda: {'sim_time': f'{self.sim_time:.2f}',
-                                            'moving': self.robot.moving})
+                                            'moving': self.robot.moving,
+                                            'writers_alive': self.core.writers_alive,
+                                            'commanders': self.core.commanders})
         self._clock_pub = self.create_publisher(Clock, '/clock', 10)
         self._odom_pub = self.create_publisher(Odometry, 'odom', 10)
         self._truth_pub = self.create_publisher(PoseStamped, 'ground_truth/pose', 10)
-        self.writers_alive = 0
-        self._commander_lost = False
         self.create_subscription(
             MotionCommand, 'cmd_motion', self._on_command, liveliness_qos(p['command_lease']),
             event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_liveliness))
         self._timer = None
         self._reset_timer()
         self._publish()
+
+    @property
+    def robot(self) -> SimRobot:
+        """The simulated robot the core drives."""
+        return self.core.robot
+
+    def _on_params(self, values) -> None:
+        self.core.config = _base_config(values)
+        self._reset_timer()
 
     def _reset_timer(self) -> None:
         if self._timer is not None:
@@ -98,79 +158,51 @@ class WmrSimNode(Node):
         self._timer = self.create_timer(dt / self.params['real_time_factor'], self._tick)
 
     def _status(self) -> tuple[bytes, str]:
-        if self._commander_lost:
-            return WARN, 'stopped: no live writer of cmd_motion'
-        if self.health.counters.get('rejected_commands', 0):
-            return WARN, 'rejected commands (see last_problem)'
-        return OK, 'moving' if self.robot.moving else 'standing still'
+        level, message = self.core.status()
+        return _LEVELS[level], message
 
-    def _stamp(self):
-        return Time(nanoseconds=int(round(self.sim_time * 1e9))).to_msg()
+    def _report(self, notes) -> None:
+        for n in notes:
+            if n.kind == base_core.COUNT:
+                self.health.count(n.counter)
+            elif n.kind == base_core.PROBLEM:
+                self.health.problem(n.counter, n.message)
+            elif n.kind == base_core.ALERT:
+                self.health.count(n.counter)
+                self.get_logger().error(n.message)
+            else:
+                self.get_logger().info(n.message)
 
     def _on_liveliness(self, info) -> None:
-        """Liveliness of the cmd_motion writers changed: stop when the last one is lost."""
-        self.writers_alive = info.alive_count
-        if info.alive_count == 0 and info.alive_count_change < 0:
-            self.robot.stop()
-            self._commander_lost = True
-            self.health.problem('commanders_lost',
-                                'last live writer of cmd_motion lost: robot stopped')
-        elif info.alive_count > 0:
-            if self._commander_lost:
-                self.get_logger().info('a live writer of cmd_motion is back')
-            self._commander_lost = False
+        self._report(self.core.liveliness(info.alive_count, info.alive_count_change))
 
-    def _on_command(self, msg: MotionCommand) -> None:
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        if msg.mode == MotionCommand.STOP:
-            self.robot.stop()
-            self.health.count('stop_commands')
-            return
-        if msg.mode != MotionCommand.MOVE:
-            self.health.problem('rejected_commands', f'unknown command mode {msg.mode}')
-            return
-        age = self.sim_time - stamp
-        if age > self.params['max_command_age']:
-            self.health.problem('rejected_commands', f'stale command ({age:.2f} s old)')
-            return
-        if not (math.isfinite(msg.duration) and 0.0 < msg.duration <= self.params['max_window']):
-            self.health.problem('rejected_commands', f'command duration {msg.duration} refused')
-            return
-        try:
-            self.robot.command(msg.heading, msg.distance, msg.duration, self.sim_time)
-        except ValueError as err:
-            # An unsafe command is never executed, and does not cancel a safe stop.
-            self.health.problem('rejected_commands', f'command refused: {err}')
-            return
-        self.health.count('move_commands')
+    def _on_command(self, msg: MotionCommand, info=None) -> None:
+        cmd = command_from_msg(msg)
+        writer = self.core.writer_of(sequence_number(info), cmd.kind, cmd.distance,
+                                     self.sim_time)
+        self._report(self.core.command(replace(cmd, writer=writer), self.sim_time))
 
     def _tick(self) -> None:
         dt = 1.0 / self.params['rate_hz']
         self.sim_time += dt
-        self.robot.step(self.sim_time, dt)
+        self._report(self.core.tick(self.sim_time, dt))
         self._publish()
 
     def _publish(self) -> None:
-        stamp = self._stamp()
+        stamp = convert.stamp(self.sim_time)
         self._clock_pub.publish(Clock(clock=stamp))
         odom = Odometry()
         odom.header.stamp = stamp
         odom.header.frame_id = self.params['odom_frame']
         odom.child_frame_id = self.params['base_frame']
-        pose = self.robot.odom_pose
-        odom.pose.pose.position.x = pose.x
-        odom.pose.pose.position.y = pose.y
-        odom.pose.pose.orientation = _yaw_quaternion(pose.yaw)
+        odom.pose.pose = convert.pose(self.robot.odom_pose)
         odom.twist.twist.linear.x = self.robot.linear_velocity
         odom.twist.twist.angular.z = self.robot.angular_velocity
         self._odom_pub.publish(odom)
         truth = PoseStamped()
         truth.header.stamp = stamp
         truth.header.frame_id = self.params['world_frame']
-        t = self.robot.true_pose
-        truth.pose.position.x = t.x
-        truth.pose.position.y = t.y
-        truth.pose.orientation = _yaw_quaternion(t.yaw)
+        truth.pose = convert.pose(self.robot.true_pose)
         self._truth_pub.publish(truth)
 
 
