@@ -176,7 +176,8 @@ class WmrSimNode(Node):
     def _on_liveliness(self, info) -> None:
         self._report(self.core.liveliness(info.alive_count, info.alive_count_change))
 
-    def _on_command(self, msg: MotionCommand, info=None) -> None:
+    def _on_command(self, msg: MotionCommand, info: dict) -> None:
+        # Two arguments: rclpy then passes the message info (the writer's sequence number).
         cmd = command_from_msg(msg)
         writer = self.core.writer_of(sequence_number(info), cmd.kind, cmd.distance,
                                      self.sim_time)
