@@ -120,10 +120,14 @@ def test_a_silent_commander_stops_the_base_and_a_new_one_resumes(rig):
 
 def test_a_writer_that_goes_away_stops_the_base(rig):
     r = rig('/t_wmr_gone_writer')
-    pub = r.writer(_qos(LivelinessPolicy.AUTOMATIC, 0.1))
-    r.move(pub)
+    # A node the executor does not spin: destroying its publisher cannot race a wait set.
+    leaving = Node('leaving', context=r.peer.context, namespace=r.peer.get_namespace())
+    pub = leaving.create_publisher(MotionCommand, 'cmd_motion',
+                                   _qos(LivelinessPolicy.AUTOMATIC, 0.1))
+    assert _wait(lambda: pub.get_subscription_count() >= 1)
+    r.move(pub, distance=4.0, duration=15.0)
     assert _wait(lambda: r.sim.robot.moving)
-    r.peer.destroy_publisher(pub)
+    leaving.destroy_node()
     assert _wait(lambda: not r.sim.robot.moving)
     assert r.sim.health.counters['commanders_lost'] == 1
     assert r.travelled() < 3.0

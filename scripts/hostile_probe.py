@@ -1,0 +1,341 @@
+#!/usr/bin/env python3
+"""Hostile probes of the installed nodes: what each bad input did (issue 16's inputs).
+
+Starts installed executables as processes (bounded: every probe has a wall-clock limit, the
+whole run a few minutes) on loopback only (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) and a
+ROS_DOMAIN_ID of its own, sends them bad start parameters, commands and reads stamped far in
+the past and future, runtime parameter changes, a second planner and ``fault_statuses:=[]``,
+and prints one line per probe: what was sent, what the node did (exit code, counters from
+/diagnostics, whether it stayed alive) and PASS or FAIL against what the contract says it
+should do. It reports what happens on the code it runs against; it fixes nothing.
+
+Run it in a shell that sourced scripts/env.sh. Exit status: 0 if every probe passed.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+import math
+import os
+from pathlib import Path
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+LIMIT = 20.0  # wall seconds any one wait may take
+
+
+def _domain() -> str:
+    return str(random.Random(os.getpid() ^ int(time.time())).randint(101, 200))
+
+
+class Probe:
+    """A node process started for probing, its log, and its exit."""
+
+    def __init__(self, package: str, executable: str, args: list[str], log_dir: Path,
+                 tag: str) -> None:
+        from rfid_bringup.bringup import resolve_executable
+        self.log = log_dir / f'{tag}.log'
+        self.out = open(self.log, 'wb')
+        self.proc = subprocess.Popen([str(resolve_executable(package, executable)), *args],
+                                     stdout=self.out, stderr=subprocess.STDOUT)
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def wait(self, timeout: float) -> int | None:
+        try:
+            return self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def stop(self) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            if self.wait(10.0) is None:
+                self.proc.kill()
+        code = self.proc.wait()
+        self.out.close()
+        return code
+
+    def text(self) -> str:
+        if not self.out.closed:
+            self.out.flush()
+        return self.log.read_text(errors='replace')
+
+    def last_line(self) -> str:
+        lines = [ln for ln in self.text().splitlines() if ln.strip()]
+        return lines[-1][:110] if lines else ''
+
+
+class Watcher:
+    """An rclpy node of the probe: /diagnostics per status name, ground truth, publishers."""
+
+    def __init__(self) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import PoseStamped
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        rclpy.init()
+        self.node = rclpy.create_node('hostile_probe')
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.status: dict[str, object] = {}
+        self.pose = None
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 50)
+        self.node.create_subscription(PoseStamped, 'ground_truth/pose', self._on_pose, 10)
+
+    def _on_diag(self, msg) -> None:
+        for s in msg.status:
+            self.status[s.name] = s
+
+    def _on_pose(self, msg) -> None:
+        self.pose = (msg.pose.position.x, msg.pose.position.y,
+                     msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+
+    def spin(self, condition: Callable[[], bool], timeout: float = LIMIT) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if condition():
+                return True
+            self.executor.spin_once(timeout_sec=0.05)
+        return condition()
+
+    def counters(self, name: str) -> dict[str, str]:
+        s = self.status.get(name)
+        return {} if s is None else {kv.key: kv.value for kv in s.values}
+
+    def level(self, name: str) -> int | None:
+        s = self.status.get(name)
+        if s is None:
+            return None
+        lv = s.level
+        return lv[0] if isinstance(lv, (bytes, bytearray)) else int(lv)
+
+    def close(self) -> None:
+        import rclpy
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown()
+
+
+RESULTS: list[tuple[str, str, bool]] = []
+
+
+def report(sent: str, did: str, ok: bool) -> None:
+    RESULTS.append((sent, did, ok))
+    print(f'{"PASS" if ok else "FAIL"} | {sent} | {did}', flush=True)
+
+
+def _config(package: str, name: str) -> str:
+    from ament_index_python.packages import get_package_share_directory
+    return str(Path(get_package_share_directory(package)) / 'config' / name)
+
+
+def start_probes(log_dir: Path) -> None:
+    """Bad start parameters: the contract is a reason on the console and exit 2."""
+    cases = [
+        ('rfid_reader_driver', 'reader_node', ['--ros-args', '-p', 'read_period'],
+         'reader_node -p read_period (no value)'),
+        ('rfid_reader_driver', 'reader_node', ['--ros-args', '--params-file',
+                                                '/nonexistent.yaml'],
+         'reader_node --params-file /nonexistent.yaml'),
+        ('wmr_sim', 'wmr_sim_node', ['--ros-args', '-p', 'max_window:=-1.0'],
+         'wmr_sim_node -p max_window:=-1.0'),
+        ('wmr_sim', 'wmr_sim_node', ['--ros-args', '-p', 'max_future:=nan'],
+         'wmr_sim_node -p max_future:=nan'),
+        ('rfid_localizer', 'localizer_node', ['--ros-args', '-p', 'grid_range_step:=0.001',
+                                              '-p', 'grid_bearing_step:=0.0001'],
+         'localizer_node grid_range_step:=0.001 grid_bearing_step:=0.0001'),
+    ]
+    for i, (pkg, exe, args, sent) in enumerate(cases):
+        p = Probe(pkg, exe, args, log_dir, f'start-{i}')
+        code = p.wait(LIMIT)
+        if code is None:
+            code = p.stop()
+            did = f'still running after {LIMIT:g} s (stopped, exit {code})'
+            report(sent, did, False)
+            continue
+        p.stop()
+        traceback = 'Traceback' in p.text()
+        did = (f'exit {code}{", traceback" if traceback else ""}: {p.last_line()}')
+        report(sent, did, code == 2 and not traceback)
+
+
+def base_probes(w: Watcher, log_dir: Path) -> None:
+    """Commands to a running wmr_sim: far-future stamps, an over-long MOVE, two planners."""
+    from builtin_interfaces.msg import Time as TimeMsg
+    from rclpy.node import Node
+
+    from rfid_interfaces.msg import MotionCommand
+    from rfid_ros.qos import liveliness_qos
+
+    base = Probe('wmr_sim', 'wmr_sim_node',
+                 ['--ros-args', '--params-file', _config('wmr_sim', 'wmr_sim_node.yaml'),
+                  '-p', 'real_time_factor:=5.0'], log_dir, 'wmr_sim')
+    name = 'wmr_sim: base'
+    planner = Node('probe_planner', context=w.node.context)
+    second = Node('probe_second_planner', context=w.node.context)
+    pub = planner.create_publisher(MotionCommand, 'cmd_motion', liveliness_qos(0.5))
+    pub2 = second.create_publisher(MotionCommand, 'cmd_motion', liveliness_qos(0.5))
+    w.executor.add_node(planner)
+    w.executor.add_node(second)
+    try:
+        if not w.spin(lambda: w.pose is not None and name in w.status
+                      and pub.get_subscription_count() >= 1):
+            report('wmr_sim_node start', 'no ground truth or diagnostics', False)
+            return
+
+        def rejected() -> int:
+            return int(w.counters(name).get('count.rejected_commands', 0))
+
+        def send(publisher, stamp: TimeMsg, distance: float = 1.0, duration: float = 10.0,
+                 heading: float = 0.0) -> None:
+            cmd = MotionCommand(mode=MotionCommand.MOVE, heading=heading, distance=distance,
+                                duration=duration)
+            cmd.header.stamp = stamp
+            publisher.publish(cmd)
+
+        def now_stamp(offset: float = 0.0) -> TimeMsg:
+            t = w.pose[2] + offset
+            return TimeMsg(sec=int(t), nanosec=int((t - int(t)) * 1e9))
+
+        for sent, stamp, distance, duration in (
+                ('MOVE 1 m stamped now + 1e6 s', lambda: now_stamp(1e6), 1.0, 10.0),
+                ('MOVE 1 m stamped sec = 2^31 - 1', lambda: TimeMsg(sec=2**31 - 1), 1.0, 10.0),
+                ('MOVE 1 m stamped sec = -2^31', lambda: TimeMsg(sec=-2**31), 1.0, 10.0),
+                ('MOVE 10 m, 40 s, stamped now', lambda: now_stamp(), 10.0, 40.0)):
+            x0, y0, t0 = w.pose
+            before = rejected()
+            send(pub, stamp(), distance, duration)
+            # The robot would be 0.5 m on after 2 s of simulated time.
+            w.spin(lambda t0=t0, b=before: w.pose[2] > t0 + 2.0 and rejected() > b)
+            moved = math.hypot(w.pose[0] - x0, w.pose[1] - y0)
+            did = (f'rejected_commands {before} -> {rejected()}, moved {moved:.2f} m, '
+                   f'alive {base.alive()}')
+            report(f'wmr_sim {sent}', did, rejected() > before and moved < 1e-6 and base.alive())
+        # Two planners: both command drives; a base reports ERROR while both are alive.
+        send(pub, now_stamp(), 0.1, 2.0)
+        send(pub2, now_stamp(), 0.1, 2.0)
+        error = w.spin(lambda: w.level(name) == 2, 10.0)
+        status = w.status.get(name)
+        did = (f'base diagnostics level {w.level(name)} "{status.message if status else ""}", '
+               f'alive {base.alive()}')
+        report('wmr_sim two writers on cmd_motion, both MOVE 0.1 m', did, error)
+    finally:
+        w.executor.remove_node(planner)
+        w.executor.remove_node(second)
+        planner.destroy_node()
+        second.destroy_node()
+        code = base.stop()
+        report('wmr_sim SIGINT after the probes', f'exit {code}', code == 0)
+
+
+def localizer_probes(w: Watcher, log_dir: Path) -> None:
+    """Reads stamped before 1970 and in the far future; a runtime grid change."""
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    from rfid_interfaces.msg import RfidRead
+
+    loc = Probe('rfid_localizer', 'localizer_node',
+                ['--ros-args', '--params-file',
+                 _config('rfid_localizer', 'localizer_node.yaml')], log_dir, 'localizer')
+    name = 'rfid_localizer: localizer'
+    pub = w.node.create_publisher(RfidRead, 'rfid/reads', 50)
+    try:
+        if not w.spin(lambda: name in w.status, 60.0):
+            report('localizer_node start', f'no diagnostics in 60 s: {loc.last_line()}', False)
+            return
+        for sent, sec in (('a scan whose reads are stamped sec = -100', -100),
+                          ('a scan whose reads are stamped sec = 2^31 - 1', 2**31 - 1)):
+            for i in range(4):
+                r = RfidRead(scan_id=7 + sec % 1000, index=i, count=4, intensity_db=float(i),
+                             status=RfidRead.STATUS_OK, found=True, epc='E200', rssi=math.nan)
+                r.header.stamp.sec = sec
+                pub.publish(r)
+            w.spin(lambda: not loc.alive(), 3.0)
+            code = loc.proc.poll()
+            report(f'localizer {sent}', f'alive {loc.alive()}' + (f', exit {code}' if code
+                                                                  is not None else ''),
+                   loc.alive())
+            if not loc.alive():
+                return
+        client = w.node.create_client(SetParameters, '/rfid_localizer/set_parameters')
+        if not client.wait_for_service(timeout_sec=10.0):
+            report('localizer set_parameters', 'service not found', False)
+            return
+        req = SetParameters.Request(parameters=[
+            Parameter('grid_range_step', value=0.001).to_parameter_msg(),
+            Parameter('grid_bearing_step', value=0.0001).to_parameter_msg()])
+        future = client.call_async(req)
+        w.spin(lambda: future.done() or not loc.alive(), LIMIT)
+        answer = (', '.join(f'{r.successful} {r.reason!r}' for r in future.result().results)
+                  if future.done() else 'no answer')
+        report('localizer runtime grid_range_step 0.001, grid_bearing_step 0.0001',
+               f'answer: {answer[:80]}; alive {loc.alive()}', future.done() and loc.alive())
+    finally:
+        w.node.destroy_publisher(pub)
+        code = loc.stop()
+        report('localizer SIGINT after the probes', f'exit {code}', code == 0)
+
+
+def planner_probes(w: Watcher, log_dir: Path) -> None:
+    """fault_statuses:=[]: either refused at start (exit 2) or 'watch nothing'."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    p = Probe('rfid_mpc_planner', 'planner_node',
+              ['--ros-args', '--params-file', _config('rfid_mpc_planner', 'planner_node.yaml'),
+               '-p', 'fault_statuses:=[]'], log_dir, 'planner')
+    name = 'rfid_planner: planner'
+    pub = w.node.create_publisher(DiagnosticArray, '/diagnostics', 10)
+    try:
+        code = p.wait(3.0)
+        if code is not None:
+            report('planner_node -p fault_statuses:=[]', f'exit {code}: {p.last_line()}',
+                   code == 2)
+            return
+        w.spin(lambda: name in w.status, LIMIT)
+        for _ in range(3):
+            pub.publish(DiagnosticArray(status=[DiagnosticStatus(
+                level=DiagnosticStatus.ERROR, name='rfid_localizer: localizer')]))
+            w.spin(lambda: False, 0.5)
+        errors = int(w.counters(name).get('count.callback_errors', 0))
+        traceback = 'Traceback' in p.text()
+        report('planner_node -p fault_statuses:=[], then /diagnostics ERRORs',
+               f'alive {p.alive()}, callback_errors {errors}'
+               f'{", traceback in log" if traceback else ""}',
+               p.alive() and errors == 0 and not traceback)
+    finally:
+        w.node.destroy_publisher(pub)
+        p.stop()
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('--log-dir', type=Path, default=None, help="keep the nodes' logs here")
+    args = ap.parse_args(argv)
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ['ROS_DOMAIN_ID'] = os.environ.get('HOSTILE_PROBE_DOMAIN_ID', _domain())
+    log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix='hostile_probe-'))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    print(f'ROS_DOMAIN_ID {os.environ["ROS_DOMAIN_ID"]}, loopback only, logs in {log_dir}')
+    start_probes(log_dir)
+    w = Watcher()
+    try:
+        base_probes(w, log_dir)
+        localizer_probes(w, log_dir)
+        planner_probes(w, log_dir)
+    finally:
+        w.close()
+    failed = sum(not ok for _, _, ok in RESULTS)
+    print(f'{len(RESULTS) - failed} of {len(RESULTS)} probes passed')
+    return 0 if failed == 0 else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
