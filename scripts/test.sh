@@ -7,8 +7,20 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 # shellcheck disable=SC1091
 source "$ROOT/scripts/env.sh"
-# Each run gets its own DDS domain, so parallel runs on one machine never see each other.
-export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 1 ))}"
+# Each run gets its own DDS domain, so parallel runs on one machine never see each other: a
+# domain is taken by holding a lock on it for the whole run (two runs that picked one number
+# at random would collide now and then, and break each other's closed loops).
+if [ -z "${ROS_DOMAIN_ID:-}" ]; then
+  for id in $(shuf -i 1-100); do
+    exec {domain_lock}>"${TMPDIR:-/tmp}/rfid-ros-domain-$id.lock"
+    if flock -n "$domain_lock"; then
+      export ROS_DOMAIN_ID=$id
+      break
+    fi
+    exec {domain_lock}>&-
+  done
+  [ -n "${ROS_DOMAIN_ID:-}" ] || { echo "[test] every DDS domain 1..100 is taken" >&2; exit 1; }
+fi
 echo "[test] ROS_DOMAIN_ID=$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE"
 echo "[test] ruff"
 ruff check .
