@@ -23,6 +23,7 @@
   <!-- rosbags (PyPI, requirements/runtime.txt; no rosdep key): reads and writes ROS 2 bags without a rosbag2 install -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

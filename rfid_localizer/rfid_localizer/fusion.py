@@ -86,6 +86,9 @@ class UpdateResult:
 
 # Sub-samples per cell side: the likelihood of a cell is averaged over SUBSAMPLES^2 points.
 SUBSAMPLES = 3
+# The most values (points times reads) a likelihood table may hold: 96 MB of float64, about
+# three times the table of the default model and grid. A finer belief would take gigabytes.
+MAX_TABLE_VALUES = 12_000_000
 
 
 def _likelihood_table(model: SensorModel, step: float, tn: int) -> tuple[np.ndarray, np.ndarray]:
@@ -142,6 +145,11 @@ class TagBelief:
         self._ts = self.cs / SUBSAMPLES
         reach = self.radius + 2.0 * self.cs * (1.0 + math.sqrt(2.0))
         self._tn = int(math.ceil(reach / self._ts))
+        values = (2 * self._tn + 1) ** 2 * self.model.plan.n_reads
+        if values > MAX_TABLE_VALUES:
+            raise ValueError(f'cell_size {self.cs} m is too fine for radius {self.radius} m: '
+                             f'its likelihood table would hold {values} values '
+                             f'(max {MAX_TABLE_VALUES})')
         self._log_q, self._log_ratio = _likelihood_table(self.model, self._ts, self._tn)
         k = ((np.arange(SUBSAMPLES) + 0.5) / SUBSAMPLES - 0.5) * self.cs
         ox, oy = np.meshgrid(k, k, indexing='ij')

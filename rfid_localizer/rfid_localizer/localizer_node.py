@@ -3,25 +3,25 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 import math
 import sys
 from typing import Any
 
 from nav_msgs.msg import Odometry
-import numpy as np
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
-from rclpy.time import Time
 from visualization_msgs.msg import MarkerArray
 
-from rfid_core.kinematics import Pose2D, yaw_from_quaternion
+from rfid_core.sensor_model import SensorModel
 from rfid_interfaces.msg import RfidRead, TargetEstimate
-from rfid_localizer.assembler import Read, ScanAssembler
+from rfid_localizer.assembler import Read, Scan
 from rfid_localizer.codebook import Codebook
-from rfid_localizer.estimators import Estimate, make_estimator
+from rfid_localizer.estimators import Estimate, Estimator, make_estimator
 from rfid_localizer.fusion import FusionConfig
 from rfid_localizer.markers import cell_markers, estimate_markers
-from rfid_localizer.odom_history import OdomHistory
+from rfid_localizer.scan_sync import ScanSync, SyncConfig, SyncOutput
+from rfid_ros import convert
 from rfid_ros.health import Health, OK, WARN
 from rfid_ros.main import run_node
 from rfid_ros.params import Param, Parameters
@@ -82,44 +82,83 @@ def fusion_params(values: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
-def check_params(values: Mapping[str, Any]) -> str | None:
-    """Cross-field check: the sensor model, and a belief histogram of a workable size."""
+@dataclass(frozen=True)
+class Pipeline:
+    """What the node builds from its parameters: the model, the grid, the estimator and the
+    rules of its scan synchroniser."""
+
+    model: SensorModel
+    codebook: Codebook
+    estimator: Estimator
+    sync: SyncConfig
+
+
+def build_pipeline(values: Mapping[str, Any]) -> Pipeline:
+    """Everything the parameters configure; ValueError with the reason if they cannot.
+
+    The cross check of the parameters is this very construction, so a value accepted at
+    runtime can never fail where the same value at start is refused.
+    """
     reason = check_sensor(values)
-    if reason or values['method'] != 'fused':
-        return reason
+    if reason:
+        raise ValueError(reason)
+    model = sensor_model_from(values)
+    tuning: dict[str, Any] = {}
+    if values['method'] == 'fused':
+        try:
+            config = FusionConfig(**fusion_params(values))
+        except ValueError as err:
+            raise ValueError(f'fusion: {err}') from None
+        # The belief's size first: it is cheap to compute and the grid is not.
+        radius = config.radius or model.max_range * 1.1
+        cell = config.cell_size or max(0.05, radius / 90.0)
+        side = 2 * (math.ceil(radius / cell) + 1) + 1
+        if side * side > MAX_BELIEF_CELLS:
+            raise ValueError(f'fusion: {side}^2 belief cells exceed {MAX_BELIEF_CELLS}: '
+                             f'fusion.cell_size {cell} m is too fine for radius {radius} m')
+        tuning = fusion_params(values)
     try:
-        config = FusionConfig(**fusion_params(values))
+        codebook = Codebook.generate(model, dr=values['grid_range_step'],
+                                     dbearing=values['grid_bearing_step'])
     except ValueError as err:
-        return f'fusion: {err}'
-    radius = config.radius or sensor_model_from(values).max_range * 1.1
-    cell = config.cell_size or max(0.05, radius / 90.0)
-    side = 2 * (math.ceil(radius / cell) + 1) + 1
-    if side * side > MAX_BELIEF_CELLS:
-        return (f'fusion: {side}^2 belief cells exceed {MAX_BELIEF_CELLS}: fusion.cell_size '
-                f'{cell} m is too fine for radius {radius} m')
+        raise ValueError(f'grid (grid_range_step, grid_bearing_step): {err}') from None
+    try:
+        estimator = make_estimator(values['method'], model, codebook,
+                                   values['lower_quantile'], **tuning)
+    except ValueError as err:
+        raise ValueError(f'{values["method"]} estimator: {err}') from None
+    sync = SyncConfig(scan_timeout=values['scan_timeout'], odom_wait=values['odom_wait'],
+                      require_pose=values['method'] == 'fused')
+    return Pipeline(model, codebook, estimator, sync)
+
+
+def check_params(values: Mapping[str, Any]) -> str | None:
+    """Why the parameter values are refused (the reason :func:`build_pipeline` gives), or
+    None."""
+    try:
+        build_pipeline(values)
+    except ValueError as err:
+        return str(err)
     return None
 
 
-def _seconds(stamp) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
-def _moved(a: Pose2D, b: Pose2D, tol: float = 1e-3) -> bool:
-    return (math.hypot(a.x - b.x, a.y - b.y) > tol
-            or abs(math.remainder(a.yaw - b.yaw, math.tau)) > tol)
+def _key(values: Mapping[str, Any]) -> tuple:
+    return tuple(sorted((k, tuple(v) if isinstance(v, (list, tuple)) or hasattr(v, 'tolist')
+                         else v) for k, v in values.items()))
 
 
 class LocalizerNode(Node):
-    """Reads in, one estimate per complete scan out."""
+    """Reads in, one estimate per complete scan out: parameters, topics and conversions
+    around a :class:`~rfid_localizer.scan_sync.ScanSync` and an estimator."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__('rfid_localizer', **kwargs)
-        self.params = Parameters(self, PARAMS, cross_check=check_params,
+        self._built: tuple[tuple, Pipeline] | None = None
+        self.params = Parameters(self, PARAMS, cross_check=self._check,
                                  on_change=lambda _: self._configure())
         self.health = Health(self, 'localizer', 'rfid_localizer', status=self._status)
-        self._odom = OdomHistory()
-        self._waiting: list = []
-        self._last_fused: tuple | None = None
+        self.sync: ScanSync | None = None
+        self._last_estimate: Estimate | None = None
         # AUTOMATIC liveliness: the planner learns within its lease that this node is gone.
         self._pub = self.create_publisher(TargetEstimate, 'rfid/estimate',
                                           liveliness_qos(self.params['liveliness_lease']))
@@ -133,116 +172,86 @@ class LocalizerNode(Node):
         self._configure()
         self._expiry = self.create_timer(0.5, self._expire)
 
+    def _check(self, values: Mapping[str, Any]) -> str | None:
+        # Build what the values configure (kept for _configure, which follows an accepted
+        # change): any reason it cannot be built refuses the change.
+        key = _key(values)
+        if self._built is not None and self._built[0] == key:
+            return None
+        try:
+            self._built = (key, build_pipeline(values))
+        except ValueError as err:
+            return str(err)
+        return None
+
     def _configure(self) -> None:
         p = self.params
-        self.model = sensor_model_from(p.values)
-        self.codebook = Codebook.generate(self.model, dr=p['grid_range_step'],
-                                          dbearing=p['grid_bearing_step'])
-        tuning = fusion_params(p.values) if p['method'] == 'fused' else {}
-        self.estimator = make_estimator(p['method'], self.model, self.codebook,
-                                        p['lower_quantile'], **tuning)
-        self._last_fused = None
-        self.assembler = ScanAssembler(self.model.plan, p['scan_timeout'])
+        if self._check(p.values) is not None or self._built is None:
+            raise ValueError('parameters that cannot be built were accepted')
+        pipeline = self._built[1]
+        self.model, self.codebook, self.estimator = (pipeline.model, pipeline.codebook,
+                                                     pipeline.estimator)
+        self._last_estimate = None
+        if self.sync is None:
+            self.sync = ScanSync(self.model.plan, pipeline.sync)
+        else:
+            self.sync.reconfigure(self.model.plan, pipeline.sync)
         self._cells_pub.publish(cell_markers(self.codebook.cells, p['frame_id'],
                                              p['markers.outlines']))
         self.get_logger().info(f'{p["method"]} estimator on a grid of '
                                f'{len(self.codebook.cells)} cells')
 
     def _status(self) -> tuple[bytes, str]:
-        a = self.assembler
+        a = self.sync.assembler
         if sum(a.dropped.values()) or sum(a.incomplete.values()):
             return WARN, 'dropped reads or incomplete scans (see counters)'
         return OK, f'{a.completed} scans localized'
 
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
     def _on_odom(self, msg: Odometry) -> None:
-        p, q = msg.pose.pose.position, msg.pose.pose.orientation
-        if not all(math.isfinite(v) for v in (p.x, p.y, q.x, q.y, q.z, q.w)):
+        pose = convert.pose2d(msg.pose.pose)
+        if pose is None:
             self.health.problem('bad_odom', 'non-finite odometry ignored')
             return
-        yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
-        self._odom.add(_seconds(msg.header.stamp), Pose2D(p.x, p.y, yaw))
-        self._drain()
-
-    def _drain(self) -> None:
-        # Reads and odometry arrive on separate topics; a scan is localized with the pose the
-        # robot had when it ended, so it waits (boundedly) for odometry to reach that stamp.
-        while self._waiting:
-            scan = self._waiting[0]
-            pose = self._odom.pose_at(scan.end)
-            now = self.get_clock().now().nanoseconds * 1e-9
-            late = now - scan.end > self.params['odom_wait']
-            if pose is None and not late:
-                return
-            self._waiting.pop(0)
-            start = self._odom.pose_at(scan.start)
-            if pose is not None and start is not None and _moved(start, pose):
-                # Reads from two poses describe no single place: never fuse such a scan.
-                self.health.problem('moving_scans', f'scan {scan.scan_id} dropped: the robot '
-                                    'moved during it')
-                continue
-            if pose is None and self.params['method'] == 'fused':
-                # Fusing with a pose from before the scan would put it in the wrong place.
-                latest = self._odom.latest_stamp
-                self.health.problem('odom_lag', f'scan {scan.scan_id} dropped: no odometry up '
-                                    f'to its end (newest {"none" if latest is None else latest})')
-                continue
-            last = self._last_fused
-            if (last is not None and pose is not None and not _moved(last[0], pose)
-                    and np.array_equal(last[1], scan.code)):
-                # The same code from the same pose says nothing new; fusing it again would
-                # only make the belief overconfident (and depend on how long the robot waits).
-                self.health.count('repeated_scans')
-                self._publish(scan, last[2])
-                continue
-            estimate = self.estimator.update(scan.code, pose)
-            if pose is not None:
-                self._last_fused = (pose, scan.code.copy(), estimate)
-            self._publish(scan, estimate)
+        self._act(self.sync.add_odom(convert.seconds(msg.header.stamp), pose, self._now()))
 
     def _on_read(self, msg: RfidRead) -> None:
-        read = Read(msg.scan_id, msg.index, msg.count, msg.intensity_db, msg.angle,
-                    msg.status == RfidRead.STATUS_OK, bool(msg.found), _seconds(msg.header.stamp))
         if msg.status not in (RfidRead.STATUS_OK, RfidRead.STATUS_FAILED):
             self.health.problem('dropped.bad_status', f'read with unknown status {msg.status}')
             return
-        now = self.get_clock().now().nanoseconds * 1e-9
-        if now > 0.0 and read.stamp - now > self.params['scan_timeout']:
-            # A scan ending in the future would wait for odometry that never comes.
-            self.health.problem('dropped.future_stamp',
-                                f'read stamped {read.stamp - now:.3g} s in the future')
-            return
-        before = (sum(self.assembler.dropped.values()), sum(self.assembler.incomplete.values()))
-        scan = self.assembler.add(read)
-        self._report(before)
-        if scan is None:
-            return
-        self._waiting.append(scan)
-        self._drain()
-
-    def _report(self, before: tuple[int, int]) -> None:
-        a = self.assembler
-        if sum(a.dropped.values()) > before[0]:
-            reason = max(a.dropped, key=lambda k: a.dropped[k])
-            self.health.problem('dropped_reads', f'dropped a read ({reason})')
-        if sum(a.incomplete.values()) > before[1]:
-            self.health.problem('incomplete_scans', 'a scan did not complete')
+        read = Read(msg.scan_id, msg.index, msg.count, msg.intensity_db, msg.angle,
+                    msg.status == RfidRead.STATUS_OK, bool(msg.found),
+                    convert.seconds(msg.header.stamp))
+        self._act(self.sync.add_read(read, self._now()))
 
     def _expire(self) -> None:
-        now = self.get_clock().now().nanoseconds * 1e-9
-        if self.assembler.expire(now):
-            self.health.problem('incomplete_scans', 'a scan timed out')
-        self._drain()
+        self._act(self.sync.tick(self._now()))
 
-    def _publish(self, scan, e: Estimate) -> None:
+    def _act(self, out: SyncOutput) -> None:
+        for problem in out.problems:
+            self.health.problem(problem.counter, problem.message)
+        for ready in out.scans:
+            if ready.repeated and self._last_estimate is not None:
+                self.health.count('repeated_scans')
+                self._publish(ready.scan, self._last_estimate)
+                continue
+            estimate = self.estimator.update(ready.scan.code, ready.pose)
+            if ready.pose is not None:
+                self._last_estimate = estimate
+            self._publish(ready.scan, estimate)
+
+    def _publish(self, scan: Scan, e: Estimate) -> None:
         numbers = (e.range, e.bearing, e.range_stddev, e.bearing_stddev, e.x, e.y)
         if e.found and not all(math.isfinite(v) for v in numbers):
             # Never hand the planner a number it cannot trust.
             self.health.problem('bad_estimates', f'non-finite estimate for scan {scan.scan_id}')
             return
         msg = TargetEstimate()
-        msg.header.stamp = Time(nanoseconds=int(round(scan.end * 1e9))).to_msg()
+        msg.header.stamp = convert.stamp(scan.end)
         msg.header.frame_id = self.params['frame_id']
-        msg.scan_start = Time(nanoseconds=int(round(scan.start * 1e9))).to_msg()
+        msg.scan_start = convert.stamp(scan.start)
         msg.scan_id = scan.scan_id
         msg.found = bool(e.found)
         msg.range = float(e.range) if e.found else 0.0
