@@ -1,7 +1,8 @@
 """LocalizerNode in process: reads in, estimates and markers out, bad input refused.
 
-Nodes run on a SingleThreadedExecutor with a private Context, each test in a namespace of its
-own; every wait is a bounded spin until a condition holds.
+Nodes run on a SingleThreadedExecutor with a private Context (the ``context`` fixture of
+conftest.py), each test in a namespace of its own; every wait is a bounded spin until a
+condition holds.
 """
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ import time
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
-import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -23,20 +23,11 @@ from rclpy.time import Time
 from visualization_msgs.msg import Marker, MarkerArray
 
 from rfid_interfaces.msg import RfidRead, TargetEstimate
+from rfid_localizer.codebook import Codebook
 from rfid_localizer.localizer_node import LocalizerNode
 from rfid_localizer.markers import CELLS_NS, ESTIMATE_NS
 
 TAG = (1.5, 0.3)  # the tag in the base frame (m): in the second ring, ahead
-
-
-@pytest.fixture
-def ctx() -> Iterator[object]:
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    try:
-        yield context
-    finally:
-        rclpy.try_shutdown(context=context)
 
 
 class Rig:
@@ -117,11 +108,11 @@ class Rig:
 
 
 @pytest.fixture
-def make_rig(ctx) -> Iterator[Callable[..., Rig]]:
+def make_rig(context) -> Iterator[Callable[..., Rig]]:
     rigs: list[Rig] = []
 
     def make(**overrides) -> Rig:
-        rig = Rig(ctx, **overrides)
+        rig = Rig(context, **overrides)
         rigs.append(rig)
         return rig
     yield make
@@ -270,3 +261,55 @@ def test_bad_parameters_are_refused_with_a_reason(make_rig, name, value, reason)
     assert not result.successful
     assert reason in result.reason
     assert rig.node.estimator is estimator
+
+
+def test_a_read_stamped_before_1970_is_refused_and_the_node_goes_on(make_rig):
+    rig = make_rig(method='grid')
+    rig.publish_odom(-1.0)
+    reads = rig.scan(0.0)
+    early = rig.read(reads[0].scan_id, 0, 0.0)
+    early.header.stamp.sec, early.header.stamp.nanosec = -5, 0  # the scan's first read
+    rig.feed([early] + reads[1:], odom_after=1.0)
+    counters = rig.node.health.counters
+    assert rig.spin_until(lambda: counters['dropped.before_epoch'] == 1)
+    assert rig.estimates == []  # its scan lacks that read
+    rig.feed(reads[:1])
+    assert rig.spin_until(lambda: rig.estimates)
+    rig.feed(rig.scan(2.0), odom_after=3.0)
+    assert rig.spin_until(lambda: len(rig.estimates) == 2)
+    assert [e.scan_id for e in rig.estimates] == [1, 2]
+    assert all(e.header.stamp.sec >= 0 and e.scan_start.sec >= 0 for e in rig.estimates)
+
+
+@pytest.mark.parametrize('method', ['grid', 'fused'])
+def test_a_grid_too_fine_to_build_is_refused_at_runtime_and_estimates_go_on(make_rig, method):
+    rig = make_rig(method=method)
+    estimator, codebook = rig.node.estimator, rig.node.codebook
+    result = rig.node.set_parameters_atomically([
+        Parameter('grid_range_step', value=0.001), Parameter('grid_bearing_step', value=1e-4)])
+    assert not result.successful and 'too fine' in result.reason
+    assert rig.node.estimator is estimator and rig.node.codebook is codebook
+    assert rig.node.get_parameter('grid_range_step').value == 0.01
+    rig.publish_odom(-1.0)
+    rig.feed(rig.scan(0.0), odom_after=1.0)
+    assert rig.spin_until(lambda: rig.estimates)
+    assert rig.estimates[0].found and rig.estimates[0].method == method
+
+
+def test_grid_steps_set_one_at_a_time_the_finer_one_is_refused(make_rig):
+    # as `ros2 param set` does it: the first step alone still gives a grid that can be built
+    rig = make_rig(method='grid')
+    first, second = rig.node.set_parameters([
+        Parameter('grid_range_step', value=0.001), Parameter('grid_bearing_step', value=1e-4)])
+    assert first.successful
+    assert not second.successful and 'too fine' in second.reason
+    assert rig.node.get_parameter('grid_bearing_step').value == pytest.approx(math.radians(0.5))
+    rig.publish_odom(-1.0)
+    rig.feed(rig.scan(0.0), odom_after=1.0)
+    assert rig.spin_until(lambda: rig.estimates)
+    e, = rig.estimates
+    # the accepted range step is in effect: the nominal point is the finer grid's
+    fine, coarse = (Codebook.generate(rig.node.model, dr=dr).cell_for_code(rig.code())
+                    for dr in (0.001, 0.01))
+    assert fine.range != coarse.range
+    assert e.range == pytest.approx(fine.range, abs=1e-9)
