@@ -18,9 +18,10 @@ so its ``edge_width`` is kept at least ``MIN_EDGE_WIDTH`` while fitting.
 
 Recordings may also come from a recorded ROS 2 bag (MCAP or sqlite3) of ``rfid/reads``
 (RfidRead) and the robot's ground-truth world pose (geometry_msgs/PoseStamped), with the tag at
-a known world position: :func:`read_bag_recordings` assembles the reads into scans exactly as
-the localizer does and records each scan the robot stood still through, with the tag in the
-base frame at the scan's end.
+a known world position: :func:`read_bag_recordings` assembles the reads into scans and pairs
+them with poses by the localizer's own :class:`~rfid_localizer.scan_sync.ScanSync`, and
+records each scan the robot stood still through, with the tag in the base frame at the scan's
+end. Bags are read through :mod:`rfid_core.bag`.
 
 Command line (``main``)::
 
@@ -47,8 +48,9 @@ import yaml
 
 from rfid_core.kinematics import Pose2D, yaw_from_quaternion
 from rfid_core.sensor_model import model_from_params, PROB_CLIP, ScanPlan, SensorModel
-from rfid_localizer.assembler import Read, ScanAssembler
+from rfid_localizer.assembler import Read
 from rfid_localizer.codebook import Codebook
+from rfid_localizer.scan_sync import ReadyScan, ScanSync, SyncConfig
 
 MIN_EDGE_WIDTH = 0.01
 
@@ -139,7 +141,6 @@ def write_recordings(path: str | Path, rec: Recordings, plan: ScanPlan | None = 
                        + ['1' if b else '0' for b in plan.flatten(code)])
 
 
-STILL_TOLERANCE = 1e-3  # m and rad: the robot counts as standing still through a scan
 BAG_SUFFIXES = ('.mcap', '.db3')
 RFID_READ = 'rfid_interfaces/msg/RfidRead'
 READ_OK, READ_FAILED = 0, 1  # RfidRead.STATUS_OK, STATUS_FAILED
@@ -152,23 +153,6 @@ def is_bag(path: str | Path) -> bool:
     return (p.is_dir() and (p / 'metadata.yaml').is_file()) or p.suffix in BAG_SUFFIXES
 
 
-def _rfid_read_definition() -> str:
-    from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
-    try:
-        share = Path(get_package_share_directory('rfid_interfaces'))
-    except PackageNotFoundError:
-        raise ValueError('rfid_interfaces is not installed: cannot decode RfidRead') from None
-    return (share / 'msg' / 'RfidRead.msg').read_text()
-
-
-def bag_typestore():
-    """A rosbags typestore of ROS 2 Jazzy with RfidRead registered."""
-    from rosbags.typesys import get_types_from_msg, get_typestore, Stores
-    store = get_typestore(Stores.ROS2_JAZZY)
-    store.register(get_types_from_msg(_rfid_read_definition(), RFID_READ))
-    return store
-
-
 def _topic(name: str) -> str:
     return '/' + name.lstrip('/')
 
@@ -177,93 +161,76 @@ def _seconds(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def _moved(a: Pose2D, b: Pose2D) -> bool:
-    return (math.hypot(a.x - b.x, a.y - b.y) > STILL_TOLERANCE
-            or abs(math.remainder(a.yaw - b.yaw, math.tau)) > STILL_TOLERANCE)
-
-
 def read_bag_recordings(path: str | Path, tag_xy: tuple[float, float],
                         plan: ScanPlan | None = None, reads_topic: str = 'rfid/reads',
                         pose_topic: str = 'ground_truth/pose',
                         scan_timeout: float = 5.0) -> tuple[Recordings, dict[str, int]]:
     """Recordings from a bag of RfidRead and ground-truth PoseStamped, the tag at world
     ``tag_xy``; also the counts of what was left out (dropped reads, incomplete scans,
-    scans the robot moved through or that have no pose). ValueError if nothing is usable."""
-    from rosbags.rosbag2 import Reader
+    scans the robot moved through or that have no pose). ValueError if nothing is usable.
+
+    The reads and poses go through the localizer's :class:`ScanSync` in the bag's order,
+    its clock the bag's receive times (so receive times and header stamps must be on one
+    clock, as the project's bag_recorder writes them); a scan waits for poses until the end
+    of the bag, and is kept only if the robot stood still from its start to its end.
+    """
+    from rfid_core.bag import make_typestore, read_messages
     plan = plan if plan is not None else ScanPlan()
     tx, ty = (float(v) for v in tag_xy)
     if not (math.isfinite(tx) and math.isfinite(ty)):
         raise ValueError('the tag position must be finite')
-    bag = Path(path)
-    if bag.suffix in BAG_SUFFIXES and bag.is_file():
-        bag = bag.parent
-    store = bag_typestore()
-    assembler = ScanAssembler(plan, scan_timeout)
-    pose_stamps: list[float] = []
-    poses: list[Pose2D] = []
-    scans = []
+    wanted = {_topic(reads_topic): RFID_READ, _topic(pose_topic): POSE_STAMPED}
+    sync = ScanSync(plan, SyncConfig(scan_timeout=scan_timeout, odom_wait=math.inf,
+                                     require_pose=True, require_start_pose=True))
+    ready: list[ReadyScan] = []
     skipped: dict[str, int] = {'bad_pose': 0, 'bad_read': 0}
+    seen: dict[str, set[str]] = {}
     try:
-        with Reader(bag) as reader:
-            wanted = {_topic(reads_topic): RFID_READ, _topic(pose_topic): POSE_STAMPED}
-            conns = [c for c in reader.connections if wanted.get(c.topic) == c.msgtype]
-            if {c.topic for c in conns} != set(wanted):
-                have = sorted(f'{c.topic} ({c.msgtype})' for c in reader.connections)
-                raise ValueError(f'{path}: needs {sorted(wanted)} of types '
-                                 f'{sorted(wanted.values())}; the bag has {have}')
-            for conn, _, raw in reader.messages(connections=conns):
-                try:
-                    msg = store.deserialize_cdr(raw, conn.msgtype)
-                except Exception:
-                    skipped['bad_read' if conn.msgtype == RFID_READ else 'bad_pose'] += 1
+        for m in read_messages(path, wanted, make_typestore()):
+            seen.setdefault(m.topic, set()).add(m.msgtype)
+            if wanted[m.topic] != m.msgtype:
+                continue
+            now = m.stamp_ns * 1e-9
+            ready += sync.tick(now).scans
+            msg = m.msg
+            if m.msgtype == POSE_STAMPED:
+                p, q = msg.pose.position, msg.pose.orientation
+                if not all(math.isfinite(v) for v in (p.x, p.y, q.x, q.y, q.z, q.w)):
+                    skipped['bad_pose'] += 1
                     continue
-                if conn.msgtype == POSE_STAMPED:
-                    p, q = msg.pose.position, msg.pose.orientation
-                    if not all(math.isfinite(v) for v in (p.x, p.y, q.x, q.y, q.z, q.w)):
-                        skipped['bad_pose'] += 1
-                        continue
-                    yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
-                    pose_stamps.append(_seconds(msg.header.stamp))
-                    poses.append(Pose2D(p.x, p.y, yaw))
-                    continue
-                if msg.status not in (READ_OK, READ_FAILED):
-                    skipped['bad_read'] += 1
-                    continue
-                read = Read(msg.scan_id, msg.index, msg.count, msg.intensity_db, msg.angle,
-                            msg.status == READ_OK, bool(msg.found), _seconds(msg.header.stamp))
-                assembler.expire(read.stamp)
-                scan = assembler.add(read)
-                if scan is not None:
-                    scans.append(scan)
-    except ValueError:
-        raise
+                pose = Pose2D(p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+                ready += sync.add_odom(_seconds(msg.header.stamp), pose, now).scans
+                continue
+            if msg.status not in (READ_OK, READ_FAILED):
+                skipped['bad_read'] += 1
+                continue
+            read = Read(msg.scan_id, msg.index, msg.count, msg.intensity_db, msg.angle,
+                        msg.status == READ_OK, bool(msg.found), _seconds(msg.header.stamp))
+            ready += sync.add_read(read, now).scans
+        ready += sync.finish().scans
     except Exception as exc:
         raise ValueError(f'{path}: cannot read the bag: {exc}') from None
-    skipped.update({f'dropped.{k}': v for k, v in assembler.dropped.items()})
-    skipped.update({f'incomplete.{k}': v for k, v in assembler.incomplete.items()})
-    skipped['moved'] = skipped['no_pose'] = 0
-    order = np.argsort(pose_stamps, kind='stable')
-    stamps = np.asarray(pose_stamps, dtype=float)[order]
-
-    def pose_at(t: float) -> Pose2D | None:
-        # the newest pose at or before t, if the poses reach t at all
-        k = int(np.searchsorted(stamps, t, side='right')) - 1
-        return poses[order[k]] if k >= 0 and stamps[-1] >= t else None
-
+    if any(wanted[t] not in seen.get(t, ()) for t in wanted):
+        have = sorted(f'{t} ({", ".join(sorted(types))})' for t, types in seen.items())
+        raise ValueError(f'{path}: needs {sorted(wanted)} of types '
+                         f'{sorted(wanted.values())}; the bag has {have or "neither"}')
+    a = sync.assembler
+    skipped.update({f'dropped.{k}': v for k, v in a.dropped.items()})
+    skipped.update({k: v for k, v in sync.counters.items() if k.startswith('dropped.')})
+    skipped.update({f'incomplete.{k}': v for k, v in a.incomplete.items()})
+    skipped['bad_pose'] += sync.counters['bad_odom'] + sync.counters['odom_out_of_order']
+    skipped['moved'] = sync.counters['moving_scans']
+    skipped['no_pose'] = sync.counters['odom_lag']
     xs, ys, codes = [], [], []
-    for scan in scans:
-        start, end = pose_at(scan.start), pose_at(scan.end)
-        if start is None or end is None:
-            skipped['no_pose'] += 1
-            continue
-        if _moved(start, end):
-            skipped['moved'] += 1
+    for r in ready:
+        end = r.pose
+        if end is None:  # never: the synchroniser requires a pose
             continue
         dx, dy = tx - end.x, ty - end.y
         c, s = math.cos(end.yaw), math.sin(end.yaw)
         xs.append(c * dx + s * dy)
         ys.append(-s * dx + c * dy)
-        codes.append(scan.code)
+        codes.append(r.scan.code)
     if not xs:
         raise ValueError(f'{path}: no complete scan with a ground-truth pose ({skipped})')
     return Recordings(np.array(xs), np.array(ys), np.array(codes, dtype=bool)), skipped

@@ -124,17 +124,19 @@ def test_main_writes_params_and_codebook(tmp_path, capsys):
 TAG = (2.0, 1.0)  # world position of the tag in the bag tests (m)
 
 
-def write_bag(path, model, n, seed, storage='mcap', moving=(), corrupt=()):
+def write_bag(path, model, n, seed, storage='mcap', moving=(), corrupt=(), future=()):
     """A bag of simulated scans: per scan a ground-truth pose, 12 reads, the pose again.
 
     Scans listed in ``moving`` get a different pose halfway through; in ``corrupt`` one extra
-    read with a NaN angle. Returns the recordings the bag should give.
+    read with a NaN angle; in ``future`` a read of another scan stamped 1e6 s after it was
+    received goes before it. Returns the recordings the bag should give.
     """
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    from rfid_localizer.calibration import bag_typestore, POSE_STAMPED, RFID_READ
+    from rfid_core.bag import make_typestore
+    from rfid_localizer.calibration import POSE_STAMPED, RFID_READ
 
-    store = bag_typestore()
+    store = make_typestore()
     types = store.types
     rng = np.random.default_rng(seed)
     plan = model.plan
@@ -178,6 +180,8 @@ def write_bag(path, model, n, seed, storage='mcap', moving=(), corrupt=()):
             code = model.sample(np.array([r * math.cos(b)]), np.array([r * math.sin(b)]),
                                 rng)[0]
             w.write(poses, int(t * 1e9), pose(t, rx, ry, yaw))
+            if s in future:
+                w.write(reads, int(t * 1e9), read(t + 1e6, 10_000 + s, 0, True))
             for k, (i, j) in enumerate(order):
                 t += 0.01
                 w.write(reads, int(t * 1e9), read(t, s + 1, k, code[i, j]))
@@ -201,9 +205,13 @@ def test_bag_gives_the_recorded_scans(tmp_path, storage):
     from rfid_localizer.calibration import read_bag_recordings
 
     truth = RangeTableModel(ranges=TRUE_RANGES, p_miss=0.05, p_false=0.02)
-    expected = write_bag(tmp_path / 'bag', truth, 30, 8, storage, moving={4}, corrupt={7})
+    expected = write_bag(tmp_path / 'bag', truth, 30, 8, storage, moving={4}, corrupt={7},
+                         future={2})
     rec, skipped = read_bag_recordings(tmp_path / 'bag', TAG, truth.plan)
     assert skipped['moved'] == 1 and skipped['dropped.non_finite'] == 1
+    # a read stamped far ahead of the bag's clock is refused, not taken for the newest scan
+    # (which would make every later read look late)
+    assert skipped['dropped.future_stamp'] == 1
     np.testing.assert_array_equal(rec.codes, expected.codes)
     np.testing.assert_allclose(rec.x, expected.x, atol=1e-6)
     np.testing.assert_allclose(rec.y, expected.y, atol=1e-6)
