@@ -48,16 +48,31 @@ def test_nominal_points_lie_in_their_cell_and_decode_to_it(model, book):
         assert cell.range_stddev > 0 and cell.bearing_stddev > 0
 
 
-def test_cell_spread_matches_an_annular_sector(book):
-    # the innermost right-front cell: r in [0, 1], bearing in [-pi/4, 0] (both beams)
-    cell = next(c for c in book.cells if c.range_extent[1] < 1.1 and -0.8 < c.bearing < 0)
-    assert cell.range_extent == pytest.approx((0.0, 1.0), abs=0.02)
-    assert cell.bearing_extent == pytest.approx((-math.pi / 4, 0.0), abs=0.02)
-    assert cell.area == pytest.approx(math.pi / 8, rel=0.02)
-    # a uniform sector's area-weighted centroid sits at 2/3 of its radius
-    assert cell.range == pytest.approx(2.0 / 3.0 * 0.9745, abs=0.05)
-    # the bearing spread of a uniform 45 deg wedge about its middle
-    assert cell.bearing_stddev == pytest.approx(math.pi / 4 / math.sqrt(12), rel=0.1)
+@pytest.mark.parametrize('dr, dbearing', [(0.02, math.radians(1.0)),
+                                           (0.005, math.radians(0.25))])
+def test_cell_spread_matches_an_annular_sector(model, dr, dbearing):
+    book = Codebook.generate(model, dr=dr, dbearing=dbearing)
+    # The innermost cell seen by the right and the middle beam: the sector of radius the
+    # first read range between the middle beam's right edge and the right beam's left edge.
+    radius = model.ranges[0]
+    lo = model.plan.angles[1] - model.beam_half_width
+    hi = model.plan.angles[0] + model.beam_half_width
+    cell = next(c for c in book.cells if c.range_extent[1] < 1.1 * radius
+                and lo < c.bearing < hi)
+    assert cell.range_extent == pytest.approx((0.0, radius), abs=dr)
+    assert cell.bearing_extent == pytest.approx((lo, hi), abs=dbearing)
+    half = (hi - lo) / 2.0
+    assert cell.area == pytest.approx(half * radius ** 2, rel=0.01)
+    # The nominal point is the sample nearest the area-weighted centroid of the sector, which
+    # lies on its bisector at 2 R sin(a) / (3 a) from the apex (a: the half-angle), so within
+    # half a sample diagonal of it. (2 R / 3, the centroid of a triangle, is farther off.)
+    centroid = 2.0 * radius * math.sin(half) / (3.0 * half)
+    diagonal = math.hypot(dr, centroid * dbearing)
+    assert abs(cell.range - centroid) <= 0.5 * diagonal
+    assert abs(2.0 * radius / 3.0 - centroid) > 0.5 * diagonal
+    assert cell.bearing == pytest.approx((lo + hi) / 2.0, abs=dbearing)
+    # bearings uniform over the wedge: the stddev of a uniform width 2 a about its middle
+    assert cell.bearing_stddev == pytest.approx(2.0 * half / math.sqrt(12.0), abs=dbearing)
 
 
 def test_random_positions_decode_to_a_cell_containing_them(model, book):
