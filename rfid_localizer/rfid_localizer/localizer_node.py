@@ -160,17 +160,17 @@ class LocalizerNode(Node):
         self.sync: ScanSync | None = None
         self._last_estimate: Estimate | None = None
         # AUTOMATIC liveliness: the planner learns within its lease that this node is gone.
-        self._pub = self.create_publisher(TargetEstimate, 'rfid/estimate',
+        self.estimate_pub = self.create_publisher(TargetEstimate, 'rfid/estimate',
                                           liveliness_qos(self.params['liveliness_lease']))
         # Both latched, each keeping its own last message: a viewer that joins late gets the
         # grid and the latest estimate.
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self._cells_pub = self.create_publisher(MarkerArray, 'rfid/markers', latched)
         self._estimate_markers_pub = self.create_publisher(MarkerArray, 'rfid/markers', latched)
-        self.create_subscription(RfidRead, 'rfid/reads', self._on_read, 100)
-        self.create_subscription(Odometry, 'odom', self._on_odom, 10)
+        self.create_subscription(RfidRead, 'rfid/reads', self.on_read, 100)
+        self.create_subscription(Odometry, 'odom', self.on_odom, 10)
         self._configure()
-        self._expiry = self.create_timer(0.5, self._expire)
+        self._expiry = self.create_timer(0.5, self.on_timer)
 
     def _check(self, values: Mapping[str, Any]) -> str | None:
         # Build what the values configure (kept for _configure, which follows an accepted
@@ -210,14 +210,16 @@ class LocalizerNode(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _on_odom(self, msg: Odometry) -> None:
+    def on_odom(self, msg: Odometry) -> None:
+        """One odometry message (the ``odom`` subscription)."""
         pose = convert.pose2d(msg.pose.pose)
         if pose is None:
             self.health.problem('bad_odom', 'non-finite odometry ignored')
             return
         self._act(self.sync.add_odom(convert.seconds(msg.header.stamp), pose, self._now()))
 
-    def _on_read(self, msg: RfidRead) -> None:
+    def on_read(self, msg: RfidRead) -> None:
+        """One read (the ``rfid/reads`` subscription)."""
         if msg.status not in (RfidRead.STATUS_OK, RfidRead.STATUS_FAILED):
             self.health.problem('dropped.bad_status', f'read with unknown status {msg.status}')
             return
@@ -226,7 +228,8 @@ class LocalizerNode(Node):
                     convert.seconds(msg.header.stamp))
         self._act(self.sync.add_read(read, self._now()))
 
-    def _expire(self) -> None:
+    def on_timer(self) -> None:
+        """The clock tick: silent scans time out, waits for odometry end."""
         self._act(self.sync.tick(self._now()))
 
     def _act(self, out: SyncOutput) -> None:
@@ -266,7 +269,7 @@ class LocalizerNode(Node):
         msg.exact = bool(e.exact)
         msg.method = self.params['method']
         self.health.count('estimates')
-        self._pub.publish(msg)
+        self.estimate_pub.publish(msg)
         self._estimate_markers_pub.publish(
             estimate_markers(e, msg.header.frame_id, msg.header.stamp))
 
