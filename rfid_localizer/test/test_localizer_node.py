@@ -304,6 +304,8 @@ def test_grid_steps_set_one_at_a_time_the_finer_one_is_refused(make_rig):
     assert first.successful
     assert not second.successful and 'too fine' in second.reason
     assert rig.node.get_parameter('grid_bearing_step').value == pytest.approx(math.radians(0.5))
+    # the fine grid took a while to build: the scan is stamped from now, not from the start
+    rig.t0 = rig.node.get_clock().now().nanoseconds * 1e-9
     rig.publish_odom(-1.0)
     rig.feed(rig.scan(0.0), odom_after=1.0)
     assert rig.spin_until(lambda: rig.estimates)
