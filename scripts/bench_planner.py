@@ -10,7 +10,7 @@ Table 1, solve quality and time on the same random instances, per class:
   reference is slow).
 
 "Global" means within 1e-6 relative (1e-9 absolute near 0) of the dense reference
-(:func:`rfid_mpc_planner.mpc.reference_solve`, or better). Every peer's answer is scored
+(:func:`rfid_mpc_planner.reference.reference_solve`, or better). Every peer's answer is scored
 with the project's own cost, so a peer is never judged by its smoothed model. Peers start
 from zero controls, the guess a user has without the problem's structure. CasADi + IPOPT
 uses sqrt(x^2 + 1e-6) for |x| and 0.5 + 0.5 tanh((r - rho) / 1e-3) for the gate; do-mpc wraps
