@@ -403,7 +403,7 @@ def test_no_estimate_for_longer_than_the_timeout_stops_holds_and_resumes(sim_har
     # Stopped by the timer of the node's (simulated) clock, after the timeout.
     t_stop = stop.header.stamp.sec + stop.header.stamp.nanosec * 1e-9
     assert t_stop > h.clock.time - 5.0
-    assert h.planner.active and h.planner.watchdog.holding
+    assert h.planner.active and h.planner.core.watchdog.holding
     assert h.planner.health.counters['holds'] == 1
     n = len(h.fake.commands)
     h.fake.enabled = True
@@ -411,7 +411,7 @@ def test_no_estimate_for_longer_than_the_timeout_stops_holds_and_resumes(sim_har
     resumed = [c for c in h.fake.commands[n:] if c.mode == MotionCommand.MOVE][0]
     # Planned from a scan that started after the STOP.
     assert resumed.scan_id >= 0 and h.planner.health.counters['resumes'] == 1
-    assert not h.planner.watchdog.holding and h.planner.active
+    assert not h.planner.core.watchdog.holding and h.planner.active
 
 
 def test_a_lost_estimate_publisher_stops_and_holds_until_it_is_back(sim_harness):
@@ -428,7 +428,7 @@ def test_a_lost_estimate_publisher_stops_and_holds_until_it_is_back(sim_harness)
     n = len(h.fake.commands)
     h.fake.enabled = True
     assert _wait(lambda: h.moving_again_after(n))
-    assert not h.planner.watchdog.holding
+    assert not h.planner.core.watchdog.holding
 
 
 def test_an_error_status_of_a_watched_node_stops_and_holds_until_it_clears(sim_harness):
@@ -480,7 +480,7 @@ def test_an_exception_in_a_callback_ends_in_a_stop(sim_harness):
     def broken(*_args, **_kwargs):
         raise RuntimeError('broken solver')
 
-    h.planner.approach.decide = broken
+    h.planner.core.decide = broken
     assert _wait(lambda: h.last().mode == MotionCommand.STOP
                  and 'broken solver' in h.last().reason)
     assert h.last().reason.startswith('approach failed: planner error in _on_estimate')

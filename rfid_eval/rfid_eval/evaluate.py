@@ -3,9 +3,15 @@
 One run: the robot starts at the origin facing +x, the tag is static at (x, y). Each window
 the reader scans from the robot's true pose with the *truth* sensor model, the localizer's
 estimator (with its own *belief* model) updates from the code and the odometry pose, the
-planner decides (:class:`rfid_mpc_planner.approach.Approach`, exactly what planner_node does)
-and the base executes the first window (:class:`wmr_sim.robot.SimRobot`, exactly what
-wmr_sim_node does, at the same integration step). Thousands of approaches take minutes.
+planner decides (:class:`rfid_mpc_planner.approach.ApproachCore`, the object planner_node
+adapts, fed the scan as that node feeds it: stamped at the scan, which starts when the last
+window ends, so it passes the same window gate) and the base executes the command's window
+(:class:`wmr_sim.robot.SimRobot`, exactly what wmr_sim_node does, at the same integration
+step). Thousands of approaches take minutes.
+
+The planner settings of a :class:`Scenario` default to the planner's own
+(:class:`rfid_mpc_planner.config.MpcConfig` and :class:`~rfid_mpc_planner.approach
+.ApproachSettings`); :meth:`Scenario.planner_settings` makes the core's settings from them.
 
 Besides the planner's modes ('paper', 'free', 'robust', 'active'), ``mode='naive'`` is a
 baseline with no MPC and no safety clamp: aim at the estimate and drive all the way,
@@ -34,24 +40,43 @@ from rfid_core.sensor_model import RangeTableModel, SensorModel
 from rfid_core.units import paper_xy_to_base
 from rfid_localizer.codebook import Codebook
 from rfid_localizer.estimators import make_estimator
-from rfid_mpc_planner.approach import Approach, ApproachSettings, ARRIVED, Decision, Estimate
+from rfid_mpc_planner.approach import (
+    Approach,
+    ApproachCore,
+    ApproachSettings,
+    ARRIVAL,
+    Command,
+    Decision,
+    failed,
+    Outcome,
+    plan_decide,
+    PlannerEstimate,
+    PlannerSettings,
+)
+from rfid_mpc_planner.config import MODES as PLANNER_MODES
 from rfid_mpc_planner.config import MpcConfig
 from rfid_mpc_planner.mpc import Plan
+from rfid_mpc_planner.watchdog import WatchdogConfig
 from wmr_sim.robot import ActuationNoise, RobotLimits, SimRobot
 
 NAIVE = 'naive'
-MODES = ('paper', 'free', 'robust', 'active', NAIVE)
+MODES = (*PLANNER_MODES, NAIVE)
+# A run that used its window budget without the planner ending it.
+MAX_WINDOWS = 'max windows'
+
+_MPC = MpcConfig()
+_APPROACH = ApproachSettings()
 
 
 @dataclass(frozen=True)
 class Scenario:
     """Everything one batch of runs shares."""
 
-    mode: str = 'active'           # a planner mode (see MODES) or 'naive'
-    alpha: float = 0.5
+    mode: str = _MPC.mode          # a planner mode (see MODES) or 'naive'
+    alpha: float = _MPC.alpha
     method: str = 'fused'
-    eps: float = 0.30
-    window: float = 10.0
+    eps: float = _MPC.eps
+    window: float = _MPC.window
     max_windows: int = 30
     p_miss: float = 0.0
     mismatch: float = 0.0          # truth read ranges = belief ranges * (1 + mismatch)
@@ -61,16 +86,33 @@ class Scenario:
     rate_hz: float = 20.0          # integration step of the base, as wmr_sim_node
     max_speed: float = 0.25
     max_turn_rate: float = 1.0
-    planner_max_speed: float = 0.2
-    arrival_confidence: float = 0.5
-    safety_sigma: float = 1.0
-    scenario_sigma: float = 1.0    # robust mode, as planner_node
-    min_distance: float = 0.10     # the planner's clearance from the estimate's near edge (m)
-    standoff: float = 0.15         # where the planner's plans end, short of the tag (m)
+    planner_max_speed: float = _MPC.max_speed
+    arrival_confidence: float = _APPROACH.arrival_confidence
+    safety_sigma: float = _APPROACH.safety_sigma
+    scenario_sigma: float = _MPC.scenario_sigma  # robust mode
+    min_distance: float = _MPC.min_distance  # the planner's clearance from the near edge (m)
+    standoff: float = _MPC.standoff  # where the planner's plans end, short of the tag (m)
     lower_quantile: float = 0.02   # the localizer's, for each estimate's range_lower
-    use_range_lower: bool = False
-    creep: float = 0.1
+    use_range_lower: bool = _APPROACH.use_range_lower
+    creep: float = _APPROACH.creep
     belief_edge_width: float = 0.0  # the localizer's model: logistic edges this wide (m)
+
+    def planner_settings(self) -> PlannerSettings:
+        """The approach core's settings of this scenario (ValueError for bad values).
+
+        The naive baseline plans nothing; its config only carries eps, window and speed. The
+        estimate timeout outlasts the window, as the planner node requires.
+        """
+        mpc = MpcConfig(mode='paper' if self.mode == NAIVE else self.mode, alpha=self.alpha,
+                        eps=self.eps, window=self.window, max_speed=self.planner_max_speed,
+                        scenario_sigma=self.scenario_sigma, min_distance=self.min_distance,
+                        standoff=self.standoff)
+        approach = ApproachSettings(arrival_confidence=self.arrival_confidence,
+                                    safety_sigma=self.safety_sigma,
+                                    use_range_lower=self.use_range_lower, creep=self.creep)
+        timeout = max(WatchdogConfig().estimate_timeout, 1.5 * self.window)
+        return PlannerSettings(mpc=mpc, approach=approach,
+                               watchdog=WatchdogConfig(estimate_timeout=timeout))
 
 
 @dataclass
@@ -95,7 +137,9 @@ class RunResult:
 
     target: tuple[float, float]
     seed: int
-    outcome: str = 'max windows'
+    # How the planner ended the run (an Outcome; its text is the word), or MAX_WINDOWS.
+    outcome: str = MAX_WINDOWS
+    reason: str = ''               # the planner's STOP reason, for people
     success: bool = False
     windows: int = 0
     travel_time: float = 0.0
@@ -120,38 +164,37 @@ class Evaluator:
         self.s = scenario
         self.truth, self.belief = _models(scenario)
         self.codebook = Codebook.generate(self.belief)
-        # The naive baseline plans nothing; its config only carries eps, window and speed.
-        planner_mode = 'paper' if scenario.mode == NAIVE else scenario.mode
-        self.config = MpcConfig(mode=planner_mode, alpha=scenario.alpha, eps=scenario.eps,
-                                window=scenario.window, max_speed=scenario.planner_max_speed,
-                                scenario_sigma=scenario.scenario_sigma,
-                                min_distance=scenario.min_distance,
-                                standoff=scenario.standoff)
-        self.settings = ApproachSettings(arrival_confidence=scenario.arrival_confidence,
-                                         safety_sigma=scenario.safety_sigma,
-                                         use_range_lower=scenario.use_range_lower,
-                                         creep=scenario.creep)
+        self.planner = scenario.planner_settings()
+        self.config = self.planner.mpc
+        self.settings = self.planner.approach
 
-    def naive_decision(self, estimate: Estimate, approach: Approach) -> Decision:
+    def naive_decision(self, approach: Approach, estimate: PlannerEstimate,
+                       settings: PlannerSettings, eps: float | None = None) -> Decision:
         """Aim at the estimate and drive all the way (less eps / 2), within one window's reach.
 
         Not found: the planner's search. Inside eps (by the estimate alone): arrived.
         """
         if not estimate.found:
-            return approach.decide(estimate, self.config, self.settings)
+            return plan_decide(approach, estimate, settings, eps)
         approach.search.reset()
         r, b = estimate.range, estimate.bearing
         if not (math.isfinite(r) and math.isfinite(b)) or r < 0.0:
-            return Decision(stop=True, reason=f'planning failed: estimate ({r}, {b})',
-                            done=True)
+            return failed(f'estimate ({r}, {b})')
         if r < self.s.eps:
-            return Decision(stop=True, reason=ARRIVED, done=True, success=True)
+            return ARRIVAL
         reach = self.s.planner_max_speed * self.s.window
         distance = min(max(0.0, r - 0.5 * self.s.eps), reach)
         heading = max(-math.pi, min(math.pi, b))
         left = r - distance
         return Decision(stop=False, plan=Plan((heading, 0.0), (distance, 0.0), 0.0,
                                               ((left, 0.0), (left, 0.0)), False))
+
+    def core(self) -> ApproachCore:
+        """A fresh approach core of this scenario, started at time 0 (autostart)."""
+        core = ApproachCore(self.planner, 0.0,
+                            self.naive_decision if self.s.mode == NAIVE else plan_decide)
+        core.start(0.0)
+        return core
 
     def run(self, target: tuple[float, float], seed: int = 0) -> RunResult:
         """One approach to a tag at ``target`` (world frame, m)."""
@@ -161,32 +204,35 @@ class Evaluator:
                          ActuationNoise(s.distance_noise, s.heading_noise), Pose2D(),
                          seed=seed)
         estimator = make_estimator(s.method, self.belief, self.codebook, s.lower_quantile)
-        approach = Approach()
+        core = self.core()
         result = RunResult(target, seed)
         result.closest_approach = math.hypot(*target)
         dt = 1.0 / s.rate_hz
         now = 0.0
         for k in range(1, s.max_windows + 1):
+            core.tick(now)
             x, y = robot.true_pose.to_local(*target)
             code = self.truth.sample(np.array([x]), np.array([y]), rng)[0]
             e = estimator.update(code, robot.odom_pose)
-            estimate = Estimate(bool(e.found), float(e.range), float(e.bearing),
-                                float(e.range_stddev), float(e.bearing_stddev),
-                                float(e.range_lower)) if e.found else Estimate(False)
-            decision = (self.naive_decision(estimate, approach) if s.mode == NAIVE
-                        else approach.decide(estimate, self.config, self.settings))
-            if decision.stop:
-                result.outcome = decision.reason
+            estimate = PlannerEstimate.of(e)
+            # The scan is taken at ``now`` (the last window is over), stamped as it started.
+            cmd = command_of(core.estimate(estimate, now, now, now, k))
+            if cmd is None:
+                result.outcome = 'no command'
+                result.reason = f'the planner commanded nothing at window {k}'
                 break
-            heading, distance = decision.plan.headings[0], decision.plan.distances[0]
+            if not cmd.move:
+                result.outcome, result.reason = cmd.outcome, cmd.reason
+                break
+            heading, distance = cmd.heading, cmd.distance
             tr, tb = target_in_base(robot.true_pose, *target)
             result.log.append(WindowLog(k, estimate.range, estimate.bearing,
                                         estimate.range_stddev, estimate.bearing_stddev,
                                         heading, distance, tr, tb,
                                         (robot.true_pose.x, robot.true_pose.y,
                                          robot.true_pose.yaw)))
-            robot.command(heading, distance, s.window, now)
-            end = now + s.window
+            robot.command(heading, distance, cmd.duration, now)
+            end = now + cmd.duration
             while robot.moving and now < end - 1e-9:
                 now += dt
                 robot.step(now, dt)
@@ -199,9 +245,14 @@ class Evaluator:
         result.final_pose = (robot.true_pose.x, robot.true_pose.y, robot.true_pose.yaw)
         result.final_range = math.hypot(target[0] - robot.true_pose.x,
                                         target[1] - robot.true_pose.y)
-        result.success = (result.outcome == 'arrived' and result.final_range < s.eps
+        result.success = (result.outcome == Outcome.ARRIVED and result.final_range < s.eps
                           and result.closest_approach >= s.collision)
         return result
+
+
+def command_of(actions) -> Command | None:
+    """The command among the core's actions, None when there is none."""
+    return next((a for a in actions if isinstance(a, Command)), None)
 
 
 def random_targets(n: int, seed: int, r_min: float = 0.5, r_max: float = 4.0,
@@ -239,7 +290,7 @@ def summarize(results: Iterable[RunResult], collision: float = 0.05,
     Windows, travel time (s) and path length (m): mean, median and 95th percentile over all
     runs; closest approach (m): minimum and median; collisions: runs that came closer than
     ``collision`` to the tag; false arrivals: runs that stopped as arrived with the true range
-    not below ``eps``; outcomes: how many runs ended with each reason.
+    not below ``eps``; outcomes: how many runs ended with each outcome.
     """
     rs = list(results)
     n = len(rs)
@@ -250,7 +301,7 @@ def summarize(results: Iterable[RunResult], collision: float = 0.05,
     closest = [r.closest_approach for r in rs]
     outcomes: dict[str, int] = {}
     for r in rs:
-        outcomes[r.outcome] = outcomes.get(r.outcome, 0) + 1
+        outcomes[str(r.outcome)] = outcomes.get(str(r.outcome), 0) + 1
     lo, hi = wilson_interval(wins, n)
     return {
         'runs': n,
@@ -263,7 +314,8 @@ def summarize(results: Iterable[RunResult], collision: float = 0.05,
         'closest_min': float(min(closest)) if n else math.nan,
         'closest_median': float(np.median(closest)) if n else math.nan,
         'collisions': sum(c < collision for c in closest),
-        'false_arrivals': sum(r.outcome == 'arrived' and not r.final_range < eps for r in rs),
+        'false_arrivals': sum(r.outcome == Outcome.ARRIVED and not r.final_range < eps
+                              for r in rs),
         'outcomes': dict(sorted(outcomes.items())),
     }
 
@@ -294,7 +346,7 @@ def main(argv: list[str] | None = None) -> int:
     where.add_argument('--random', type=int, metavar='N',
                        help='N tags uniform in the field, 0.5 to 4 m, +-90 deg')
     ap.add_argument('--seed', type=int, default=0)
-    ap.add_argument('--mode', default='active', choices=MODES,
+    ap.add_argument('--mode', default=Scenario.mode, choices=MODES,
                     help="planner mode, or 'naive': aim at the estimate and drive all the way")
     ap.add_argument('--alpha', type=float, default=0.5)
     ap.add_argument('--method', default='fused', choices=('grid', 'ml', 'fused'))

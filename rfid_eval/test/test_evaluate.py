@@ -4,7 +4,7 @@ import math
 import pytest
 
 from rfid_eval.evaluate import Evaluator, main, random_targets, Scenario, summarize
-from rfid_mpc_planner.approach import Approach, Estimate
+from rfid_mpc_planner.approach import Approach, Outcome, PlannerEstimate
 
 
 def test_same_seed_same_result():
@@ -16,7 +16,7 @@ def test_same_seed_same_result():
 
 def test_the_paper_case_arrives_without_touching_the_tag():
     r = Evaluator(Scenario()).run((1.2, -1.5))
-    assert r.success and r.outcome == 'arrived'
+    assert r.success and r.outcome is Outcome.ARRIVED
     assert r.final_range < 0.30 and r.closest_approach > 0.05
     assert r.windows == len(r.log) and r.travel_time == pytest.approx(10.0 * r.windows)
     # The first window aims at the first estimate, as the paper's planner does.
@@ -31,7 +31,7 @@ def test_robust_mode_arrives_from_the_paper_cases(target):
 
 def test_a_tag_out_of_reach_is_reported_not_found():
     r = Evaluator(Scenario(max_windows=60)).run((-8.0, 0.0))
-    assert not r.success and r.outcome == 'tag not found'
+    assert not r.success and r.outcome is Outcome.NOT_FOUND and r.reason == 'tag not found'
 
 
 def test_random_targets_lie_in_the_field():
@@ -49,7 +49,11 @@ def test_summary_and_json_output(tmp_path, capsys):
     assert main(['--random', '3', '--seed', '4', '--json', str(out), '--quiet']) == 0
     data = json.loads(out.read_text())
     assert data['summary']['runs'] == 3 and len(data['runs']) == 3
-    assert 0.0 <= data['summary']['success_rate'] <= 1.0
+    wins = sum(r['success'] for r in data['runs'])
+    assert data['summary']['successes'] == wins
+    assert data['summary']['success_rate'] == pytest.approx(wins / 3)
+    assert sum(data['summary']['outcomes'].values()) == 3
+    assert {r['outcome'] for r in data['runs']} == set(data['summary']['outcomes'])
     printed = json.loads(capsys.readouterr().out)
     assert printed == data['summary']
     assert summarize([])['runs'] == 0
@@ -84,19 +88,19 @@ def test_naive_aims_at_the_estimate_and_drives_all_the_way():
 def test_naive_decision_cases():
     ev = Evaluator(Scenario(mode='naive'))
     approach = Approach()
-    d = ev.naive_decision(Estimate(True, 0.25, 0.3, 0.5, 0.5), approach)
-    assert d.stop and d.reason == 'arrived'
-    d = ev.naive_decision(Estimate(True, 1.0, 0.4, 0.9, 0.5), approach)
+    d = ev.naive_decision(approach, PlannerEstimate(True, 0.25, 0.3, 0.5, 0.5), ev.planner)
+    assert d.stop and d.outcome is Outcome.ARRIVED and d.reason == 'arrived'
+    d = ev.naive_decision(approach, PlannerEstimate(True, 1.0, 0.4, 0.9, 0.5), ev.planner)
     # no safety clamp: the near edge of a vague estimate does not shorten the window
     assert not d.stop and d.plan.headings[0] == pytest.approx(0.4)
     assert d.plan.distances[0] == pytest.approx(0.85)
-    d = ev.naive_decision(Estimate(True, 1.0, 4.0), approach)
+    d = ev.naive_decision(approach, PlannerEstimate(True, 1.0, 4.0), ev.planner)
     assert d.plan.headings[0] == pytest.approx(math.pi)
-    for bad in (Estimate(True, math.nan, 0.0), Estimate(True, 1.0, math.inf),
-                Estimate(True, -1.0, 0.0)):
-        d = ev.naive_decision(bad, approach)
-        assert d.stop and d.plan is None and d.reason.startswith('planning failed')
-    d = ev.naive_decision(Estimate(False), approach)
+    for bad in (PlannerEstimate(True, math.nan, 0.0), PlannerEstimate(True, 1.0, math.inf),
+                PlannerEstimate(True, -1.0, 0.0)):
+        d = ev.naive_decision(approach, bad, ev.planner)
+        assert d.stop and d.plan is None and d.outcome is Outcome.FAILED
+    d = ev.naive_decision(approach, PlannerEstimate(False), ev.planner)
     assert not d.stop and d.plan.distances[0] >= 0.0   # the planner's search
 
 

@@ -1,25 +1,76 @@
-"""The planner's decision for one estimate: arrive, step, plan, clamp, or search.
+"""The approach (ROS-free): one goal at a time, the window gate, the decision, the watchdog.
 
-ROS-free: the node hands every accepted estimate to :meth:`Approach.decide` and publishes
-what comes back. A found tag is approached with the MPC (:mod:`rfid_mpc_planner.mpc`); inside
-the stop circle but not yet sure of it, a short straight step toward the stand-off is taken;
-every window is clamped so that it never drives through the near edge of the estimate. A tag
-that is not seen starts the search of :mod:`rfid_mpc_planner.search`; finding it again resets
-the search, and a search that gives up ends the approach with the reason 'tag not found'.
+:class:`ApproachCore` is the planner: it takes events (an estimate, a clock tick, a watched
+node's diagnostics level, the estimate writer's liveliness, a goal, a cancel, a shutdown)
+and returns actions (:class:`Command` MOVE or STOP with a typed :class:`Outcome`,
+:class:`Feedback`, :class:`Result`, :class:`Problem` and :class:`Count` for the node's
+health, :class:`Log` lines). planner_node converts messages into events and actions into
+messages; the headless evaluator (``rfid_eval.evaluate``) drives the same object, so the two
+decide alike by construction.
+
+One window at a time: after a MOVE the core plans only from a scan that started once the
+window was over (the robot stood still for the whole scan); a STOP ends the wait at once.
+Per estimate, :meth:`Approach.decide` says what to do: arrive, step, plan, clamp, or search.
+A found tag is approached with the MPC (:mod:`rfid_mpc_planner.mpc`); inside the stop
+circle but not yet sure of it, a short straight step toward the stand-off is taken; every
+window is clamped so that it never drives through the near edge of the estimate. A tag that
+is not seen starts the search of :mod:`rfid_mpc_planner.search`; finding it again resets the
+search, and a search that gives up ends the approach with the outcome NOT_FOUND. The
+:mod:`rfid_mpc_planner.watchdog` holds the approach while its inputs are unsound.
+
+Times are seconds on one clock (the node's); None means the clock is not set yet (simulated
+time before the first /clock): nothing is timed or planned from such an event.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, replace
+import enum
 import math
 import numbers
+from typing import Any
 
+from rfid_core.settings import setting, validate
 from rfid_mpc_planner.config import MpcConfig
 from rfid_mpc_planner.mpc import Plan, plan
-from rfid_mpc_planner.search import SearchPolicy
+from rfid_mpc_planner.search import SearchConfig, SearchPolicy
+from rfid_mpc_planner.watchdog import (
+    ABORT,
+    Action,
+    RESUME,
+    STATUS,
+    STOP,
+    Watchdog,
+    WatchdogConfig,
+)
 
-ARRIVED = 'arrived'
-NOT_FOUND = 'tag not found'
+
+class Outcome(enum.StrEnum):
+    """Why a STOP was sent, as MotionCommand's OUTCOME_* constants name it (same names).
+
+    The value is the word for people. HOLD is a STOP the approach waits out; ARRIVED,
+    NOT_FOUND, FAILED, CANCELED and SHUTDOWN end it; a MOVE carries NONE.
+    """
+
+    NONE = ''
+    ARRIVED = 'arrived'
+    NOT_FOUND = 'tag not found'
+    FAILED = 'failed'
+    HOLD = 'hold'
+    CANCELED = 'canceled'
+    SHUTDOWN = 'shutdown'
+
+
+# The reasons of the two outcomes whose reason is the outcome itself.
+ARRIVED = Outcome.ARRIVED
+NOT_FOUND = Outcome.NOT_FOUND
+CANCELLED = 'cancelled'
+
+# Diagnostic status levels (diagnostic_msgs/DiagnosticStatus); a watched node at ERROR holds.
+STATUS_ERROR = 2
+# An estimate stamped further ahead of the planner's clock than this (s) is refused.
+FUTURE_TOLERANCE = 1.0
 
 
 @dataclass(frozen=True)
@@ -33,28 +84,70 @@ class ApproachSettings:
     inside eps a final step shorter than ``min_step`` counts as arrived.
     """
 
-    arrival_confidence: float = 0.5
-    safety_sigma: float = 1.0
-    min_step: float = 0.01
-    use_range_lower: bool = False
-    creep: float = 0.1
+    arrival_confidence: float = setting(
+        0.5, 'Arrived once range + this many range stddevs is inside eps (0: range alone).',
+        0.0, 10.0)
+    safety_sigma: float = setting(
+        1.0, 'Never drive further than range - safety_sigma * range_stddev - min_distance: '
+        'the near edge of the estimate stays min_distance away (0: trust the estimate alone).',
+        0.0, 10.0)
+    min_step: float = setting(
+        0.01, 'Inside eps, a final step shorter than this (m) counts as arrived.', 0.0, 1.0)
+    use_range_lower: bool = setting(
+        False, "Also never drive further than the estimate's range_lower - min_distance "
+        '(where that leaves room outside eps; else at most creep).')
+    creep: float = setting(
+        0.1, 'use_range_lower: the longest window (m) when the lower bound leaves no room.',
+        0.0, 10.0)
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name == 'use_range_lower':
-                if not isinstance(value, bool):
-                    raise ValueError(f'use_range_lower must be a bool, got {value!r}')
-                continue
-            if isinstance(value, bool) or not isinstance(value, numbers.Real):
-                raise ValueError(f'{f.name} must be a number, got {value!r}')
-            if not math.isfinite(float(value)) or value < 0.0:
-                raise ValueError(f'{f.name} must be finite and >= 0, got {value!r}')
+        validate(self)
 
 
 @dataclass(frozen=True)
-class Estimate:
-    """The part of a TargetEstimate the decision needs (range in m, bearing in rad).
+class GateSettings:
+    """Which estimates and statuses the approach listens to."""
+
+    max_estimate_age: float = setting(
+        5.0, 'Estimates older than this are ignored (s).', 0.01, 600.0)
+    fault_statuses: tuple[str, ...] = setting(
+        ('rfid_localizer: localizer', 'rfid_reader: reader'),
+        '/diagnostics status names whose ERROR level stops and holds the approach; empty: '
+        'watch none.', may_be_empty=True)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.fault_statuses, list):
+            object.__setattr__(self, 'fault_statuses', tuple(self.fault_statuses))
+        validate(self)
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """Everything the approach core is set with (each part validated on its own)."""
+
+    mpc: MpcConfig = MpcConfig()
+    approach: ApproachSettings = ApproachSettings()
+    search: SearchConfig = SearchConfig()
+    watchdog: WatchdogConfig = WatchdogConfig()
+    gate: GateSettings = GateSettings()
+
+    def __post_init__(self) -> None:
+        reason = cross_check(self)
+        if reason:
+            raise ValueError(reason)
+
+
+def cross_check(s: PlannerSettings) -> str | None:
+    """Why the parts do not fit together, or None."""
+    if s.watchdog.estimate_timeout <= s.mpc.window:
+        return (f'estimate_timeout ({s.watchdog.estimate_timeout}) must be longer than the '
+                f'window ({s.mpc.window}): no estimate arrives while the robot moves')
+    return None
+
+
+@dataclass(frozen=True)
+class PlannerEstimate:
+    """The part of a target estimate the planner needs (range in m, bearing in rad).
 
     ``range_lower``: the tag is at least this far with high probability (NaN: not known).
     """
@@ -66,27 +159,54 @@ class Estimate:
     bearing_stddev: float = 0.0
     range_lower: float = math.nan
 
+    @classmethod
+    def of(cls, source: Any) -> PlannerEstimate:
+        """From anything with these attributes (a TargetEstimate, the localizer's estimate);
+        a not-found estimate carries no numbers."""
+        if not bool(source.found):
+            return cls(False)
+        return cls(True, float(source.range), float(source.bearing),
+                   float(source.range_stddev), float(source.bearing_stddev),
+                   float(source.range_lower))
+
 
 @dataclass(frozen=True)
 class Decision:
     """What to command: a MOVE of ``plan``'s first window, or a STOP with ``reason``.
 
-    ``done`` ends the approach (always with a STOP); ``success`` tells arrival from failure.
-    ``detail`` says more than the STOP reason (e.g. which search budget ran out); ``clamped``
-    marks a window shortened by the safety clamp, ``search`` a search step.
+    A STOP ends the approach with ``outcome`` (ARRIVED, NOT_FOUND or FAILED). ``detail``
+    says more than the reason (e.g. which search budget ran out); ``clamped`` marks a window
+    shortened by the safety clamp, ``search`` a search step.
     """
 
     stop: bool
     reason: str = ''
     plan: Plan | None = None
-    done: bool = False
-    success: bool = False
+    outcome: Outcome = Outcome.NONE
     detail: str = ''
     clamped: bool = False
     search: bool = False
 
+    @property
+    def done(self) -> bool:
+        """The approach is over."""
+        return self.stop
 
-def check_estimate(estimate: Estimate) -> str | None:
+    @property
+    def success(self) -> bool:
+        """The approach arrived."""
+        return self.outcome is Outcome.ARRIVED
+
+
+def failed(reason: str) -> Decision:
+    """A STOP that ends the approach as FAILED, for a planning failure."""
+    return Decision(stop=True, reason=f'planning failed: {reason}', outcome=Outcome.FAILED)
+
+
+ARRIVAL = Decision(stop=True, reason=ARRIVED, outcome=Outcome.ARRIVED)
+
+
+def check_estimate(estimate: PlannerEstimate) -> str | None:
     """Why the estimate cannot be used, or None. A not-found estimate carries no numbers."""
     if not isinstance(estimate.found, bool):
         return 'found is not a bool'
@@ -144,7 +264,7 @@ class Approach:
         """A new approach: forget any search."""
         self.search.reset()
 
-    def decide(self, estimate: Estimate, config: MpcConfig, settings: ApproachSettings,
+    def decide(self, estimate: PlannerEstimate, config: MpcConfig, settings: ApproachSettings,
                eps: float | None = None) -> Decision:
         """The command for ``estimate`` (already checked by :func:`check_estimate`).
 
@@ -152,7 +272,7 @@ class Approach:
         """
         reason = check_estimate(estimate)
         if reason:
-            return Decision(stop=True, reason=f'planning failed: {reason}', done=True)
+            return failed(reason)
         if not estimate.found:
             return self._search()
         self.search.reset()
@@ -175,7 +295,7 @@ class Approach:
         final_step = (min(safe, share * max(0.0, r - cfg.standoff)) if r < cfg.eps
                       else math.inf)
         if confident or final_step < settings.min_step:
-            return Decision(stop=True, reason=ARRIVED, done=True, success=True)
+            return ARRIVAL
         try:
             if math.isfinite(final_step):
                 p = Plan((estimate.bearing, 0.0), (final_step, 0.0), 0.0,
@@ -183,7 +303,7 @@ class Approach:
             else:
                 p = plan(r, estimate.bearing, cfg, sr, estimate.bearing_stddev)
         except ValueError as err:
-            return Decision(stop=True, reason=f'planning failed: {err}', done=True)
+            return failed(str(err))
         checked = self._checked(p)
         if checked.stop or checked.plan.distances[0] <= safe:
             return checked
@@ -195,7 +315,8 @@ class Approach:
     def _search(self) -> Decision:
         step = self.search.next(False)
         if step.done:
-            return Decision(stop=True, reason=NOT_FOUND, done=True, detail=step.reason)
+            return Decision(stop=True, reason=NOT_FOUND, outcome=Outcome.NOT_FOUND,
+                            detail=step.reason)
         p = Plan((step.heading, 0.0), (step.distance, 0.0), 0.0, (), False)
         return self._checked(p, search=True, detail=step.reason)
 
@@ -206,11 +327,9 @@ class Approach:
         for h, d in zip(headings, distances, strict=True):
             reason = safe_command(h, d)
             if reason:
-                return Decision(stop=True, reason=f'planning failed: unsafe plan, {reason}',
-                                done=True)
+                return failed(f'unsafe plan, {reason}')
         if not math.isfinite(p.cost):
-            return Decision(stop=True, reason=f'planning failed: unsafe plan, cost {p.cost}',
-                            done=True)
+            return failed(f'unsafe plan, cost {p.cost}')
         out = Plan(headings, distances, float(p.cost), p.predicted, False)
         return Decision(stop=False, plan=out, search=search, detail=detail)
 
@@ -225,3 +344,326 @@ def plan_poses(p: Plan) -> list[tuple[float, float, float]]:
         y += d * math.sin(yaw)
         poses.append((x, y, math.atan2(math.sin(yaw), math.cos(yaw))))
     return poses
+
+
+# --- the approach core: events in, actions out ---------------------------------------------
+
+@dataclass(frozen=True)
+class Command:
+    """A command for the base: MOVE (``move``) one window, or STOP with ``outcome``.
+
+    ``reason`` says in words why a STOP was sent; ``duration`` is always the planner's own
+    window, so a MOVE never outlasts it.
+    """
+
+    move: bool
+    outcome: Outcome = Outcome.NONE
+    reason: str = ''
+    heading: float = 0.0
+    distance: float = 0.0
+    duration: float = 0.0
+    next_heading: float = 0.0
+    next_distance: float = 0.0
+    cost: float = 0.0
+    scan_id: int = 0
+    plan: Plan | None = None
+
+
+@dataclass(frozen=True)
+class Feedback:
+    """A window was commanded: its number, the command and the estimate (``token``)."""
+
+    window: int
+    command: Command
+    token: Any = None
+
+
+@dataclass(frozen=True)
+class Result:
+    """The approach is over: how, why, after how many windows and seconds.
+
+    ``token``: the last estimate a decision was made from, as the caller passed it in.
+    """
+
+    outcome: Outcome
+    reason: str
+    windows: int
+    elapsed: float
+    token: Any = None
+
+    @property
+    def success(self) -> bool:
+        return self.outcome is Outcome.ARRIVED
+
+
+@dataclass(frozen=True)
+class Problem:
+    """Something wrong with an input or the approach: count it under ``key`` and log it."""
+
+    key: str
+    text: str
+
+
+@dataclass(frozen=True)
+class Count:
+    """Count ``key`` (nothing to log)."""
+
+    key: str
+
+
+@dataclass(frozen=True)
+class Log:
+    """A line for the log at ``level`` ('info' or 'warn')."""
+
+    level: str
+    text: str
+
+
+Act = Command | Feedback | Result | Problem | Count | Log
+DecideFn = Callable[[Approach, PlannerEstimate, PlannerSettings, 'float | None'], Decision]
+
+
+def plan_decide(approach: Approach, estimate: PlannerEstimate, settings: PlannerSettings,
+                eps: float | None) -> Decision:
+    """The planner's decision (:meth:`Approach.decide`)."""
+    return approach.decide(estimate, settings.mpc, settings.approach, eps)
+
+
+class ApproachCore:
+    """The planner's approach: the goal, the window gate, the decision and the watchdog.
+
+    ``now`` is the time the core is made at (scans that started before are not planned
+    from); ``decide`` replaces the planner's decision (the evaluator's naive baseline).
+    """
+
+    def __init__(self, settings: PlannerSettings | None = None, now: float | None = None,
+                 decide: DecideFn = plan_decide) -> None:
+        self.settings = settings if settings is not None else PlannerSettings()
+        self.approach = Approach(SearchPolicy(self.settings.search))
+        self.watchdog = Watchdog(self.settings.watchdog)
+        self.decide = decide
+        self.active = False
+        self.goal_active = False
+        self.cancelling = False
+        self.windows = 0
+        self.outcome = Outcome.NONE
+        self.reason = ''
+        self.eps: float | None = None
+        self.ready_at = -math.inf if now is None else now
+        self.started = now
+        self.final: Any = None
+
+    # --- settings and goals ----------------------------------------------------------------
+
+    def configure(self, settings: PlannerSettings) -> None:
+        """New settings (a runtime parameter change); a new search policy restarts the
+        search."""
+        if settings.search != self.settings.search:
+            self.approach = Approach(SearchPolicy(settings.search))
+        self.watchdog.config = settings.watchdog
+        self.settings = settings
+
+    def check_goal(self, stop_radius: float) -> str | None:
+        """Why a goal must be rejected, or None."""
+        if self.goal_active:
+            return 'another approach goal is active; cancel it first'
+        return check_stop_radius(stop_radius, self.settings.mpc)
+
+    def accept_goal(self, stop_radius: float) -> str | None:
+        """Accept a goal (None) or say why not; an accepted goal starts with :meth:`start`."""
+        reason = self.check_goal(stop_radius)
+        if reason is None:
+            self.goal_active = True
+        return reason
+
+    def release_goal(self) -> None:
+        """The goal's result was sent: another goal may come."""
+        self.goal_active = False
+        self.cancelling = False
+        self.eps = None
+
+    @property
+    def stop_radius(self) -> float:
+        """The current approach's stop radius (m)."""
+        return self.eps if self.eps is not None else self.settings.mpc.eps
+
+    def start(self, now: float | None, stop_radius: float = 0.0) -> list[Act]:
+        """An approach begins (autostart or a goal); ``stop_radius`` > 0 overrides eps."""
+        self.active = True
+        self.cancelling = False
+        self.windows = 0
+        self.outcome = Outcome.NONE
+        self.reason = ''
+        self.eps = stop_radius if stop_radius > 0.0 else None
+        self.started = now
+        self.final = None
+        self.approach.reset()
+        return self._watch(self.watchdog.start(now), now)
+
+    def cancel(self, now: float | None) -> list[Act]:
+        """Cancel the goal: STOP now; the result follows :meth:`complete_cancel`."""
+        if not self.goal_active:
+            return []
+        self.cancelling = True
+        return [self._stop(Outcome.CANCELED, CANCELLED, now=now),
+                Log('info', 'approach goal cancelled: robot stopped')]
+
+    def complete_cancel(self, now: float | None) -> list[Act]:
+        """End a cancelled approach with the outcome CANCELED."""
+        if not self.cancelling:
+            return []
+        self.cancelling = False
+        return self._finish(Outcome.CANCELED, CANCELLED, now)
+
+    # --- inputs ----------------------------------------------------------------------------
+
+    def estimate(self, estimate: PlannerEstimate, now: float | None, stamp: float,
+                 scan_start: float, scan_id: int = 0, token: Any = None) -> list[Act]:
+        """An estimate from the localizer: stamped ``stamp``, its scan started ``scan_start``.
+
+        ``token`` is handed back in the feedback and result (e.g. the message itself).
+        """
+        reason = check_estimate(estimate)
+        if reason:
+            return [Problem('bad_estimates', f'estimate ignored: {reason}')]
+        if now is None:
+            # Neither its age nor the gate can be judged; the next scan will do.
+            return [Count('estimates_before_clock')]
+        if not (math.isfinite(stamp) and math.isfinite(scan_start)):
+            return [Problem('bad_estimates', 'estimate ignored: non-finite stamp')]
+        if now - stamp > self.settings.gate.max_estimate_age:
+            return [Problem('stale_estimates', 'estimate too old, ignored')]
+        ahead = max(stamp, scan_start) - now
+        if ahead > FUTURE_TOLERANCE:
+            return [Problem('future_estimates', f'estimate stamped {ahead:.3g} s ahead of the '
+                            'clock, ignored')]
+        out = self._watch(self.watchdog.estimate(now), now)
+        if not self.active or self.cancelling:
+            return out
+        if self.watchdog.holding:
+            return out + [Count('estimates_while_holding')]
+        if scan_start < self.ready_at - 1e-6:
+            # Taken before or during the last window, or before a STOP: the robot was (or may
+            # have been) moving.
+            return out + [Count('scans_before_window_end')]
+        self.final = token
+        decision = self.decide(self.approach, estimate, self.settings, self.eps)
+        if decision.stop:
+            return out + self._end(decision, estimate, scan_id, now)
+        if decision.search:
+            out.append(Problem('not_found', f'scan {scan_id}: the tag answered nothing; '
+                               f'{decision.detail}'))
+        if decision.clamped:
+            out.append(Count('clamped_windows'))
+        return out + self._move(decision.plan, scan_id, now, token)
+
+    def tick(self, now: float | None) -> list[Act]:
+        """The periodic check of the estimate timeout and the fault budget."""
+        if now is None or not self.active or self.cancelling:
+            return []
+        return self._watch(self.watchdog.tick(now), now)
+
+    def writer(self, alive: bool, now: float | None) -> list[Act]:
+        """The estimate publisher's liveliness changed."""
+        out: list[Act] = []
+        if not alive:
+            out.append(Problem('estimate_writers_lost',
+                               'the estimate publisher lost its liveliness'))
+        return out + self._watch(self.watchdog.writer(alive, now), now)
+
+    def statuses(self, levels: Iterable[tuple[str, int, str]], now: float | None
+                 ) -> list[Act]:
+        """/diagnostics: (name, level, message) of each status; the watched ones count."""
+        watched = self.settings.gate.fault_statuses
+        out: list[Act] = []
+        for name, level, message in levels:
+            if name not in watched:
+                continue
+            error = level == STATUS_ERROR
+            if error and STATUS + name not in self.watchdog.faults:
+                out.append(Problem('fault_statuses', f'{name} reports ERROR: {message}'))
+            out += self._watch(self.watchdog.status(name, error, now), now)
+        return out
+
+    def error(self, where: str, err: BaseException, now: float | None) -> list[Act]:
+        """An exception in the caller's handling: STOP and end the approach with it."""
+        reason = f'approach failed: planner error in {where}: {type(err).__name__}: {err}'
+        out: list[Act] = [Problem('callback_errors', reason),
+                          self._stop(Outcome.FAILED, reason, now=now)]
+        if self.active:
+            out += self._finish(Outcome.FAILED, reason, now)
+        return out
+
+    def shutdown(self, now: float | None) -> list[Act]:
+        """The planner goes away: it leaves the robot stopped."""
+        self.active = False
+        return [self._stop(Outcome.SHUTDOWN, 'planner shutdown', now=now)]
+
+    # --- state for people ------------------------------------------------------------------
+
+    @property
+    def holding(self) -> bool:
+        return self.watchdog.holding
+
+    def status(self) -> tuple[bool, str]:
+        """(a warning, the text) for the node's diagnostics."""
+        if self.watchdog.holding:
+            return True, f'holding: {self.watchdog.reason}'
+        if self.outcome is not Outcome.NONE and self.outcome is not Outcome.ARRIVED:
+            return True, self.reason
+        if self.outcome is Outcome.ARRIVED:
+            return False, f'arrived after {self.windows} windows'
+        return False, f'approaching, window {self.windows}' if self.active else 'idle'
+
+    # --- actions ---------------------------------------------------------------------------
+
+    def _stop(self, outcome: Outcome, reason: str, scan_id: int = 0,
+              now: float | None = None) -> Command:
+        if now is not None:
+            # The base stops at once: a scan that starts from now on sees it standing.
+            self.ready_at = min(self.ready_at, now)
+        return Command(False, outcome, reason, scan_id=scan_id)
+
+    def _move(self, p: Plan, scan_id: int, now: float, token: Any) -> list[Act]:
+        window = float(self.settings.mpc.window)
+        cmd = Command(True, heading=p.headings[0], distance=p.distances[0], duration=window,
+                      next_heading=p.headings[1] if len(p.headings) > 1 else 0.0,
+                      next_distance=p.distances[1] if len(p.distances) > 1 else 0.0,
+                      cost=p.cost, scan_id=scan_id, plan=p)
+        self.windows += 1
+        self.ready_at = now + window
+        return [cmd, Feedback(self.windows, cmd, token)]
+
+    def _end(self, decision: Decision, estimate: PlannerEstimate, scan_id: int,
+             now: float) -> list[Act]:
+        out: list[Act] = [self._stop(decision.outcome, decision.reason, scan_id, now)]
+        if decision.success:
+            out.append(Log('info', f'arrived after {self.windows} windows (estimated range '
+                                   f'{estimate.range:.3f} +- {estimate.range_stddev:.3f} m)'))
+        elif decision.outcome is Outcome.FAILED:
+            out.append(Problem('planning_failures', decision.reason))
+        else:
+            out.append(Log('warn', f'approach failed: {decision.reason}'
+                                   + (f' ({decision.detail})' if decision.detail else '')))
+        return out + self._finish(decision.outcome, decision.reason, now)
+
+    def _finish(self, outcome: Outcome, reason: str, now: float | None) -> list[Act]:
+        self.active = False
+        self.outcome = outcome
+        self.reason = reason
+        self.watchdog.end()
+        elapsed = (max(0.0, now - self.started) if now is not None and self.started is not None
+                   else 0.0)
+        return [Result(outcome, reason, self.windows, elapsed, self.final)]
+
+    def _watch(self, action: Action, now: float | None) -> list[Act]:
+        if action.kind == STOP:
+            return [Problem('holds', action.reason),
+                    self._stop(Outcome.HOLD, action.reason, now=now)]
+        if action.kind == RESUME:
+            return [Count('resumes'), Log('info', f'approach resumes: {action.reason}')]
+        if action.kind == ABORT:
+            return [Problem('fault_aborts', action.reason),
+                    self._stop(Outcome.FAILED, action.reason, now=now)] + self._finish(
+                        Outcome.FAILED, action.reason, now)
+        return []

@@ -1,28 +1,29 @@
-"""The planner's settings (ROS-free): one frozen dataclass, validated on construction."""
+"""The planner's settings (ROS-free): one frozen dataclass, validated on construction.
+
+Each field carries its description and range (:func:`rfid_core.settings.setting`); the
+planner node declares its parameters from them and the evaluator's scenarios start from
+their defaults, so this is the one place the planner's settings are stated.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 import math
 import numbers
 
+from rfid_core.settings import freeze_sequences, real, reals, setting, validate
+
+# The planner's modes, in the order the documentation lists them.
 MODES = ('paper', 'free', 'robust', 'active')
+DEFAULT_MODE = 'active'
 
-
-def _real(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ValueError(f'{name} must be a real number, got {value!r}')
-    out = float(value)
-    if not math.isfinite(out):
-        raise ValueError(f'{name} must be finite, got {value!r}')
-    return out
+# Kept under its old name for the solver.
+_real = real
 
 
 def _weights(name: str, value: object) -> tuple[float, ...]:
-    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
-        raise ValueError(f'{name} must be a sequence of numbers, got {value!r}')
-    out = tuple(_real(f'{name}[{i}]', v) for i, v in enumerate(value))
+    out = reals(name, value, may_be_empty=True)
     if any(v < 0.0 for v in out):
         raise ValueError(f'{name} must be non-negative, got {out}')
     return out
@@ -53,77 +54,69 @@ class MpcConfig:
     is how many standard deviations the robust scenarios reach.
     """
 
-    mode: str = 'paper'
-    alpha: float = 0.5
-    eps: float = 0.30
-    standoff: float = 0.15
-    horizon: int = 2
-    w_theta: tuple[float, ...] = (1.0, 1.0)
-    w_r: tuple[float, ...] = (0.0, 1.0)
-    window: float = 10.0
-    max_speed: float = 0.2
-    max_turn: float = math.pi
-    min_distance: float = 0.10
-    gate_heading: bool = True
+    mode: str = setting(
+        DEFAULT_MODE,
+        'paper: split fixed by alpha, headings optimised; free: distances and headings '
+        'optimised within the limits; robust: first window chosen over the estimate spread; '
+        'active: while the estimate is vague the first window puts a read range of the '
+        'reader on it (probe_edges), then drives to the stand-off.', choices=MODES)
+    alpha: float = setting(0.5, 'Share of the distance the first window travels (paper mode).',
+                           0.0, 1.0)
+    eps: float = setting(0.30, 'Stop radius: the approach ends once the tag is closer (m).',
+                         0.01, 10.0)
+    standoff: float = setting(0.15, 'Distance short of the tag the plan aims at (m), < eps.',
+                              0.0, 10.0)
+    horizon: int = setting(2, 'Number of control windows planned.', 2, 10)
+    w_theta: tuple[float, ...] = setting((1.0, 1.0), 'Heading-error weight per window.',
+                                         0.0, 1e6)
+    w_r: tuple[float, ...] = setting((0.0, 1.0), 'Distance weight per window.', 0.0, 1e6)
+    window: float = setting(10.0, 'Duration of one control window (s).', 0.1, 600.0)
+    max_speed: float = setting(
+        0.2, 'Top speed the planner may use (m/s; free and robust modes).', 0.001, 5.0)
+    max_turn: float = setting(math.pi, 'Largest turn of one window (rad).', 0.01, math.pi)
+    min_distance: float = setting(
+        0.10, 'Never plan to end closer than this to the estimate (m).', 0.0, 10.0)
+    gate_heading: bool = setting(
+        True, 'Switch the heading term off inside the gate radius (the paper keeps it).')
     # One sigma: with two, a fused estimate's stddev near the tag (about 0.1 m) keeps the robot
     # 2 sigma + min_distance away, outside eps, and the approach never ends.
-    scenario_sigma: float = 1.0
+    scenario_sigma: float = setting(
+        1.0, 'robust mode: how many stddevs of range and bearing its scenarios reach.',
+        0.0, 5.0)
     # 'active' mode: the reader's read ranges (m, ascending; the default reader's at 3, 6, 9
     # and 12 dB) and the range stddev (m) below which the estimate counts as sharp.
-    probe_edges: tuple[float, ...] = (1.0, 2.0, 3.0, 4.0)
-    probe_sharp: float = 0.06
+    probe_edges: tuple[float, ...] = setting(
+        (1.0, 2.0, 3.0, 4.0),
+        "active mode: the reader's read ranges straight ahead (m, ascending), one per "
+        'intensity.', 0.01, 100.0)
+    probe_sharp: float = setting(
+        0.06, 'active mode: range stddev (m) below which the estimate is sharp and no probe '
+        'is made.', 0.0, 10.0)
     # Inside the innermost edge nothing tells ranges apart any more, so that edge is crossed
     # only once the range stddev is below this (m) while an outer edge can still be used.
-    probe_inner_sharp: float = 0.15
+    probe_inner_sharp: float = setting(
+        0.15, 'active mode: range stddev (m) the estimate needs before the innermost read '
+        'range is crossed while an outer one is in reach.', 0.0, 10.0)
 
     def __post_init__(self) -> None:
-        # Lists are accepted for the weights but stored as tuples so the config stays hashable.
-        for name in ('w_theta', 'w_r', 'probe_edges'):
-            value = getattr(self, name)
-            if isinstance(value, list):
-                object.__setattr__(self, name, tuple(value))
+        # Lists are accepted for the sequences but stored as tuples: the config stays hashable.
+        freeze_sequences(self)
         self.validate()
 
     def validate(self) -> None:
         """Raise ValueError naming the first setting that is out of range."""
-        if self.mode not in MODES:
-            raise ValueError(f'mode must be one of {MODES}, got {self.mode!r}')
-        values = {f.name: _real(f.name, getattr(self, f.name)) for f in fields(self)
-                  if f.name not in ('mode', 'horizon', 'w_theta', 'w_r', 'gate_heading',
-                                    'probe_edges')}
-        edges = _weights('probe_edges', self.probe_edges)
-        if any(e <= 0.0 for e in edges) or any(
-                b <= a for a, b in zip(edges, edges[1:], strict=False)):
-            raise ValueError(f'probe_edges must be > 0 m and ascending, got {edges}')
-        for name in ('probe_sharp', 'probe_inner_sharp'):
-            if values[name] < 0.0:
-                raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
-        if not 0.0 <= values['alpha'] <= 1.0:
-            raise ValueError(f'alpha must be in [0, 1], got {self.alpha}')
-        if values['eps'] <= 0.0:
-            raise ValueError(f'eps must be > 0, got {self.eps}')
-        if not 0.0 <= values['standoff'] < values['eps']:
+        validate(self)
+        edges = self.probe_edges
+        if any(b <= a for a, b in zip(edges, edges[1:], strict=False)):
+            raise ValueError(f'probe_edges must be ascending, got {edges}')
+        if not self.standoff < self.eps:
             raise ValueError(f'standoff must be in [0, eps={self.eps}), got {self.standoff}')
-        if values['min_distance'] < 0.0:
-            raise ValueError(f'min_distance must be >= 0, got {self.min_distance}')
-        if self.mode != 'paper' and values['min_distance'] > values['standoff']:
+        if self.mode != 'paper' and self.min_distance > self.standoff:
             # Those modes plan to stop at the stand-off, which must then be allowed.
             raise ValueError(f"min_distance must not exceed standoff={self.standoff} in mode "
                              f"'{self.mode}', got {self.min_distance}")
-        for name in ('window', 'max_speed', 'max_turn'):
-            if values[name] <= 0.0:
-                raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
-        if values['max_turn'] > math.pi:
-            raise ValueError(f'max_turn must be <= pi, got {self.max_turn}')
-        if values['scenario_sigma'] < 0.0:
-            raise ValueError(f'scenario_sigma must be >= 0, got {self.scenario_sigma}')
-        if (isinstance(self.horizon, bool) or not isinstance(self.horizon, numbers.Integral)
-                or self.horizon < 2):
-            raise ValueError(f'horizon must be an integer >= 2, got {self.horizon!r}')
-        if not isinstance(self.gate_heading, bool):
-            raise ValueError(f'gate_heading must be a bool, got {self.gate_heading!r}')
         for name in ('w_theta', 'w_r'):
-            weights = _weights(name, getattr(self, name))
+            weights = getattr(self, name)
             if len(weights) != self.horizon:
                 raise ValueError(f'{name} needs {self.horizon} entries (one per window), got '
                                  f'{len(weights)}; see MpcConfig.with_horizon')

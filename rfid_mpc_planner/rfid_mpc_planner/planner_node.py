@@ -1,36 +1,33 @@
 """planner_node: target estimates in, the first window's (heading, distance) command out.
 
-One command per control window: after a MOVE the planner waits for a scan that started once
-the window was over (the robot stood still for the whole scan), plans from it and commands
-again; inside the stop circle it commands STOP and the approach is over. A scan that does not
-see the tag drives the search pattern instead; a search that gives up stops with 'tag not
-found'. The decisions themselves live in :mod:`rfid_mpc_planner.approach`.
+A thin adapter of :class:`rfid_mpc_planner.approach.ApproachCore`, which holds the approach:
+the goal, the window gate (plan only from a scan that started once the last window was
+over), the decision, the stop radius and the watchdog. This node declares the parameters
+(derived from the settings dataclasses), converts messages into the core's events and its
+actions into messages: MotionCommand on ``cmd_motion`` (a STOP carries a typed ``outcome``
+beside its ``reason``), the plan as a nav_msgs/Path on ``rfid/plan``, the feedback and result
+of the ``approach_tag`` action (one goal at a time; with ``autostart`` an approach also runs
+by itself on whatever the localizer reports), and /diagnostics.
 
-An approach runs either by itself (``autostart``: whatever the localizer reports) or as a goal
-of the ``approach_tag`` action (rfid_interfaces/action/ApproachTag), one goal at a time. The
-goal is driven from the estimate callback and completed there: the execute callback only
-awaits a future, so it never blocks an executor. Every window's plan is published as a
-nav_msgs/Path on ``rfid/plan``.
+The goal is driven from the estimate callback and completed there: the execute callback only
+awaits a future, so it never blocks an executor. An exception in any callback commands STOP
+and ends the approach with the reason.
 
-The approach fails safe (:mod:`rfid_mpc_planner.watchdog` decides): when the estimate
-publisher loses its liveliness (``estimate_lease``), when no usable estimate arrives for
-``estimate_timeout`` (a timer on the node's clock), or when a node named in
-``fault_statuses`` reports ERROR on /diagnostics, the planner commands STOP with the reason
-and holds; the approach (and its goal) stays active and resumes from the first scan that
-started after the STOP once every fault has cleared, or aborts after ``fault_budget``. An
-exception in any callback commands STOP and ends the approach with the reason. The commands
-offer AUTOMATIC liveliness (``liveliness_lease``) so that the base stops by itself when this
-node dies.
+The commands offer MANUAL_BY_TOPIC liveliness (``liveliness_lease``), asserted by a timer of
+this node: the base stops by itself when the node dies or its Python hangs (its executor no
+longer runs the timer), not only when the process is gone; and a MOVE never lasts longer
+than the planner's own window.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 import math
 import sys
 import threading
 import traceback
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -39,163 +36,119 @@ from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.task import Future
-from rclpy.time import Time
 
+from rfid_core.settings import setting, validate
 from rfid_interfaces.action import ApproachTag
 from rfid_interfaces.msg import MotionCommand, TargetEstimate
 from rfid_mpc_planner.approach import (
-    Approach,
+    ApproachCore,
     ApproachSettings,
-    ARRIVED,
-    check_estimate,
-    check_stop_radius,
-    Estimate,
+    Command,
+    Count,
+    cross_check,
+    Feedback,
+    GateSettings,
+    Log,
+    Outcome,
     plan_poses,
+    PlannerEstimate,
+    PlannerSettings,
+    Problem,
+    Result,
 )
 from rfid_mpc_planner.config import MpcConfig
 from rfid_mpc_planner.mpc import Plan
-from rfid_mpc_planner.search import SearchConfig, SearchPolicy
-from rfid_mpc_planner.watchdog import ABORT, RESUME, STATUS, STOP, Watchdog, WatchdogConfig
-from rfid_ros.health import ERROR, Health, OK, WARN
+from rfid_mpc_planner.search import SearchConfig
+from rfid_mpc_planner.watchdog import WatchdogConfig
+from rfid_ros.convert import seconds, stamp
+from rfid_ros.health import Health, OK, WARN
 from rfid_ros.main import run_node
-from rfid_ros.params import Param, Parameters
+from rfid_ros.params import Parameters
 from rfid_ros.qos import liveliness_qos
+from rfid_ros.settings_params import build, params_of
 
-PARAMS = (
-    Param('mode', 'active',
-          'paper: split fixed by alpha, headings optimised; free: distances and headings '
-          'optimised within the limits; robust: first window chosen over the estimate spread; '
-          'active: while the estimate is vague the first window puts a read range of the '
-          'reader on it (probe_edges), then drives to the stand-off.',
-          choices=('paper', 'free', 'robust', 'active')),
-    Param('alpha', 0.5, 'Share of the distance the first window travels (paper mode).', 0.0, 1.0),
-    Param('eps', 0.30, 'Stop radius: the approach ends once the tag is closer (m).', 0.01, 10.0),
-    Param('standoff', 0.15, 'Distance short of the tag the plan aims at (m), < eps.', 0.0, 10.0),
-    Param('horizon', 2, 'Number of control windows planned.', 2, 10),
-    Param('w_theta', (1.0, 1.0), 'Heading-error weight per window.', 0.0, 1e6),
-    Param('w_r', (0.0, 1.0), 'Distance weight per window.', 0.0, 1e6),
-    Param('window', 10.0, 'Duration of one control window (s).', 0.1, 600.0),
-    Param('max_speed', 0.2, 'Top speed the planner may use (m/s; free and robust modes).',
-          0.001, 5.0),
-    Param('max_turn', math.pi, 'Largest turn of one window (rad).', 0.01, math.pi),
-    Param('min_distance', 0.10, 'Never plan to end closer than this to the estimate (m).',
-          0.0, 10.0),
-    Param('scenario_sigma', 1.0,
-          'robust mode: how many stddevs of range and bearing its scenarios reach.', 0.0, 5.0),
-    Param('probe_edges', (1.0, 2.0, 3.0, 4.0),
-          "active mode: the reader's read ranges straight ahead (m, ascending), one per "
-          'intensity.', 0.01, 100.0),
-    Param('probe_sharp', 0.06,
-          'active mode: range stddev (m) below which the estimate is sharp and no probe is made.',
-          0.0, 10.0),
-    Param('probe_inner_sharp', 0.15,
-          'active mode: range stddev (m) the estimate needs before the innermost read range is '
-          'crossed while an outer one is in reach.', 0.0, 10.0),
-    Param('arrival_confidence', 0.5,
-          'Arrived once range + this many range stddevs is inside eps (0: range alone).',
-          0.0, 10.0),
-    Param('safety_sigma', 1.0,
-          'Never drive further than range - safety_sigma * range_stddev - min_distance: the '
-          'near edge of the estimate stays min_distance away (0: trust the estimate alone).',
-          0.0, 10.0),
-    Param('use_range_lower', False,
-          "Also never drive further than the estimate's range_lower - min_distance (where "
-          'that leaves room outside eps; else at most creep).'),
-    Param('creep', 0.1,
-          'use_range_lower: the longest window (m) when the lower bound leaves no room.',
-          0.0, 10.0),
-    Param('min_step', 0.01,
-          'Inside eps, a final step shorter than this (m) counts as arrived.', 0.0, 1.0),
-    Param('max_estimate_age', 5.0, 'Estimates older than this are ignored (s).', 0.01, 600.0),
-    Param('estimate_timeout', 15.0,
-          'An approach with no usable estimate for this long (s) is stopped and held until '
-          'estimates arrive again; longer than a window plus a scan.', 0.01, 3600.0),
-    Param('fault_budget', 60.0,
-          'An approach held by faults (estimates lost or stale, a watched node at ERROR) for '
-          'longer than this (s) is aborted.', 0.01, 1e6),
-    Param('fault_statuses', ('rfid_localizer: localizer', 'rfid_reader: reader'),
-          '/diagnostics status names whose ERROR level stops and holds the approach.'),
-    Param('liveliness_lease', 0.5,
-          'Liveliness lease offered on cmd_motion (AUTOMATIC, s of wall clock); shorter than '
-          'the lease the base requests. 0: none offered.', 0.0, 3600.0, read_only=True),
-    Param('estimate_lease', 1.0,
-          'Liveliness lease requested on rfid/estimate (s of wall clock): its publisher is '
-          'lost after this long without a sign of life, and must offer a shorter lease to be '
-          'heard at all. 0: liveliness not watched.', 0.0, 3600.0, read_only=True),
-    Param('search.leg', 0.5,
-          'First leg of the search spiral when the tag is not seen (m); legs grow by this '
-          'every second leg.', 0.01, 10.0),
-    Param('search.max_legs', 6, 'Search legs before the search gives up.', 0, 100),
-    Param('search.max_steps', 20, 'Search commands before the search gives up.', 0, 1000),
-    Param('search.max_travel', 4.0, 'Distance the search may drive before giving up (m).',
-          0.0, 100.0),
-    Param('autostart', True, 'Approach whatever the localizer reports, without a goal.'),
-    Param('frame_id', 'base_link', 'Frame of the commands (the robot base).'),
-)
 
-CANCELLED = 'cancelled'
+@dataclass(frozen=True)
+class LinkSettings:
+    """The node's own settings: its QoS, its frame, whether it starts by itself."""
+
+    liveliness_lease: float = setting(
+        0.5, 'Liveliness lease offered on cmd_motion (MANUAL_BY_TOPIC, asserted by this '
+        "node's own timer; s of wall clock); shorter than the lease the base requests. 0: "
+        'none offered.', 0.0, 3600.0, read_only=True)
+    estimate_lease: float = setting(
+        1.0, 'Liveliness lease requested on rfid/estimate (s of wall clock): its publisher is '
+        'lost after this long without a sign of life, and must offer a shorter lease to be '
+        'heard at all. 0: liveliness not watched.', 0.0, 3600.0, read_only=True)
+    autostart: bool = setting(True, 'Approach whatever the localizer reports, without a goal.')
+    frame_id: str = setting('base_link', 'Frame of the commands (the robot base).')
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+
+# Settings of the core the node does not expose.
+_MPC_FIXED = ('gate_heading',)
+_SEARCH_FIXED = ('look_back',)
+_SEARCH = 'search.'
+
+PARAMS = tuple(params_of(MpcConfig, exclude=_MPC_FIXED) + params_of(ApproachSettings)
+               + params_of(GateSettings) + params_of(WatchdogConfig)
+               + params_of(SearchConfig, _SEARCH, exclude=_SEARCH_FIXED)
+               + params_of(LinkSettings))
+
 # How often a cancelled goal is checked for completion (s, steady clock).
 _CANCEL_POLL = 0.05
 # How often the watchdog checks the estimate timeout and the fault budget (s, node clock).
 _WATCH_PERIOD = 0.5
+# Liveliness is asserted this many times per lease: a late timer still keeps it.
+_ASSERTS_PER_LEASE = 4
+
+# The core's outcomes as the message's constants, by name.
+OUTCOMES = {o: getattr(MotionCommand, f'OUTCOME_{o.name}') for o in Outcome}
 
 
-def _config(values) -> MpcConfig:
-    return MpcConfig(mode=values['mode'], alpha=values['alpha'], eps=values['eps'],
-                     standoff=values['standoff'], horizon=values['horizon'],
-                     w_theta=tuple(values['w_theta']), w_r=tuple(values['w_r']),
-                     window=values['window'], max_speed=values['max_speed'],
-                     max_turn=values['max_turn'], min_distance=values['min_distance'],
-                     scenario_sigma=values['scenario_sigma'],
-                     probe_edges=tuple(values['probe_edges']), probe_sharp=values['probe_sharp'],
-                     probe_inner_sharp=values['probe_inner_sharp'])
-
-
-def _settings(values) -> ApproachSettings:
-    return ApproachSettings(arrival_confidence=values['arrival_confidence'],
-                            safety_sigma=values['safety_sigma'], min_step=values['min_step'],
-                            use_range_lower=values['use_range_lower'], creep=values['creep'])
-
-
-def _search_config(values) -> SearchConfig:
-    return SearchConfig(leg=values['search.leg'], max_legs=values['search.max_legs'],
-                        max_steps=values['search.max_steps'],
-                        max_travel=values['search.max_travel'])
-
-
-def _watchdog_config(values) -> WatchdogConfig:
-    return WatchdogConfig(estimate_timeout=values['estimate_timeout'],
-                          fault_budget=values['fault_budget'])
+def planner_settings(values) -> PlannerSettings:
+    """The core's settings from the node's parameter values (ValueError with the reason)."""
+    return PlannerSettings(
+        mpc=build(MpcConfig, values, exclude=_MPC_FIXED),
+        approach=build(ApproachSettings, values), gate=build(GateSettings, values),
+        watchdog=build(WatchdogConfig, values),
+        search=build(SearchConfig, values, _SEARCH, exclude=_SEARCH_FIXED))
 
 
 def _check(values) -> str | None:
     try:
-        _config(values)
-        _settings(values)
-        _search_config(values)
-        _watchdog_config(values)
+        settings = planner_settings(values)
+        build(LinkSettings, values)
     except ValueError as err:
         return str(err)
-    if values['estimate_timeout'] <= values['window']:
-        return (f'estimate_timeout ({values["estimate_timeout"]}) must be longer than the '
-                f'window ({values["window"]}): no estimate arrives while the robot moves')
-    return None
+    return cross_check(settings)
 
 
-def _is_error(status: DiagnosticStatus) -> bool:
-    level = status.level
+def motion_command(c: Command, now: float, frame_id: str) -> MotionCommand:
+    """The message of a core command, stamped ``now`` (s)."""
+    cmd = MotionCommand()
+    cmd.header.stamp = stamp(now)
+    cmd.header.frame_id = frame_id
+    cmd.mode = MotionCommand.MOVE if c.move else MotionCommand.STOP
+    cmd.outcome = OUTCOMES[c.outcome]
+    cmd.scan_id = int(c.scan_id) & 0xFFFFFFFF
+    cmd.reason = c.reason
+    if c.move:
+        cmd.heading = c.heading
+        cmd.distance = c.distance
+        cmd.duration = c.duration
+        cmd.next_heading = c.next_heading
+        cmd.next_distance = c.next_distance
+        cmd.cost = c.cost
+    return cmd
+
+
+def _level(level) -> int:
+    """A DiagnosticStatus level (a one-byte bytes in rclpy) as an int; -1 if unreadable."""
     value = level[0] if isinstance(level, (bytes, bytearray)) and level else level
-    return isinstance(value, int) and value == ERROR[0]
-
-
-def _seconds(stamp) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
-def _estimate(msg: TargetEstimate) -> Estimate:
-    return Estimate(found=bool(msg.found), range=msg.range, bearing=msg.bearing,
-                    range_stddev=msg.range_stddev, bearing_stddev=msg.bearing_stddev,
-                    range_lower=msg.range_lower)
+    return value if isinstance(value, int) else -1
 
 
 class PlannerNode(Node):
@@ -204,27 +157,17 @@ class PlannerNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__('rfid_planner', **kwargs)
         self.params = Parameters(self, PARAMS, cross_check=_check, on_change=self._on_params)
-        self.config = _config(self.params.values)
-        self.settings = _settings(self.params.values)
-        self.approach = Approach(SearchPolicy(_search_config(self.params.values)))
-        self.watchdog = Watchdog(_watchdog_config(self.params.values))
         self.health = Health(self, 'planner', 'rfid_mpc_planner', status=self._status)
         self._lock = threading.RLock()
-        self.active = bool(self.params['autostart'])
-        self.windows = 0
-        self.outcome = ''
-        self._eps: float | None = None
-        self._ready_at = self._now()
-        self._started = self._now()
-        self._last_estimate = TargetEstimate()
-        # The action goal being executed: its handle, the future its execute callback awaits,
-        # whether a cancel was accepted; _busy is set from acceptance to the result.
+        self.core = ApproachCore(planner_settings(self.params.values), self._clock_time())
+        # The action goal being executed: its handle and the future its execute callback
+        # awaits (resolved with the core's Result).
         self._goal = None
         self._goal_done: Future | None = None
-        self._cancelling = False
-        self._busy = False
+        self._last_cmd = MotionCommand()
+        lease = float(self.params['liveliness_lease'])
         self._pub = self.create_publisher(MotionCommand, 'cmd_motion',
-                                          liveliness_qos(self.params['liveliness_lease']))
+                                          liveliness_qos(lease, manual=True))
         self._plan_pub = self.create_publisher(Path, 'rfid/plan', 10)
         events = SubscriptionEventCallbacks(
             liveliness=self._guarded(self._on_estimate_liveliness))
@@ -235,8 +178,13 @@ class PlannerNode(Node):
         self.create_subscription(DiagnosticArray, '/diagnostics',
                                  self._guarded(self._on_diagnostics), 50)
         self.create_timer(_WATCH_PERIOD, self._guarded(self._watch))
-        if self.active:
-            self._act(self.watchdog.start(self._clock_time()))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        if lease > 0.0:
+            # From this node's executor: a hung node stops asserting, and the base stops.
+            self.create_timer(lease / _ASSERTS_PER_LEASE, self._pub.assert_liveliness,
+                              clock=steady)
+        if self.params['autostart']:
+            self._act(self.core.start(self._clock_time()))
         group = ReentrantCallbackGroup()
         self._action = ActionServer(self, ApproachTag, 'approach_tag',
                                     execute_callback=self._execute,
@@ -244,16 +192,26 @@ class PlannerNode(Node):
                                     cancel_callback=self._on_cancel,
                                     callback_group=group)
         self.create_timer(_CANCEL_POLL, self._complete_cancel, callback_group=group,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+                          clock=steady)
+
+    # --- state, as the tests and the system see it -----------------------------------------
+
+    @property
+    def active(self) -> bool:
+        return self.core.active
+
+    @property
+    def windows(self) -> int:
+        return self.core.windows
+
+    @property
+    def outcome(self) -> str:
+        """The reason the last approach ended with ('arrived' on arrival; '' while running)."""
+        return self.core.reason
 
     def _on_params(self, values) -> None:
         with self._lock:
-            self.config = _config(values)
-            self.settings = _settings(values)
-            search = _search_config(values)
-            if search != self.approach.search.config:
-                self.approach = Approach(SearchPolicy(search))
-            self.watchdog.config = _watchdog_config(values)
+            self.core.configure(planner_settings(values))
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -264,170 +222,37 @@ class PlannerNode(Node):
         return now if now > 0.0 else None
 
     def _status(self) -> tuple[bytes, str]:
-        if self.watchdog.holding:
-            return WARN, f'holding: {self.watchdog.reason}'
-        if self.outcome and self.outcome != ARRIVED:
-            return WARN, self.outcome
-        if self.outcome:
-            return OK, f'arrived after {self.windows} windows'
-        return OK, f'approaching, window {self.windows}' if self.active else 'idle'
+        warn, text = self.core.status()
+        return (WARN if warn else OK), text
 
-    # --- the approach, driven by the estimates ---------------------------------------------
+    # --- the core's actions ----------------------------------------------------------------
 
-    def _begin(self, eps: float | None) -> None:
-        self.active = True
-        self.windows = 0
-        self.outcome = ''
-        self._eps = eps
-        self._started = self._now()
-        self._last_estimate = TargetEstimate()
-        self.approach.reset()
-        self._act(self.watchdog.start(self._clock_time()))
+    def _act(self, actions) -> None:
+        for a in actions:
+            if isinstance(a, Command):
+                self._publish(a)
+            elif isinstance(a, Feedback):
+                if self._goal is not None:
+                    self._goal.publish_feedback(ApproachTag.Feedback(
+                        window=a.window, estimate=a.token, command=self._last_cmd))
+            elif isinstance(a, Result):
+                if self._goal_done is not None and not self._goal_done.done():
+                    self._goal_done.set_result(a)
+            elif isinstance(a, Problem):
+                self.health.problem(a.key, a.text)
+            elif isinstance(a, Count):
+                self.health.count(a.key)
+            elif isinstance(a, Log):
+                log = self.get_logger()
+                (log.info if a.level == 'info' else log.warn)(a.text)
 
-    def _finish(self, success: bool, reason: str) -> None:
-        self.active = False
-        self.outcome = reason
-        self.watchdog.end()
-        if self._goal_done is not None and not self._goal_done.done():
-            self._goal_done.set_result((success, reason))
-
-    # --- faults: the watchdog's inputs and actions -----------------------------------------
-
-    def _guarded(self, callback):
-        """``callback``, but an exception in it commands STOP and ends the approach instead
-        of ending the node's spin with the robot still executing its last window."""
-        def run(*args):
-            try:
-                return callback(*args)
-            except Exception as err:  # any failure must end in a STOP
-                self._on_callback_error(callback.__name__, err)
-                return None
-        return run
-
-    def _on_callback_error(self, name: str, err: Exception) -> None:
-        reason = f'approach failed: planner error in {name}: {type(err).__name__}: {err}'
-        self.get_logger().error(f'{reason}\n{traceback.format_exc()}')
-        self.health.problem('callback_errors', reason)
-        with self._lock:
-            self.stop(reason)
-            if self.active:
-                self._finish(False, reason)
-
-    def _act(self, action) -> None:
-        if action.kind == STOP:
-            self.health.problem('holds', action.reason)
-            self.stop(action.reason)
-        elif action.kind == RESUME:
-            self.health.count('resumes')
-            self.get_logger().info(f'approach resumes: {action.reason}')
-        elif action.kind == ABORT:
-            self.health.problem('fault_aborts', action.reason)
-            self.stop(action.reason)
-            self._finish(False, action.reason)
-
-    def _on_estimate_liveliness(self, info) -> None:
-        with self._lock:
-            now = self._now()
-            if info.alive_count == 0 and info.alive_count_change < 0:
-                self.health.problem('estimate_writers_lost',
-                                    'the estimate publisher lost its liveliness')
-                self._act(self.watchdog.writer(False, now))
-            elif info.alive_count > 0 and info.alive_count_change > 0:
-                self._act(self.watchdog.writer(True, now))
-
-    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
-        watched = self.params['fault_statuses']
-        with self._lock:
-            for status in msg.status:
-                if status.name not in watched:
-                    continue
-                error = _is_error(status)
-                if error and STATUS + status.name not in self.watchdog.faults:
-                    self.health.problem('fault_statuses', f'{status.name} reports ERROR: '
-                                        f'{status.message}')
-                self._act(self.watchdog.status(status.name, error, self._now()))
-
-    def _watch(self) -> None:
-        now = self._clock_time()
-        if now is None:
-            return
-        with self._lock:
-            if self.active and not self._cancelling:
-                self._act(self.watchdog.tick(now))
-
-    # --- the estimates ---------------------------------------------------------------------
-
-    def _on_estimate(self, msg: TargetEstimate) -> None:
-        estimate = _estimate(msg)
-        reason = check_estimate(estimate)
-        if reason:
-            self.health.problem('bad_estimates', f'estimate ignored: {reason}')
-            return
-        with self._lock:
-            now = self._now()
-            if now - _seconds(msg.header.stamp) > self.params['max_estimate_age']:
-                self.health.problem('stale_estimates', 'estimate too old, ignored')
-                return
-            self._act(self.watchdog.estimate(now))
-            if not self.active or self._cancelling:
-                return
-            if self.watchdog.holding:
-                self.health.count('estimates_while_holding')
-                return
-            if _seconds(msg.scan_start) < self._ready_at - 1e-6:
-                # Taken before or during the last window, or before a STOP: the robot was (or
-                # may have been) moving.
-                self.health.count('scans_before_window_end')
-                return
-            self._last_estimate = msg
-            decision = self.approach.decide(estimate, self.config, self.settings, self._eps)
-            if decision.stop:
-                self._end(decision, msg)
-                return
-            if decision.search:
-                self.health.problem('not_found', f'scan {msg.scan_id}: the tag answered '
-                                    f'nothing; {decision.detail}')
-            if decision.clamped:
-                self.health.count('clamped_windows')
-            self._move(decision.plan, msg)
-
-    def _end(self, decision, msg: TargetEstimate) -> None:
-        self.stop(decision.reason, msg.scan_id)
-        if decision.success:
-            self.get_logger().info(f'arrived after {self.windows} windows (estimated range '
-                                   f'{msg.range:.3f} +- {msg.range_stddev:.3f} m)')
-        elif decision.reason.startswith('planning failed'):
-            self.health.problem('planning_failures', decision.reason)
-        else:
-            self.get_logger().warn(f'approach failed: {decision.reason}'
-                                   + (f' ({decision.detail})' if decision.detail else ''))
-        self._finish(decision.success, decision.reason)
-
-    def _command(self, mode: int, scan_id: int, reason: str = '') -> MotionCommand:
-        cmd = MotionCommand()
-        cmd.header.stamp = Time(nanoseconds=int(self._now() * 1e9)).to_msg()
-        cmd.header.frame_id = self.params['frame_id']
-        cmd.mode = mode
-        cmd.scan_id = scan_id
-        cmd.reason = reason
-        return cmd
-
-    def _move(self, p: Plan, msg: TargetEstimate) -> None:
-        cmd = self._command(MotionCommand.MOVE, msg.scan_id)
-        cmd.heading = p.headings[0]
-        cmd.distance = p.distances[0]
-        cmd.duration = float(self.config.window)
-        cmd.next_heading = p.headings[1] if len(p.headings) > 1 else 0.0
-        cmd.next_distance = p.distances[1] if len(p.distances) > 1 else 0.0
-        cmd.cost = p.cost
-        self.windows += 1
-        self._ready_at = self._now() + cmd.duration
-        self.health.count('move_commands')
+    def _publish(self, c: Command) -> None:
+        cmd = motion_command(c, self._now(), self.params['frame_id'])
+        self.health.count('move_commands' if c.move else 'stop_commands')
+        self._last_cmd = cmd
         self._pub.publish(cmd)
-        self._publish_plan(p, cmd)
-        if self._goal is not None:
-            self._goal.publish_feedback(ApproachTag.Feedback(window=self.windows, estimate=msg,
-                                                             command=cmd))
+        if c.move and c.plan is not None:
+            self._publish_plan(c.plan, cmd)
 
     def _publish_plan(self, p: Plan, cmd: MotionCommand) -> None:
         path = Path()
@@ -442,19 +267,54 @@ class PlannerNode(Node):
             path.poses.append(pose)
         self._plan_pub.publish(path)
 
-    def stop(self, reason: str, scan_id: int = 0) -> None:
-        """Command STOP now."""
+    # --- events ----------------------------------------------------------------------------
+
+    def _guarded(self, callback):
+        """``callback``, but an exception in it commands STOP and ends the approach instead
+        of ending the node's spin with the robot still executing its last window."""
+        def run(*args):
+            try:
+                return callback(*args)
+            except Exception as err:  # any failure must end in a STOP
+                self.get_logger().error(f'planner error in {callback.__name__}: '
+                                        f'{traceback.format_exc()}')
+                with self._lock:
+                    self._act(self.core.error(callback.__name__, err, self._clock_time()))
+                return None
+        return run
+
+    def _on_estimate_liveliness(self, info) -> None:
         with self._lock:
-            self.health.count('stop_commands')
-            # The base stops at once: a scan that starts from now on sees it standing.
-            self._ready_at = min(self._ready_at, self._now())
-            self._pub.publish(self._command(MotionCommand.STOP, scan_id, reason))
+            if info.alive_count == 0 and info.alive_count_change < 0:
+                self._act(self.core.writer(False, self._clock_time()))
+            elif info.alive_count > 0 and info.alive_count_change > 0:
+                self._act(self.core.writer(True, self._clock_time()))
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        levels = [(s.name, _level(s.level), s.message) for s in msg.status]
+        with self._lock:
+            self._act(self.core.statuses(levels, self._clock_time()))
+
+    def _watch(self) -> None:
+        with self._lock:
+            self._act(self.core.tick(self._clock_time()))
+
+    def _on_estimate(self, msg: TargetEstimate) -> None:
+        estimate = PlannerEstimate.of(msg)
+        with self._lock:
+            self._act(self.core.estimate(estimate, self._clock_time(),
+                                         seconds(msg.header.stamp), seconds(msg.scan_start),
+                                         msg.scan_id, msg))
+
+    def stop(self, reason: str, scan_id: int = 0) -> None:
+        """Command STOP now (outcome HOLD: the approach, if any, goes on)."""
+        with self._lock:
+            self._publish(Command(False, Outcome.HOLD, reason, scan_id=scan_id))
 
     def on_shutdown(self) -> None:
         """A planner that goes away leaves the robot stopped."""
         with self._lock:
-            self.active = False
-            self.stop('planner shutdown')
+            self._act(self.core.shutdown(self._clock_time()))
 
     def destroy_node(self) -> None:
         # The action server first: left to the node, its pending take fails on a destroyed
@@ -466,17 +326,11 @@ class PlannerNode(Node):
 
     def _on_goal(self, goal: ApproachTag.Goal) -> GoalResponse:
         with self._lock:
-            if self._busy:
-                self.get_logger().warn(f'approach goal (epc {goal.epc!r}) rejected: another '
-                                       'approach goal is active; cancel it first')
-                self.health.count('goals_rejected')
-                return GoalResponse.REJECT
-            reason = check_stop_radius(goal.stop_radius, self.config)
+            reason = self.core.accept_goal(goal.stop_radius)
             if reason:
-                self.get_logger().warn(f'approach goal rejected: {reason}')
+                self.get_logger().warn(f'approach goal (epc {goal.epc!r}) rejected: {reason}')
                 self.health.count('goals_rejected')
                 return GoalResponse.REJECT
-            self._busy = True
             return GoalResponse.ACCEPT
 
     async def _execute(self, goal_handle) -> ApproachTag.Result:
@@ -485,46 +339,41 @@ class PlannerNode(Node):
         with self._lock:
             self._goal = goal_handle
             self._goal_done = done
-            self._cancelling = False
-            self._begin(request.stop_radius if request.stop_radius > 0.0 else None)
+            self._act(self.core.start(self._clock_time(), request.stop_radius))
             self.health.count('goals_accepted')
-            self.get_logger().info(
-                f'approach goal accepted (epc {request.epc or "any"}, stop radius '
-                f'{self._eps if self._eps is not None else self.config.eps} m)')
-        success, reason = await done
+            self.get_logger().info(f'approach goal accepted (epc {request.epc or "any"}, stop '
+                                   f'radius {self.core.stop_radius} m)')
+        result: Result = await done
         with self._lock:
-            result = ApproachTag.Result(success=success, windows=self.windows,
-                                        elapsed=max(0.0, self._now() - self._started),
-                                        final_estimate=self._last_estimate,
-                                        reason='' if success else reason)
-            if reason == CANCELLED:
+            final = result.token if isinstance(result.token, TargetEstimate) else None
+            msg = ApproachTag.Result(outcome=OUTCOMES[result.outcome], success=result.success,
+                                     windows=result.windows, elapsed=result.elapsed,
+                                     final_estimate=final or TargetEstimate(),
+                                     reason='' if result.success else result.reason)
+            if result.outcome is Outcome.CANCELED:
                 goal_handle.canceled()
-            elif success:
+            elif result.success:
                 goal_handle.succeed()
             else:
                 goal_handle.abort()
             self._goal = None
             self._goal_done = None
-            self._cancelling = False
-            self._busy = False
-            self._eps = None
-        return result
+            self.core.release_goal()
+        return msg
 
     def _on_cancel(self, goal_handle) -> CancelResponse:
         with self._lock:
             if goal_handle is not self._goal or self._goal_done is None:
                 return CancelResponse.REJECT
-            self._cancelling = True
-            self.stop(CANCELLED)
-            self.get_logger().info('approach goal cancelled: robot stopped')
+            self._act(self.core.cancel(self._clock_time()))
             return CancelResponse.ACCEPT
 
     def _complete_cancel(self) -> None:
         # The goal may only end as canceled once the server has moved it to CANCELING.
         with self._lock:
-            if self._cancelling and self._goal is not None and self._goal.is_cancel_requested:
-                self._cancelling = False
-                self._finish(False, CANCELLED)
+            if self.core.cancelling and self._goal is not None and \
+                    self._goal.is_cancel_requested:
+                self._act(self.core.complete_cancel(self._clock_time()))
 
 
 def main(args: list[str] | None = None) -> int:

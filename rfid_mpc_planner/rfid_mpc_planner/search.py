@@ -11,10 +11,10 @@ Finding the tag resets the policy.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 import math
-import numbers
 
+from rfid_core.settings import setting, validate
 from rfid_core.units import wrap_angle
 
 
@@ -22,30 +22,17 @@ from rfid_core.units import wrap_angle
 class SearchConfig:
     """Search settings; validated on construction (ValueError with the reason)."""
 
-    leg: float = 0.5             # m, first leg of the spiral; legs grow by this every 2 legs
-    max_legs: int = 6
-    max_steps: int = 20          # commands issued before giving up
-    max_travel: float = 4.0      # m driven before giving up
-    look_back: float = math.pi   # rad, the half turn that shows the other half
+    leg: float = setting(0.5, 'First leg of the search spiral when the tag is not seen (m); '
+                         'legs grow by this every second leg.', 0.01, 10.0)
+    max_legs: int = setting(6, 'Search legs before the search gives up.', 0, 100)
+    max_steps: int = setting(20, 'Search commands before the search gives up.', 0, 1000)
+    max_travel: float = setting(4.0, 'Distance the search may drive before giving up (m).',
+                                0.0, 100.0)
+    look_back: float = setting(math.pi, 'The half turn that shows the other half (rad).', 0.0,
+                               math.pi, lo_open=True)
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, numbers.Real):
-                raise ValueError(f'{f.name} must be a number, got {value!r}')
-            if not math.isfinite(float(value)):
-                raise ValueError(f'{f.name} must be finite, got {value!r}')
-        for name in ('max_legs', 'max_steps'):
-            if not isinstance(getattr(self, name), numbers.Integral):
-                raise ValueError(f'{name} must be an integer, got {getattr(self, name)!r}')
-            if getattr(self, name) < 0:
-                raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
-        if self.leg <= 0.0:
-            raise ValueError(f'leg must be > 0, got {self.leg}')
-        if self.max_travel < 0.0:
-            raise ValueError(f'max_travel must be >= 0, got {self.max_travel}')
-        if not 0.0 < self.look_back <= math.pi:
-            raise ValueError(f'look_back must be in (0, pi], got {self.look_back}')
+        validate(self)
 
 
 @dataclass(frozen=True)

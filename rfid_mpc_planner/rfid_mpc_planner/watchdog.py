@@ -5,8 +5,10 @@ on hold (the planner commands STOP once, on the transition into the hold):
 
 - ``writer``: the estimate's publisher lost its liveliness (the localizer died or hangs);
 - ``stale``: no usable estimate for longer than ``estimate_timeout`` since the approach's
-  last one (a window plus a scan is the longest normal gap). Before its first estimate an
-  approach has commanded nothing, so a localizer that is slow to start is no fault;
+  last one (a window plus a scan is the longest normal gap), counted from the approach's
+  start at the earliest: a planner started late never holds on a timeout it had no chance
+  to meet. Before its first estimate an approach has commanded nothing, so a localizer that
+  is slow to start is no fault;
 - ``status:<name>``: a watched node (localizer, reader) reports ERROR on /diagnostics.
 
 Each fault clears on its own evidence: a live writer again, a fresh estimate (which also
@@ -23,6 +25,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 
+from rfid_core.settings import setting, validate
+
 NONE = 'none'
 STOP = 'stop'
 RESUME = 'resume'
@@ -35,16 +39,17 @@ STATUS = 'status:'
 
 @dataclass(frozen=True)
 class WatchdogConfig:
-    """Limits of the watchdog (s)."""
+    """Limits of the watchdog (s); validated on construction (ValueError with the reason)."""
 
-    estimate_timeout: float = 15.0
-    fault_budget: float = 60.0
+    estimate_timeout: float = setting(
+        15.0, 'An approach with no usable estimate for this long (s) is stopped and held until '
+        'estimates arrive again; longer than a window plus a scan.', 0.01, 3600.0)
+    fault_budget: float = setting(
+        60.0, 'An approach held by faults (estimates lost or stale, a watched node at ERROR) '
+        'for longer than this (s) is aborted.', 0.01, 1e6)
 
     def __post_init__(self) -> None:
-        for name in ('estimate_timeout', 'fault_budget'):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f'{name} must be finite and > 0, got {value}')
+        validate(self)
 
 
 @dataclass(frozen=True)
@@ -66,6 +71,7 @@ class Watchdog:
         self.faults: dict[str, str] = {}
         self.active = False
         self._last_estimate: float | None = None
+        self._started: float | None = None
         self._hold_since: float | None = None
         self._start_pending = False
 
@@ -88,6 +94,7 @@ class Watchdog:
         """
         self.active = True
         self._last_estimate = None
+        self._started = now
         self.faults.pop(STALE, None)
         self._hold_since = None
         self._start_pending = now is None
@@ -108,7 +115,7 @@ class Watchdog:
         self.faults.pop(WRITER, None)
         return self._update(now, before)
 
-    def writer(self, alive: bool, now: float) -> Action:
+    def writer(self, alive: bool, now: float | None) -> Action:
         """The estimate publisher's liveliness: ``alive`` False when the last one was lost."""
         before = self.holding
         if alive:
@@ -117,7 +124,7 @@ class Watchdog:
             self.faults[WRITER] = 'estimate publisher lost'
         return self._update(now, before)
 
-    def status(self, name: str, error: bool, now: float) -> Action:
+    def status(self, name: str, error: bool, now: float | None) -> Action:
         """A watched node's /diagnostics status: ``error`` True at ERROR level."""
         before = self.holding
         key = STATUS + name
@@ -133,15 +140,22 @@ class Watchdog:
             return _NOTHING
         if self._start_pending:
             self._start_pending = False
+            self._started = now
             return self._update(now, was_holding=False)
         before = self.holding
-        gap = math.nan if self._last_estimate is None else now - self._last_estimate
+        since = self._last_estimate
+        if since is not None and self._started is not None:
+            since = max(since, self._started)
+        gap = math.nan if since is None else now - since
         if gap > self.config.estimate_timeout:
             self.faults[STALE] = (f'no estimate for {gap:.1f} s (estimate_timeout '
                                   f'{self.config.estimate_timeout:g} s)')
         action = self._update(now, before)
         if action.kind != NONE:
             return action
+        if self.holding and self._hold_since is None:
+            # The hold began while the clock was not set: time it from here.
+            self._hold_since = now
         if self._hold_since is not None and now - self._hold_since > self.config.fault_budget:
             reason = (f'approach failed: held {now - self._hold_since:.1f} s > fault_budget '
                       f'{self.config.fault_budget:g} s ({self.reason})')
@@ -149,12 +163,13 @@ class Watchdog:
             return Action(ABORT, reason)
         return _NOTHING
 
-    def _update(self, now: float, was_holding: bool) -> Action:
+    def _update(self, now: float | None, was_holding: bool) -> Action:
         if self.holding and not was_holding:
             self._hold_since = now
             return Action(STOP, 'hold: ' + self.reason)
         if was_holding and not self.holding:
-            held = now - (self._hold_since if self._hold_since is not None else now)
+            held = (now - self._hold_since if now is not None and self._hold_since is not None
+                    else 0.0)
             self._hold_since = None
             return Action(RESUME, f'inputs sound again after {held:.1f} s')
         return _NOTHING

@@ -14,43 +14,43 @@ from rfid_mpc_planner.approach import (
     ARRIVED,
     check_estimate,
     check_stop_radius,
-    Estimate,
     NOT_FOUND,
     plan_poses,
+    PlannerEstimate,
     safe_command,
 )
 from rfid_mpc_planner.config import MpcConfig
 from rfid_mpc_planner.mpc import Plan, plan
 from rfid_mpc_planner.search import SearchConfig, SearchPolicy
 
-CONFIG = MpcConfig()
+CONFIG = MpcConfig(mode='paper')
 SETTINGS = ApproachSettings()
 
 
 def _decide(r, b=0.0, sr=0.0, sb=0.0, eps=None, config=CONFIG, settings=SETTINGS):
-    return Approach().decide(Estimate(True, r, b, sr, sb), config, settings, eps)
+    return Approach().decide(PlannerEstimate(True, r, b, sr, sb), config, settings, eps)
 
 
 @pytest.mark.parametrize('estimate, reason', [
-    (Estimate(True, math.nan, 0.0), 'non-finite'),
-    (Estimate(True, 1.0, math.inf), 'non-finite'),
-    (Estimate(True, 1.0, 0.0, math.nan, 0.0), 'non-finite'),
-    (Estimate(True, -0.1, 0.0), 'negative'),
-    (Estimate(True, 1.0, 0.0, -0.1, 0.0), 'negative'),
-    (Estimate(True, 1.0, 4.0), 'bearing'),
-    (Estimate(1, 1.0, 0.0), 'bool'),
+    (PlannerEstimate(True, math.nan, 0.0), 'non-finite'),
+    (PlannerEstimate(True, 1.0, math.inf), 'non-finite'),
+    (PlannerEstimate(True, 1.0, 0.0, math.nan, 0.0), 'non-finite'),
+    (PlannerEstimate(True, -0.1, 0.0), 'negative'),
+    (PlannerEstimate(True, 1.0, 0.0, -0.1, 0.0), 'negative'),
+    (PlannerEstimate(True, 1.0, 4.0), 'bearing'),
+    (PlannerEstimate(1, 1.0, 0.0), 'bool'),
 ])
 def test_bad_estimates_are_refused(estimate, reason):
     assert reason in check_estimate(estimate)
 
 
 def test_a_not_found_estimate_carries_no_numbers():
-    assert check_estimate(Estimate(False)) is None
-    assert check_estimate(Estimate(True, 1.0, -math.pi)) is None
+    assert check_estimate(PlannerEstimate(False)) is None
+    assert check_estimate(PlannerEstimate(True, 1.0, -math.pi)) is None
 
 
 def test_a_bad_estimate_given_anyway_stops_rather_than_moves():
-    d = Approach().decide(Estimate(True, math.nan, 0.0), CONFIG, SETTINGS)
+    d = Approach().decide(PlannerEstimate(True, math.nan, 0.0), CONFIG, SETTINGS)
     assert d.stop and d.done and not d.success and 'fail' in d.reason
 
 
@@ -136,7 +136,7 @@ def test_every_command_is_finite_and_never_past_the_near_edge(mode):
     for _ in range(60):
         r = float(rng.uniform(0.0, 5.0))
         sr = float(rng.uniform(0.0, 1.0))
-        est = Estimate(True, r, float(rng.uniform(-math.pi, math.pi)), sr,
+        est = PlannerEstimate(True, r, float(rng.uniform(-math.pi, math.pi)), sr,
                        float(rng.uniform(0.0, 0.5)))
         d = Approach().decide(est, config, SETTINGS)
         if d.stop:
@@ -152,7 +152,7 @@ def test_a_missed_tag_drives_the_search_then_fails_with_a_reason():
     config = SearchConfig(leg=0.5, max_legs=1, max_steps=10, max_travel=4.0)
     policy = Approach(SearchPolicy(config))
     reference = SearchPolicy(config)
-    decisions = [policy.decide(Estimate(False), CONFIG, SETTINGS) for _ in range(4)]
+    decisions = [policy.decide(PlannerEstimate(False), CONFIG, SETTINGS) for _ in range(4)]
     for d in decisions[:3]:
         step = reference.next(False)
         assert not d.stop and d.search
@@ -166,12 +166,12 @@ def test_a_missed_tag_drives_the_search_then_fails_with_a_reason():
 
 def test_finding_the_tag_resets_the_search():
     policy = Approach()
-    first = policy.decide(Estimate(False), CONFIG, SETTINGS)
-    policy.decide(Estimate(False), CONFIG, SETTINGS)   # a leg
+    first = policy.decide(PlannerEstimate(False), CONFIG, SETTINGS)
+    policy.decide(PlannerEstimate(False), CONFIG, SETTINGS)   # a leg
     assert policy.search.steps == 2
-    policy.decide(Estimate(True, 2.0, 0.0), CONFIG, SETTINGS)
+    policy.decide(PlannerEstimate(True, 2.0, 0.0), CONFIG, SETTINGS)
     assert policy.search.steps == 0
-    again = policy.decide(Estimate(False), CONFIG, SETTINGS)
+    again = policy.decide(PlannerEstimate(False), CONFIG, SETTINGS)
     assert again.plan.headings == first.plan.headings
     assert again.plan.distances == (0.0, 0.0)
 
@@ -192,7 +192,7 @@ def test_settings_are_validated(field, bad):
 
 def test_the_lower_range_bound_clamps_windows_when_asked_to():
     config = MpcConfig(mode='active')
-    est = Estimate(True, 2.0, 0.0, 0.02, 0.02, range_lower=0.9)
+    est = PlannerEstimate(True, 2.0, 0.0, 0.02, 0.02, range_lower=0.9)
     free = Approach().decide(est, config, SETTINGS)
     assert free.plan.distances[0] == pytest.approx(2.0 - config.standoff)
     bounded = Approach().decide(est, config, ApproachSettings(use_range_lower=True))
@@ -203,7 +203,7 @@ def test_the_lower_range_bound_clamps_windows_when_asked_to():
 def test_a_lower_bound_that_leaves_no_room_outside_eps_creeps_instead_of_stalling():
     config = MpcConfig(mode='active')
     settings = ApproachSettings(use_range_lower=True, creep=0.07)
-    d = Approach().decide(Estimate(True, 0.8, 0.0, 0.05, 0.05, range_lower=0.05), config,
+    d = Approach().decide(PlannerEstimate(True, 0.8, 0.0, 0.05, 0.05, range_lower=0.05), config,
                           settings)
     assert not d.stop
     assert d.plan.distances[0] == pytest.approx(0.07)
@@ -211,7 +211,7 @@ def test_a_lower_bound_that_leaves_no_room_outside_eps_creeps_instead_of_stallin
 
 @pytest.mark.parametrize('lower', [math.inf, -0.1, 2.5])
 def test_an_impossible_lower_bound_is_refused(lower):
-    d = Approach().decide(Estimate(True, 2.0, 0.0, 0.1, 0.1, range_lower=lower), CONFIG,
+    d = Approach().decide(PlannerEstimate(True, 2.0, 0.0, 0.1, 0.1, range_lower=lower), CONFIG,
                           SETTINGS)
     assert d.stop and d.done and not d.success
     assert 'range_lower' in d.reason

@@ -56,7 +56,7 @@ def test_pattern_budget_ends_in_failure_with_reason():
 
 
 def test_step_budget_bounds_the_number_of_commands():
-    config = SearchConfig(max_legs=50, max_steps=5, max_travel=1000.0)
+    config = SearchConfig(max_legs=50, max_steps=5, max_travel=100.0)
     policy = SearchPolicy(config)
     steps = _misses(policy)
     assert len(steps) == 6 and policy.steps == 5
