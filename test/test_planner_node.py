@@ -488,3 +488,71 @@ def test_an_exception_in_a_callback_ends_in_a_stop(sim_harness):
     assert h.planner.health.counters['callback_errors'] == 1
     # The node lives on: its diagnostics still say what happened.
     assert 'broken solver' in h.planner.health.last_problem
+
+
+def test_an_empty_fault_status_list_watches_nothing_and_the_approach_runs(context):
+    """`fault_statuses:=[]` arrives unset: it means "watch none", never a TypeError."""
+    ns = '/t_planner_nowatch'
+    planner = PlannerNode(context=context, namespace=ns, cli_args=[
+        '--ros-args', '-p', 'fault_statuses:=[]', '-p', 'window:=0.2'])
+    fake = FakeLocalizer(context, ns, 20.0, 0.3, moves=False)
+    executor = MultiThreadedExecutor(num_threads=2, context=context)
+    for n in (planner, fake):
+        executor.add_node(n)
+    try:
+        assert planner.core.settings.gate.fault_statuses == ()
+        wait_while_spinning(executor, lambda: len(fake.moves_sent()) >= 1, TIMEOUT)
+        for _ in range(3):
+            fake.diagnostics.publish(DiagnosticArray(status=[DiagnosticStatus(
+                level=DiagnosticStatus.ERROR, name='rfid_localizer: localizer',
+                message='down')]))
+        n = len(fake.moves_sent())
+        assert _wait(lambda: len(fake.moves_sent()) >= n + 3)
+        assert not planner.core.holding
+        assert planner.health.counters['callback_errors'] == 0
+        assert all(c.outcome == MotionCommand.OUTCOME_NONE for c in fake.moves_sent())
+    finally:
+        stop_spinning(executor)
+        planner.destroy_node()
+        fake.client.destroy()
+        fake.destroy_node()
+
+
+class CommandListener(Node):
+    """Requests a liveliness lease on cmd_motion, as the base does, and counts live writers."""
+
+    def __init__(self, context, namespace: str, lease: float) -> None:
+        super().__init__('listener', context=context, namespace=namespace)
+        from rclpy.event_handler import SubscriptionEventCallbacks
+        self.alive = 0
+        self.lost = 0
+        events = SubscriptionEventCallbacks(liveliness=self._on_liveliness)
+        self.create_subscription(MotionCommand, 'cmd_motion', lambda _m: None,
+                                 liveliness_qos(lease), event_callbacks=events)
+
+    def _on_liveliness(self, info) -> None:
+        self.alive = info.alive_count
+        if info.alive_count_change < 0:
+            self.lost += 1
+
+
+def test_a_hung_planner_loses_its_liveliness_on_the_commands(context):
+    """The planner's executor stops (its Python hangs) while the process and DDS live on:
+    the commands' MANUAL_BY_TOPIC liveliness, asserted by the node's own timer, lapses."""
+    ns = '/t_planner_hung'
+    planner = PlannerNode(context=context, namespace=ns, parameter_overrides=[
+        Parameter('liveliness_lease', value=0.5), Parameter('autostart', value=False)])
+    listener = CommandListener(context, ns, lease=1.0)
+    hung = SingleThreadedExecutor(context=context)
+    hung.add_node(planner)
+    watching = SingleThreadedExecutor(context=context)
+    watching.add_node(listener)
+    try:
+        wait_while_spinning(hung, lambda: True, 0.0)
+        assert wait_while_spinning(watching, lambda: listener.alive == 1, TIMEOUT)
+        stop_spinning(hung)   # the planner's callbacks run no more; its node lives
+        assert _wait(lambda: listener.alive == 0 and listener.lost >= 1)
+    finally:
+        stop_spinning(watching)
+        planner.destroy_node()
+        listener.destroy_node()
