@@ -403,7 +403,7 @@ def test_no_estimate_for_longer_than_the_timeout_stops_holds_and_resumes(sim_har
     # Stopped by the timer of the node's (simulated) clock, after the timeout.
     t_stop = stop.header.stamp.sec + stop.header.stamp.nanosec * 1e-9
     assert t_stop > h.clock.time - 5.0
-    assert h.planner.active and h.planner.watchdog.holding
+    assert h.planner.active and h.planner.core.watchdog.holding
     assert h.planner.health.counters['holds'] == 1
     n = len(h.fake.commands)
     h.fake.enabled = True
@@ -411,7 +411,7 @@ def test_no_estimate_for_longer_than_the_timeout_stops_holds_and_resumes(sim_har
     resumed = [c for c in h.fake.commands[n:] if c.mode == MotionCommand.MOVE][0]
     # Planned from a scan that started after the STOP.
     assert resumed.scan_id >= 0 and h.planner.health.counters['resumes'] == 1
-    assert not h.planner.watchdog.holding and h.planner.active
+    assert not h.planner.core.watchdog.holding and h.planner.active
 
 
 def test_a_lost_estimate_publisher_stops_and_holds_until_it_is_back(sim_harness):
@@ -428,7 +428,7 @@ def test_a_lost_estimate_publisher_stops_and_holds_until_it_is_back(sim_harness)
     n = len(h.fake.commands)
     h.fake.enabled = True
     assert _wait(lambda: h.moving_again_after(n))
-    assert not h.planner.watchdog.holding
+    assert not h.planner.core.watchdog.holding
 
 
 def test_an_error_status_of_a_watched_node_stops_and_holds_until_it_clears(sim_harness):
@@ -480,7 +480,7 @@ def test_an_exception_in_a_callback_ends_in_a_stop(sim_harness):
     def broken(*_args, **_kwargs):
         raise RuntimeError('broken solver')
 
-    h.planner.approach.decide = broken
+    h.planner.core.decide = broken
     assert _wait(lambda: h.last().mode == MotionCommand.STOP
                  and 'broken solver' in h.last().reason)
     assert h.last().reason.startswith('approach failed: planner error in _on_estimate')
@@ -488,3 +488,71 @@ def test_an_exception_in_a_callback_ends_in_a_stop(sim_harness):
     assert h.planner.health.counters['callback_errors'] == 1
     # The node lives on: its diagnostics still say what happened.
     assert 'broken solver' in h.planner.health.last_problem
+
+
+def test_an_empty_fault_status_list_watches_nothing_and_the_approach_runs(context):
+    """`fault_statuses:=[]` arrives unset: it means "watch none", never a TypeError."""
+    ns = '/t_planner_nowatch'
+    planner = PlannerNode(context=context, namespace=ns, cli_args=[
+        '--ros-args', '-p', 'fault_statuses:=[]', '-p', 'window:=0.2'])
+    fake = FakeLocalizer(context, ns, 20.0, 0.3, moves=False)
+    executor = MultiThreadedExecutor(num_threads=2, context=context)
+    for n in (planner, fake):
+        executor.add_node(n)
+    try:
+        assert planner.core.settings.gate.fault_statuses == ()
+        wait_while_spinning(executor, lambda: len(fake.moves_sent()) >= 1, TIMEOUT)
+        for _ in range(3):
+            fake.diagnostics.publish(DiagnosticArray(status=[DiagnosticStatus(
+                level=DiagnosticStatus.ERROR, name='rfid_localizer: localizer',
+                message='down')]))
+        n = len(fake.moves_sent())
+        assert _wait(lambda: len(fake.moves_sent()) >= n + 3)
+        assert not planner.core.holding
+        assert planner.health.counters['callback_errors'] == 0
+        assert all(c.outcome == MotionCommand.OUTCOME_NONE for c in fake.moves_sent())
+    finally:
+        stop_spinning(executor)
+        planner.destroy_node()
+        fake.client.destroy()
+        fake.destroy_node()
+
+
+class CommandListener(Node):
+    """Requests a liveliness lease on cmd_motion, as the base does, and counts live writers."""
+
+    def __init__(self, context, namespace: str, lease: float) -> None:
+        super().__init__('listener', context=context, namespace=namespace)
+        from rclpy.event_handler import SubscriptionEventCallbacks
+        self.alive = 0
+        self.lost = 0
+        events = SubscriptionEventCallbacks(liveliness=self._on_liveliness)
+        self.create_subscription(MotionCommand, 'cmd_motion', lambda _m: None,
+                                 liveliness_qos(lease), event_callbacks=events)
+
+    def _on_liveliness(self, info) -> None:
+        self.alive = info.alive_count
+        if info.alive_count_change < 0:
+            self.lost += 1
+
+
+def test_a_hung_planner_loses_its_liveliness_on_the_commands(context):
+    """The planner's executor stops (its Python hangs) while the process and DDS live on:
+    the commands' MANUAL_BY_TOPIC liveliness, asserted by the node's own timer, lapses."""
+    ns = '/t_planner_hung'
+    planner = PlannerNode(context=context, namespace=ns, parameter_overrides=[
+        Parameter('liveliness_lease', value=0.5), Parameter('autostart', value=False)])
+    listener = CommandListener(context, ns, lease=1.0)
+    hung = SingleThreadedExecutor(context=context)
+    hung.add_node(planner)
+    watching = SingleThreadedExecutor(context=context)
+    watching.add_node(listener)
+    try:
+        wait_while_spinning(hung, lambda: True, 0.0)
+        assert wait_while_spinning(watching, lambda: listener.alive == 1, TIMEOUT)
+        stop_spinning(hung)   # the planner's callbacks run no more; its node lives
+        assert _wait(lambda: listener.alive == 0 and listener.lost >= 1)
+    finally:
+        stop_spinning(watching)
+        planner.destroy_node()
+        listener.destroy_node()
