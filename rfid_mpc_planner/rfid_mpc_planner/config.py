@@ -12,14 +12,11 @@ from dataclasses import dataclass, replace
 import math
 import numbers
 
-from rfid_core.settings import freeze_sequences, real, reals, setting, validate
+from rfid_core.settings import freeze_sequences, reals, setting, validate
 
 # The planner's modes, in the order the documentation lists them.
 MODES = ('paper', 'free', 'robust', 'active')
 DEFAULT_MODE = 'active'
-
-# Kept under its old name for the solver.
-_real = real
 
 
 def _weights(name: str, value: object) -> tuple[float, ...]:

@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from rfid_mpc_planner.config import _real, MpcConfig
+from rfid_core.settings import real
+from rfid_mpc_planner.config import MpcConfig
 from rfid_mpc_planner.solver import Problem, solve
 
 # A probe shorter than this (m) is not worth a window, which costs a whole scan: the plan
@@ -33,7 +34,7 @@ def split_distances(r: float, config: MpcConfig) -> tuple[float, ...]:
 
     The first window travels ``alpha`` of it; the remaining windows share the rest equally.
     """
-    r = _real('r', r)
+    r = real('r', r)
     total = max(0.0, r - config.standoff)
     first = config.alpha * total
     rest = (total - first) / (config.horizon - 1)

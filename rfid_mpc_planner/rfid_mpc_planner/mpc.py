@@ -54,7 +54,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from rfid_mpc_planner.config import _real, MpcConfig
+from rfid_core.settings import real
+from rfid_mpc_planner.config import MpcConfig
 from rfid_mpc_planner.modes import (
     active_controls,
     Controls,
@@ -95,8 +96,8 @@ def plan(r: float, bearing: float, config: MpcConfig, range_stddev: float = 0.0,
     """
     config = _check_config(config)
     r, b = check_state(r, bearing)
-    sr = _real('range_stddev', range_stddev)
-    sb = _real('bearing_stddev', bearing_stddev)
+    sr = real('range_stddev', range_stddev)
+    sb = real('bearing_stddev', bearing_stddev)
     if sr < 0.0 or sb < 0.0:
         raise ValueError(f'standard deviations must be >= 0, got {sr}, {sb}')
     prob = problem_for(config)

@@ -10,7 +10,8 @@ import math
 
 import numpy as np
 
-from rfid_mpc_planner.config import _real, MpcConfig
+from rfid_core.settings import real
+from rfid_mpc_planner.config import MpcConfig
 from rfid_mpc_planner.modes import split_distances
 from rfid_mpc_planner.solver import check_state, make_plan, Plan, problem_for, rollout
 
@@ -46,7 +47,7 @@ def reference_solve(r: float, bearing: float, config: MpcConfig,
         raise ValueError(f'config must be an MpcConfig, got {type(config).__name__}')
     if config.mode == 'robust':
         raise ValueError('reference_solve covers the paper and free modes')
-    resolution = _real('resolution', resolution)
+    resolution = real('resolution', resolution)
     if not 0.0 < resolution <= math.pi / 4.0:
         raise ValueError(f'resolution must be in (0, pi/4], got {resolution}')
     r, b = check_state(r, bearing)

@@ -33,8 +33,9 @@ import math
 import numpy as np
 
 from rfid_core.kinematics import relative_after
+from rfid_core.settings import real
 from rfid_core.units import wrap_angle
-from rfid_mpc_planner.config import _real, MpcConfig
+from rfid_mpc_planner.config import MpcConfig
 from rfid_mpc_planner.geometry import band_edges, closest_approach, entry_distance, tangents, track
 
 # --- tolerances -----------------------------------------------------------------------------
@@ -176,8 +177,8 @@ class Plan:
 
 def check_state(r: object, bearing: object) -> tuple[float, float]:
     """A validated state: ``r >= 0`` finite, the bearing finite and wrapped to [-pi, pi)."""
-    r = _real('r', r)
-    bearing = _real('bearing', bearing)
+    r = real('r', r)
+    bearing = real('bearing', bearing)
     if r < 0.0:
         raise ValueError(f'r must be >= 0, got {r}')
     return r, wrap_angle(bearing)

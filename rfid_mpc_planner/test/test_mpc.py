@@ -44,7 +44,7 @@ def test_config_rejects_bad_values(kwargs):
 
 
 def test_config_defaults_are_the_papers():
-    config = MpcConfig()
+    config = MpcConfig(mode='paper')
     assert config.eps == pytest.approx(0.30)
     assert config.w_r[0] == 0.0
     assert config.standoff < config.eps
@@ -52,7 +52,7 @@ def test_config_defaults_are_the_papers():
 
 
 def test_config_accepts_lists_and_stays_hashable():
-    config = MpcConfig(w_theta=[1.0, 2.0], w_r=[0.0, 1.0])
+    config = MpcConfig(mode='paper', w_theta=[1.0, 2.0], w_r=[0.0, 1.0])
     assert config.w_theta == (1.0, 2.0)
     hash(config)
 
@@ -67,7 +67,7 @@ def test_extend_weights_pads_and_keeps_the_terminal_weight():
 
 
 def test_with_horizon_gives_a_valid_longer_config():
-    config = MpcConfig().with_horizon(4)
+    config = MpcConfig(mode='paper').with_horizon(4)
     assert config.horizon == 4 and len(config.w_theta) == 4 and len(config.w_r) == 4
     result = plan(2.0, 0.4, config)
     assert len(result.headings) == 4 and len(result.predicted) == 4
@@ -79,14 +79,14 @@ def test_with_horizon_gives_a_valid_longer_config():
     (math.nan, 0.0), (1.0, math.inf), (-0.5, 0.0), ('1.0', 0.0), (None, 0.0), (1.0, True)])
 def test_plan_rejects_bad_state(r, bearing):
     with pytest.raises(ValueError):
-        plan(r, bearing, MpcConfig())
+        plan(r, bearing, MpcConfig(mode='paper'))
 
 
 def test_plan_rejects_bad_stddev_and_config():
     with pytest.raises(ValueError):
-        plan(1.0, 0.0, MpcConfig(), range_stddev=-0.1)
+        plan(1.0, 0.0, MpcConfig(mode='paper'), range_stddev=-0.1)
     with pytest.raises(ValueError):
-        plan(1.0, 0.0, MpcConfig(), bearing_stddev=math.nan)
+        plan(1.0, 0.0, MpcConfig(mode='paper'), bearing_stddev=math.nan)
     with pytest.raises(ValueError):
         plan(1.0, 0.0, {'mode': 'paper'})
 
@@ -96,7 +96,7 @@ def test_inside_the_stop_circle_is_arrived_with_zero_controls():
         result = plan(0.29, 1.0, MpcConfig(mode=mode))
         assert result.arrived
         assert result.headings == (0.0, 0.0) and result.distances == (0.0, 0.0)
-    assert not plan(0.30, 1.0, MpcConfig()).arrived
+    assert not plan(0.30, 1.0, MpcConfig(mode='paper')).arrived
 
 
 @pytest.mark.parametrize('mode', ['paper', 'free', 'robust'])
@@ -110,7 +110,7 @@ def test_extreme_inputs_give_finite_plans(mode, r, bearing):
 
 
 def test_cost_is_vectorised_and_validated():
-    config = MpcConfig()
+    config = MpcConfig(mode='paper')
     heads = np.zeros((5, 3, 2))
     dists = np.full((5, 3, 2), 0.5)
     out = cost(1.5, 0.2, heads, dists, config)
@@ -126,7 +126,7 @@ def test_cost_is_vectorised_and_validated():
 
 
 def test_cost_matches_the_kinematics_by_hand():
-    config = MpcConfig(w_theta=(0.7, 1.3), w_r=(0.4, 2.0))
+    config = MpcConfig(mode='paper', w_theta=(0.7, 1.3), w_r=(0.4, 2.0))
     r, b, h, d = 2.0, 0.5, (0.1, -0.2), (0.6, 0.4)
     r1, b1 = relative_after(r, b, h[0], d[0])
     r2, b2 = relative_after(r1, b1, h[1], d[1])
@@ -149,7 +149,7 @@ def test_free_mode_cost_marks_broken_limits_infinite():
 # --- well-posedness ------------------------------------------------------------------------
 
 def test_paper_split_applies_to_range_minus_standoff():
-    config = MpcConfig(alpha=0.3)
+    config = MpcConfig(mode='paper', alpha=0.3)
     r = 1.92
     result = plan(r, 0.67, config)
     assert result.distances == pytest.approx((0.3 * (r - 0.15), 0.7 * (r - 0.15)))
@@ -159,7 +159,7 @@ def test_paper_split_applies_to_range_minus_standoff():
 
 @pytest.mark.parametrize('r, bearing', [(1.92, 0.67), (1.58, -1.25), (0.5, 3.0), (3.0, -2.0)])
 def test_paper_plan_aims_and_stops_at_the_standoff(r, bearing):
-    result = plan(r, bearing, MpcConfig())
+    result = plan(r, bearing, MpcConfig(mode='paper'))
     assert result.cost == pytest.approx(0.0, abs=1e-12)
     assert result.headings[0] == pytest.approx(bearing, abs=1e-12)
     assert result.headings[1] == 0.0   # tie-break: no needless turn inside the circle
@@ -176,8 +176,8 @@ def _best_final_turn(r, bearing, first_heading, config, points=20001):
 def test_the_printed_problem_is_a_knife_edge_and_ours_is_not():
     r, bearing = math.hypot(1.5, 1.2), math.atan2(1.2, 1.5)
     error = math.radians(0.34)
-    printed = MpcConfig(standoff=0.0, gate_heading=False)
-    ours = MpcConfig()
+    printed = MpcConfig(mode='paper', standoff=0.0, gate_heading=False)
+    ours = MpcConfig(mode='paper')
     # A third of a degree on the first heading: no second heading can save the printed
     # problem, while ours pays only the small first-window bearing it caused.
     assert _best_final_turn(r, bearing, bearing + error, printed) > 1.0
@@ -186,7 +186,7 @@ def test_the_printed_problem_is_a_knife_edge_and_ours_is_not():
 
 
 def test_tie_break_is_deterministic_and_prefers_no_turn():
-    config = MpcConfig()
+    config = MpcConfig(mode='paper')
     first = plan(2.0, 0.0, config)
     assert first.headings == (0.0, 0.0)
     assert all(plan(2.0, 0.0, config) == first for _ in range(3))
@@ -251,7 +251,7 @@ def test_solver_matches_dense_reference_horizon_three():
 
 
 def test_plan_cost_is_the_cost_of_its_controls():
-    config = MpcConfig(w_r=(0.5, 1.0), max_turn=0.6)
+    config = MpcConfig(mode='paper', w_r=(0.5, 1.0), max_turn=0.6)
     result = plan(2.5, 2.0, config)
     assert isinstance(result, Plan)
     assert result.cost == pytest.approx(

@@ -118,7 +118,7 @@ def test_closed_loop_with_a_bounded_estimate_error():
         return 30, False
 
     robust_windows, robust_bad = run(ROBUST, True)
-    slow_windows, slow_bad = run(MpcConfig(alpha=0.3), False)
+    slow_windows, slow_bad = run(MpcConfig(mode='paper', alpha=0.3), False)
     fast_windows, fast_bad = run(PAPER_07, False)
     assert fast_bad and not robust_bad and not slow_bad
     assert robust_windows <= fast_windows < slow_windows
