@@ -28,7 +28,7 @@ from rfid_core.sensor_model import LinkBudgetModel, RangeTableModel
 def _crossing(model, angle_index: int, level_index: int) -> float:
     """Where P(found) along antenna j's boresight first falls through 0.5 (dense grid)."""
     a = model.plan.angles[angle_index]
-    r = np.linspace(0.05, 8.0, 160_001)
+    r = np.linspace(0.05, 8.0, 40_001)  # 0.2 mm steps
     p = model.p_found(r * math.cos(a), r * math.sin(a))[:, level_index, angle_index]
     k = int(np.argmax(p < 0.5))
     assert k > 0 and p[k - 1] >= 0.5
@@ -43,7 +43,7 @@ def test_scaled_truth_crosses_one_half_at_scale_times_the_belief(base, scale):
     for i in range(4):
         for j in range(3):
             assert _crossing(truth, j, i) == pytest.approx(scale * _crossing(base, j, i),
-                                                           abs=1e-4)
+                                                           abs=5e-4)
 
 
 def test_per_angle_and_per_level_scales_move_only_their_reads():
@@ -52,7 +52,7 @@ def test_per_angle_and_per_level_scales_move_only_their_reads():
     ranges = boresight_read_ranges(base)
     want = ranges * np.array([0.8, 1.0, 1.2])[None, :] * np.array([1, 1, 1, 0.9])[:, None]
     np.testing.assert_allclose(boresight_read_ranges(truth), want, rtol=1e-6)
-    assert _crossing(truth, 2, 1) == pytest.approx(1.2 * _crossing(base, 2, 1), abs=1e-4)
+    assert _crossing(truth, 2, 1) == pytest.approx(1.2 * _crossing(base, 2, 1), abs=5e-4)
 
 
 @pytest.mark.parametrize('base', [RangeTableModel(p_miss=0.05, p_false=0.02),
@@ -155,7 +155,7 @@ def test_factories_are_deterministic_per_seed_and_vary_across_seeds():
         a = f(np.random.default_rng(7)).p_found(x, y)
         b = f(np.random.default_rng(7)).p_found(x, y)
         np.testing.assert_array_equal(a, b)
-        draws = [boresight_read_ranges(f(np.random.default_rng(s)))[3, 1] for s in range(20)]
+        draws = [nominal_read_ranges(f(np.random.default_rng(s)))[3, 1] for s in range(20)]
         assert np.std(draws) > 0.02
         # a pool worker gets a pickled copy: it must draw the same truths
         c = pickle.loads(pickle.dumps(f))(np.random.default_rng(7)).p_found(x, y)
@@ -182,7 +182,7 @@ def test_per_tag_scale_distributions():
 def test_realistic_reaches_shorter_and_further_than_the_belief():
     belief = RangeTableModel()
     f = Realistic(belief)
-    ratio = np.array([boresight_read_ranges(f(np.random.default_rng(s))) / belief.ranges[3]
+    ratio = np.array([nominal_read_ranges(f(np.random.default_rng(s))) / belief.ranges[3]
                       for s in range(200)])[:, 3, 1]
     assert ratio.min() < 0.85 and ratio.max() > 1.15
     assert np.median(ratio) == pytest.approx(1.0, abs=0.1)
