@@ -38,6 +38,7 @@ import numpy as np
 from rfid_core.kinematics import Pose2D, target_in_base
 from rfid_core.sensor_model import RangeTableModel, SensorModel
 from rfid_core.units import paper_xy_to_base
+from rfid_eval.run_record import WindowRecord
 from rfid_localizer.codebook import Codebook
 from rfid_localizer.estimators import make_estimator
 from rfid_mpc_planner.approach import (
@@ -116,22 +117,6 @@ class Scenario:
 
 
 @dataclass
-class WindowLog:
-    """One window: estimate, command, truth."""
-
-    window: int
-    est_range: float
-    est_bearing: float
-    est_range_stddev: float
-    est_bearing_stddev: float
-    heading: float
-    distance: float
-    true_range: float
-    true_bearing: float
-    pose: tuple[float, float, float] = (0.0, 0.0, 0.0)  # robot's true (x, y, yaw) at the scan
-
-
-@dataclass
 class RunResult:
     """One approach."""
 
@@ -147,7 +132,7 @@ class RunResult:
     closest_approach: float = math.inf
     final_range: float = math.nan
     final_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    log: list[WindowLog] = field(default_factory=list)
+    log: list[WindowRecord] = field(default_factory=list)
 
 
 def _models(s: Scenario) -> tuple[SensorModel, SensorModel]:
@@ -226,11 +211,11 @@ class Evaluator:
                 break
             heading, distance = cmd.heading, cmd.distance
             tr, tb = target_in_base(robot.true_pose, *target)
-            result.log.append(WindowLog(k, estimate.range, estimate.bearing,
-                                        estimate.range_stddev, estimate.bearing_stddev,
-                                        heading, distance, tr, tb,
-                                        (robot.true_pose.x, robot.true_pose.y,
-                                         robot.true_pose.yaw)))
+            result.log.append(WindowRecord(
+                k, now, k, estimate.range, estimate.bearing, estimate.range_stddev,
+                estimate.bearing_stddev, heading, distance, cmd.next_heading,
+                cmd.next_distance, tr, tb,
+                (robot.true_pose.x, robot.true_pose.y, robot.true_pose.yaw)))
             robot.command(heading, distance, cmd.duration, now)
             end = now + cmd.duration
             while robot.moving and now < end - 1e-9:

@@ -5,8 +5,8 @@
 A bag (written by bag_recorder) gives the whole run: the true path, every estimate, both
 windows of every plan and the outcome of the planner's STOP; the tag position and the stop
 radius come from the bag's metadata or from --target / --eps. An evaluator JSON
-(`python3 -m rfid_eval.evaluate ... --json F`) holds many runs; --run picks one. It has no
-planned second window, so only the first is drawn, and its path joins the scan poses.
+(`python3 -m rfid_eval.evaluate ... --json F`) holds many runs; --run picks one. Its windows
+are the same records, second planned window included; its path joins the scan poses.
 The figure is run_record.plot_run's, the one approach_monitor writes as run.png.
 """
 
@@ -91,11 +91,13 @@ def record_from_evaluator(doc: dict, run: int = 0) -> RunRecord:
                            float(scenario.get('eps', 0.30)))
         for w in r['log']:
             pose = tuple(float(v) for v in w['pose'])
+            k = int(w['window'])
             record.windows.append(WindowRecord(
-                int(w['window']), (int(w['window']) - 1) * window, int(w['window']),
+                k, float(w.get('time', (k - 1) * window)), int(w.get('scan_id', k)),
                 float(w['est_range']), float(w['est_bearing']),
                 float(w['est_range_stddev']), float(w['est_bearing_stddev']),
-                float(w['heading']), float(w['distance']), math.nan, math.nan,
+                float(w['heading']), float(w['distance']),
+                float(w.get('next_heading', math.nan)), float(w.get('next_distance', math.nan)),
                 float(w['true_range']), float(w['true_bearing']), pose))
             record.note_pose(record.windows[-1].time, Pose2D(*pose))
         final = Pose2D(*(float(v) for v in r['final_pose']))

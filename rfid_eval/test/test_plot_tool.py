@@ -40,7 +40,8 @@ def test_evaluator_run_becomes_a_record(evaluator_json):
         assert rec.path[0][1:] == pytest.approx(run.log[0].pose[:2])
         assert rec.path[-1][1:] == pytest.approx(run.final_pose[:2])
         assert [w.est_range for w in rec.windows] == [w.est_range for w in run.log]
-        assert all(math.isnan(w.next_heading) for w in rec.windows)  # not in the log
+        assert [(w.next_heading, w.next_distance) for w in rec.windows] == [
+            (w.next_heading, w.next_distance) for w in run.log]
     with pytest.raises(IndexError):
         record_from_evaluator(doc, 5)
     with pytest.raises(ValueError):

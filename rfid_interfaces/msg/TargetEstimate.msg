@@ -26,3 +26,7 @@ int32 cell
 bool exact
 # Estimation method: grid, ml or fused.
 string method
+# What the localizer has learnt of the reader: the ratio of its real read ranges to the model's
+# (1: as modelled) and that ratio's stddev. NaN when the method does not estimate it.
+float64 range_scale
+float64 range_scale_stddev

@@ -268,6 +268,8 @@ class LocalizerNode(Node):
         msg.cell = int(e.cell)
         msg.exact = bool(e.exact)
         msg.method = self.params['method']
+        msg.range_scale = float(getattr(e, 'range_scale', math.nan))
+        msg.range_scale_stddev = float(getattr(e, 'range_scale_stddev', math.nan))
         self.health.count('estimates')
         self.estimate_pub.publish(msg)
         self._estimate_markers_pub.publish(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Callable
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
@@ -28,12 +29,15 @@ class Health:
                  period: float = 1.0, throttle: float = 5.0) -> None:
         self._node = node
         self._name = name
-        self._hardware_id = hardware_id
         self._status = status or (lambda: (OK, 'ok'))
         self._extra = extra or dict
         self._throttle = throttle
+        self._logged: dict[str, float] = {}
         self.counters: Counter[str] = Counter()
         self.last_problem = ''
+        # The device the status is about (a serial port and the module's version); a node may
+        # set it once it knows more, e.g. after a reconnect.
+        self.hardware_id = hardware_id
         self._pub = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._timer = node.create_timer(period, self.publish)
 
@@ -41,8 +45,12 @@ class Health:
         """Count an input that was dropped or a fault that was survived; log it throttled."""
         self.counters[counter] += 1
         self.last_problem = message
-        self._node.get_logger().warn(f'{message} [{counter}: {self.counters[counter]}]',
-                                     throttle_duration_sec=self._throttle)
+        # One throttle per counter: rclpy's throttle is per call site, so a flood of one kind
+        # of problem would silence every other kind.
+        now = time.monotonic()
+        if now - self._logged.get(counter, -float('inf')) >= self._throttle:
+            self._logged[counter] = now
+            self._node.get_logger().warn(f'{message} [{counter}: {self.counters[counter]}]')
 
     def count(self, counter: str, n: int = 1) -> None:
         """Count something normal (reads, scans, commands)."""
@@ -57,7 +65,7 @@ class Health:
             values['last_problem'] = self.last_problem
         name = f'{self._node.get_name()}: {self._name}'
         status = DiagnosticStatus(level=level, name=name, message=message,
-                                  hardware_id=self._hardware_id,
+                                  hardware_id=self.hardware_id,
                                   values=[KeyValue(key=k, value=str(v))
                                           for k, v in values.items()])
         msg = DiagnosticArray(status=[status])
