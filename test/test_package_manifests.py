@@ -131,3 +131,72 @@ def test_the_interface_cmake_finds_what_the_manifest_declares():
     cmake = (ROOT / 'rfid_interfaces' / 'CMakeLists.txt').read_text()
     for dep in _declared('rfid_interfaces', 'depend'):
         assert f'find_package({dep} REQUIRED)' in cmake, dep
+
+
+def _module_graph() -> dict[str, set[str]]:
+    """Every project module (``pkg.mod``) and the project modules it imports."""
+    modules: dict[str, Path] = {}
+    for pkg in _python_packages():
+        for path in (ROOT / pkg / pkg).rglob('*.py'):
+            rel = path.relative_to(ROOT / pkg).with_suffix('')
+            name = '.'.join(rel.parts)
+            modules[name.removesuffix('.__init__')] = path
+    graph: dict[str, set[str]] = {}
+    for name, path in modules.items():
+        deps: set[str] = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            targets = []
+            if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                targets = [node.module] + [f'{node.module}.{a.name}' for a in node.names]
+            elif isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            deps.update(t for t in targets if t in modules and t != name)
+        graph[name] = deps
+    return graph
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    state: dict[str, int] = {}
+
+    def visit(name: str, path: list[str]) -> list[str] | None:
+        if state.get(name) == 1:
+            return path[path.index(name):] + [name]
+        if state.get(name) == 2:
+            return None
+        state[name] = 1
+        for dep in sorted(graph.get(name, ())):
+            found = visit(dep, path + [name])
+            if found:
+                return found
+        state[name] = 2
+        return None
+
+    for name in sorted(graph):
+        found = visit(name, [])
+        if found:
+            return found
+    return None
+
+
+def test_no_module_of_the_project_imports_one_that_imports_it_back():
+    graph = _module_graph()
+    assert 'rfid_mpc_planner.approach' in graph and 'rfid_core.settings' in graph
+    cycle = _cycle(graph)
+    assert cycle is None, 'import circle: ' + ' -> '.join(cycle)
+
+
+def test_packages_depend_on_each_other_one_way():
+    graph = _module_graph()
+    packages: dict[str, set[str]] = {}
+    for name, deps in graph.items():
+        packages.setdefault(name.split('.')[0], set()).update(
+            d.split('.')[0] for d in deps if d.split('.')[0] != name.split('.')[0])
+    cycle = _cycle(packages)
+    assert cycle is None, 'packages import each other: ' + ' -> '.join(cycle)
+    # The simulated base is the robot: it knows nothing of the method that drives it.
+    assert not packages['wmr_sim'] & {'rfid_localizer', 'rfid_mpc_planner', 'rfid_eval'}
+
+
+def test_the_cycle_check_finds_a_cycle():
+    assert _cycle({'a': {'b'}, 'b': {'c'}, 'c': {'a'}}) == ['a', 'b', 'c', 'a']
+    assert _cycle({'a': {'b'}, 'b': set()}) is None
