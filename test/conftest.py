@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 import os
 import sys
-import threading
 
 import pytest
 
-from rfid_ros.testing import private_context, spin_until, wait_until
+from rfid_ros.testing import private_context
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
@@ -32,36 +31,3 @@ def fast_thread_switching() -> Iterator[None]:
         yield
     finally:
         sys.setswitchinterval(before)
-
-
-def wait_while_spinning(executor, condition: Callable[[], bool], timeout: float) -> bool:
-    """Spin ``executor`` in a thread (as `rclpy.spin` would) until ``condition()`` holds or
-    ``timeout`` wall seconds pass; the executor keeps spinning until it is shut down."""
-    thread = threading.Thread(target=executor.spin, daemon=True)
-    thread.start()
-    executor.test_spin_thread = thread
-    return wait_until(condition, timeout)
-
-
-def stop_spinning(executor, timeout: float = 10.0) -> None:
-    """Shut ``executor`` down and wait for the thread :func:`wait_while_spinning` started, so
-    that no spin is still using the nodes when they are destroyed."""
-    executor.shutdown(timeout_sec=timeout)
-    thread = getattr(executor, 'test_spin_thread', None)
-    if thread is not None:
-        thread.join(timeout)
-
-
-# Start order of the simulated system after the base: each node's listeners exist before the
-# node that talks to them, so no window is commanded before the base and a watcher hear it.
-START_ORDER = (('rfid_planner', '/cmd_motion'), ('rfid_localizer', '/rfid/estimate'),
-               ('rfid_reader', '/rfid/reads'))
-
-
-def start_after_base(system, executor, watcher, timeout: float = 30.0) -> None:
-    """Start the planner, the localizer and the reader (processes of ``system``), each once
-    ``watcher`` (a node spun by ``executor``) sees the previous one's output topic."""
-    for name, topic in START_ORDER:
-        system.start(name)
-        assert spin_until(executor, lambda t=topic: watcher.count_publishers(t) >= 1, timeout), \
-            f'{name} never published {topic}'

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from conftest import spin_until
 import pytest
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -14,6 +13,7 @@ from rfid_bringup.bag_recorder import BagRecorder, parse_metadata
 from rfid_core.bag import read_messages
 from rfid_interfaces.msg import MotionCommand, TargetEstimate
 from rfid_ros.params import ParameterError
+from rfid_ros.testing import spin_until
 
 NS = '/t_bagrec'
 

@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import os
 
-from conftest import spin_until, start_after_base, stop_spinning, wait_while_spinning
 import pytest
 from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from system_rig import start_after_base
 
 from rfid_bringup.approach_monitor import ApproachMonitor
 from rfid_bringup.bringup import System
@@ -20,6 +20,7 @@ from rfid_core.units import paper_xy_to_base
 from rfid_localizer.localizer_node import LocalizerNode
 from rfid_mpc_planner.planner_node import PlannerNode
 from rfid_reader_driver.reader_node import ReaderNode
+from rfid_ros.testing import spin_until, stop_spinning, wait_while_spinning
 from wmr_sim.wmr_sim_node import WmrSimNode
 
 CASES = [paper_xy_to_base(150.0, 120.0), paper_xy_to_base(150.0, 50.0)]

@@ -16,7 +16,6 @@ from __future__ import annotations
 import math
 import threading
 
-from conftest import wait_while_spinning
 from nav_msgs.msg import Odometry
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
@@ -31,6 +30,7 @@ from rfid_localizer.localizer_node import LocalizerNode
 from rfid_mpc_planner.planner_node import PlannerNode
 from rfid_reader_driver.emulator import M100Emulator
 from rfid_reader_driver.reader_node import ReaderNode
+from rfid_ros.testing import wait_while_spinning
 from wmr_sim.wmr_sim_node import WmrSimNode
 
 TARGET = paper_xy_to_base(150.0, 120.0)  # (1.2, -1.5) m

@@ -18,18 +18,19 @@ from __future__ import annotations
 
 import os
 
-from conftest import spin_until, start_after_base
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from system_rig import start_after_base
 
 from rfid_bringup.approach_monitor import ApproachMonitor
 from rfid_bringup.bringup import System
 from rfid_bringup.system import sim_system
 from rfid_core.units import paper_xy_to_base
 from rfid_interfaces.msg import MotionCommand
+from rfid_ros.testing import spin_until
 
 TARGET = paper_xy_to_base(150.0, 120.0)
 # Slow enough that a window's drive lasts longer than the liveliness lease: the stop seen is

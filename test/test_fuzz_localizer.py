@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 
-from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticArray
 from fuzzing import (
     build,
@@ -31,6 +30,7 @@ from rclpy.time import Time
 
 from rfid_interfaces.msg import RfidRead
 from rfid_localizer.localizer_node import LocalizerNode, PARAMS
+from rfid_ros.testing import spin_until
 
 
 @pytest.mark.parametrize('method', ['grid', 'fused'])

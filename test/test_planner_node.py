@@ -9,11 +9,8 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 import math
-import threading
-import time
 
 from action_msgs.msg import GoalStatus
-from conftest import stop_spinning, wait_while_spinning
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Path
 import pytest
@@ -30,6 +27,7 @@ from rfid_interfaces.action import ApproachTag
 from rfid_interfaces.msg import MotionCommand, TargetEstimate
 from rfid_mpc_planner.planner_node import PlannerNode
 from rfid_ros.qos import liveliness_qos
+from rfid_ros.testing import stop_spinning, wait_until, wait_while_spinning
 
 TIMEOUT = 20.0
 
@@ -88,11 +86,8 @@ class FakeLocalizer(Node):
 
 
 def _wait(condition: Callable[[], bool], timeout: float = TIMEOUT) -> bool:
-    done = threading.Event()
-    deadline = time.monotonic() + timeout
-    while not condition() and time.monotonic() < deadline:
-        done.wait(0.02)
-    return condition()
+    """Wait (wall clock, bounded) for ``condition`` while the rig's executor spins."""
+    return wait_until(condition, timeout)
 
 
 class Harness:

@@ -9,12 +9,10 @@ publishing, so falling silent is what a hung or killed planner looks like to the
 
 from __future__ import annotations
 
+from collections.abc import Callable
 import math
-import threading
-import time
 
 from builtin_interfaces.msg import Time as TimeMsg
-from conftest import stop_spinning, wait_while_spinning
 import pytest
 from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks
@@ -26,19 +24,16 @@ from rclpy.time import Time
 
 from rfid_interfaces.msg import MotionCommand
 from rfid_ros.qos import liveliness_qos
+from rfid_ros.testing import stop_spinning, wait_until, wait_while_spinning
 from wmr_sim import base_core
 from wmr_sim.wmr_sim_node import WmrSimNode
 
 TIMEOUT = 20.0
 
 
-def _wait(condition, timeout: float = TIMEOUT) -> bool:
+def _wait(condition: Callable[[], bool], timeout: float = TIMEOUT) -> bool:
     """Wait (wall clock, bounded) for ``condition`` while the rig's executor spins."""
-    done = threading.Event()
-    deadline = time.monotonic() + timeout
-    while not condition() and time.monotonic() < deadline:
-        done.wait(0.02)
-    return condition()
+    return wait_until(condition, timeout)
 
 
 def _qos(policy: LivelinessPolicy, lease: float) -> QoSProfile:

@@ -57,7 +57,8 @@ class Msgs:
             range_lower=max(0.0, r - 0.4),
             position=self.t['geometry_msgs/msg/Point'](x=r * math.cos(b), y=r * math.sin(b),
                                                        z=0.0),
-            code=np.array([True, False] * 6, dtype=bool), cell=3, exact=True, method='fused')
+            code=np.array([True, False] * 6, dtype=bool), cell=3, exact=True, method='fused',
+            range_scale=math.nan, range_scale_stddev=math.nan)
 
     def command(self, t: float, scan_id: int, heading: float, distance: float,
                 mode: int = MOVE, reason: str = '', outcome: int = OUTCOME_NONE):

@@ -10,7 +10,6 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 import math
 import os
-import time
 
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -26,6 +25,7 @@ from rfid_interfaces.msg import RfidRead, TargetEstimate
 from rfid_localizer.codebook import Codebook
 from rfid_localizer.localizer_node import LocalizerNode
 from rfid_localizer.markers import CELLS_NS, ESTIMATE_NS
+from rfid_ros.testing import spin_until
 
 TAG = (1.5, 0.3)  # the tag in the base frame (m): in the second ring, ahead
 
@@ -57,12 +57,7 @@ class Rig:
         self.next_scan = 1
 
     def spin_until(self, condition: Callable[[], bool], timeout: float = 10.0) -> bool:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if condition():
-                return True
-            self.executor.spin_once(timeout_sec=0.02)
-        return condition()
+        return spin_until(self.executor, condition, timeout)
 
     def code(self) -> np.ndarray:
         return self.node.model.p_found(np.array([TAG[0]]), np.array([TAG[1]]))[0] > 0.5

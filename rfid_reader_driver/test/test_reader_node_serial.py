@@ -11,7 +11,6 @@ from collections import defaultdict
 from collections.abc import Callable, Iterator
 import math
 import os
-import time
 
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -28,6 +27,7 @@ from rfid_reader_driver.emulator import M100Emulator, static_tags, StaticTag
 from rfid_reader_driver.reader_node import ReaderNode
 from rfid_ros import convert
 from rfid_ros.params import ParameterError
+from rfid_ros.testing import spin_until
 
 OK, ERROR = DiagnosticStatus.OK, DiagnosticStatus.ERROR
 
@@ -83,16 +83,6 @@ class Collector:
             if len(reads) == count:
                 out.append([reads[i] for i in range(count)])
         return out
-
-
-def spin_until(executor: SingleThreadedExecutor, condition: Callable[[], bool],
-               timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        executor.spin_once(timeout_sec=0.02)
-    return condition()
 
 
 class Rig:

@@ -45,3 +45,21 @@ def wait_until(condition: Callable[[], bool], timeout: float, poll: float = 0.02
             return condition()
         event.wait(poll)
     return True
+
+
+def wait_while_spinning(executor, condition: Callable[[], bool], timeout: float) -> bool:
+    """Spin ``executor`` in a thread (as `rclpy.spin` would) until ``condition()`` holds or
+    ``timeout`` wall seconds pass; the executor keeps spinning until it is shut down."""
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    executor.test_spin_thread = thread
+    return wait_until(condition, timeout)
+
+
+def stop_spinning(executor, timeout: float = 10.0) -> None:
+    """Shut ``executor`` down and wait for the thread :func:`wait_while_spinning` started, so
+    that no spin is still using the nodes when they are destroyed."""
+    executor.shutdown(timeout_sec=timeout)
+    thread = getattr(executor, 'test_spin_thread', None)
+    if thread is not None:
+        thread.join(timeout)
