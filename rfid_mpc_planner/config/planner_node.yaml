@@ -21,6 +21,10 @@ rfid_planner:
     safety_sigma: 1.0
     use_range_lower: false
     creep: 0.1
+    active_arrival_confidence: 1.0
+    scale_stddev: 0.0
+    slow_stddev: 0.0
+    slow_step: 0.1
     min_step: 0.01
     max_estimate_age: 5.0
     estimate_timeout: 15.0

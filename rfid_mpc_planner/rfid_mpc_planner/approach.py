@@ -77,11 +77,15 @@ FUTURE_TOLERANCE = 1.0
 class ApproachSettings:
     """Arrival and safety settings; validated on construction (ValueError with the reason).
 
-    Arrived once ``range + arrival_confidence * range_stddev < eps``; a window is at most
+    Arrived once ``range + arrival_confidence * range_stddev < eps`` (in active mode
+    ``active_arrival_confidence`` times the stddev with the reader's scale uncertainty, see
+    :func:`effective_stddev`); a window is at most
     ``range - safety_sigma * range_stddev - min_distance`` long, and with ``use_range_lower``
     at most ``range_lower - min_distance`` too (the estimate's lower range bound, when it has
     one) unless that leaves less than ``min_step`` outside eps, where ``creep`` is the limit;
-    inside eps a final step shorter than ``min_step`` counts as arrived.
+    inside eps a final step shorter than ``min_step`` counts as arrived. In active mode, while
+    the stddev exceeds ``slow_stddev`` inside the innermost read range, windows are at most
+    ``slow_step``.
     """
 
     arrival_confidence: float = setting(
@@ -99,6 +103,20 @@ class ApproachSettings:
     creep: float = setting(
         0.1, 'use_range_lower: the longest window (m) when the lower bound leaves no room.',
         0.0, 10.0)
+    active_arrival_confidence: float = setting(
+        1.0, 'active mode: arrived once range + this many range stddevs (with the scale term, '
+        'see scale_stddev) is inside eps; replaces arrival_confidence in that mode.', 0.0, 10.0)
+    scale_stddev: float = setting(
+        0.0, "active mode: stddev of the ratio of the reader's real read ranges to the model's "
+        'assumed when the estimate carries none (range_scale_stddev NaN); it widens the range '
+        'stddev of arrival, clamp and probes by scale_stddev * max(range, innermost read '
+        'range). 0: trust the model.', 0.0, 1.0)
+    slow_stddev: float = setting(
+        0.0, 'active mode: inside the innermost read range, while the range stddev (with the '
+        'scale term) exceeds this (m), a window drives at most slow_step. 0: never slow down.',
+        0.0, 10.0)
+    slow_step: float = setting(
+        0.1, 'active mode: the longest window (m) while slowed down (slow_stddev).', 0.01, 10.0)
 
     def __post_init__(self) -> None:
         validate(self)
@@ -150,6 +168,9 @@ class PlannerEstimate:
     """The part of a target estimate the planner needs (range in m, bearing in rad).
 
     ``range_lower``: the tag is at least this far with high probability (NaN: not known).
+    ``range_scale``: the ratio of the reader's real read ranges to the model's that the
+    localizer has learnt, ``range_scale_stddev`` its stddev (NaN: not learnt; see
+    :func:`known_scale`).
     """
 
     found: bool
@@ -158,16 +179,74 @@ class PlannerEstimate:
     range_stddev: float = 0.0
     bearing_stddev: float = 0.0
     range_lower: float = math.nan
+    range_scale: float = math.nan
+    range_scale_stddev: float = math.nan
 
     @classmethod
     def of(cls, source: Any) -> PlannerEstimate:
         """From anything with these attributes (a TargetEstimate, the localizer's estimate);
-        a not-found estimate carries no numbers."""
+        a not-found estimate carries no numbers, a source without the scale leaves it NaN."""
         if not bool(source.found):
             return cls(False)
         return cls(True, float(source.range), float(source.bearing),
                    float(source.range_stddev), float(source.bearing_stddev),
-                   float(source.range_lower))
+                   float(source.range_lower),
+                   float(getattr(source, 'range_scale', math.nan)),
+                   float(getattr(source, 'range_scale_stddev', math.nan)))
+
+
+# A learnt range scale outside these bounds is not believed (a message's unset 0.0, garbage).
+SCALE_LIMITS = (0.1, 10.0)
+
+
+def _real(value: Any) -> float:
+    """``value`` as a float, NaN when it is not a real number."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        return math.nan
+    return float(value)
+
+
+def known_scale(estimate: PlannerEstimate) -> tuple[float, float]:
+    """(range scale, its stddev) as the planner uses them: a scale outside
+    :data:`SCALE_LIMITS` (a message's unset 0.0, NaN, garbage) is 1 with an unknown (NaN)
+    stddev; a stddev that is not a finite non-negative number is unknown."""
+    scale, stddev = _real(estimate.range_scale), _real(estimate.range_scale_stddev)
+    if not SCALE_LIMITS[0] <= scale <= SCALE_LIMITS[1]:
+        return 1.0, math.nan
+    if not (math.isfinite(stddev) and stddev >= 0.0):
+        stddev = math.nan
+    return scale, stddev
+
+
+def believed_edges(config: MpcConfig, scale: float) -> MpcConfig:
+    """``config`` with its probe edges times ``scale`` (the believed read ranges); the
+    nominal ones where the scaled edges would leave their range."""
+    if scale == 1.0:
+        return config
+    try:
+        return replace(config, probe_edges=tuple(e * scale for e in config.probe_edges))
+    except ValueError:
+        return config
+
+
+def effective_stddev(estimate: PlannerEstimate, config: MpcConfig,
+                     settings: ApproachSettings) -> float:
+    """The range stddev with the reader's scale uncertainty (active mode; m).
+
+    A read range wrong by a factor s puts the estimate wrong by about (s - 1) times the
+    range where the belief was last pinned by a read range, which inside the innermost one is
+    that edge: ``hypot(range_stddev, scale_stddev * max(range, innermost edge))``, the scale
+    stddev the estimate's when known, else ``settings.scale_stddev``. The other modes, or a
+    zero scale stddev, keep the estimate's own stddev exactly.
+    """
+    sr = estimate.range_stddev
+    if config.mode != 'active':
+        return sr
+    _, stddev = known_scale(estimate)
+    sigma = stddev if math.isfinite(stddev) else settings.scale_stddev
+    if sigma == 0.0:
+        return sr
+    return math.hypot(sr, sigma * max(estimate.range, config.probe_edges[0]))
 
 
 @dataclass(frozen=True)
@@ -277,8 +356,14 @@ class Approach:
             return self._search()
         self.search.reset()
         cfg = config if eps is None or eps == config.eps else replace(config, eps=eps)
-        r, sr = estimate.range, estimate.range_stddev
-        confident = r + settings.arrival_confidence * sr < cfg.eps
+        active = cfg.mode == 'active'
+        if active:
+            # Probes put the believed read ranges on the tag, not the nominal ones.
+            cfg = believed_edges(cfg, known_scale(estimate)[0])
+        r = estimate.range
+        sr = effective_stddev(estimate, cfg, settings)
+        k = settings.active_arrival_confidence if active else settings.arrival_confidence
+        confident = r + k * sr < cfg.eps
         near = r - settings.safety_sigma * sr
         safe = max(0.0, near - cfg.min_distance)
         if settings.use_range_lower and not math.isnan(estimate.range_lower):
@@ -296,6 +381,12 @@ class Approach:
                       else math.inf)
         if confident or final_step < settings.min_step:
             return ARRIVAL
+        slow = (active and settings.slow_stddev > 0.0 and sr > settings.slow_stddev
+                and r < cfg.probe_edges[0])
+        if slow:
+            # Unsure near the tag: a short window and another look rather than a guess.
+            safe = min(safe, settings.slow_step)
+            final_step = min(final_step, safe)
         try:
             if math.isfinite(final_step):
                 p = Plan((estimate.bearing, 0.0), (final_step, 0.0), 0.0,

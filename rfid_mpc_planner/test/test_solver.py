@@ -27,7 +27,7 @@ def test_every_mode_has_its_controls():
 
 
 def test_the_problem_gates_paper_at_eps_and_the_others_at_the_standoff():
-    paper = problem_for(MpcConfig())
+    paper = problem_for(MpcConfig(mode='paper'))
     assert isinstance(paper, Problem)
     assert paper.gate == MpcConfig().eps
     assert paper.max_distance is None and paper.min_distance is None
