@@ -21,7 +21,7 @@ rfid_planner:
     safety_sigma: 1.0
     use_range_lower: false
     creep: 0.1
-    active_arrival_confidence: 1.0
+    active_arrival_confidence: 0.5
     scale_stddev: 0.0
     slow_stddev: 0.0
     slow_step: 0.1

@@ -104,7 +104,7 @@ class ApproachSettings:
         0.1, 'use_range_lower: the longest window (m) when the lower bound leaves no room.',
         0.0, 10.0)
     active_arrival_confidence: float = setting(
-        1.0, 'active mode: arrived once range + this many range stddevs (with the scale term, '
+        0.5, 'active mode: arrived once range + this many range stddevs (with the scale term, '
         'see scale_stddev) is inside eps; replaces arrival_confidence in that mode.', 0.0, 10.0)
     scale_stddev: float = setting(
         0.0, "active mode: stddev of the ratio of the reader's real read ranges to the model's "

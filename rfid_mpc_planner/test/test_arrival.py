@@ -37,18 +37,22 @@ def test_a_reader_whose_scale_is_unsure_does_not_arrive_on_the_range_alone():
     # The localizer has seen the reader reach 20 % further than the model, give or take 5 %:
     # 0.26 m is then 0.06 m off by one stddev (5 % of the 1.2 m innermost read range).
     est = _estimate(0.26, sr=0.02, scale=1.2, scale_sd=0.05)
-    assert _decide(est, settings=PLAIN).success, 'the range alone says arrived'
-    d = _decide(est)
+    sure = replace(SETTINGS, active_arrival_confidence=1.0)
+    # The range alone (no scale term) says arrived at the same confidence.
+    assert _decide(_estimate(0.26, sr=0.02), settings=sure).success
+    d = _decide(est, settings=sure)
     assert not d.stop, 'with the scale uncertainty it is not sure yet'
     assert d.plan.headings[0] == pytest.approx(0.0) and d.plan.distances[0] > 0.0
     # Once the scale is pinned down the same estimate arrives.
-    assert _decide(_estimate(0.26, sr=0.02, scale=1.2, scale_sd=0.0)).success
+    assert _decide(_estimate(0.26, sr=0.02, scale=1.2, scale_sd=0.0), settings=sure).success
 
 
 def test_without_a_learnt_scale_the_assumed_scale_stddev_counts():
     est = _estimate(0.26, sr=0.02)
     assert _decide(est).success   # scale_stddev 0: the model is trusted
-    assert not _decide(est, settings=replace(SETTINGS, scale_stddev=0.05)).stop
+    sure = replace(SETTINGS, active_arrival_confidence=1.0)
+    assert _decide(est, settings=sure).success
+    assert not _decide(est, settings=replace(sure, scale_stddev=0.05)).stop
 
 
 def test_the_scale_term_grows_with_the_range_beyond_the_innermost_edge():
