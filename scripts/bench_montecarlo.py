@@ -4,7 +4,8 @@
 Every strategy of ``rfid_eval.montecarlo.STRATEGIES`` (the paper's fixed split at alpha 0.3,
 0.5 and 0.7 with the single-scan grid and with the fused localizer, the naive "aim and drive"
 baseline, robust mode) meets the same N tags under the same disturbances (a named preset:
-'benchmark' or 'noise-free'). Writes out/bench/MONTECARLO.md, out/bench/montecarlo.json and
+'benchmark', 'noise-free', 'realistic' (a real deployment's reader, drawn per tag), 'short20'
+or 'long20' (the benchmark with read ranges 20 % shorter / longer than the model)). Writes out/bench/MONTECARLO.md, out/bench/montecarlo.json and
 out/bench/success_vs_time.png (success rate against mean travel time per strategy).
 
 Usage: source scripts/env.sh && python3 scripts/bench_montecarlo.py [--runs N] [--preset P]
@@ -70,7 +71,8 @@ def main(argv: list[str] | None = None) -> int:
     p = preset
     header = (f'# Monte Carlo benchmark\n\n'
               f'Preset `{p.name}`: {args.runs} tags uniform by area in the field (0.5 to 4 m, '
-              f'+-90 deg, seed {p.seed}); p_miss {p.p_miss}, model mismatch {p.mismatch} '
+              f'+-90 deg, seed {p.seed}); truth reader `{p.truth}`, '
+              f'p_miss {p.p_miss}, model mismatch {p.mismatch} '
               f'(truth read ranges x {1 + p.mismatch:g}), distance noise {p.distance_noise} '
               f'(scale stddev), heading noise {p.heading_noise} rad per window; at most '
               f'{p.max_windows} windows of 10 s. Success: arrived, final true range < eps '

@@ -1,13 +1,21 @@
 """Headless evaluator: the closed loop in-process without ROS, from the nodes' own modules.
 
 One run: the robot starts at the origin facing +x, the tag is static at (x, y). Each window
-the reader scans from the robot's true pose with the *truth* sensor model, the localizer's
+the reader scans from the robot's true pose with the run's *truth* reader, the localizer's
 estimator (with its own *belief* model) updates from the code and the odometry pose, the
 planner decides (:class:`rfid_mpc_planner.approach.ApproachCore`, the object planner_node
 adapts, fed the scan as that node feeds it: stamped at the scan, which starts when the last
 window ends, so it passes the same window gate) and the base executes the command's window
 (:class:`wmr_sim.robot.SimRobot`, exactly what wmr_sim_node does, at the same integration
 step). Thousands of approaches take minutes.
+
+The truth (:attr:`Scenario.truth`) is a spec of :mod:`rfid_eval.truths` (``--truth`` on the
+command line: ``scale:0.8``, ``per-tag:2``, ``link-budget``, ``realistic``...), a
+:class:`~rfid_core.sensor_model.SensorModel` or a ``TruthFactory``; the factory is called
+once per run with ``np.random.default_rng([seed, 7])``, a stream of its own, so a truth drawn
+per run does not shift the reads' stream. ``mismatch`` scales every read range of it by
+``1 + mismatch``. The belief is the default range table with the scenario's p_miss, p_false
+and ``belief_edge_width``; the nominal truth is the same reader with hard edges.
 
 The planner settings of a :class:`Scenario` default to the planner's own
 (:class:`rfid_mpc_planner.config.MpcConfig` and :class:`~rfid_mpc_planner.approach
@@ -26,7 +34,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Iterable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 import json
 import math
 from pathlib import Path
@@ -36,9 +44,11 @@ from typing import Any
 import numpy as np
 
 from rfid_core.kinematics import Pose2D, target_in_base
+from rfid_core.reader_truth import TruthFactory
 from rfid_core.sensor_model import RangeTableModel, SensorModel
 from rfid_core.units import paper_xy_to_base
 from rfid_eval.run_record import WindowRecord
+from rfid_eval.truths import describe, NOMINAL, parse_truth, truth_factory
 from rfid_localizer.codebook import Codebook
 from rfid_localizer.estimators import make_estimator
 from rfid_mpc_planner.approach import (
@@ -97,6 +107,11 @@ class Scenario:
     use_range_lower: bool = _APPROACH.use_range_lower
     creep: float = _APPROACH.creep
     belief_edge_width: float = 0.0  # the localizer's model: logistic edges this wide (m)
+    # The reader the simulation reads with: a spec of rfid_eval.truths, a SensorModel or a
+    # TruthFactory (called per run; see the module docstring). Last, so positional use of
+    # the fields above is unchanged.
+    truth: Any = NOMINAL
+    p_false: float = 0.0           # false reads of the belief and the nominal reader
 
     def planner_settings(self) -> PlannerSettings:
         """The approach core's settings of this scenario (ValueError for bad values).
@@ -135,11 +150,24 @@ class RunResult:
     log: list[WindowRecord] = field(default_factory=list)
 
 
-def _models(s: Scenario) -> tuple[SensorModel, SensorModel]:
-    belief = RangeTableModel(p_miss=s.p_miss, edge_width=s.belief_edge_width)
-    truth = RangeTableModel(ranges=tuple(r * (1.0 + s.mismatch) for r in belief.ranges),
-                            p_miss=s.p_miss)
-    return truth, belief
+def models_of(s: Scenario) -> tuple[TruthFactory, SensorModel]:
+    """The scenario's truth factory and the localizer's belief (ValueError with the reason)."""
+    belief = RangeTableModel(p_miss=s.p_miss, p_false=s.p_false, edge_width=s.belief_edge_width)
+    reader = RangeTableModel(p_miss=s.p_miss, p_false=s.p_false)
+    mismatch = float(s.mismatch)
+    if not (math.isfinite(mismatch) and mismatch > -1.0):
+        raise ValueError(f'mismatch must be a finite number > -1, got {s.mismatch!r}')
+    return truth_factory(s.truth, reader, belief, 1.0 + mismatch), belief
+
+
+def truth_rng(seed: int) -> np.random.Generator:
+    """The generator a run's truth is drawn from: a stream apart from the reads' one."""
+    return np.random.default_rng([seed, 7])
+
+
+def scenario_json(s: Scenario) -> dict[str, Any]:
+    """The scenario as JSON-able values (a truth that is not a spec: its description)."""
+    return {**asdict(replace(s, truth=NOMINAL)), 'truth': describe(s.truth)}
 
 
 class Evaluator:
@@ -147,7 +175,8 @@ class Evaluator:
 
     def __init__(self, scenario: Scenario) -> None:
         self.s = scenario
-        self.truth, self.belief = _models(scenario)
+        # ``truth``: the factory; each run draws its reader from it (``truth_of``).
+        self.truth, self.belief = models_of(scenario)
         self.codebook = Codebook.generate(self.belief)
         self.planner = scenario.planner_settings()
         self.config = self.planner.mpc
@@ -174,6 +203,10 @@ class Evaluator:
         return Decision(stop=False, plan=Plan((heading, 0.0), (distance, 0.0), 0.0,
                                               ((left, 0.0), (left, 0.0)), False))
 
+    def truth_of(self, seed: int) -> SensorModel:
+        """The truth reader of run ``seed``."""
+        return self.truth(truth_rng(seed))
+
     def core(self) -> ApproachCore:
         """A fresh approach core of this scenario, started at time 0 (autostart)."""
         core = ApproachCore(self.planner, 0.0,
@@ -185,6 +218,7 @@ class Evaluator:
         """One approach to a tag at ``target`` (world frame, m)."""
         s = self.s
         rng = np.random.default_rng(seed)
+        truth = self.truth_of(seed)
         robot = SimRobot(RobotLimits(s.max_speed, s.max_turn_rate),
                          ActuationNoise(s.distance_noise, s.heading_noise), Pose2D(),
                          seed=seed)
@@ -197,7 +231,7 @@ class Evaluator:
         for k in range(1, s.max_windows + 1):
             core.tick(now)
             x, y = robot.true_pose.to_local(*target)
-            code = self.truth.sample(np.array([x]), np.array([y]), rng)[0]
+            code = truth.sample(np.array([x]), np.array([y]), rng)[0]
             e = estimator.update(code, robot.odom_pose)
             estimate = PlannerEstimate.of(e)
             # The scan is taken at ``now`` (the last window is over), stamped as it started.
@@ -320,6 +354,33 @@ def progress_bar(done: int, total: int, unit: str = '', force: bool = False) -> 
     sys.stderr.flush()
 
 
+def _truth_spec(text: str) -> str:
+    try:
+        parse_truth(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    return text
+
+
+def _check_args(args: argparse.Namespace) -> str | None:
+    """Why the command line's numbers are refused, or None (the models check the rest)."""
+    for name in ('p_miss', 'p_false'):
+        v = getattr(args, name)
+        if not 0.0 <= v < 0.5:
+            return f'--{name.replace("_", "-")} must be in [0, 0.5), got {v}'
+    if not (math.isfinite(args.mismatch) and args.mismatch > -1.0):
+        return f'--mismatch must be a finite number > -1, got {args.mismatch}'
+    for name in ('distance_noise', 'heading_noise'):
+        v = getattr(args, name)
+        if not (math.isfinite(v) and v >= 0.0):
+            return f'--{name.replace("_", "-")} must be a finite number >= 0, got {v}'
+    if args.random is not None and args.random < 1:
+        return f'--random must be >= 1, got {args.random}'
+    if args.max_windows < 1:
+        return f'--max-windows must be >= 1, got {args.max_windows}'
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command line: one target or a random batch; a per-run table and a summary."""
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
@@ -335,9 +396,17 @@ def main(argv: list[str] | None = None) -> int:
                     help="planner mode, or 'naive': aim at the estimate and drive all the way")
     ap.add_argument('--alpha', type=float, default=0.5)
     ap.add_argument('--method', default='fused', choices=('grid', 'ml', 'fused'))
-    ap.add_argument('--p-miss', type=float, default=0.0, help='read-miss probability')
+    ap.add_argument('--p-miss', type=float, default=0.0,
+                    help='read-miss probability (belief and nominal reader), [0, 0.5)')
+    ap.add_argument('--p-false', type=float, default=0.0,
+                    help='false-read probability (belief and nominal reader), [0, 0.5)')
     ap.add_argument('--mismatch', type=float, default=0.0,
-                    help='truth read ranges = belief ranges * (1 + mismatch)')
+                    help='truth read ranges = belief ranges * (1 + mismatch), > -1')
+    ap.add_argument('--truth', default=NOMINAL, type=_truth_spec, metavar='SPEC',
+                    help='the simulated reader: terms joined by +, applied in order, e.g. '
+                         'nominal, scale:S, per-tag:SIGMA_DB, dipole:MAX_TILT_DEG, soft:EDGE, '
+                         'softness:DB, beam:S, link-budget, fade:SIGMA_DB, miss:P, false:P, '
+                         'realistic (see rfid_eval.truths)')
     ap.add_argument('--distance-noise', type=float, default=0.0,
                     help='per-window distance scale error stddev (fraction)')
     ap.add_argument('--heading-noise', type=float, default=0.0,
@@ -350,10 +419,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--progress', action='store_true',
                     help='a progress bar on stderr even when it is not a terminal')
     args = ap.parse_args(argv)
+    problem = _check_args(args)
+    if problem:
+        ap.error(problem)
     scenario = Scenario(mode=args.mode, alpha=args.alpha, method=args.method, eps=args.eps,
                         window=args.window, max_windows=args.max_windows, p_miss=args.p_miss,
                         mismatch=args.mismatch, distance_noise=args.distance_noise,
-                        heading_noise=args.heading_noise)
+                        heading_noise=args.heading_noise, truth=args.truth,
+                        p_false=args.p_false)
     if args.random:
         targets = random_targets(args.random, args.seed)
     elif args.target:
@@ -377,7 +450,8 @@ def main(argv: list[str] | None = None) -> int:
     summary = summarize(results, scenario.collision, scenario.eps)
     print(json.dumps(summary, indent=1))
     if args.json:
-        args.json.write_text(json.dumps({'scenario': asdict(scenario), 'summary': summary,
+        args.json.write_text(json.dumps({'scenario': scenario_json(scenario),
+                                         'summary': summary,
                                          'runs': [asdict(r) for r in results]}, indent=1))
     return 0
 

@@ -4,10 +4,12 @@ A :class:`Preset` fixes the distribution a benchmark draws from: ``n`` tags unif
 the reader's field (0.5 to 4 m, +-90 deg, :func:`rfid_eval.evaluate.random_targets` with the
 preset's seed), and the disturbances every run of every strategy shares: read misses
 (``p_miss``), a reader that reaches further than the localizer believes (``mismatch``: truth
-read ranges = belief ranges * (1 + mismatch)) and actuation noise (per-window distance scale
-and heading errors). Run ``i`` uses seed ``seed + i`` for its reads and its actuation, so every
-strategy meets the same tags and the same random streams, and a run's result depends only on
-its (strategy, target, seed): the same in one process or in a pool.
+read ranges = belief ranges * (1 + mismatch)), the truth reader (``truth``: a spec of
+:mod:`rfid_eval.truths`, e.g. ``realistic``; drawn per run where it varies) and actuation noise
+(per-window distance scale and heading errors). Run ``i`` uses seed ``seed + i`` for its reads,
+its actuation and its truth (``default_rng([seed + i, 7])``), so every strategy meets the same
+tags, the same readers and the same random streams, and a run's result depends only on its
+(strategy, target, seed): the same in one process or in a pool of any size.
 
 A :class:`Strategy` is a name and the :class:`rfid_eval.evaluate.Scenario` fields it sets; the
 table :data:`STRATEGIES` holds them all, so adding a strategy is adding a row.
@@ -25,10 +27,13 @@ from typing import Any
 
 from rfid_eval.evaluate import (
     Evaluator,
+    models_of,
     random_targets,
     RunResult,
     Scenario,
+    scenario_json,
 )
+from rfid_eval.truths import NOMINAL, REALISTIC
 
 
 @dataclass(frozen=True)
@@ -42,11 +47,12 @@ class Preset:
     heading_noise: float = 0.0
     seed: int = 1
     max_windows: int = 30
+    truth: str = NOMINAL           # a spec of rfid_eval.truths
 
     def scenario_fields(self) -> dict[str, Any]:
         return {'p_miss': self.p_miss, 'mismatch': self.mismatch,
                 'distance_noise': self.distance_noise, 'heading_noise': self.heading_noise,
-                'max_windows': self.max_windows}
+                'max_windows': self.max_windows, 'truth': self.truth}
 
 
 PRESETS: dict[str, Preset] = {
@@ -55,6 +61,17 @@ PRESETS: dict[str, Preset] = {
     'benchmark': Preset('benchmark', p_miss=0.05, mismatch=0.10, distance_noise=0.05,
                         heading_noise=0.05),
     'noise-free': Preset('noise-free'),
+    # A real deployment (rfid_core.reader_truth.Realistic over the belief: a link-budget
+    # reader with soft edges, tag orientation and spread, power-step, surroundings and beam
+    # errors drawn per run, 2 dB fading per read, 5 % misses, 1 % false reads) with the
+    # benchmark's belief (5 % misses) and actuation noise.
+    'realistic': Preset('realistic', p_miss=0.05, distance_noise=0.05, heading_noise=0.05,
+                        truth=REALISTIC),
+    # The benchmark with a reader whose read ranges are 20 % shorter / longer than the model.
+    'short20': Preset('short20', p_miss=0.05, mismatch=-0.20, distance_noise=0.05,
+                      heading_noise=0.05),
+    'long20': Preset('long20', p_miss=0.05, mismatch=0.20, distance_noise=0.05,
+                     heading_noise=0.05),
 }
 
 
@@ -100,6 +117,9 @@ def strategy_by_name(name: str) -> Strategy:
 # -- running -------------------------------------------------------------------------------
 
 _EVALUATORS: dict[Scenario, Evaluator] = {}
+# The scenarios of the batch a pool worker runs (set once per worker: a scenario whose truth
+# is a model object would otherwise arrive as a new object, and miss the cache, every job).
+_BATCH: list[Scenario] = []
 
 
 def run_one(scenario: Scenario, target: tuple[float, float], seed: int) -> RunResult:
@@ -112,9 +132,13 @@ def run_one(scenario: Scenario, target: tuple[float, float], seed: int) -> RunRe
     return r
 
 
-def _job(args: tuple[int, Scenario, tuple[float, float], int]) -> tuple[int, RunResult]:
-    key, scenario, target, seed = args
-    return key, run_one(scenario, target, seed)
+def _init_batch(scenarios: Sequence[Scenario]) -> None:
+    _BATCH[:] = scenarios
+
+
+def _job(args: tuple[int, int, tuple[float, float], int]) -> tuple[int, RunResult]:
+    key, k, target, seed = args
+    return key, run_one(_BATCH[k], target, seed)
 
 
 def run_benchmark(preset: Preset, strategies: Sequence[Strategy], n: int, workers: int = 2,
@@ -128,17 +152,20 @@ def run_benchmark(preset: Preset, strategies: Sequence[Strategy], n: int, worker
         raise ValueError(f'n must be >= 1, got {n}')
     targets = random_targets(n, preset.seed)
     scenarios = [s.scenario(preset) for s in strategies]
-    jobs = [(k * n + i, sc, targets[i], preset.seed + i)
-            for k, sc in enumerate(scenarios) for i in range(n)]
+    for sc in scenarios:
+        models_of(sc)  # a bad scenario fails here, with its reason, not in a worker
+    jobs = [(k * n + i, k, targets[i], preset.seed + i)
+            for k in range(len(scenarios)) for i in range(n)]
     out: list[RunResult | None] = [None] * len(jobs)
     if workers > 1:
         ctx = multiprocessing.get_context('spawn')
-        with ctx.Pool(workers) as pool:
+        with ctx.Pool(workers, initializer=_init_batch, initargs=(scenarios,)) as pool:
             for done, (key, r) in enumerate(pool.imap_unordered(_job, jobs, chunksize=4), 1):
                 out[key] = r
                 if progress:
                     progress(done, len(jobs))
     else:
+        _init_batch(scenarios)
         for done, job in enumerate(jobs, 1):
             key, r = _job(job)
             out[key] = r
@@ -198,7 +225,7 @@ def to_json(preset: Preset, strategies: Sequence[Strategy],
     """Everything needed to redo or re-analyse a benchmark."""
     return {
         'preset': asdict(preset),
-        'strategies': [{'name': s.name, 'scenario': asdict(s.scenario(preset))}
+        'strategies': [{'name': s.name, 'scenario': scenario_json(s.scenario(preset))}
                        for s in strategies],
         'summaries': dict(summaries),
         'runs': {name: [asdict(r) for r in rs] for name, rs in results.items()},
