@@ -1,9 +1,27 @@
 import json
 import math
+import pickle
 
+import numpy as np
 import pytest
 
-from rfid_eval.evaluate import Evaluator, main, random_targets, Scenario, summarize
+from rfid_core.reader_truth import (
+    Fixed,
+    nominal_read_ranges,
+    PerTagScale,
+    Realistic,
+    TruthReader,
+)
+from rfid_core.sensor_model import LinkBudgetModel, RangeTableModel
+from rfid_eval.evaluate import (
+    Evaluator,
+    main,
+    random_targets,
+    Scenario,
+    scenario_json,
+    summarize,
+)
+from rfid_eval.truths import parse_truth, Term, truth_factory
 from rfid_mpc_planner.approach import Approach, Outcome, PlannerEstimate
 
 
@@ -110,3 +128,112 @@ def test_naive_mode_on_the_command_line(capsys):
     out = capsys.readouterr()
     assert json.loads(out.out)['runs'] == 1
     assert '1/1' in out.err
+
+
+# -- truth readers ---------------------------------------------------------------------------
+
+def _run(scenario, target=(2.0, 1.0), seed=3):
+    return Evaluator(scenario).run(target, seed=seed)
+
+
+NOISY = {'p_miss': 0.05, 'distance_noise': 0.05, 'heading_noise': 0.05, 'max_windows': 10}
+
+
+def test_a_unit_scale_truth_and_a_model_truth_change_nothing():
+    base = _run(Scenario(**NOISY))
+    assert _run(Scenario(truth='scale:1', **NOISY)) == base
+    # the Python API: the nominal reader as a model, and a factory that draws (from its own
+    # stream) a scale of exactly 1: neither moves the reads' stream
+    assert _run(Scenario(truth=RangeTableModel(p_miss=0.05), **NOISY)) == base
+    unit = PerTagScale(RangeTableModel(p_miss=0.05), 'uniform', low=1.0, high=1.0)
+    assert _run(Scenario(truth=unit, **NOISY)) == base
+    # mismatch is a range scale on the truth
+    assert _run(Scenario(mismatch=0.1, **NOISY)) == _run(Scenario(truth='scale:1.1', **NOISY))
+
+
+def test_a_truth_changes_the_reads():
+    nominal = Evaluator(Scenario()).truth_of(0)
+    short = Evaluator(Scenario(truth='scale:0.8')).truth_of(0)
+    # 3.5 m straight ahead: inside the nominal 4 m range, outside the shorter reader's 3.2 m
+    x, y = np.array([3.5]), np.array([0.0])
+    assert nominal.p_found(x, y)[0, 3, 1] == 1.0 and short.p_found(x, y)[0, 3, 1] == 0.0
+    np.testing.assert_allclose(nominal_read_ranges(short), 0.8 * nominal_read_ranges(nominal))
+    a, b = _run(Scenario()), _run(Scenario(truth='scale:0.8'))
+    assert [w.est_range for w in a.log] != [w.est_range for w in b.log]
+    lb = Evaluator(Scenario(truth='link-budget')).truth_of(0)
+    assert isinstance(lb, TruthReader) and isinstance(lb.base, LinkBudgetModel)
+
+
+def test_per_run_truths_are_drawn_from_the_seed():
+    ev = Evaluator(Scenario(truth='realistic'))
+    again = Evaluator(Scenario(truth='realistic'))
+    a, b, c = ev.truth_of(5), again.truth_of(5), ev.truth_of(6)
+    np.testing.assert_array_equal(a.scales, b.scales)
+    assert a.beam_scale == b.beam_scale
+    assert not np.array_equal(a.scales, c.scales)
+    s = Scenario(truth='realistic', max_windows=4)
+    assert _run(s, seed=5) == _run(s, seed=5)
+    # a per-tag spread: the run's reader is the nominal one times its tag's scale
+    tag = Evaluator(Scenario(truth='per-tag:3')).truth_of(5)
+    scale = PerTagScale(RangeTableModel(), sigma_db=3.0).draw_scale(np.random.default_rng([5, 7]))
+    np.testing.assert_allclose(tag.scales, scale)
+
+
+def test_scenarios_with_truths_pickle_and_hash():
+    for truth in ('realistic+scale:0.8', Realistic(RangeTableModel()), RangeTableModel()):
+        s = Scenario(truth=truth)
+        hash(s)
+        copy = pickle.loads(pickle.dumps(s))
+        a = Evaluator(s).truth_of(2)
+        b = Evaluator(copy).truth_of(2)
+        np.testing.assert_array_equal(a.p_found(np.array([2.0]), np.array([0.3])),
+                                      b.p_found(np.array([2.0]), np.array([0.3])))
+        json.dumps(scenario_json(s))
+    assert scenario_json(Scenario(truth='fade:2'))['truth'] == 'fade:2'
+
+
+def test_truth_specs_parse_in_order():
+    assert parse_truth('nominal') == ()
+    assert parse_truth('realistic+scale:0.8') == (Term('realistic'), Term('scale', 0.8))
+    assert parse_truth(' per-tag:2 + beam:1.5 ') == (Term('per-tag', 2.0), Term('beam', 1.5))
+    f = truth_factory('soft:0.2+scale:1.5', RangeTableModel(), RangeTableModel())
+    # no per-run term: one fixed reader, with both terms applied
+    assert isinstance(f, Fixed) and f.model.base.edge_width == 0.2
+    np.testing.assert_allclose(f.model.scales, 1.5)
+
+
+@pytest.mark.parametrize('argv, reason', [
+    (['--truth', 'bogus'], "unknown truth term 'bogus'"),
+    (['--truth', 'scale:0'], 'scale: a range scale must be in [0.1, 10]'),
+    (['--truth', 'scale:nan'], 'must be in'),
+    (['--truth', 'scale'], 'scale needs a range scale'),
+    (['--truth', 'beam:x'], 'beam needs'),
+    (['--truth', 'per-tag:-1'], 'per-tag'),
+    (['--truth', 'miss:0.5'], 'miss'),
+    (['--truth', 'link-budget:2'], 'link-budget takes no value'),
+    (['--truth', 'nominal+scale:1.1'], "'nominal' stands on its own"),
+    (['--truth', ''], 'non-empty'),
+    (['--truth', 'link-budget+soft:0.3'], 'softness_db'),
+    (['--p-false', '0.5'], '--p-false must be in [0, 0.5)'),
+    (['--p-miss', '-0.1'], '--p-miss must be in [0, 0.5)'),
+    (['--mismatch', '-1'], '--mismatch must be a finite number > -1'),
+    (['--heading-noise', 'nan'], '--heading-noise must be'),
+    (['--random', '0'], '--random must be >= 1'),
+])
+def test_the_command_line_refuses_bad_values(argv, reason, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv + ['--quiet'])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    last = err.strip().splitlines()[-1]
+    assert reason in last and 'error:' in last
+    assert 'Traceback' not in err
+
+
+def test_the_command_line_takes_a_truth(tmp_path, capsys):
+    out = tmp_path / 'runs.json'
+    assert main(['--random', '2', '--truth', 'per-tag:2+fade:1', '--p-false', '0.01',
+                 '--max-windows', '5', '--quiet', '--json', str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data['scenario']['truth'] == 'per-tag:2+fade:1'
+    assert data['scenario']['p_false'] == 0.01 and data['summary']['runs'] == 2

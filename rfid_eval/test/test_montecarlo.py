@@ -3,9 +3,19 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from rfid_eval.evaluate import random_targets, RunResult, Scenario, summarize, wilson_interval
+from rfid_core.reader_truth import nominal_read_ranges, Realistic, TruthReader
+from rfid_core.sensor_model import RangeTableModel
+from rfid_eval.evaluate import (
+    Evaluator,
+    random_targets,
+    RunResult,
+    Scenario,
+    summarize,
+    wilson_interval,
+)
 from rfid_eval.montecarlo import (
     markdown_table,
     plot_success_vs_time,
@@ -114,3 +124,34 @@ def test_table_plot_and_script(tmp_path, capsys):
     assert data['summaries']['naive fused']['runs'] == 2
     assert len(data['runs']['naive fused']) == 2
     assert (out / 'success_vs_time.png').exists()
+
+
+def test_truth_presets():
+    assert PRESETS['realistic'].truth == 'realistic'
+    assert PRESETS['benchmark'].truth == PRESETS['noise-free'].truth == 'nominal'
+    active = strategy_by_name('active fused')
+    nominal = nominal_read_ranges(RangeTableModel())
+    for name, scale in (('short20', 0.8), ('long20', 1.2)):
+        sc = active.scenario(PRESETS[name])
+        assert sc.mismatch == pytest.approx(scale - 1.0) and sc.p_miss == 0.05
+        np.testing.assert_allclose(nominal_read_ranges(Evaluator(sc).truth_of(0)),
+                                   scale * nominal)
+    realistic = Evaluator(active.scenario(PRESETS['realistic']))
+    a, b = realistic.truth_of(1), realistic.truth_of(2)
+    assert isinstance(a, TruthReader) and not np.array_equal(a.scales, b.scales)
+
+
+def test_per_run_truths_do_not_depend_on_the_pool():
+    """A spec drawn per run (the preset) and a factory object (a strategy's field) give the
+    same runs in one process and in a pool; the factory reaches the workers pickled."""
+    preset = Preset('t', p_miss=0.05, distance_noise=0.05, heading_noise=0.05, seed=3,
+                    max_windows=6, truth='per-tag:3')
+    strategies = [Strategy('spec', {'mode': 'active'}),
+                  Strategy('factory', {'mode': 'active',
+                                       'truth': Realistic(RangeTableModel(p_miss=0.05))})]
+    serial = run_benchmark(preset, strategies, 3, workers=1)
+    pooled = run_benchmark(preset, strategies, 3, workers=2)
+    assert serial == pooled
+    assert serial['spec'] != serial['factory']
+    with pytest.raises(ValueError, match='unknown truth term'):
+        run_benchmark(Preset('bad', truth='nope'), strategies[:1], 1)

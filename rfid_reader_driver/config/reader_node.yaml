@@ -11,6 +11,10 @@ rfid_reader:
     tag_x: 1.2
     tag_y: -1.5
     seed: 0
+    sim.truth: nominal
+    sim.range_scale: 1.0
+    sim.truth_seed: 0
+    sim.rssi_noise_db: 2.0
     target_epc: ''
     serial.port: /dev/ttyUSB0
     serial.baudrate: 115200

@@ -49,6 +49,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
 
+from rfid_core.sensor_model import SensorModel
 from rfid_interfaces.msg import MotionCommand, RfidRead
 from rfid_reader_driver.arbitration import Command, MOVE, STOP
 from rfid_reader_driver.backend import ReaderBackend, ReadStatus
@@ -67,7 +68,7 @@ from rfid_reader_driver.reader_core import ERROR as CORE_ERROR
 from rfid_reader_driver.reader_core import WARN as CORE_WARN
 from rfid_reader_driver.scanner import Scanner
 from rfid_reader_driver.serial_backend import normalise_epc, SerialBackend, SerialBackendHealth
-from rfid_reader_driver.sim_backend import SimBackend
+from rfid_reader_driver.sim_backend import NOMINAL, sim_truth, SIM_TRUTHS, SimBackend
 from rfid_ros import convert
 from rfid_ros.health import ERROR, Health, OK, WARN
 from rfid_ros.main import run_node
@@ -92,6 +93,18 @@ PARAMS = (
     Param('tag_x', 1.2, 'sim: x of the tag in the world frame (m).', -1e4, 1e4),
     Param('tag_y', -1.5, 'sim: y of the tag in the world frame (m).', -1e4, 1e4),
     Param('seed', 0, 'sim: seed of the read outcomes.', 0, 2**31 - 1),
+    Param('sim.truth', NOMINAL,
+          'sim: the simulated reader: nominal (the sensor.* model itself) or realistic (a '
+          "real deployment's reader over it: rfid_core.reader_truth.Realistic, drawn once "
+          'from sim.truth_seed).', choices=SIM_TRUTHS, read_only=True),
+    Param('sim.range_scale', 1.0,
+          'sim: every read range of the simulated reader times this (a reader shorter or '
+          'longer than the sensor.* model says).', 0.1, 10.0, read_only=True),
+    Param('sim.truth_seed', 0, "sim: seed of the realistic reader's draw.", 0, 2**31 - 1,
+          read_only=True),
+    Param('sim.rssi_noise_db', 2.0,
+          'sim: noise of the reported RSSI (dB), before it is rounded to whole dBm.',
+          0.01, 20.0, read_only=True),
     Param('target_epc', '',
           'EPC (hex) of the tag to find; empty = any tag. Reads of other tags are not found.',
           read_only=True),
@@ -153,7 +166,20 @@ def check_params(values: Mapping[str, Any]) -> str | None:
         return 'serial.port must not be empty with backend serial'
     if values['pointing'] == 'base' and not values['scan_when_still']:
         return 'pointing base needs scan_when_still (the robot turns only while still)'
-    return check_sensor(values)
+    problem = check_sensor(values)
+    if problem or values['backend'] != 'sim':
+        return problem
+    try:
+        sim_truth_from(sensor_model_from(values), values)
+    except ValueError as err:
+        return f'sim: {err}'
+    return None
+
+
+def sim_truth_from(model: SensorModel, values: Mapping[str, Any]) -> SensorModel:
+    """The simulated reader over the sensor model (``sim.*``); ValueError with the reason."""
+    return sim_truth(model, values['sim.truth'], values['sim.range_scale'],
+                     values['sim.truth_seed'])
 
 
 def settings_from(values: Mapping[str, Any]) -> Settings:
@@ -217,7 +243,9 @@ class ReaderNode(Node):
         p = self.params
         if p['backend'] == 'sim':
             return SimBackend(model, p['tag_x'], p['tag_y'], p['tag_epc'],
-                              lambda: self.core.antenna_pose(), seed=p['seed'])
+                              lambda: self.core.antenna_pose(), seed=p['seed'],
+                              truth=sim_truth_from(model, p.values),
+                              rssi_noise_db=p['sim.rssi_noise_db'])
         max_power = p['serial.max_power_dbm']
         try:
             return SerialBackend(

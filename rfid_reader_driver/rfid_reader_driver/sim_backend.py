@@ -1,4 +1,12 @@
-"""The simulated reader: the sensor model, the tag's true position and the robot's true pose."""
+"""The simulated reader: a truth reader, the tag's true position and the robot's true pose.
+
+The reads come from a *truth* reader (:func:`sim_truth`): the node's sensor model as it is
+(``nominal``, the default) or a real deployment's reader over it (``realistic``:
+:class:`rfid_core.reader_truth.Realistic`, one draw from its seed), with every read range
+times ``range_scale``. A found read carries RSSI the way the M100 reports it: the received
+backscatter power of the read's transmit level and geometry plus noise, whole dBm
+(:mod:`rfid_core.rssi`); NaN when not found.
+"""
 
 from __future__ import annotations
 
@@ -8,27 +16,63 @@ import math
 import numpy as np
 
 from rfid_core.kinematics import Pose2D
+from rfid_core.reader_truth import Realistic, rssi_model_for, TruthReader
+from rfid_core.rssi import RssiModel
 from rfid_core.sensor_model import SensorModel
 from rfid_reader_driver.backend import BackendHealth, ReadResult, ReadStatus
 
+NOMINAL = 'nominal'
+REALISTIC = 'realistic'
+SIM_TRUTHS = (NOMINAL, REALISTIC)
+
+
+def sim_truth(model: SensorModel, truth: str = NOMINAL, range_scale: float = 1.0,
+              truth_seed: int = 0) -> SensorModel:
+    """The reader the simulation reads with, over the sensor ``model``; ValueError with the
+    reason. Defaults: the model itself."""
+    if truth not in SIM_TRUTHS:
+        raise ValueError(f'sim.truth must be one of {SIM_TRUTHS}, got {truth!r}')
+    s = float(range_scale)
+    if isinstance(range_scale, bool) or not (math.isfinite(s) and s > 0.0):
+        raise ValueError(f'sim.range_scale must be a finite number > 0, got {range_scale!r}')
+    out = model
+    if truth == REALISTIC:
+        out = Realistic(model)(np.random.default_rng(int(truth_seed)))
+    if s != 1.0:
+        out = TruthReader(out, range_scale=s)
+    return out
+
 
 class SimBackend:
-    """Answers reads as the sensor model says a tag at (tag_x, tag_y) would.
+    """Answers reads as the ``truth`` reader (default: ``model``) would for a tag at
+    (tag_x, tag_y).
 
     ``pose`` returns the robot's true pose in the world frame, or None while unknown (then
-    the read fails: without a pose there is nothing honest to answer).
+    the read fails: without a pose there is nothing honest to answer). ``rssi_noise_db``:
+    the RSSI's noise (dB). The read outcomes come from ``seed``; for a truth that is a plain
+    sensor model the RSSI noise comes from a stream of its own, so which reads are found is
+    the model's sampling exactly (a TruthReader draws both from one stream, because its fade
+    decides the read and the RSSI together).
     """
 
     def __init__(self, model: SensorModel, tag_x: float, tag_y: float, epc: str,
                  pose: Callable[[], Pose2D | None], seed: int = 0,
-                 rssi_at_1m: float = -45.0) -> None:
+                 truth: SensorModel | None = None, rssi_noise_db: float = 2.0) -> None:
         self.model = model
+        self.truth = model if truth is None else truth
+        if self.truth.plan != model.plan:
+            raise ValueError('the truth reader must scan the plan of the sensor model')
         self.tag_x = tag_x
         self.tag_y = tag_y
         self.epc = epc.upper()
         self._pose = pose
         self._rng = np.random.default_rng(seed)
-        self._rssi_at_1m = rssi_at_1m
+        self._rssi_rng = np.random.default_rng([seed, 1])
+        if isinstance(self.truth, TruthReader):
+            self.rssi: RssiModel = rssi_model_for(self.truth.base, noise_db=rssi_noise_db)
+            self.truth = self.truth.replace(rssi=self.rssi)
+        else:
+            self.rssi = rssi_model_for(self.truth, noise_db=rssi_noise_db)
         self._health = BackendHealth(connected=True, hardware='simulated reader')
 
     def _pair(self, intensity_db: float, angle: float) -> tuple[int, int] | None:
@@ -40,6 +84,17 @@ class SimBackend:
                         return i, j
         return None
 
+    def sample(self, x: float, y: float) -> tuple[np.ndarray, np.ndarray]:
+        """(found, rssi) of every read of a scan for a tag at ``x, y`` in the antenna's frame
+        (plan.shape each; rssi NaN where not found)."""
+        xa, ya = np.array([x]), np.array([y])
+        if isinstance(self.truth, TruthReader):
+            code, rssi = self.truth.sample_with_rssi(xa, ya, self._rng)
+        else:
+            code = self.truth.sample(xa, ya, self._rng)
+            rssi = self.rssi.sample(xa, ya, code, self._rssi_rng)
+        return code[0], rssi[0]
+
     def read(self, intensity_db: float, angle: float) -> ReadResult:
         """One read; fails (never raises) for an unknown pose or a pair outside the plan."""
         pose = self._pose()
@@ -50,13 +105,10 @@ class SimBackend:
             return ReadResult.failed('robot pose unknown' if pose is None
                                      else f'no model for {intensity_db} dB at {angle} rad')
         x, y = pose.to_local(self.tag_x, self.tag_y)
-        found = bool(self.model.sample(np.array([x]), np.array([y]), self._rng)[0][pair])
-        if not found:
+        code, rssi = self.sample(x, y)
+        if not code[pair]:
             return ReadResult(ReadStatus.OK, False)
-        r = max(math.hypot(x, y), 0.05)
-        # Free-space falloff from a nominal level: informative only, never used to localize.
-        rssi = self._rssi_at_1m - 20.0 * math.log10(r) + intensity_db
-        return ReadResult(ReadStatus.OK, True, self.epc, rssi)
+        return ReadResult(ReadStatus.OK, True, self.epc, float(rssi[pair]))
 
     def health(self) -> BackendHealth:
         """Connected once the robot's true pose is known."""
