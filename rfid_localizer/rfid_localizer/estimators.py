@@ -6,7 +6,14 @@
   Where the likelihood is flat (hard-edged models) the point is the middle of its plateau;
   the stddevs are the spread of the normalised likelihood about that point.
 * ``fused``: recursive Bayes over the static tag's odom-frame position
-  (:mod:`rfid_localizer.fusion`); the mean and spread of the belief at scan time.
+  (:mod:`rfid_localizer.fusion`); the mean and spread of the belief at scan time. With
+  ``learn_scale`` it is ``adaptive``.
+* ``adaptive``: ``fused`` with the reader's range scale learnt jointly with the position
+  (:class:`~rfid_localizer.fusion.ScaleBelief`); estimates report the scale's mean and
+  stddev, and their position spread includes what the scale leaves open.
+
+Every ``update`` takes an optional ``rssi`` (dBm, the code's shape, NaN unknown); the fused
+methods use it when their ``use_rssi`` is set, the single-scan ones ignore it.
 
 Every estimate is in the base frame at scan time. When the code says nothing was found (and,
 for ``fused``, no belief exists), ``found`` is False and the numbers are NaN.
@@ -24,9 +31,16 @@ import numpy as np
 from rfid_core.kinematics import Pose2D
 from rfid_core.sensor_model import PROB_CLIP, SensorModel
 from rfid_localizer.codebook import Codebook
-from rfid_localizer.fusion import FusionConfig, TagBelief, UpdateResult, weighted_quantile
+from rfid_localizer.fusion import (
+    check_rssi,
+    FusionConfig,
+    ScaleBelief,
+    TagBelief,
+    UpdateResult,
+    weighted_quantile,
+)
 
-METHODS = ('grid', 'ml', 'fused')
+METHODS = ('grid', 'ml', 'fused', 'adaptive')
 
 
 @dataclass(frozen=True)
@@ -45,11 +59,15 @@ class Estimate:
     exact: bool = True
     # The tag is farther than this with probability >= 1 - the estimator's lower_quantile.
     range_lower: float = math.nan
+    # The reader's range scale (its read ranges / the model's) and its stddev; NaN when the
+    # method does not estimate it.
+    range_scale: float = math.nan
+    range_scale_stddev: float = math.nan
 
     @classmethod
     def not_found(cls, code: tuple[bool, ...], exact: bool = True) -> Estimate:
         nan = math.nan
-        return cls(False, nan, nan, nan, nan, nan, nan, code, -1, exact, nan)
+        return cls(False, nan, nan, nan, nan, nan, nan, code, -1, exact, nan, nan, nan)
 
 
 class Estimator(abc.ABC):
@@ -65,15 +83,19 @@ class Estimator(abc.ABC):
         self.lower_quantile = float(lower_quantile)
 
     @abc.abstractmethod
-    def update(self, code: np.ndarray, odom_pose: Pose2D | None = None) -> Estimate:
-        """Estimate from one scan; ``odom_pose`` is the robot's odom-frame pose at scan time."""
+    def update(self, code: np.ndarray, odom_pose: Pose2D | None = None,
+               rssi: np.ndarray | None = None) -> Estimate:
+        """Estimate from one scan; ``odom_pose`` is the robot's odom-frame pose at scan time,
+        ``rssi`` the reads' RSSI (dBm, the code's shape, NaN unknown) or None."""
 
     @abc.abstractmethod
     def reset(self) -> None:
         """Forget any state between scans."""
 
-    def _check(self, code: Any, odom_pose: Pose2D | None) -> tuple[np.ndarray, tuple[bool, ...]]:
+    def _check(self, code: Any, odom_pose: Pose2D | None,
+               rssi: Any = None) -> tuple[np.ndarray, tuple[bool, ...]]:
         c = self.model.plan.validate_code(code)
+        check_rssi(self.model.plan, rssi)
         if odom_pose is not None:
             if not isinstance(odom_pose, Pose2D):
                 raise ValueError(f'odom_pose must be a Pose2D or None, got {odom_pose!r}')
@@ -89,8 +111,9 @@ class GridEstimator(Estimator):
     def reset(self) -> None:
         return None  # stateless
 
-    def update(self, code: np.ndarray, odom_pose: Pose2D | None = None) -> Estimate:
-        c, flat = self._check(code, odom_pose)
+    def update(self, code: np.ndarray, odom_pose: Pose2D | None = None,
+               rssi: np.ndarray | None = None) -> Estimate:
+        c, flat = self._check(code, odom_pose, rssi)
         d = self.codebook.decode(c)
         if not d.found or d.cell is None:
             return Estimate.not_found(flat, d.exact)
@@ -142,8 +165,9 @@ class MLEstimator(Estimator):
     def candidates(self) -> tuple[np.ndarray, np.ndarray]:
         return self._x, self._y
 
-    def update(self, code: np.ndarray, odom_pose: Pose2D | None = None) -> Estimate:
-        c, flat = self._check(code, odom_pose)
+    def update(self, code: np.ndarray, odom_pose: Pose2D | None = None,
+               rssi: np.ndarray | None = None) -> Estimate:
+        c, flat = self._check(code, odom_pose, rssi)
         d = self.codebook.decode(c)
         if not c.any():
             return Estimate.not_found(flat, True)
@@ -171,49 +195,63 @@ class FusedEstimator(Estimator):
     """Recursive Bayes over the tag position in the odom frame.
 
     Without an odometry pose the scans cannot be related, so each one is then estimated on
-    its own (the belief is restarted).
+    its own (the belief is restarted). With ``config.learn_scale`` the belief carries the
+    reader's range scale too (:class:`~rfid_localizer.fusion.ScaleBelief`).
     """
 
     def __init__(self, model: SensorModel, codebook: Codebook,
                  config: FusionConfig | None = None, lower_quantile: float = 0.02) -> None:
         super().__init__(model, codebook, lower_quantile)
-        self.belief = TagBelief(model, config)
+        cfg = config if config is not None else FusionConfig()
+        if not isinstance(cfg, FusionConfig):
+            raise ValueError('config must be a FusionConfig')
+        self.belief = ScaleBelief(model, cfg) if cfg.learn_scale else TagBelief(model, cfg)
         self.last_update: UpdateResult | None = None
 
     def reset(self) -> None:
         self.belief.reset()
 
-    def update(self, code: np.ndarray, odom_pose: Pose2D | None = None) -> Estimate:
-        c, flat = self._check(code, odom_pose)
+    def update(self, code: np.ndarray, odom_pose: Pose2D | None = None,
+               rssi: np.ndarray | None = None) -> Estimate:
+        c, flat = self._check(code, odom_pose, rssi)
         if odom_pose is None:
             self.belief.reset()
             odom_pose = Pose2D()
         d = self.codebook.decode(c)
-        self.last_update = self.belief.update(c, odom_pose)
+        self.last_update = self.belief.update(c, odom_pose, rssi)
         if not self.last_update.initialized:
             return Estimate.not_found(flat, d.exact)
         s = self.belief.summary(odom_pose, self.lower_quantile)
         cell = d.cell.index if d.cell is not None else -1
+        scale, scale_sd = math.nan, math.nan
+        if isinstance(self.belief, ScaleBelief):
+            ss = self.belief.scale_summary()
+            if ss is not None:
+                scale, scale_sd = ss.mean, ss.stddev
         return Estimate(True, s.range, s.bearing, s.range_stddev, s.bearing_stddev, s.x, s.y,
-                        flat, cell, d.exact, s.range_lower)
+                        flat, cell, d.exact, s.range_lower, scale, scale_sd)
 
 
+_FUSION = ('cell_size', 'radius', 'drift_per_m', 'drift_per_rad', 'floor', 'reset_log_ratio',
+           'scale_min', 'scale_max', 'n_scales', 'scale_sigma', 'use_rssi', 'rssi_noise_db',
+           'rssi_fading_db')
 _PARAMS = {
     'grid': (),
     'ml': ('r_max', 'dr', 'dbearing', 'tie_tolerance'),
-    'fused': ('cell_size', 'radius', 'drift_per_m', 'drift_per_rad', 'floor',
-              'reset_log_ratio'),
+    'fused': (*_FUSION, 'learn_scale'),
+    'adaptive': _FUSION,
 }
 
 
 def make_estimator(method: str, model: SensorModel, codebook: Codebook | None = None,
                    lower_quantile: float = 0.02, **params: Any) -> Estimator:
-    """Build an estimator by name ('grid', 'ml' or 'fused').
+    """Build an estimator by name (one of :data:`METHODS`).
 
     The codebook is generated from the model when not given (every method reports the
     code's cell). ``lower_quantile`` sets every estimate's ``range_lower``. ``params`` are
     the method's tuning: ml: ``r_max``, ``dr``, ``dbearing``,
-    ``tie_tolerance``; fused: the fields of :class:`FusionConfig`.
+    ``tie_tolerance``; fused: the fields of :class:`FusionConfig`; adaptive: those but
+    ``learn_scale`` (always on).
     """
     if method not in _PARAMS:
         raise ValueError(f'method must be one of {METHODS}, got {method!r}')
@@ -233,4 +271,6 @@ def make_estimator(method: str, model: SensorModel, codebook: Codebook | None = 
         return GridEstimator(model, codebook, lower_quantile)
     if method == 'ml':
         return MLEstimator(model, codebook, lower_quantile=lower_quantile, **params)
+    if method == 'adaptive':
+        params['learn_scale'] = True
     return FusedEstimator(model, codebook, FusionConfig(**params), lower_quantile)

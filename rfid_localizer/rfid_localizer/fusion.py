@@ -17,17 +17,25 @@ Each scan:
 The fresh prior is uniform over the disc of ``radius`` about the robot: where a tag that
 can be read at all must be. No belief is started by an all-false scan: it only says the tag
 is not near, which is no target to approach.
+
+:class:`ScaleBelief` carries the reader's range scale jointly with the position (the real
+reader's read ranges are the model's times an unknown s); RSSI, where reads carry it, is an
+extra likelihood term (:class:`RssiTerm`) in either belief when ``use_rssi`` is set.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections import OrderedDict
+from dataclasses import dataclass, replace
 import math
+from typing import Any
 
 import numpy as np
-from scipy.ndimage import gaussian_filter
+from scipy.ndimage import gaussian_filter, uniform_filter
 
 from rfid_core.kinematics import Pose2D
+from rfid_core.reader_truth import rssi_model_for
+from rfid_core.rssi import RssiModel
 from rfid_core.sensor_model import PROB_CLIP, SensorModel
 from rfid_core.units import wrap_angle
 
@@ -42,6 +50,16 @@ class FusionConfig:
     drift_per_rad: float = 0.05  # bearing drift stddev (rad) per rad turned, times range
     floor: float = 1e-4
     reset_log_ratio: float = 6.9  # nats, e^6.9 ~ 1000
+    # The reader's range scale, learnt jointly with the position (ScaleBelief) when asked.
+    learn_scale: bool = False
+    scale_min: float = 0.6
+    scale_max: float = 1.6
+    n_scales: int = 17  # log-spaced from scale_min to scale_max
+    scale_sigma: float = 0.2  # prior: log-normal about 1, this stddev of ln(scale)
+    # RSSI as an extra likelihood term where reads carry it (NaN: not known).
+    use_rssi: bool = False
+    rssi_noise_db: float = 2.0  # the reader's RSSI noise
+    rssi_fading_db: float = 2.0  # fading margin stddev; it enters the reverse link twice
 
     def __post_init__(self) -> None:
         for name in ('drift_per_m', 'drift_per_rad', 'floor', 'reset_log_ratio'):
@@ -59,6 +77,41 @@ class FusionConfig:
             if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
                                   or not math.isfinite(v) or v <= 0.0):
                 raise ValueError(f'{name} must be a finite number > 0 m, got {v!r}')
+        for name in ('learn_scale', 'use_rssi'):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f'{name} must be a bool, got {getattr(self, name)!r}')
+        for name in ('scale_min', 'scale_max', 'scale_sigma', 'rssi_noise_db',
+                     'rssi_fading_db'):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f'{name} must be a finite number, got {v!r}')
+        if not 0.05 <= self.scale_min <= 1.0 <= self.scale_max <= 20.0:
+            raise ValueError('scale_min and scale_max must satisfy 0.05 <= scale_min <= 1 <= '
+                             f'scale_max <= 20, got {self.scale_min}, {self.scale_max}')
+        n = self.n_scales
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 64:
+            raise ValueError(f'n_scales must be an integer in [1, 64], got {n!r}')
+        if n > 1 and self.scale_max <= self.scale_min:
+            raise ValueError('scale_max must exceed scale_min when n_scales > 1')
+        if not 0.0 < self.scale_sigma <= 5.0:
+            raise ValueError(f'scale_sigma must be in (0, 5], got {self.scale_sigma}')
+        if not 0.0 < self.rssi_noise_db <= 50.0:
+            raise ValueError(f'rssi_noise_db must be in (0, 50] dB, got {self.rssi_noise_db}')
+        if not 0.0 <= self.rssi_fading_db <= 50.0:
+            raise ValueError(f'rssi_fading_db must be in [0, 50] dB, got {self.rssi_fading_db}')
+
+    def scales(self) -> np.ndarray:
+        """The range scales of the belief, log-spaced, ascending."""
+        if self.n_scales == 1:
+            return np.array([1.0])
+        return np.exp(np.linspace(math.log(self.scale_min), math.log(self.scale_max),
+                                  self.n_scales))
+
+    @property
+    def rssi_sigma_db(self) -> float:
+        """The RSSI likelihood's stddev: noise and the fade of both links, plus the 1 dB
+        quantisation's variance (1/12 dB^2)."""
+        return math.sqrt(self.rssi_noise_db ** 2 + (2.0 * self.rssi_fading_db) ** 2 + 1 / 12)
 
 
 @dataclass(frozen=True)
@@ -113,6 +166,74 @@ def _likelihood_table(model: SensorModel, step: float, tn: int) -> tuple[np.ndar
 
 
 _TABLES: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+# Per-code tables a belief keeps (each as large as the per-read table's first column).
+CODE_TABLES = 16
+
+
+def _code_table(cache: OrderedDict[bytes, np.ndarray], log_q: np.ndarray,
+                log_ratio: np.ndarray, code: np.ndarray) -> np.ndarray:
+    """log P(code | tag at each table point), least recently used codes evicted first."""
+    key = code.tobytes()
+    hit = cache.get(key)
+    if hit is not None:
+        cache.move_to_end(key)
+        return hit
+    table = log_q + log_ratio @ code.reshape(-1).astype(float)
+    if len(cache) >= CODE_TABLES:
+        cache.popitem(last=False)
+    cache[key] = table
+    return table
+
+
+class RssiTerm:
+    """RSSI as a likelihood term: Gaussian about the model's prediction, per read found.
+
+    The reported value is a whole dBm; with a sigma of 2 dB or more the bin's mass is the
+    density at its centre to within Sheppard's correction, which the sigma includes (see
+    :attr:`FusionConfig.rssi_sigma_db`). Under a range scale s the prediction is the
+    model's at range r / s (every read range times s, as a truth reader's), i.e. the
+    scale-1 prediction plus ``40 log10 s`` dB: the term is a quadratic in that shift.
+    """
+
+    def __init__(self, model: SensorModel, sigma_db: float,
+                 rssi: RssiModel | None = None) -> None:
+        self.model = model
+        self.rssi = rssi if rssi is not None else rssi_model_for(model)
+        if self.rssi.plan != model.plan:
+            raise ValueError('the RSSI model and the sensor model have different scan plans')
+        self.sigma_db = float(sigma_db)
+
+    def log_likelihood(self, code: np.ndarray, rssi: np.ndarray, lx: np.ndarray,
+                       ly: np.ndarray, scales: np.ndarray) -> np.ndarray | None:
+        """Shape ``(len(scales),) + lx.shape``, or None when no read found has an RSSI."""
+        valid = np.isfinite(rssi) & code
+        m = int(valid.sum())
+        if not m:
+            return None
+        r = np.maximum(np.hypot(lx, ly), 1e-3)[..., None, None]
+        off = self.model._off_boresight(np.arctan2(ly, lx))
+        pred = self.rssi.predicted_rb(r, off)
+        e = np.where(valid, np.where(valid, rssi, 0.0) - pred, 0.0)
+        s1 = e.sum(axis=(-2, -1))
+        s2 = (e * e).sum(axis=(-2, -1))
+        t = (40.0 * np.log10(scales)).reshape((-1,) + (1,) * lx.ndim)
+        return -(s2 - 2.0 * t * s1 + m * t * t) / (2.0 * self.sigma_db ** 2)
+
+
+def check_rssi(plan: Any, rssi: Any) -> np.ndarray | None:
+    """A float RSSI array of the plan's shape (from it or flattened) or None; non-finite
+    values mean unknown. ValueError for anything else."""
+    if rssi is None:
+        return None
+    try:
+        arr = np.asarray(rssi, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError('rssi must be an array of numbers (NaN: unknown)') from None
+    if arr.shape not in (plan.shape, (plan.n_reads,)):
+        raise ValueError(f'rssi must have shape {plan.shape} or ({plan.n_reads},), '
+                         f'got {arr.shape}')
+    arr = arr.reshape(plan.shape)
+    return np.where(np.isfinite(arr), arr, np.nan)
 
 
 class TagBelief:
@@ -138,7 +259,14 @@ class TagBelief:
         self._disc = (np.hypot(self._dx, self._dy) <= self.radius).astype(float)
         self._disc /= self._disc.sum()
         self._build_table()
+        self._rssi_term = (RssiTerm(model, self.config.rssi_sigma_db)
+                           if self.config.use_rssi else None)
         self.reset()
+
+    def _pxy(self) -> np.ndarray:
+        """The position marginal of the belief (it must exist)."""
+        assert self._p is not None
+        return self._p
 
     def _build_table(self) -> None:
         # Sub-sample points sit on the table's grid when the robot sits on the belief's.
@@ -151,11 +279,13 @@ class TagBelief:
                              f'its likelihood table would hold {values} values '
                              f'(max {MAX_TABLE_VALUES})')
         self._log_q, self._log_ratio = _likelihood_table(self.model, self._ts, self._tn)
+        self._code_tables: OrderedDict[bytes, np.ndarray] = OrderedDict()
         k = ((np.arange(SUBSAMPLES) + 0.5) / SUBSAMPLES - 0.5) * self.cs
         ox, oy = np.meshgrid(k, k, indexing='ij')
         self._sub = np.stack([ox.ravel(), oy.ravel()], axis=1)
 
-    def _scan_log_likelihood(self, code: np.ndarray, pose: Pose2D) -> np.ndarray:
+    def _scan_log_likelihood(self, code: np.ndarray, pose: Pose2D,
+                             rssi: np.ndarray | None = None) -> np.ndarray:
         # A cell's likelihood is the mean over points of its area of the whole scan's
         # likelihood. Averaging each read's probability instead would treat the reads of a
         # cell that a beam or range edge cuts as independent, and a few scans would then wipe
@@ -163,18 +293,24 @@ class TagBelief:
         lx, ly = self._local(pose)
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
         n = 2 * self._tn + 1
-        weights = code.reshape(-1).astype(float)
+        # The whole scan's log-likelihood at every table point, once per code (a few codes
+        # recur along an approach): each sub-sample is then one scalar lookup per cell.
+        table = _code_table(self._code_tables, self._log_q, self._log_ratio, code)
         lls = []
         for ox, oy in self._sub:
             sx = lx + c * ox + s * oy
             sy = ly - s * ox + c * oy
             ix = np.clip(np.rint(sx / self._ts).astype(np.int64) + self._tn, 0, n - 1)
             iy = np.clip(np.rint(sy / self._ts).astype(np.int64) + self._tn, 0, n - 1)
-            idx = ix * n + iy
-            lls.append(self._log_q[idx] + self._log_ratio[idx] @ weights)
+            lls.append(table.take(ix * n + iy))
         stacked = np.stack(lls)
         top = stacked.max(axis=0)
-        return top + np.log(np.exp(stacked - top).mean(axis=0))
+        ll = top + np.log(np.exp(stacked - top).mean(axis=0))
+        if rssi is not None and self._rssi_term is not None:
+            extra = self._rssi_term.log_likelihood(code, rssi, lx, ly, np.ones(1))
+            if extra is not None:
+                ll = ll + extra[0]
+        return ll
 
     @property
     def initialized(self) -> bool:
@@ -192,7 +328,7 @@ class TagBelief:
         if self._p is None:
             return None
         cx, cy = self._centre_xy()
-        return cx + self._dx, cy + self._dy, self._p.copy()
+        return cx + self._dx, cy + self._dy, self._pxy().copy()
 
     def _centre_xy(self) -> tuple[float, float]:
         return self._centre[0] * self.cs, self._centre[1] * self.cs
@@ -212,14 +348,14 @@ class TagBelief:
         new = (int(round(pose.x / self.cs)), int(round(pose.y / self.cs)))
         if self._p is not None and new != self._centre:
             sx, sy = new[0] - self._centre[0], new[1] - self._centre[1]
-            n = self._p.shape[0]
+            n = self._p.shape[-1]
             shifted = np.zeros_like(self._p)
             if abs(sx) < n and abs(sy) < n:
                 src_x = slice(max(sx, 0), n + min(sx, 0))
                 dst_x = slice(max(-sx, 0), n + min(-sx, 0))
                 src_y = slice(max(sy, 0), n + min(sy, 0))
                 dst_y = slice(max(-sy, 0), n + min(-sy, 0))
-                shifted[dst_x, dst_y] = self._p[src_x, src_y]
+                shifted[..., dst_x, dst_y] = self._p[..., src_x, src_y]
             self._p = shifted
         self._centre = new
 
@@ -231,7 +367,9 @@ class TagBelief:
         mean_range = self._mean_range if math.isfinite(self._mean_range) else 0.0
         sigma = self.config.drift_per_m * moved + self.config.drift_per_rad * turned * mean_range
         if sigma > 0.1 * self.cs:
-            self._p = gaussian_filter(self._p, sigma / self.cs, mode='constant', truncate=3.0)
+            # only the position blurs: the leading axes (if any) are static hypotheses
+            sig = (0.0,) * (self._p.ndim - 2) + (sigma / self.cs,) * 2
+            self._p = gaussian_filter(self._p, sig, mode='constant', truncate=3.0)
         self._recentre(pose)
         total = self._p.sum()
         if total > 0.0:
@@ -239,9 +377,12 @@ class TagBelief:
         f = self.config.floor
         self._p = (1.0 - f) * self._p + f * self._fresh_prior(pose)
 
-    def update(self, code: np.ndarray, pose: Pose2D) -> UpdateResult:
-        """Fuse one scan taken at ``pose`` (robot in the odom frame)."""
+    def update(self, code: np.ndarray, pose: Pose2D,
+               rssi: np.ndarray | None = None) -> UpdateResult:
+        """Fuse one scan taken at ``pose`` (robot in the odom frame); ``rssi`` (dBm, the
+        code's shape, NaN unknown) is used when the config says so."""
         c = self.model.plan.validate_code(code)
+        rssi = check_rssi(self.model.plan, rssi)
         if not isinstance(pose, Pose2D) or not all(
                 math.isfinite(v) for v in (pose.x, pose.y, pose.yaw)):
             raise ValueError(f'pose must be a finite Pose2D, got {pose!r}')
@@ -253,10 +394,10 @@ class TagBelief:
             self._pose = pose
             reset = False
             log_ratio = 0.0
-            ll = self._scan_log_likelihood(c, pose)
+            ll = self._scan_log_likelihood(c, pose, rssi)
         else:
             self._predict(pose)
-            ll = self._scan_log_likelihood(c, pose)
+            ll = self._scan_log_likelihood(c, pose, rssi)
             top = ll.max()
             lik = np.exp(ll - top)
             ev_pred = float((self._p * lik).sum())
@@ -277,7 +418,8 @@ class TagBelief:
     def _mean_range_from(self, pose: Pose2D) -> float:
         # Only the drift blur of the next prediction needs it: no spread, no quantile sort.
         lx, ly = self._local(pose)
-        return math.hypot(float((self._p * lx).sum()), float((self._p * ly).sum()))
+        p = self._pxy()
+        return math.hypot(float((p * lx).sum()), float((p * ly).sum()))
 
     def summary(self, pose: Pose2D, lower_quantile: float = 0.02) -> BeliefSummary:
         """Mean position of the belief in the robot's frame at ``pose``, with its spread.
@@ -290,7 +432,7 @@ class TagBelief:
         if self._p is None:
             return BeliefSummary(nan, nan, nan, nan, nan, nan, ((nan, nan), (nan, nan)), nan)
         lx, ly = self._local(pose)
-        p = self._p
+        p = self._pxy()
         mx, my = float((p * lx).sum()), float((p * ly).sum())
         ex, ey = lx - mx, ly - my
         sxx, sxy, syy = (float((p * ex * ex).sum()), float((p * ex * ey).sum()),
@@ -302,6 +444,119 @@ class TagBelief:
         db = (np.arctan2(ly, lx) - brg + np.pi) % (2.0 * np.pi) - np.pi
         b_sd = math.sqrt(float((p * db * db).sum()))
         return BeliefSummary(mx, my, rng, brg, r_sd, b_sd, ((sxx, sxy), (sxy, syy)), lower)
+
+
+# The joint belief's default cell: radius / this (at least 0.05 m). Coarser than the
+# position-only belief's (radius / 90): it holds n_scales layers, and the last metre is
+# pinned by the scale as much as by the cell.
+JOINT_CELLS_PER_RADIUS = 45
+
+
+@dataclass(frozen=True)
+class ScaleSummary:
+    """The belief over the reader's range scale (every read range times the scale)."""
+
+    mean: float
+    stddev: float
+    scales: tuple[float, ...]
+    probabilities: tuple[float, ...]
+
+
+class ScaleBelief(TagBelief):
+    """A histogram filter over the tag's odom-frame position jointly with the reader's range
+    scale s, on ``config.scales()`` (log-spaced) with a log-normal prior about 1.
+
+    The scale is static, so odometry moves and blurs each scale's layer alike; a scan's
+    likelihood under s at a cell is the model's at the cell's robot-frame position / s (a
+    reader whose every read range is s times the model's). Crossing read ranges while
+    moving is what separates the scales: a near cell under a long reader and a far cell
+    under a short one explain one scan alike, not a sequence of scans along an approach.
+    The position summary is the marginal over s, so the scale's uncertainty widens it.
+
+    Cost: the scan's log-likelihood is tabulated once per code on a fine robot-frame grid
+    (its step a third of a cell, averaged over a cell's area at scale 1 in the likelihood
+    domain), and each scale is one scalar lookup per cell.
+    """
+
+    def __init__(self, model: SensorModel, config: FusionConfig | None = None) -> None:
+        cfg = config if config is not None else FusionConfig(learn_scale=True)
+        if not isinstance(cfg, FusionConfig):
+            raise ValueError('config must be a FusionConfig')
+        if cfg.cell_size is None:
+            radius = cfg.radius if cfg.radius is not None else model.max_range * 1.1
+            cfg = _replace(cfg, cell_size=max(0.05, radius / JOINT_CELLS_PER_RADIUS))
+        self.scales = cfg.scales()
+        log_prior = -0.5 * (np.log(self.scales) / cfg.scale_sigma) ** 2
+        prior = np.exp(log_prior - log_prior.max())
+        self.scale_prior = prior / prior.sum()
+        super().__init__(model, cfg)
+        values = self.scales.size * self._disc.size
+        if values > MAX_JOINT_VALUES:
+            raise ValueError(f'{self.scales.size} scales x {self._disc.size} cells exceed '
+                             f'{MAX_JOINT_VALUES} joint values: coarser cells or fewer scales')
+        self._fresh = self.scale_prior[:, None, None] * self._disc[None]
+
+    def _pxy(self) -> np.ndarray:
+        assert self._p is not None
+        return self._p.sum(axis=0)
+
+    def _fresh_prior(self, pose: Pose2D) -> np.ndarray:
+        return self._fresh
+
+    def _smoothed_code_table(self, code: np.ndarray) -> np.ndarray:
+        key = code.tobytes()
+        hit = self._code_tables.get(key)
+        if hit is not None:
+            self._code_tables.move_to_end(key)
+            return hit
+        n = 2 * self._tn + 1
+        ll = (self._log_q + self._log_ratio @ code.reshape(-1).astype(float)).reshape(n, n)
+        # a cell's area (SUBSAMPLES table steps wide at scale 1), averaged as likelihood
+        top = float(ll.max())
+        lik = uniform_filter(np.exp(ll - top), SUBSAMPLES, mode='nearest')
+        table = (top + np.log(np.maximum(lik, 1e-300))).ravel()
+        if len(self._code_tables) >= CODE_TABLES:
+            self._code_tables.popitem(last=False)
+        self._code_tables[key] = table
+        return table
+
+    def _scan_log_likelihood(self, code: np.ndarray, pose: Pose2D,
+                             rssi: np.ndarray | None = None) -> np.ndarray:
+        lx, ly = self._local(pose)
+        table = self._smoothed_code_table(code)
+        n = 2 * self._tn + 1
+        top = n - 1e-6
+        out = np.empty((self.scales.size,) + lx.shape)
+        for k, s in enumerate(self.scales):
+            f = 1.0 / (s * self._ts)
+            # round half up (exact ties do not matter here); out of the table: its edge,
+            # beyond the model's reach like everything farther
+            ix = np.clip(lx * f + (self._tn + 0.5), 0.0, top).astype(np.intp)
+            iy = np.clip(ly * f + (self._tn + 0.5), 0.0, top).astype(np.intp)
+            out[k] = table.take(ix * n + iy)
+        if rssi is not None and self._rssi_term is not None:
+            extra = self._rssi_term.log_likelihood(code, rssi, lx, ly, self.scales)
+            if extra is not None:
+                out += extra
+        return out
+
+    def scale_summary(self) -> ScaleSummary | None:
+        """The marginal over the scale, None before the first belief."""
+        if self._p is None:
+            return None
+        ps = self._p.sum(axis=(1, 2))
+        ps = ps / ps.sum()
+        mean = float((ps * self.scales).sum())
+        sd = math.sqrt(max(0.0, float((ps * (self.scales - mean) ** 2).sum())))
+        return ScaleSummary(mean, sd, tuple(float(v) for v in self.scales),
+                            tuple(float(v) for v in ps))
+
+
+MAX_JOINT_VALUES = 4_000_000
+
+
+def _replace(cfg: FusionConfig, **changes: Any) -> FusionConfig:
+    return replace(cfg, **changes)
 
 
 def weighted_quantile(values: np.ndarray, weights: np.ndarray, q: float) -> float:
