@@ -4,11 +4,17 @@
 Every method sees the very same scans: a tag is placed at random in front of the robot, the
 robot scans, drives a third of the way along the true line of sight and scans again, three
 scans in all. ``grid`` and ``ml`` estimate each scan on its own; ``fused`` is reported after
-its first, second and third scan. Errors are binned by the true distance at scan time.
+its first, second and third scan, and so is ``adaptive`` (fused with the reader's range scale
+learnt). Errors are binned by the true distance at scan time.
 
 Scenarios: the truth is the localizer's own model (perfect); the truth misses 5 % of the
 reads the localizer's model expects; the truth's read ranges are 10 % longer than the
-localizer's.
+localizer's; 20 % shorter; 20 % longer (truth readers of rfid_core.reader_truth).
+
+Then the scale learnt along approaches: the robot starts 4 m from a tag (bearing within
++-60 deg), turns to the true line of sight and drives 0.35 m after every scan; the table
+gives the adaptive estimate's scale error and stddev after each scan, and how often the
+truth is within two stddevs.
 
 Usage: PYTHONPATH=rfid_core:rfid_localizer python scripts/bench_localization.py [--tags N]
 """
@@ -22,6 +28,7 @@ import time
 import numpy as np
 
 from rfid_core.kinematics import Pose2D
+from rfid_core.reader_truth import TruthReader
 from rfid_core.sensor_model import RangeTableModel, SensorModel
 from rfid_core.units import wrap_angle
 from rfid_localizer.codebook import Codebook
@@ -42,7 +49,58 @@ def scenarios() -> dict[str, SensorModel]:
         '5 % misses': RangeTableModel(p_miss=0.05, p_false=0.01),
         'ranges +10 %': RangeTableModel(ranges=tuple(1.1 * r for r in base.ranges),
                                         p_miss=0.02, p_false=0.01),
+        'ranges -20 %': TruthReader(base, range_scale=0.8),
+        'ranges +20 %': TruthReader(base, range_scale=1.2),
     }
+
+
+APPROACH_SCANS = 11
+APPROACH_STEP = 0.35  # m driven toward the tag after each scan
+
+
+def scale_learning(model: SensorModel, book: Codebook, n_tags: int, seed: int,
+                   timings: list[float]) -> None:
+    """Print the adaptive estimate's scale error against the scans of an approach."""
+    print('### scale learnt along approaches\n')
+    print('| truth scale | scan | true range (m) med | found | scale err med / p95 '
+          '| scale stddev med | truth within 2 sd |')
+    print('|---|---|---|---|---|---|---|')
+    est = make_estimator('adaptive', model, book)
+    for s_true in (0.8, 1.0, 1.2):
+        truth = TruthReader(model, range_scale=s_true)
+        rng = np.random.default_rng(seed)
+        rows: list[dict[str, list[float]]] = [
+            {'r': [], 'e': [], 'sd': [], 'in': [], 'n': []} for _ in range(APPROACH_SCANS)]
+        for _ in range(n_tags):
+            b = rng.uniform(-math.pi / 3, math.pi / 3)
+            tag = (4.0 * math.cos(b), 4.0 * math.sin(b))
+            pose = Pose2D()
+            est.reset()
+            for k in range(APPROACH_SCANS):
+                lx, ly = pose.to_local(*tag)
+                code = truth.sample(np.array(lx), np.array(ly), rng)
+                t = time.perf_counter()
+                e = est.update(code, pose)
+                timings.append(time.perf_counter() - t)
+                row = rows[k]
+                row['r'].append(math.hypot(lx, ly))
+                row['n'].append(float(e.found))
+                if e.found:
+                    err = e.range_scale - s_true
+                    row['e'].append(abs(err))
+                    row['sd'].append(e.range_scale_stddev)
+                    row['in'].append(float(abs(err) <= 2.0 * e.range_scale_stddev))
+                step = min(APPROACH_STEP, max(0.0, math.hypot(lx, ly) - 0.1))
+                pose = pose.compose_motion(math.atan2(ly, lx), step)
+        for k, row in enumerate(rows):
+            if not row['e']:
+                continue
+            e = np.asarray(row['e'])
+            print(f'| {s_true:g} | {k + 1} | {np.median(row["r"]):.2f} '
+                  f'| {100 * np.mean(row["n"]):.0f} % '
+                  f'| {np.median(e):.3f} / {np.percentile(e, 95):.3f} '
+                  f'| {np.median(row["sd"]):.3f} | {100 * np.mean(row["in"]):.0f} % |')
+    print()
 
 
 def simulate(truth: SensorModel, n_tags: int, rng: np.random.Generator):
@@ -81,7 +139,10 @@ def main() -> None:
     grid = make_estimator('grid', model, book)
     ml = make_estimator('ml', model, book)
     fused = make_estimator('fused', model, book)
-    timings: dict[str, list[float]] = {'decode (grid)': [], 'ml update': [], 'fused update': []}
+    adaptive = make_estimator('adaptive', model, book)
+    timings: dict[str, list[float]] = {'decode (grid)': [], 'ml update': [], 'fused update': [],
+                                       'adaptive update': [],
+                                       'adaptive update (approaches)': []}
     print(f'localizer model: {model.to_params()}')
     print(f'codebook: {len(book.cells)} cells, generated in {t_book:.2f} s\n')
     for name, truth in scenarios().items():
@@ -92,6 +153,7 @@ def main() -> None:
         counts: dict[tuple[str, int], list[int]] = {}
         for scans in runs:
             fused.reset()
+            adaptive.reset()
             for k, (code, pose, lx, ly) in enumerate(scans):
                 r_true, b_true = math.hypot(lx, ly), math.atan2(ly, lx)
                 band = next((i for i, (lo, hi) in enumerate(BANDS) if lo <= r_true < hi), None)
@@ -105,6 +167,9 @@ def main() -> None:
                 t = time.perf_counter()
                 out[f'fused, scan {k + 1}'] = fused.update(code, pose)
                 timings['fused update'].append(time.perf_counter() - t)
+                t = time.perf_counter()
+                out[f'adaptive, scan {k + 1}'] = adaptive.update(code, pose)
+                timings['adaptive update'].append(time.perf_counter() - t)
                 if band is None:
                     continue
                 for label, e in out.items():
@@ -122,7 +187,8 @@ def main() -> None:
         print('| method | true range (m) | scans | found | range err (m) med/p95/max '
               '| bearing err (rad) med/p95/max | position err (m) med/p95/max |')
         print('|---|---|---|---|---|---|---|')
-        labels = ['grid', 'ml'] + [f'fused, scan {k + 1}' for k in range(N_SCANS)]
+        labels = (['grid', 'ml'] + [f'fused, scan {k + 1}' for k in range(N_SCANS)]
+                  + [f'adaptive, scan {k + 1}' for k in range(N_SCANS)])
         for label in labels:
             for band, (lo, hi) in enumerate(BANDS):
                 key = (label, band)
@@ -133,6 +199,8 @@ def main() -> None:
                 print(f'| {label} | {lo:g}-{hi:g} | {total} | {100.0 * found / total:.0f} % '
                       f'| {stats(d["r"])} | {stats(d["b"])} | {stats(d["p"])} |')
         print()
+    scale_learning(model, book, max(1, args.tags // 3), args.seed,
+                   timings['adaptive update (approaches)'])
     print('### timings\n')
     print('| step | calls | median (ms) | p99 (ms) |')
     print('|---|---|---|---|')

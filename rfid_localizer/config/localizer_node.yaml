@@ -17,6 +17,14 @@ rfid_localizer:
     fusion.drift_per_rad: 0.05
     fusion.floor: 0.0001
     fusion.reset_log_ratio: 6.9
+    fusion.learn_scale: false
+    fusion.scale_min: 0.6
+    fusion.scale_max: 1.6
+    fusion.n_scales: 17
+    fusion.scale_sigma: 0.2
+    fusion.use_rssi: false
+    fusion.rssi_noise_db: 2.0
+    fusion.rssi_fading_db: 2.0
     sensor.model: range_table
     sensor.intensities_db: [3.0, 6.0, 9.0, 12.0]
     sensor.angles: [-0.7853981633974483, 0.0, 0.7853981633974483]

@@ -280,6 +280,7 @@ class TagBelief:
                              f'(max {MAX_TABLE_VALUES})')
         self._log_q, self._log_ratio = _likelihood_table(self.model, self._ts, self._tn)
         self._code_tables: OrderedDict[bytes, np.ndarray] = OrderedDict()
+        self._log_ratio_t: np.ndarray | None = None
         k = ((np.arange(SUBSAMPLES) + 0.5) / SUBSAMPLES - 0.5) * self.cs
         ox, oy = np.meshgrid(k, k, indexing='ij')
         self._sub = np.stack([ox.ravel(), oy.ravel()], axis=1)
@@ -494,11 +495,19 @@ class ScaleBelief(TagBelief):
         if values > MAX_JOINT_VALUES:
             raise ValueError(f'{self.scales.size} scales x {self._disc.size} cells exceed '
                              f'{MAX_JOINT_VALUES} joint values: coarser cells or fewer scales')
-        self._fresh = self.scale_prior[:, None, None] * self._disc[None]
+        self._fresh = (self.scale_prior[:, None, None] * self._disc[None]).astype(np.float32)
+        self._local_cache: tuple[tuple, tuple[np.ndarray, np.ndarray]] | None = None
 
     def _pxy(self) -> np.ndarray:
         assert self._p is not None
-        return self._p.sum(axis=0)
+        return self._p.sum(axis=0, dtype=float)
+
+    def _local(self, pose: Pose2D) -> tuple[np.ndarray, np.ndarray]:
+        # an update asks three times for the same pose (likelihood, drift range, summary)
+        key = (pose.x, pose.y, pose.yaw, self._centre)
+        if self._local_cache is None or self._local_cache[0] != key:
+            self._local_cache = (key, super()._local(pose))
+        return self._local_cache[1]
 
     def _fresh_prior(self, pose: Pose2D) -> np.ndarray:
         return self._fresh
@@ -510,11 +519,16 @@ class ScaleBelief(TagBelief):
             self._code_tables.move_to_end(key)
             return hit
         n = 2 * self._tn + 1
-        ll = (self._log_q + self._log_ratio @ code.reshape(-1).astype(float)).reshape(n, n)
+        if self._log_ratio_t is None:
+            self._log_ratio_t = np.ascontiguousarray(self._log_ratio.T)
+        ll = self._log_q.copy()
+        for j in np.flatnonzero(code.reshape(-1)):
+            ll += self._log_ratio_t[j]
+        ll = ll.reshape(n, n)
         # a cell's area (SUBSAMPLES table steps wide at scale 1), averaged as likelihood
         top = float(ll.max())
         lik = uniform_filter(np.exp(ll - top), SUBSAMPLES, mode='nearest')
-        table = (top + np.log(np.maximum(lik, 1e-300))).ravel()
+        table = (top + np.log(np.maximum(lik, 1e-300))).astype(np.float32).ravel()
         if len(self._code_tables) >= CODE_TABLES:
             self._code_tables.popitem(last=False)
         self._code_tables[key] = table
@@ -525,26 +539,89 @@ class ScaleBelief(TagBelief):
         lx, ly = self._local(pose)
         table = self._smoothed_code_table(code)
         n = 2 * self._tn + 1
-        top = n - 1e-6
-        out = np.empty((self.scales.size,) + lx.shape)
-        for k, s in enumerate(self.scales):
-            f = 1.0 / (s * self._ts)
-            # round half up (exact ties do not matter here); out of the table: its edge,
-            # beyond the model's reach like everything farther
-            ix = np.clip(lx * f + (self._tn + 0.5), 0.0, top).astype(np.intp)
-            iy = np.clip(ly * f + (self._tn + 0.5), 0.0, top).astype(np.intp)
-            out[k] = table.take(ix * n + iy)
+        f = (1.0 / (self.scales * self._ts)).astype(np.float32)[:, None, None]
+        # round half up (exact ties do not matter here); out of the table: its edge, beyond
+        # the model's reach like everything farther
+        half = np.float32(self._tn + 0.5)
+        ix = np.clip(lx.astype(np.float32) * f + half, 0.0, n - 0.01).astype(np.int32)
+        iy = np.clip(ly.astype(np.float32) * f + half, 0.0, n - 0.01).astype(np.int32)
+        ix *= n
+        ix += iy
+        out = table.take(ix)
         if rssi is not None and self._rssi_term is not None:
             extra = self._rssi_term.log_likelihood(code, rssi, lx, ly, self.scales)
             if extra is not None:
                 out += extra
         return out
 
+    def _predict(self, pose: Pose2D) -> None:
+        assert self._p is not None and self._pose is not None
+        last = self._pose
+        moved = math.hypot(pose.x - last.x, pose.y - last.y)
+        turned = abs(wrap_angle(pose.yaw - last.yaw))
+        mean_range = self._mean_range if math.isfinite(self._mean_range) else 0.0
+        sigma = self.config.drift_per_m * moved + self.config.drift_per_rad * turned * mean_range
+        if sigma > 0.1 * self.cs:
+            self._p = gaussian_filter(self._p, (0.0, sigma / self.cs, sigma / self.cs),
+                                      mode='constant', truncate=3.0)
+        self._recentre(pose)
+        f = self.config.floor
+        total = float(self._p.sum())
+        self._p *= (1.0 - f) / total if total > 0.0 else 0.0
+        self._p += f * self._fresh
+
+    def update(self, code: np.ndarray, pose: Pose2D,
+               rssi: np.ndarray | None = None) -> UpdateResult:
+        """As :meth:`TagBelief.update`, over the joint (in place, single precision)."""
+        c = self.model.plan.validate_code(code)
+        rssi = check_rssi(self.model.plan, rssi)
+        if not isinstance(pose, Pose2D) or not all(
+                math.isfinite(v) for v in (pose.x, pose.y, pose.yaw)):
+            raise ValueError(f'pose must be a finite Pose2D, got {pose!r}')
+        reset = False
+        log_ratio = 0.0
+        if self._p is None:
+            if not c.any():
+                return UpdateResult(False, False, 0.0)
+            self._recentre(pose)
+            self._p = self._fresh.copy()
+            lik = self._likelihood(c, pose, rssi)
+        else:
+            self._predict(pose)
+            lik = self._likelihood(c, pose, rssi)
+            flat = lik.reshape(-1)
+            ev_pred = float(self._p.reshape(-1) @ flat)
+            ev_fresh = float(self._fresh.reshape(-1) @ flat)
+            log_ratio = math.log(max(ev_pred, 1e-300)) - math.log(max(ev_fresh, 1e-300))
+            reset = log_ratio < -self.config.reset_log_ratio
+            if reset:
+                if not c.any():
+                    self.reset()
+                    return UpdateResult(False, True, log_ratio)
+                self._p = self._fresh.copy()
+        self._pose = pose
+        self._p *= lik
+        total = float(self._p.sum())
+        if not total > 0.0:  # every cell underflowed: start afresh from this scan alone
+            self._p = self._fresh * lik
+            total = float(self._p.sum())
+        self._p /= total
+        self._mean_range = self._mean_range_from(pose)
+        return UpdateResult(True, reset, log_ratio)
+
+    def _likelihood(self, code: np.ndarray, pose: Pose2D,
+                    rssi: np.ndarray | None) -> np.ndarray:
+        """The scan's likelihood over the joint, scaled to a maximum of 1 (single precision:
+        what falls below 1e-38 of the best is the floor's business)."""
+        ll = self._scan_log_likelihood(code, pose, rssi)
+        ll -= ll.max()
+        return np.exp(ll, dtype=np.float32)
+
     def scale_summary(self) -> ScaleSummary | None:
         """The marginal over the scale, None before the first belief."""
         if self._p is None:
             return None
-        ps = self._p.sum(axis=(1, 2))
+        ps = self._p.sum(axis=(1, 2), dtype=float)
         ps = ps / ps.sum()
         mean = float((ps * self.scales).sum())
         sd = math.sqrt(max(0.0, float((ps * (self.scales - mean) ** 2).sum())))

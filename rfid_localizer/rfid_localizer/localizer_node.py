@@ -17,8 +17,8 @@ from rfid_core.sensor_model import SensorModel
 from rfid_interfaces.msg import RfidRead, TargetEstimate
 from rfid_localizer.assembler import Read, Scan
 from rfid_localizer.codebook import Codebook
-from rfid_localizer.estimators import Estimate, Estimator, make_estimator
-from rfid_localizer.fusion import FusionConfig
+from rfid_localizer.estimators import Estimate, Estimator, make_estimator, METHODS
+from rfid_localizer.fusion import FusionConfig, JOINT_CELLS_PER_RADIUS, MAX_JOINT_VALUES
 from rfid_localizer.markers import cell_markers, estimate_markers
 from rfid_localizer.scan_sync import ScanSync, SyncConfig, SyncOutput
 from rfid_ros import convert
@@ -34,8 +34,9 @@ MAX_BELIEF_CELLS = 1_000_000  # the most TagBelief accepts
 PARAMS = (
     Param('method', 'fused',
           'Estimator: grid (the paper: cell nominal point), ml (single-scan maximum '
-          'likelihood) or fused (recursive Bayes across scans).',
-          choices=('grid', 'ml', 'fused')),
+          'likelihood), fused (recursive Bayes across scans) or adaptive (fused with the '
+          "reader's range scale learnt jointly).",
+          choices=METHODS),
     Param('lower_quantile', 0.02,
           "Share of the belief allowed nearer than an estimate's range_lower.", 0.0, 0.49),
     Param('frame_id', 'base_link', 'Frame of the estimates (the robot base).'),
@@ -70,15 +71,48 @@ PARAMS = (
     Param(FUSION + 'reset_log_ratio', FusionConfig.reset_log_ratio,
           'fused: a scan this much (nats) better explained by a fresh prior than by the '
           'prediction resets the belief.', 1e-3, 1000.0),
+    Param(FUSION + 'learn_scale', FusionConfig.learn_scale,
+          "fused: learn the reader's range scale jointly with the position (as adaptive)."),
+    Param(FUSION + 'scale_min', FusionConfig.scale_min,
+          'fused/adaptive: smallest range scale of the belief (read ranges times it).',
+          0.05, 1.0),
+    Param(FUSION + 'scale_max', FusionConfig.scale_max,
+          'fused/adaptive: largest range scale of the belief.', 1.0, 20.0),
+    Param(FUSION + 'n_scales', FusionConfig.n_scales,
+          'fused/adaptive: range scales of the belief, log-spaced from scale_min to '
+          'scale_max (the update costs about this many times a position-only one).', 1, 64),
+    Param(FUSION + 'scale_sigma', FusionConfig.scale_sigma,
+          'fused/adaptive: prior stddev of ln(range scale) about 0 (log-normal about 1).',
+          0.01, 5.0),
+    Param(FUSION + 'use_rssi', FusionConfig.use_rssi,
+          "fused/adaptive: use the reads' RSSI as an extra likelihood term (NaN ignored)."),
+    Param(FUSION + 'rssi_noise_db', FusionConfig.rssi_noise_db,
+          "fused/adaptive: the reader's RSSI noise stddev (dB).", 0.1, 50.0),
+    Param(FUSION + 'rssi_fading_db', FusionConfig.rssi_fading_db,
+          'fused/adaptive: fading margin stddev (dB); it enters the RSSI twice, so the '
+          'likelihood uses hypot(noise, 2 fading).', 0.0, 50.0),
 ) + SENSOR_PARAMS
 
 
-def fusion_params(values: Mapping[str, Any]) -> dict[str, Any]:
-    """FusionConfig keyword arguments from the node's ``fusion.*`` values (0 size = auto)."""
-    out = {k[len(FUSION):]: float(v) for k, v in values.items() if k.startswith(FUSION)}
+def fusion_params(values: Mapping[str, Any], method: str = 'fused') -> dict[str, Any]:
+    """FusionConfig keyword arguments from the node's ``fusion.*`` values (0 size = auto);
+    for ``adaptive`` without ``learn_scale`` (always on there)."""
+    out: dict[str, Any] = {}
+    for k, v in values.items():
+        if not k.startswith(FUSION):
+            continue
+        name = k[len(FUSION):]
+        if isinstance(getattr(FusionConfig, name, None), bool):
+            out[name] = bool(v)
+        elif name == 'n_scales':
+            out[name] = int(v)
+        else:
+            out[name] = float(v)
     for key in ('cell_size', 'radius'):
         if out.get(key) == 0.0:
             out[key] = None
+    if method == 'adaptive':
+        out.pop('learn_scale', None)
     return out
 
 
@@ -104,19 +138,23 @@ def build_pipeline(values: Mapping[str, Any]) -> Pipeline:
         raise ValueError(reason)
     model = sensor_model_from(values)
     tuning: dict[str, Any] = {}
-    if values['method'] == 'fused':
+    if values['method'] in ('fused', 'adaptive'):
+        tuning = fusion_params(values, values['method'])
         try:
-            config = FusionConfig(**fusion_params(values))
+            config = FusionConfig(**{'learn_scale': values['method'] == 'adaptive', **tuning})
         except ValueError as err:
             raise ValueError(f'fusion: {err}') from None
         # The belief's size first: it is cheap to compute and the grid is not.
         radius = config.radius or model.max_range * 1.1
-        cell = config.cell_size or max(0.05, radius / 90.0)
+        per_radius = JOINT_CELLS_PER_RADIUS if config.learn_scale else 90.0
+        cell = config.cell_size or max(0.05, radius / per_radius)
         side = 2 * (math.ceil(radius / cell) + 1) + 1
         if side * side > MAX_BELIEF_CELLS:
             raise ValueError(f'fusion: {side}^2 belief cells exceed {MAX_BELIEF_CELLS}: '
                              f'fusion.cell_size {cell} m is too fine for radius {radius} m')
-        tuning = fusion_params(values)
+        if config.learn_scale and side * side * config.n_scales > MAX_JOINT_VALUES:
+            raise ValueError(f'fusion: {side}^2 cells x {config.n_scales} scales exceed '
+                             f'{MAX_JOINT_VALUES}: coarser cells or fewer scales')
     try:
         codebook = Codebook.generate(model, dr=values['grid_range_step'],
                                      dbearing=values['grid_bearing_step'])
@@ -128,7 +166,7 @@ def build_pipeline(values: Mapping[str, Any]) -> Pipeline:
     except ValueError as err:
         raise ValueError(f'{values["method"]} estimator: {err}') from None
     sync = SyncConfig(scan_timeout=values['scan_timeout'], odom_wait=values['odom_wait'],
-                      require_pose=values['method'] == 'fused')
+                      require_pose=values['method'] in ('fused', 'adaptive'))
     return Pipeline(model, codebook, estimator, sync)
 
 
@@ -268,8 +306,8 @@ class LocalizerNode(Node):
         msg.cell = int(e.cell)
         msg.exact = bool(e.exact)
         msg.method = self.params['method']
-        msg.range_scale = float(getattr(e, 'range_scale', math.nan))
-        msg.range_scale_stddev = float(getattr(e, 'range_scale_stddev', math.nan))
+        msg.range_scale = float(e.range_scale) if e.found else math.nan
+        msg.range_scale_stddev = float(e.range_scale_stddev) if e.found else math.nan
         self.health.count('estimates')
         self.estimate_pub.publish(msg)
         self._estimate_markers_pub.publish(
