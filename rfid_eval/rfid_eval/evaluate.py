@@ -50,7 +50,7 @@ from rfid_core.units import paper_xy_to_base
 from rfid_eval.run_record import WindowRecord
 from rfid_eval.truths import describe, NOMINAL, parse_truth, truth_factory
 from rfid_localizer.codebook import Codebook
-from rfid_localizer.estimators import make_estimator
+from rfid_localizer.estimators import make_estimator, METHODS
 from rfid_mpc_planner.approach import (
     Approach,
     ApproachCore,
@@ -395,7 +395,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--mode', default=Scenario.mode, choices=MODES,
                     help="planner mode, or 'naive': aim at the estimate and drive all the way")
     ap.add_argument('--alpha', type=float, default=0.5)
-    ap.add_argument('--method', default='fused', choices=('grid', 'ml', 'fused'))
+    ap.add_argument('--method', default='fused', choices=METHODS,
+                    help='localizer method (default: %(default)s)')
     ap.add_argument('--p-miss', type=float, default=0.0,
                     help='read-miss probability (belief and nominal reader), [0, 0.5)')
     ap.add_argument('--p-false', type=float, default=0.0,
