@@ -23,15 +23,6 @@ BASE_TOPICS = ('/clock', '/odom', '/ground_truth/pose', '/cmd_motion', '/rfid/es
 LOOP_TOPICS = ('/rfid/reads', '/rfid/plan')
 
 
-def _value(text: str) -> object:
-    for cast in (int, float):
-        try:
-            return cast(text)
-        except ValueError:
-            pass
-    return {'true': True, 'false': False}.get(text.lower(), text)
-
-
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     from rfid_core.units import paper_xy_to_base
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
@@ -57,14 +48,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     args = ap.parse_args(argv)
     if args.target is None:
         args.target = paper_xy_to_base(*(args.paper_target or (150.0, 120.0)))
-    overrides: dict[str, dict[str, object]] = {}
-    for item in args.set:
-        key, sep, value = item.partition('=')
-        node, dot, param = key.partition('.')
-        if not (sep and dot and param):
-            ap.error(f'--set wants NODE.PARAM=VALUE, got {item!r}')
-        overrides.setdefault(node, {})[param] = _value(value)
-    args.overrides = overrides
+    from rfid_bringup.system import parse_overrides
+    try:
+        args.overrides = parse_overrides(args.set)
+    except ValueError as err:
+        ap.error(str(err))
     return args
 
 

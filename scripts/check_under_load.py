@@ -29,9 +29,6 @@ import threading
 import time
 
 BUSY = 'while True:\n    pass\n'
-# Start order after the base: each node's listeners exist before the node that talks to them.
-START_ORDER = (('rfid_planner', '/cmd_motion'), ('rfid_localizer', '/rfid/estimate'),
-               ('rfid_reader', '/rfid/reads'))
 TOLERANCE = 1e-6
 
 
@@ -56,14 +53,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     args = ap.parse_args(argv)
     if args.runs < 1 or args.busy < 0:
         ap.error('--runs must be >= 1 and --busy >= 0')
-    overrides: dict[str, dict[str, object]] = {}
-    for item in args.set:
-        key, sep, value = item.partition('=')
-        node, dot, param = key.partition('.')
-        if not (sep and dot and param):
-            ap.error(f'--set wants NODE.PARAM=VALUE, got {item!r}')
-        overrides.setdefault(node, {})[param] = _value(value)
-    args.overrides = overrides
+    from rfid_bringup.system import parse_overrides
+    try:
+        args.overrides = parse_overrides(args.set)
+    except ValueError as err:
+        ap.error(str(err))
     stalls = []
     for item in args.stall:
         try:
@@ -75,24 +69,6 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
             ap.error(f'--stall {item}: 0 < SECONDS < EVERY')
     args.stalls = stalls
     return args
-
-
-def _value(text: str) -> object:
-    for cast in (int, float):
-        try:
-            return cast(text)
-        except ValueError:
-            pass
-    return {'true': True, 'false': False}.get(text.lower(), text)
-
-
-def _spin_until(executor, condition, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        executor.spin_once(timeout_sec=0.05)
-    return condition()
 
 
 def _windows(pairs) -> list[tuple[float, float]]:
@@ -147,7 +123,8 @@ def run_once(context, target, args, log_dir: Path) -> dict[str, object]:
 
     from rfid_bringup.approach_monitor import ApproachMonitor
     from rfid_bringup.bringup import System
-    from rfid_bringup.system import sim_system
+    from rfid_bringup.system import sim_system, START_ORDER
+    from rfid_ros.testing import spin_until
 
     tx, ty = target
     monitor = ApproachMonitor(context=context, parameter_overrides=[
@@ -174,19 +151,19 @@ def run_once(context, target, args, log_dir: Path) -> dict[str, object]:
     try:
         with System(specs, log_dir=log_dir, env=dict(os.environ)) as system:
             system.start('wmr_sim')
-            if not _spin_until(executor, lambda: monitor.connected, 60.0):
+            if not spin_until(executor, lambda: monitor.connected, 60.0):
                 problem = 'base never seen'
             for name, topic in START_ORDER:
                 if problem:
                     break
                 system.start(name)
-                if not _spin_until(executor, lambda t=topic: monitor.count_publishers(t) >= 1,
+                if not spin_until(executor, lambda t=topic: monitor.count_publishers(t) >= 1,
                                    90.0):
                     problem = f'{name} never published {topic}'
             staller = Staller(system, args.stalls) if args.stalls and not problem else None
             try:
                 if not problem:
-                    _spin_until(executor,
+                    spin_until(executor,
                                 lambda: monitor.done or not all(system.alive().values()),
                                 args.timeout)
                     dead = [n for n, up in system.alive().items() if not up]

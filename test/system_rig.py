@@ -2,12 +2,8 @@
 
 from __future__ import annotations
 
+from rfid_bringup.system import START_ORDER
 from rfid_ros.testing import spin_until
-
-# Start order of the simulated system after the base: each node's listeners exist before the
-# node that talks to them, so no window is commanded before the base and a watcher hear it.
-START_ORDER = (('rfid_planner', '/cmd_motion'), ('rfid_localizer', '/rfid/estimate'),
-               ('rfid_reader', '/rfid/reads'))
 
 
 def start_after_base(system, executor, watcher, timeout: float = 30.0) -> None:

@@ -6,6 +6,7 @@ same installed executables where ros2 launch is not available) build from this o
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 
@@ -53,3 +54,32 @@ def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5
     return [NodeSpec(s.package, s.executable, s.name, s.config,
                      {**s.parameters, **overrides.get(s.name, {})}, s.remappings)
             for s in specs]
+
+
+# Start order of the simulated system after the base: each node's listeners exist before the
+# node that talks to them, so no window is commanded before the base and a watcher hear it.
+START_ORDER = (('rfid_planner', '/cmd_motion'), ('rfid_localizer', '/rfid/estimate'),
+               ('rfid_reader', '/rfid/reads'))
+
+
+def parameter_value(text: str) -> object:
+    """A command-line parameter value as ROS would take it: int, float, bool or string."""
+    for cast in (int, float):
+        try:
+            return cast(text)
+        except ValueError:
+            pass
+    return {'true': True, 'false': False}.get(text.lower(), text)
+
+
+def parse_overrides(items: Iterable[str]) -> dict[str, dict[str, object]]:
+    """``NODE.PARAM=VALUE`` items as the per-node overrides of :func:`sim_system`;
+    ValueError naming the item that is not of that form."""
+    overrides: dict[str, dict[str, object]] = {}
+    for item in items:
+        key, sep, value = item.partition('=')
+        node, dot, param = key.partition('.')
+        if not (sep and node and dot and param):
+            raise ValueError(f'--set wants NODE.PARAM=VALUE, got {item!r}')
+        overrides.setdefault(node, {})[param] = parameter_value(value)
+    return overrides

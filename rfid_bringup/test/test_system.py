@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from rfid_bringup.bringup import _ros_value
-from rfid_bringup.system import sim_system
+from rfid_bringup.system import parse_overrides, sim_system, START_ORDER
 
 
 def test_the_simulated_system_is_the_four_nodes_of_the_loop():
@@ -40,3 +40,23 @@ def test_recording_adds_the_recorder_with_the_run_in_its_metadata(tmp_path):
                                          (0.5, '0.5'), ('fused', 'fused')])
 def test_values_are_passed_as_ros_parameters(value, text):
     assert _ros_value(value) == text
+
+
+def test_overrides_from_the_command_line_are_typed_per_node():
+    got = parse_overrides(['rfid_planner.alpha=0.3', 'rfid_reader.seed=7',
+                           'rfid_planner.autostart=false', 'rfid_localizer.method=grid'])
+    assert got == {'rfid_planner': {'alpha': 0.3, 'autostart': False},
+                   'rfid_reader': {'seed': 7}, 'rfid_localizer': {'method': 'grid'}}
+    assert isinstance(got['rfid_reader']['seed'], int)
+
+
+@pytest.mark.parametrize('item', ['alpha=0.3', 'rfid_planner.alpha', '.alpha=1', 'node.=1'])
+def test_an_override_not_of_the_form_node_param_value_is_refused(item):
+    with pytest.raises(ValueError, match='NODE.PARAM=VALUE'):
+        parse_overrides([item])
+
+
+def test_every_node_of_the_start_order_is_in_the_system():
+    names = {s.name for s in sim_system()}
+    assert [n for n, _ in START_ORDER] == ['rfid_planner', 'rfid_localizer', 'rfid_reader']
+    assert {n for n, _ in START_ORDER} <= names

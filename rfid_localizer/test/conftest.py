@@ -13,10 +13,6 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 @pytest.fixture
 def context() -> Iterator[object]:
-    import rclpy
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    try:
+    from rfid_ros.testing import private_context
+    with private_context() as ctx:
         yield ctx
-    finally:
-        rclpy.try_shutdown(context=ctx)

@@ -16,7 +16,6 @@ from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 import pytest
-import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -27,7 +26,7 @@ from rfid_reader_driver.emulator import M100Emulator, static_tags, StaticTag
 from rfid_reader_driver.reader_node import ReaderNode
 from rfid_ros import convert
 from rfid_ros.params import ParameterError
-from rfid_ros.testing import spin_until
+from rfid_ros.testing import private_context, spin_until
 
 OK, ERROR = DiagnosticStatus.OK, DiagnosticStatus.ERROR
 
@@ -44,12 +43,8 @@ def expected_found(intensity_db: float) -> bool:
 
 @pytest.fixture
 def ctx() -> Iterator[object]:
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    try:
+    with private_context() as context:
         yield context
-    finally:
-        rclpy.try_shutdown(context=context)
 
 
 @pytest.fixture
