@@ -5,6 +5,11 @@ interleaved with another scan. The assembler keeps one scan open at a time; a sc
 when every read of the plan has arrived. A failed read fails its scan (a failed read is not a
 "not found"); a scan that stops receiving reads times out. Every dropped read and every scan
 that did not complete is counted by reason.
+
+A read may carry the received signal strength (RSSI, dBm; NaN: none). It is only evidence
+beside the read's found flag, so a value that cannot be right (infinite, outside what an
+M100-style reader reports, or on a read that did not find the tag) is counted by reason in
+:attr:`ScanAssembler.rssi_ignored` and left out (NaN in the scan), never a dropped read.
 """
 
 from __future__ import annotations
@@ -19,6 +24,9 @@ from rfid_core.sensor_model import ScanPlan
 
 ANGLE_TOLERANCE = 1e-3  # rad; float32 on the wire
 INTENSITY_TOLERANCE = 1e-3  # dB
+# What a reader can report as RSSI (dBm): the M100's signed byte. A reader's RSSI is not a
+# calibrated power, so the bound is the wire format's, not a physical one.
+RSSI_RANGE_DBM = (-128.0, 127.0)
 
 
 @dataclass(frozen=True)
@@ -33,16 +41,36 @@ class Read:
     ok: bool
     found: bool
     stamp: float
+    rssi: float = math.nan  # dBm; NaN: none
 
 
 @dataclass(frozen=True)
 class Scan:
-    """A complete scan: its code (shape plan.shape) and when it was taken."""
+    """A complete scan: its code (shape plan.shape), when it was taken and the reads' RSSI
+    (dBm, the code's shape, NaN where none; None: the scan carries no RSSI at all)."""
 
     scan_id: int
     code: np.ndarray
     start: float
     end: float
+    rssi: np.ndarray | None = None
+
+
+def rssi_problem(rssi: float, found: bool) -> str | None:
+    """Why a read's RSSI is left out (a counter name), or None: usable or NaN (none)."""
+    try:
+        v = float(rssi)
+    except (TypeError, ValueError):
+        return 'not_a_number'
+    if math.isnan(v):
+        return None
+    if not math.isfinite(v):
+        return 'non_finite'
+    if not RSSI_RANGE_DBM[0] <= v <= RSSI_RANGE_DBM[1]:
+        return 'out_of_range'
+    if not found:
+        return 'not_found'
+    return None
 
 
 class ScanAssembler:
@@ -57,8 +85,10 @@ class ScanAssembler:
         self.dropped: Counter[str] = Counter()
         self.incomplete: Counter[str] = Counter()
         self.completed = 0
+        self.rssi_ignored: Counter[str] = Counter()
         self._scan_id: int | None = None
         self._bits: dict[int, bool] = {}
+        self._rssi: dict[int, float] = {}
         self._start = 0.0
         self._last = 0.0
         self._failed = False
@@ -78,6 +108,7 @@ class ScanAssembler:
         self._last_closed = self._scan_id
         self._scan_id = None
         self._bits = {}
+        self._rssi = {}
         self._failed = False
 
     def _check(self, read: Read) -> str | None:
@@ -117,6 +148,11 @@ class ScanAssembler:
             self._drop('duplicate')
             return None
         self._bits[read.index] = read.found
+        problem = rssi_problem(read.rssi, read.found)
+        if problem is not None:
+            self.rssi_ignored[problem] += 1
+        elif not math.isnan(float(read.rssi)):
+            self._rssi[read.index] = float(read.rssi)
         self._last = max(self._last, read.stamp)
         self._start = min(self._start, read.stamp)
         if not read.ok:
@@ -128,7 +164,12 @@ class ScanAssembler:
             return None
         bits = [self._bits[i] for i in range(self.plan.n_reads)]
         code = self.plan.code_from_reads(bits)
-        scan = Scan(self._scan_id, code, self._start, self._last)
+        rssi = None
+        if self._rssi:
+            rssi = np.full(self.plan.shape, math.nan)
+            for index, value in self._rssi.items():
+                rssi[self._order[index]] = value
+        scan = Scan(self._scan_id, code, self._start, self._last, rssi)
         self.completed += 1
         self._close(None)
         return scan

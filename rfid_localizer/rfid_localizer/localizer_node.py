@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass
 import math
@@ -263,8 +264,15 @@ class LocalizerNode(Node):
             return
         read = Read(msg.scan_id, msg.index, msg.count, msg.intensity_db, msg.angle,
                     msg.status == RfidRead.STATUS_OK, bool(msg.found),
-                    convert.seconds(msg.header.stamp))
-        self._act(self.sync.add_read(read, self._now()))
+                    convert.seconds(msg.header.stamp), float(msg.rssi))
+        ignored = self.sync.assembler.rssi_ignored
+        before = Counter(ignored)
+        out = self.sync.add_read(read, self._now())
+        for reason in ignored - before:
+            self.health.problem(f'rssi_ignored.{reason}',
+                                f'RSSI {msg.rssi} of read {msg.index} of scan {msg.scan_id} '
+                                f'ignored ({reason})')
+        self._act(out)
 
     def on_timer(self) -> None:
         """The clock tick: silent scans time out, waits for odometry end."""
@@ -278,7 +286,8 @@ class LocalizerNode(Node):
                 self.health.count('repeated_scans')
                 self._publish(ready.scan, self._last_estimate)
                 continue
-            estimate = self.estimator.update(ready.scan.code, ready.pose)
+            # The estimator uses the RSSI only when fusion.use_rssi is set (NaN: none).
+            estimate = self.estimator.update(ready.scan.code, ready.pose, ready.scan.rssi)
             if ready.pose is not None:
                 self._last_estimate = estimate
             self._publish(ready.scan, estimate)

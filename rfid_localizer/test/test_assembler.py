@@ -81,3 +81,49 @@ def test_a_stalled_scan_times_out():
     assert not asm.expire(now=11.0)
     assert asm.expire(now=13.0)
     assert asm.incomplete['timeout'] == 1 and asm.open_scan is None
+
+
+def with_rssi(items: list[Read], values) -> list[Read]:
+    return [Read(**{**r.__dict__, 'rssi': v}) for r, v in zip(items, values, strict=True)]
+
+
+def test_rssi_goes_to_the_read_it_came_with():
+    code = np.zeros(PLAN.shape, bool)
+    code[2:, :] = True
+    items = reads(3, code)
+    # a distinct value per read found, NaN elsewhere, in read (angle-major) order
+    values = [-40.0 - index if items[index].found else math.nan for index in range(len(items))]
+    asm = ScanAssembler(PLAN, timeout=2.0)
+    scan, = feed(asm, with_rssi(items, values)[::-1])
+    assert scan.rssi is not None and scan.rssi.shape == PLAN.shape
+    for index, (i, j) in enumerate(PLAN.read_order()):
+        if code[i, j]:
+            assert scan.rssi[i, j] == values[index]
+        else:
+            assert math.isnan(scan.rssi[i, j])
+    assert not asm.rssi_ignored
+
+
+def test_a_scan_without_rssi_has_none():
+    asm = ScanAssembler(PLAN, timeout=2.0)
+    scan, = feed(asm, reads(1, np.ones(PLAN.shape, bool)))
+    assert scan.rssi is None
+
+
+@pytest.mark.parametrize('value, found, reason', [
+    (math.inf, True, 'non_finite'), (-math.inf, True, 'non_finite'),
+    (200.0, True, 'out_of_range'), (-129.0, True, 'out_of_range'),
+    (-50.0, False, 'not_found'), ('garbage', True, 'not_a_number')])
+def test_rssi_that_cannot_be_right_is_counted_and_ignored(value, found, reason):
+    code = np.ones(PLAN.shape, bool)
+    code[0, 0] = found
+    items = with_rssi(reads(1, code), [-50.0] * PLAN.n_reads)
+    first = PLAN.read_order().index((0, 0))
+    items[first] = Read(**{**items[first].__dict__, 'rssi': value})
+    asm = ScanAssembler(PLAN, timeout=2.0)
+    scan, = feed(asm, items)  # the read itself is kept: only its RSSI is left out
+    assert asm.rssi_ignored == {reason: 1}
+    assert not asm.dropped
+    assert np.array_equal(scan.code, code)
+    assert math.isnan(scan.rssi[0, 0])
+    assert np.count_nonzero(scan.rssi == -50.0) == PLAN.n_reads - 1

@@ -310,3 +310,38 @@ def test_grid_steps_set_one_at_a_time_the_finer_one_is_refused(make_rig):
                     for dr in (0.001, 0.01))
     assert fine.range != coarse.range
     assert e.range == pytest.approx(fine.range, abs=1e-9)
+
+
+def _rssi_scan(rig: Rig, t: float, value: Callable[[int, int], float]) -> list[RfidRead]:
+    """A scan of the tag at TAG whose read (i, j), if found, reports ``value(i, j)``."""
+    plan = rig.node.model.plan
+    reads = rig.scan(t)
+    for msg in reads:
+        i, j = plan.read_order()[msg.index]
+        msg.rssi = float(value(i, j)) if msg.found else math.nan
+    return reads
+
+
+def test_rssi_of_the_reads_reaches_the_estimator(make_rig):
+    from rfid_core.reader_truth import rssi_model_for
+    params = {'method': 'fused', 'fusion.use_rssi': True, 'fusion.rssi_fading_db': 0.0}
+    with_rssi, without, garbage = make_rig(**params), make_rig(**params), make_rig(**params)
+    predicted = rssi_model_for(with_rssi.node.model).predicted_dbm(
+        np.array([TAG[0]]), np.array([TAG[1]]))[0]
+    feeds = ((with_rssi, lambda i, j: round(predicted[i, j])),
+             (without, lambda i, j: math.nan),
+             (garbage, lambda i, j: math.inf if (i + j) % 2 else 500.0))
+    for rig, value in feeds:
+        rig.publish_odom(-1.0)
+        rig.feed(_rssi_scan(rig, 0.0, value), odom_after=1.0)
+        assert rig.spin_until(lambda r=rig: r.estimates)
+    a, b, c = (rig.estimates[0] for rig in (with_rssi, without, garbage))
+    # The RSSI of the true position narrows the range; NaN or garbage leaves the code's.
+    assert a.range_stddev < 0.8 * b.range_stddev
+    assert abs(a.range - math.hypot(*TAG)) < abs(b.range - math.hypot(*TAG)) + 0.02
+    assert c.range == pytest.approx(b.range) and c.range_stddev == pytest.approx(b.range_stddev)
+    counters = garbage.node.health.counters
+    found = int(garbage.code().sum())
+    assert counters['rssi_ignored.non_finite'] + counters['rssi_ignored.out_of_range'] == found
+    assert counters['rssi_ignored.non_finite'] > 0 and counters['rssi_ignored.out_of_range'] > 0
+    assert garbage.dropped() == 0
