@@ -17,6 +17,12 @@ per run does not shift the reads' stream. ``mismatch`` scales every read range o
 ``1 + mismatch``. The belief is the default range table with the scenario's p_miss, p_false
 and ``belief_edge_width``; the nominal truth is the same reader with hard edges.
 
+With ``rssi`` (``--rssi``) the reads carry RSSI the way the M100 reports it (the truth
+reader's :meth:`~rfid_core.reader_truth.TruthReader.sample_with_rssi`: the reverse-link budget
+at the geometry that decided the read, noise, whole dBm) and the localizer (fused or
+adaptive) uses it (its ``use_rssi``). The RSSI noise is drawn from a stream of its own
+(``default_rng([seed, 11])``), so a run with RSSI reads the same codes as without it.
+
 The planner settings of a :class:`Scenario` default to the planner's own
 (:class:`rfid_mpc_planner.config.MpcConfig` and :class:`~rfid_mpc_planner.approach
 .ApproachSettings`); :meth:`Scenario.planner_settings` makes the core's settings from them.
@@ -34,7 +40,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Iterable, Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 import json
 import math
 from pathlib import Path
@@ -44,7 +50,8 @@ from typing import Any
 import numpy as np
 
 from rfid_core.kinematics import Pose2D, target_in_base
-from rfid_core.reader_truth import TruthFactory
+from rfid_core.reader_truth import TruthFactory, TruthReader
+from rfid_core.rssi import RssiModel
 from rfid_core.sensor_model import RangeTableModel, SensorModel
 from rfid_core.units import paper_xy_to_base
 from rfid_eval.run_record import WindowRecord
@@ -112,6 +119,7 @@ class Scenario:
     # the fields above is unchanged.
     truth: Any = NOMINAL
     p_false: float = 0.0           # false reads of the belief and the nominal reader
+    rssi: bool = False             # the reads carry RSSI and the localizer uses it
 
     def planner_settings(self) -> PlannerSettings:
         """The approach core's settings of this scenario (ValueError for bad values).
@@ -160,6 +168,31 @@ def models_of(s: Scenario) -> tuple[TruthFactory, SensorModel]:
     return truth_factory(s.truth, reader, belief, 1.0 + mismatch), belief
 
 
+@dataclass(frozen=True)
+class OwnStreamRssi(RssiModel):
+    """An RSSI model whose noise comes from a stream of its own, not the reads' one."""
+
+    stream: np.random.Generator | None = field(default=None, compare=False)
+
+    def observe(self, predicted: Any, found: Any, rng: np.random.Generator) -> np.ndarray:
+        return super().observe(predicted, found, self.stream if self.stream is not None else rng)
+
+
+def with_rssi_stream(truth: SensorModel, stream: np.random.Generator) -> TruthReader:
+    """The truth reader reporting RSSI with noise from ``stream``: its codes (and the reads'
+    random stream) are those of ``truth.sample``, bit for bit."""
+    reader = truth if isinstance(truth, TruthReader) else TruthReader(truth)
+    rm = reader.rssi
+    own = OwnStreamRssi(**{f.name: getattr(rm, f.name) for f in fields(RssiModel)},
+                        stream=stream)
+    return reader.replace(rssi=own)
+
+
+def rssi_rng(seed: int) -> np.random.Generator:
+    """The generator of a run's RSSI noise: a stream apart from the reads' and the truth's."""
+    return np.random.default_rng([seed, 11])
+
+
 def truth_rng(seed: int) -> np.random.Generator:
     """The generator a run's truth is drawn from: a stream apart from the reads' one."""
     return np.random.default_rng([seed, 7])
@@ -177,6 +210,10 @@ class Evaluator:
         self.s = scenario
         # ``truth``: the factory; each run draws its reader from it (``truth_of``).
         self.truth, self.belief = models_of(scenario)
+        if not isinstance(scenario.rssi, bool):
+            raise ValueError(f'rssi must be a bool, got {scenario.rssi!r}')
+        if scenario.rssi and scenario.method not in ('fused', 'adaptive'):
+            raise ValueError(f'rssi needs a fused or adaptive localizer, not {scenario.method}')
         self.codebook = Codebook.generate(self.belief)
         self.planner = scenario.planner_settings()
         self.config = self.planner.mpc
@@ -222,7 +259,9 @@ class Evaluator:
         robot = SimRobot(RobotLimits(s.max_speed, s.max_turn_rate),
                          ActuationNoise(s.distance_noise, s.heading_noise), Pose2D(),
                          seed=seed)
-        estimator = make_estimator(s.method, self.belief, self.codebook, s.lower_quantile)
+        estimator = make_estimator(s.method, self.belief, self.codebook, s.lower_quantile,
+                                   **({'use_rssi': True} if s.rssi else {}))
+        reader = with_rssi_stream(truth, rssi_rng(seed)) if s.rssi else None
         core = self.core()
         result = RunResult(target, seed)
         result.closest_approach = math.hypot(*target)
@@ -231,8 +270,12 @@ class Evaluator:
         for k in range(1, s.max_windows + 1):
             core.tick(now)
             x, y = robot.true_pose.to_local(*target)
-            code = truth.sample(np.array([x]), np.array([y]), rng)[0]
-            e = estimator.update(code, robot.odom_pose)
+            if reader is None:
+                code, rssi = truth.sample(np.array([x]), np.array([y]), rng)[0], None
+            else:
+                codes, rssis = reader.sample_with_rssi(np.array([x]), np.array([y]), rng)
+                code, rssi = codes[0], rssis[0]
+            e = estimator.update(code, robot.odom_pose, rssi)
             estimate = PlannerEstimate.of(e)
             # The scan is taken at ``now`` (the last window is over), stamped as it started.
             cmd = command_of(core.estimate(estimate, now, now, now, k))
@@ -408,6 +451,9 @@ def main(argv: list[str] | None = None) -> int:
                          'nominal, scale:S, per-tag:SIGMA_DB, dipole:MAX_TILT_DEG, soft:EDGE, '
                          'softness:DB, beam:S, link-budget, fade:SIGMA_DB, miss:P, false:P, '
                          'realistic (see rfid_eval.truths)')
+    ap.add_argument('--rssi', action='store_true',
+                    help='the reads carry M100-style RSSI and the localizer uses it '
+                         '(fused or adaptive)')
     ap.add_argument('--distance-noise', type=float, default=0.0,
                     help='per-window distance scale error stddev (fraction)')
     ap.add_argument('--heading-noise', type=float, default=0.0,
@@ -427,7 +473,7 @@ def main(argv: list[str] | None = None) -> int:
                         window=args.window, max_windows=args.max_windows, p_miss=args.p_miss,
                         mismatch=args.mismatch, distance_noise=args.distance_noise,
                         heading_noise=args.heading_noise, truth=args.truth,
-                        p_false=args.p_false)
+                        p_false=args.p_false, rssi=args.rssi)
     if args.random:
         targets = random_targets(args.random, args.seed)
     elif args.target:

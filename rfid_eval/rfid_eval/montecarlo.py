@@ -104,6 +104,10 @@ STRATEGIES: tuple[Strategy, ...] = (
                                            'use_range_lower': True}),
     Strategy('active fused, stand-off 0.10', {'mode': 'active', 'method': 'fused',
                                               'standoff': 0.10, 'min_distance': 0.05}),
+    # RSSI: the same loop with the reads' RSSI used by the localizer, and the scale learnt.
+    Strategy('active fused, rssi', {'mode': 'active', 'method': 'fused', 'rssi': True}),
+    Strategy('active adaptive', {'mode': 'active', 'method': 'adaptive'}),
+    Strategy('active adaptive, rssi', {'mode': 'active', 'method': 'adaptive', 'rssi': True}),
 )
 
 

@@ -1,0 +1,69 @@
+"""The RSSI term moves the belief the right way: toward where the RSSI says, and under a
+range scale s as a reader whose ranges are s times the model's would report it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rfid_core.kinematics import Pose2D
+from rfid_core.reader_truth import rssi_model_for
+from rfid_core.sensor_model import RangeTableModel
+from rfid_localizer.estimators import make_estimator
+from rfid_localizer.fusion import FusionConfig, RssiTerm
+
+MODEL = RangeTableModel()
+RSSI = rssi_model_for(MODEL)
+BEARING = 0.1
+
+
+def _at(r: float) -> tuple[np.ndarray, np.ndarray]:
+    return np.array(r * math.cos(BEARING)), np.array(r * math.sin(BEARING))
+
+
+def _rssi_at(r: float) -> np.ndarray:
+    return np.rint(RSSI.predicted_dbm(*_at(r)))
+
+
+@pytest.mark.parametrize('method', ['fused', 'adaptive'])
+def test_the_estimate_moves_toward_the_range_the_rssi_says(method):
+    # One scan of a tag in the ring 2..3 m (the code says no more); its RSSI says 2.1 m or
+    # 2.9 m. Ignoring the term gives both the same estimate; a wrong sign swaps them.
+    code = MODEL.expected_code(*_at(2.5))
+    est = {}
+    for name, r in (('near', 2.1), ('far', 2.9), ('none', None)):
+        e = make_estimator(method, MODEL, use_rssi=True, rssi_fading_db=0.0)
+        rssi = None if r is None else np.where(code, _rssi_at(r), np.nan)
+        est[name] = e.update(code, Pose2D(), rssi)
+    near, far, none = est['near'], est['far'], est['none']
+    assert near.found and far.found and none.found
+    assert near.range < none.range - 0.1 < far.range - 0.2
+    assert abs(near.range - 2.1) < abs(none.range - 2.1)
+    assert abs(far.range - 2.9) < abs(none.range - 2.9)
+
+
+@pytest.mark.parametrize('s_true', [0.8, 1.3])
+def test_under_a_range_scale_the_term_is_the_scaled_readers(s_true):
+    # RSSI of a reader whose ranges are s_true times the model's, seen at (x, y): the model's
+    # at (x / s_true, y / s_true), i.e. 40 log10 s_true dB stronger. At (x, y) the term peaks
+    # at s_true (a flipped shift would peak at 1 / s_true, a flipped term would bottom there).
+    x, y = _at(2.0)
+    code = MODEL.expected_code(x / s_true, y / s_true)
+    rssi = np.where(code, RSSI.predicted_dbm(x / s_true, y / s_true), np.nan)
+    scales = FusionConfig(learn_scale=True, n_scales=41).scales()
+    term = RssiTerm(MODEL, sigma_db=2.0)
+    ll = term.log_likelihood(code, rssi, np.atleast_1d(x), np.atleast_1d(y), scales)[:, 0]
+    best = scales[int(np.argmax(ll))]
+    assert best == pytest.approx(s_true, rel=0.03)
+    assert np.all(np.diff(ll[scales <= best]) > 0) and np.all(np.diff(ll[scales >= best]) < 0)
+
+
+def test_the_term_is_absent_without_rssi():
+    code = MODEL.expected_code(*_at(2.5))
+    term = RssiTerm(MODEL, sigma_db=2.0)
+    lx, ly = np.array([1.0, 2.0]), np.array([0.0, 0.5])
+    assert term.log_likelihood(code, np.full(code.shape, np.nan), lx, ly, np.ones(1)) is None
+    # RSSI on reads that did not find the tag is not evidence either
+    assert term.log_likelihood(code, np.where(code, np.nan, -50.0), lx, ly, np.ones(1)) is None
