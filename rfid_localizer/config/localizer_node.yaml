@@ -10,6 +10,8 @@ rfid_localizer:
     grid_range_step: 0.01
     grid_bearing_step: 0.008726646259971648
     liveliness_lease: 0.5
+    calibration_file: ''
+    calibration_scale_prior: true
     markers.outlines: true
     fusion.cell_size: 0.0
     fusion.radius: 0.0

@@ -23,6 +23,14 @@ them with poses by the localizer's own :class:`~rfid_localizer.scan_sync.ScanSyn
 records each scan the robot stood still through, with the tag in the base frame at the scan's
 end. Bags are read through :mod:`rfid_core.bag`.
 
+The file ``calibrate`` writes is a calibration: the fitted model's parameters under
+``<node>: ros__parameters:`` and, beside them, a ``calibration:`` mapping with how well the
+recordings pin the read ranges down (``range_scale``, ``range_scale_stddev``: the posterior
+mean and stddev of a range scale of the fitted model, from the profile likelihood of the
+recordings; ``n_scans``). ``localizer_node`` loads it as its prior (parameter
+``calibration_file``, :func:`load_calibration`): the fitted model replaces the parameters'
+sensor model, and the scale's stddev sets the scale belief's prior.
+
 Command line (``main``)::
 
     calibrate recordings.csv|bag --out localizer_params.yaml [--model range_table|link_budget]
@@ -43,7 +51,6 @@ from pathlib import Path
 import sys
 
 import numpy as np
-from scipy.optimize import minimize
 import yaml
 
 from rfid_core.kinematics import Pose2D, yaw_from_quaternion
@@ -53,6 +60,11 @@ from rfid_localizer.codebook import Codebook
 from rfid_localizer.scan_sync import ReadyScan, ScanSync, SyncConfig
 
 MIN_EDGE_WIDTH = 0.01
+# The profile of a range scale: ln(scale) on this grid (the posterior's support)
+SCALE_GRID = np.linspace(-0.5, 0.5, 201)
+MAX_CALIBRATION_BYTES = 1 << 20  # a calibration is a few hundred bytes
+CALIBRATION_KEY = 'calibration'
+PLAN_TOLERANCE = 1e-6  # dB and rad: YAML round trips floats exactly, hand-written files not
 
 DEFAULT_FIT = {
     'range_table': ('ranges', 'beam_half_width', 'p_miss', 'p_false', 'edge_width'),
@@ -95,6 +107,125 @@ class FitResult:
     n_scans: int
     success: bool
     message: str
+
+
+@dataclass(frozen=True)
+class ScaleFit:
+    """How well recordings pin down the read ranges of a model: the posterior of a range
+    scale s of the model (every read range times s) with a flat prior on ln s."""
+
+    range_scale: float  # exp of the posterior mean of ln s
+    range_scale_stddev: float  # posterior stddev of ln s (= relative stddev of s)
+
+
+def fit_scale(rec: Recordings, model: SensorModel) -> ScaleFit:
+    """The posterior of a range scale of ``model`` given the recordings, on
+    :data:`SCALE_GRID` (its stddev at least the grid step: a hard-edged model's likelihood is
+    piecewise constant and the grid its resolution)."""
+    from rfid_core.reader_truth import TruthReader
+    codes = np.asarray(rec.codes, dtype=bool)
+    ll = np.array([_ll_many(TruthReader(model, range_scale=math.exp(v)), codes, rec).sum()
+                   for v in SCALE_GRID])
+    w = np.exp(ll - ll.max())
+    w /= w.sum()
+    mean = float((w * SCALE_GRID).sum())
+    sd = math.sqrt(float((w * (SCALE_GRID - mean) ** 2).sum()))
+    step = float(SCALE_GRID[1] - SCALE_GRID[0])
+    return ScaleFit(math.exp(mean), max(sd, step))
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """A calibration file as the localizer uses it: the model, and the range scale's prior
+    (NaN when the file gives none)."""
+
+    model: SensorModel
+    range_scale: float = 1.0
+    range_scale_stddev: float = math.nan
+
+
+def scaled_model(model: SensorModel, scale: float) -> SensorModel:
+    """``model`` with every read range times ``scale``: a range table's ranges and edges; a
+    link budget's transmit power up by 20 log10 scale (free-space forward link)."""
+    params = model.to_params()
+    if params['model'] == 'range_table':
+        params['ranges'] = [float(r) * scale for r in params['ranges']]  # type: ignore
+        params['edge_width'] = float(params['edge_width']) * scale  # type: ignore[arg-type]
+    else:
+        params['offset_dbm'] = float(params['offset_dbm']) + 20.0 * math.log10(scale)  # type: ignore
+    return model_from_params(params)
+
+
+def load_calibration(path: str | Path, plan: ScanPlan | None = None) -> Calibration:
+    """A calibration written by ``calibrate`` (or by hand in its format); ValueError with the
+    reason if it is unreadable, malformed, or (``plan`` given) for another scan plan.
+
+    A ``range_scale`` other than 1 is folded into the model (:func:`scaled_model`), so the
+    scale belief's prior stays about 1 of the returned model.
+    """
+    p = Path(path)
+    try:
+        size = p.stat().st_size
+        if size > MAX_CALIBRATION_BYTES:
+            raise ValueError(f'{path}: {size} bytes is too big for a calibration')
+        text = p.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f'{path}: cannot read: {exc}') from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ValueError(f'{path}: not valid YAML: {exc}') from None
+    if not isinstance(doc, dict):
+        raise ValueError(f'{path}: expected a mapping, as calibrate writes')
+    nodes = [v['ros__parameters'] for v in doc.values()
+             if isinstance(v, dict) and 'ros__parameters' in v]
+    if len(nodes) != 1 or not isinstance(nodes[0], dict):
+        raise ValueError(f'{path}: expected one <node>: ros__parameters: mapping of model '
+                         'parameters')
+    try:
+        model = model_from_params(dict(nodes[0]))
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f'{path}: not a sensor model: {exc}') from None
+    if plan is not None and not _same_plan(model.plan, plan):
+        raise ValueError(f'{path}: calibrated for the scan plan intensities '
+                         f'{list(model.plan.intensities_db)} dB, angles '
+                         f'{[round(a, 4) for a in model.plan.angles]} rad; the localizer scans '
+                         f'{list(plan.intensities_db)} dB, '
+                         f'{[round(a, 4) for a in plan.angles]} rad')
+    extra = doc.get(CALIBRATION_KEY, {})
+    if extra is None:
+        extra = {}
+    if not isinstance(extra, dict):
+        raise ValueError(f'{path}: {CALIBRATION_KEY} must be a mapping')
+    scale = _number(extra, 'range_scale', 1.0, path)
+    sd = _number(extra, 'range_scale_stddev', math.nan, path)
+    if not 0.05 <= scale <= 20.0:
+        raise ValueError(f'{path}: range_scale must be in [0.05, 20], got {scale}')
+    if not (math.isnan(sd) or 0.0 < sd <= 5.0):
+        raise ValueError(f'{path}: range_scale_stddev must be in (0, 5], got {sd}')
+    if abs(math.log(scale)) > 1e-9:
+        try:
+            model = scaled_model(model, scale)
+        except ValueError as exc:
+            raise ValueError(f'{path}: range_scale {scale}: {exc}') from None
+    return Calibration(model, scale, sd)
+
+
+def _number(extra: Mapping[str, object], key: str, default: float, path: str | Path) -> float:
+    v = extra.get(key)
+    if v is None:
+        return default
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise ValueError(f'{path}: {CALIBRATION_KEY}.{key} must be a finite number, got {v!r}')
+    return float(v)
+
+
+def _same_plan(a: ScanPlan, b: ScanPlan) -> bool:
+    return (a.shape == b.shape
+            and all(abs(x - y) <= PLAN_TOLERANCE for x, y in zip(a.intensities_db,
+                                                                 b.intensities_db, strict=True))
+            and all(abs(x - y) <= PLAN_TOLERANCE for x, y in zip(a.angles, b.angles,
+                                                                 strict=True)))
 
 
 def read_recordings(path: str | Path, plan: ScanPlan | None = None) -> Recordings:
@@ -351,6 +482,8 @@ def _powell(params: dict[str, object], keys: Sequence[str], codes: np.ndarray,
             return 1e30
         return -float(_ll_many(m, codes, rec).sum())
 
+    from scipy.optimize import minimize  # here: the localizer loads calibrations without it
+
     start = np.array(x0)
     res = minimize(nll, start, method='Powell', bounds=bounds,
                    options={'maxiter': max_iterations, 'xtol': 1e-4, 'ftol': 1e-9,
@@ -412,10 +545,18 @@ def _plain(value: object) -> object:
 
 
 def write_params_yaml(path: str | Path, model: SensorModel,
-                      node_name: str = 'rfid_localizer') -> None:
-    """Write the model's parameters as a ROS 2 parameters file for ``node_name``."""
+                      node_name: str = 'rfid_localizer', scale: ScaleFit | None = None,
+                      n_scans: int | None = None) -> None:
+    """Write the model's parameters as a ROS 2 parameters file for ``node_name``; with
+    ``scale``, also the ``calibration`` mapping (see the module docstring)."""
     params = {k: _plain(v) for k, v in model.to_params().items()}
-    doc = {node_name: {'ros__parameters': params}}
+    doc: dict[str, object] = {node_name: {'ros__parameters': params}}
+    if scale is not None:
+        extra: dict[str, object] = {'range_scale': float(scale.range_scale),
+                                    'range_scale_stddev': float(scale.range_scale_stddev)}
+        if n_scans is not None:
+            extra['n_scans'] = int(n_scans)
+        doc[CALIBRATION_KEY] = extra
     Path(path).write_text(yaml.safe_dump(doc, sort_keys=False))
 
 
@@ -480,7 +621,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             rec = read_recordings(args.recordings, initial.plan)
         fit = [k.strip() for k in args.fit.split(',') if k.strip()] if args.fit else None
         result = fit_model(rec, initial, fit)
-        write_params_yaml(args.out, result.model, args.node_name)
+        scale = fit_scale(rec, result.model)
+        write_params_yaml(args.out, result.model, args.node_name, scale, result.n_scans)
         if args.codebook:
             empirical_codebook(rec, result.model).to_yaml(args.codebook)
     except (OSError, ValueError) as exc:
@@ -490,6 +632,8 @@ def main(argv: Sequence[str] | None = None) -> int:
           f'{result.neg_log_likelihood:.1f} ({result.message})')
     for k, v in result.model.to_params().items():
         print(f'  {k}: {_plain(v)}')
+    print(f'  range scale: {scale.range_scale:.3f} +- {scale.range_scale_stddev:.3f} '
+          "(ln stddev; the localizer's scale prior when it loads this file)")
     return 0
 
 

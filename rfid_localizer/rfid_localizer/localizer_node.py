@@ -17,6 +17,7 @@ from visualization_msgs.msg import MarkerArray
 from rfid_core.sensor_model import SensorModel
 from rfid_interfaces.msg import RfidRead, TargetEstimate
 from rfid_localizer.assembler import Read, Scan
+from rfid_localizer.calibration import Calibration, load_calibration
 from rfid_localizer.codebook import Codebook
 from rfid_localizer.estimators import Estimate, Estimator, make_estimator, METHODS
 from rfid_localizer.fusion import FusionConfig, JOINT_CELLS_PER_RADIUS, MAX_JOINT_VALUES
@@ -55,6 +56,13 @@ PARAMS = (
           'Liveliness lease offered on rfid/estimate (AUTOMATIC, s of wall clock); shorter '
           'than the lease the planner requests. 0: none offered.', 0.0, 3600.0,
           read_only=True),
+    Param('calibration_file', '',
+          'A calibration written by calibrate (YAML): its fitted model replaces the sensor.* '
+          "model and its range scale's stddev sets the scale prior; refused if malformed "
+          'or for another scan plan (sensor.intensities_db / sensor.angles). Empty: none.'),
+    Param('calibration_scale_prior', True,
+          "adaptive: the calibration's range scale stddev is the scale prior's (else "
+          'fusion.scale_sigma, e.g. when tags vary more than the calibrated one).'),
     Param('markers.outlines', True,
           'Draw the outline of every grid cell on rfid/markers (else only nominal points).'),
     Param(FUSION + 'cell_size', 0.0,
@@ -126,6 +134,19 @@ class Pipeline:
     codebook: Codebook
     estimator: Estimator
     sync: SyncConfig
+    calibration: Calibration | None = None
+
+
+def calibration_of(values: Mapping[str, Any]) -> Calibration | None:
+    """The calibration the parameters name (None: none); ValueError with the reason."""
+    path = str(values.get('calibration_file', '') or '')
+    if not path:
+        return None
+    plan = sensor_model_from(values).plan
+    try:
+        return load_calibration(path, plan)
+    except ValueError as err:
+        raise ValueError(f'calibration_file: {err}') from None
 
 
 def build_pipeline(values: Mapping[str, Any]) -> Pipeline:
@@ -138,9 +159,15 @@ def build_pipeline(values: Mapping[str, Any]) -> Pipeline:
     if reason:
         raise ValueError(reason)
     model = sensor_model_from(values)
+    calibration = calibration_of(values)
+    if calibration is not None:
+        model = calibration.model
     tuning: dict[str, Any] = {}
     if values['method'] in ('fused', 'adaptive'):
         tuning = fusion_params(values, values['method'])
+        if (calibration is not None and values.get('calibration_scale_prior', True)
+                and math.isfinite(calibration.range_scale_stddev)):
+            tuning['scale_sigma'] = min(max(calibration.range_scale_stddev, 0.01), 5.0)
         try:
             config = FusionConfig(**{'learn_scale': values['method'] == 'adaptive', **tuning})
         except ValueError as err:
@@ -168,7 +195,7 @@ def build_pipeline(values: Mapping[str, Any]) -> Pipeline:
         raise ValueError(f'{values["method"]} estimator: {err}') from None
     sync = SyncConfig(scan_timeout=values['scan_timeout'], odom_wait=values['odom_wait'],
                       require_pose=values['method'] in ('fused', 'adaptive'))
-    return Pipeline(model, codebook, estimator, sync)
+    return Pipeline(model, codebook, estimator, sync, calibration)
 
 
 def check_params(values: Mapping[str, Any]) -> str | None:
@@ -239,6 +266,11 @@ class LocalizerNode(Node):
                                              p['markers.outlines']))
         self.get_logger().info(f'{p["method"]} estimator on a grid of '
                                f'{len(self.codebook.cells)} cells')
+        if pipeline.calibration is not None:
+            c = pipeline.calibration
+            self.get_logger().info(f'calibrated sensor model from {p["calibration_file"]}: '
+                                   f'{self.model.to_params()}; range scale prior '
+                                   f'{c.range_scale:.3f} +- {c.range_scale_stddev:.3f}')
 
     def _status(self) -> tuple[bytes, str]:
         a = self.sync.assembler

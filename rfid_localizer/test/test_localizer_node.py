@@ -345,3 +345,24 @@ def test_rssi_of_the_reads_reaches_the_estimator(make_rig):
     assert counters['rssi_ignored.non_finite'] + counters['rssi_ignored.out_of_range'] == found
     assert counters['rssi_ignored.non_finite'] > 0 and counters['rssi_ignored.out_of_range'] > 0
     assert garbage.dropped() == 0
+
+
+def test_a_calibration_file_replaces_the_sensor_model(make_rig, tmp_path):
+    from rfid_core.sensor_model import RangeTableModel
+    from rfid_localizer.calibration import write_params_yaml
+    good = tmp_path / 'cal.yaml'
+    write_params_yaml(good, RangeTableModel(ranges=(0.8, 1.7, 2.6, 3.5)))
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('n: {ros__parameters: {model: range_table, angles: [-1.0, 0.0, 1.0]}}\n')
+    rig = make_rig(method='grid', calibration_file=str(good))
+    assert list(rig.node.model.ranges) == [0.8, 1.7, 2.6, 3.5]
+    estimator = rig.node.estimator
+    result, = rig.node.set_parameters([Parameter('calibration_file', value=str(bad))])
+    assert not result.successful and 'scan plan' in result.reason
+    assert rig.node.estimator is estimator
+    assert rig.node.set_parameters([Parameter('calibration_file', value='')])[0].successful
+    assert list(rig.node.model.ranges) == [1.0, 2.0, 3.0, 4.0]
+    # estimates go on with the model now in force
+    rig.publish_odom(-1.0)
+    rig.feed(rig.scan(0.0), odom_after=1.0)
+    assert rig.spin_until(lambda: rig.estimates)
