@@ -4,6 +4,11 @@ The emulator owns a pty pair and answers the M100 commands a backend uses (hardw
 set/get power, single inventory, multi-poll and stop). Which tags answer an inventory is
 decided by ``tags_for(power_dbm) -> [(epc_hex, rssi_dbm), ...]``.
 
+:class:`ReaderTags` answers as a simulated reader would (a
+:class:`~rfid_reader_driver.backend.ReadBackend` such as the simulated backend with a *truth*
+reader that differs from the localizer's model, e.g. every read range 20 % longer): the
+emulator then stands for a real reader that does not match its model, RSSI included.
+
 Clients open :attr:`M100Emulator.path`, a symlink the emulator keeps pointing at the current
 pty slave. :meth:`disconnect` closes the pty and removes the link (the device is gone);
 :meth:`reconnect` opens a new pty (a new ``/dev/pts/N``) and re-points the link, so a client
@@ -33,6 +38,7 @@ import threading
 import time
 import tty
 
+from rfid_reader_driver.backend import ReadStatus
 from rfid_reader_driver.protocols import m100
 from rfid_reader_driver.protocols.base import CommandFrame, ProtocolError
 
@@ -70,6 +76,44 @@ def static_tags(tags: Sequence[StaticTag]) -> TagsFor:
     def tags_for(power_dbm: float) -> list[tuple[str, float]]:
         return [(t.epc, t.rssi) for t in tags if power_dbm >= t.min_power_dbm]
     return tags_for
+
+
+class ReaderTags:
+    """A ``tags_for`` that answers as ``backend`` reads: the intensity is the power less
+    ``offset_dbm`` (the reader node's ``serial.power_offset_dbm``), the antenna angle what
+    ``angle()`` says (the pan unit's; None: not known yet).
+
+    ``backend.read(intensity_db, angle)`` gives the answer (found, EPC, RSSI in dBm). A read
+    the backend cannot make (an unknown pose, a power or angle outside its plan) answers
+    nothing and counts in :attr:`unknown`. Called from the emulator's thread only.
+    """
+
+    def __init__(self, backend, offset_dbm: float,
+                 angle: Callable[[], float | None]) -> None:
+        if not callable(getattr(backend, 'read', None)) or not callable(angle):
+            raise ValueError('backend must have a read method and angle must be callable')
+        self.backend = backend
+        self.offset_dbm = _number(offset_dbm, 'offset_dbm', -100.0, 100.0)
+        self._angle = angle
+        self.unknown = 0
+        self.answered = 0
+
+    def __call__(self, power_dbm: float) -> list[tuple[str, float]]:
+        angle = self._angle()
+        if angle is None:
+            self.unknown += 1
+            return []
+        # the power comes back in 0.01 dBm steps: the plan's intensity to that resolution
+        intensity = round(power_dbm - self.offset_dbm, 2)
+        result = self.backend.read(intensity, angle)
+        if result.status != ReadStatus.OK:
+            self.unknown += 1
+            return []
+        if not result.found:
+            return []
+        self.answered += 1
+        rssi = result.rssi if math.isfinite(result.rssi) else -128.0
+        return [(result.epc, rssi)]
 
 
 def _number(value: object, name: str, low: float, high: float) -> float:

@@ -1,0 +1,123 @@
+"""The closed loop with the serial backend on an emulated M100 that does not match its model.
+
+One process, as ``test_closed_loop_serial``: the simulated base, a reader node with
+``backend: serial`` on the M100 pty emulator, the localizer, the planner and the monitor. The
+emulator answers as a *truth* reader whose every read range is 20 % longer than the
+localizer's model (:class:`~rfid_reader_driver.emulator.ReaderTags` over the simulated
+backend with a scaled :class:`~rfid_core.reader_truth.TruthReader`), with the RSSI that
+reader would report (the reverse-link budget, noise, whole dBm, through the M100 frames).
+
+What it measures: whether the adaptive localizer (the range scale learnt jointly with the
+position, the reads' RSSI used) brings the loop to the tag with a reader it was not told
+about. The fused localizer with the same reader stops about 0.5 m short believing it has
+arrived (the headless evaluator, this target, every seed); the adaptive one without RSSI does
+not arrive within the window budget there. This test holds the adaptive loop with RSSI to
+arriving for real, with the scale it learnt above 1.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+from std_msgs.msg import Float64
+from test_closed_loop import _check, _params
+
+from rfid_bringup.approach_monitor import ApproachMonitor
+from rfid_core.reader_truth import TruthReader
+from rfid_core.sensor_model import RangeTableModel
+from rfid_core.units import paper_xy_to_base
+from rfid_interfaces.msg import RfidRead, TargetEstimate
+from rfid_localizer.localizer_node import LocalizerNode
+from rfid_mpc_planner.planner_node import PlannerNode
+from rfid_reader_driver.emulator import M100Emulator, ReaderTags
+from rfid_reader_driver.reader_node import ReaderNode
+from rfid_reader_driver.sim_backend import SimBackend
+from rfid_ros.testing import wait_while_spinning
+from wmr_sim.wmr_sim_node import WmrSimNode
+
+TARGET = paper_xy_to_base(150.0, 120.0)  # (1.2, -1.5) m
+EPC = 'E28011700000020ABCDEF002'
+OFFSET_DBM = 8.0
+RANGE_SCALE = 1.2  # the emulated reader reaches 20 % further than the localizer's model
+RTF = 8.0
+READ_PERIOD = 0.4  # simulated s: 50 ms of wall time a read at RTF 8
+WALL_TIMEOUT = 180.0
+NAMESPACE = '/t_rssi_mismatch_serial'
+
+
+class PanUnit(Node):
+    """The pan unit (answers every command with the commanded angle), and a record of the
+    reads and the estimates."""
+
+    def __init__(self, context) -> None:
+        super().__init__('pan_unit', namespace=NAMESPACE, context=context)
+        self._lock = threading.Lock()
+        self._angle: float | None = None
+        self.reads: list[RfidRead] = []
+        self.estimates: list[TargetEstimate] = []
+        self._state = self.create_publisher(Float64, 'rfid/antenna/state', 10)
+        self.create_subscription(Float64, 'rfid/antenna/command', self._on_command, 10)
+        self.create_subscription(RfidRead, 'rfid/reads', self.reads.append, 100)
+        self.create_subscription(TargetEstimate, 'rfid/estimate', self.estimates.append, 10)
+
+    def angle(self) -> float | None:
+        with self._lock:
+            return self._angle
+
+    def _on_command(self, msg: Float64) -> None:
+        with self._lock:
+            self._angle = msg.data
+        self._state.publish(Float64(data=msg.data))
+
+
+def test_adaptive_loop_reaches_the_tag_with_a_longer_reader_on_the_serial_line(
+        context, fast_thread_switching):
+    tx, ty = TARGET
+    sim = WmrSimNode(namespace=NAMESPACE, context=context,
+                     parameter_overrides=_params(real_time_factor=RTF))
+    pan = PanUnit(context)
+    model = RangeTableModel()
+    truth = TruthReader(model, range_scale=RANGE_SCALE)
+    backend = SimBackend(model, tx, ty, EPC, pose=lambda: sim.robot.true_pose, seed=3,
+                         truth=truth)
+    tags = ReaderTags(backend, OFFSET_DBM, pan.angle)
+    with M100Emulator(tags, max_power_dbm=26.0, hardware='M100 26dBm V1.0') as emulator:
+        reader = ReaderNode(namespace=NAMESPACE, context=context, parameter_overrides=_params(
+            use_sim_time=True, backend='serial', **{'serial.port': emulator.path},
+            target_epc=EPC, **{'serial.power_offset_dbm': OFFSET_DBM}, pointing='pan',
+            read_period=READ_PERIOD, scan_when_still=True))
+        localizer = LocalizerNode(namespace=NAMESPACE, context=context,
+                                  parameter_overrides=_params(
+                                      use_sim_time=True, method='adaptive',
+                                      **{'fusion.use_rssi': True}))
+        planner = PlannerNode(namespace=NAMESPACE, context=context,
+                              parameter_overrides=_params(use_sim_time=True, alpha=0.5))
+        monitor = ApproachMonitor(namespace=NAMESPACE, context=context,
+                                  parameter_overrides=_params(
+                                      use_sim_time=True, target_x=tx, target_y=ty, quiet=True))
+        nodes = [sim, reader, localizer, planner, pan, monitor]
+        executor = MultiThreadedExecutor(num_threads=4, context=context)
+        for n in nodes:
+            executor.add_node(n)
+        try:
+            wait_while_spinning(executor, lambda: monitor.done, WALL_TIMEOUT)
+            # the emulator answered every read, at the plan's powers and angles
+            assert tags.unknown == 0 and tags.answered > 0
+            found = [r for r in pan.reads if r.status == RfidRead.STATUS_OK and r.found]
+            assert found and all(math.isfinite(r.rssi) and r.rssi == round(r.rssi)
+                                 for r in found), 'the reads carry the M100 RSSI'
+            assert not any(localizer.health.counters[k] for k in localizer.health.counters
+                           if k.startswith('rssi_ignored'))
+            _check(monitor)
+            assert monitor.record.success, monitor.record.summary()
+            assert planner.outcome == 'arrived'
+            # the localizer learnt a reader longer than its model
+            last = [e for e in pan.estimates if e.found][-1]
+            assert last.range_scale > 1.0, (last.range_scale, last.range_scale_stddev)
+        finally:
+            executor.shutdown()
+            for n in nodes:
+                n.destroy_node()
