@@ -127,3 +127,31 @@ def test_rssi_that_cannot_be_right_is_counted_and_ignored(value, found, reason):
     assert np.array_equal(scan.code, code)
     assert math.isnan(scan.rssi[0, 0])
     assert np.count_nonzero(scan.rssi == -50.0) == PLAN.n_reads - 1
+
+
+def test_any_rssi_leaves_the_scan_whole():
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from rfid_localizer.assembler import RSSI_RANGE_DBM
+
+    @settings(max_examples=200, deadline=None)
+    @given(st.lists(st.booleans(), min_size=PLAN.n_reads, max_size=PLAN.n_reads),
+           st.lists(st.floats(allow_nan=True, allow_infinity=True, width=32),
+                    min_size=PLAN.n_reads, max_size=PLAN.n_reads))
+    def run(bits, values):
+        code = PLAN.code_from_reads(bits)
+        asm = ScanAssembler(PLAN, timeout=2.0)
+        scan, = feed(asm, with_rssi(reads(1, code), values))
+        assert np.array_equal(scan.code, code) and not asm.dropped
+        kept = [v for v, b in zip(values, bits, strict=True)
+                if b and math.isfinite(v) and RSSI_RANGE_DBM[0] <= v <= RSSI_RANGE_DBM[1]]
+        bad = sum(not math.isnan(v) for v in values) - len(kept)
+        assert sum(asm.rssi_ignored.values()) == bad
+        if scan.rssi is None:
+            assert not kept
+        else:
+            finite = scan.rssi[np.isfinite(scan.rssi)]
+            assert sorted(finite.tolist()) == sorted(kept)
+            assert np.all(np.isnan(scan.rssi[~code]))
+    run()
