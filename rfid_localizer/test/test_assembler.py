@@ -81,3 +81,77 @@ def test_a_stalled_scan_times_out():
     assert not asm.expire(now=11.0)
     assert asm.expire(now=13.0)
     assert asm.incomplete['timeout'] == 1 and asm.open_scan is None
+
+
+def with_rssi(items: list[Read], values) -> list[Read]:
+    return [Read(**{**r.__dict__, 'rssi': v}) for r, v in zip(items, values, strict=True)]
+
+
+def test_rssi_goes_to_the_read_it_came_with():
+    code = np.zeros(PLAN.shape, bool)
+    code[2:, :] = True
+    items = reads(3, code)
+    # a distinct value per read found, NaN elsewhere, in read (angle-major) order
+    values = [-40.0 - index if items[index].found else math.nan for index in range(len(items))]
+    asm = ScanAssembler(PLAN, timeout=2.0)
+    scan, = feed(asm, with_rssi(items, values)[::-1])
+    assert scan.rssi is not None and scan.rssi.shape == PLAN.shape
+    for index, (i, j) in enumerate(PLAN.read_order()):
+        if code[i, j]:
+            assert scan.rssi[i, j] == values[index]
+        else:
+            assert math.isnan(scan.rssi[i, j])
+    assert not asm.rssi_ignored
+
+
+def test_a_scan_without_rssi_has_none():
+    asm = ScanAssembler(PLAN, timeout=2.0)
+    scan, = feed(asm, reads(1, np.ones(PLAN.shape, bool)))
+    assert scan.rssi is None
+
+
+@pytest.mark.parametrize('value, found, reason', [
+    (math.inf, True, 'non_finite'), (-math.inf, True, 'non_finite'),
+    (200.0, True, 'out_of_range'), (-129.0, True, 'out_of_range'),
+    (-50.0, False, 'not_found'), ('garbage', True, 'not_a_number')])
+def test_rssi_that_cannot_be_right_is_counted_and_ignored(value, found, reason):
+    code = np.ones(PLAN.shape, bool)
+    code[0, 0] = found
+    items = with_rssi(reads(1, code), [-50.0] * PLAN.n_reads)
+    first = PLAN.read_order().index((0, 0))
+    items[first] = Read(**{**items[first].__dict__, 'rssi': value})
+    asm = ScanAssembler(PLAN, timeout=2.0)
+    scan, = feed(asm, items)  # the read itself is kept: only its RSSI is left out
+    assert asm.rssi_ignored == {reason: 1}
+    assert not asm.dropped
+    assert np.array_equal(scan.code, code)
+    assert math.isnan(scan.rssi[0, 0])
+    assert np.count_nonzero(scan.rssi == -50.0) == PLAN.n_reads - 1
+
+
+def test_any_rssi_leaves_the_scan_whole():
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from rfid_localizer.assembler import RSSI_RANGE_DBM
+
+    @settings(max_examples=200, deadline=None)
+    @given(st.lists(st.booleans(), min_size=PLAN.n_reads, max_size=PLAN.n_reads),
+           st.lists(st.floats(allow_nan=True, allow_infinity=True, width=32),
+                    min_size=PLAN.n_reads, max_size=PLAN.n_reads))
+    def run(bits, values):
+        code = PLAN.code_from_reads(bits)
+        asm = ScanAssembler(PLAN, timeout=2.0)
+        scan, = feed(asm, with_rssi(reads(1, code), values))
+        assert np.array_equal(scan.code, code) and not asm.dropped
+        kept = [v for v, b in zip(values, bits, strict=True)
+                if b and math.isfinite(v) and RSSI_RANGE_DBM[0] <= v <= RSSI_RANGE_DBM[1]]
+        bad = sum(not math.isnan(v) for v in values) - len(kept)
+        assert sum(asm.rssi_ignored.values()) == bad
+        if scan.rssi is None:
+            assert not kept
+        else:
+            finite = scan.rssi[np.isfinite(scan.rssi)]
+            assert sorted(finite.tolist()) == sorted(kept)
+            assert np.all(np.isnan(scan.rssi[~code]))
+    run()
