@@ -28,6 +28,7 @@ rfid_reader:
     base_turn_duration: 5.0
     base_scan_pause: 2.0
     liveliness_lease: 0.5
+    autostart: true
     failure_window: 5.0
     sensor.model: range_table
     sensor.intensities_db: [3.0, 6.0, 9.0, 12.0]

@@ -2,7 +2,8 @@
 reconnecting a lost reader and the health the reader reports.
 
 :class:`ReaderCore` takes events (a clock tick, odometry, the antenna's state, the robot's
-true pose, a command seen on ``cmd_motion``) and returns actions for the node to carry out
+true pose, a command seen on ``cmd_motion``, a new target tag, the node stopping) and
+returns actions for the node to carry out
 (:class:`PublishRead`, :class:`PointAntenna`, :class:`TurnBase`, :class:`Problem`,
 :class:`Count`, :class:`Alarm`). It makes the reads itself through the
 :class:`~rfid_reader_driver.backend.ReaderBackend` it is given (backends are ROS-free).
@@ -173,6 +174,10 @@ class Pointing:
     def reset(self) -> None:
         """Forget the scan's pointing."""
 
+    def home(self) -> list[Action]:
+        """Bring the antenna to its rest position (scanning stops)."""
+        return []
+
     def antenna_pose(self, pose: Pose2D | None) -> Pose2D | None:
         """The true pose the antenna reads from, given the robot's."""
         return pose
@@ -209,6 +214,11 @@ class PanPointing(Pointing):
 
     def reset(self) -> None:
         self.pointer.reset()
+
+    def home(self) -> list[Action]:
+        # The pan unit faces ahead (angle 0) while the reader does not scan.
+        self.pointer.reset()
+        return [PointAntenna(0.0)]
 
     def extra(self) -> dict[str, object]:
         return {'antenna.target': self.pointer.target, 'antenna.state': self.pointer.last_state}
@@ -388,6 +398,38 @@ class ReaderCore:
         self._check(settings)
         self.settings = settings
         self.pointing.configure(settings)
+
+    def set_target(self, epc: str, now: float) -> list[Action]:
+        """Look for tag ``epc`` from now on ('' = any tag); ValueError if it is not hex.
+
+        The backend is told when it filters by tag itself (``set_target``). A scan in
+        progress ends at once (its remaining reads are published as failed): one scan, one
+        tag, so the localizer never fuses reads of two tags.
+        """
+        target = normalise_epc(epc)
+        if target == self.target:
+            return []
+        setter = getattr(self.backend, 'set_target', None)
+        if setter is not None:
+            setter(target)
+        self.target = target
+        self._now = now
+        out: list[Action] = [Count('target_changes')]
+        if self.in_scan:
+            self._abort('the target tag changed', 'target_aborts', now, out, expected=True)
+        return out
+
+    def stop(self, now: float) -> list[Action]:
+        """Scanning stops (the node is deactivated): the scan in progress ends (its remaining
+        reads are published as failed) and the antenna goes home: a pan unit to angle 0, a
+        base-pointed robot back to the heading its scan began at."""
+        self._now = now
+        out: list[Action] = []
+        if self.in_scan:
+            self._abort('the reader stopped scanning', 'stopped_scans', now, out,
+                        expected=True)
+        out += self.pointing.home()
+        return out
 
     # --- state ---
 
@@ -580,17 +622,20 @@ class ReaderCore:
         except ValueError:
             return False
 
-    def _publish(self, slot: ReadSlot, result: ReadResult, out: list[Action]) -> None:
+    def _publish(self, slot: ReadSlot, result: ReadResult, out: list[Action],
+                 expected: bool = False) -> None:
         if result.status == ReadStatus.OK and result.found and not result.epc:
             # A found read names its tag: the reads' contract.
             result = ReadResult.failed('backend reported a found tag without an EPC')
         out.append(PublishRead(slot, result))
         out.append(Count('reads'))
-        if result.status != ReadStatus.OK:
+        if result.status != ReadStatus.OK and not expected:
             out.append(Problem('failed_reads', f'read failed: {result.error}'))
 
-    def _abort(self, why: str, counter: str, now: float, out: list[Action]) -> None:
-        """Publish the rest of the scan in progress as failed reads."""
+    def _abort(self, why: str, counter: str, now: float, out: list[Action],
+               expected: bool = False) -> None:
+        """Publish the rest of the scan in progress as failed reads; ``expected`` aborts (the
+        node asked for them) are counted, not problems."""
         scan_id = self._pending.scan_id if self._pending is not None \
             else self._held[0].scan_id if self._held is not None else self.scanner.scan_id or 0
         rest = ([self._pending] if self._pending is not None else []) + self.scanner.abort()
@@ -607,8 +652,8 @@ class ReaderCore:
         out += self.pointing.aborted(now, scan_id)
         self.pointing.reset()
         for slot in rest:
-            self._publish(slot, ReadResult.failed(why), out)
-        out.append(Problem(counter, f'scan aborted: {why}'))
+            self._publish(slot, ReadResult.failed(why), out, expected)
+        out.append(Count(counter) if expected else Problem(counter, f'scan aborted: {why}'))
 
     def _finish_held(self, now: float, out: list[Action]) -> None:
         """Publish the held last read once the robot is back at the scan's heading."""

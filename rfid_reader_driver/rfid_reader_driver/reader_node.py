@@ -41,11 +41,14 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 import math
 import sys
+import time
+import traceback
 from typing import Any
 
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
-from rclpy.node import Node
+from rclpy.clock import Clock, ClockType
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
 
@@ -78,6 +81,9 @@ from rfid_ros.sensor_params import check_sensor, sensor_model_from, SENSOR_PARAM
 
 # The console line of a reader that cannot work (not connected) repeats at most this often (s).
 ALARM_THROTTLE = 5.0
+# With autostart, a configure that failed (no reader on the port) is tried again this often
+# (s of wall clock).
+AUTOSTART_RETRY = 2.0
 _LEVELS = {CORE_ERROR: ERROR, CORE_WARN: WARN}
 
 PARAMS = (
@@ -106,8 +112,9 @@ PARAMS = (
           'sim: noise of the reported RSSI (dB), before it is rounded to whole dBm.',
           0.01, 20.0, read_only=True),
     Param('target_epc', '',
-          'EPC (hex) of the tag to find; empty = any tag. Reads of other tags are not found.',
-          read_only=True),
+          'EPC (hex) of the tag to find; empty = any tag. Reads of other tags are not found. '
+          'May change at runtime (an approach goal naming its tag sets it): the scan in '
+          'progress then ends and the next one looks for the new tag.'),
     Param('serial.port', '/dev/ttyUSB0', 'serial: device path or pyserial URL of the reader.',
           read_only=True),
     Param('serial.baudrate', 115200, 'serial: line speed (baud).', 1200, 4000000,
@@ -143,6 +150,10 @@ PARAMS = (
     Param('liveliness_lease', 0.5,
           'base: liveliness lease offered on cmd_motion (AUTOMATIC, s of wall clock); '
           'shorter than the lease the base requests. 0: none offered.', 0.0, 3600.0,
+          read_only=True),
+    Param('autostart', True,
+          'Configure and activate at start (and retry configure every 2 s while the reader '
+          'cannot be opened); false: wait for a lifecycle manager (rfid_reader/change_state).',
           read_only=True),
     Param('failure_window', 5.0,
           'Health: WARN while a problem was counted within this long (s); ERROR once every '
@@ -199,51 +210,219 @@ def command_from(msg: MotionCommand) -> Command:
                    float(msg.distance), float(msg.duration), int(msg.scan_id), str(msg.reason))
 
 
-class ReaderNode(Node):
-    """Sequences scans and publishes one RfidRead per read (the decisions: :attr:`core`)."""
+class ReaderNode(LifecycleNode):
+    """A managed node that sequences scans and publishes one RfidRead per read (the
+    decisions: :attr:`core`, present from configure to cleanup).
+
+    ``backend``, when given, is the reader of the first configure (tests); later configures
+    build one from the parameters again.
+    """
 
     def __init__(self, backend: ReaderBackend | None = None, **kwargs) -> None:
         super().__init__('rfid_reader', **kwargs)
         self.params = Parameters(self, PARAMS, cross_check=check_params,
                                  on_change=self._on_params)
-        p = self.params
-        model = sensor_model_from(p.values)
-        backend = backend or self._make_backend(model)
-        self.core = ReaderCore(model.plan, backend, p['pointing'], settings_from(p.values),
-                               p['target_epc'])
-        self.health = Health(self, 'reader', self._hardware_id(), status=self._status,
-                             extra=self._extra)
-        self.reads_pub = self.create_publisher(RfidRead, 'rfid/reads', 50)
+        self._given_backend = backend
+        self.core: ReaderCore | None = None
+        self.reads_pub = None
         self.antenna_pub = None
         self.cmd_pub = None
-        self.create_subscription(Odometry, 'odom', self.on_odom, 10)
-        if p['backend'] == 'sim':
-            self.create_subscription(PoseStamped, 'ground_truth/pose', self.on_truth, 10)
-        if p['pointing'] == 'pan':
-            self.antenna_pub = self.create_publisher(Float64, 'rfid/antenna/command', 10)
-            self.create_subscription(Float64, 'rfid/antenna/state', self.on_antenna, 10)
-        elif p['pointing'] == 'base':
-            reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-            self.cmd_pub = self.create_publisher(MotionCommand, 'cmd_motion',
-                                                 liveliness_qos(p['liveliness_lease']))
-            self.create_subscription(MotionCommand, 'cmd_motion', self.on_command, reliable)
-        self._timer = self.create_timer(p['read_period'], self.tick)
+        self._subscriptions_made: list = []
+        self._timer = None
+        self._retry = None
+        self._configure_error = ''
+        self._last_alarm = -math.inf
+        # /diagnostics in every state: an unconfigured reader says why.
+        self.health = Health(self, 'reader', self._hardware_id(), status=self._status,
+                             extra=self._extra)
+        if self.params['autostart']:
+            self._autostart()
 
     @property
     def backend(self) -> ReaderBackend:
-        """The reader the core reads through."""
-        return self.core.backend
+        """The reader the core reads through (configured nodes only)."""
+        return self._configured().backend
 
     @property
     def scanner(self) -> Scanner:
-        """The scan sequencing (its plan, the scan in progress)."""
-        return self.core.scanner
+        """The scan sequencing (its plan, the scan in progress; configured nodes only)."""
+        return self._configured().scanner
+
+    @property
+    def lifecycle_state(self) -> str:
+        """The label of the current lifecycle state ('unconfigured', 'active', ...)."""
+        return self._state_machine.current_state[1]
+
+    def _configured(self) -> ReaderCore:
+        if self.core is None:
+            raise RuntimeError(f'the reader is {self.lifecycle_state}, not configured')
+        return self.core
+
+    # --- lifecycle transitions ---
+
+    def _autostart(self) -> None:
+        """Configure and activate now; while configure fails, try again every
+        AUTOSTART_RETRY s (the reader may be plugged in later), saying why on the console."""
+        if self.lifecycle_state != 'unconfigured':
+            self._stop_retry()
+            return
+        if self.trigger_configure() == TransitionCallbackReturn.SUCCESS:
+            self._stop_retry()
+            self.trigger_activate()
+        elif self._retry is None:
+            self._retry = self.create_timer(AUTOSTART_RETRY, self._autostart,
+                                            clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _stop_retry(self) -> None:
+        if self._retry is not None:
+            self.destroy_timer(self._retry)
+            self._retry = None
+
+    def _transition_failed(self, what: str, reason: str, throttle: bool) -> None:
+        """One console line for a transition that failed; repeated attempts of the same one
+        (autostart retries) at most every ALARM_THROTTLE s."""
+        now = time.monotonic()
+        if throttle and now - self._last_alarm < ALARM_THROTTLE:
+            return
+        self._last_alarm = now
+        self.get_logger().error(f'{what} failed: {reason}')
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Validate the parameters and open the reader; FAILURE (unconfigured) with the
+        reason on the console when either is wrong."""
+        try:
+            self.core = self._make_core()
+        except (ParameterError, ValueError, OSError) as err:
+            self._configure_error = str(err)
+            self._transition_failed('configure', self._configure_error, self._retry is not None)
+            return TransitionCallbackReturn.FAILURE
+        except Exception as err:  # a bug: ERROR, with the trace
+            self._configure_error = repr(err)
+            self.get_logger().error(f'configure failed: {traceback.format_exc()}')
+            return TransitionCallbackReturn.ERROR
+        self._configure_error = ''
+        self._make_interfaces()
+        self.health.hardware_id = self._hardware_id()
+        self.get_logger().info(f'configured: {self.health.hardware_id}, pointing '
+                               f'{self.params["pointing"]}, target '
+                               f'{self.core.target or "any tag"}')
+        return super().on_configure(state)
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Start scanning: the publishers are enabled and the read timer starts."""
+        result = super().on_activate(state)
+        if result == TransitionCallbackReturn.SUCCESS:
+            self._timer = self.create_timer(self.params['read_period'], self.tick)
+            self.get_logger().info('active: scanning')
+        return result
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Stop scanning and bring the antenna home, then disable the publishers."""
+        self._stop_scanning()
+        self.get_logger().info('inactive: not scanning')
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Close the reader and drop the topics."""
+        self._release()
+        return super().on_cleanup(state)
+
+    def on_shutdown(self, state: LifecycleState | None = None) -> TransitionCallbackReturn:
+        """From any state: stop scanning, close the reader.
+
+        Called without a state (the entry point's hook at exit), it takes the node through
+        the shutdown transition itself.
+        """
+        if state is None:
+            self.shutdown()
+            return TransitionCallbackReturn.SUCCESS
+        self._stop_retry()
+        self._stop_scanning()
+        self._release()
+        return super().on_shutdown(state)
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """A transition raised: release everything and go back to unconfigured."""
+        self.get_logger().error(f'lifecycle error while leaving {state.label}: '
+                                'closing the reader, back to unconfigured')
+        self._stop_scanning()
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def shutdown(self) -> None:
+        """Take the shutdown transition unless the node is finalized already."""
+        if self.lifecycle_state in ('unconfigured', 'inactive', 'active'):
+            self.trigger_shutdown()
+
+    def _make_core(self) -> ReaderCore:
+        p = self.params
+        reason = check_params(p.values)
+        if reason:
+            raise ParameterError(reason)
+        model = sensor_model_from(p.values)
+        backend, self._given_backend = self._given_backend, None
+        backend = backend or self._make_backend(model)
+        # A backend with a device (it can reconnect) must have opened it; the simulated
+        # reader connects once it knows the robot's pose, which needs the topics.
+        if getattr(backend, 'reconnect', None) is not None:
+            health = backend.health()
+            if not health.connected:
+                backend.close()
+                raise OSError(f'reader not connected: {health.last_error or "no answer"}')
+        return ReaderCore(model.plan, backend, p['pointing'], settings_from(p.values),
+                          p['target_epc'])
+
+    def _make_interfaces(self) -> None:
+        p = self.params
+        subs = self._subscriptions_made
+        self.reads_pub = self.create_lifecycle_publisher(RfidRead, 'rfid/reads', 50)
+        subs.append(self.create_subscription(Odometry, 'odom', self.on_odom, 10))
+        if p['backend'] == 'sim':
+            subs.append(self.create_subscription(PoseStamped, 'ground_truth/pose',
+                                                 self.on_truth, 10))
+        if p['pointing'] == 'pan':
+            self.antenna_pub = self.create_lifecycle_publisher(Float64, 'rfid/antenna/command',
+                                                               10)
+            subs.append(self.create_subscription(Float64, 'rfid/antenna/state',
+                                                 self.on_antenna, 10))
+        elif p['pointing'] == 'base':
+            reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+            self.cmd_pub = self.create_lifecycle_publisher(
+                MotionCommand, 'cmd_motion', liveliness_qos(p['liveliness_lease']))
+            subs.append(self.create_subscription(MotionCommand, 'cmd_motion', self.on_command,
+                                                 reliable))
+
+    def _stop_scanning(self) -> None:
+        """End the read timer; the core ends the scan and homes the antenna (published while
+        the publishers are still enabled)."""
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+            self._timer = None
+            if self.core is not None:
+                self._apply(self.core.stop(self._now()))
+
+    def _release(self) -> None:
+        """Drop the topics and close the reader (cleanup, shutdown, error)."""
+        for sub in self._subscriptions_made:
+            self.destroy_subscription(sub)
+        self._subscriptions_made.clear()
+        for name in ('reads_pub', 'antenna_pub', 'cmd_pub'):
+            pub = getattr(self, name)
+            if pub is not None:
+                self.destroy_lifecycle_publisher(pub)
+                setattr(self, name, None)
+        if self.core is not None:
+            try:
+                self.core.backend.close()
+            except Exception as err:  # closing must not keep the node from its next state
+                self.get_logger().warn(f'closing the reader failed: {err!r}')
+            self.core = None
 
     def _make_backend(self, model) -> ReaderBackend:
         p = self.params
         if p['backend'] == 'sim':
             return SimBackend(model, p['tag_x'], p['tag_y'], p['tag_epc'],
-                              lambda: self.core.antenna_pose(), seed=p['seed'],
+                              self._antenna_pose, seed=p['seed'],
                               truth=sim_truth_from(model, p.values),
                               rssi_noise_db=p['sim.rssi_noise_db'])
         max_power = p['serial.max_power_dbm']
@@ -256,27 +435,48 @@ class ReaderNode(Node):
         except ValueError as err:
             raise ParameterError(f'serial: {err}') from None
 
+    def _antenna_pose(self):
+        return None if self.core is None else self.core.antenna_pose()
+
     def _hardware_id(self) -> str:
-        """'sim', or the serial port and the module's version when it answered at start."""
+        """'sim', or the serial port and the module's version when it answered."""
         if self.params['backend'] == 'sim':
             return 'sim'
-        hardware = self.core.backend.health().hardware
         port = self.params['serial.port']
+        if self.core is None:
+            return port
+        hardware = self.core.backend.health().hardware
         return f'{port} ({hardware})' if hardware else port
 
     def _on_params(self, values: Mapping[str, Any]) -> None:
+        if self.core is None:
+            return  # configure reads them
         self.core.configure(settings_from(values))
+        if normalise_epc(values['target_epc']) != self.core.target:
+            self._apply(self.core.set_target(values['target_epc'], self._now()))
+            self.get_logger().info(f'target tag: {self.core.target or "any tag"}')
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _status(self) -> tuple[bytes, str]:
+        state = self.lifecycle_state
+        if self.core is None:
+            if self._configure_error:
+                return ERROR, f'not configured: {self._configure_error}'
+            return WARN, f'{state}: not scanning'
         level, message = self.core.status(self._now())
+        if state != 'active':
+            # The reader's own health still counts (a lost reader stays ERROR).
+            return (ERROR if level == CORE_ERROR else WARN), f'{state}: not scanning; {message}'
         return _LEVELS.get(level, OK), message
 
     def _extra(self) -> dict[str, object]:
+        out: dict[str, object] = {'lifecycle_state': self.lifecycle_state}
+        if self.core is None:
+            return out
         h = self.core.backend.health()
-        out: dict[str, object] = {'connected': h.connected, 'hardware': h.hardware}
+        out.update(connected=h.connected, hardware=h.hardware, target_epc=self.core.target)
         if isinstance(h, SerialBackendHealth):
             out.update(min_power_dbm=h.min_power_dbm, max_power_dbm=h.max_power_dbm,
                        power_dbm=h.power_dbm)
@@ -290,25 +490,26 @@ class ReaderNode(Node):
 
     def on_truth(self, msg: PoseStamped) -> None:
         """The simulated robot's true pose."""
-        self._apply(self.core.on_truth(convert.pose2d(msg.pose)))
+        self._apply(self._configured().on_truth(convert.pose2d(msg.pose)))
 
     def on_odom(self, msg: Odometry) -> None:
         """Odometry: still or not, and the yaw base pointing turns by."""
         t = msg.twist.twist
-        self._apply(self.core.on_odom(convert.yaw(msg.pose.pose.orientation),
-                                      (t.linear.x, t.linear.y, t.angular.z)))
+        self._apply(self._configured().on_odom(convert.yaw(msg.pose.pose.orientation),
+                                               (t.linear.x, t.linear.y, t.angular.z)))
 
     def on_antenna(self, msg: Float64) -> None:
         """The pan unit's state."""
-        self._apply(self.core.on_antenna(msg.data))
+        self._apply(self._configured().on_antenna(msg.data))
 
     def on_command(self, msg: MotionCommand) -> None:
         """A command on cmd_motion (the reader's own ones included)."""
-        self._apply(self.core.on_command(command_from(msg), self._now()))
+        self._apply(self._configured().on_command(command_from(msg), self._now()))
 
     def tick(self) -> None:
-        """One read period."""
-        self._apply(self.core.tick(self._now()))
+        """One read period (active nodes only: inactive ones make no reads)."""
+        if self.core is not None and self._timer is not None:
+            self._apply(self.core.tick(self._now()))
 
     # --- actions ---
 
@@ -358,7 +559,13 @@ class ReaderNode(Node):
         self.reads_pub.publish(msg)
 
     def destroy_node(self) -> None:
-        self.core.backend.close()
+        # A node destroyed without the shutdown transition still releases its reader.
+        try:
+            self.shutdown()
+        except Exception as err:  # never keep the node from being destroyed
+            self.get_logger().warn(f'shutdown transition failed: {err!r}')
+        self._stop_retry()
+        self._release()
         super().destroy_node()
 
 

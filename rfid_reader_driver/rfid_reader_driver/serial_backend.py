@@ -228,6 +228,17 @@ class SerialBackend:
                 return False
             return self._try_connect()
 
+    @property
+    def target(self) -> str:
+        """The EPC the reads look for (normalised hex; '' = any tag)."""
+        return self._target
+
+    def set_target(self, epc: str) -> None:
+        """Look for tag ``epc`` from the next read on ('' = any tag); ValueError if not hex."""
+        target = normalise_epc(epc)
+        with self._lock:
+            self._target = target
+
     def close(self) -> None:
         """Release the port; later reads fail with 'backend closed'."""
         with self._lock:
