@@ -13,6 +13,14 @@ The goal is driven from the estimate callback and completed there: the execute c
 awaits a future, so it never blocks an executor. An exception in any callback commands STOP
 and ends the approach with the reason.
 
+A goal that names its tag (``epc``) makes it the tag the reader looks for: before the
+approach starts, the planner sets the reader's ``target_epc`` through its parameter service
+(``rfid_reader/set_parameters``, relative to the planner's namespace). The reader validates
+it; a refused EPC, or a reader that does not answer within ``READER_TIMEOUT``, aborts the
+goal with the reason. An empty ``epc`` keeps the reader's current target. With no reader of
+that name on the network at all, the goal goes on with a warning (the reads then are of the
+reader's own target).
+
 The commands offer MANUAL_BY_TOPIC liveliness (``liveliness_lease``), asserted by a timer of
 this node: the base stops by itself when the node dies or its Python hangs (its executor no
 longer runs the timer), not only when the process is gone; and a MOVE never lasts longer
@@ -30,6 +38,9 @@ import traceback
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
@@ -103,6 +114,11 @@ _CANCEL_POLL = 0.05
 _WATCH_PERIOD = 0.5
 # Liveliness is asserted this many times per lease: a late timer still keeps it.
 _ASSERTS_PER_LEASE = 4
+
+# The reader whose target_epc a goal's epc sets (relative: the planner's namespace), and how
+# long it has to answer (s, steady clock).
+READER_NODE = 'rfid_reader'
+READER_TIMEOUT = 5.0
 
 # The core's outcomes as the message's constants, by name.
 OUTCOMES = {o: getattr(MotionCommand, f'OUTCOME_{o.name}') for o in Outcome}
@@ -193,6 +209,9 @@ class PlannerNode(Node):
                                     callback_group=group)
         self.create_timer(_CANCEL_POLL, self._complete_cancel, callback_group=group,
                           clock=steady)
+        self._reader_params = self.create_client(SetParameters,
+                                                 f'{READER_NODE}/set_parameters',
+                                                 callback_group=group)
 
     # --- state, as the tests and the system see it -----------------------------------------
 
@@ -333,8 +352,47 @@ class PlannerNode(Node):
                 return GoalResponse.REJECT
             return GoalResponse.ACCEPT
 
+    async def _target_tag(self, epc: str) -> str:
+        """Make the goal's ``epc`` the reader's target; why that failed, or ''."""
+        epc = epc.strip()
+        if not epc:
+            return ''  # keep the reader's current target
+        if not self._reader_params.service_is_ready():
+            self.get_logger().warn(f'approach goal names tag {epc}, but no reader '
+                                   f'{READER_NODE!r} answers: its target stays as it is')
+            self.health.count('goal_epc_unset')
+            return ''
+        value = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=epc)
+        request = SetParameters.Request(
+            parameters=[ParameterMsg(name='target_epc', value=value)])
+        answered = Future()
+        call = self._reader_params.call_async(request)
+        call.add_done_callback(lambda f: answered.done() or answered.set_result(f.result()))
+        timer = self.create_timer(
+            READER_TIMEOUT, lambda: answered.done() or answered.set_result(None),
+            clock=Clock(clock_type=ClockType.STEADY_TIME))
+        try:
+            response = await answered
+        finally:
+            self.destroy_timer(timer)
+        if response is None or not response.results:
+            return (f'reader {READER_NODE!r} did not take target_epc {epc!r} within '
+                    f'{READER_TIMEOUT:g} s')
+        if not response.results[0].successful:
+            return f'reader refused target_epc {epc!r}: {response.results[0].reason}'
+        return ''
+
     async def _execute(self, goal_handle) -> ApproachTag.Result:
         request = goal_handle.request
+        refused = await self._target_tag(request.epc)
+        if refused:
+            with self._lock:
+                self.get_logger().warn(f'approach goal aborted: {refused}')
+                self.health.count('goals_bad_epc')
+                goal_handle.abort()
+                self.core.release_goal()
+            return ApproachTag.Result(outcome=ApproachTag.Result.OUTCOME_FAILED, success=False,
+                                      reason=refused)
         done = Future()
         with self._lock:
             self._goal = goal_handle

@@ -47,6 +47,7 @@ from typing import Any
 
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -232,6 +233,22 @@ class ReaderNode(LifecycleNode):
         self._retry = None
         self._configure_error = ''
         self._last_alarm = -math.inf
+        # rclpy's change_state service raises on a transition the current state does not
+        # have (e.g. activate while unconfigured), which ends the executor's spin: answer
+        # such a request with success false instead, as rclcpp does.
+        change_state = self._service_change_state.callback
+
+        def safe_change_state(request, response):
+            try:
+                return change_state(request, response)
+            except RCLError:
+                self.get_logger().warn(
+                    f'refused lifecycle transition {request.transition.id} '
+                    f'{request.transition.label!r}: not available in state '
+                    f'{self.lifecycle_state}')
+                response.success = False
+                return response
+        self._service_change_state.callback = safe_change_state
         # /diagnostics in every state: an unconfigured reader says why.
         self.health = Health(self, 'reader', self._hardware_id(), status=self._status,
                              extra=self._extra)
