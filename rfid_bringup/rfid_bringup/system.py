@@ -83,3 +83,88 @@ def parse_overrides(items: Iterable[str]) -> dict[str, dict[str, object]]:
             raise ValueError(f'--set wants NODE.PARAM=VALUE, got {item!r}')
         overrides.setdefault(node, {})[param] = parameter_value(value)
     return overrides
+
+
+# --- the hardware profile ---------------------------------------------------------------------
+
+# The executor of the planner's windows on a real base (package rfid_motion): MotionCommand
+# on cmd_motion in, geometry_msgs Twist / TwistStamped on cmd_vel out, closed loop on odom.
+# With its parameter ``dry_run`` it plans and logs but publishes no motion.
+MOTION_EXECUTOR = ('rfid_motion', 'motion_executor')
+# Nodes of the hardware profile, and the keys of the robot file besides theirs.
+HARDWARE_NODES = ('rfid_reader', 'rfid_localizer', 'rfid_planner', 'motion_executor')
+ROBOT_DEFAULTS = {'cmd_vel_topic': '/cmd_vel', 'odom_topic': '/odom', 'dry_run': True}
+# Start order on a robot: the executor (it owns the base and stands still without a
+# command), then the planner, the localizer, and the reader last (its reads begin the loop).
+HARDWARE_START_ORDER = ('motion_executor', 'rfid_planner', 'rfid_localizer', 'rfid_reader')
+
+
+def load_robot_config(path: str) -> dict[str, object]:
+    """The robot file (rfid_bringup/config/robot.yaml as the template): ``robot`` settings
+    and each node's ``ros__parameters``; ValueError naming what is wrong."""
+    import yaml
+
+    with open(path, encoding='utf-8') as f:
+        data = yaml.safe_load(f) or {}
+    if not isinstance(data, dict):
+        raise ValueError(f'{path}: not a mapping of sections')
+    unknown = sorted(set(data) - {'robot', *HARDWARE_NODES})
+    if unknown:
+        raise ValueError(f'{path}: unknown section(s) {", ".join(map(str, unknown))}; valid: '
+                         f'robot, {", ".join(HARDWARE_NODES)}')
+    robot = data.get('robot') or {}
+    bad = sorted(set(robot) - set(ROBOT_DEFAULTS)) if isinstance(robot, dict) else ['robot']
+    if bad:
+        raise ValueError(f'{path}: unknown robot setting(s) {", ".join(map(str, bad))}; valid: '
+                         f'{", ".join(ROBOT_DEFAULTS)}')
+    robot = {**ROBOT_DEFAULTS, **robot}
+    nodes: dict[str, dict[str, object]] = {}
+    for name in HARDWARE_NODES:
+        section = data.get(name) or {}
+        params = section.get('ros__parameters', {}) if isinstance(section, dict) else None
+        if not isinstance(params, dict):
+            raise ValueError(f'{path}: {name} must hold ros__parameters: {{name: value}}')
+        nodes[name] = params
+    for key in ('cmd_vel_topic', 'odom_topic'):
+        if not isinstance(robot[key], str) or not robot[key].strip():
+            raise ValueError(f'{path}: robot.{key} must be a topic name, got {robot[key]!r}')
+    if not isinstance(robot['dry_run'], bool):
+        raise ValueError(f'{path}: robot.dry_run must be true or false, got {robot["dry_run"]!r}')
+    return {'robot': robot, 'nodes': nodes}
+
+
+def hardware_system(config: str, dry_run: bool | None = None,
+                    overrides: dict[str, dict[str, object]] | None = None) -> list[NodeSpec]:
+    """The four nodes on a real robot: the serial reader, the localizer, the planner and the
+    motion executor on the base's cmd_vel and odometry; no simulator, no /clock
+    (use_sim_time false). ``config`` is the robot file (see :func:`load_robot_config`);
+    ``dry_run`` (None: the file's ``robot.dry_run``, default true) keeps the executor's output
+    off: the system scans, locates and plans, and the base never moves. A dry run also fixes
+    the antenna (``pointing: none``): base pointing would wait for turns that never come.
+    ``overrides`` (node -> {param: value}) come last. ``dry_run`` is given to the executor
+    only when true: an executor that does not know it refuses to start, and so never drives.
+    """
+    loaded = load_robot_config(config)
+    robot, nodes = loaded['robot'], loaded['nodes']
+    dry = robot['dry_run'] if dry_run is None else bool(dry_run)
+    base_topics = (('cmd_vel', robot['cmd_vel_topic']), ('odom', robot['odom_topic']))
+    odom = base_topics[1:]
+    wall = {'use_sim_time': False}
+    reader = {**wall, 'backend': 'serial', **nodes['rfid_reader']}
+    if dry:
+        reader['pointing'] = 'none'
+    specs = [
+        NodeSpec(*MOTION_EXECUTOR, 'motion_executor', 'motion_executor.yaml',
+                 {**wall, **nodes['motion_executor'], **({'dry_run': True} if dry else {})},
+                 base_topics),
+        NodeSpec('rfid_mpc_planner', 'planner_node', 'rfid_planner', 'planner_node.yaml',
+                 {**wall, **nodes['rfid_planner']}),
+        NodeSpec('rfid_localizer', 'localizer_node', 'rfid_localizer', 'localizer_node.yaml',
+                 {**wall, **nodes['rfid_localizer']}, odom),
+        NodeSpec('rfid_reader_driver', 'reader_node', 'rfid_reader', 'reader_node.yaml',
+                 reader, odom),
+    ]
+    overrides = overrides or {}
+    return [NodeSpec(s.package, s.executable, s.name, s.config,
+                     {**s.parameters, **overrides.get(s.name, {})}, s.remappings)
+            for s in specs]

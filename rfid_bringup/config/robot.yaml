@@ -1,0 +1,64 @@
+# The approach on a real robot: everything a user sets, in one file. Copy it, edit it, and
+# start with `scripts/robot_bringup.py --config my_robot.yaml` or
+# `ros2 launch rfid_bringup robot_approach.launch.py config:=my_robot.yaml`.
+# Units: metres, radians, seconds (REP 103). Any parameter of a node may be added to its
+# section (`ros2 param describe /<node> <name>`, or the node's installed YAML); a name the
+# node does not declare stops it at start with the list of valid names.
+
+robot:
+  # The base's velocity input and odometry (a TurtleBot 4: /cmd_vel and /odom; behind
+  # ros2_control's diff_drive_controller: /diff_drive_controller/cmd_vel and
+  # /diff_drive_controller/odom).
+  cmd_vel_topic: /cmd_vel
+  odom_topic: /odom
+  # true: scan, locate and plan, but the executor commands no motion (and the antenna stays
+  # fixed). Set false only after a dry run looked right ("On your robot" in the README).
+  dry_run: true
+
+rfid_reader:
+  ros__parameters:
+    # The reader's serial device (a udev symlink is best; see `ls -l /dev/serial/by-id/`).
+    serial.port: /dev/ttyUSB0
+    serial.baudrate: 115200
+    # The tag to approach (hex, as the reader reports it); empty: any tag it hears. An
+    # approach_tag goal naming an EPC replaces it at runtime.
+    target_epc: ''
+    # Transmit power at relative intensity 0 dB (dBm = offset + intensity) and its ceiling
+    # (0: from the module's version string, 20 dBm when unknown).
+    serial.power_offset_dbm: 8.0
+    serial.max_power_dbm: 0.0
+    # The robot turns in place to each scan angle (an antenna fixed on the robot). Use pan
+    # with a pan unit on rfid/antenna/command, none for a fixed antenna that is not turned.
+    pointing: base
+    pan_tolerance: 0.03
+    pan_timeout: 8.0
+    base_turn_duration: 6.0
+
+rfid_localizer:
+  ros__parameters:
+    method: fused
+    # The sensor.* model (ranges per intensity and angle) must be the same in the reader and
+    # the localizer: measure it with `ros2 run rfid_localizer calibrate` and put it in both.
+
+rfid_planner:
+  ros__parameters:
+    # Stop within this of the tag (m), and the speed the plan assumes (m/s: at most the
+    # executor's max_linear_speed).
+    eps: 0.3
+    max_speed: 0.2
+    window: 10.0
+    # How far the search for an unheard tag may lead the robot in all (m).
+    search.max_travel: 2.0
+
+motion_executor:
+  ros__parameters:
+    # geometry_msgs/TwistStamped instead of Twist (Nav2 and ros2_control on Jazzy may want it).
+    twist_stamped: false
+    # Limits: keep them at or below the base's own.
+    max_linear_speed: 0.2
+    max_angular_speed: 0.8
+    linear_accel: 0.5
+    angular_accel: 1.5
+    # The base's odometry must be newer than this (s), or the executor stops the base.
+    odom_timeout: 0.5
+    base_frame: base_link

@@ -1,0 +1,44 @@
+"""The approach on a real robot: `ros2 launch rfid_bringup robot_approach.launch.py
+config:=my_robot.yaml`.
+
+The serial reader, the localizer, the planner and the motion executor (rfid_motion) on the
+base's cmd_vel and odometry; no simulator and no /clock. Arguments: config (the robot file;
+default the installed rfid_bringup/config/robot.yaml) and dry_run (true / false; empty: the
+file's robot.dry_run, which is true in the template: nothing moves until it is false).
+"""
+
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+from rfid_bringup.system import hardware_system
+
+DEFAULT_CONFIG = os.path.join(get_package_share_directory('rfid_bringup'), 'config',
+                              'robot.yaml')
+ARGS = {'config': DEFAULT_CONFIG, 'dry_run': ''}
+
+
+def _dry_run(text: str):
+    value = text.strip().lower()
+    if value not in ('', 'true', 'false'):
+        raise ValueError(f'dry_run must be true, false or empty, got {text!r}')
+    return None if not value else value == 'true'
+
+
+def _nodes(context):
+    value = {k: LaunchConfiguration(k).perform(context) for k in ARGS}
+    specs = hardware_system(value['config'], _dry_run(value['dry_run']))
+    return [Node(package=s.package, executable=s.executable, name=s.name, output='screen',
+                 parameters=[os.path.join(get_package_share_directory(s.package), 'config',
+                                          s.config), s.parameters],
+                 remappings=list(s.remappings))
+            for s in specs]
+
+
+def generate_launch_description():
+    return LaunchDescription([DeclareLaunchArgument(k, default_value=v) for k, v in ARGS.items()]
+                             + [OpaqueFunction(function=_nodes)])

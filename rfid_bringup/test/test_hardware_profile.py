@@ -1,0 +1,98 @@
+"""The hardware profile: the four nodes of a real robot from one robot file, no simulator,
+no /clock, a dry run that keeps the base still, and a robot file whose names the nodes
+declare."""
+
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+
+from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
+import pytest
+import yaml
+
+from rfid_bringup.system import HARDWARE_NODES, HARDWARE_START_ORDER, hardware_system
+
+TEMPLATE = Path(__file__).resolve().parents[1] / 'config' / 'robot.yaml'
+NODE_MODULES = {'rfid_reader': 'rfid_reader_driver.reader_node',
+                'rfid_localizer': 'rfid_localizer.localizer_node',
+                'rfid_planner': 'rfid_mpc_planner.planner_node'}
+
+
+def _write(tmp_path: Path, data: dict) -> str:
+    path = tmp_path / 'robot.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return str(path)
+
+
+def test_the_template_gives_four_wall_clock_nodes_on_the_bases_topics():
+    specs = {s.name: s for s in hardware_system(str(TEMPLATE))}
+    assert set(specs) == set(HARDWARE_NODES) == set(HARDWARE_START_ORDER)
+    assert all(s.parameters['use_sim_time'] is False for s in specs.values())
+    assert not any(s.package == 'wmr_sim' for s in specs.values())
+    executor = specs['motion_executor']
+    assert (executor.package, executor.executable) == ('rfid_motion', 'motion_executor')
+    assert dict(executor.remappings) == {'cmd_vel': '/cmd_vel', 'odom': '/odom'}
+    assert dict(specs['rfid_reader'].remappings) == {'odom': '/odom'}
+    assert specs['rfid_reader'].parameters['backend'] == 'serial'
+    assert specs['rfid_reader'].parameters['serial.port'] == '/dev/ttyUSB0'
+    # The template is a dry run: the executor is told, and the antenna is not turned by
+    # the base (the turns would never come).
+    assert executor.parameters['dry_run'] is True
+    assert specs['rfid_reader'].parameters['pointing'] == 'none'
+
+
+def test_driving_keeps_the_files_pointing_and_tells_the_executor_nothing(tmp_path):
+    specs = {s.name: s for s in hardware_system(str(TEMPLATE), dry_run=False)}
+    assert 'dry_run' not in specs['motion_executor'].parameters
+    assert specs['rfid_reader'].parameters['pointing'] == 'base'
+
+
+def test_topics_parameters_and_overrides_come_from_the_file(tmp_path):
+    path = _write(tmp_path, {
+        'robot': {'cmd_vel_topic': '/diff_drive_controller/cmd_vel',
+                  'odom_topic': '/diff_drive_controller/odom', 'dry_run': False},
+        'rfid_reader': {'ros__parameters': {'serial.port': '/dev/rfid', 'target_epc': 'E2AA'}},
+        'motion_executor': {'ros__parameters': {'twist_stamped': True}}})
+    specs = {s.name: s for s in hardware_system(
+        path, overrides={'rfid_planner': {'eps': 0.5}})}
+    executor = specs['motion_executor']
+    assert executor.parameters['twist_stamped'] is True
+    assert dict(executor.remappings)['cmd_vel'] == '/diff_drive_controller/cmd_vel'
+    assert dict(specs['rfid_localizer'].remappings)['odom'] == '/diff_drive_controller/odom'
+    assert specs['rfid_reader'].parameters['serial.port'] == '/dev/rfid'
+    assert specs['rfid_reader'].parameters['target_epc'] == 'E2AA'
+    assert specs['rfid_planner'].parameters['eps'] == 0.5
+
+
+@pytest.mark.parametrize('data, says', [
+    ({'rfid_readr': {}}, 'unknown section(s) rfid_readr'),
+    ({'robot': {'cmd_vel': '/x'}}, 'unknown robot setting(s) cmd_vel'),
+    ({'robot': {'odom_topic': ''}}, 'robot.odom_topic must be a topic name'),
+    ({'robot': {'dry_run': 'yes'}}, 'robot.dry_run must be true or false'),
+    ({'rfid_reader': {'ros__parameters': [1]}}, 'rfid_reader must hold ros__parameters'),
+    ([1, 2], 'not a mapping'),
+])
+def test_a_bad_robot_file_is_refused_with_the_reason(tmp_path, data, says):
+    with pytest.raises(ValueError, match=None) as err:
+        hardware_system(_write(tmp_path, data))
+    assert says in str(err.value)
+
+
+@pytest.mark.parametrize('node', sorted(NODE_MODULES))
+def test_every_name_in_the_template_is_a_parameter_of_its_node(node):
+    declared = {p.name for p in importlib.import_module(NODE_MODULES[node]).PARAMS}
+    section = yaml.safe_load(TEMPLATE.read_text())[node]['ros__parameters'] or {}
+    assert set(section) <= declared, set(section) - declared
+
+
+def test_the_executors_names_in_the_template_are_its_parameters():
+    try:
+        share = Path(get_package_share_directory('rfid_motion'))
+    except PackageNotFoundError:
+        pytest.skip('rfid_motion is not in this workspace')
+    defaults = yaml.safe_load((share / 'config' / 'motion_executor.yaml').read_text())
+    declared = set(defaults['motion_executor']['ros__parameters'])
+    section = yaml.safe_load(TEMPLATE.read_text())['motion_executor']['ros__parameters']
+    assert set(section) <= declared, set(section) - declared
+    assert 'dry_run' in declared, 'the executor has no dry_run parameter'

@@ -1,0 +1,151 @@
+#!/usr/bin/env python3
+"""Run the approach on a real robot: the serial reader, the localizer, the planner and the
+motion executor as separate processes (the hardware profile of rfid_bringup.system).
+
+Reads the robot file (a copy of rfid_bringup/config/robot.yaml), starts the nodes, and
+prints what a person must watch: each node's health when it changes, each estimate, each
+window the planner commands, and the outcome. Ctrl-C stops every node (the executor stops
+the base). With the file's ``dry_run: true`` (the template's) or ``--dry-run`` the robot
+never moves. Exit 0 on arrival, 1 on another outcome or an early exit, 2 on a bad file.
+Run it in a shell that sourced scripts/env.sh (or a ROS 2 Jazzy install with the workspace).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+from pathlib import Path
+import signal
+import sys
+import time
+
+TERMINAL = ('ARRIVED', 'NOT_FOUND', 'FAILED')
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    ap.add_argument('--config', type=Path, required=True, help='the robot file (YAML)')
+    dry = ap.add_mutually_exclusive_group()
+    dry.add_argument('--dry-run', dest='dry_run', action='store_true', default=None,
+                     help='scan, locate and plan; command no motion (overrides the file)')
+    dry.add_argument('--drive', dest='dry_run', action='store_false',
+                     help="let the executor drive (overrides the file's dry_run)")
+    ap.add_argument('--out', type=Path, default=Path('out/robot'), help='folder of the logs')
+    ap.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
+                    help='extra parameter, e.g. rfid_reader.serial.port=/dev/ttyACM0')
+    ap.add_argument('--print', dest='print_only', action='store_true',
+                    help='print the command lines and exit')
+    args = ap.parse_args(argv)
+    from rfid_bringup.system import hardware_system, parse_overrides
+    try:
+        overrides = parse_overrides(args.set)
+        args.specs = hardware_system(str(args.config), args.dry_run, overrides)
+    except (OSError, ValueError) as err:
+        ap.error(str(err))
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    from ament_index_python.packages import PackageNotFoundError
+
+    from rfid_bringup.bringup import node_command, System
+    from rfid_bringup.system import HARDWARE_START_ORDER
+
+    commands = []
+    for spec in args.specs:
+        try:
+            commands.append(node_command(spec))
+        except PackageNotFoundError:
+            print(f'robot_bringup: package {spec.package} (for {spec.executable}) is not '
+                  'installed: build the workspace with it, then source it again',
+                  file=sys.stderr)
+            return 2
+        except FileNotFoundError as err:
+            print(f'robot_bringup: {err}', file=sys.stderr)
+            return 2
+    if args.print_only:
+        for command in commands:
+            print(' '.join(command))
+        return 0
+    dry = next(s for s in args.specs if s.name == 'motion_executor').parameters.get('dry_run')
+    from diagnostic_msgs.msg import DiagnosticArray
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from rfid_interfaces.msg import MotionCommand, TargetEstimate
+
+    outcomes = {getattr(MotionCommand, f'OUTCOME_{n}'): n for n in
+                ('NONE', 'ARRIVED', 'NOT_FOUND', 'FAILED', 'HOLD', 'CANCELED', 'SHUTDOWN')}
+    levels = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
+    print(f'Approach on the robot ({"DRY RUN: nothing moves" if dry else "DRIVING"}), '
+          f'logs in {args.out}/logs', flush=True)
+    stop: list[int] = []
+    signal.signal(signal.SIGINT, lambda n, _f: stop.append(n))
+    signal.signal(signal.SIGTERM, lambda n, _f: stop.append(n))
+    rclpy.init()
+    watcher = Node('robot_watch')
+    seen: dict[str, tuple[int, str]] = {}
+    ended: list[str] = []
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        for s in msg.status:
+            level = s.level[0] if isinstance(s.level, bytes) else int(s.level)
+            key = (level, s.message if level else '')
+            if seen.get(s.name) != key:
+                seen[s.name] = key
+                print(f'[health] {s.name}: {levels.get(level, level)} {s.message}', flush=True)
+
+    def on_estimate(msg: TargetEstimate) -> None:
+        if msg.found:
+            print(f'[scan {msg.scan_id}] tag at {msg.range:.2f} m, bearing '
+                  f'{math.degrees(msg.bearing):+.0f} deg', flush=True)
+        else:
+            print(f'[scan {msg.scan_id}] tag not heard', flush=True)
+
+    def on_command(msg: MotionCommand) -> None:
+        if msg.reason.startswith('reader turn'):
+            return  # the reader's own scan turns
+        outcome = outcomes.get(msg.outcome, str(msg.outcome))
+        if msg.mode == MotionCommand.MOVE:
+            print(f'[plan] turn {math.degrees(msg.heading):+.0f} deg, drive {msg.distance:.2f} m'
+                  f' in {msg.duration:.1f} s{" (not executed: dry run)" if dry else ""}',
+                  flush=True)
+        else:
+            print(f'[plan] STOP {outcome}: {msg.reason}', flush=True)
+            if outcome in TERMINAL:
+                ended.append(outcome)
+
+    watcher.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 50)
+    watcher.create_subscription(TargetEstimate, 'rfid/estimate', on_estimate, 10)
+    watcher.create_subscription(MotionCommand, 'cmd_motion', on_command, 10)
+    executor = SingleThreadedExecutor()
+    executor.add_node(watcher)
+    code = 1
+    with System(args.specs, log_dir=args.out / 'logs', env=os.environ) as system:
+        for name in HARDWARE_START_ORDER:
+            system.start(name)
+            deadline = time.monotonic() + 1.0
+            while time.monotonic() < deadline and not stop:
+                executor.spin_once(timeout_sec=0.05)
+        while not stop and not ended:
+            executor.spin_once(timeout_sec=0.1)
+            dead = [n for n, up in system.alive().items() if not up]
+            if dead:
+                print(f'node(s) exited: {", ".join(dead)}; see {args.out / "logs"}',
+                      file=sys.stderr)
+                break
+        codes = system.stop()
+        if ended:
+            code = 0 if ended[0] == 'ARRIVED' else 1
+    print(f'outcome: {ended[0] if ended else "stopped"}; exit codes {codes}')
+    watcher.destroy_node()
+    rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
