@@ -311,6 +311,7 @@ class ReaderNode(LifecycleNode):
             self.core = self._make_core()
         except (ParameterError, ValueError, OSError) as err:
             self._configure_error = str(err)
+            self.health.count('configure_failures')
             self._transition_failed('configure', self._configure_error, self._retry is not None)
             return TransitionCallbackReturn.FAILURE
         except Exception as err:  # a bug: ERROR, with the trace

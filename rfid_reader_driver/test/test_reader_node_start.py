@@ -68,3 +68,40 @@ def test_a_port_that_can_never_work_is_said_on_the_console(port, tmp_path: Path)
     assert line, 'no error on the console'
     assert 'reader not connected' in line and port in line
     assert proc.returncode == 0
+
+
+def test_a_bad_port_is_said_on_the_console_at_once_then_throttled(capfd, tmp_path: Path):
+    """Autostart's first configure runs in the constructor: the error is on the console
+    before the node has spun once; the retries every AUTOSTART_RETRY s repeat it at most
+    every ALARM_THROTTLE s (the count of attempts is on /diagnostics)."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from rfid_reader_driver.reader_node import ALARM_THROTTLE, AUTOSTART_RETRY, ReaderNode
+    from rfid_ros.testing import private_context, spin_until
+
+    port = str(tmp_path / 'ttyUSB9')
+    with private_context() as ctx:
+        node = ReaderNode(context=ctx, namespace=f'/start_{os.getpid()}', parameter_overrides=[
+            Parameter('backend', value='serial'), Parameter('serial.port', value=port)])
+        try:
+            errors = [line for line in capfd.readouterr().err.splitlines() if '[ERROR]' in line]
+            assert len(errors) == 1, errors
+            assert 'configure failed: reader not connected' in errors[0] and port in errors[0]
+            failures = node.health.counters
+            assert failures['configure_failures'] == 1
+            # Attempts within one throttle period: no new line.
+            within = int(ALARM_THROTTLE // AUTOSTART_RETRY)
+            executor = SingleThreadedExecutor(context=ctx)
+            executor.add_node(node)
+            assert spin_until(executor, lambda: failures['configure_failures'] >= within,
+                              ALARM_THROTTLE + 10.0)
+            err = capfd.readouterr().err
+            assert '[ERROR]' not in err, err
+            # Past the throttle period: said again.
+            assert spin_until(executor, lambda: '[ERROR]' in capfd.readouterr().err,
+                              2 * ALARM_THROTTLE + 10.0), 'the error was not repeated'
+            assert failures['configure_failures'] > within
+            executor.shutdown()
+        finally:
+            node.destroy_node()
