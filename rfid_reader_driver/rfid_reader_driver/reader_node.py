@@ -1,6 +1,16 @@
 """reader_node: scans the tag over every (antenna angle, intensity) pair and publishes each
 read on ``rfid/reads``. The backend (simulated or serial) answers the reads.
 
+A managed (lifecycle) node: configure validates the parameters and opens the reader (a port
+that cannot be opened fails the transition, with the reason on the console and on
+/diagnostics) and creates the topics; activate starts the scans; deactivate stops them (the
+scan in progress ends, its remaining reads published as failed) and homes the antenna (a pan
+unit to angle 0, a base-pointed robot back to its scan's heading); cleanup closes the reader;
+shutdown does what applies from any state. With ``autostart`` (the default) the node
+configures and activates itself at start, retrying configure every ``AUTOSTART_RETRY`` s
+while the reader cannot be opened. ``target_epc`` may change at runtime: the scan in
+progress ends and the next one looks for the new tag.
+
 With ``pointing: pan`` the node points the antenna before the reads of each angle: it
 publishes the angle on ``rfid/antenna/command`` and holds the reads until
 ``rfid/antenna/state`` reports it (within ``pan_tolerance``), or fails the rest of the scan
