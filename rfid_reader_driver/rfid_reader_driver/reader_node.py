@@ -397,8 +397,12 @@ class ReaderNode(LifecycleNode):
             if not health.connected:
                 backend.close()
                 raise OSError(f'reader not connected: {health.last_error or "no answer"}')
-        return ReaderCore(model.plan, backend, p['pointing'], settings_from(p.values),
-                          p['target_epc'])
+        try:
+            return ReaderCore(model.plan, backend, p['pointing'], settings_from(p.values),
+                              p['target_epc'])
+        except Exception:
+            backend.close()  # a configure that fails leaves no port open
+            raise
 
     def _make_interfaces(self) -> None:
         p = self.params
