@@ -24,6 +24,7 @@ from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.lifecycle import TransitionCallbackReturn
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
@@ -338,3 +339,33 @@ def test_a_serial_reader_looks_for_the_new_target(make_rig, emulator):
                                        if s[0].scan_id > last]) >= 1)
     after = [r for s in m.complete_scans() if s[0].scan_id > last for r in s]
     assert all(r.status == RfidRead.STATUS_OK and not r.found for r in after)
+
+
+class BrokenReader:
+    """A device backend whose health check raises: a bug, not a bad port."""
+
+    def reconnect(self) -> bool:
+        return False
+
+    def health(self):
+        raise RuntimeError('driver bug')
+
+    def read(self, intensity_db: float, angle: float):
+        raise AssertionError('no read before configure succeeded')
+
+    def close(self) -> None:
+        self.closed = True
+
+
+def test_an_exception_in_configure_is_an_error_that_leaves_it_unconfigured(context):
+    broken = BrokenReader()
+    reader = ReaderNode(broken, namespace=f'/lifecycle_{os.getpid()}_broken', context=context,
+                        parameter_overrides=[Parameter('autostart', value=False)])
+    try:
+        assert reader.trigger_configure() == TransitionCallbackReturn.ERROR
+        # on_error took it back to unconfigured, and it may be configured again.
+        assert reader.lifecycle_state == 'unconfigured' and reader.core is None
+        assert reader.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        assert reader.lifecycle_state == 'inactive'
+    finally:
+        reader.destroy_node()

@@ -49,6 +49,7 @@ declares the parameters, converts the messages and carries out the core's action
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
+import functools
 import math
 import sys
 import time
@@ -221,6 +222,19 @@ def command_from(msg: MotionCommand) -> Command:
                    float(msg.distance), float(msg.duration), int(msg.scan_id), str(msg.reason))
 
 
+def _transition(method):
+    """A transition callback that logs an exception with its trace and returns ERROR (rclpy
+    would return ERROR without a word); on_error then releases the node."""
+    @functools.wraps(method)
+    def run(self, state):
+        try:
+            return method(self, state)
+        except Exception:
+            self.get_logger().error(f'{method.__name__} failed: {traceback.format_exc()}')
+            return TransitionCallbackReturn.ERROR
+    return run
+
+
 class ReaderNode(LifecycleNode):
     """A managed node that sequences scans and publishes one RfidRead per read (the
     decisions: :attr:`core`, present from configure to cleanup).
@@ -336,6 +350,7 @@ class ReaderNode(LifecycleNode):
                                f'{self.core.target or "any tag"}')
         return super().on_configure(state)
 
+    @_transition
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Start scanning: the publishers are enabled and the read timer starts."""
         result = super().on_activate(state)
@@ -344,12 +359,14 @@ class ReaderNode(LifecycleNode):
             self.get_logger().info('active: scanning')
         return result
 
+    @_transition
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Stop scanning and bring the antenna home, then disable the publishers."""
         self._stop_scanning()
         self.get_logger().info('inactive: not scanning')
         return super().on_deactivate(state)
 
+    @_transition
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Close the reader and drop the topics."""
         self._release()
