@@ -557,8 +557,9 @@ class ReaderNode(LifecycleNode):
 
     def tick(self) -> None:
         """One read period (active nodes only: inactive ones make no reads)."""
-        if self.core is not None and self._timer is not None:
-            self._apply(self.core.tick(self._now()))
+        core = self.core
+        if core is not None and self._timer is not None:
+            self._apply(core.tick(self._now()))
 
     # --- actions ---
 
@@ -567,7 +568,7 @@ class ReaderNode(LifecycleNode):
             if isinstance(action, PublishRead):
                 self._publish(action)
             elif isinstance(action, PointAntenna):
-                self.antenna_pub.publish(Float64(data=action.angle))
+                self._send(self.antenna_pub, Float64(data=action.angle))
             elif isinstance(action, TurnBase):
                 self._turn(action)
             elif isinstance(action, Problem):
@@ -587,7 +588,7 @@ class ReaderNode(LifecycleNode):
         cmd.duration = turn.duration
         cmd.scan_id = turn.scan_id
         cmd.reason = turn.reason
-        self.cmd_pub.publish(cmd)
+        self._send(self.cmd_pub, cmd)
 
     def _publish(self, action: PublishRead) -> None:
         slot, result = action.slot, action.result
@@ -605,7 +606,14 @@ class ReaderNode(LifecycleNode):
         msg.epc = result.epc if msg.found else ''
         msg.rssi = float(result.rssi) if msg.found else math.nan
         msg.error = result.error
-        self.reads_pub.publish(msg)
+        self._send(self.reads_pub, msg)
+
+    @staticmethod
+    def _send(publisher, msg) -> None:
+        # A callback of another executor thread may still run while the node is being
+        # cleaned up (its publishers gone): its message is dropped, as an inactive one is.
+        if publisher is not None:
+            publisher.publish(msg)
 
     def destroy_node(self) -> None:
         # A node destroyed without the shutdown transition still releases its reader.
