@@ -16,20 +16,26 @@ Then the scale learnt along approaches: the robot starts 4 m from a tag (bearing
 gives the adaptive estimate's scale error and stddev after each scan, and how often the
 truth is within two stddevs.
 
+Last, the update times (median and p99) of ``fused`` and ``adaptive`` on the bench scans and
+along the approaches, with the machine's load average (the figures are wall-clock times on a
+shared machine: a load above its core count inflates them).
+
 Usage: PYTHONPATH=rfid_core:rfid_localizer python scripts/bench_localization.py [--tags N]
+[--levels N] [--timings-only]
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import time
 
 import numpy as np
 
 from rfid_core.kinematics import Pose2D
 from rfid_core.reader_truth import TruthReader
-from rfid_core.sensor_model import RangeTableModel, SensorModel
+from rfid_core.sensor_model import RangeTableModel, ScanPlan, SensorModel
 from rfid_core.units import wrap_angle
 from rfid_localizer.codebook import Codebook
 from rfid_localizer.estimators import make_estimator
@@ -38,17 +44,24 @@ BANDS = ((0.0, 1.0), (1.0, 2.0), (2.0, 3.0), (3.0, 4.0))
 N_SCANS = 3
 
 
-def localizer_model() -> RangeTableModel:
-    return RangeTableModel(p_miss=0.02, p_false=0.01)
+def localizer_model(levels: int = 4, p_miss: float = 0.02,
+                    range_factor: float = 1.0) -> RangeTableModel:
+    """The default model (4 levels, 1 to 4 m), or ``levels`` levels evenly between."""
+    if levels == 4:
+        plan, ranges = ScanPlan(), (1.0, 2.0, 3.0, 4.0)
+    else:
+        plan = ScanPlan(intensities_db=tuple(float(v) for v in np.linspace(3.0, 12.0, levels)))
+        ranges = tuple(float(v) for v in np.linspace(1.0, 4.0, levels))
+    return RangeTableModel(plan, ranges=tuple(range_factor * r for r in ranges),
+                           p_miss=p_miss, p_false=0.01)
 
 
-def scenarios() -> dict[str, SensorModel]:
-    base = localizer_model()
+def scenarios(levels: int = 4) -> dict[str, SensorModel]:
+    base = localizer_model(levels)
     return {
         'perfect model': base,
-        '5 % misses': RangeTableModel(p_miss=0.05, p_false=0.01),
-        'ranges +10 %': RangeTableModel(ranges=tuple(1.1 * r for r in base.ranges),
-                                        p_miss=0.02, p_false=0.01),
+        '5 % misses': localizer_model(levels, p_miss=0.05),
+        'ranges +10 %': localizer_model(levels, range_factor=1.1),
         'ranges -20 %': TruthReader(base, range_scale=0.8),
         'ranges +20 %': TruthReader(base, range_scale=1.2),
     }
@@ -59,13 +72,16 @@ APPROACH_STEP = 0.35  # m driven toward the tag after each scan
 
 
 def scale_learning(model: SensorModel, book: Codebook, n_tags: int, seed: int,
-                   timings: list[float]) -> None:
-    """Print the adaptive estimate's scale error against the scans of an approach."""
-    print('### scale learnt along approaches\n')
-    print('| truth scale | scan | true range (m) med | found | scale err med / p95 '
-          '| scale stddev med | truth within 2 sd |')
-    print('|---|---|---|---|---|---|---|')
+                   timings: dict[str, list[float]], quiet: bool = False) -> None:
+    """Print the adaptive estimate's scale error against the scans of an approach; time
+    ``fused`` on the same scans."""
+    if not quiet:
+        print('### scale learnt along approaches\n')
+        print('| truth scale | scan | true range (m) med | found | scale err med / p95 '
+              '| scale stddev med | truth within 2 sd |')
+        print('|---|---|---|---|---|---|---|')
     est = make_estimator('adaptive', model, book)
+    fused = make_estimator('fused', model, book)
     for s_true in (0.8, 1.0, 1.2):
         truth = TruthReader(model, range_scale=s_true)
         rng = np.random.default_rng(seed)
@@ -76,12 +92,16 @@ def scale_learning(model: SensorModel, book: Codebook, n_tags: int, seed: int,
             tag = (4.0 * math.cos(b), 4.0 * math.sin(b))
             pose = Pose2D()
             est.reset()
+            fused.reset()
             for k in range(APPROACH_SCANS):
                 lx, ly = pose.to_local(*tag)
                 code = truth.sample(np.array(lx), np.array(ly), rng)
                 t = time.perf_counter()
                 e = est.update(code, pose)
-                timings.append(time.perf_counter() - t)
+                timings['adaptive update (approaches)'].append(time.perf_counter() - t)
+                t = time.perf_counter()
+                fused.update(code, pose)
+                timings['fused update (approaches)'].append(time.perf_counter() - t)
                 row = rows[k]
                 row['r'].append(math.hypot(lx, ly))
                 row['n'].append(float(e.found))
@@ -93,14 +113,15 @@ def scale_learning(model: SensorModel, book: Codebook, n_tags: int, seed: int,
                 step = min(APPROACH_STEP, max(0.0, math.hypot(lx, ly) - 0.1))
                 pose = pose.compose_motion(math.atan2(ly, lx), step)
         for k, row in enumerate(rows):
-            if not row['e']:
+            if not row['e'] or quiet:
                 continue
             e = np.asarray(row['e'])
             print(f'| {s_true:g} | {k + 1} | {np.median(row["r"]):.2f} '
                   f'| {100 * np.mean(row["n"]):.0f} % '
                   f'| {np.median(e):.3f} / {np.percentile(e, 95):.3f} '
                   f'| {np.median(row["sd"]):.3f} | {100 * np.mean(row["in"]):.0f} % |')
-    print()
+    if not quiet:
+        print()
 
 
 def simulate(truth: SensorModel, n_tags: int, rng: np.random.Generator):
@@ -131,8 +152,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--tags', type=int, default=300, help='tags per scenario')
     ap.add_argument('--seed', type=int, default=2012)
+    ap.add_argument('--levels', type=int, default=4,
+                    help='intensity levels of the scan plan (ranges evenly from 1 to 4 m)')
+    ap.add_argument('--timings-only', action='store_true',
+                    help='print only the timings (the same scans, no error tables)')
     args = ap.parse_args()
-    model = localizer_model()
+    quiet = args.timings_only
+    load0 = os.getloadavg()
+    model = localizer_model(args.levels)
     t0 = time.perf_counter()
     book = Codebook.generate(model)
     t_book = time.perf_counter() - t0
@@ -142,10 +169,11 @@ def main() -> None:
     adaptive = make_estimator('adaptive', model, book)
     timings: dict[str, list[float]] = {'decode (grid)': [], 'ml update': [], 'fused update': [],
                                        'adaptive update': [],
+                                       'fused update (approaches)': [],
                                        'adaptive update (approaches)': []}
     print(f'localizer model: {model.to_params()}')
     print(f'codebook: {len(book.cells)} cells, generated in {t_book:.2f} s\n')
-    for name, truth in scenarios().items():
+    for name, truth in scenarios(args.levels).items():
         rng = np.random.default_rng(args.seed)
         runs = simulate(truth, args.tags, rng)
         # rows: (method label, band) -> lists of errors; found counts
@@ -170,7 +198,7 @@ def main() -> None:
                 t = time.perf_counter()
                 out[f'adaptive, scan {k + 1}'] = adaptive.update(code, pose)
                 timings['adaptive update'].append(time.perf_counter() - t)
-                if band is None:
+                if band is None or quiet:
                     continue
                 for label, e in out.items():
                     key = (label, band)
@@ -183,6 +211,8 @@ def main() -> None:
                     d['r'].append(abs(e.range - r_true))
                     d['b'].append(abs(wrap_angle(e.bearing - b_true)))
                     d['p'].append(math.hypot(e.x - lx, e.y - ly))
+        if quiet:
+            continue
         print(f'### {name}\n')
         print('| method | true range (m) | scans | found | range err (m) med/p95/max '
               '| bearing err (rad) med/p95/max | position err (m) med/p95/max |')
@@ -199,14 +229,19 @@ def main() -> None:
                 print(f'| {label} | {lo:g}-{hi:g} | {total} | {100.0 * found / total:.0f} % '
                       f'| {stats(d["r"])} | {stats(d["b"])} | {stats(d["p"])} |')
         print()
-    scale_learning(model, book, max(1, args.tags // 3), args.seed,
-                   timings['adaptive update (approaches)'])
+    scale_learning(model, book, max(1, args.tags // 3), args.seed, timings, quiet)
+    load1 = os.getloadavg()
     print('### timings\n')
-    print('| step | calls | median (ms) | p99 (ms) |')
-    print('|---|---|---|---|')
+    print(f'{args.levels} levels x {model.plan.n_angles} angles; machine: '
+          f'{os.cpu_count()} cores, load average (1, 5, 15 min) at the start '
+          f'{load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}, at the end '
+          f'{load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}\n')
+    print('| step | calls | median (ms) | p99 (ms) | max (ms) |')
+    print('|---|---|---|---|---|')
     for step, ts in timings.items():
         v = np.asarray(ts) * 1e3
-        print(f'| {step} | {v.size} | {np.median(v):.3f} | {np.percentile(v, 99):.3f} |')
+        print(f'| {step} | {v.size} | {np.median(v):.3f} | {np.percentile(v, 99):.3f} '
+              f'| {v.max():.3f} |')
 
 
 if __name__ == '__main__':

@@ -31,7 +31,7 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.ndimage import gaussian_filter, uniform_filter
+from scipy.ndimage import gaussian_filter, maximum_filter, minimum_filter, uniform_filter
 
 from rfid_core.kinematics import Pose2D
 from rfid_core.reader_truth import rssi_model_for
@@ -137,6 +137,20 @@ class UpdateResult:
     log_ratio: float  # log evidence under the prediction minus under a fresh prior
 
 
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    """a . b without BLAS: a threaded BLAS on a loaded machine costs more than the sum."""
+    return float(np.einsum('i,i->', a, b))
+
+
+def _matvec(m: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """m @ v without BLAS (see _dot)."""
+    return np.einsum('ij,j->i', m, v)
+
+
+# Probabilities below this are set to 0 (see TagBelief.update), and their float32 twin.
+TINY = 1e-200
+TINY32 = 1e-30
+
 # Sub-samples per cell side: the likelihood of a cell is averaged over SUBSAMPLES^2 points.
 SUBSAMPLES = 3
 # The most values (points times reads) a likelihood table may hold: 96 MB of float64, about
@@ -144,7 +158,62 @@ SUBSAMPLES = 3
 MAX_TABLE_VALUES = 12_000_000
 
 
-def _likelihood_table(model: SensorModel, step: float, tn: int) -> tuple[np.ndarray, np.ndarray]:
+@dataclass(frozen=True)
+class _Tables:
+    """A model's per-read log-probability tables on a robot-frame grid, and their atoms.
+
+    ``log_q`` (N,) is the all-missed log-likelihood, ``log_ratio`` (N, R) each read's
+    log p - log(1 - p). With hard edges the plane falls into few *atoms*, regions where
+    every read's probability is one value: ``atom`` (N,) names each point's, ``u_log_q`` /
+    ``u_log_ratio`` hold the atoms' rows, so a code's log-likelihood is one small
+    matrix-vector product (atoms x reads) and a lookup, whatever the number of reads.
+    ``inner5`` / ``inner3`` (N,) give the atom of points whose 5 x 5 / 3 x 3 neighbourhood
+    lies in one atom, else -1: a cell there needs no area average (every sub-sample sees the
+    same value). ``atoms`` is False for smooth models (nearly every point its own atom),
+    whose codes are then tabulated in full.
+    """
+
+    log_q: np.ndarray
+    log_ratio: np.ndarray
+    atoms: bool
+    atom: np.ndarray | None = None
+    u_log_q: np.ndarray | None = None
+    u_log_ratio: np.ndarray | None = None
+    inner5: np.ndarray | None = None
+    inner3: np.ndarray | None = None
+    edge3: np.ndarray | None = None  # the points where inner3 is -1
+    edge3_atoms: np.ndarray | None = None  # (len(edge3), 9): their 3 x 3 neighbours' atoms
+
+
+# Atoms pay while they are much fewer than the table's points.
+MAX_ATOM_SHARE = 0.125
+
+
+def _atoms(log_q: np.ndarray, log_ratio: np.ndarray, n: int) -> _Tables:
+    rows = np.ascontiguousarray(np.column_stack([log_q, log_ratio]))
+    keys = rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).ravel()
+    _, first, atom = np.unique(keys, return_index=True, return_inverse=True)
+    if first.size > MAX_ATOM_SHARE * log_q.size:
+        return _Tables(log_q, log_ratio, False)
+    atom = atom.reshape(-1).astype(np.int32)
+    grid = atom.reshape(n, n)
+
+    def inner(size: int) -> np.ndarray:
+        lo = minimum_filter(grid, size, mode='nearest')
+        hi = maximum_filter(grid, size, mode='nearest')
+        return np.where(lo == hi, grid, -1).astype(np.int32).ravel()
+
+    inner3 = inner(3)
+    edge3 = np.flatnonzero(inner3 < 0)
+    padded = np.pad(grid, 1, mode='edge')  # as uniform_filter's mode 'nearest'
+    ex, ey = np.divmod(edge3, n)
+    nb = np.stack([padded[ex + 1 + a, ey + 1 + b] for a in (-1, 0, 1) for b in (-1, 0, 1)],
+                  axis=1).astype(np.int32)
+    return _Tables(log_q, log_ratio, True, atom, np.ascontiguousarray(log_q[first]),
+                   np.ascontiguousarray(log_ratio[first]), inner(5), inner3, edge3, nb)
+
+
+def _likelihood_table(model: SensorModel, step: float, tn: int) -> _Tables:
     """Per-read log-probability tables on a square grid of ``step``, ``2 tn + 1`` points wide.
 
     The scan likelihood is a fixed function of the robot-frame position, so an update is a
@@ -158,28 +227,35 @@ def _likelihood_table(model: SensorModel, step: float, tn: int) -> tuple[np.ndar
     k = np.arange(-tn, tn + 1) * step
     tx, ty = np.meshgrid(k, k, indexing='ij')
     p = np.clip(model.p_found(tx, ty), PROB_CLIP, 1.0 - PROB_CLIP).reshape(tx.size, -1)
-    table = (np.log1p(-p).sum(axis=1), np.log(p) - np.log1p(-p))
+    table = _atoms(np.log1p(-p).sum(axis=1), np.log(p) - np.log1p(-p), 2 * tn + 1)
     if len(_TABLES) >= 4:
         _TABLES.pop(next(iter(_TABLES)))
     _TABLES[key] = table
     return table
 
 
-_TABLES: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
-# Per-code tables a belief keeps (each as large as the per-read table's first column).
+_TABLES: dict[tuple, _Tables] = {}
+# Per-code tables a belief keeps: full ones (a table point each), and per-atom ones (small).
 CODE_TABLES = 16
+ATOM_CODE_TABLES = 256
 
 
-def _code_table(cache: OrderedDict[bytes, np.ndarray], log_q: np.ndarray,
-                log_ratio: np.ndarray, code: np.ndarray) -> np.ndarray:
-    """log P(code | tag at each table point), least recently used codes evicted first."""
+def _code_table(cache: OrderedDict[bytes, np.ndarray], tables: _Tables,
+                code: np.ndarray) -> np.ndarray:
+    """log P(code | tag in each atom), or at each table point for a smooth model; least
+    recently used codes evicted first."""
     key = code.tobytes()
     hit = cache.get(key)
     if hit is not None:
         cache.move_to_end(key)
         return hit
-    table = log_q + log_ratio @ code.reshape(-1).astype(float)
-    if len(cache) >= CODE_TABLES:
+    w = code.reshape(-1).astype(float)
+    if tables.atoms:
+        assert tables.u_log_q is not None and tables.u_log_ratio is not None
+        table = tables.u_log_q + _matvec(tables.u_log_ratio, w)
+    else:
+        table = tables.log_q + _matvec(tables.log_ratio, w)
+    if len(cache) >= (ATOM_CODE_TABLES if tables.atoms else CODE_TABLES):
         cache.popitem(last=False)
     cache[key] = table
     return table
@@ -254,6 +330,7 @@ class TagBelief:
         if (2 * self.half + 1) ** 2 > 1_000_000:
             raise ValueError('cell_size is too fine for this radius')
         k = np.arange(-self.half, self.half + 1) * self.cs
+        self._k = k
         # offsets of the cell centres from the grid centre, indexed [ix, iy]
         self._dx, self._dy = np.meshgrid(k, k, indexing='ij')
         self._disc = (np.hypot(self._dx, self._dy) <= self.radius).astype(float)
@@ -261,6 +338,7 @@ class TagBelief:
         self._build_table()
         self._rssi_term = (RssiTerm(model, self.config.rssi_sigma_db)
                            if self.config.use_rssi else None)
+        self._floor_cache: np.ndarray | None = None
         self.reset()
 
     def _pxy(self) -> np.ndarray:
@@ -278,9 +356,9 @@ class TagBelief:
             raise ValueError(f'cell_size {self.cs} m is too fine for radius {self.radius} m: '
                              f'its likelihood table would hold {values} values '
                              f'(max {MAX_TABLE_VALUES})')
-        self._log_q, self._log_ratio = _likelihood_table(self.model, self._ts, self._tn)
+        self._tables = _likelihood_table(self.model, self._ts, self._tn)
+        self._log_q, self._log_ratio = self._tables.log_q, self._tables.log_ratio
         self._code_tables: OrderedDict[bytes, np.ndarray] = OrderedDict()
-        self._log_ratio_t: np.ndarray | None = None
         k = ((np.arange(SUBSAMPLES) + 0.5) / SUBSAMPLES - 0.5) * self.cs
         ox, oy = np.meshgrid(k, k, indexing='ij')
         self._sub = np.stack([ox.ravel(), oy.ravel()], axis=1)
@@ -294,24 +372,45 @@ class TagBelief:
         lx, ly = self._local(pose)
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
         n = 2 * self._tn + 1
-        # The whole scan's log-likelihood at every table point, once per code (a few codes
-        # recur along an approach): each sub-sample is then one scalar lookup per cell.
-        table = _code_table(self._code_tables, self._log_q, self._log_ratio, code)
+        tables = self._tables
+        table = _code_table(self._code_tables, tables, code)
+        if not tables.atoms:
+            # a smooth model: the code's log-likelihood at every table point, each
+            # sub-sample one scalar lookup per cell
+            ll = self._sub_sampled(table, lx, ly, c, s, None)
+        else:
+            # A cell whose sub-samples all fall in one atom needs no average: its value is
+            # the atom's (the sub-samples of a cell lie within 2 table steps of the point
+            # nearest its centre). The others, along read edges, average as below.
+            assert tables.inner5 is not None
+            ix = np.clip(np.rint(lx / self._ts).astype(np.int64) + self._tn, 0, n - 1)
+            iy = np.clip(np.rint(ly / self._ts).astype(np.int64) + self._tn, 0, n - 1)
+            inner = tables.inner5.take(ix * n + iy)
+            edge = inner < 0
+            ll = table.take(np.where(edge, 0, inner))
+            if edge.any():
+                ll[edge] = self._sub_sampled(table, lx[edge], ly[edge], c, s, tables.atom)
+        if rssi is not None and self._rssi_term is not None:
+            extra = self._rssi_term.log_likelihood(code, rssi, lx, ly, np.ones(1))
+            if extra is not None:
+                ll = ll + extra[0]
+        return ll
+
+    def _sub_sampled(self, table: np.ndarray, lx: np.ndarray, ly: np.ndarray, c: float,
+                     s: float, atom: np.ndarray | None) -> np.ndarray:
+        """The log of the mean likelihood over each cell's SUBSAMPLES^2 points."""
+        n = 2 * self._tn + 1
         lls = []
         for ox, oy in self._sub:
             sx = lx + c * ox + s * oy
             sy = ly - s * ox + c * oy
             ix = np.clip(np.rint(sx / self._ts).astype(np.int64) + self._tn, 0, n - 1)
             iy = np.clip(np.rint(sy / self._ts).astype(np.int64) + self._tn, 0, n - 1)
-            lls.append(table.take(ix * n + iy))
+            idx = ix * n + iy
+            lls.append(table.take(idx if atom is None else atom.take(idx)))
         stacked = np.stack(lls)
         top = stacked.max(axis=0)
-        ll = top + np.log(np.exp(stacked - top).mean(axis=0))
-        if rssi is not None and self._rssi_term is not None:
-            extra = self._rssi_term.log_likelihood(code, rssi, lx, ly, np.ones(1))
-            if extra is not None:
-                ll = ll + extra[0]
-        return ll
+        return top + np.log(np.exp(stacked - top).mean(axis=0))
 
     @property
     def initialized(self) -> bool:
@@ -323,6 +422,7 @@ class TagBelief:
         self._centre = (0, 0)
         self._pose: Pose2D | None = None
         self._mean_range = math.nan
+        self._moments_cache: tuple[tuple, tuple[float, ...]] | None = None
 
     def probabilities(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """(x, y, p) of the grid in the odom frame, or None before the first belief."""
@@ -334,12 +434,16 @@ class TagBelief:
     def _centre_xy(self) -> tuple[float, float]:
         return self._centre[0] * self.cs, self._centre[1] * self.cs
 
-    def _local(self, pose: Pose2D) -> tuple[np.ndarray, np.ndarray]:
+    def _offsets(self, pose: Pose2D) -> tuple[np.ndarray, np.ndarray]:
+        """The odom-frame offsets from the robot of the grid's rows (x) and columns (y)."""
         cx, cy = self._centre_xy()
-        dx = cx + self._dx - pose.x
-        dy = cy + self._dy - pose.y
+        return (cx + self._k) - pose.x, (cy + self._k) - pose.y
+
+    def _local(self, pose: Pose2D) -> tuple[np.ndarray, np.ndarray]:
+        # the robot-frame position of every cell, as outer sums of the rows' and columns'
+        dx, dy = self._offsets(pose)
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-        return c * dx + s * dy, -s * dx + c * dy
+        return np.add.outer(c * dx, s * dy), np.add.outer(-s * dx, c * dy)
 
     def _fresh_prior(self, pose: Pose2D) -> np.ndarray:
         # the disc about the robot, the grid being centred on the robot's cell
@@ -374,9 +478,15 @@ class TagBelief:
         self._recentre(pose)
         total = self._p.sum()
         if total > 0.0:
-            self._p = self._p / total
-        f = self.config.floor
-        self._p = (1.0 - f) * self._p + f * self._fresh_prior(pose)
+            self._p /= total
+        self._p *= 1.0 - self.config.floor
+        self._p += self._floor_mass()
+
+    def _floor_mass(self) -> np.ndarray:
+        """``floor`` times the fresh prior (what each prediction mixes in)."""
+        if self._floor_cache is None:
+            self._floor_cache = self.config.floor * self._fresh_prior(Pose2D())
+        return self._floor_cache
 
     def update(self, code: np.ndarray, pose: Pose2D,
                rssi: np.ndarray | None = None) -> UpdateResult:
@@ -387,6 +497,7 @@ class TagBelief:
         if not isinstance(pose, Pose2D) or not all(
                 math.isfinite(v) for v in (pose.x, pose.y, pose.yaw)):
             raise ValueError(f'pose must be a finite Pose2D, got {pose!r}')
+        self._moments_cache = None
         if self._p is None:
             if not c.any():
                 return UpdateResult(False, False, 0.0)
@@ -396,13 +507,14 @@ class TagBelief:
             reset = False
             log_ratio = 0.0
             ll = self._scan_log_likelihood(c, pose, rssi)
+            lik = np.exp(ll - ll.max())
         else:
             self._predict(pose)
             ll = self._scan_log_likelihood(c, pose, rssi)
-            top = ll.max()
-            lik = np.exp(ll - top)
-            ev_pred = float((self._p * lik).sum())
-            ev_fresh = float((self._fresh_prior(pose) * lik).sum())
+            lik = np.exp(ll - ll.max())
+            flat = lik.reshape(-1)
+            ev_pred = _dot(self._p.reshape(-1), flat)
+            ev_fresh = _dot(self._fresh_prior(pose).reshape(-1), flat)
             log_ratio = math.log(max(ev_pred, 1e-300)) - math.log(max(ev_fresh, 1e-300))
             reset = log_ratio < -self.config.reset_log_ratio
             if reset:
@@ -411,16 +523,39 @@ class TagBelief:
                     return UpdateResult(False, True, log_ratio)
                 self._p = self._fresh_prior(pose).copy()
         self._pose = pose
-        post = self._p * np.exp(ll - ll.max())
-        self._p = post / post.sum()
-        self._mean_range = self._mean_range_from(pose)
+        self._p *= lik
+        self._p /= self._p.sum()
+        # Values ~1e-200 below the floor's mean no scan can bring back (a scan's likelihood
+        # ratio is within PROB_CLIP^reads); subnormal numbers would slow every later pass.
+        np.putmask(self._p, self._p < TINY, 0.0)
+        self._mean_range = math.hypot(*self._moments(pose)[:2])
         return UpdateResult(True, reset, log_ratio)
+
+    def _moments(self, pose: Pose2D) -> tuple[float, float, float, float, float]:
+        """Mean (x, y) and covariance (xx, xy, yy) of the position in the robot's frame at
+        ``pose``, from the grid's row and column sums (the grid is axis-aligned)."""
+        key = (pose.x, pose.y, pose.yaw, self._centre)
+        if self._moments_cache is not None and self._moments_cache[0] == key:
+            return self._moments_cache[1]
+        p = self._pxy()
+        dx, dy = self._offsets(pose)
+        px, py = p.sum(axis=1), p.sum(axis=0)
+        total = float(px.sum())
+        ex, ey = _dot(px, dx) / total, _dot(py, dy) / total
+        cx, cy = dx - ex, dy - ey
+        vxx, vyy = _dot(px, cx * cx) / total, _dot(py, cy * cy) / total
+        vxy = _dot(cx, _matvec(p, cy)) / total
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        out = (c * ex + s * ey, -s * ex + c * ey,
+               c * c * vxx + 2.0 * c * s * vxy + s * s * vyy,
+               -c * s * vxx + (c * c - s * s) * vxy + c * s * vyy,
+               s * s * vxx - 2.0 * c * s * vxy + c * c * vyy)
+        self._moments_cache = (key, out)
+        return out
 
     def _mean_range_from(self, pose: Pose2D) -> float:
         # Only the drift blur of the next prediction needs it: no spread, no quantile sort.
-        lx, ly = self._local(pose)
-        p = self._pxy()
-        return math.hypot(float((p * lx).sum()), float((p * ly).sum()))
+        return math.hypot(*self._moments(pose)[:2])
 
     def summary(self, pose: Pose2D, lower_quantile: float = 0.02) -> BeliefSummary:
         """Mean position of the belief in the robot's frame at ``pose``, with its spread.
@@ -432,18 +567,25 @@ class TagBelief:
         nan = math.nan
         if self._p is None:
             return BeliefSummary(nan, nan, nan, nan, nan, nan, ((nan, nan), (nan, nan)), nan)
+        mx, my, sxx, sxy, syy = self._moments(pose)
         lx, ly = self._local(pose)
         p = self._pxy()
-        mx, my = float((p * lx).sum()), float((p * ly).sum())
-        ex, ey = lx - mx, ly - my
-        sxx, sxy, syy = (float((p * ex * ex).sum()), float((p * ex * ey).sum()),
-                         float((p * ey * ey).sum()))
         rng, brg = math.hypot(mx, my), math.atan2(my, mx)
         ranges = np.hypot(lx, ly)
-        r_sd = math.sqrt(float((p * (ranges - rng) ** 2).sum()))
-        lower = max(0.0, weighted_quantile(ranges, p, lower_quantile) - 0.5 * self.cs)
-        db = (np.arctan2(ly, lx) - brg + np.pi) % (2.0 * np.pi) - np.pi
-        b_sd = math.sqrt(float((p * db * db).sum()))
+        flat_p, flat_r = p.reshape(-1), ranges.reshape(-1)
+        total = float(flat_p.sum())
+        # E[(r - rng)^2] = Var(r) + (E[r] - rng)^2, Var(r) = E[|x|^2] - E[r]^2
+        er = _dot(flat_p, flat_r) / total
+        var_r = max(0.0, sxx + syy + mx * mx + my * my - er * er)
+        r_sd = math.sqrt(var_r + (er - rng) ** 2)
+        lower = max(0.0, _histogram_quantile(flat_r, flat_p, lower_quantile, 0.25 * self.cs)
+                    - 0.5 * self.cs)
+        db = np.arctan2(ly, lx)
+        db -= brg - np.pi
+        db %= 2.0 * np.pi
+        db -= np.pi
+        db *= db
+        b_sd = math.sqrt(_dot(flat_p, db.reshape(-1)) / total)
         return BeliefSummary(mx, my, rng, brg, r_sd, b_sd, ((sxx, sxy), (sxy, syy)), lower)
 
 
@@ -519,16 +661,23 @@ class ScaleBelief(TagBelief):
             self._code_tables.move_to_end(key)
             return hit
         n = 2 * self._tn + 1
-        if self._log_ratio_t is None:
-            self._log_ratio_t = np.ascontiguousarray(self._log_ratio.T)
-        ll = self._log_q.copy()
-        for j in np.flatnonzero(code.reshape(-1)):
-            ll += self._log_ratio_t[j]
-        ll = ll.reshape(n, n)
-        # a cell's area (SUBSAMPLES table steps wide at scale 1), averaged as likelihood
-        top = float(ll.max())
-        lik = uniform_filter(np.exp(ll - top), SUBSAMPLES, mode='nearest')
-        table = (top + np.log(np.maximum(lik, 1e-300))).astype(np.float32).ravel()
+        tables = self._tables
+        w = code.reshape(-1).astype(float)
+        if tables.atoms:
+            assert tables.u_log_q is not None and tables.u_log_ratio is not None
+            assert tables.inner3 is not None and tables.edge3_atoms is not None
+            per_atom = tables.u_log_q + _matvec(tables.u_log_ratio, w)
+            top = float(per_atom.max())
+            # inside an atom the 3 x 3 average is the atom's value; along edges, average
+            table = per_atom.astype(np.float32).take(np.maximum(tables.inner3, 0))
+            lik = np.exp(per_atom - top).take(tables.edge3_atoms).mean(axis=1)
+            table[tables.edge3] = top + np.log(np.maximum(lik, 1e-300))
+        else:
+            ll = (tables.log_q + _matvec(tables.log_ratio, w)).reshape(n, n)
+            # a cell's area (SUBSAMPLES table steps wide at scale 1), averaged as likelihood
+            top = float(ll.max())
+            lik = uniform_filter(np.exp(ll - top), SUBSAMPLES, mode='nearest')
+            table = (top + np.log(np.maximum(lik, 1e-300))).astype(np.float32).ravel()
         if len(self._code_tables) >= CODE_TABLES:
             self._code_tables.popitem(last=False)
         self._code_tables[key] = table
@@ -573,6 +722,7 @@ class ScaleBelief(TagBelief):
     def update(self, code: np.ndarray, pose: Pose2D,
                rssi: np.ndarray | None = None) -> UpdateResult:
         """As :meth:`TagBelief.update`, over the joint (in place, single precision)."""
+        self._moments_cache = None
         c = self.model.plan.validate_code(code)
         rssi = check_rssi(self.model.plan, rssi)
         if not isinstance(pose, Pose2D) or not all(
@@ -590,8 +740,8 @@ class ScaleBelief(TagBelief):
             self._predict(pose)
             lik = self._likelihood(c, pose, rssi)
             flat = lik.reshape(-1)
-            ev_pred = float(self._p.reshape(-1) @ flat)
-            ev_fresh = float(self._fresh.reshape(-1) @ flat)
+            ev_pred = _dot(self._p.reshape(-1), flat)
+            ev_fresh = _dot(self._fresh.reshape(-1), flat)
             log_ratio = math.log(max(ev_pred, 1e-300)) - math.log(max(ev_fresh, 1e-300))
             reset = log_ratio < -self.config.reset_log_ratio
             if reset:
@@ -606,6 +756,7 @@ class ScaleBelief(TagBelief):
             self._p = self._fresh * lik
             total = float(self._p.sum())
         self._p /= total
+        np.putmask(self._p, self._p < TINY32, 0.0)  # no subnormals (see TagBelief.update)
         self._mean_range = self._mean_range_from(pose)
         return UpdateResult(True, reset, log_ratio)
 
@@ -615,6 +766,8 @@ class ScaleBelief(TagBelief):
         what falls below 1e-38 of the best is the floor's business)."""
         ll = self._scan_log_likelihood(code, pose, rssi)
         ll -= ll.max()
+        # below e^-87 a float32 is subnormal (slow in every later product): zero instead
+        np.putmask(ll, ll < -87.0, -np.inf)
         return np.exp(ll, dtype=np.float32)
 
     def scale_summary(self) -> ScaleSummary | None:
@@ -634,6 +787,29 @@ MAX_JOINT_VALUES = 4_000_000
 
 def _replace(cfg: FusionConfig, **changes: Any) -> FusionConfig:
     return replace(cfg, **changes)
+
+
+def _histogram_quantile(values: np.ndarray, weights: np.ndarray, q: float,
+                        width: float) -> float:
+    """:func:`weighted_quantile` of non-negative ``values`` without a full sort: the
+    cumulative weight of bins ``width`` wide finds the bin, a sort of that bin the value."""
+    bins = (values * (1.0 / width)).astype(np.int64)
+    cum = np.cumsum(np.bincount(bins, weights=weights))
+    if not cum[-1] > 0.0:
+        return math.nan
+    target = q * cum[-1]
+    k = min(int(np.searchsorted(cum, target, side='left')), cum.size - 1)
+    while True:  # a bin of zero weights cannot hold the quantile: the next one does
+        sel = (bins == k) & (weights > 0.0)
+        if sel.any() or k >= cum.size - 1:
+            break
+        k += 1
+    v, w = values[sel], weights[sel]
+    order = np.argsort(v, kind='stable')
+    below = float(cum[k - 1]) if k > 0 else 0.0
+    c = below + np.cumsum(w[order])
+    i = int(np.searchsorted(c, target, side='left'))
+    return float(v[order][min(i, v.size - 1)])
 
 
 def weighted_quantile(values: np.ndarray, weights: np.ndarray, q: float) -> float:
