@@ -377,7 +377,7 @@ class TagBelief:
         if not tables.atoms:
             # a smooth model: the code's log-likelihood at every table point, each
             # sub-sample one scalar lookup per cell
-            ll = self._sub_sampled(table, lx, ly, c, s, None)
+            ll = self._sub_sampled(table, lx.ravel(), ly.ravel(), c, s, None).reshape(lx.shape)
         else:
             # A cell whose sub-samples all fall in one atom needs no average: its value is
             # the atom's (the sub-samples of a cell lie within 2 table steps of the point
@@ -400,17 +400,21 @@ class TagBelief:
                      s: float, atom: np.ndarray | None) -> np.ndarray:
         """The log of the mean likelihood over each cell's SUBSAMPLES^2 points."""
         n = 2 * self._tn + 1
-        lls = []
-        for ox, oy in self._sub:
-            sx = lx + c * ox + s * oy
-            sy = ly - s * ox + c * oy
-            ix = np.clip(np.rint(sx / self._ts).astype(np.int64) + self._tn, 0, n - 1)
-            iy = np.clip(np.rint(sy / self._ts).astype(np.int64) + self._tn, 0, n - 1)
-            idx = ix * n + iy
-            lls.append(table.take(idx if atom is None else atom.take(idx)))
-        stacked = np.stack(lls)
-        top = stacked.max(axis=0)
-        return top + np.log(np.exp(stacked - top).mean(axis=0))
+        ox, oy = self._sub[:, 0], self._sub[:, 1]
+        # cells x sub-samples at once, in the order of operations of a loop over sub-samples
+        sx = (lx[:, None] + c * ox) + s * oy
+        sy = (ly[:, None] - s * ox) + c * oy
+        ix = np.rint(sx / self._ts).astype(np.int64)
+        ix += self._tn
+        np.clip(ix, 0, n - 1, out=ix)
+        iy = np.rint(sy / self._ts).astype(np.int64)
+        iy += self._tn
+        np.clip(iy, 0, n - 1, out=iy)
+        ix *= n
+        ix += iy
+        vals = table.take(ix if atom is None else atom.take(ix))
+        top = vals.max(axis=1)
+        return top + np.log(np.exp(vals - top[:, None]).mean(axis=1))
 
     @property
     def initialized(self) -> bool:

@@ -1,0 +1,189 @@
+"""The fast fused and joint updates against straightforward implementations of the same filter.
+
+The references evaluate every sub-sample of every cell from the full per-read tables (no
+atoms, no shortcut for cells inside one atom), build the joint's area-averaged code table
+with a filter over the whole table, and summarise with plain sums and a full sort.
+
+Tolerances: the fused belief is float64 and its fast path takes the very same values (an
+atom's row is the table's row at its points), so only summation order differs: rtol 1e-9.
+The joint is float32 (as before): its code table differs from the filtered one by float32
+rounding of values of magnitude up to ~50 (log-likelihoods), i.e. ~1e-5 relative in the
+likelihood, compounded over a few scans: rtol 1e-4, atol 1e-8 of the total mass (a cell's
+floor share is ~1e-9 x its scale's prior).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.ndimage import uniform_filter
+
+from rfid_core.kinematics import Pose2D
+from rfid_core.reader_truth import TruthReader
+from rfid_core.sensor_model import RangeTableModel, ScanPlan
+from rfid_localizer.fusion import (
+    BeliefSummary,
+    FusionConfig,
+    ScaleBelief,
+    SUBSAMPLES,
+    TagBelief,
+    weighted_quantile,
+)
+
+MODEL = RangeTableModel(p_miss=0.02, p_false=0.01)
+
+
+def plan_model(levels: int, **kwargs) -> RangeTableModel:
+    plan = ScanPlan(intensities_db=tuple(float(v) for v in np.linspace(3.0, 12.0, levels)))
+    return RangeTableModel(plan, ranges=tuple(float(v) for v in np.linspace(1.0, 4.0, levels)),
+                           p_miss=0.02, p_false=0.01, **kwargs)
+
+
+def plain_summary(belief, pose, lower_quantile=0.02):
+    dx = belief._centre_xy()[0] + belief._dx - pose.x
+    dy = belief._centre_xy()[1] + belief._dy - pose.y
+    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+    lx, ly = c * dx + s * dy, -s * dx + c * dy
+    p = belief._pxy()
+    mx, my = float((p * lx).sum()), float((p * ly).sum())
+    ex, ey = lx - mx, ly - my
+    sxx, sxy, syy = (float((p * ex * ex).sum()), float((p * ex * ey).sum()),
+                     float((p * ey * ey).sum()))
+    rng, brg = math.hypot(mx, my), math.atan2(my, mx)
+    ranges = np.hypot(lx, ly)
+    r_sd = math.sqrt(float((p * (ranges - rng) ** 2).sum()))
+    lower = max(0.0, weighted_quantile(ranges, p, lower_quantile) - 0.5 * belief.cs)
+    db = (np.arctan2(ly, lx) - brg + np.pi) % (2.0 * np.pi) - np.pi
+    b_sd = math.sqrt(float((p * db * db).sum()))
+    return BeliefSummary(mx, my, rng, brg, r_sd, b_sd, ((sxx, sxy), (sxy, syy)), lower)
+
+
+class ReferenceBelief(TagBelief):
+    """Every sub-sample of every cell looks up all the reads."""
+
+    def _scan_log_likelihood(self, code, pose, rssi=None):
+        dx = self._centre_xy()[0] + self._dx - pose.x
+        dy = self._centre_xy()[1] + self._dy - pose.y
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        lx, ly = c * dx + s * dy, -s * dx + c * dy
+        n = 2 * self._tn + 1
+        weights = code.reshape(-1).astype(float)
+        lls = []
+        for ox, oy in self._sub:
+            sx = lx + c * ox + s * oy
+            sy = ly - s * ox + c * oy
+            ix = np.clip(np.rint(sx / self._ts).astype(np.int64) + self._tn, 0, n - 1)
+            iy = np.clip(np.rint(sy / self._ts).astype(np.int64) + self._tn, 0, n - 1)
+            idx = ix * n + iy
+            lls.append(self._log_q[idx] + (self._log_ratio[idx] * weights).sum(axis=-1))
+        stacked = np.stack(lls)
+        top = stacked.max(axis=0)
+        return top + np.log(np.exp(stacked - top).mean(axis=0))
+
+    def summary(self, pose, lower_quantile=0.02):
+        return plain_summary(self, pose, lower_quantile)
+
+
+class ReferenceScaleBelief(ScaleBelief):
+    """The joint with its code table filtered over the whole table, summarised plainly."""
+
+    def _smoothed_code_table(self, code):
+        n = 2 * self._tn + 1
+        ll = (self._log_q + (self._log_ratio * code.reshape(-1)).sum(axis=1)).reshape(n, n)
+        top = float(ll.max())
+        lik = uniform_filter(np.exp(ll - top), SUBSAMPLES, mode='nearest')
+        return (top + np.log(np.maximum(lik, 1e-300))).astype(np.float32).ravel()
+
+    def summary(self, pose, lower_quantile=0.02):
+        return plain_summary(self, pose, lower_quantile)
+
+
+def compare(new, old, model, truth, rng, scans=6, rtol=1e-9, atol=1e-15, joint=False):
+    """Feed both the same scans along a wandering approach; assert they agree."""
+    tag = (rng.uniform(0.5, 3.8), rng.uniform(-2.0, 2.0))
+    pose = Pose2D(0.0, 0.0, rng.uniform(-1.0, 1.0))
+    resets = 0
+    for _ in range(scans):
+        lx, ly = pose.to_local(*tag)
+        code = truth.sample(np.array(lx), np.array(ly), rng)
+        rn, ro = new.update(code, pose), old.update(code, pose)
+        assert rn.initialized == ro.initialized
+        assert rn.reset == ro.reset
+        resets += rn.reset
+        assert rn.log_ratio == pytest.approx(ro.log_ratio, abs=1e-6 if joint else 1e-9)
+        if new.initialized:
+            pn, po = new.probabilities()[2], old.probabilities()[2]
+            np.testing.assert_allclose(pn, po, rtol=rtol, atol=atol)
+            if joint:
+                np.testing.assert_allclose(new._p, old._p, rtol=rtol, atol=atol)
+            a, b = new.summary(pose), old.summary(pose)
+            for f in ('x', 'y', 'range', 'bearing', 'range_stddev', 'bearing_stddev'):
+                assert getattr(a, f) == pytest.approx(getattr(b, f), rel=rtol * 10, abs=1e-9)
+            # the quantile picks a cell's range: equal, or (float32 ties) a neighbour's
+            assert a.range_lower == pytest.approx(b.range_lower, abs=1e-9 if not joint
+                                                  else 0.5 * new.cs)
+        pose = pose.compose_motion(math.atan2(ly, lx) + rng.normal(0.0, 0.3),
+                                   0.3 * math.hypot(lx, ly))
+    return resets
+
+
+@pytest.mark.parametrize('levels', [4, 8])
+def test_fused_update_equals_the_straightforward_one(levels):
+    model = MODEL if levels == 4 else plan_model(levels)
+    truth = TruthReader(model, range_scale=1.1)
+    rng = np.random.default_rng(40 + levels)
+    for _ in range(4):
+        compare(TagBelief(model), ReferenceBelief(model), model, truth, rng)
+
+
+def test_fused_resets_are_the_same():
+    # a tag that jumps: the belief built on the first position is contradicted
+    rng = np.random.default_rng(5)
+    new, old = TagBelief(MODEL), ReferenceBelief(MODEL)
+    pose = Pose2D()
+    seen = 0
+    for tag in ((0.6, -0.5), (0.6, -0.5), (0.6, -0.5), (1.2, 3.0), (1.2, 3.0), (0.6, -0.5)):
+        code = MODEL.sample(np.array(tag[0]), np.array(tag[1]), rng)
+        rn, ro = new.update(code, pose), old.update(code, pose)
+        assert (rn.reset, rn.initialized) == (ro.reset, ro.initialized)
+        assert rn.log_ratio == pytest.approx(ro.log_ratio, abs=1e-9)
+        seen += rn.reset
+        if new.initialized:
+            np.testing.assert_allclose(new.probabilities()[2], old.probabilities()[2],
+                                       rtol=1e-9, atol=1e-15)
+    assert seen >= 1
+
+
+def test_smooth_model_takes_the_full_table_and_agrees():
+    model = RangeTableModel(p_miss=0.02, p_false=0.01, edge_width=0.1)
+    belief = TagBelief(model, FusionConfig(cell_size=0.1))
+    assert not belief._tables.atoms
+    compare(belief, ReferenceBelief(model, FusionConfig(cell_size=0.1)), model, model,
+            np.random.default_rng(3), scans=4)
+
+
+@pytest.mark.parametrize('levels', [4, 8])
+def test_joint_update_equals_the_straightforward_one(levels):
+    model = MODEL if levels == 4 else plan_model(levels)
+    cfg = FusionConfig(learn_scale=True)
+    rng = np.random.default_rng(60 + levels)
+    for s_true in (0.8, 1.2):
+        truth = TruthReader(model, range_scale=s_true)
+        compare(ScaleBelief(model, cfg), ReferenceScaleBelief(model, cfg), model, truth, rng,
+                scans=8, rtol=1e-4, atol=1e-8, joint=True)
+
+
+@pytest.mark.parametrize('levels', [4, 6, 8])
+def test_atoms_grow_with_the_levels_not_with_the_codes(levels):
+    # a code's likelihood costs atoms x reads: the atoms must stay few as levels are added
+    model = plan_model(levels)
+    belief = TagBelief(model)
+    atoms = belief._tables.u_log_q.size
+    assert belief._tables.atoms and atoms <= 8 * levels + 1
+    # and every table point's atom row is its row of the per-read tables
+    t = belief._tables
+    pts = np.random.default_rng(1).integers(0, t.log_q.size, 2000)
+    np.testing.assert_array_equal(t.u_log_q[t.atom[pts]], t.log_q[pts])
+    np.testing.assert_array_equal(t.u_log_ratio[t.atom[pts]], t.log_ratio[pts])
