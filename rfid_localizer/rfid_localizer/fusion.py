@@ -31,7 +31,13 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.ndimage import gaussian_filter, maximum_filter, minimum_filter, uniform_filter
+from scipy.ndimage import (
+    correlate1d,
+    gaussian_filter,
+    maximum_filter,
+    minimum_filter,
+    uniform_filter,
+)
 
 from rfid_core.kinematics import Pose2D
 from rfid_core.reader_truth import rssi_model_for
@@ -714,9 +720,7 @@ class ScaleBelief(TagBelief):
         turned = abs(wrap_angle(pose.yaw - last.yaw))
         mean_range = self._mean_range if math.isfinite(self._mean_range) else 0.0
         sigma = self.config.drift_per_m * moved + self.config.drift_per_rad * turned * mean_range
-        if sigma > 0.1 * self.cs:
-            self._p = gaussian_filter(self._p, (0.0, sigma / self.cs, sigma / self.cs),
-                                      mode='constant', truncate=3.0)
+        self._p = _drift_blur(self._p, sigma / self.cs)
         self._recentre(pose)
         f = self.config.floor
         total = float(self._p.sum())
@@ -787,6 +791,26 @@ class ScaleBelief(TagBelief):
 
 
 MAX_JOINT_VALUES = 4_000_000
+
+
+def _drift_blur(p: np.ndarray, sigma: float) -> np.ndarray:
+    """Blur the last two axes of ``p`` by a drift of ``sigma`` cells, keeping its variance.
+
+    A drift of a fraction of a cell per scan must still add up over scans: a sampled
+    Gaussian drops it (scipy's kernel is a single tap below 1/6 cell and holds far less than
+    sigma^2 up to half a cell), so a coarse belief would ignore odometry drift, shrink to a
+    cell, and a scan near the tag that a few centimetres of drift explain would contradict
+    it. Below one cell the kernel is [s^2/2, 1 - s^2, s^2/2] (variance s^2 exactly).
+    """
+    if not sigma > 0.0:
+        return p
+    if sigma >= 1.0:
+        sig = (0.0,) * (p.ndim - 2) + (sigma, sigma)
+        return gaussian_filter(p, sig, mode='constant', truncate=3.0)
+    a = 0.5 * sigma * sigma
+    w = np.array([a, 1.0 - 2.0 * a, a])
+    out = correlate1d(p, w, axis=-1, mode='constant')
+    return correlate1d(out, w, axis=-2, mode='constant')
 
 
 def _replace(cfg: FusionConfig, **changes: Any) -> FusionConfig:

@@ -192,3 +192,41 @@ def test_fused_update_equals_the_previous_implementation():
                 assert a.range_lower == b.range_lower
             pose = pose.compose_motion(math.atan2(ly, lx) + rng.normal(0, 0.3),
                                        0.3 * math.hypot(lx, ly))
+
+
+# -- drift below a cell ----------------------------------------------------------------------
+
+def test_drift_blur_keeps_the_variance_below_a_cell():
+    from rfid_localizer.fusion import _drift_blur
+    p = np.zeros((1, 21, 21))
+    p[0, 10, 10] = 1.0
+    k = np.arange(21) - 10.0
+    for sigma in (0.05, 0.15, 0.5, 0.9):
+        q = _drift_blur(p, sigma)
+        assert q.sum() == pytest.approx(1.0)
+        assert float((q[0].sum(axis=1) * k * k).sum()) == pytest.approx(sigma ** 2, rel=1e-9)
+    # five scans of 0.15 cells add up to a variance of 5 x 0.15^2
+    q = p
+    for _ in range(5):
+        q = _drift_blur(q, 0.15)
+    assert float((q[0].sum(axis=1) * k * k).sum()) == pytest.approx(5 * 0.15 ** 2, rel=1e-9)
+
+
+def test_joint_does_not_reset_at_the_tag():
+    # Scans 0.3 m apart stop 5 cm short of the tag: each scan's drift (1.5 cm) is a sixth of
+    # the joint's cell. Were it dropped, the belief would shrink to one cell and a scan at the
+    # tag, whose side reads a few cm of drift decide, would contradict it and reset it.
+    rng = np.random.default_rng(3)
+    resets = 0
+    for _ in range(12):
+        b = rng.uniform(-0.8, 0.8)
+        tag = (3.5 * math.cos(b), 3.5 * math.sin(b))
+        est = make_estimator('adaptive', MODEL, n_scales=1)
+        pose = Pose2D()
+        for _ in range(16):
+            lx, ly = pose.to_local(*tag)
+            r = math.hypot(lx, ly)
+            est.update(MODEL.sample(np.array(lx), np.array(ly), rng), pose)
+            resets += r < 0.5 and est.last_update.reset
+            pose = pose.compose_motion(math.atan2(ly, lx), min(0.3, max(0.0, r - 0.05)))
+    assert resets == 0
