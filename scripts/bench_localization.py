@@ -27,6 +27,7 @@ Usage: PYTHONPATH=rfid_core:rfid_localizer python scripts/bench_localization.py 
 from __future__ import annotations
 
 import argparse
+from functools import partial
 import math
 import os
 import time
@@ -72,7 +73,7 @@ APPROACH_STEP = 0.35  # m driven toward the tag after each scan
 
 
 def scale_learning(model: SensorModel, book: Codebook, n_tags: int, seed: int,
-                   timings: dict[str, list[float]], quiet: bool = False) -> None:
+                   timings: dict[str, list[tuple[float, float]]], quiet: bool = False) -> None:
     """Print the adaptive estimate's scale error against the scans of an approach; time
     ``fused`` on the same scans."""
     if not quiet:
@@ -96,12 +97,9 @@ def scale_learning(model: SensorModel, book: Codebook, n_tags: int, seed: int,
             for k in range(APPROACH_SCANS):
                 lx, ly = pose.to_local(*tag)
                 code = truth.sample(np.array(lx), np.array(ly), rng)
-                t = time.perf_counter()
-                e = est.update(code, pose)
-                timings['adaptive update (approaches)'].append(time.perf_counter() - t)
-                t = time.perf_counter()
-                fused.update(code, pose)
-                timings['fused update (approaches)'].append(time.perf_counter() - t)
+                e = timed(timings, 'adaptive update (approaches)',
+                          partial(est.update, code, pose))
+                timed(timings, 'fused update (approaches)', partial(fused.update, code, pose))
                 row = rows[k]
                 row['r'].append(math.hypot(lx, ly))
                 row['n'].append(float(e.found))
@@ -141,6 +139,14 @@ def simulate(truth: SensorModel, n_tags: int, rng: np.random.Generator):
     return runs
 
 
+def timed(timings: dict[str, list[tuple[float, float]]], key: str, call):
+    """Run ``call``; record its wall-clock and CPU (process) time under ``key``."""
+    t, c = time.perf_counter(), time.process_time()
+    out = call()
+    timings[key].append((time.perf_counter() - t, time.process_time() - c))
+    return out
+
+
 def stats(values: list[float]) -> str:
     if not values:
         return '- / - / -'
@@ -167,10 +173,9 @@ def main() -> None:
     ml = make_estimator('ml', model, book)
     fused = make_estimator('fused', model, book)
     adaptive = make_estimator('adaptive', model, book)
-    timings: dict[str, list[float]] = {'decode (grid)': [], 'ml update': [], 'fused update': [],
-                                       'adaptive update': [],
-                                       'fused update (approaches)': [],
-                                       'adaptive update (approaches)': []}
+    timings: dict[str, list[tuple[float, float]]] = {
+        k: [] for k in ('decode (grid)', 'ml update', 'fused update', 'adaptive update',
+                        'fused update (approaches)', 'adaptive update (approaches)')}
     print(f'localizer model: {model.to_params()}')
     print(f'codebook: {len(book.cells)} cells, generated in {t_book:.2f} s\n')
     for name, truth in scenarios(args.levels).items():
@@ -186,18 +191,11 @@ def main() -> None:
                 r_true, b_true = math.hypot(lx, ly), math.atan2(ly, lx)
                 band = next((i for i, (lo, hi) in enumerate(BANDS) if lo <= r_true < hi), None)
                 out = {}
-                t = time.perf_counter()
-                out['grid'] = grid.update(code, pose)
-                timings['decode (grid)'].append(time.perf_counter() - t)
-                t = time.perf_counter()
-                out['ml'] = ml.update(code, pose)
-                timings['ml update'].append(time.perf_counter() - t)
-                t = time.perf_counter()
-                out[f'fused, scan {k + 1}'] = fused.update(code, pose)
-                timings['fused update'].append(time.perf_counter() - t)
-                t = time.perf_counter()
-                out[f'adaptive, scan {k + 1}'] = adaptive.update(code, pose)
-                timings['adaptive update'].append(time.perf_counter() - t)
+                for label, key, est in (('grid', 'decode (grid)', grid), ('ml', 'ml update', ml),
+                                        (f'fused, scan {k + 1}', 'fused update', fused),
+                                        (f'adaptive, scan {k + 1}', 'adaptive update',
+                                         adaptive)):
+                    out[label] = timed(timings, key, partial(est.update, code, pose))
                 if band is None or quiet:
                     continue
                 for label, e in out.items():
@@ -236,12 +234,15 @@ def main() -> None:
           f'{os.cpu_count()} cores, load average (1, 5, 15 min) at the start '
           f'{load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}, at the end '
           f'{load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}\n')
-    print('| step | calls | median (ms) | p99 (ms) | max (ms) |')
-    print('|---|---|---|---|---|')
+    print('| step | calls | median (ms) | p99 (ms) | max (ms) | CPU median / p99 (ms) |')
+    print('|---|---|---|---|---|---|')
     for step, ts in timings.items():
-        v = np.asarray(ts) * 1e3
-        print(f'| {step} | {v.size} | {np.median(v):.3f} | {np.percentile(v, 99):.3f} '
-              f'| {v.max():.3f} |')
+        v = np.asarray(ts).reshape(-1, 2) * 1e3
+        w, c = v[:, 0], v[:, 1]
+        print(f'| {step} | {w.size} | {np.median(w):.3f} | {np.percentile(w, 99):.3f} '
+              f'| {w.max():.3f} | {np.median(c):.3f} / {np.percentile(c, 99):.3f} |')
+    print('\n(CPU: the process time of the call, what the load does not add; wall-clock '
+          'figures include the waits for a core.)')
 
 
 if __name__ == '__main__':
