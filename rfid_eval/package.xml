@@ -13,6 +13,10 @@
   <exec_depend>wmr_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- dask, distributed (rfid_eval.batch): batches of headless approaches (Monte Carlo runs,
+       parameter sweeps) on a local pool of worker processes or on any Dask cluster -->
+  <exec_depend>python3-dask</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>
   <!-- rosbags (PyPI, requirements/runtime.txt; no rosdep key): reads and writes ROS 2 bags without a rosbag2 install -->
 
   <test_depend>python3-pytest</test_depend>

@@ -9,7 +9,14 @@ or 'long20' (the benchmark with read ranges 20 % shorter / longer than the model
 out/bench/MONTECARLO.md, out/bench/montecarlo.json and out/bench/success_vs_time.png (success
 rate against mean travel time per strategy).
 
+The runs go to a Dask cluster (rfid_eval.batch): by default a local one of one worker process
+per core (``--workers N``; 1 runs them in this process), or a running cluster's scheduler
+(``--scheduler tcp://host:port``, its workers importing the same rfid_eval); the results are
+the same wherever they run. Progress goes to stderr (``--progress`` also when it is not a
+terminal); the last line gives the throughput and the machine's load.
+
 Usage: source scripts/env.sh && python3 scripts/bench_montecarlo.py [--runs N] [--preset P]
+       [--strategy NAME ...] [--workers N | --scheduler ADDRESS] [--progress]
 """
 
 from __future__ import annotations
@@ -22,7 +29,8 @@ from pathlib import Path
 import sys
 import time
 
-from rfid_eval.evaluate import progress_bar, summarize
+from rfid_eval.batch import default_workers, ProgressLine
+from rfid_eval.evaluate import summarize
 from rfid_eval.montecarlo import (
     markdown_table,
     plot_success_vs_time,
@@ -34,8 +42,14 @@ from rfid_eval.montecarlo import (
 )
 
 
-def _progress(done: int, total: int) -> None:
-    progress_bar(done, total, ' runs', force=True)
+def machine_load() -> str:
+    """The load averages (1, 5, 15 min) against the cores, for throughput figures."""
+    try:
+        one, five, fifteen = os.getloadavg()
+    except OSError:
+        return 'load unknown'
+    return (f'load {one:.1f} / {five:.1f} / {fifteen:.1f} (1 / 5 / 15 min) '
+            f'on {os.cpu_count()} cores')
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -43,12 +57,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--runs', type=int, default=500, help='tags per strategy (default 500)')
     ap.add_argument('--preset', default='benchmark', choices=sorted(PRESETS))
     ap.add_argument('--seed', type=int, help="override the preset's seed")
-    ap.add_argument('--workers', type=int, default=2, help='processes (default 2)')
+    where = ap.add_mutually_exclusive_group()
+    where.add_argument('--workers', type=int, default=None,
+                       help='local worker processes (default one per core; 1: this process)')
+    where.add_argument('--scheduler', metavar='ADDRESS',
+                       help='run on this Dask cluster (tcp://host:port) instead')
+    ap.add_argument('--progress', action='store_true',
+                    help='show progress on stderr even when it is not a terminal')
     ap.add_argument('--strategy', action='append', metavar='NAME',
                     help='run only these strategies (repeatable); default all')
     ap.add_argument('--out', type=Path, default=Path('out/bench'))
     args = ap.parse_args(argv)
-    if args.runs < 1 or args.workers < 1:
+    if args.runs < 1 or (args.workers is not None and args.workers < 1):
         ap.error('--runs and --workers must be >= 1')
     preset = PRESETS[args.preset]
     if args.seed is not None:
@@ -58,9 +78,14 @@ def main(argv: list[str] | None = None) -> int:
                       else list(STRATEGIES))
     except ValueError as err:
         ap.error(str(err))
+    load_before = machine_load()
     t0 = time.perf_counter()
-    results = run_benchmark(preset, strategies, args.runs, args.workers, _progress)
+    results = run_benchmark(preset, strategies, args.runs, args.workers,
+                            ProgressLine() if args.progress else None,
+                            scheduler=args.scheduler)
     elapsed = time.perf_counter() - t0
+    where = (f'the Dask cluster at {args.scheduler}' if args.scheduler else
+             f'{args.workers or default_workers()} local process(es)')
     scenarios = {s.name: s.scenario(preset) for s in strategies}
     summaries = {name: summarize(rs, scenarios[name].collision, scenarios[name].eps)
                  for name, rs in results.items()}
@@ -78,19 +103,20 @@ def main(argv: list[str] | None = None) -> int:
               f'(scale stddev), heading noise {p.heading_noise} rad per window; at most '
               f'{p.max_windows} windows of 10 s. Success: arrived, final true range < eps '
               f'(0.30 m), never closer than {collision} m to the tag. '
-              f'{len(strategies) * args.runs} runs on {args.workers} process(es) in '
-              f'{elapsed:.0f} s.\n\n')
+              f'{len(strategies) * args.runs} runs on {where} in {elapsed:.0f} s.\n\n')
     outcomes = '\n'.join(f'- {name}: ' + ', '.join(f'{k} {v}' for k, v in s['outcomes'].items())
                          for name, s in summaries.items())
     md = (header + table + '\n\nOutcomes:\n\n' + outcomes
           + '\n\n![success vs time](success_vs_time.png)\n')
     (args.out / 'MONTECARLO.md').write_text(md)
     (args.out / 'montecarlo.json').write_text(json.dumps(
-        to_json(preset, strategies, results, summaries, elapsed_s=elapsed,
-                workers=args.workers, cpus=os.cpu_count()), indent=1))
+        to_json(preset, strategies, results, summaries, elapsed_s=elapsed, ran_on=where,
+                workers=args.workers, scheduler=args.scheduler, cpus=os.cpu_count()),
+        indent=1))
     print(table)
-    print(f'\n{len(strategies) * args.runs} runs in {elapsed:.1f} s; wrote {args.out}/',
-          file=sys.stderr)
+    runs = len(strategies) * args.runs
+    print(f'\n{runs} runs in {elapsed:.1f} s ({runs / elapsed:.1f} approaches/s) on {where}; '
+          f'{load_before} before, {machine_load()} after; wrote {args.out}/', file=sys.stderr)
     return 0
 
 

@@ -9,7 +9,8 @@ read ranges = belief ranges * (1 + mismatch)), the truth reader (``truth``: a sp
 (per-window distance scale and heading errors). Run ``i`` uses seed ``seed + i`` for its reads,
 its actuation and its truth (``default_rng([seed + i, 7])``), so every strategy meets the same
 tags, the same readers and the same random streams, and a run's result depends only on its
-(strategy, target, seed): the same in one process or in a pool of any size.
+(strategy, target, seed): the same in one process, on a local pool of any size or on any Dask
+cluster (:mod:`rfid_eval.batch` runs the batches).
 
 A :class:`Strategy` is a name and the :class:`rfid_eval.evaluate.Scenario` fields it sets; the
 table :data:`STRATEGIES` holds them all, so adding a strategy is adding a row.
@@ -20,13 +21,13 @@ robot never came closer than the collision distance, all within the window budge
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
-import multiprocessing
-from typing import Any
+from typing import Any, TYPE_CHECKING
 
+from rfid_eval.batch import Job, ProgressArg, run_batch
+from rfid_eval.batch import run_one as run_one  # re-exported: one approach, evaluator kept
 from rfid_eval.evaluate import (
-    Evaluator,
     models_of,
     random_targets,
     RunResult,
@@ -34,6 +35,9 @@ from rfid_eval.evaluate import (
     scenario_json,
 )
 from rfid_eval.truths import NOMINAL, REALISTIC
+
+if TYPE_CHECKING:
+    from distributed import Client
 
 
 @dataclass(frozen=True)
@@ -116,64 +120,35 @@ def strategy_by_name(name: str) -> Strategy:
 
 # -- running -------------------------------------------------------------------------------
 
-_EVALUATORS: dict[Scenario, Evaluator] = {}
-# The scenarios of the batch a pool worker runs (set once per worker: a scenario whose truth
-# is a model object would otherwise arrive as a new object, and miss the cache, every job).
-_BATCH: list[Scenario] = []
-
-
-def run_one(scenario: Scenario, target: tuple[float, float], seed: int) -> RunResult:
-    """One approach, without its per-window log (an evaluator is cached per scenario)."""
-    ev = _EVALUATORS.get(scenario)
-    if ev is None:
-        ev = _EVALUATORS[scenario] = Evaluator(scenario)
-    r = ev.run(target, seed)
-    r.log = []
-    return r
-
-
-def _init_batch(scenarios: Sequence[Scenario]) -> None:
-    _BATCH[:] = scenarios
-
-
-def _job(args: tuple[int, int, tuple[float, float], int]) -> tuple[int, RunResult]:
-    key, k, target, seed = args
-    return key, run_one(_BATCH[k], target, seed)
-
-
-def run_benchmark(preset: Preset, strategies: Sequence[Strategy], n: int, workers: int = 2,
-                  progress: Callable[[int, int], None] | None = None
-                  ) -> dict[str, list[RunResult]]:
-    """``n`` runs of every strategy on the preset's tags; results in run order per strategy.
-
-    ``workers`` > 1 uses a process pool of that size; results do not depend on it.
-    """
+def benchmark_jobs(preset: Preset, strategies: Sequence[Strategy], n: int) -> list[Job]:
+    """The jobs of :func:`run_benchmark`: strategy by strategy, run ``i`` on the preset's
+    ``i``-th tag with seed ``preset.seed + i`` (ValueError for a bad scenario, with its
+    reason, here rather than in a worker)."""
     if n < 1:
         raise ValueError(f'n must be >= 1, got {n}')
     targets = random_targets(n, preset.seed)
-    scenarios = [s.scenario(preset) for s in strategies]
-    for sc in scenarios:
-        models_of(sc)  # a bad scenario fails here, with its reason, not in a worker
-    jobs = [(k * n + i, k, targets[i], preset.seed + i)
-            for k in range(len(scenarios)) for i in range(n)]
-    out: list[RunResult | None] = [None] * len(jobs)
-    if workers > 1:
-        ctx = multiprocessing.get_context('spawn')
-        with ctx.Pool(workers, initializer=_init_batch, initargs=(scenarios,)) as pool:
-            for done, (key, r) in enumerate(pool.imap_unordered(_job, jobs, chunksize=4), 1):
-                out[key] = r
-                if progress:
-                    progress(done, len(jobs))
-    else:
-        _init_batch(scenarios)
-        for done, job in enumerate(jobs, 1):
-            key, r = _job(job)
-            out[key] = r
-            if progress:
-                progress(done, len(jobs))
-    return {s.name: list(out[k * n:(k + 1) * n]) for k, s in enumerate(strategies)}
+    jobs = []
+    for s in strategies:
+        sc = s.scenario(preset)
+        models_of(sc)
+        jobs += [Job(sc, targets[i], preset.seed + i, s.name) for i in range(n)]
+    return jobs
 
 
+def run_benchmark(preset: Preset, strategies: Sequence[Strategy], n: int,
+                  workers: int | None = None, progress: ProgressArg = None, *,
+                  client: Client | None = None, scheduler: str | None = None
+                  ) -> dict[str, list[RunResult]]:
+    """``n`` runs of every strategy on the preset's tags; results in run order per strategy.
+
+    Runs with :func:`rfid_eval.batch.run_batch`: on ``client``, on the Dask cluster of
+    ``scheduler`` (``tcp://host:port``), else on ``workers`` local processes (1: this
+    process; default one per core); the results do not depend on where.
+    """
+    jobs = benchmark_jobs(preset, strategies, n)
+    out = run_batch(jobs, client=client, scheduler=scheduler, workers=workers,
+                    progress=progress)
+    return {s.name: out[k * n:(k + 1) * n] for k, s in enumerate(strategies)}
 
 
 def markdown_table(summaries: Mapping[str, Mapping[str, Any]]) -> str:

@@ -8,6 +8,7 @@ import pytest
 
 from rfid_core.reader_truth import nominal_read_ranges, Realistic, TruthReader
 from rfid_core.sensor_model import RangeTableModel
+from rfid_eval.batch import batch_client
 from rfid_eval.evaluate import (
     Evaluator,
     random_targets,
@@ -17,6 +18,7 @@ from rfid_eval.evaluate import (
     wilson_interval,
 )
 from rfid_eval.montecarlo import (
+    benchmark_jobs,
     markdown_table,
     plot_success_vs_time,
     Preset,
@@ -28,6 +30,13 @@ from rfid_eval.montecarlo import (
 )
 
 ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope='module')
+def client():
+    """A LocalCluster of 2 workers, shared by this module's tests (it takes seconds to start)."""
+    with batch_client(workers=2) as c:
+        yield c
 
 
 def _result(success, windows, closest, outcome='arrived', path=1.0, final=0.1):
@@ -85,16 +94,19 @@ def test_strategies_and_presets():
         strategy_by_name('nope')
 
 
-def test_pool_and_serial_give_the_same_results():
+def test_pool_and_serial_give_the_same_results(client):
     preset = Preset('t', p_miss=0.05, mismatch=0.1, distance_noise=0.05, heading_noise=0.05,
                     seed=5, max_windows=8)
     strategies = [strategy_by_name('paper a=0.7 fused'), strategy_by_name('naive fused')]
     seen = []
     serial = run_benchmark(preset, strategies, 3, workers=1,
                            progress=lambda i, n: seen.append((i, n)))
-    pooled = run_benchmark(preset, strategies, 3, workers=2)
+    pooled = run_benchmark(preset, strategies, 3, client=client)
     assert serial == pooled
     assert seen[-1] == (6, 6)
+    jobs = benchmark_jobs(preset, strategies, 3)
+    assert [(j.label, j.seed) for j in jobs] == [(s.name, 5 + i) for s in strategies
+                                                 for i in range(3)]
     targets = random_targets(3, 5)
     for rs in serial.values():
         assert [r.target for r in rs] == targets
@@ -141,7 +153,7 @@ def test_truth_presets():
     assert isinstance(a, TruthReader) and not np.array_equal(a.scales, b.scales)
 
 
-def test_per_run_truths_do_not_depend_on_the_pool():
+def test_per_run_truths_do_not_depend_on_the_pool(client):
     """A spec drawn per run (the preset) and a factory object (a strategy's field) give the
     same runs in one process and in a pool; the factory reaches the workers pickled."""
     preset = Preset('t', p_miss=0.05, distance_noise=0.05, heading_noise=0.05, seed=3,
@@ -150,7 +162,7 @@ def test_per_run_truths_do_not_depend_on_the_pool():
                   Strategy('factory', {'mode': 'active',
                                        'truth': Realistic(RangeTableModel(p_miss=0.05))})]
     serial = run_benchmark(preset, strategies, 3, workers=1)
-    pooled = run_benchmark(preset, strategies, 3, workers=2)
+    pooled = run_benchmark(preset, strategies, 3, client=client)
     assert serial == pooled
     assert serial['spec'] != serial['factory']
     with pytest.raises(ValueError, match='unknown truth term'):
