@@ -190,9 +190,20 @@ def local_cluster_kwargs(workers: int) -> dict[str, Any]:
             'scheduler_kwargs': {'dashboard_address': '127.0.0.1:0'}}
 
 
-# Worker settings of the batches' LocalCluster: the statistical profiler samples every worker
-# thread every 10 ms (a few per cent of a run's time, for a dashboard nobody looks at).
-_WORKER_CONFIG = {'distributed.worker.profile.enabled': False}
+#: Worker settings of the batches' LocalCluster. A nanny starts its worker with
+#: MALLOC_TRIM_THRESHOLD_=65536, and setting it also fixes glibc's mmap threshold at 128 KiB:
+#: every larger numpy array of a run (the fused localizer's grids) is then mapped and zeroed
+#: anew. Measured in one process, 20 approaches: 1.7 million page faults, 2.35 s in the kernel
+#: and 3.2 s in user code, against 25 faults, 0.03 s and 2.8 s unset; on a LocalCluster of 2,
+#: 50 approaches took 23 s of CPU time against 11 s. Unset, glibc keeps its adaptive
+#: thresholds. The statistical profiler (each worker thread sampled every 10 ms) feeds a
+#: dashboard a batch has not got. The workers of another cluster (``scheduler``) want the same:
+#: ``distributed: nanny: pre-spawn-environ: MALLOC_TRIM_THRESHOLD_: null`` in the Dask
+#: configuration (a YAML file) of the machines that start them, or ``dask worker --no-nanny``.
+WORKER_CONFIG: dict[str, Any] = {
+    'distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_': None,
+    'distributed.worker.profile.enabled': False,
+}
 
 
 @contextlib.contextmanager
@@ -212,7 +223,7 @@ def batch_client(scheduler: str | None = None, workers: int | None = None,
     n = default_workers() if workers is None else workers
     if n < 1:
         raise ValueError(f'workers must be >= 1, got {n}')
-    with dask.config.set(_WORKER_CONFIG), \
+    with dask.config.set(WORKER_CONFIG), \
             LocalCluster(**local_cluster_kwargs(n)) as cluster, Client(cluster) as client:
         yield client
 

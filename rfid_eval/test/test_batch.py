@@ -2,6 +2,7 @@
 failed."""
 
 import io
+import os
 
 import pytest
 
@@ -31,6 +32,10 @@ def _jobs(n=3, seed=11):
             for k, sc in enumerate(scenarios) for i in range(n)]
 
 
+def _malloc_trim():
+    return os.environ.get('MALLOC_TRIM_THRESHOLD_')
+
+
 def _http_host(dask_scheduler=None, dask_worker=None):
     server = (dask_scheduler or dask_worker).http_server
     return server.address, server.port
@@ -46,6 +51,12 @@ def test_the_cluster_listens_on_localhost_only_and_has_no_dashboard(client):
     host, port = client.run_on_scheduler(_http_host)
     assert host == '127.0.0.1' and port != 8787
     assert all(host == '127.0.0.1' for host, _ in client.run(_http_host).values())
+
+
+@pytest.mark.skipif('MALLOC_TRIM_THRESHOLD_' in os.environ, reason='set by the caller')
+def test_the_workers_keep_the_adaptive_malloc_thresholds(client):
+    """Dask's MALLOC_TRIM_THRESHOLD_ doubles a run's CPU time (see batch.WORKER_CONFIG)."""
+    assert set(client.run(_malloc_trim).values()) == {None}
 
 
 def test_a_cluster_gives_the_serial_results_in_job_order(client):
