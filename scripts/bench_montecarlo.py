@@ -29,7 +29,7 @@ from pathlib import Path
 import sys
 import time
 
-from rfid_eval.batch import default_workers, ProgressLine
+from rfid_eval.batch import default_workers, ProgressLine, RunFailed
 from rfid_eval.evaluate import summarize
 from rfid_eval.montecarlo import (
     markdown_table,
@@ -43,13 +43,11 @@ from rfid_eval.montecarlo import (
 
 
 def machine_load() -> str:
-    """The load averages (1, 5, 15 min) against the cores, for throughput figures."""
+    """The load averages, for throughput figures: '1.2 / 0.9 / 0.7' (1 / 5 / 15 min)."""
     try:
-        one, five, fifteen = os.getloadavg()
+        return ' / '.join(f'{v:.1f}' for v in os.getloadavg())
     except OSError:
-        return 'load unknown'
-    return (f'load {one:.1f} / {five:.1f} / {fifteen:.1f} (1 / 5 / 15 min) '
-            f'on {os.cpu_count()} cores')
+        return 'unknown'
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -80,9 +78,19 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(str(err))
     load_before = machine_load()
     t0 = time.perf_counter()
-    results = run_benchmark(preset, strategies, args.runs, args.workers,
-                            ProgressLine() if args.progress else None,
-                            scheduler=args.scheduler)
+    try:
+        results = run_benchmark(preset, strategies, args.runs, args.workers,
+                                ProgressLine() if args.progress else None,
+                                scheduler=args.scheduler)
+    except RunFailed as err:
+        print(f'bench_montecarlo: {err}', file=sys.stderr)
+        return 1
+    except (OSError, TimeoutError) as err:
+        if args.scheduler is None:
+            raise
+        print(f'bench_montecarlo: the Dask cluster at {args.scheduler}: '
+              f'{type(err).__name__}: {err}', file=sys.stderr)
+        return 1
     elapsed = time.perf_counter() - t0
     where = (f'the Dask cluster at {args.scheduler}' if args.scheduler else
              f'{args.workers or default_workers()} local process(es)')
@@ -116,7 +124,8 @@ def main(argv: list[str] | None = None) -> int:
     print(table)
     runs = len(strategies) * args.runs
     print(f'\n{runs} runs in {elapsed:.1f} s ({runs / elapsed:.1f} approaches/s) on {where}; '
-          f'{load_before} before, {machine_load()} after; wrote {args.out}/', file=sys.stderr)
+          f'machine load (1 / 5 / 15 min, {os.cpu_count()} cores) {load_before} before, '
+          f'{machine_load()} after; wrote {args.out}/', file=sys.stderr)
     return 0
 
 
