@@ -9,7 +9,14 @@ or 'long20' (the benchmark with read ranges 20 % shorter / longer than the model
 out/bench/MONTECARLO.md, out/bench/montecarlo.json and out/bench/success_vs_time.png (success
 rate against mean travel time per strategy).
 
+The runs go to a Dask cluster (rfid_eval.batch): by default a local one of one worker process
+per core (``--workers N``; 1 runs them in this process), or a running cluster's scheduler
+(``--scheduler tcp://host:port``, its workers importing the same rfid_eval); the results are
+the same wherever they run. Progress goes to stderr (``--progress`` also when it is not a
+terminal); the last line gives the throughput and the machine's load.
+
 Usage: source scripts/env.sh && python3 scripts/bench_montecarlo.py [--runs N] [--preset P]
+       [--strategy NAME ...] [--workers N | --scheduler ADDRESS] [--progress]
 """
 
 from __future__ import annotations
@@ -22,7 +29,8 @@ from pathlib import Path
 import sys
 import time
 
-from rfid_eval.evaluate import progress_bar, summarize
+from rfid_eval.batch import default_workers, ProgressLine, RunFailed
+from rfid_eval.evaluate import summarize
 from rfid_eval.montecarlo import (
     markdown_table,
     plot_success_vs_time,
@@ -34,8 +42,12 @@ from rfid_eval.montecarlo import (
 )
 
 
-def _progress(done: int, total: int) -> None:
-    progress_bar(done, total, ' runs', force=True)
+def machine_load() -> str:
+    """The load averages, for throughput figures: '1.2 / 0.9 / 0.7' (1 / 5 / 15 min)."""
+    try:
+        return ' / '.join(f'{v:.1f}' for v in os.getloadavg())
+    except OSError:
+        return 'unknown'
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -43,12 +55,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--runs', type=int, default=500, help='tags per strategy (default 500)')
     ap.add_argument('--preset', default='benchmark', choices=sorted(PRESETS))
     ap.add_argument('--seed', type=int, help="override the preset's seed")
-    ap.add_argument('--workers', type=int, default=2, help='processes (default 2)')
+    where = ap.add_mutually_exclusive_group()
+    where.add_argument('--workers', type=int, default=None,
+                       help='local worker processes (default one per core; 1: this process)')
+    where.add_argument('--scheduler', metavar='ADDRESS',
+                       help='run on this Dask cluster (tcp://host:port) instead')
+    ap.add_argument('--progress', action='store_true',
+                    help='show progress on stderr even when it is not a terminal')
     ap.add_argument('--strategy', action='append', metavar='NAME',
                     help='run only these strategies (repeatable); default all')
     ap.add_argument('--out', type=Path, default=Path('out/bench'))
     args = ap.parse_args(argv)
-    if args.runs < 1 or args.workers < 1:
+    if args.runs < 1 or (args.workers is not None and args.workers < 1):
         ap.error('--runs and --workers must be >= 1')
     preset = PRESETS[args.preset]
     if args.seed is not None:
@@ -58,9 +76,24 @@ def main(argv: list[str] | None = None) -> int:
                       else list(STRATEGIES))
     except ValueError as err:
         ap.error(str(err))
+    load_before = machine_load()
     t0 = time.perf_counter()
-    results = run_benchmark(preset, strategies, args.runs, args.workers, _progress)
+    try:
+        results = run_benchmark(preset, strategies, args.runs, args.workers,
+                                ProgressLine() if args.progress else None,
+                                scheduler=args.scheduler)
+    except RunFailed as err:
+        print(f'bench_montecarlo: {err}', file=sys.stderr)
+        return 1
+    except (OSError, TimeoutError) as err:
+        if args.scheduler is None:
+            raise
+        print(f'bench_montecarlo: the Dask cluster at {args.scheduler}: '
+              f'{type(err).__name__}: {err}', file=sys.stderr)
+        return 1
     elapsed = time.perf_counter() - t0
+    where = (f'the Dask cluster at {args.scheduler}' if args.scheduler else
+             f'{args.workers or default_workers()} local process(es)')
     scenarios = {s.name: s.scenario(preset) for s in strategies}
     summaries = {name: summarize(rs, scenarios[name].collision, scenarios[name].eps)
                  for name, rs in results.items()}
@@ -78,19 +111,21 @@ def main(argv: list[str] | None = None) -> int:
               f'(scale stddev), heading noise {p.heading_noise} rad per window; at most '
               f'{p.max_windows} windows of 10 s. Success: arrived, final true range < eps '
               f'(0.30 m), never closer than {collision} m to the tag. '
-              f'{len(strategies) * args.runs} runs on {args.workers} process(es) in '
-              f'{elapsed:.0f} s.\n\n')
+              f'{len(strategies) * args.runs} runs on {where} in {elapsed:.0f} s.\n\n')
     outcomes = '\n'.join(f'- {name}: ' + ', '.join(f'{k} {v}' for k, v in s['outcomes'].items())
                          for name, s in summaries.items())
     md = (header + table + '\n\nOutcomes:\n\n' + outcomes
           + '\n\n![success vs time](success_vs_time.png)\n')
     (args.out / 'MONTECARLO.md').write_text(md)
     (args.out / 'montecarlo.json').write_text(json.dumps(
-        to_json(preset, strategies, results, summaries, elapsed_s=elapsed,
-                workers=args.workers, cpus=os.cpu_count()), indent=1))
+        to_json(preset, strategies, results, summaries, elapsed_s=elapsed, ran_on=where,
+                workers=args.workers, scheduler=args.scheduler, cpus=os.cpu_count()),
+        indent=1))
     print(table)
-    print(f'\n{len(strategies) * args.runs} runs in {elapsed:.1f} s; wrote {args.out}/',
-          file=sys.stderr)
+    runs = len(strategies) * args.runs
+    print(f'\n{runs} runs in {elapsed:.1f} s ({runs / elapsed:.1f} approaches/s) on {where}; '
+          f'machine load (1 / 5 / 15 min, {os.cpu_count()} cores) {load_before} before, '
+          f'{machine_load()} after; wrote {args.out}/', file=sys.stderr)
     return 0
 
 
