@@ -10,7 +10,8 @@ the antenna is the slow part.
 Two models are provided:
 
 * :class:`RangeTableModel`: a read range per intensity and a beam of fixed half-width around
-  each antenna angle; the simple model the localizer uses by default.
+  each antenna angle (one for all intensities, or one per intensity); the simple model the
+  localizer uses by default.
 * :class:`LinkBudgetModel`: the forward-link budget of a passive tag (transmit power, antenna
   pattern, free-space loss, tag sensitivity) with soft edges.
 """
@@ -225,11 +226,16 @@ class RangeTableModel(SensorModel):
     angular one over ``edge_width / ranges[-1]`` rad (the edge's arc length at the longest
     range), one width for all reads so that P(found) never grows along a ray nor falls with
     power.
+
+    ``beam_half_width`` is one angle for every intensity, or a sequence of one per intensity
+    (not shrinking with intensity: more power reads further off boresight too);
+    :attr:`beam_half_widths` always holds one per intensity and :attr:`beam_half_width` the
+    widest.
     """
 
     def __init__(self, plan: ScanPlan | None = None,
                  ranges: Sequence[float] = (1.0, 2.0, 3.0, 4.0),
-                 beam_half_width: float = math.pi / 4.0, p_miss: float = 0.0,
+                 beam_half_width: float | Sequence[float] = math.pi / 4.0, p_miss: float = 0.0,
                  p_false: float = 0.0, edge_width: float = 0.0) -> None:
         self.plan = plan if plan is not None else ScanPlan()
         if not isinstance(self.plan, ScanPlan):
@@ -242,9 +248,8 @@ class RangeTableModel(SensorModel):
             raise ValueError(f'ranges must be > 0 m, got {self.ranges}')
         if any(b < a for a, b in zip(self.ranges, self.ranges[1:], strict=False)):
             raise ValueError(f'ranges must not shrink with intensity, got {self.ranges}')
-        self.beam_half_width = _finite('beam_half_width', beam_half_width)
-        if not 0.0 < self.beam_half_width <= math.pi:
-            raise ValueError(f'beam_half_width must be in (0, pi] rad, got {beam_half_width}')
+        self.beam_half_widths = _beam_half_widths(beam_half_width, self.plan.n_intensities)
+        self.beam_half_width = max(self.beam_half_widths)
         self._p_miss = _probability('p_miss', p_miss, 0.5)
         self._p_false = _probability('p_false', p_false, 0.5)
         self.edge_width = _finite('edge_width', edge_width)
@@ -260,11 +265,12 @@ class RangeTableModel(SensorModel):
         ranges = np.asarray(self.ranges)[:, None]
         off = self._off_boresight(bearing)
         rr = r[..., None, None]
+        half = np.asarray(self.beam_half_widths)[:, None]
         if self.edge_width == 0.0:
-            return ((rr <= ranges) & (off <= self.beam_half_width)).astype(float)
+            return ((rr <= ranges) & (off <= half)).astype(float)
         w = self.edge_width
         reach = self.ranges[-1]
-        return _sigmoid((ranges - rr) / w) * _sigmoid(reach * (self.beam_half_width - off) / w)
+        return _sigmoid((ranges - rr) / w) * _sigmoid(reach * (half - off) / w)
 
     def to_params(self) -> dict[str, object]:
         return {
@@ -272,11 +278,29 @@ class RangeTableModel(SensorModel):
             'intensities_db': list(self.plan.intensities_db),
             'angles': list(self.plan.angles),
             'ranges': list(self.ranges),
-            'beam_half_width': self.beam_half_width,
+            # one number when every intensity shares it (as before), else one per intensity
+            'beam_half_width': (self.beam_half_width if len(set(self.beam_half_widths)) == 1
+                                else list(self.beam_half_widths)),
             'p_miss': self.p_miss,
             'p_false': self.p_false,
             'edge_width': self.edge_width,
         }
+
+
+def _beam_half_widths(value: Any, n: int) -> tuple[float, ...]:
+    """One beam half-width (rad) per intensity from one number or a sequence of ``n``."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
+        widths = (_finite('beam_half_width', value),) * n
+    else:
+        widths = _float_tuple('beam_half_width', value)
+        if len(widths) != n:
+            raise ValueError(f'beam_half_width needs one value or one per intensity ({n}), '
+                             f'got {len(widths)}')
+    if any(not 0.0 < w <= math.pi for w in widths):
+        raise ValueError(f'beam_half_width must be in (0, pi] rad, got {value!r}')
+    if any(b < a for a, b in zip(widths, widths[1:], strict=False)):
+        raise ValueError(f'beam_half_width must not shrink with intensity, got {widths}')
+    return widths
 
 
 class LinkBudgetModel(SensorModel):

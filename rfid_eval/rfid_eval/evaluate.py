@@ -27,6 +27,12 @@ baseline with no MPC and no safety clamp: aim at the estimate and drive all the 
 (``planner_max_speed * window``), and stop once the estimate is inside eps. A tag not seen
 is searched for as the planner does.
 
+The reader (:attr:`Scenario.reader`, ``--reader``) is a preset of :mod:`rfid_core.readers`:
+the belief and the nominal truth are that reader, and in active mode the planner's probe
+edges are its read ranges. Besides the localizer's methods, ``method='oracle'``
+(:mod:`rfid_eval.oracle`) is the paper's simulation assumption: the true position plus an
+error bounded by the grid's cell size there, ``oracle_error`` times half its smaller side.
+
 Run ``python3 -m rfid_eval.evaluate --help`` (or the installed ``evaluate`` executable).
 """
 
@@ -45,12 +51,16 @@ import numpy as np
 
 from rfid_core.kinematics import Pose2D, target_in_base
 from rfid_core.reader_truth import TruthFactory
-from rfid_core.sensor_model import RangeTableModel, SensorModel
+from rfid_core.readers import DEFAULT as DEFAULT_READER
+from rfid_core.readers import reader_model, READERS
+from rfid_core.sensor_model import SensorModel
 from rfid_core.units import paper_xy_to_base
+from rfid_eval.oracle import ORACLE, OracleEstimator
 from rfid_eval.run_record import WindowRecord
 from rfid_eval.truths import describe, NOMINAL, parse_truth, truth_factory
 from rfid_localizer.codebook import Codebook
-from rfid_localizer.estimators import make_estimator, METHODS
+from rfid_localizer.estimators import make_estimator
+from rfid_localizer.estimators import METHODS as LOCALIZER_METHODS
 from rfid_mpc_planner.approach import (
     Approach,
     ApproachCore,
@@ -72,6 +82,7 @@ from wmr_sim.robot import ActuationNoise, RobotLimits, SimRobot
 
 NAIVE = 'naive'
 MODES = (*PLANNER_MODES, NAIVE)
+METHODS = (*LOCALIZER_METHODS, ORACLE)
 # A run that used its window budget without the planner ending it.
 MAX_WINDOWS = 'max windows'
 
@@ -112,6 +123,8 @@ class Scenario:
     # the fields above is unchanged.
     truth: Any = NOMINAL
     p_false: float = 0.0           # false reads of the belief and the nominal reader
+    reader: str = DEFAULT_READER   # a preset of rfid_core.readers: belief and nominal truth
+    oracle_error: float = 1.0      # method 'oracle': error bound, times the grid's cell size
 
     def planner_settings(self) -> PlannerSettings:
         """The approach core's settings of this scenario (ValueError for bad values).
@@ -119,10 +132,13 @@ class Scenario:
         The naive baseline plans nothing; its config only carries eps, window and speed. The
         estimate timeout outlasts the window, as the planner node requires.
         """
+        # Another reader's read ranges are the active planner's probe edges.
+        edges = ({} if self.reader == DEFAULT_READER
+                 else {'probe_edges': reader_model(self.reader).ranges})
         mpc = MpcConfig(mode='paper' if self.mode == NAIVE else self.mode, alpha=self.alpha,
                         eps=self.eps, window=self.window, max_speed=self.planner_max_speed,
                         scenario_sigma=self.scenario_sigma, min_distance=self.min_distance,
-                        standoff=self.standoff)
+                        standoff=self.standoff, **edges)
         approach = ApproachSettings(arrival_confidence=self.arrival_confidence,
                                     safety_sigma=self.safety_sigma,
                                     use_range_lower=self.use_range_lower, creep=self.creep)
@@ -152,8 +168,9 @@ class RunResult:
 
 def models_of(s: Scenario) -> tuple[TruthFactory, SensorModel]:
     """The scenario's truth factory and the localizer's belief (ValueError with the reason)."""
-    belief = RangeTableModel(p_miss=s.p_miss, p_false=s.p_false, edge_width=s.belief_edge_width)
-    reader = RangeTableModel(p_miss=s.p_miss, p_false=s.p_false)
+    belief = reader_model(s.reader, p_miss=s.p_miss, p_false=s.p_false,
+                          edge_width=s.belief_edge_width)
+    reader = reader_model(s.reader, p_miss=s.p_miss, p_false=s.p_false)
     mismatch = float(s.mismatch)
     if not (math.isfinite(mismatch) and mismatch > -1.0):
         raise ValueError(f'mismatch must be a finite number > -1, got {s.mismatch!r}')
@@ -222,7 +239,12 @@ class Evaluator:
         robot = SimRobot(RobotLimits(s.max_speed, s.max_turn_rate),
                          ActuationNoise(s.distance_noise, s.heading_noise), Pose2D(),
                          seed=seed)
-        estimator = make_estimator(s.method, self.belief, self.codebook, s.lower_quantile)
+        if s.method == ORACLE:
+            # its own stream, so the reads' one is the same as any other method's
+            oracle = OracleEstimator(self.belief, self.codebook, np.random.default_rng(
+                [seed, 11]), s.oracle_error)
+        else:
+            estimator = make_estimator(s.method, self.belief, self.codebook, s.lower_quantile)
         core = self.core()
         result = RunResult(target, seed)
         result.closest_approach = math.hypot(*target)
@@ -232,7 +254,8 @@ class Evaluator:
             core.tick(now)
             x, y = robot.true_pose.to_local(*target)
             code = truth.sample(np.array([x]), np.array([y]), rng)[0]
-            e = estimator.update(code, robot.odom_pose)
+            e = (oracle.observe(float(x), float(y)) if s.method == ORACLE
+                 else estimator.update(code, robot.odom_pose))
             estimate = PlannerEstimate.of(e)
             # The scan is taken at ``now`` (the last window is over), stamped as it started.
             cmd = command_of(core.estimate(estimate, now, now, now, k))
@@ -378,6 +401,8 @@ def _check_args(args: argparse.Namespace) -> str | None:
         return f'--random must be >= 1, got {args.random}'
     if args.max_windows < 1:
         return f'--max-windows must be >= 1, got {args.max_windows}'
+    if not (math.isfinite(args.oracle_error) and args.oracle_error >= 0.0):
+        return f'--oracle-error must be a finite number >= 0, got {args.oracle_error}'
     return None
 
 
@@ -396,7 +421,13 @@ def main(argv: list[str] | None = None) -> int:
                     help="planner mode, or 'naive': aim at the estimate and drive all the way")
     ap.add_argument('--alpha', type=float, default=0.5)
     ap.add_argument('--method', default='fused', choices=METHODS,
-                    help='localizer method (default: %(default)s)')
+                    help="localizer method, or 'oracle': the true position plus an error "
+                         "bounded by the grid's cell size there (default: %(default)s)")
+    ap.add_argument('--reader', default=DEFAULT_READER, choices=READERS,
+                    help='reader preset of the belief and the simulated reader '
+                         '(rfid_core.readers; default: %(default)s)')
+    ap.add_argument('--oracle-error', type=float, default=1.0,
+                    help="--method oracle: the error bound in grid cell sizes (default 1)")
     ap.add_argument('--p-miss', type=float, default=0.0,
                     help='read-miss probability (belief and nominal reader), [0, 0.5)')
     ap.add_argument('--p-false', type=float, default=0.0,
@@ -427,7 +458,8 @@ def main(argv: list[str] | None = None) -> int:
                         window=args.window, max_windows=args.max_windows, p_miss=args.p_miss,
                         mismatch=args.mismatch, distance_noise=args.distance_noise,
                         heading_noise=args.heading_noise, truth=args.truth,
-                        p_false=args.p_false)
+                        p_false=args.p_false, reader=args.reader,
+                        oracle_error=args.oracle_error)
     if args.random:
         targets = random_targets(args.random, args.seed)
     elif args.target:
