@@ -37,6 +37,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument('--mode', default='active',
                     choices=('paper', 'free', 'robust', 'active'))
     ap.add_argument('--method', default='fused', choices=('grid', 'ml', 'fused'))
+    ap.add_argument('--reader', default='default', choices=('default', 'paper'),
+                    help='reader preset of the simulated reader and the localizer '
+                         '(rfid_core.readers)')
     ap.add_argument('--rtf', type=float, default=20.0, help='real-time factor of the sim')
     ap.add_argument('--timeout', type=float, default=600.0, help='sim seconds before giving up')
     ap.add_argument('--out', type=Path, default=Path('out/demo'), help='output directory')
@@ -74,10 +77,10 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(bag)
     args.out.mkdir(parents=True, exist_ok=True)
     specs = sim_system(tx, ty, args.alpha, args.mode, args.method, args.rtf, args.overrides,
-                       record=str(bag.resolve()) if args.record else None)
+                       record=str(bag.resolve()) if args.record else None, reader=args.reader)
     eps = float(args.overrides.get('rfid_planner', {}).get('eps', 0.30))
     print(f'Approach in simulation: tag at ({tx:.2f}, {ty:.2f}) m, mode {args.mode}, '
-          f'alpha {args.alpha}, localizer {args.method}, real-time factor {args.rtf:g} '
+          f'alpha {args.alpha}, localizer {args.method}, reader {args.reader}, real-time factor {args.rtf:g} '
           f'(ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]})', flush=True)
     rclpy.init()
     monitor = ApproachMonitor(parameter_overrides=[

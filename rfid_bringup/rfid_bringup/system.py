@@ -25,25 +25,32 @@ class NodeSpec:
 def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5,
                mode: str = 'active', method: str = 'fused', real_time_factor: float = 1.0,
                overrides: dict[str, dict[str, object]] | None = None,
-               record: str | None = None) -> list[NodeSpec]:
+               record: str | None = None, reader: str = 'default') -> list[NodeSpec]:
     """The four nodes of the closed loop in simulation, and with ``record`` (a bag
     directory that must not exist yet) a fifth, bag_recorder, that records every topic; the
     bag's metadata holds the tag position and the stop radius the run is judged by.
 
     ``overrides`` maps a node name (wmr_sim, rfid_reader, rfid_localizer, rfid_planner,
-    bag_recorder) to extra parameter values.
+    bag_recorder) to extra parameter values. ``reader`` is a preset of
+    :mod:`rfid_core.readers`: the simulated reader and the localizer use it
+    (``sensor.reader``), and the planner's probe edges are its read ranges; the default
+    reader leaves the nodes' parameters as their YAML has them.
     """
+    from rfid_core.readers import DEFAULT, reader_model
     overrides = overrides or {}
+    model = reader_model(reader)  # ValueError for an unknown preset
+    sensor = {} if reader == DEFAULT else {'sensor.reader': reader}
+    probe = {} if reader == DEFAULT else {'probe_edges': list(model.ranges)}
     specs = [
         NodeSpec('wmr_sim', 'wmr_sim_node', 'wmr_sim', 'wmr_sim_node.yaml',
                  {'real_time_factor': real_time_factor}),
         NodeSpec('rfid_reader_driver', 'reader_node', 'rfid_reader', 'reader_node.yaml',
                  {'use_sim_time': True, 'backend': 'sim', 'tag_x': target_x,
-                  'tag_y': target_y}),
+                  'tag_y': target_y, **sensor}),
         NodeSpec('rfid_localizer', 'localizer_node', 'rfid_localizer', 'localizer_node.yaml',
-                 {'use_sim_time': True, 'method': method}),
+                 {'use_sim_time': True, 'method': method, **sensor}),
         NodeSpec('rfid_mpc_planner', 'planner_node', 'rfid_planner', 'planner_node.yaml',
-                 {'use_sim_time': True, 'mode': mode, 'alpha': alpha}),
+                 {'use_sim_time': True, 'mode': mode, 'alpha': alpha, **probe}),
     ]
     if record:
         eps = float(overrides.get('rfid_planner', {}).get('eps', 0.30))

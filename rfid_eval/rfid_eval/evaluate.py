@@ -125,6 +125,8 @@ class Scenario:
     p_false: float = 0.0           # false reads of the belief and the nominal reader
     reader: str = DEFAULT_READER   # a preset of rfid_core.readers: belief and nominal truth
     oracle_error: float = 1.0      # method 'oracle': error bound, times the grid's cell size
+    # False: the paper's cost (3.2) as printed, its heading term inside eps too
+    gate_heading: bool = _MPC.gate_heading
 
     def planner_settings(self) -> PlannerSettings:
         """The approach core's settings of this scenario (ValueError for bad values).
@@ -138,7 +140,7 @@ class Scenario:
         mpc = MpcConfig(mode='paper' if self.mode == NAIVE else self.mode, alpha=self.alpha,
                         eps=self.eps, window=self.window, max_speed=self.planner_max_speed,
                         scenario_sigma=self.scenario_sigma, min_distance=self.min_distance,
-                        standoff=self.standoff, **edges)
+                        standoff=self.standoff, gate_heading=self.gate_heading, **edges)
         approach = ApproachSettings(arrival_confidence=self.arrival_confidence,
                                     safety_sigma=self.safety_sigma,
                                     use_range_lower=self.use_range_lower, creep=self.creep)
@@ -426,6 +428,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--reader', default=DEFAULT_READER, choices=READERS,
                     help='reader preset of the belief and the simulated reader '
                          '(rfid_core.readers; default: %(default)s)')
+    ap.add_argument('--no-gate-heading', action='store_true',
+                    help="keep the heading term inside eps (the paper's cost as printed)")
     ap.add_argument('--oracle-error', type=float, default=1.0,
                     help="--method oracle: the error bound in grid cell sizes (default 1)")
     ap.add_argument('--p-miss', type=float, default=0.0,
@@ -459,7 +463,8 @@ def main(argv: list[str] | None = None) -> int:
                         mismatch=args.mismatch, distance_noise=args.distance_noise,
                         heading_noise=args.heading_noise, truth=args.truth,
                         p_false=args.p_false, reader=args.reader,
-                        oracle_error=args.oracle_error)
+                        oracle_error=args.oracle_error,
+                        gate_heading=not args.no_gate_heading)
     if args.random:
         targets = random_targets(args.random, args.seed)
     elif args.target:

@@ -2,6 +2,11 @@
 
 The simulated reader uses these values as the truth, the localizer as its belief; giving
 them different values is how model mismatch is tested.
+
+``sensor.reader`` names a preset of :mod:`rfid_core.readers` (``default``, ``paper``): the
+model is then that reader's range table with this node's ``sensor.p_miss``,
+``sensor.p_false`` and ``sensor.edge_width``, and the other shape parameters are not used.
+Empty (the default) builds the model from the ``sensor.*`` values as before.
 """
 
 from __future__ import annotations
@@ -10,12 +15,17 @@ from collections.abc import Mapping
 import math
 from typing import Any
 
+from rfid_core.readers import reader_model, READERS
 from rfid_core.sensor_model import LinkBudgetModel, model_from_params, RangeTableModel, SensorModel
 from rfid_ros.params import Param
 
 PREFIX = 'sensor.'
 
+READER = PREFIX + 'reader'
+
 SENSOR_PARAMS = (
+    Param(READER, '', 'A reader preset (' + ', '.join(READERS) + ') instead of the sensor.* '
+          'shape; empty: the sensor.* values.', choices=('', *READERS)),
     Param(PREFIX + 'model', 'range_table', 'Sensor model: range_table or link_budget.',
           choices=('range_table', 'link_budget')),
     Param(PREFIX + 'intensities_db', (3.0, 6.0, 9.0, 12.0),
@@ -54,6 +64,11 @@ _KEYS = {
 
 def sensor_model_from(values: Mapping[str, Any]) -> SensorModel:
     """Build the sensor model from a node's parameter values; ValueError with the reason."""
+    preset = values.get(READER, '')
+    if preset:
+        return reader_model(str(preset), values.get(PREFIX + 'p_miss', 0.0),
+                            values.get(PREFIX + 'p_false', 0.0),
+                            values.get(PREFIX + 'edge_width', 0.0))
     kind = values[PREFIX + 'model']
     if kind not in _KEYS:
         raise ValueError(f'sensor.model must be one of {sorted(_KEYS)}, got {kind!r}')
