@@ -80,7 +80,8 @@ def main(argv: list[str] | None = None) -> int:
                        record=str(bag.resolve()) if args.record else None, reader=args.reader)
     eps = float(args.overrides.get('rfid_planner', {}).get('eps', 0.30))
     print(f'Approach in simulation: tag at ({tx:.2f}, {ty:.2f}) m, mode {args.mode}, '
-          f'alpha {args.alpha}, localizer {args.method}, reader {args.reader}, real-time factor {args.rtf:g} '
+          f'alpha {args.alpha}, localizer {args.method}, reader {args.reader}, '
+          f'real-time factor {args.rtf:g} '
           f'(ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]})', flush=True)
     rclpy.init()
     monitor = ApproachMonitor(parameter_overrides=[

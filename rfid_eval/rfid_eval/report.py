@@ -14,6 +14,11 @@ degrees, x to the right, y forward, 90 deg straight ahead. The conversions go th
 * Fig. 3 and Fig. 4: closed-loop trajectories from the paper's two starts, for the paper's
   alphas, with the paper's single-scan grid localizer and with the fused one.
 * A "where ours differs and why" section written from the measured numbers.
+* The paper reader (:mod:`rfid_core.readers`, ``paper``): its Table 1 code, its grid beside
+  the default one, Fig. 3 and Fig. 4 with the grid, the oracle (:mod:`rfid_eval.oracle`) and
+  the fused localizer on it, the same from other starting points, the trade-off over alpha
+  (:mod:`rfid_eval.sweep`, when its results are given) and a "paper | ours | why they
+  differ" table of every number the paper gives.
 
 :func:`write_report` writes ``REPRODUCTION.md`` and the PNG figures (matplotlib, Agg).
 """
@@ -28,6 +33,9 @@ from typing import Any
 
 import numpy as np
 
+from rfid_core.readers import DEFAULT as DEFAULT_READER
+from rfid_core.readers import PAPER as PAPER_READER
+from rfid_core.readers import reader_model
 from rfid_core.sensor_model import LinkBudgetModel, RangeTableModel, SensorModel
 from rfid_core.units import (
     base_to_paper_xy,
@@ -46,6 +54,13 @@ PAPER_TABLE1 = '111 111 111 010'               # Table 1, same order
 PAPER_CELLS = 22                               # nominal grid points of Fig. 1(b)
 PAPER_EPS_CM = 30.0
 TABLE1_RANGES_CM = (50.0, 90.0, 150.0, 250.0, 350.0)
+PAPER_RINGS_CM = (10.0, 50.0, 100.0, 150.0, 200.0, 250.0, 300.0, 350.0, 400.0)  # Fig. 1(b)
+PAPER_ANGLE_LINES_DEG = tuple(22.5 * k for k in range(9))
+PAPER_READER_METHODS = ('grid', 'oracle', 'fused')
+# Other starting points across the field (paper frame, cm): ahead, both sides, near and far.
+OTHER_STARTS_CM = ((0.0, 100.0), (0.0, 250.0), (0.0, 380.0), (100.0, 100.0), (-100.0, 100.0),
+                   (-150.0, 120.0), (200.0, 200.0), (-250.0, 150.0), (300.0, 50.0),
+                   (-300.0, 80.0), (50.0, 60.0), (-60.0, 300.0))
 
 
 @dataclass(frozen=True)
@@ -131,8 +146,10 @@ def grid_cells(codebook: Codebook) -> list[dict[str, float]]:
     return out
 
 
-def plot_grid(codebook: Codebook, model: RangeTableModel, path: Path) -> None:
-    """Fig. 1(b) in the paper's frame: cells as wedges, nominal points, rings, antenna lines."""
+def plot_grid(codebook: Codebook, model: RangeTableModel, path: Path,
+              title: str | None = None, paper_lines: bool = False) -> None:
+    """Fig. 1(b) in the paper's frame: cells as wedges, nominal points, rings, antenna lines;
+    ``paper_lines`` also draws the paper figure's rings and angle lines (dotted)."""
     import matplotlib
     matplotlib.use('Agg')
     from matplotlib.patches import Wedge
@@ -152,13 +169,21 @@ def plot_grid(codebook: Codebook, model: RangeTableModel, path: Path) -> None:
     for a in PAPER_ANGLES_DEG:
         t = math.radians(a)
         ax.plot([0, reach * math.cos(t)], [0, reach * math.sin(t)], 'k--', lw=0.7)
+    if paper_lines:
+        for ring in PAPER_RINGS_CM:
+            ax.add_patch(Wedge((0.0, 0.0), ring, 0.0, 180.0, width=0.0, fill=False,
+                               ls=':', lw=0.6, edgecolor='0.3'))
+        for a in PAPER_ANGLE_LINES_DEG:
+            t = math.radians(a)
+            ax.plot([0, reach * math.cos(t)], [0, reach * math.sin(t)], ':', color='0.3',
+                    lw=0.6)
     ax.set_aspect('equal')
     ax.set_xlim(-reach * 1.05, reach * 1.05)
     ax.set_ylim(-10, reach * 1.05)
     ax.set_xlabel('x (cm, right)')
     ax.set_ylabel('y (cm, forward)')
-    ax.set_title(f'self-generated grid: {len(codebook.cells)} cells (paper: {PAPER_CELLS}); '
-                 'dashed: antenna angles 45 / 90 / 135 deg')
+    ax.set_title(title or f'self-generated grid: {len(codebook.cells)} cells (paper: '
+                 f'{PAPER_CELLS}); dashed: antenna angles 45 / 90 / 135 deg')
     ax.grid(True, lw=0.3)
     fig.savefig(str(path), dpi=110, bbox_inches='tight')
     plt.close(fig)
@@ -202,9 +227,12 @@ def _in_eps_angles(r: RunResult, eps: float) -> list[float]:
     return angles
 
 
-def run_case(case: PaperCase, method: str, max_windows: int = 30) -> CaseResult:
-    """The closed loop from a paper case, paper mode, noise-free reader."""
-    s = Scenario(mode='paper', alpha=case.alpha, method=method, max_windows=max_windows)
+def run_case(case: PaperCase, method: str, max_windows: int = 30,
+             reader: str = DEFAULT_READER, gate_heading: bool = True) -> CaseResult:
+    """The closed loop from a paper case, paper mode, noise-free ``reader``; with
+    ``gate_heading`` False the paper's cost as printed (its heading term inside eps too)."""
+    s = Scenario(mode='paper', alpha=case.alpha, method=method, max_windows=max_windows,
+                 reader=reader, gate_heading=gate_heading)
     r = Evaluator(s).run(paper_xy_to_base(*case.target_cm))
     angles = _in_eps_angles(r, s.eps)
     worst = max(angles, key=lambda a: abs(a - 90.0)) if angles else math.nan
@@ -258,8 +286,14 @@ def _fmt(v: float | None) -> str:
 
 def write_report(out_dir: Path, table1_ranges_cm: Sequence[float] = TABLE1_RANGES_CM,
                  cases: Sequence[PaperCase] = PAPER_CASES,
-                 methods: Sequence[str] = METHODS, max_windows: int = 30) -> dict[str, Any]:
-    """Measure everything, write ``REPRODUCTION.md`` and the figures; return the figures."""
+                 methods: Sequence[str] = METHODS, max_windows: int = 30,
+                 paper_reader: bool = True, sweeps: Any = None, n_tags: int | None = None,
+                 tradeoff_png: str | None = None) -> dict[str, Any]:
+    """Measure everything, write ``REPRODUCTION.md`` and the figures; return the figures.
+
+    ``paper_reader`` adds the sections on the paper reader; ``sweeps`` (the results of
+    :func:`rfid_eval.sweep.run_sweep` over ``n_tags`` tags, drawn in ``tradeoff_png``) the
+    trade-off."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     model = RangeTableModel()
@@ -388,7 +422,244 @@ def write_report(out_dir: Path, table1_ranges_cm: Sequence[float] = TABLE1_RANGE
                           for r in runs if r.case.figure == 'Fig. 4(b)') + '.'
               if any(r.case.figure == 'Fig. 4(b)' for r in runs) else ''),
            '']
+    extra: dict[str, Any] = {}
+    if paper_reader:
+        lines, extra = paper_reader_sections(out_dir, max_windows, sweeps, n_tags,
+                                             tradeoff_png)
+        md += lines
     (out_dir / 'REPRODUCTION.md').write_text('\n'.join(md))
     return {'table1': rows, 'cells': cells, 'runs': runs, 'figures': figs,
-            'link_budget_span_cm': lb_span, 'range_table_span_cm': rt_span}
+            'link_budget_span_cm': lb_span, 'range_table_span_cm': rt_span, **extra}
 
+
+
+# -- the paper reader ----------------------------------------------------------------------
+
+EXTRA_CASES: tuple[PaperCase, ...] = (
+    PaperCase('Fig. 3 (alpha 0.5)', (150.0, 120.0), 0.5, None, None, '(not in the paper)'),
+    PaperCase('Fig. 4 (alpha 0.3)', (150.0, 50.0), 0.3, None, None, '(not in the paper)'),
+)
+
+
+def other_starts(alphas: Sequence[float] = (0.3, 0.5, 0.7), method: str = 'grid',
+                 starts_cm: Sequence[tuple[float, float]] = OTHER_STARTS_CM,
+                 max_windows: int = 30) -> list[dict[str, Any]]:
+    """The paper's system (paper reader, paper cost) from other starts: one row per start,
+    the outcome per alpha."""
+    rows = []
+    for start in starts_cm:
+        row: dict[str, Any] = {'target_cm': tuple(start), 'r_cm': math.hypot(*start)}
+        for a in alphas:
+            case = PaperCase('other', tuple(start), a, None, None, '')
+            row[a] = run_case(case, method, max_windows, PAPER_READER, gate_heading=False)
+        rows.append(row)
+    return rows
+
+
+def _case_cell(r: CaseResult) -> str:
+    word = 'arrived' if r.success else ('hit the tag' if r.closest_cm < 5.0 else r.outcome)
+    return f'{word}, {r.windows} w, {r.final_range_cm:.0f} cm'
+
+
+def paper_reader_sections(out_dir: Path, max_windows: int = 30,
+                          sweeps: Any = None, n_tags: int | None = None,
+                          tradeoff_png: str | None = None) -> tuple[list[str], dict[str, Any]]:
+    """The report's sections on the paper reader (markdown lines) and what they measured."""
+    from rfid_eval.oracle import cell_bound
+
+    paper = reader_model(PAPER_READER)
+    default = reader_model(DEFAULT_READER)
+    cb_paper = Codebook.generate(paper)
+    cb_default = Codebook.generate(default)
+    plot_grid(cb_paper, paper, out_dir / 'fig1b_grid_paper.png',
+              f'paper reader: {len(cb_paper.cells)} cells (paper: {PAPER_CELLS}); dotted: the '
+              "paper figure's rings and angle lines", paper_lines=True)
+    plot_grid(cb_default, default, out_dir / 'fig1b_grid_default.png',
+              f'default reader: {len(cb_default.cells)} cells; dotted: the paper figure\'s '
+              'rings and angle lines', paper_lines=True)
+    cells = grid_cells(cb_paper)
+    ahead = sum(0.0 <= c['theta_deg'] <= 180.0 for c in cells)
+    span = range_interval_of(paper, PAPER_TABLE1, step_cm=0.5)
+    cases = (*PAPER_CASES, *EXTRA_CASES)
+    runs = [run_case(c, m, max_windows, PAPER_READER, gate_heading=False)
+            for c in cases for m in PAPER_READER_METHODS]
+    for fig in ('Fig. 3', 'Fig. 4'):
+        plot_cases([r for r in runs if r.case.figure.startswith(fig)],
+                   out_dir / f'fig{fig[-1]}_paper_reader.png',
+                   f"{fig} on the paper reader: paper mode, the paper's cost; grid, oracle, "
+                   'fused')
+    others = other_starts(max_windows=max_windows)
+    inner = [c for c in cells if c['r_extent_cm'][1] <= 10.0 + 1e-6]
+    bits = {r: paper_order_bits(paper, r) for r in (5.0, 9.0, 30.0, 100.0, 300.0)}
+
+    md = ['', '## The paper reader', '',
+          'A reader preset `paper` (`rfid_core/readers.py`; `--reader paper` for the evaluator, '
+          '`scripts/reproduce_paper.py`, `scripts/bringup.py`; `sensor.reader: paper` for the '
+          'reader and localizer nodes) whose range table is derived from Table 1 and Fig. 1(b):',
+          '',
+          '| intensity (dB) | 3 | 6 | 9 | 12 |', '|---|---|---|---|---|',
+          '| read range (cm) | ' + ' | '.join(f'{m_to_cm(r):g}' for r in paper.ranges) + ' |',
+          '| beam half-width (deg) | ' + ' | '.join(f'{math.degrees(h):g}'
+                                                    for h in paper.beam_half_widths) + ' |',
+          '',
+          '- **Boundaries on the figure.** A range table\'s cells are bounded by the circles '
+          'r = R_i and the rays at antenna angle +- H_i. Every R_i is one of the rings (10, '
+          '50, 100 ... 400 cm) and every H_i a multiple of 22.5 deg, so every boundary lies on '
+          "one of Fig. 1(b)'s rings and angle lines (dotted in the figure below).",
+          '- **Table 1.** Straight ahead is 45 deg off the side antennas. Only the 90 deg read '
+          'at 3 dB and all three at 6, 9, 12 dB means H_3dB < 45 deg <= H_6dB; 45 exactly '
+          'would be the edge of a hard beam, so H_3dB = 22.5 and H_6dB >= 67.5 deg, and the 3 '
+          f'dB read must reach the tag: the code is Table 1\'s at every range up to '
+          f'{_span(span)} straight ahead (measured: '
+          + ', '.join(f'{r:g} cm `{b}`' for r, b in bits.items()) + ').',
+          '- **Inside eps.** The grid reports a cell\'s nominal point (nearest its centroid) '
+          'with the cell\'s spread, and the planner arrives once range + 0.5 stddev < eps = 30 '
+          'cm. The innermost cell is the 3 dB wedge from 0 to R_3dB, centroid near 2/3 R_3dB, '
+          'spread near 0.24 R_3dB: arrival needs R_3dB < 38 cm, and of the rings only 10 cm '
+          'qualifies (50 cm would put the nominal point at 33 cm for ever, as the default '
+          f"reader's 1 m puts it at 65 cm). Innermost cells: {len(inner)}, nominal points at "
+          + ', '.join(f"{c['r_cm']:.1f} cm" for c in inner) + '.',
+          f'- **{ahead} cells ahead.** The cells are the distinct codes. With H = 67.5, '
+          '67.5, 90 deg at 6, 9, 12 dB (wider with power) the grid has '
+          f'{len(cb_paper.cells)} cells, {ahead} of them in the front half plane the paper '
+          f'draws (nominal points 0 to 180 deg; the paper: {PAPER_CELLS}) and '
+          f'{len(cells) - ahead} behind it, where the side beams reach; their edges use every '
+          'angle line of the figure but 90 deg. Over the other multiples of 22.5 deg, 90, 90, '
+          '90 gives 20 cells (14 ahead) and 67.5 throughout 18 (12 ahead); none gives 22 ahead '
+          'with fewer behind. Four read ranges make four circles, so the nine rings cannot all '
+          'be boundaries.',
+          '- **The other rings.** 12 dB reaches the outermost ring (400 cm, the field the '
+          'Monte Carlo draws tags from); 6 dB the ring after 10 cm (50 cm: the band where the '
+          'grid cannot tell 11 cm from 49 cm is as thin as the rings allow); 9 dB 200 cm, '
+          'halving the rest.',
+          '',
+          '| paper reader | default reader |', '|---|---|',
+          '| ![paper grid](fig1b_grid_paper.png) | ![default grid](fig1b_grid_default.png) |',
+          '',
+          '| cell | x (cm) | y (cm) | r (cm) | angle (deg) | r extent (cm) | angle extent (deg) '
+          '| l(r) of the oracle (cm) |',
+          '|---|---|---|---|---|---|---|---|']
+    for c, cell in zip(cells, cb_paper.cells, strict=True):
+        lo, hi = sorted(c['theta_extent_deg'])
+        bound = m_to_cm(cell_bound(cb_paper, paper, cell.x, cell.y))
+        md.append(f"| {c['index']} | {c['x_cm']:.1f} | {c['y_cm']:.1f} | {c['r_cm']:.1f} | "
+                  f"{c['theta_deg']:.1f} | {c['r_extent_cm'][0]:.0f} to "
+                  f"{c['r_extent_cm'][1]:.0f} | {lo:.1f} to {hi:.1f} | {bound:.1f} |")
+    md += ['', '## Fig. 3 and Fig. 4 on the paper reader', '',
+           "Paper mode with the paper's cost as printed (its heading term is kept inside eps, "
+           '`--no-gate-heading`: with the project\'s gate the grid\'s constant estimate inside '
+           'the 10 to 50 cm band leaves the heading free, and the robot circles the tag), '
+           'noise-free paper reader. `oracle`: the true position plus an error uniform in a '
+           "disc of radius l(r), half the smaller side of the grid cell the tag is in (the "
+           "paper's N_l(r); `--method oracle`).", '',
+           '| figure | target (cm) | alpha | paper | ideal rule | localizer | outcome | windows '
+           '| time (s) | final range (cm) | closest (cm) | target angle inside eps (deg) '
+           '| passed the tag |',
+           '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
+    for r in runs:
+        c = r.case
+        md.append(f'| {c.figure} | ({c.target_cm[0]:g}, {c.target_cm[1]:g}) | {c.alpha} | '
+                  f'{c.paper_says} | {ideal_windows(math.hypot(*c.target_cm), c.alpha)} | '
+                  f'{r.method} | {r.outcome}{"" if r.success else " (no success)"} | '
+                  f'{r.windows} | {r.travel_time_s:g} | {r.final_range_cm:.1f} | '
+                  f'{r.closest_cm:.1f} | {_fmt(round(r.max_angle_in_eps_deg, 1))} | '
+                  f'{"yes" if r.passed_tag else "no"} |')
+    md += ['', '![Fig. 3, paper reader](fig3_paper_reader.png)', '',
+           '![Fig. 4, paper reader](fig4_paper_reader.png)', '',
+           '### Other starting points', '',
+           "The paper's system (grid, paper reader, paper cost, noise-free) from starts across "
+           'the field; each cell: outcome, windows, final true range.', '',
+           '| start (cm) | r (cm) | alpha 0.3 | alpha 0.5 | alpha 0.7 |', '|---|---|---|---|---|']
+    for row in others:
+        t = row['target_cm']
+        md.append(f"| ({t[0]:g}, {t[1]:g}) | {row['r_cm']:.0f} | "
+                  + ' | '.join(_case_cell(row[a]) for a in (0.3, 0.5, 0.7)) + ' |')
+    ok = {a: sum(row[a].success for row in others) for a in (0.3, 0.5, 0.7)}
+    win = {a: [row[a].windows for row in others if row[a].success] for a in (0.3, 0.5, 0.7)}
+    md += ['', 'Arrived: ' + ', '.join(
+        f'alpha {a}: {ok[a]} of {len(others)}'
+        + (f' (mean {np.mean(win[a]):.1f} windows)' if win[a] else '') for a in ok) + '.']
+    if sweeps:
+        from rfid_eval.sweep import markdown_table
+        md += ['', '## The trade-off over alpha', '',
+               f'`rfid_eval/sweep.py`, {n_tags} tags per preset (uniform by area, 0.5 to 4 m, '
+               '+-90 deg; seed 1; 30 windows at most). Success: arrived, final true range < '
+               'eps, never closer than 5 cm. Time to arrival: the mean over the successful '
+               'runs, with a 95 % interval of that mean.', '']
+        if tradeoff_png:
+            md += [f'![trade-off]({tradeoff_png})', '']
+        for preset, summaries in sweeps.items():
+            md += [f'### {preset}', '', markdown_table(summaries), '']
+    md += paper_table(runs, cb_paper, cb_default, span, sweeps)
+    return md, {'paper_cells': cells, 'paper_runs': runs, 'other_starts': others,
+                'paper_span_cm': span}
+
+
+def _run(runs: Sequence[CaseResult], target: tuple[float, float], alpha: float,
+         method: str) -> CaseResult | None:
+    return next((r for r in runs if r.case.target_cm == target and r.case.alpha == alpha
+                 and r.method == method), None)
+
+
+def paper_table(runs: Sequence[CaseResult], cb_paper: Codebook, cb_default: Codebook,
+                span: tuple[float, float] | None, sweeps: Any = None) -> list[str]:
+    """The "paper | ours | why they differ" table of every number the paper gives."""
+    def case(target: tuple[float, float], alpha: float) -> str:
+        parts = []
+        for m in PAPER_READER_METHODS:
+            r = _run(runs, target, alpha, m)
+            if r is not None:
+                parts.append(f'{m}: {r.windows} w, {"arrived" if r.success else r.outcome}'
+                             + ('' if r.success or r.closest_cm >= 5.0 else ', hit the tag')
+                             + (', passed the tag' if r.passed_tag else ''))
+        return '; '.join(parts)
+
+    cfg = MpcConfig()
+    rows = [
+        ('intensities 3, 6, 9, 12 dB', 'the same four levels', 'relative dB; their ranges are '
+         'the preset\'s'),
+        ('angles 45, 90, 135 deg', '-45, 0, +45 deg (REP 103)', 'the same angles, other frame'),
+        ('Table 1: `111 111 111 010`', f'paper reader: identical straight ahead up to '
+         f'{_span(span)}; default reader: at no range; link budget: '
+         f'{_span(range_interval_of(LinkBudgetModel(), PAPER_TABLE1))}',
+         'the paper gives no range for its example; the paper reader fits it by its narrow '
+         '3 dB beam'),
+        ('22 nominal grid points', f'paper reader {len(cb_paper.cells)} cells, '
+         f'{sum(abs(c.bearing) <= math.pi / 2 for c in cb_paper.cells)} ahead; default '
+         f'{len(cb_default.cells)}', 'cells are the codes a model produces; 4 read '
+         'ranges make 4 circles, not the figure\'s 9 rings'),
+        ('rings 10, 50 ... 400 cm; angle lines every 22.5 deg', 'paper reader boundaries at '
+         '10, 50, 200, 400 cm and on every angle line but 90 deg', 'a subset: one circle per '
+         'intensity'),
+        ('eps = 30 cm', f'{m_to_cm(cfg.eps):g} cm', '-'),
+        ('2-step horizon, w_r,k+1 = 0', f'horizon {cfg.horizon}, w_r = {cfg.w_r}', '-'),
+        ('split (4.1) [alpha r, (1 - alpha) r]', f'applied to r - {m_to_cm(cfg.standoff):g} cm '
+         '(the stand-off)', 'the plan ends inside eps, not on the tag'),
+        ('(150, 120), alpha 0.3: 60 s (6 windows)', case((150.0, 120.0), 0.3),
+         'oracle: the ideal rule with bounded noise; grid: the estimate is a cell\'s nominal '
+         'point, so steps are shares of a wrong range'),
+        ('(150, 120), alpha 0.7: 20 s (2 windows)', case((150.0, 120.0), 0.7),
+         'the planner\'s arrival needs range + 0.5 stddev < eps, not the true range'),
+        ('(150, 50), alpha 0.5: within 3 steps', case((150.0, 50.0), 0.5),
+         'as above; the grid is blind between 10 and 50 cm'),
+        ('(150, 50), alpha 0.7: fails to stop, angle over 180 deg inside eps',
+         case((150.0, 50.0), 0.7), 'the grid steps through the blind band by 0.7 of a '
+         'nominal range and can reach the tag; the oracle and fused stop'),
+        ('10 s windows (inferred)', f'{cfg.window:g} s', '-'),
+    ]
+    if sweeps:
+        bench = sweeps.get('noise-free') or next(iter(sweeps.values()))
+        from rfid_eval.sweep import strategy_name
+        pts = []
+        for a in (0.3, 0.7):
+            s = bench.get(strategy_name('grid, paper reader', a))
+            if s:
+                pts.append(f'alpha {a}: {100 * s["success_rate"]:.0f} % in '
+                           f'{s["arrival_time_mean"]:.0f} s')
+        rows.append(('conclusion: conservative is robust, aggressive fast',
+                     'grid, paper reader, noise-free: ' + '; '.join(pts),
+                     'measured over the field, see the trade-off'))
+    md = ['', '## Paper | ours | why they differ', '', '| paper | ours | why they differ |',
+          '|---|---|---|']
+    md += [f'| {a} | {b} | {c} |' for a, b, c in rows]
+    return md + ['']
