@@ -24,21 +24,25 @@ each R_i is one of the rings and each H_i a multiple of 22.5 deg (the antenna an
   its centroid is at about 2/3 R_3dB and its radial spread about 0.24 R_3dB, so arrival needs
   R_3dB < 0.38 m: of the rings only 10 cm qualifies (50 cm puts the nominal point at 33 cm,
   outside eps, for ever).
-* 22 cells ahead: the cells are the distinct codes, and with H_3dB = 22.5 deg the count
-  depends only on the wider beams (not on which rings R_6dB and R_9dB are). H = 67.5, 67.5,
-  90 deg at 6, 9, 12 dB (wider with power, as a real antenna's read region) makes 28 cells,
-  22 of them in the front half plane the paper draws (nominal points 0 to 180 deg) and 6
-  behind it (the side beams reach 112.5 and 135 deg off the heading); their edges use every
-  angle line of the figure but 90 deg (REP 103 +-22.5, +-45, +-67.5, +-90). Measured over
-  the other multiples of 22.5 deg: 90, 90, 90 gives 20 cells (14 ahead), 67.5 throughout 18
-  (12 ahead), none gives 22 ahead with fewer cells behind. Four read ranges make four
-  circles, so the figure's nine rings cannot all be boundaries.
+* As close to 22 cells as works: the cells are the distinct codes, and with H_3dB = 22.5 deg
+  the count depends only on the wider beams (not on which rings R_6dB and R_9dB are).
+  H = 67.5, 67.5, 90 deg at 6, 9, 12 dB gives 28 cells, exactly 22 of them in the front half
+  plane the paper draws; but its cells in the 10 to 50 cm band are 22.5 deg wide, their
+  nominal points 33.5 to 34.5 cm out, and the grid (blind in that band) crosses it in steps of
+  alpha (range - stand-off) = 5.9 cm at alpha 0.3, more than the 5 cm that count as touching:
+  measured, from the paper's (150, 120) cm it touches the tag (closest 4.85 cm). H = 90 deg at
+  6, 9 and 12 dB cuts each of the three outer rings at +-45, +-90 and +-135 deg into 5 sectors
+  (15 cells), and inside 10 cm the 3 dB beams add 5 (sectors of 22.5 and 45 deg within
+  +-67.5 deg): 20 cells, 14 of them ahead, the band's cells 90 deg wide with nominal points
+  31.5 to 33.5 cm out, and steps of 5.0 cm at alpha 0.3 that never touch. (67.5 deg
+  throughout gives 18 cells.) Four read ranges make four circles, so the figure's nine rings
+  cannot all be boundaries either.
 * The other two rings: 12 dB reaches the figure's outermost ring, R_12dB = 400 cm (the
   field the evaluator draws tags from), R_6dB = 50 cm is the ring after 10 cm (the blind band
   between R_3dB and R_6dB, where the grid cannot tell 11 cm from 49 cm, is as thin as the rings
   allow) and R_9dB = 200 cm halves the rest in range.
 
-So ``paper`` reads 10, 50, 200, 400 cm at 3, 6, 9, 12 dB with beams 22.5, 67.5, 67.5, 90 deg
+So ``paper`` reads 10, 50, 200, 400 cm at 3, 6, 9, 12 dB with beams 22.5, 90, 90, 90 deg
 either side of each antenna angle.
 """
 
@@ -56,7 +60,7 @@ PAPER = 'paper'
 _SHAPES: Mapping[str, tuple[tuple[float, ...], tuple[float, ...]]] = {
     DEFAULT: ((1.0, 2.0, 3.0, 4.0), (math.pi / 4.0,) * 4),
     PAPER: ((0.10, 0.50, 2.00, 4.00),
-            (math.radians(22.5), math.radians(67.5), math.radians(67.5), math.radians(90.0))),
+            (math.radians(22.5), math.radians(90.0), math.radians(90.0), math.radians(90.0))),
 }
 READERS: tuple[str, ...] = tuple(_SHAPES)
 

@@ -431,7 +431,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--no-gate-heading', action='store_true',
                     help="keep the heading term inside eps (the paper's cost as printed)")
     ap.add_argument('--oracle-error', type=float, default=1.0,
-                    help="--method oracle: the error bound in grid cell sizes (default 1)")
+                    help='--method oracle: the error bound in grid cell sizes (default 1)')
     ap.add_argument('--p-miss', type=float, default=0.0,
                     help='read-miss probability (belief and nominal reader), [0, 0.5)')
     ap.add_argument('--p-false', type=float, default=0.0,

@@ -62,13 +62,13 @@ class OracleEstimator:
         if math.isnan(bound):
             return Estimate.not_found(code)
         r = math.hypot(x, y)
-        l = self.scale * bound
+        radius = self.scale * bound
         # uniform in the disc of radius l: radius l sqrt(u), any direction
-        rho = l * math.sqrt(float(self.rng.random()))
+        rho = radius * math.sqrt(float(self.rng.random()))
         phi = 2.0 * math.pi * float(self.rng.random())
         ex, ey = x + rho * math.cos(phi), y + rho * math.sin(phi)
         er = math.hypot(ex, ey)
-        sd = 0.5 * l
+        sd = 0.5 * radius
         cell = self.codebook.cell_for_code(code)
         return Estimate(True, er, math.atan2(ey, ex), sd, sd / max(er, 1e-3), ex, ey, code,
-                        cell.index if cell is not None else -1, True, max(0.0, r - l))
+                        cell.index if cell is not None else -1, True, max(0.0, r - radius))

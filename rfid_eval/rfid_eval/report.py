@@ -463,7 +463,10 @@ def _case_cell(r: CaseResult) -> str:
 
 def paper_reader_sections(out_dir: Path, max_windows: int = 30,
                           sweeps: Any = None, n_tags: int | None = None,
-                          tradeoff_png: str | None = None) -> tuple[list[str], dict[str, Any]]:
+                          tradeoff_png: str | None = None,
+                          methods: Sequence[str] = PAPER_READER_METHODS,
+                          starts_cm: Sequence[tuple[float, float]] = OTHER_STARTS_CM
+                          ) -> tuple[list[str], dict[str, Any]]:
     """The report's sections on the paper reader (markdown lines) and what they measured."""
     from rfid_eval.oracle import cell_bound
 
@@ -475,20 +478,20 @@ def paper_reader_sections(out_dir: Path, max_windows: int = 30,
               f'paper reader: {len(cb_paper.cells)} cells (paper: {PAPER_CELLS}); dotted: the '
               "paper figure's rings and angle lines", paper_lines=True)
     plot_grid(cb_default, default, out_dir / 'fig1b_grid_default.png',
-              f'default reader: {len(cb_default.cells)} cells; dotted: the paper figure\'s '
+              f"default reader: {len(cb_default.cells)} cells; dotted: the paper figure's "
               'rings and angle lines', paper_lines=True)
     cells = grid_cells(cb_paper)
     ahead = sum(0.0 <= c['theta_deg'] <= 180.0 for c in cells)
     span = range_interval_of(paper, PAPER_TABLE1, step_cm=0.5)
     cases = (*PAPER_CASES, *EXTRA_CASES)
     runs = [run_case(c, m, max_windows, PAPER_READER, gate_heading=False)
-            for c in cases for m in PAPER_READER_METHODS]
+            for c in cases for m in methods]
     for fig in ('Fig. 3', 'Fig. 4'):
         plot_cases([r for r in runs if r.case.figure.startswith(fig)],
                    out_dir / f'fig{fig[-1]}_paper_reader.png',
                    f"{fig} on the paper reader: paper mode, the paper's cost; grid, oracle, "
                    'fused')
-    others = other_starts(max_windows=max_windows)
+    others = other_starts(max_windows=max_windows, starts_cm=starts_cm)
     inner = [c for c in cells if c['r_extent_cm'][1] <= 10.0 + 1e-6]
     bits = {r: paper_order_bits(paper, r) for r in (5.0, 9.0, 30.0, 100.0, 300.0)}
 
@@ -502,32 +505,35 @@ def paper_reader_sections(out_dir: Path, max_windows: int = 30,
           '| beam half-width (deg) | ' + ' | '.join(f'{math.degrees(h):g}'
                                                     for h in paper.beam_half_widths) + ' |',
           '',
-          '- **Boundaries on the figure.** A range table\'s cells are bounded by the circles '
+          "- **Boundaries on the figure.** A range table's cells are bounded by the circles "
           'r = R_i and the rays at antenna angle +- H_i. Every R_i is one of the rings (10, '
           '50, 100 ... 400 cm) and every H_i a multiple of 22.5 deg, so every boundary lies on '
           "one of Fig. 1(b)'s rings and angle lines (dotted in the figure below).",
           '- **Table 1.** Straight ahead is 45 deg off the side antennas. Only the 90 deg read '
           'at 3 dB and all three at 6, 9, 12 dB means H_3dB < 45 deg <= H_6dB; 45 exactly '
           'would be the edge of a hard beam, so H_3dB = 22.5 and H_6dB >= 67.5 deg, and the 3 '
-          f'dB read must reach the tag: the code is Table 1\'s at every range up to '
+          f"dB read must reach the tag: the code is Table 1's at every range up to "
           f'{_span(span)} straight ahead (measured: '
           + ', '.join(f'{r:g} cm `{b}`' for r, b in bits.items()) + ').',
-          '- **Inside eps.** The grid reports a cell\'s nominal point (nearest its centroid) '
-          'with the cell\'s spread, and the planner arrives once range + 0.5 stddev < eps = 30 '
+          "- **Inside eps.** The grid reports a cell's nominal point (nearest its centroid) "
+          "with the cell's spread, and the planner arrives once range + 0.5 stddev < eps = 30 "
           'cm. The innermost cell is the 3 dB wedge from 0 to R_3dB, centroid near 2/3 R_3dB, '
           'spread near 0.24 R_3dB: arrival needs R_3dB < 38 cm, and of the rings only 10 cm '
           'qualifies (50 cm would put the nominal point at 33 cm for ever, as the default '
           f"reader's 1 m puts it at 65 cm). Innermost cells: {len(inner)}, nominal points at "
           + ', '.join(f"{c['r_cm']:.1f} cm" for c in inner) + '.',
-          f'- **{ahead} cells ahead.** The cells are the distinct codes. With H = 67.5, '
-          '67.5, 90 deg at 6, 9, 12 dB (wider with power) the grid has '
-          f'{len(cb_paper.cells)} cells, {ahead} of them in the front half plane the paper '
-          f'draws (nominal points 0 to 180 deg; the paper: {PAPER_CELLS}) and '
-          f'{len(cells) - ahead} behind it, where the side beams reach; their edges use every '
-          'angle line of the figure but 90 deg. Over the other multiples of 22.5 deg, 90, 90, '
-          '90 gives 20 cells (14 ahead) and 67.5 throughout 18 (12 ahead); none gives 22 ahead '
-          'with fewer behind. Four read ranges make four circles, so the nine rings cannot all '
-          'be boundaries.',
+          f'- **{len(cb_paper.cells)} cells, {ahead} ahead.** The cells are the distinct '
+          'codes. H = 90 deg at 6, 9, 12 dB cuts each outer ring at +-45, +-90, +-135 deg '
+          '(REP 103) into 5 sectors (15 cells); inside 10 cm the 3 dB beams add 5: '
+          f'{len(cb_paper.cells)} cells, {ahead} with their nominal point ahead (0 to 180 '
+          f'deg; the paper: {PAPER_CELLS}), {len(cells) - ahead} behind, where the side beams '
+          'reach. H = 67.5, 67.5, 90 deg would give 28 cells, exactly 22 ahead, but its '
+          'cells in the blind 10 to 50 cm band are 22.5 deg wide with nominal points at 34 cm, '
+          'so the grid crosses the band in steps of 5.9 cm at alpha 0.3, more than the 5 cm '
+          'that count as touching: measured, it touches the tag from (150, 120) cm (closest '
+          "4.85 cm). Here the band's cells are 90 deg wide, nominal points at 31.5 to 33.5 "
+          'cm, steps of 5.0 cm. Four read ranges make four circles, so the nine rings cannot '
+          'all be boundaries either.',
           '- **The other rings.** 12 dB reaches the outermost ring (400 cm, the field the '
           'Monte Carlo draws tags from); 6 dB the ring after 10 cm (50 cm: the band where the '
           'grid cannot tell 11 cm from 49 cm is as thin as the rings allow); 9 dB 200 cm, '
@@ -547,7 +553,7 @@ def paper_reader_sections(out_dir: Path, max_windows: int = 30,
                   f"{c['r_extent_cm'][1]:.0f} | {lo:.1f} to {hi:.1f} | {bound:.1f} |")
     md += ['', '## Fig. 3 and Fig. 4 on the paper reader', '',
            "Paper mode with the paper's cost as printed (its heading term is kept inside eps, "
-           '`--no-gate-heading`: with the project\'s gate the grid\'s constant estimate inside '
+           "`--no-gate-heading`: with the project's gate the grid's constant estimate inside "
            'the 10 to 50 cm band leaves the heading free, and the robot circles the tag), '
            'noise-free paper reader. `oracle`: the true position plus an error uniform in a '
            "disc of radius l(r), half the smaller side of the grid cell the tag is in (the "
@@ -617,7 +623,7 @@ def paper_table(runs: Sequence[CaseResult], cb_paper: Codebook, cb_default: Code
     cfg = MpcConfig()
     rows = [
         ('intensities 3, 6, 9, 12 dB', 'the same four levels', 'relative dB; their ranges are '
-         'the preset\'s'),
+         "the preset's"),
         ('angles 45, 90, 135 deg', '-45, 0, +45 deg (REP 103)', 'the same angles, other frame'),
         ('Table 1: `111 111 111 010`', f'paper reader: identical straight ahead up to '
          f'{_span(span)}; default reader: at no range; link budget: '
@@ -627,19 +633,19 @@ def paper_table(runs: Sequence[CaseResult], cb_paper: Codebook, cb_default: Code
         ('22 nominal grid points', f'paper reader {len(cb_paper.cells)} cells, '
          f'{sum(abs(c.bearing) <= math.pi / 2 for c in cb_paper.cells)} ahead; default '
          f'{len(cb_default.cells)}', 'cells are the codes a model produces; 4 read '
-         'ranges make 4 circles, not the figure\'s 9 rings'),
+         "ranges make 4 circles, not the figure's 9 rings"),
         ('rings 10, 50 ... 400 cm; angle lines every 22.5 deg', 'paper reader boundaries at '
-         '10, 50, 200, 400 cm and on every angle line but 90 deg', 'a subset: one circle per '
-         'intensity'),
+         '10, 50, 200, 400 cm and at +-22.5, +-45, +-67.5, +-90, +-135 deg (REP 103)',
+         'a subset: one circle per intensity'),
         ('eps = 30 cm', f'{m_to_cm(cfg.eps):g} cm', '-'),
         ('2-step horizon, w_r,k+1 = 0', f'horizon {cfg.horizon}, w_r = {cfg.w_r}', '-'),
         ('split (4.1) [alpha r, (1 - alpha) r]', f'applied to r - {m_to_cm(cfg.standoff):g} cm '
          '(the stand-off)', 'the plan ends inside eps, not on the tag'),
         ('(150, 120), alpha 0.3: 60 s (6 windows)', case((150.0, 120.0), 0.3),
-         'oracle: the ideal rule with bounded noise; grid: the estimate is a cell\'s nominal '
+         "oracle: the ideal rule with bounded noise; grid: the estimate is a cell's nominal "
          'point, so steps are shares of a wrong range'),
         ('(150, 120), alpha 0.7: 20 s (2 windows)', case((150.0, 120.0), 0.7),
-         'the planner\'s arrival needs range + 0.5 stddev < eps, not the true range'),
+         "the planner's arrival needs range + 0.5 stddev < eps, not the true range"),
         ('(150, 50), alpha 0.5: within 3 steps', case((150.0, 50.0), 0.5),
          'as above; the grid is blind between 10 and 50 cm'),
         ('(150, 50), alpha 0.7: fails to stop, angle over 180 deg inside eps',

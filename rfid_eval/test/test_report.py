@@ -83,7 +83,7 @@ def test_run_case_in_paper_units():
 
 def test_write_report_small(tmp_path):
     out = write_report(tmp_path / 'r', table1_ranges_cm=(90.0,), cases=PAPER_CASES[1:2],
-                       methods=('fused',), max_windows=10)
+                       methods=('fused',), max_windows=10, paper_reader=False)
     md = (tmp_path / 'r' / 'REPRODUCTION.md').read_text()
     for section in ('## Table 1', '## Fig. 1(b)', '## Fig. 3 and Fig. 4',
                     '## Where ours differs and why'):

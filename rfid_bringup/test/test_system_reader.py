@@ -1,0 +1,20 @@
+import pytest
+
+from rfid_bringup.system import sim_system
+
+
+def test_the_paper_reader_goes_to_reader_localizer_and_planner():
+    specs = {s.name: s for s in sim_system(reader='paper')}
+    assert specs['rfid_reader'].parameters['sensor.reader'] == 'paper'
+    assert specs['rfid_localizer'].parameters['sensor.reader'] == 'paper'
+    assert specs['rfid_planner'].parameters['probe_edges'] == pytest.approx([0.1, 0.5, 2.0, 4.0])
+
+
+def test_the_default_reader_leaves_the_yaml_alone():
+    for s in sim_system():
+        assert 'sensor.reader' not in s.parameters and 'probe_edges' not in s.parameters
+
+
+def test_an_unknown_reader_is_refused():
+    with pytest.raises(ValueError, match='reader'):
+        sim_system(reader='nope')
