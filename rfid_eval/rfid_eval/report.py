@@ -456,9 +456,18 @@ def other_starts(alphas: Sequence[float] = (0.3, 0.5, 0.7), method: str = 'grid'
     return rows
 
 
+def _word(r: CaseResult) -> str:
+    """How a case ended: arrived (a success), hit the tag, stopped outside eps, or the
+    outcome."""
+    if r.success:
+        return 'arrived'
+    if r.closest_cm < 5.0:
+        return 'hit the tag'
+    return 'stopped outside eps' if r.outcome == 'arrived' else str(r.outcome)
+
+
 def _case_cell(r: CaseResult) -> str:
-    word = 'arrived' if r.success else ('hit the tag' if r.closest_cm < 5.0 else r.outcome)
-    return f'{word}, {r.windows} w, {r.final_range_cm:.0f} cm'
+    return f'{_word(r)}, {r.windows} w, {r.final_range_cm:.0f} cm'
 
 
 def paper_reader_sections(out_dir: Path, max_windows: int = 30,
@@ -566,7 +575,7 @@ def paper_reader_sections(out_dir: Path, max_windows: int = 30,
         c = r.case
         md.append(f'| {c.figure} | ({c.target_cm[0]:g}, {c.target_cm[1]:g}) | {c.alpha} | '
                   f'{c.paper_says} | {ideal_windows(math.hypot(*c.target_cm), c.alpha)} | '
-                  f'{r.method} | {r.outcome}{"" if r.success else " (no success)"} | '
+                  f'{r.method} | {_word(r)} | '
                   f'{r.windows} | {r.travel_time_s:g} | {r.final_range_cm:.1f} | '
                   f'{r.closest_cm:.1f} | {_fmt(round(r.max_angle_in_eps_deg, 1))} | '
                   f'{"yes" if r.passed_tag else "no"} |')
@@ -615,11 +624,19 @@ def paper_table(runs: Sequence[CaseResult], cb_paper: Codebook, cb_default: Code
         for m in PAPER_READER_METHODS:
             r = _run(runs, target, alpha, m)
             if r is not None:
-                parts.append(f'{m}: {r.windows} w, {"arrived" if r.success else r.outcome}'
-                             + ('' if r.success or r.closest_cm >= 5.0 else ', hit the tag')
+                parts.append(f'{m}: {r.windows} w, {_word(r)}'
                              + (', passed the tag' if r.passed_tag else ''))
         return '; '.join(parts)
 
+    def exact(target: tuple[float, float], alpha: float) -> str:
+        s = Scenario(mode='paper', alpha=alpha, method='oracle', oracle_error=0.0,
+                     reader=PAPER_READER, gate_heading=False)
+        r = Evaluator(s).run(paper_xy_to_base(*target))
+        return (f'with the exact truth (`--method oracle --oracle-error 0`): {r.windows} '
+                f'windows, {"arrived" if r.success else r.outcome}; ')
+
+    split = ('the split (4.1) applies to r - 15 cm here (the stand-off), so r shrinks toward '
+             '15 cm, not 0, and takes a window more than (1 - alpha)^k r0 < eps')
     cfg = MpcConfig()
     rows = [
         ('intensities 3, 6, 9, 12 dB', 'the same four levels', 'relative dB; their ranges are '
@@ -642,15 +659,17 @@ def paper_table(runs: Sequence[CaseResult], cb_paper: Codebook, cb_default: Code
         ('split (4.1) [alpha r, (1 - alpha) r]', f'applied to r - {m_to_cm(cfg.standoff):g} cm '
          '(the stand-off)', 'the plan ends inside eps, not on the tag'),
         ('(150, 120), alpha 0.3: 60 s (6 windows)', case((150.0, 120.0), 0.3),
-         "oracle: the ideal rule with bounded noise; grid: the estimate is a cell's nominal "
+         exact((150.0, 120.0), 0.3) + split + "; grid: the estimate is a cell's nominal "
          'point, so steps are shares of a wrong range'),
         ('(150, 120), alpha 0.7: 20 s (2 windows)', case((150.0, 120.0), 0.7),
-         "the planner's arrival needs range + 0.5 stddev < eps, not the true range"),
+         exact((150.0, 120.0), 0.7) + split + '; the planner arrives on range + 0.5 stddev '
+         '< eps of the estimate, not on the true range'),
         ('(150, 50), alpha 0.5: within 3 steps', case((150.0, 50.0), 0.5),
-         'as above; the grid is blind between 10 and 50 cm'),
+         exact((150.0, 50.0), 0.5) + split + '; the grid is blind between 10 and 50 cm'),
         ('(150, 50), alpha 0.7: fails to stop, angle over 180 deg inside eps',
-         case((150.0, 50.0), 0.7), 'the grid steps through the blind band by 0.7 of a '
-         'nominal range and can reach the tag; the oracle and fused stop'),
+         case((150.0, 50.0), 0.7), 'the grid, blind between 10 and 50 cm, crosses that band '
+         'in steps of 0.7 (nominal range - stand-off) = 12 cm and reaches or passes the tag '
+         "(the paper's Fig. 4(b)); the oracle and the fused localizer see the band and stop"),
         ('10 s windows (inferred)', f'{cfg.window:g} s', '-'),
     ]
     if sweeps:

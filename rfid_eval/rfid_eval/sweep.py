@@ -125,7 +125,8 @@ def markdown_table(summaries: Mapping[str, Mapping[str, Any]]) -> str:
 def plot_tradeoff(sweeps: Mapping[str, Mapping[str, Mapping[str, Any]]], path: str,
                   n: int | None = None) -> None:
     """Success rate against mean time to arrival, one panel per preset, one line per curve
-    (labelled by alpha), the points as markers; both with 95 % intervals."""
+    (labelled by alpha), the points as markers; both with 95 % intervals. A strategy no run
+    of which arrived has no time and is left out of the figure (not of the table)."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -145,8 +146,10 @@ def plot_tradeoff(sweeps: Mapping[str, Mapping[str, Mapping[str, Any]]], path: s
                 lo, hi = s['success_ci95']
                 t = s['arrival_time_mean']
                 tlo, thi = s['arrival_time_ci95']
-                x = 0.0 if math.isnan(t) else t
-                xerr = [[0.0], [0.0]] if math.isnan(t) else [[t - tlo], [thi - t]]
+                if math.isnan(t):
+                    continue  # no run arrived: no time to draw (the table has the rate)
+                x = t
+                xerr = [[t - tlo], [thi - t]]
                 ax.errorbar([x], [rate], xerr=xerr, yerr=[[rate - 100 * lo], [100 * hi - rate]],
                             fmt='s' if alpha is None else 'o', color=c, capsize=2, ms=5,
                             label=curve if not xs else None)
@@ -155,7 +158,7 @@ def plot_tradeoff(sweeps: Mapping[str, Mapping[str, Mapping[str, Any]]], path: s
                                 xytext=(4, 3), fontsize=7, color=c)
                 xs.append(x)
                 ys.append(rate)
-            if len(rows) > 1:
+            if len(xs) > 1:
                 ax.plot(xs, ys, '-', color=c, lw=0.8)
         ax.set_xlabel('mean time to arrival of the successful runs (s), 95 % interval')
         ax.set_ylabel('success rate (%), 95 % interval')
