@@ -33,6 +33,12 @@ baseline with no MPC and no safety clamp: aim at the estimate and drive all the 
 (``planner_max_speed * window``), and stop once the estimate is inside eps. A tag not seen
 is searched for as the planner does.
 
+The reader (:attr:`Scenario.reader`, ``--reader``) is a preset of :mod:`rfid_core.readers`:
+the belief and the nominal truth are that reader, and in active mode the planner's probe
+edges are its read ranges. Besides the localizer's methods, ``method='oracle'``
+(:mod:`rfid_eval.oracle`) is the paper's simulation assumption: the true position plus an
+error bounded by the grid's cell size there, ``oracle_error`` times half its smaller side.
+
 Run ``python3 -m rfid_eval.evaluate --help`` (or the installed ``evaluate`` executable).
 """
 
@@ -51,13 +57,17 @@ import numpy as np
 
 from rfid_core.kinematics import Pose2D, target_in_base
 from rfid_core.reader_truth import TruthFactory, TruthReader
+from rfid_core.readers import DEFAULT as DEFAULT_READER
+from rfid_core.readers import reader_model, READERS
 from rfid_core.rssi import RssiModel
-from rfid_core.sensor_model import RangeTableModel, SensorModel
+from rfid_core.sensor_model import SensorModel
 from rfid_core.units import paper_xy_to_base
+from rfid_eval.oracle import ORACLE, OracleEstimator
 from rfid_eval.run_record import WindowRecord
 from rfid_eval.truths import describe, NOMINAL, parse_truth, truth_factory
 from rfid_localizer.codebook import Codebook
-from rfid_localizer.estimators import make_estimator, METHODS
+from rfid_localizer.estimators import make_estimator
+from rfid_localizer.estimators import METHODS as LOCALIZER_METHODS
 from rfid_mpc_planner.approach import (
     Approach,
     ApproachCore,
@@ -79,6 +89,7 @@ from wmr_sim.robot import ActuationNoise, RobotLimits, SimRobot
 
 NAIVE = 'naive'
 MODES = (*PLANNER_MODES, NAIVE)
+METHODS = (*LOCALIZER_METHODS, ORACLE)
 # A run that used its window budget without the planner ending it.
 MAX_WINDOWS = 'max windows'
 
@@ -120,6 +131,10 @@ class Scenario:
     truth: Any = NOMINAL
     p_false: float = 0.0           # false reads of the belief and the nominal reader
     rssi: bool = False             # the reads carry RSSI and the localizer uses it
+    reader: str = DEFAULT_READER   # a preset of rfid_core.readers: belief and nominal truth
+    oracle_error: float = 1.0      # method 'oracle': error bound, times the grid's cell size
+    # False: the paper's cost (3.2) as printed, its heading term inside eps too
+    gate_heading: bool = _MPC.gate_heading
 
     def planner_settings(self) -> PlannerSettings:
         """The approach core's settings of this scenario (ValueError for bad values).
@@ -127,10 +142,13 @@ class Scenario:
         The naive baseline plans nothing; its config only carries eps, window and speed. The
         estimate timeout outlasts the window, as the planner node requires.
         """
+        # Another reader's read ranges are the active planner's probe edges.
+        edges = ({} if self.reader == DEFAULT_READER
+                 else {'probe_edges': reader_model(self.reader).ranges})
         mpc = MpcConfig(mode='paper' if self.mode == NAIVE else self.mode, alpha=self.alpha,
                         eps=self.eps, window=self.window, max_speed=self.planner_max_speed,
                         scenario_sigma=self.scenario_sigma, min_distance=self.min_distance,
-                        standoff=self.standoff)
+                        standoff=self.standoff, gate_heading=self.gate_heading, **edges)
         approach = ApproachSettings(arrival_confidence=self.arrival_confidence,
                                     safety_sigma=self.safety_sigma,
                                     use_range_lower=self.use_range_lower, creep=self.creep)
@@ -160,8 +178,9 @@ class RunResult:
 
 def models_of(s: Scenario) -> tuple[TruthFactory, SensorModel]:
     """The scenario's truth factory and the localizer's belief (ValueError with the reason)."""
-    belief = RangeTableModel(p_miss=s.p_miss, p_false=s.p_false, edge_width=s.belief_edge_width)
-    reader = RangeTableModel(p_miss=s.p_miss, p_false=s.p_false)
+    belief = reader_model(s.reader, p_miss=s.p_miss, p_false=s.p_false,
+                          edge_width=s.belief_edge_width)
+    reader = reader_model(s.reader, p_miss=s.p_miss, p_false=s.p_false)
     mismatch = float(s.mismatch)
     if not (math.isfinite(mismatch) and mismatch > -1.0):
         raise ValueError(f'mismatch must be a finite number > -1, got {s.mismatch!r}')
@@ -259,8 +278,13 @@ class Evaluator:
         robot = SimRobot(RobotLimits(s.max_speed, s.max_turn_rate),
                          ActuationNoise(s.distance_noise, s.heading_noise), Pose2D(),
                          seed=seed)
-        estimator = make_estimator(s.method, self.belief, self.codebook, s.lower_quantile,
-                                   **({'use_rssi': True} if s.rssi else {}))
+        if s.method == ORACLE:
+            # its own stream, so the reads' one is the same as any other method's
+            oracle = OracleEstimator(self.belief, self.codebook, np.random.default_rng(
+                [seed, 11]), s.oracle_error)
+        else:
+            estimator = make_estimator(s.method, self.belief, self.codebook, s.lower_quantile,
+                                       **({'use_rssi': True} if s.rssi else {}))
         reader = with_rssi_stream(truth, rssi_rng(seed)) if s.rssi else None
         core = self.core()
         result = RunResult(target, seed)
@@ -275,7 +299,8 @@ class Evaluator:
             else:
                 codes, rssis = reader.sample_with_rssi(np.array([x]), np.array([y]), rng)
                 code, rssi = codes[0], rssis[0]
-            e = estimator.update(code, robot.odom_pose, rssi)
+            e = (oracle.observe(float(x), float(y)) if s.method == ORACLE
+                 else estimator.update(code, robot.odom_pose, rssi))
             estimate = PlannerEstimate.of(e)
             # The scan is taken at ``now`` (the last window is over), stamped as it started.
             cmd = command_of(core.estimate(estimate, now, now, now, k))
@@ -421,6 +446,8 @@ def _check_args(args: argparse.Namespace) -> str | None:
         return f'--random must be >= 1, got {args.random}'
     if args.max_windows < 1:
         return f'--max-windows must be >= 1, got {args.max_windows}'
+    if not (math.isfinite(args.oracle_error) and args.oracle_error >= 0.0):
+        return f'--oracle-error must be a finite number >= 0, got {args.oracle_error}'
     return None
 
 
@@ -439,7 +466,15 @@ def main(argv: list[str] | None = None) -> int:
                     help="planner mode, or 'naive': aim at the estimate and drive all the way")
     ap.add_argument('--alpha', type=float, default=0.5)
     ap.add_argument('--method', default='fused', choices=METHODS,
-                    help='localizer method (default: %(default)s)')
+                    help="localizer method, or 'oracle': the true position plus an error "
+                         "bounded by the grid's cell size there (default: %(default)s)")
+    ap.add_argument('--reader', default=DEFAULT_READER, choices=READERS,
+                    help='reader preset of the belief and the simulated reader '
+                         '(rfid_core.readers; default: %(default)s)')
+    ap.add_argument('--no-gate-heading', action='store_true',
+                    help="keep the heading term inside eps (the paper's cost as printed)")
+    ap.add_argument('--oracle-error', type=float, default=1.0,
+                    help='--method oracle: the error bound in grid cell sizes (default 1)')
     ap.add_argument('--p-miss', type=float, default=0.0,
                     help='read-miss probability (belief and nominal reader), [0, 0.5)')
     ap.add_argument('--p-false', type=float, default=0.0,
@@ -473,7 +508,9 @@ def main(argv: list[str] | None = None) -> int:
                         window=args.window, max_windows=args.max_windows, p_miss=args.p_miss,
                         mismatch=args.mismatch, distance_noise=args.distance_noise,
                         heading_noise=args.heading_noise, truth=args.truth,
-                        p_false=args.p_false, rssi=args.rssi)
+                        p_false=args.p_false, rssi=args.rssi, reader=args.reader,
+                        oracle_error=args.oracle_error,
+                        gate_heading=not args.no_gate_heading)
     if args.random:
         targets = random_targets(args.random, args.seed)
     elif args.target:
