@@ -10,6 +10,7 @@
   <exec_depend>rfid_core</exec_depend>
   <exec_depend>rfid_localizer</exec_depend>
   <exec_depend>rfid_mpc_planner</exec_depend>
+  <exec_depend>rfid_motion</exec_depend>
   <exec_depend>wmr_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

@@ -12,6 +12,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/RfidRead.msg"
   "msg/TargetEstimate.msg"
   "msg/MotionCommand.msg"
+  "msg/MotionResult.msg"
   "action/ApproachTag.action"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs action_msgs
 )

@@ -6,7 +6,7 @@ set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="${RFID_VENV:-$ROOT/.venv}"
-PACKAGES=(rfid_interfaces rfid_core rfid_ros rfid_reader_driver rfid_localizer rfid_mpc_planner wmr_sim rfid_eval rfid_bringup)
+PACKAGES=(rfid_interfaces rfid_core rfid_ros rfid_reader_driver rfid_localizer rfid_mpc_planner rfid_motion wmr_sim rfid_eval rfid_bringup)
 FORCE=0
 [ "${1:-}" = "--force" ] && FORCE=1
 
@@ -76,6 +76,27 @@ PY
   export CMAKE_PREFIX_PATH="$VENV${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
 }
 
+# tf2_msgs (for /tf) is not on PyPI: build the workspace's own copy (tf2_msgs/, only
+# TFMessage, the Jazzy definition) when no installed prefix other than this workspace has it,
+# and only then, so a real ROS install's tf2_msgs is never shadowed.
+have_installed_tf2_msgs() {
+  local prefix
+  local IFS=:
+  for prefix in ${AMENT_PREFIX_PATH:-}; do
+    case "$prefix" in "$ROOT/install"|"$ROOT/install/"*) continue ;; esac
+    [ -f "$prefix/share/tf2_msgs/package.xml" ] && return 0
+  done
+  return 1
+}
+
+select_packages() {
+  if have_installed_tf2_msgs; then
+    rm -rf "$ROOT/install/tf2_msgs" "$ROOT/build/tf2_msgs"
+  else
+    PACKAGES=(tf2_msgs "${PACKAGES[@]}")
+  fi
+}
+
 build_workspace() {
   local want stamp="$ROOT/install/.rfid-sources"
   want="$( (cd "$ROOT" && find "${PACKAGES[@]}" -type f ! -path '*/__pycache__/*' \
@@ -106,5 +127,6 @@ if have_system_jazzy; then
 else
   setup_venv
 fi
+select_packages
 build_workspace
 log "ready: source scripts/env.sh"

@@ -3,17 +3,18 @@
 <package format="3">
   <name>wmr_sim</name>
   <version>0.1.0</version>
-  <description>Simulated wheeled mobile robot: executes turn-then-drive windows, publishes odometry, ground truth and /clock.</description>
+  <description>Simulated differential-drive base: takes cmd_vel, publishes odometry, ground truth, TF and /clock.</description>
   <maintainer email="maintainers@rfid-approach.dev">RFID approach maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>rfid_interfaces</exec_depend>
   <exec_depend>rfid_core</exec_depend>
   <exec_depend>rfid_ros</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <!-- on a ROS install its own; elsewhere the workspace's tf2_msgs (see scripts/bootstrap.sh) -->
+  <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

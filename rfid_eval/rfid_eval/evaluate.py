@@ -5,9 +5,11 @@ the reader scans from the robot's true pose with the run's *truth* reader, the l
 estimator (with its own *belief* model) updates from the code and the odometry pose, the
 planner decides (:class:`rfid_mpc_planner.approach.ApproachCore`, the object planner_node
 adapts, fed the scan as that node feeds it: stamped at the scan, which starts when the last
-window ends, so it passes the same window gate) and the base executes the command's window
-(:class:`wmr_sim.robot.SimRobot`, exactly what wmr_sim_node does, at the same integration
-step). Thousands of approaches take minutes.
+window ends, so it passes the same window gate) and the command's window is executed as in the processes: the motion
+executor's core (:class:`rfid_motion.executor_core.ExecutorCore`, what motion_executor
+adapts) closes the loop on odometry and sends velocities to the differential-drive base
+(:class:`wmr_sim.diff_drive.DiffDriveBase`, what wmr_sim_node steps), both ticked at the
+same rate on simulated time. Thousands of approaches take minutes.
 
 The truth (:attr:`Scenario.truth`) is a spec of :mod:`rfid_eval.truths` (``--truth`` on the
 command line: ``scale:0.8``, ``per-tag:2``, ``link-budget``, ``realistic``...), a
@@ -68,7 +70,9 @@ from rfid_mpc_planner.config import MODES as PLANNER_MODES
 from rfid_mpc_planner.config import MpcConfig
 from rfid_mpc_planner.mpc import Plan
 from rfid_mpc_planner.watchdog import WatchdogConfig
-from wmr_sim.robot import ActuationNoise, RobotLimits, SimRobot
+from rfid_motion import executor_core
+from rfid_motion.executor_core import ExecutorConfig, ExecutorCore, Velocity
+from wmr_sim.diff_drive import DiffDriveBase, DriveLimits, DriveNoise
 
 NAIVE = 'naive'
 MODES = (*PLANNER_MODES, NAIVE)
@@ -91,11 +95,11 @@ class Scenario:
     max_windows: int = 30
     p_miss: float = 0.0
     mismatch: float = 0.0          # truth read ranges = belief ranges * (1 + mismatch)
-    distance_noise: float = 0.0    # per-window distance scale stddev (fraction)
-    heading_noise: float = 0.0     # per-window heading error stddev (rad)
+    distance_noise: float = 0.0    # distance scale stddev per start from standstill (fraction)
+    heading_noise: float = 0.0     # heading slip stddev per start from standstill (rad)
     collision: float = 0.05        # closer than this to the tag counts as hitting it
-    rate_hz: float = 20.0          # integration step of the base, as wmr_sim_node
-    max_speed: float = 0.25
+    rate_hz: float = 20.0          # step of the base and tick of the executor, as the nodes
+    max_speed: float = 0.25        # the executor's top speeds (m/s, rad/s)
     max_turn_rate: float = 1.0
     planner_max_speed: float = _MPC.max_speed
     arrival_confidence: float = _APPROACH.arrival_confidence
@@ -219,9 +223,11 @@ class Evaluator:
         s = self.s
         rng = np.random.default_rng(seed)
         truth = self.truth_of(seed)
-        robot = SimRobot(RobotLimits(s.max_speed, s.max_turn_rate),
-                         ActuationNoise(s.distance_noise, s.heading_noise), Pose2D(),
-                         seed=seed)
+        robot = DiffDriveBase(DriveLimits(), DriveNoise(s.distance_noise, s.heading_noise),
+                              Pose2D(), seed=seed)
+        executor = ExecutorCore(ExecutorConfig(max_linear_speed=s.max_speed,
+                                               max_angular_speed=s.max_turn_rate,
+                                               rate_hz=s.rate_hz))
         estimator = make_estimator(s.method, self.belief, self.codebook, s.lower_quantile)
         core = self.core()
         result = RunResult(target, seed)
@@ -250,14 +256,25 @@ class Evaluator:
                 estimate.bearing_stddev, heading, distance, cmd.next_heading,
                 cmd.next_distance, tr, tb,
                 (robot.true_pose.x, robot.true_pose.y, robot.true_pose.yaw)))
-            robot.command(heading, distance, cmd.duration, now)
             end = now + cmd.duration
-            while robot.moving and now < end - 1e-9:
+            executor.odom(robot.odom_pose, now)
+            executor.command(executor_core.Command(executor_core.MOVE, now, heading, distance,
+                                                   cmd.duration), now)
+            while (executor.busy or robot.moving) and now < end - 1e-9:
+                _drive(executor.tick(now), robot, now)
                 now += dt
                 robot.step(now, dt)
+                executor.odom(robot.odom_pose, now)
                 d = math.hypot(target[0] - robot.true_pose.x, target[1] - robot.true_pose.y)
                 result.closest_approach = min(result.closest_approach, d)
+            # The window is over: the executor's last word (a stop, if it was still driving);
+            # the reader scans once the base stands still, as it does in the processes.
             now = end
+            _drive(executor.tick(now), robot, now)
+            while robot.moving:
+                now += dt
+                robot.step(now, dt)
+                executor.odom(robot.odom_pose, now)
         result.windows = len(result.log)
         result.travel_time = result.windows * s.window
         result.path_length = robot.path_length
@@ -267,6 +284,13 @@ class Evaluator:
         result.success = (result.outcome == Outcome.ARRIVED and result.final_range < s.eps
                           and result.closest_approach >= s.collision)
         return result
+
+
+def _drive(actions, robot: DiffDriveBase, now: float) -> None:
+    """Send the executor's velocity among ``actions`` (if any) to the base."""
+    for a in actions:
+        if isinstance(a, Velocity):
+            robot.cmd_vel(a.linear, a.angular, now)
 
 
 def command_of(actions) -> Command | None:
@@ -409,9 +433,10 @@ def main(argv: list[str] | None = None) -> int:
                          'softness:DB, beam:S, link-budget, fade:SIGMA_DB, miss:P, false:P, '
                          'realistic (see rfid_eval.truths)')
     ap.add_argument('--distance-noise', type=float, default=0.0,
-                    help='per-window distance scale error stddev (fraction)')
+                    help='distance scale error stddev of the base, drawn at each start from '
+                         'standstill (fraction)')
     ap.add_argument('--heading-noise', type=float, default=0.0,
-                    help='per-window heading error stddev (rad)')
+                    help='heading slip stddev of the base at each start from standstill (rad)')
     ap.add_argument('--window', type=float, default=10.0, help='control window (s)')
     ap.add_argument('--eps', type=float, default=0.30, help='stop radius (m)')
     ap.add_argument('--max-windows', type=int, default=30)

@@ -8,11 +8,13 @@ import math
 import sys
 from typing import Any
 
+from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from visualization_msgs.msg import MarkerArray
 
+from rfid_core.kinematics import Pose2D
 from rfid_core.sensor_model import SensorModel
 from rfid_interfaces.msg import RfidRead, TargetEstimate
 from rfid_localizer.assembler import Read, Scan
@@ -25,7 +27,7 @@ from rfid_ros import convert
 from rfid_ros.health import Health, OK, WARN
 from rfid_ros.main import run_node
 from rfid_ros.params import Param, Parameters
-from rfid_ros.qos import liveliness_qos
+from rfid_ros.qos import liveliness_qos, odom_qos
 from rfid_ros.sensor_params import check_sensor, sensor_model_from, SENSOR_PARAMS
 
 FUSION = 'fusion.'
@@ -206,7 +208,10 @@ class LocalizerNode(Node):
         self._cells_pub = self.create_publisher(MarkerArray, 'rfid/markers', latched)
         self._estimate_markers_pub = self.create_publisher(MarkerArray, 'rfid/markers', latched)
         self.create_subscription(RfidRead, 'rfid/reads', self.on_read, 100)
-        self.create_subscription(Odometry, 'odom', self.on_odom, 10)
+        # The estimate as a standard message too, in the odometry frame, for RViz/Foxglove.
+        self._odom_frame = 'odom'
+        self._point_pub = self.create_publisher(PointStamped, 'rfid/estimate/point', 10)
+        self.create_subscription(Odometry, 'odom', self.on_odom, odom_qos())
         self._configure()
         self._expiry = self.create_timer(0.5, self.on_timer)
 
@@ -254,6 +259,7 @@ class LocalizerNode(Node):
         if pose is None:
             self.health.problem('bad_odom', 'non-finite odometry ignored')
             return
+        self._odom_frame = msg.header.frame_id or self._odom_frame
         self._act(self.sync.add_odom(convert.seconds(msg.header.stamp), pose, self._now()))
 
     def on_read(self, msg: RfidRead) -> None:
@@ -276,14 +282,14 @@ class LocalizerNode(Node):
         for ready in out.scans:
             if ready.repeated and self._last_estimate is not None:
                 self.health.count('repeated_scans')
-                self._publish(ready.scan, self._last_estimate)
+                self._publish(ready.scan, self._last_estimate, ready.pose)
                 continue
             estimate = self.estimator.update(ready.scan.code, ready.pose)
             if ready.pose is not None:
                 self._last_estimate = estimate
-            self._publish(ready.scan, estimate)
+            self._publish(ready.scan, estimate, ready.pose)
 
-    def _publish(self, scan: Scan, e: Estimate) -> None:
+    def _publish(self, scan: Scan, e: Estimate, pose: Pose2D | None = None) -> None:
         numbers = (e.range, e.bearing, e.range_stddev, e.bearing_stddev, e.x, e.y)
         if e.found and not all(math.isfinite(v) for v in numbers):
             # Never hand the planner a number it cannot trust.
@@ -310,6 +316,12 @@ class LocalizerNode(Node):
         msg.range_scale_stddev = float(e.range_scale_stddev) if e.found else math.nan
         self.health.count('estimates')
         self.estimate_pub.publish(msg)
+        if e.found and pose is not None:
+            point = PointStamped()
+            point.header.stamp = msg.header.stamp
+            point.header.frame_id = self._odom_frame
+            point.point.x, point.point.y = (float(v) for v in pose.to_world(e.x, e.y))
+            self._point_pub.publish(point)
         self._estimate_markers_pub.publish(
             estimate_markers(e, msg.header.frame_id, msg.header.stamp))
 

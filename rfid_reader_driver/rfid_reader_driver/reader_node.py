@@ -73,7 +73,7 @@ from rfid_ros import convert
 from rfid_ros.health import ERROR, Health, OK, WARN
 from rfid_ros.main import run_node
 from rfid_ros.params import Param, ParameterError, Parameters
-from rfid_ros.qos import liveliness_qos
+from rfid_ros.qos import liveliness_qos, odom_qos
 from rfid_ros.sensor_params import check_sensor, sensor_model_from, SENSOR_PARAMS
 
 # The console line of a reader that cannot work (not connected) repeats at most this often (s).
@@ -216,7 +216,7 @@ class ReaderNode(Node):
         self.reads_pub = self.create_publisher(RfidRead, 'rfid/reads', 50)
         self.antenna_pub = None
         self.cmd_pub = None
-        self.create_subscription(Odometry, 'odom', self.on_odom, 10)
+        self.create_subscription(Odometry, 'odom', self.on_odom, odom_qos())
         if p['backend'] == 'sim':
             self.create_subscription(PoseStamped, 'ground_truth/pose', self.on_truth, 10)
         if p['pointing'] == 'pan':

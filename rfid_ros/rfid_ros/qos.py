@@ -3,7 +3,13 @@
 from __future__ import annotations
 
 from rclpy.duration import Duration
-from rclpy.qos import LivelinessPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
 
 
 def liveliness_qos(lease: float, depth: int = 10, manual: bool = False) -> QoSProfile:
@@ -24,3 +30,15 @@ def liveliness_qos(lease: float, depth: int = 10, manual: bool = False) -> QoSPr
                       liveliness=(LivelinessPolicy.MANUAL_BY_TOPIC if manual
                                   else LivelinessPolicy.AUTOMATIC),
                       liveliness_lease_duration=Duration(seconds=lease))
+
+
+def odom_qos(depth: int = 10) -> QoSProfile:
+    """For subscribing to odometry: BEST_EFFORT, VOLATILE, keep last ``depth``.
+
+    Many bases publish odometry as sensor data (best effort); a RELIABLE subscription hears
+    none of them, while a BEST_EFFORT one hears reliable and best-effort publishers alike.
+    Odometry is a stream where only the newest pose matters, so losing one is harmless.
+    """
+    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)

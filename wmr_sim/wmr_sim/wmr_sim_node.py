@@ -1,39 +1,32 @@
-"""wmr_sim_node: the simulated base. Executes MotionCommand windows, publishes /clock,
-odometry and the ground-truth pose the simulated reader needs.
+"""wmr_sim_node: the simulated base, a differential-drive robot like one in Gazebo.
 
-It follows the contract of a base (:mod:`wmr_sim.base_core` decides): a MOVE runs within its
-duration, then the base stands still; STOP stops at once; commands that are stale, stamped
-in the future, non-finite, out of range or longer than ``max_window`` are refused and
-counted; a window runs from its stamp. A base never keeps moving for a commander that is gone:
-``cmd_motion`` is read with AUTOMATIC liveliness (``command_lease``), and when the last live
-writer of it is lost (a planner killed or hung) the robot stands still at once and reports
-WARN on /diagnostics until a writer is alive again (which lets the window go on, if it is not
-over yet). Two writers that both command drives (two planners) are reported as
-ERROR on /diagnostics and in the log; the reader's heading-only turns are no such conflict.
+It takes velocity commands on ``cmd_vel`` (``geometry_msgs/Twist``, or ``TwistStamped`` with
+``twist_stamped: true``), drops a command older than ``cmd_timeout`` (0.5 s, as
+diff_drive_controller), limits wheel speeds and accelerations, and publishes ``/clock``,
+odometry on ``odom``, the ground-truth pose on ``ground_truth/pose`` and TF on ``/tf``
+(``odom -> base_link`` from odometry, ``world -> odom`` so that ``world -> base_link`` is the
+truth). Wheel slip and odometry noise are parameters (:mod:`wmr_sim.diff_drive` models
+them). It executes no MotionCommand: ``motion_executor`` does, on this base as on a real one.
 """
 
 from __future__ import annotations
 
-from dataclasses import replace
 import math
 import sys
 
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, TransformStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
-from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from tf2_msgs.msg import TFMessage
 
 from rfid_core.kinematics import Pose2D
-from rfid_interfaces.msg import MotionCommand
+from rfid_core.units import wrap_angle
 from rfid_ros import convert
-from rfid_ros.health import ERROR, Health, OK, WARN
+from rfid_ros.health import Health, OK, WARN
 from rfid_ros.main import run_node
 from rfid_ros.params import Param, Parameters
-from rfid_ros.qos import liveliness_qos
-from wmr_sim import base_core
-from wmr_sim.base_core import BaseConfig, BaseCore, Command
-from wmr_sim.robot import ActuationNoise, RobotLimits, SimRobot
+from wmr_sim.diff_drive import DiffDriveBase, DriveLimits, DriveNoise
 
 # Simulated time starts here rather than at 0, which ROS tools read as "time not set".
 SIM_START = 1.0
@@ -45,110 +38,111 @@ PARAMS = (
     Param('initial_y', 0.0, 'Initial y of the robot in the world frame (m).', -1e4, 1e4),
     Param('initial_yaw', 0.0, 'Initial yaw of the robot in the world frame (rad).',
           -math.pi, math.pi),
-    Param('max_speed', 0.25, 'Top driving speed (m/s).', 1e-3, 5.0),
-    Param('max_turn_rate', 1.0, 'Top turn rate in place (rad/s).', 1e-3, 10.0),
-    Param('max_window', 15.0,
-          'Longest command duration accepted (s): no single command drives for longer '
-          "without a fresh one (longer than the planner's window, 10 s by default).",
-          0.1, 3600.0),
-    Param('max_command_age', 1.0,
-          'Commands stamped longer ago than this are refused as stale (s of wall clock: the '
-          'delay a command may take to arrive; on the simulated clock real_time_factor times '
-          'as long). A command whose window is already over is refused whatever its age.',
-          0.0, 60.0),
-    Param('max_future', 0.5,
-          'Commands stamped further ahead than this (s) are refused: clocks of the commanders '
-          "never lead the base's by more.", 0.0, 60.0),
-    Param('conflict_window', 30.0,
-          'Two writers that each commanded a drive (MOVE with distance > 0) within this long '
-          "(s) are two commanders: ERROR on /diagnostics. Longer than a planner's window "
-          'plus a scan.', 0.1, 3600.0),
-    Param('command_lease', 1.0,
-          'Liveliness lease requested on cmd_motion (AUTOMATIC, s of wall clock): a writer is '
-          'lost after this long without a sign of life, and the base stops when the last one '
-          'is; writers must offer a shorter lease to be heard. 0: liveliness not watched '
-          '(any writer is heard).', 0.0, 3600.0, read_only=True),
+    Param('wheel_separation', 0.30, 'Distance between the wheels (m).', 0.01, 5.0),
+    Param('max_wheel_speed', 0.5,
+          'Top rim speed of a wheel (m/s): the top forward speed; turning in place, '
+          '2 * max_wheel_speed / wheel_separation rad/s.', 1e-3, 10.0),
+    Param('max_wheel_accel', 2.0, 'Top rim acceleration of a wheel (m/s^2).', 1e-3, 100.0),
+    Param('cmd_timeout', 0.5,
+          'A velocity command older than this is dropped and the base stops (s of wall clock, '
+          'as diff_drive_controller; on the simulated clock real_time_factor times as long).',
+          0.01, 60.0),
+    Param('twist_stamped', False,
+          'cmd_vel is geometry_msgs/TwistStamped (else Twist).', read_only=True),
+    Param('slip', 0.0, 'Fraction of every wheel travel lost to slip (truth only).', 0.0, 0.9),
     Param('distance_scale_stddev', 0.0,
-          'Actuation noise: stddev of the per-window distance scale error (fraction).', 0.0, 1.0),
+          'Stddev of the distance scale error drawn at each start from standstill (fraction, '
+          'truth only).', 0.0, 1.0),
     Param('heading_stddev', 0.0,
-          'Actuation noise: stddev of the per-window heading error (rad).', 0.0, 1.0),
-    Param('seed', 0, 'Seed of the actuation noise.', 0, 2**31 - 1),
+          'Stddev of the heading slip at each start from standstill (rad, truth only).',
+          0.0, 1.0),
+    Param('odom_linear_stddev', 0.0,
+          'Odometry noise: stddev of each step travel error (fraction, odometry only).',
+          0.0, 1.0),
+    Param('odom_angular_stddev', 0.0,
+          'Odometry noise: stddev of each step turn error (fraction, odometry only).',
+          0.0, 1.0),
+    Param('seed', 0, 'Seed of the slip and odometry noise.', 0, 2**31 - 1),
+    Param('publish_tf', True, 'Publish odom -> base_link and world -> odom on /tf.'),
     Param('odom_frame', 'odom', 'Frame of the odometry.'),
     Param('base_frame', 'base_link', 'Frame of the robot base.'),
     Param('world_frame', 'world', 'Frame of the ground truth.'),
 )
 
-_LEVELS = {base_core.OK: OK, base_core.WARN: WARN, base_core.ERROR: ERROR}
-_KINDS = {MotionCommand.STOP: base_core.STOP, MotionCommand.MOVE: base_core.MOVE}
+
+def _limits(values) -> DriveLimits:
+    # The timeout is wall-clock (what a commander's silence means): at a real-time factor
+    # k it is k times as long on the simulated clock the base steps on.
+    return DriveLimits(values['wheel_separation'], values['max_wheel_speed'],
+                       values['max_wheel_accel'],
+                       values['cmd_timeout'] * values['real_time_factor'])
 
 
-def _base_config(values) -> BaseConfig:
-    # Delivery delays are wall-clock: at a real-time factor k they take k times as long on
-    # the simulated clock the stamps are on.
-    return BaseConfig(max_window=values['max_window'],
-                      max_command_age=values['max_command_age'] * values['real_time_factor'],
-                      max_future=values['max_future'],
-                      conflict_window=values['conflict_window'])
+def _noise(values) -> DriveNoise:
+    return DriveNoise(values['distance_scale_stddev'], values['heading_stddev'],
+                      values['slip'], values['odom_linear_stddev'],
+                      values['odom_angular_stddev'])
 
 
 def _check(values) -> str | None:
     try:
-        _base_config(values)
-        RobotLimits(values['max_speed'], values['max_turn_rate'])
-        ActuationNoise(values['distance_scale_stddev'], values['heading_stddev'])
+        _limits(values)
+        _noise(values)
     except ValueError as err:
         return str(err)
     return None
 
 
-def command_from_msg(msg: MotionCommand, writer: bytes = b'') -> Command:
-    """The core's view of a MotionCommand (an unknown mode keeps its number)."""
-    return Command(_KINDS.get(msg.mode, f'mode {msg.mode}'), convert.seconds(msg.header.stamp),
-                   msg.heading, msg.distance, msg.duration, writer)
+def transform(parent: str, child: str, pose: Pose2D, stamp) -> TransformStamped:
+    """The planar transform ``parent -> child`` placing ``child`` at ``pose``."""
+    t = TransformStamped()
+    t.header.stamp = stamp
+    t.header.frame_id = parent
+    t.child_frame_id = child
+    t.transform.translation.x, t.transform.translation.y = float(pose.x), float(pose.y)
+    t.transform.rotation = convert.quaternion(pose.yaw)
+    return t
 
 
-def sequence_number(info) -> int | None:
-    """The writer's publication sequence number from a subscription's message info (rclpy
-    gives no publisher GID), None when the middleware does not say."""
-    seq = info.get('publication_sequence_number') if isinstance(info, dict) else None
-    return seq if isinstance(seq, int) and seq > 0 else None
+def world_from_odom(truth: Pose2D, odom: Pose2D) -> Pose2D:
+    """The pose of the odometry frame in the world: ``truth`` composed with the inverse of
+    ``odom``, so world -> odom -> base_link places the robot at its true pose."""
+    yaw = wrap_angle(truth.yaw - odom.yaw)
+    c, s = math.cos(yaw), math.sin(yaw)
+    return Pose2D(truth.x - (c * odom.x - s * odom.y), truth.y - (s * odom.x + c * odom.y), yaw)
 
 
 class WmrSimNode(Node):
-    """A turn-then-drive base in simulated time; the clock source of the whole simulation."""
+    """A differential-drive base in simulated time; the clock source of the simulation."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__('wmr_sim', **kwargs)
         self.params = Parameters(self, PARAMS, cross_check=_check, on_change=self._on_params)
         p = self.params
-        robot = SimRobot(RobotLimits(p['max_speed'], p['max_turn_rate']),
-                         ActuationNoise(p['distance_scale_stddev'], p['heading_stddev']),
-                         Pose2D(p['initial_x'], p['initial_y'], p['initial_yaw']),
-                         seed=p['seed'])
-        self.core = BaseCore(robot, _base_config(p.values))
+        self.robot = DiffDriveBase(_limits(p.values), _noise(p.values),
+                                   Pose2D(p['initial_x'], p['initial_y'], p['initial_yaw']),
+                                   seed=p['seed'])
         self.sim_time = SIM_START
         self.health = Health(self, 'base', 'wmr_sim', status=self._status,
                              extra=lambda: {'sim_time': f'{self.sim_time:.2f}',
                                             'moving': self.robot.moving,
-                                            'writers_alive': self.core.writers_alive,
-                                            'commanders': self.core.commanders})
+                                            'cmd_timeouts': self.robot.timeouts})
         self._clock_pub = self.create_publisher(Clock, '/clock', 10)
         self._odom_pub = self.create_publisher(Odometry, 'odom', 10)
         self._truth_pub = self.create_publisher(PoseStamped, 'ground_truth/pose', 10)
-        self.create_subscription(
-            MotionCommand, 'cmd_motion', self._on_command, liveliness_qos(p['command_lease']),
-            event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_liveliness))
+        self._tf_pub = self.create_publisher(TFMessage, '/tf', 100)
+        if p['twist_stamped']:
+            self.create_subscription(TwistStamped, 'cmd_vel',
+                                     lambda m: self._on_twist(m.twist), 10)
+        else:
+            self.create_subscription(Twist, 'cmd_vel', self._on_twist, 10)
         self._timer = None
         self._reset_timer()
         self._publish()
 
-    @property
-    def robot(self) -> SimRobot:
-        """The simulated robot the core drives."""
-        return self.core.robot
-
     def _on_params(self, values) -> None:
-        self.core.config = _base_config(values)
+        self.robot.limits = _limits(values)
+        self.robot.noise = _noise(values)
         self._reset_timer()
 
     def _reset_timer(self) -> None:
@@ -158,53 +152,45 @@ class WmrSimNode(Node):
         self._timer = self.create_timer(dt / self.params['real_time_factor'], self._tick)
 
     def _status(self) -> tuple[bytes, str]:
-        level, message = self.core.status()
-        return _LEVELS[level], message
+        if self.health.counters['rejected_commands']:
+            return WARN, 'rejected commands (see last_problem)'
+        return OK, 'moving' if self.robot.moving else 'standing still'
 
-    def _report(self, notes) -> None:
-        for n in notes:
-            if n.kind == base_core.COUNT:
-                self.health.count(n.counter)
-            elif n.kind == base_core.PROBLEM:
-                self.health.problem(n.counter, n.message)
-            elif n.kind == base_core.ALERT:
-                self.health.count(n.counter)
-                self.get_logger().error(n.message)
-            else:
-                self.get_logger().info(n.message)
-
-    def _on_liveliness(self, info) -> None:
-        self._report(self.core.liveliness(info.alive_count, info.alive_count_change))
-
-    def _on_command(self, msg: MotionCommand, info: dict) -> None:
-        # Two arguments: rclpy then passes the message info (the writer's sequence number).
-        cmd = command_from_msg(msg)
-        writer = self.core.writer_of(sequence_number(info), cmd.kind, cmd.distance,
-                                     self.sim_time)
-        self._report(self.core.command(replace(cmd, writer=writer), self.sim_time))
+    def _on_twist(self, twist: Twist) -> None:
+        reason = self.robot.cmd_vel(twist.linear.x, twist.angular.z, self.sim_time)
+        if reason:
+            self.health.problem('rejected_commands', reason)
+        else:
+            self.health.count('velocity_commands')
 
     def _tick(self) -> None:
         dt = 1.0 / self.params['rate_hz']
         self.sim_time += dt
-        self._report(self.core.tick(self.sim_time, dt))
+        self.robot.step(self.sim_time, dt)
         self._publish()
 
     def _publish(self) -> None:
+        p = self.params
         stamp = convert.stamp(self.sim_time)
         self._clock_pub.publish(Clock(clock=stamp))
         odom = Odometry()
         odom.header.stamp = stamp
-        odom.header.frame_id = self.params['odom_frame']
-        odom.child_frame_id = self.params['base_frame']
+        odom.header.frame_id = p['odom_frame']
+        odom.child_frame_id = p['base_frame']
         odom.pose.pose = convert.pose(self.robot.odom_pose)
         odom.twist.twist.linear.x = self.robot.linear_velocity
         odom.twist.twist.angular.z = self.robot.angular_velocity
         self._odom_pub.publish(odom)
         truth = PoseStamped()
         truth.header.stamp = stamp
-        truth.header.frame_id = self.params['world_frame']
+        truth.header.frame_id = p['world_frame']
         truth.pose = convert.pose(self.robot.true_pose)
         self._truth_pub.publish(truth)
+        if p['publish_tf']:
+            world_odom = world_from_odom(self.robot.true_pose, self.robot.odom_pose)
+            self._tf_pub.publish(TFMessage(transforms=[
+                transform(p['world_frame'], p['odom_frame'], world_odom, stamp),
+                transform(p['odom_frame'], p['base_frame'], self.robot.odom_pose, stamp)]))
 
 
 def main(args: list[str] | None = None) -> int:

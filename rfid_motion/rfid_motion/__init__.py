@@ -1,0 +1,1 @@
+"""Executes MotionCommand windows on any base through cmd_vel, closed loop on odometry."""

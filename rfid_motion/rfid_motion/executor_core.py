@@ -1,0 +1,554 @@
+"""What the motion executor decides (ROS-free): which windows it executes, how, when it stops.
+
+:class:`ExecutorCore` takes events (a command with its stamp and its writer, a change in the
+liveliness of the command writers, an odometry pose, a clock tick, shutdown) and returns
+actions: a :class:`Velocity` to send on ``cmd_vel``, a :class:`Result` saying what a window
+came to, and :class:`Note` s the node turns into counters, log lines and /diagnostics.
+
+Which commands it executes (the base's contract of the README, unchanged):
+
+- a MOVE is executed only if it is stamped neither longer ago than ``max_command_age`` nor
+  further ahead than ``max_future``, its window is not over yet, its duration is positive,
+  finite and at most ``max_window``, its heading is finite and within [-pi, pi], its distance
+  finite and >= 0, and odometry is fresh. Anything else is refused, counted and reported as a
+  REFUSED result; a refused command never cancels the window in progress. STOP is always
+  obeyed, at once.
+- a window runs from its stamp (or from ``now`` when stamped a little ahead) to stamp +
+  duration: it ends when its commander expects it to, however late it was delivered.
+- when the last live writer of the command topic is lost the robot stands still at once and
+  the window is paused, not dropped: a writer alive again before its end lets it go on.
+- two writers that both command drives within ``conflict_window`` are two commanders: ERROR.
+  Heading-only MOVEs (the reader's base pointing) and STOPs make no writer a commander.
+
+How a window is executed, closed loop on odometry: turn in place until the turn executed
+(summed from odometry) is within ``heading_tolerance`` of the commanded heading, then drive
+until the distance made good along the commanded direction is within ``distance_tolerance``
+of the commanded distance, steering to hold that direction (``heading_gain``). Each speed
+follows a trapezoidal profile: it ramps up by at most ``*_accel * dt`` per tick, never exceeds
+the speed from which the robot can still stop in what is left (``sqrt(2 a e)``), nor what one
+tick can cover (``e / dt``), so the motion ends on its mark without overshoot when the base
+follows the command, and settles with a small error when it does not.
+
+Zero velocity at once on STOP, when a window is done, when its duration runs out, when
+odometry goes stale (no pose for ``odom_timeout``: the window is aborted, never executed
+blind), when the commander is lost, and at shutdown; and for ``idle_zero_ticks`` ticks after,
+so a lost message cannot leave a base moving until its own command timeout.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+
+from rfid_core.kinematics import Pose2D
+from rfid_core.units import wrap_angle
+
+# Command kinds, as the node maps MotionCommand.mode onto them.
+STOP = 'stop'
+MOVE = 'move'
+
+# Status levels, as the node maps them onto DiagnosticStatus.
+OK = 'ok'
+WARN = 'warn'
+ERROR = 'error'
+
+# Kinds of note.
+COUNT = 'count'      # something normal happened: count it
+PROBLEM = 'problem'  # an input was refused or a fault survived: count it, warn (throttled)
+INFO = 'info'        # a log line
+ALERT = 'alert'      # an error log line, once per onset of the condition
+
+# What a window came to (Result.status), as the node maps them onto MotionResult.
+DONE = 'done'
+ABORTED = 'aborted'
+REFUSED = 'refused'
+
+# Why (Result.reason).
+NONE = 'none'
+STOPPED = 'stop'                 # a STOP came
+REPLACED = 'replaced'            # a new MOVE replaced the window
+DURATION = 'duration'            # the window's duration ran out first
+ODOM_STALE = 'odom stale'        # odometry stopped coming
+COMMANDER_LOST = 'commander lost'  # no live writer of the commands until the window's end
+SHUTDOWN = 'shutdown'
+INVALID = 'invalid'              # the command was refused (see the message)
+
+# Phases of a window.
+TURN = 'turn'
+DRIVE = 'drive'
+
+
+@dataclass(frozen=True)
+class ExecutorConfig:
+    """Acceptance limits (s, on the clock of stamps and ``now``) and motion limits."""
+
+    max_window: float = 15.0
+    max_command_age: float = 1.0
+    max_future: float = 0.5
+    conflict_window: float = 30.0
+    max_linear_speed: float = 0.25    # m/s
+    max_angular_speed: float = 1.0    # rad/s
+    linear_accel: float = 0.5         # m/s^2
+    angular_accel: float = 2.0        # rad/s^2
+    heading_tolerance: float = 0.01   # rad
+    distance_tolerance: float = 0.005  # m
+    heading_gain: float = 2.0         # 1/s: turn rate per rad of heading error while driving
+    odom_timeout: float = 0.5         # s without odometry: stale
+    rate_hz: float = 20.0             # ticks per second (cmd_vel rate)
+    idle_zero_ticks: int = 3
+
+    def __post_init__(self) -> None:
+        positive = ('max_window', 'conflict_window', 'max_linear_speed', 'max_angular_speed',
+                    'linear_accel', 'angular_accel', 'heading_tolerance',
+                    'distance_tolerance', 'heading_gain', 'odom_timeout', 'rate_hz')
+        for name in positive:
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
+                raise ValueError(f'{name} must be finite and > 0, got {value}')
+        for name in ('max_command_age', 'max_future'):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
+                raise ValueError(f'{name} must be finite and >= 0, got {value}')
+        if not (isinstance(self.idle_zero_ticks, int) and self.idle_zero_ticks >= 0):
+            raise ValueError(f'idle_zero_ticks must be an int >= 0, got {self.idle_zero_ticks}')
+        if self.odom_timeout < 1.0 / self.rate_hz:
+            raise ValueError(f'odom_timeout ({self.odom_timeout:g} s) must be at least one '
+                             f'tick (1 / rate_hz = {1.0 / self.rate_hz:g} s)')
+
+    @property
+    def dt(self) -> float:
+        """One tick (s)."""
+        return 1.0 / self.rate_hz
+
+
+@dataclass(frozen=True)
+class Command:
+    """One command as the executor reads it (ROS-free)."""
+
+    kind: str                 # STOP, MOVE or anything else (refused)
+    stamp: float              # s, on the executor's clock
+    heading: float = 0.0
+    distance: float = 0.0
+    duration: float = 0.0
+    writer: bytes = b''       # the writer's identity; empty: unknown
+    scan_id: int = 0
+
+
+@dataclass(frozen=True)
+class Note:
+    """Something the node must count, log or report."""
+
+    kind: str      # COUNT, PROBLEM, INFO or ALERT
+    counter: str
+    message: str = ''
+
+
+@dataclass(frozen=True)
+class Velocity:
+    """A command for the base: m/s forward, rad/s CCW."""
+
+    linear: float
+    angular: float
+
+
+@dataclass(frozen=True)
+class Result:
+    """What one window came to."""
+
+    status: str          # DONE, ABORTED or REFUSED
+    reason: str          # NONE for DONE, else why
+    message: str
+    heading: float       # commanded (the command's values as they came, NaN included)
+    distance: float
+    duration: float
+    stamp: float         # the command's stamp
+    scan_id: int
+    turned: float = 0.0  # executed turn (rad, from odometry)
+    driven: float = 0.0  # executed distance along the commanded direction (m)
+    elapsed: float = 0.0  # from the window's start to its end (s)
+
+
+def profile(error: float, previous: float, top: float, accel: float, dt: float) -> float:
+    """The speed towards ``error`` (signed; what is left), from ``previous``: at most ``top``,
+    ramped by ``accel * dt``, slow enough to stop in what is left, and covering at most what
+    is left in one tick. Zero for no error."""
+    if error == 0.0:
+        return 0.0
+    sign = 1.0 if error > 0.0 else -1.0
+    left = abs(error)
+    speed = min(top, max(0.0, previous * sign) + accel * dt, math.sqrt(2.0 * accel * left),
+                left / dt)
+    return sign * max(0.0, speed)
+
+
+@dataclass
+class Window:
+    """A window being executed."""
+
+    cmd: Command
+    start: float
+    end: float
+    start_pose: Pose2D
+    phase: str = TURN
+    turned: float = 0.0
+    last_yaw: float = 0.0
+    drive_start: Pose2D | None = None
+    paused: bool = False
+    finishing: bool = False  # the last command covers what is left in one tick
+    linear: float = 0.0    # last commanded
+    angular: float = 0.0
+
+    @property
+    def direction(self) -> float:
+        """The direction to drive in, in the odometry frame."""
+        return wrap_angle(self.start_pose.yaw + self.cmd.heading)
+
+    def driven(self, pose: Pose2D) -> float:
+        """Distance made good along the commanded direction since the drive began."""
+        if self.drive_start is None:
+            return 0.0
+        d = self.direction
+        return ((pose.x - self.drive_start.x) * math.cos(d)
+                + (pose.y - self.drive_start.y) * math.sin(d))
+
+
+@dataclass
+class _Odom:
+    pose: Pose2D | None = None
+    at: float = -math.inf
+    notes: list[Note] = field(default_factory=list)
+
+
+class WriterTracks:
+    """Writer identities from publication sequence numbers (rclpy on Jazzy gives a
+    subscription no publisher GID, but each writer numbers its messages 1, 2, 3...).
+
+    A message whose number continues a track (the track's last number + 1, else the largest
+    last number below it: a message lost in between) belongs to that writer; ties go to the
+    track whose last message was of the same kind (drive or not), the way a planner and the
+    reader's turns differ. Tracks silent for ``expiry`` are forgotten.
+    """
+
+    def __init__(self, expiry: float) -> None:
+        self.expiry = expiry
+        self._tracks: dict[int, tuple[int, float, bool]] = {}  # id: (last, time, drove)
+        self._next = 0
+
+    def identify(self, sequence: int | None, now: float, drive: bool) -> bytes:
+        """The identity of the writer of a message numbered ``sequence`` (None: unknown)."""
+        if sequence is None:
+            return b''
+        self.forget_silent(now)
+        below = [(last, last == sequence - 1, drove == drive, track)
+                 for track, (last, _, drove) in self._tracks.items() if last < sequence]
+        if below:
+            _, _, _, track = max(below, key=lambda b: (b[1], b[0], b[2]))
+        else:
+            track = self._next
+            self._next += 1
+        self._tracks[track] = (sequence, now, drive)
+        return f'writer {track}'.encode()
+
+    def forget_silent(self, now: float) -> None:
+        for track in [t for t, (_, at, _) in self._tracks.items() if now - at > self.expiry]:
+            del self._tracks[track]
+
+    def clear(self) -> None:
+        self._tracks.clear()
+
+    def __len__(self) -> int:
+        return len(self._tracks)
+
+
+Action = Velocity | Result | Note
+
+_ZERO = Velocity(0.0, 0.0)
+
+
+class ExecutorCore:
+    """The executor's decisions (see the module doc)."""
+
+    def __init__(self, config: ExecutorConfig | None = None) -> None:
+        self.config = config or ExecutorConfig()
+        self.window: Window | None = None
+        self.commander_lost = False
+        self.writers_alive = 0
+        self.rejected = 0
+        self.results: dict[str, int] = {}
+        self.last_result: Result | None = None
+        self._odom = _Odom()
+        self._zero_ticks = 0
+        self._drivers: dict[bytes, float] = {}
+        self._conflict = False
+        self._shut = False
+        self.tracks = WriterTracks(self.config.conflict_window)
+
+    # --- state -----------------------------------------------------------------------------
+
+    @property
+    def pose(self) -> Pose2D | None:
+        """The last odometry pose."""
+        return self._odom.pose
+
+    @property
+    def busy(self) -> bool:
+        """True while a window is in progress (paused or not)."""
+        return self.window is not None
+
+    @property
+    def moving(self) -> bool:
+        """True while a window is being executed (not paused)."""
+        return self.window is not None and not self.window.paused
+
+    def odom_fresh(self, now: float) -> bool:
+        """Odometry came within ``odom_timeout`` (and not from the future of ``now`` by
+        more than that)."""
+        return (self._odom.pose is not None
+                and abs(now - self._odom.at) <= self.config.odom_timeout)
+
+    @property
+    def commanders(self) -> int:
+        """Writers that commanded a drive within the last ``conflict_window``."""
+        return len(self._drivers)
+
+    @property
+    def conflict(self) -> bool:
+        """True while more than one commander drives the robot."""
+        return self._conflict
+
+    def status(self, now: float) -> tuple[str, str]:
+        """(level, message) of the executor now."""
+        if self._conflict:
+            return ERROR, (f'{self.commanders} writers command drives on cmd_motion '
+                           '(two planners?)')
+        if self.commander_lost:
+            return WARN, 'stopped: no live writer of cmd_motion'
+        if not self.odom_fresh(now):
+            return WARN, 'no fresh odometry: every MOVE is refused'
+        if self.rejected:
+            return WARN, 'rejected commands (see last_problem)'
+        if self.window is None:
+            return OK, 'standing still'
+        return OK, f'executing a window ({self.window.phase})'
+
+    def writer_of(self, sequence: int | None, kind: str, distance: float, now: float) -> bytes:
+        """The identity of the writer of a command numbered ``sequence`` by its writer."""
+        self.tracks.expiry = self.config.conflict_window
+        drive = kind == MOVE and isinstance(distance, float) and distance > 0.0
+        return self.tracks.identify(sequence, now, drive)
+
+    # --- events ----------------------------------------------------------------------------
+
+    def odom(self, pose: Pose2D | None, now: float) -> list[Action]:
+        """An odometry pose arrived at ``now`` (None: a message with non-finite values)."""
+        if pose is None or not all(math.isfinite(v) for v in (pose.x, pose.y, pose.yaw)):
+            return [Note(PROBLEM, 'bad_odometry', 'odometry with non-finite values ignored')]
+        w = self.window
+        if w is not None:
+            w.turned += wrap_angle(pose.yaw - w.last_yaw)
+            w.last_yaw = pose.yaw
+        self._odom.pose = pose
+        self._odom.at = now
+        return []
+
+    def command(self, cmd: Command, now: float) -> list[Action]:
+        """A command arrived at ``now``: execute it or refuse it."""
+        if cmd.kind == STOP:
+            actions: list[Action] = [_ZERO, Note(COUNT, 'stop_commands')]
+            actions += self._finish(ABORTED, STOPPED, 'a STOP came', now)
+            return actions
+        reason = self.refusal(cmd, now)
+        if reason is not None:
+            # An unsafe command is never executed, and does not cancel the window in progress.
+            self.rejected += 1
+            return [Note(PROBLEM, 'rejected_commands', reason),
+                    self._count(Result(REFUSED, INVALID, reason, cmd.heading, cmd.distance,
+                                       cmd.duration, cmd.stamp, cmd.scan_id))]
+        actions = self._finish(ABORTED, REPLACED, 'replaced by a new command', now)
+        start = min(cmd.stamp, now)
+        pose = self._odom.pose
+        assert pose is not None  # refusal() saw fresh odometry
+        self.window = Window(cmd, start, start + cmd.duration, pose, last_yaw=pose.yaw,
+                             paused=self.commander_lost)
+        actions.append(Note(COUNT, 'move_commands'))
+        if cmd.distance > 0.0:
+            actions += self._drive(cmd.writer, now)
+        return actions
+
+    def refusal(self, cmd: Command, now: float) -> str | None:
+        """Why ``cmd`` (not a STOP) is refused at ``now``, or None."""
+        c = self.config
+        if cmd.kind != MOVE:
+            return f'unknown command mode {cmd.kind!r}'
+        if not math.isfinite(cmd.stamp):
+            return f'command stamp {cmd.stamp} refused'
+        age = now - cmd.stamp
+        if age > c.max_command_age:
+            return f'stale command ({age:.2f} s old, max_command_age {c.max_command_age:g} s)'
+        if -age > c.max_future:
+            return (f'command stamped {-age:.2f} s in the future (max_future '
+                    f'{c.max_future:g} s)')
+        if not (math.isfinite(cmd.duration) and cmd.duration > 0.0):
+            return f'command duration {cmd.duration} refused'
+        if cmd.duration > c.max_window:
+            return (f'command duration {cmd.duration:g} s longer than max_window '
+                    f'{c.max_window:g} s')
+        if cmd.stamp + cmd.duration <= now:
+            return f'stale command (its window ended {age - cmd.duration:.2f} s ago)'
+        if not (math.isfinite(cmd.heading) and abs(cmd.heading) <= math.pi + 1e-9):
+            return f'command heading {cmd.heading} refused (finite, within [-pi, pi])'
+        if not (math.isfinite(cmd.distance) and cmd.distance >= 0.0):
+            return f'command distance {cmd.distance} refused (finite, >= 0)'
+        if self._shut:
+            return 'shutting down'
+        if not self.odom_fresh(now):
+            return (f'no fresh odometry (none for {now - self._odom.at:.2f} s, odom_timeout '
+                    f'{c.odom_timeout:g} s): a window is never executed blind')
+        return None
+
+    def liveliness(self, alive_count: int, alive_change: int) -> list[Action]:
+        """The number of live command writers changed: stand still when the last one is lost."""
+        self.writers_alive = alive_count
+        actions: list[Action] = []
+        if alive_change < 0:
+            # Which writer went is not known: forget every commander.
+            self._drivers.clear()
+            self.tracks.clear()
+            if self._conflict:
+                self._conflict = False
+                actions.append(Note(INFO, 'conflicts_cleared',
+                                    'a writer of cmd_motion is gone: commanders forgotten'))
+        if alive_count == 0 and alive_change < 0:
+            self.commander_lost = True
+            if self.window is not None:
+                self._pause(self.window)
+            actions += [_ZERO, Note(PROBLEM, 'commanders_lost',
+                                    'last live writer of cmd_motion lost: robot stopped')]
+        elif alive_count > 0 and self.commander_lost:
+            self.commander_lost = False
+            resumed = self.window is not None
+            if self.window is not None:
+                self.window.paused = False
+            actions.append(Note(INFO, 'commanders_back', 'a live writer of cmd_motion is back'
+                                + (': the window goes on until its end' if resumed else '')))
+        return actions
+
+    def tick(self, now: float) -> list[Action]:
+        """The clock ticked: the velocity to send now (if any) and what ended."""
+        actions: list[Action] = list(self._expire(now))
+        w = self.window
+        if w is None:
+            if self._zero_ticks > 0:
+                self._zero_ticks -= 1
+                actions.append(_ZERO)
+            return actions
+        if now >= w.end - 1e-9:
+            if w.paused and self.commander_lost:
+                return actions + [_ZERO] + self._finish(
+                    ABORTED, COMMANDER_LOST, 'no live writer of cmd_motion until the end of '
+                    'the window', now)
+            return actions + [_ZERO] + self._finish(
+                ABORTED, DURATION, f'the window ({w.cmd.duration:g} s) ended first', now)
+        if not self.odom_fresh(now):
+            actions.append(Note(PROBLEM, 'odom_stale',
+                                f'no odometry for {now - self._odom.at:.2f} s (odom_timeout '
+                                f'{self.config.odom_timeout:g} s): window aborted'))
+            return actions + [_ZERO] + self._finish(ABORTED, ODOM_STALE,
+                                                    'odometry went stale', now)
+        if w.paused:
+            return actions + [_ZERO]
+        velocity = self._control(w)
+        if velocity is None:
+            return actions + [_ZERO] + self._finish(DONE, NONE, 'done', now)
+        w.linear, w.angular = velocity.linear, velocity.angular
+        return actions + [velocity]
+
+    def shutdown(self, now: float) -> list[Action]:
+        """The node is going down: stand still, end the window, refuse what comes."""
+        self._shut = True
+        return [_ZERO] + self._finish(ABORTED, SHUTDOWN, 'the executor shut down', now)
+
+    # --- the closed loop -------------------------------------------------------------------
+
+    def _control(self, w: Window) -> Velocity | None:
+        """The velocity for this tick, None when the window is done."""
+        c = self.config
+        dt = c.dt
+        pose = self._odom.pose
+        assert pose is not None
+        if w.phase == TURN:
+            left = w.cmd.heading - w.turned
+            if not self._settled(w, left, c.heading_tolerance):
+                angular = profile(left, w.angular, c.max_angular_speed, c.angular_accel, dt)
+                w.finishing = abs(angular) == abs(left) / dt
+                return Velocity(0.0, angular)
+            if w.cmd.distance <= 0.0:
+                return None
+            w.phase = DRIVE
+            w.drive_start = pose
+            # The last turn command covered what was left: the turn has stopped.
+            w.finishing = False
+            w.angular = 0.0
+        left = w.cmd.distance - w.driven(pose)
+        if self._settled(w, left, c.distance_tolerance) or left < -c.distance_tolerance:
+            # On the mark, or past it: never back up.
+            return None
+        linear = max(0.0, profile(left, w.linear, c.max_linear_speed, c.linear_accel, dt))
+        w.finishing = linear == left / dt
+        # Hold the direction: a rate proportional to the heading error, ramped and capped.
+        error = wrap_angle(w.direction - pose.yaw)
+        want = max(-c.max_angular_speed, min(c.max_angular_speed, c.heading_gain * error))
+        step = c.angular_accel * dt
+        angular = max(w.angular - step, min(w.angular + step, want))
+        return Velocity(linear, angular)
+
+    # --- helpers ---------------------------------------------------------------------------
+
+    @staticmethod
+    def _settled(w: Window, left: float, tolerance: float) -> bool:
+        # Within tolerance, and either on the mark or after the command that covers the rest
+        # in one tick: an ideal base then stops exactly on it, a lagging one within tolerance.
+        return abs(left) <= tolerance and (w.finishing or abs(left) < 1e-12)
+
+    def _pause(self, w: Window) -> None:
+        w.paused = True
+        w.linear = w.angular = 0.0
+
+    def _count(self, result: Result) -> Result:
+        self.results[result.status] = self.results.get(result.status, 0) + 1
+        self.last_result = result
+        return result
+
+    def _finish(self, status: str, reason: str, message: str, now: float) -> list[Action]:
+        """End the window in progress (if any) with its result; zeros for a few ticks."""
+        self._zero_ticks = self.config.idle_zero_ticks
+        w = self.window
+        if w is None:
+            return []
+        self.window = None
+        pose = self._odom.pose
+        driven = w.driven(pose) if pose is not None else 0.0
+        cmd = w.cmd
+        return [self._count(Result(status, reason, message, cmd.heading, cmd.distance,
+                                   cmd.duration, cmd.stamp, cmd.scan_id, w.turned, driven,
+                                   now - w.start))]
+
+    def _drive(self, writer: bytes, now: float) -> list[Action]:
+        self._drivers[writer] = now
+        actions = list(self._expire(now))
+        if len(self._drivers) > 1 and not self._conflict:
+            self._conflict = True
+            actions.append(Note(ALERT, 'conflicts',
+                                f'{len(self._drivers)} writers command drives on cmd_motion '
+                                f'within {self.config.conflict_window:g} s: two commanders '
+                                '(a second planner?) fight over the robot'))
+        return actions
+
+    def _expire(self, now: float) -> list[Note]:
+        horizon = now - self.config.conflict_window
+        for writer in [w for w, t in self._drivers.items() if t < horizon]:
+            del self._drivers[writer]
+        if self._conflict and len(self._drivers) <= 1:
+            self._conflict = False
+            return [Note(INFO, 'conflicts_cleared', 'one commander of cmd_motion again')]
+        return []
