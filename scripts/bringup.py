@@ -19,7 +19,8 @@ import sys
 import time
 
 # Topics the recorder must have subscribed to before the nodes that publish first start.
-BASE_TOPICS = ('/clock', '/odom', '/ground_truth/pose', '/cmd_motion', '/rfid/estimate')
+BASE_TOPICS = ('/clock', '/odom', '/ground_truth/pose', '/cmd_motion', '/cmd_vel',
+               '/rfid/estimate')
 LOOP_TOPICS = ('/rfid/reads', '/rfid/plan')
 
 
@@ -108,6 +109,7 @@ def main(argv: list[str] | None = None) -> int:
         spin_until(lambda: monitor.connected, 30.0)
         if args.record and not spin_until(lambda: recording(BASE_TOPICS), 30.0):
             print('bag_recorder is not recording the base yet; going on', file=sys.stderr)
+        system.start('motion_executor')
         system.start('rfid_localizer')
         system.start('rfid_planner')
         if args.record and not spin_until(lambda: recording(LOOP_TOPICS), 30.0):

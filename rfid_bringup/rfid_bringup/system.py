@@ -26,12 +26,14 @@ def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5
                mode: str = 'active', method: str = 'fused', real_time_factor: float = 1.0,
                overrides: dict[str, dict[str, object]] | None = None,
                record: str | None = None) -> list[NodeSpec]:
-    """The four nodes of the closed loop in simulation, and with ``record`` (a bag
+    """The nodes of the closed loop in simulation: base, reader, localizer, planner and the
+    motion executor (planner -> ``cmd_motion`` -> motion_executor -> ``cmd_vel`` -> base,
+    the chain of a real robot), and with ``record`` (a bag
     directory that must not exist yet) a fifth, bag_recorder, that records every topic; the
     bag's metadata holds the tag position and the stop radius the run is judged by.
 
     ``overrides`` maps a node name (wmr_sim, rfid_reader, rfid_localizer, rfid_planner,
-    bag_recorder) to extra parameter values.
+    motion_executor, bag_recorder) to extra parameter values.
     """
     overrides = overrides or {}
     specs = [
@@ -44,6 +46,10 @@ def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5
                  {'use_sim_time': True, 'method': method}),
         NodeSpec('rfid_mpc_planner', 'planner_node', 'rfid_planner', 'planner_node.yaml',
                  {'use_sim_time': True, 'mode': mode, 'alpha': alpha}),
+        # Delivery delays are wall-clock: at a real-time factor k a command may be k times
+        # as old on the simulated clock its stamp is on.
+        NodeSpec('rfid_motion', 'motion_executor', 'motion_executor', 'motion_executor.yaml',
+                 {'use_sim_time': True, 'max_command_age': 1.0 * float(real_time_factor)}),
     ]
     if record:
         eps = float(overrides.get('rfid_planner', {}).get('eps', 0.30))
@@ -58,8 +64,8 @@ def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5
 
 # Start order of the simulated system after the base: each node's listeners exist before the
 # node that talks to them, so no window is commanded before the base and a watcher hear it.
-START_ORDER = (('rfid_planner', '/cmd_motion'), ('rfid_localizer', '/rfid/estimate'),
-               ('rfid_reader', '/rfid/reads'))
+START_ORDER = (('motion_executor', '/cmd_vel'), ('rfid_planner', '/cmd_motion'),
+               ('rfid_localizer', '/rfid/estimate'), ('rfid_reader', '/rfid/reads'))
 
 
 def parameter_value(text: str) -> object:

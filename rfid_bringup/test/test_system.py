@@ -8,12 +8,12 @@ from rfid_bringup.bringup import _ros_value
 from rfid_bringup.system import parse_overrides, sim_system, START_ORDER
 
 
-def test_the_simulated_system_is_the_four_nodes_of_the_loop():
+def test_the_simulated_system_is_the_nodes_of_the_loop():
     specs = sim_system()
     assert [s.name for s in specs] == ['wmr_sim', 'rfid_reader', 'rfid_localizer',
-                                       'rfid_planner']
+                                       'rfid_planner', 'motion_executor']
     assert {s.package for s in specs} == {'wmr_sim', 'rfid_reader_driver', 'rfid_localizer',
-                                          'rfid_mpc_planner'}
+                                          'rfid_mpc_planner', 'rfid_motion'}
     # Every node but the clock's source runs on simulated time.
     assert all(s.parameters.get('use_sim_time') for s in specs if s.name != 'wmr_sim')
 
@@ -58,5 +58,12 @@ def test_an_override_not_of_the_form_node_param_value_is_refused(item):
 
 def test_every_node_of_the_start_order_is_in_the_system():
     names = {s.name for s in sim_system()}
-    assert [n for n, _ in START_ORDER] == ['rfid_planner', 'rfid_localizer', 'rfid_reader']
+    assert [n for n, _ in START_ORDER] == ['motion_executor', 'rfid_planner', 'rfid_localizer',
+                                           'rfid_reader']
     assert {n for n, _ in START_ORDER} <= names
+
+
+def test_the_executor_allows_the_wall_clock_delay_scaled_by_the_real_time_factor():
+    specs = {s.name: s for s in sim_system(real_time_factor=20.0)}
+    assert specs['motion_executor'].parameters['max_command_age'] == 20.0
+    assert specs['motion_executor'].parameters['use_sim_time'] is True

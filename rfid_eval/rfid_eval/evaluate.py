@@ -5,11 +5,12 @@ the reader scans from the robot's true pose with the run's *truth* reader, the l
 estimator (with its own *belief* model) updates from the code and the odometry pose, the
 planner decides (:class:`rfid_mpc_planner.approach.ApproachCore`, the object planner_node
 adapts, fed the scan as that node feeds it: stamped at the scan, which starts when the last
-window ends, so it passes the same window gate) and the command's window is executed as in the processes: the motion
-executor's core (:class:`rfid_motion.executor_core.ExecutorCore`, what motion_executor
-adapts) closes the loop on odometry and sends velocities to the differential-drive base
-(:class:`wmr_sim.diff_drive.DiffDriveBase`, what wmr_sim_node steps), both ticked at the
-same rate on simulated time. Thousands of approaches take minutes.
+window ends, so it passes the same window gate) and the command's window is executed as
+in the processes: the motion executor's core (:class:`rfid_motion.executor_core
+.ExecutorCore`, what motion_executor adapts) closes the loop on odometry and sends
+velocities to the differential-drive base (:class:`wmr_sim.diff_drive.DiffDriveBase`, what
+wmr_sim_node steps), both ticked at the same rate on simulated time; the next scan starts
+once the base stands still. Thousands of approaches take minutes.
 
 The truth (:attr:`Scenario.truth`) is a spec of :mod:`rfid_eval.truths` (``--truth`` on the
 command line: ``scale:0.8``, ``per-tag:2``, ``link-budget``, ``realistic``...), a
@@ -53,6 +54,8 @@ from rfid_eval.run_record import WindowRecord
 from rfid_eval.truths import describe, NOMINAL, parse_truth, truth_factory
 from rfid_localizer.codebook import Codebook
 from rfid_localizer.estimators import make_estimator, METHODS
+from rfid_motion import executor_core
+from rfid_motion.executor_core import ExecutorConfig, ExecutorCore, Velocity
 from rfid_mpc_planner.approach import (
     Approach,
     ApproachCore,
@@ -70,8 +73,6 @@ from rfid_mpc_planner.config import MODES as PLANNER_MODES
 from rfid_mpc_planner.config import MpcConfig
 from rfid_mpc_planner.mpc import Plan
 from rfid_mpc_planner.watchdog import WatchdogConfig
-from rfid_motion import executor_core
-from rfid_motion.executor_core import ExecutorConfig, ExecutorCore, Velocity
 from wmr_sim.diff_drive import DiffDriveBase, DriveLimits, DriveNoise
 
 NAIVE = 'naive'

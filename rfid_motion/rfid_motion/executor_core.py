@@ -490,10 +490,11 @@ class ExecutorCore:
             w.finishing = False
             w.angular = 0.0
         left = w.cmd.distance - w.driven(pose)
-        if self._settled(w, left, c.distance_tolerance) or left < -c.distance_tolerance:
-            # On the mark, or past it: never back up.
-            return None
+        # Never back up: past the mark (a base that lagged its commands) the drive is over.
         linear = max(0.0, profile(left, w.linear, c.max_linear_speed, c.linear_accel, dt))
+        if (self._settled(w, left, c.distance_tolerance) or left < -c.distance_tolerance
+                or (left <= c.distance_tolerance and linear == 0.0)):
+            return None
         w.finishing = linear == left / dt
         # Hold the direction: a rate proportional to the heading error, ramped and capped.
         error = wrap_angle(w.direction - pose.yaw)

@@ -56,7 +56,7 @@ PARAMS = (
           'Commands stamped further ahead than this (s) are refused.', 0.0, 60.0),
     Param('conflict_window', 30.0,
           'Two writers that each commanded a drive (MOVE with distance > 0) within this long '
-          "(s) are two commanders: ERROR on /diagnostics.", 0.1, 3600.0),
+          '(s) are two commanders: ERROR on /diagnostics.', 0.1, 3600.0),
     Param('command_lease', 1.0,
           'Liveliness lease requested on cmd_motion (AUTOMATIC, s of wall clock): a writer is '
           'lost after this long without a sign of life, and the robot stands still when the '

@@ -174,3 +174,11 @@ def _integrate(p: Pose2D, travel: float, turn: float) -> Pose2D:
     mid = p.yaw + 0.5 * turn
     return Pose2D(p.x + travel * math.cos(mid), p.y + travel * math.sin(mid),
                   wrap_angle(p.yaw + turn))
+
+
+def world_from_odom(truth: Pose2D, odom: Pose2D) -> Pose2D:
+    """The pose of the odometry frame in the world: ``truth`` composed with the inverse of
+    ``odom``, so world -> odom -> base_link places the robot at its true pose."""
+    yaw = wrap_angle(truth.yaw - odom.yaw)
+    c, s = math.cos(yaw), math.sin(yaw)
+    return Pose2D(truth.x - (c * odom.x - s * odom.y), truth.y - (s * odom.x + c * odom.y), yaw)

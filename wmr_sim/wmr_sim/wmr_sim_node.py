@@ -21,12 +21,11 @@ from rosgraph_msgs.msg import Clock
 from tf2_msgs.msg import TFMessage
 
 from rfid_core.kinematics import Pose2D
-from rfid_core.units import wrap_angle
 from rfid_ros import convert
 from rfid_ros.health import Health, OK, WARN
 from rfid_ros.main import run_node
 from rfid_ros.params import Param, Parameters
-from wmr_sim.diff_drive import DiffDriveBase, DriveLimits, DriveNoise
+from wmr_sim.diff_drive import DiffDriveBase, DriveLimits, DriveNoise, world_from_odom
 
 # Simulated time starts here rather than at 0, which ROS tools read as "time not set".
 SIM_START = 1.0
@@ -102,14 +101,6 @@ def transform(parent: str, child: str, pose: Pose2D, stamp) -> TransformStamped:
     t.transform.translation.x, t.transform.translation.y = float(pose.x), float(pose.y)
     t.transform.rotation = convert.quaternion(pose.yaw)
     return t
-
-
-def world_from_odom(truth: Pose2D, odom: Pose2D) -> Pose2D:
-    """The pose of the odometry frame in the world: ``truth`` composed with the inverse of
-    ``odom``, so world -> odom -> base_link places the robot at its true pose."""
-    yaw = wrap_angle(truth.yaw - odom.yaw)
-    c, s = math.cos(yaw), math.sin(yaw)
-    return Pose2D(truth.x - (c * odom.x - s * odom.y), truth.y - (s * odom.x + c * odom.y), yaw)
 
 
 class WmrSimNode(Node):
