@@ -44,7 +44,7 @@ def _refused(msg: MotionCommand, now: float, c: ExecutorConfig, odom_fresh: bool
 events = st.one_of(
     st.tuples(st.just('command'), motion_commands(START), st.booleans(), st.integers(0, 2)),
     st.tuples(st.just('alive'), st.integers(0, 3)),
-    st.tuples(st.just('tick'), st.integers(1, 40), st.booleans()),
+    st.tuples(st.just('tick'), st.integers(1, 40), st.booleans(), st.integers(0, 3)),
     st.tuples(st.just('bad odom'), st.sampled_from([math.nan, math.inf, -math.inf])),
 )
 
@@ -99,7 +99,7 @@ def test_the_executor_refuses_exactly_the_bad_commands_and_never_drives_unsafely
         elif event[0] == 'bad odom':
             assert core.odom(Pose2D(event[1], 0.0, 0.0), now)[0].counter == 'bad_odometry'
         else:
-            _, ticks, odom = event
+            _, ticks, odom, lag = event
             for _ in range(ticks):
                 busy = core.busy and core.moving
                 actions = core.tick(now)
@@ -118,7 +118,8 @@ def test_the_executor_refuses_exactly_the_bad_commands_and_never_drives_unsafely
                 now += DT
                 base.step(now, DT)
                 if odom:
-                    core.odom(base.odom_pose, now)
+                    core.odom(base.odom_pose, now, now - DT * lag, base.linear_velocity,
+                              base.angular_velocity)
                 p = base.true_pose
                 assert all(math.isfinite(v) for v in (p.x, p.y, p.yaw))
         level, _ = core.status(now)

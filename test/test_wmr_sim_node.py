@@ -1,75 +1,56 @@
-"""wmr_sim_node through DDS, in one process: it stops when its commander is gone (liveliness
-of cmd_motion), refuses commands stamped in the future or longer than max_window, and reports
-two planners commanding drives on the same topic.
-
-The base runs on its own simulated time (it is the clock); commanders are test nodes whose
-writers offer liveliness. A writer with MANUAL_BY_TOPIC liveliness asserts it only by
-publishing, so falling silent is what a hung or killed planner looks like to the base.
-"""
+"""wmr_sim_node through DDS, in one process: a differential-drive base on cmd_vel (Twist, or
+TwistStamped by parameter) that stops by itself when commands stop coming, refuses
+non-finite commands, and publishes odometry (heard best effort), the truth and TF."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 import math
 
-from builtin_interfaces.msg import Time as TimeMsg
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
 import pytest
-from rclpy.duration import Duration
-from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import LivelinessPolicy, QoSProfile
-from rclpy.time import Time
+from tf2_msgs.msg import TFMessage
 
-from rfid_interfaces.msg import MotionCommand
-from rfid_ros.qos import liveliness_qos
+from rfid_core.kinematics import Pose2D
+from rfid_ros import convert
+from rfid_ros.qos import odom_qos
 from rfid_ros.testing import stop_spinning, wait_until, wait_while_spinning
-from wmr_sim import base_core
 from wmr_sim.wmr_sim_node import WmrSimNode
 
 TIMEOUT = 20.0
 
 
 def _wait(condition: Callable[[], bool], timeout: float = TIMEOUT) -> bool:
-    """Wait (wall clock, bounded) for ``condition`` while the rig's executor spins."""
     return wait_until(condition, timeout)
 
 
-def _qos(policy: LivelinessPolicy, lease: float) -> QoSProfile:
-    return QoSProfile(depth=10, liveliness=policy,
-                      liveliness_lease_duration=Duration(seconds=lease))
-
-
 class Rig:
-    def __init__(self, context, namespace: str, lease: float = 0.3) -> None:
+    def __init__(self, context, namespace: str, **params) -> None:
+        overrides = {'real_time_factor': 5.0, **params}
         self.sim = WmrSimNode(context=context, namespace=namespace, parameter_overrides=[
-            Parameter('real_time_factor', value=5.0), Parameter('command_lease', value=lease)])
-        self.peer = Node('commander', context=context, namespace=namespace)
+            Parameter(k, value=v) for k, v in overrides.items()])
+        self.peer = Node('driver', context=context, namespace=namespace)
+        self.odom: list[Odometry] = []
+        self.tf: list[TFMessage] = []
+        self.peer.create_subscription(Odometry, 'odom', self.odom.append, odom_qos())
+        self.peer.create_subscription(TFMessage, '/tf', self.tf.append, 100)
+        stamped = params.get('twist_stamped', False)
+        self.pub = self.peer.create_publisher(TwistStamped if stamped else Twist, 'cmd_vel', 10)
+        self.stamped = stamped
         self.executor = MultiThreadedExecutor(num_threads=2, context=context)
         self.executor.add_node(self.sim)
         self.executor.add_node(self.peer)
         wait_while_spinning(self.executor, lambda: True, 0.0)
+        assert _wait(lambda: self.pub.get_subscription_count() >= 1)
 
-    def writer(self, qos: QoSProfile):
-        pub = self.peer.create_publisher(MotionCommand, 'cmd_motion', qos)
-        # Matched; a writer in the same participant counts as alive from its first message.
-        assert _wait(lambda: pub.get_subscription_count() >= 1)
-        return pub
-
-    def move(self, pub, distance: float = 4.0, duration: float = 10.0,
-             stamp=None, heading: float = 0.0) -> None:
-        cmd = MotionCommand(mode=MotionCommand.MOVE, heading=heading, distance=distance,
-                            duration=duration)
-        cmd.header.stamp = stamp or Time(nanoseconds=int(self.sim.sim_time * 1e9)).to_msg()
-        pub.publish(cmd)
-
-    def counter(self, name: str) -> int:
-        return self.sim.health.counters.get(name, 0)
-
-    def travelled(self) -> float:
-        p = self.sim.robot.true_pose
-        return math.hypot(p.x, p.y)
+    def send(self, v: float, w: float) -> None:
+        twist = Twist()
+        twist.linear.x, twist.angular.z = v, w
+        self.pub.publish(TwistStamped(twist=twist) if self.stamped else twist)
 
     def close(self) -> None:
         stop_spinning(self.executor)
@@ -81,8 +62,8 @@ class Rig:
 def rig(context, fast_thread_switching):
     made = []
 
-    def make(namespace: str, **kwargs) -> Rig:
-        made.append(Rig(context, namespace, **kwargs))
+    def make(namespace: str, **params) -> Rig:
+        made.append(Rig(context, namespace, **params))
         return made[-1]
 
     yield make
@@ -90,100 +71,61 @@ def rig(context, fast_thread_switching):
         r.close()
 
 
-def test_a_silent_commander_stops_the_base_and_a_new_one_resumes(rig):
-    r = rig('/t_wmr_lost_writer')
-    hung = r.writer(_qos(LivelinessPolicy.MANUAL_BY_TOPIC, 0.1))
-    r.move(hung)
-    assert _wait(lambda: r.sim.robot.moving and r.travelled() > 0.05)
-    # No more commands and no more liveliness: the last live writer is lost.
-    assert _wait(lambda: r.sim.health.counters['commanders_lost'] == 1)
-    assert not r.sim.robot.moving
-    stopped_at = r.travelled()
-    assert stopped_at < 2.4, 'the 4 m window ran on without its commander'
-    assert r.sim.core.status() == (base_core.WARN, 'stopped: no live writer of cmd_motion')
-    # The base stays where it stopped, past the end of the window it was given.
-    end = r.sim.robot.window.end
-    assert _wait(lambda: r.sim.sim_time > end + 1.0)
-    assert r.travelled() == pytest.approx(stopped_at)
-    # A new live writer commands again, and the base obeys.
-    fresh = r.writer(_qos(LivelinessPolicy.AUTOMATIC, 0.1))
-    r.move(fresh, distance=0.5)
-    assert _wait(lambda: r.travelled() > stopped_at + 0.05)
-    assert r.sim.core.writers_alive >= 1 and r.sim.core.status()[0] == base_core.OK
-    assert r.sim.health.counters['move_commands'] == 2
+@pytest.mark.parametrize('stamped', [False, True], ids=['Twist', 'TwistStamped'])
+def test_velocity_commands_drive_the_base_and_odometry_follows(rig, stamped):
+    r = rig(f'/t_wmr_drive_{int(stamped)}', twist_stamped=stamped)
+    # Commands every 0.1 s of wall clock (0.5 s of sim time, within the 2.5 s timeout).
+    for _ in range(20):
+        r.send(0.2, 0.0)
+        wait_until(lambda: False, 0.1)
+    assert r.sim.robot.true_pose.x > 0.5
+    last = r.odom[-1]
+    assert last.header.frame_id == 'odom' and last.child_frame_id == 'base_link'
+    assert last.pose.pose.position.x > 0.5
+    assert r.sim.health.counters['velocity_commands'] >= 20
 
 
-def test_a_writer_that_goes_away_stops_the_base(rig):
-    r = rig('/t_wmr_gone_writer')
-    # A node the executor does not spin: destroying its publisher cannot race a wait set.
-    leaving = Node('leaving', context=r.peer.context, namespace=r.peer.get_namespace())
-    pub = leaving.create_publisher(MotionCommand, 'cmd_motion',
-                                   _qos(LivelinessPolicy.AUTOMATIC, 0.1))
-    assert _wait(lambda: pub.get_subscription_count() >= 1)
-    r.move(pub, distance=4.0, duration=15.0)
+def test_the_base_stops_by_itself_when_commands_stop(rig):
+    r = rig('/t_wmr_timeout', cmd_timeout=0.2)
+    r.send(0.2, 0.5)
     assert _wait(lambda: r.sim.robot.moving)
-    leaving.destroy_node()
+    # Timeout 0.2 s of wall clock = 1 s of sim time at 5x: it stops after about that.
     assert _wait(lambda: not r.sim.robot.moving)
-    assert r.sim.health.counters['commanders_lost'] == 1
-    assert r.travelled() < 3.0
-
-
-def test_a_writer_without_liveliness_is_not_heard(rig):
-    """The base requests a lease: a writer that offers none does not match (its commands
-    could outlive it), which the writer sees as an incompatible QoS."""
-    r = rig('/t_wmr_no_lease')
-    incompatible = []
-    r.peer.create_publisher(MotionCommand, 'cmd_motion', 10, event_callbacks=(
-        PublisherEventCallbacks(incompatible_qos=incompatible.append)))
-    assert _wait(lambda: bool(incompatible))
-    assert r.sim.core.writers_alive == 0
-    assert r.sim.health.counters['move_commands'] == 0
-
-
-def test_commands_stamped_in_the_future_are_refused(rig):
-    """The probe's MOVE stamped 1e6 s ahead, and one at sec = 2^31 - 1, moved the robot."""
-    r = rig('/t_wmr_future')
-    pub = r.writer(_qos(LivelinessPolicy.AUTOMATIC, 0.1))
-    ahead = Time(nanoseconds=int((r.sim.sim_time + 1e6) * 1e9)).to_msg()
-    r.move(pub, stamp=ahead)
-    r.move(pub, stamp=TimeMsg(sec=2**31 - 1, nanosec=0))
-    assert _wait(lambda: r.counter('rejected_commands') == 2)
+    assert r.sim.robot.timeouts == 1
+    stopped = r.sim.robot.true_pose
     t = r.sim.sim_time
-    assert _wait(lambda: r.sim.sim_time > t + 1.0)
-    assert r.travelled() == 0.0 and r.counter('move_commands') == 0
-    assert 'in the future' in r.sim.health.last_problem
+    assert _wait(lambda: r.sim.sim_time > t + 2.0)
+    assert r.sim.robot.true_pose == stopped
+    assert 0.1 < stopped.x < 0.5
 
 
-def test_a_move_longer_than_max_window_is_refused(rig):
-    """The hung commander's one 40 s, 10 m MOVE is refused at the default max_window."""
-    r = rig('/t_wmr_long')
-    pub = r.writer(_qos(LivelinessPolicy.AUTOMATIC, 0.1))
-    r.move(pub, distance=10.0, duration=40.0)
-    assert _wait(lambda: r.counter('rejected_commands') == 1)
-    assert 'max_window' in r.sim.health.last_problem
-    assert not r.sim.robot.moving and r.travelled() == 0.0
+def test_non_finite_commands_are_refused_and_counted(rig):
+    r = rig('/t_wmr_nan')
+    r.send(math.nan, 0.0)
+    r.send(0.1, math.inf)
+    assert _wait(lambda: r.sim.health.counters['rejected_commands'] == 2)
+    assert not r.sim.robot.moving and r.sim.robot.true_pose == Pose2D()
+    assert 'not finite' in r.sim.health.last_problem
 
 
-def test_two_planners_driving_are_an_error_and_the_readers_turns_are_not(rig):
-    # Liveliness not watched: a lapse in this busy process would forget the commanders.
-    r = rig('/t_wmr_two_writers', lease=0.0)
-    planner = r.writer(liveliness_qos(0.0))
-    reader = r.writer(liveliness_qos(0.0))
-    # The reader of `pointing: base` shares the topic with heading-only turns.
-    r.move(planner, distance=0.2)
-    r.move(reader, distance=0.0, heading=0.3)
-    r.move(planner, distance=0.2)
-    r.move(reader, distance=0.0, heading=-0.3)
-    assert _wait(lambda: r.counter('move_commands') == 4)
-    assert r.sim.core.status()[0] != base_core.ERROR and r.counter('conflicts') == 0
-    second = Node('second_planner', context=r.peer.context, namespace=r.peer.get_namespace())
-    try:
-        pub = second.create_publisher(MotionCommand, 'cmd_motion', liveliness_qos(0.0))
-        assert _wait(lambda: pub.get_subscription_count() >= 1)
-        r.move(pub, distance=0.3)
-        assert _wait(lambda: r.counter('conflicts') == 1)
-        level, message = r.sim.core.status()
-        assert level == base_core.ERROR and 'two planners' in message
-        assert r.sim.core.commanders == 2
-    finally:
-        second.destroy_node()
+def test_tf_places_the_robot_at_its_true_pose_in_the_world(rig):
+    r = rig('/t_wmr_tf', initial_x=1.0, initial_y=-0.5, initial_yaw=0.3)
+    for _ in range(10):
+        r.send(0.2, 0.3)
+        wait_until(lambda: False, 0.1)
+    assert _wait(lambda: len(r.tf) > 10)
+    # Once the robot stands still, the last transforms and the truth stay put: compare them.
+    assert _wait(lambda: not r.sim.robot.moving)
+    t = r.sim.sim_time
+    assert _wait(lambda: convert.seconds(r.tf[-1].transforms[0].header.stamp) > t + 0.5)
+    msg = r.tf[-1]
+    frames = {(t.header.frame_id, t.child_frame_id): t.transform for t in msg.transforms}
+    assert set(frames) == {('world', 'odom'), ('odom', 'base_link')}
+    wo, ob = frames[('world', 'odom')], frames[('odom', 'base_link')]
+    world_odom = Pose2D(wo.translation.x, wo.translation.y, convert.yaw(wo.rotation))
+    x, y = world_odom.to_world(ob.translation.x, ob.translation.y)
+    truth = r.sim.robot.true_pose
+    assert (x, y) == pytest.approx((truth.x, truth.y), abs=1e-9)
+    assert math.remainder(world_odom.yaw + convert.yaw(ob.rotation) - truth.yaw,
+                          2 * math.pi) == pytest.approx(0.0, abs=1e-9)
+    assert (truth.x, truth.y) != pytest.approx((1.0, -0.5))

@@ -258,14 +258,16 @@ class Evaluator:
                 cmd.next_distance, tr, tb,
                 (robot.true_pose.x, robot.true_pose.y, robot.true_pose.yaw)))
             end = now + cmd.duration
-            executor.odom(robot.odom_pose, now)
+            executor.odom(robot.odom_pose, now, None, robot.linear_velocity,
+                          robot.angular_velocity)
             executor.command(executor_core.Command(executor_core.MOVE, now, heading, distance,
                                                    cmd.duration), now)
             while (executor.busy or robot.moving) and now < end - 1e-9:
                 _drive(executor.tick(now), robot, now)
                 now += dt
                 robot.step(now, dt)
-                executor.odom(robot.odom_pose, now)
+                executor.odom(robot.odom_pose, now, None, robot.linear_velocity,
+                              robot.angular_velocity)
                 d = math.hypot(target[0] - robot.true_pose.x, target[1] - robot.true_pose.y)
                 result.closest_approach = min(result.closest_approach, d)
             # The window is over: the executor's last word (a stop, if it was still driving);
@@ -275,7 +277,8 @@ class Evaluator:
             while robot.moving:
                 now += dt
                 robot.step(now, dt)
-                executor.odom(robot.odom_pose, now)
+                executor.odom(robot.odom_pose, now, None, robot.linear_velocity,
+                              robot.angular_velocity)
         result.windows = len(result.log)
         result.travel_time = result.windows * s.window
         result.path_length = robot.path_length

@@ -37,7 +37,7 @@ so a lost message cannot leave a base moving until its own command timeout.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import math
 
 from rfid_core.kinematics import Pose2D
@@ -76,6 +76,7 @@ INVALID = 'invalid'              # the command was refused (see the message)
 # Phases of a window.
 TURN = 'turn'
 DRIVE = 'drive'
+SETTLE = 'settle'   # on the mark by the commands: zero until odometry shows it standing
 
 
 @dataclass(frozen=True)
@@ -195,6 +196,7 @@ class Window:
     drive_start: Pose2D | None = None
     paused: bool = False
     finishing: bool = False  # the last command covers what is left in one tick
+    settle_since: float = math.inf
     linear: float = 0.0    # last commanded
     angular: float = 0.0
 
@@ -215,8 +217,10 @@ class Window:
 @dataclass
 class _Odom:
     pose: Pose2D | None = None
-    at: float = -math.inf
-    notes: list[Note] = field(default_factory=list)
+    at: float = -math.inf      # when it came (executor's clock)
+    age: float = 0.0           # how old it was then (its stamp to its arrival, s)
+    linear: float = 0.0        # the base's measured speeds then
+    angular: float = 0.0
 
 
 class WriterTracks:
@@ -339,16 +343,25 @@ class ExecutorCore:
 
     # --- events ----------------------------------------------------------------------------
 
-    def odom(self, pose: Pose2D | None, now: float) -> list[Action]:
-        """An odometry pose arrived at ``now`` (None: a message with non-finite values)."""
-        if pose is None or not all(math.isfinite(v) for v in (pose.x, pose.y, pose.yaw)):
+    def odom(self, pose: Pose2D | None, now: float, stamp: float | None = None,
+             linear: float = 0.0, angular: float = 0.0) -> list[Action]:
+        """An odometry pose arrived at ``now`` (None: a message with non-finite values),
+        measured at ``stamp`` (None: now) while the base moved at ``linear``/``angular``.
+
+        A pose that arrives late is extrapolated by the base's measured speeds over its age
+        (at most ``odom_timeout``): under load odometry lags by several ticks, and a robot
+        braking on an old pose overshoots by speed times lag.
+        """
+        values = (linear, angular, now) if stamp is None else (linear, angular, now, stamp)
+        if (pose is None or not all(math.isfinite(v) for v in (pose.x, pose.y, pose.yaw))
+                or not all(math.isfinite(v) for v in values)):
             return [Note(PROBLEM, 'bad_odometry', 'odometry with non-finite values ignored')]
         w = self.window
         if w is not None:
             w.turned += wrap_angle(pose.yaw - w.last_yaw)
             w.last_yaw = pose.yaw
-        self._odom.pose = pose
-        self._odom.at = now
+        age = 0.0 if stamp is None else min(max(0.0, now - stamp), self.config.odom_timeout)
+        self._odom = _Odom(pose, now, age, linear, angular)
         return []
 
     def command(self, cmd: Command, now: float) -> list[Action]:
@@ -457,7 +470,7 @@ class ExecutorCore:
                                                     'odometry went stale', now)
         if w.paused:
             return actions + [_ZERO]
-        velocity = self._control(w)
+        velocity = self._control(w, now)
         if velocity is None:
             return actions + [_ZERO] + self._finish(DONE, NONE, 'done', now)
         w.linear, w.angular = velocity.linear, velocity.angular
@@ -470,31 +483,50 @@ class ExecutorCore:
 
     # --- the closed loop -------------------------------------------------------------------
 
-    def _control(self, w: Window) -> Velocity | None:
+    def _control(self, w: Window, now: float) -> Velocity | None:
         """The velocity for this tick, None when the window is done."""
         c = self.config
         dt = c.dt
-        pose = self._odom.pose
+        o = self._odom
+        pose = o.pose
         assert pose is not None
+        if w.phase == SETTLE:
+            # Done once odometry, measured since the zeros went out, shows the robot still
+            # on its mark; a base that lagged and stopped short goes on (never backwards).
+            still = (o.at >= w.settle_since and abs(o.linear) <= c.linear_accel * dt
+                     and abs(o.angular) <= c.angular_accel * dt)
+            if not still:
+                return _ZERO
+            w.finishing = False
+            w.linear = w.angular = 0.0
+            if w.drive_start is not None:
+                if w.cmd.distance - w.driven(pose) <= c.distance_tolerance:
+                    return None
+                w.phase = DRIVE
+            else:
+                if abs(w.cmd.heading - w.turned) <= c.heading_tolerance:
+                    return None
+                w.phase = TURN
+        # Where the base is by now, if its pose was measured a while ago (see odom()).
+        ahead = min(o.age + max(0.0, now - o.at), c.odom_timeout)
         if w.phase == TURN:
-            left = w.cmd.heading - w.turned
+            left = w.cmd.heading - w.turned - o.angular * ahead
             if not self._settled(w, left, c.heading_tolerance):
                 angular = profile(left, w.angular, c.max_angular_speed, c.angular_accel, dt)
                 w.finishing = abs(angular) == abs(left) / dt
                 return Velocity(0.0, angular)
-            if w.cmd.distance <= 0.0:
-                return None
-            w.phase = DRIVE
-            w.drive_start = pose
-            # The last turn command covered what was left: the turn has stopped.
             w.finishing = False
             w.angular = 0.0
-        left = w.cmd.distance - w.driven(pose)
+            if w.cmd.distance <= 0.0:
+                return self._settle(w, now)
+            w.phase = DRIVE
+            w.drive_start = pose
+        left = w.cmd.distance - w.driven(pose) - max(0.0, o.linear) * ahead
         # Never back up: past the mark (a base that lagged its commands) the drive is over.
         linear = max(0.0, profile(left, w.linear, c.max_linear_speed, c.linear_accel, dt))
         if (self._settled(w, left, c.distance_tolerance) or left < -c.distance_tolerance
                 or (left <= c.distance_tolerance and linear == 0.0)):
-            return None
+            return self._settle(w, now)
         w.finishing = linear == left / dt
         # Hold the direction: a rate proportional to the heading error, ramped and capped.
         error = wrap_angle(w.direction - pose.yaw)
@@ -502,6 +534,13 @@ class ExecutorCore:
         step = c.angular_accel * dt
         angular = max(w.angular - step, min(w.angular + step, want))
         return Velocity(linear, angular)
+
+    @staticmethod
+    def _settle(w: Window, now: float) -> Velocity:
+        w.phase = SETTLE
+        w.settle_since = now
+        w.linear = w.angular = 0.0
+        return _ZERO
 
     # --- helpers ---------------------------------------------------------------------------
 

@@ -216,7 +216,10 @@ class MotionExecutor(Node):
     def _on_odom(self, msg: Odometry) -> None:
         with self._lock:
             self._odom_frame = msg.header.frame_id or self._odom_frame
-            self._act(self.core.odom(convert.pose2d(msg.pose.pose), self._now()))
+            twist = msg.twist.twist
+            self._act(self.core.odom(convert.pose2d(msg.pose.pose), self._now(),
+                                     convert.seconds(msg.header.stamp), twist.linear.x,
+                                     twist.angular.z))
 
     def _on_liveliness(self, info) -> None:
         with self._lock:

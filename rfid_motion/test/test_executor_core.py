@@ -78,7 +78,8 @@ class Loop:
             self.now += DT
             self.base.step(self.now, DT)
             if self.odom:
-                self.core.odom(self.base.odom_pose, self.now)
+                self.core.odom(self.base.odom_pose, self.now, None, self.base.linear_velocity,
+                               self.base.angular_velocity)
 
     def travelled(self) -> float:
         p = self.base.true_pose

@@ -1,0 +1,240 @@
+"""motion_executor through DDS, in one process, driving wmr_sim_node on cmd_vel: it executes
+a window and reports it, stands still when its commander is gone (liveliness of cmd_motion),
+refuses commands stamped in the future or longer than max_window (and says so on
+motion_result), reports two planners, hears best-effort odometry, aborts on stale odometry
+and stands still at shutdown.
+
+The base runs on its own simulated time (it is the clock); commanders are test nodes whose
+writers offer liveliness. A writer with MANUAL_BY_TOPIC liveliness asserts it only by
+publishing, so falling silent is what a hung or killed planner looks like.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+import math
+
+from builtin_interfaces.msg import Time as TimeMsg
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
+import pytest
+from rclpy.duration import Duration
+from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import LivelinessPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
+
+from rfid_interfaces.msg import MotionCommand, MotionResult
+from rfid_motion import executor_core
+from rfid_motion.motion_executor import MotionExecutor
+from rfid_ros.qos import liveliness_qos
+from rfid_ros.testing import stop_spinning, wait_until, wait_while_spinning
+from wmr_sim.wmr_sim_node import WmrSimNode
+
+TIMEOUT = 20.0
+RTF = 5.0
+
+
+def _wait(condition: Callable[[], bool], timeout: float = TIMEOUT) -> bool:
+    return wait_until(condition, timeout)
+
+
+def _qos(policy: LivelinessPolicy, lease: float) -> QoSProfile:
+    return QoSProfile(depth=10, liveliness=policy,
+                      liveliness_lease_duration=Duration(seconds=lease))
+
+
+class Rig:
+    def __init__(self, context, namespace: str, lease: float = 0.3, stamped: bool = False,
+                 sim: bool = True, **params) -> None:
+        self.sim = WmrSimNode(context=context, namespace=namespace, parameter_overrides=[
+            Parameter('real_time_factor', value=RTF),
+            Parameter('twist_stamped', value=stamped)]) if sim else None
+        overrides = {'use_sim_time': sim, 'command_lease': lease, 'twist_stamped': stamped,
+                     'max_command_age': RTF, **params}
+        self.ex = MotionExecutor(context=context, namespace=namespace, parameter_overrides=[
+            Parameter(k, value=v) for k, v in overrides.items()])
+        self.peer = Node('commander', context=context, namespace=namespace)
+        self.results: list[MotionResult] = []
+        self.cmd_vel: list[Twist] = []
+        self.peer.create_subscription(MotionResult, 'motion_result', self.results.append, 10)
+        self.peer.create_subscription(
+            TwistStamped if stamped else Twist, 'cmd_vel',
+            lambda m: self.cmd_vel.append(m.twist if stamped else m), 100)
+        self.executor = MultiThreadedExecutor(num_threads=3, context=context)
+        for n in self.nodes:
+            self.executor.add_node(n)
+        wait_while_spinning(self.executor, lambda: True, 0.0)
+
+    @property
+    def nodes(self) -> list[Node]:
+        return [n for n in (self.sim, self.ex, self.peer) if n is not None]
+
+    def now(self) -> float:
+        return self.ex.get_clock().now().nanoseconds * 1e-9
+
+    def writer(self, qos: QoSProfile):
+        pub = self.peer.create_publisher(MotionCommand, 'cmd_motion', qos)
+        assert _wait(lambda: pub.get_subscription_count() >= 1)
+        # Odometry (and with the simulator, its clock) reaches the executor before the test
+        # commands: no MOVE is refused for want of it.
+        assert _wait(lambda: self.ex.core.odom_fresh(self.now()))
+        return pub
+
+    def move(self, pub, distance: float = 4.0, duration: float = 10.0, stamp=None,
+             heading: float = 0.0) -> None:
+        cmd = MotionCommand(mode=MotionCommand.MOVE, heading=heading, distance=distance,
+                            duration=duration, scan_id=42)
+        cmd.header.stamp = stamp or Time(nanoseconds=int(self.now() * 1e9)).to_msg()
+        pub.publish(cmd)
+
+    def counter(self, name: str) -> int:
+        return self.ex.health.counters.get(name, 0)
+
+    def travelled(self) -> float:
+        p = self.sim.robot.true_pose
+        return math.hypot(p.x, p.y)
+
+    def close(self) -> None:
+        stop_spinning(self.executor)
+        for n in self.nodes:
+            n.destroy_node()
+
+
+@pytest.fixture
+def rig(context, fast_thread_switching):
+    made = []
+
+    def make(namespace: str, **kwargs) -> Rig:
+        made.append(Rig(context, namespace, **kwargs))
+        return made[-1]
+
+    yield make
+    for r in made:
+        r.close()
+
+
+@pytest.mark.parametrize('stamped', [False, True], ids=['Twist', 'TwistStamped'])
+def test_a_window_is_executed_on_the_base_and_reported(rig, stamped):
+    # Liveliness not watched: a lapse in this busy process would pause the window.
+    r = rig(f'/t_ex_done_{int(stamped)}', stamped=stamped, lease=0.0)
+    pub = r.writer(liveliness_qos(0.0))
+    r.move(pub, distance=0.6, heading=0.8, duration=10.0)
+    assert _wait(lambda: bool(r.results))
+    done = r.results[0]
+    assert (done.status, done.reason, done.scan_id) == (MotionResult.STATUS_DONE,
+                                                       MotionResult.REASON_NONE, 42)
+    c = r.ex.core.config
+    assert done.executed_turn == pytest.approx(0.8, abs=c.heading_tolerance)
+    assert done.executed_distance == pytest.approx(0.6, abs=c.distance_tolerance)
+    assert done.header.frame_id == 'odom'
+    assert _wait(lambda: not r.sim.robot.moving)
+    p = r.sim.robot.odom_pose
+    assert math.hypot(p.x, p.y) == pytest.approx(0.6, abs=0.02)
+    assert r.cmd_vel[-1].linear.x == 0.0 and r.cmd_vel[-1].angular.z == 0.0
+
+
+def test_a_silent_commander_stops_the_robot_and_a_new_one_resumes(rig):
+    r = rig('/t_ex_lost_writer')
+    hung = r.writer(_qos(LivelinessPolicy.MANUAL_BY_TOPIC, 0.1))
+    r.move(hung)
+    assert _wait(lambda: r.travelled() > 0.05)
+    # No more commands and no more liveliness: the last live writer is lost.
+    assert _wait(lambda: r.counter('commanders_lost') == 1)
+    assert _wait(lambda: not r.sim.robot.moving)
+    stopped_at = r.travelled()
+    assert stopped_at < 2.4, 'the 4 m window ran on without its commander'
+    assert r.ex.core.status(r.now()) == (executor_core.WARN,
+                                         'stopped: no live writer of cmd_motion')
+    # The robot stays where it stopped, past the end of the window it was given, which is
+    # reported as the commander's loss.
+    assert _wait(lambda: any(m.reason == MotionResult.REASON_COMMANDER_LOST
+                             for m in r.results))
+    assert r.travelled() == pytest.approx(stopped_at, abs=0.02)
+    # A new live writer commands again, and the robot obeys.
+    fresh = r.writer(_qos(LivelinessPolicy.AUTOMATIC, 0.1))
+    r.move(fresh, distance=0.5)
+    assert _wait(lambda: r.travelled() > stopped_at + 0.05)
+    assert r.ex.core.writers_alive >= 1
+    assert r.counter('move_commands') == 2
+
+
+def test_a_writer_without_liveliness_is_not_heard(rig):
+    r = rig('/t_ex_no_lease')
+    incompatible = []
+    r.peer.create_publisher(MotionCommand, 'cmd_motion', 10, event_callbacks=(
+        PublisherEventCallbacks(incompatible_qos=incompatible.append)))
+    assert _wait(lambda: bool(incompatible))
+    assert r.ex.core.writers_alive == 0 and r.counter('move_commands') == 0
+
+
+def test_commands_stamped_in_the_future_or_too_long_are_refused_and_reported(rig):
+    r = rig('/t_ex_future', lease=0.0)
+    pub = r.writer(liveliness_qos(0.0))
+    r.move(pub, stamp=Time(nanoseconds=int((r.now() + 1e6) * 1e9)).to_msg())
+    r.move(pub, stamp=TimeMsg(sec=2**31 - 1, nanosec=0))
+    r.move(pub, distance=10.0, duration=40.0)
+    assert _wait(lambda: r.counter('rejected_commands') == 3)
+    assert _wait(lambda: len(r.results) == 3)
+    assert {m.status for m in r.results} == {MotionResult.STATUS_REFUSED}
+    assert 'max_window' in r.results[2].message and 'in the future' in r.results[0].message
+    t = r.sim.sim_time
+    assert _wait(lambda: r.sim.sim_time > t + 1.0)
+    assert r.travelled() == 0.0 and r.counter('move_commands') == 0
+
+
+def test_two_planners_driving_are_an_error_and_the_readers_turns_are_not(rig):
+    # Liveliness not watched: a lapse in this busy process would forget the commanders.
+    r = rig('/t_ex_two_writers', lease=0.0)
+    planner = r.writer(liveliness_qos(0.0))
+    reader = r.writer(liveliness_qos(0.0))
+    r.move(planner, distance=0.2)
+    r.move(reader, distance=0.0, heading=0.3)
+    r.move(planner, distance=0.2)
+    r.move(reader, distance=0.0, heading=-0.3)
+    assert _wait(lambda: r.counter('move_commands') == 4)
+    assert r.ex.core.status(r.now())[0] != executor_core.ERROR and r.counter('conflicts') == 0
+    second = Node('second_planner', context=r.peer.context, namespace=r.peer.get_namespace())
+    try:
+        pub = second.create_publisher(MotionCommand, 'cmd_motion', liveliness_qos(0.0))
+        assert _wait(lambda: pub.get_subscription_count() >= 1)
+        r.move(pub, distance=0.3)
+        assert _wait(lambda: r.counter('conflicts') == 1)
+        level, message = r.ex.core.status(r.now())
+        assert level == executor_core.ERROR and 'two planners' in message
+    finally:
+        second.destroy_node()
+
+
+def test_best_effort_odometry_is_heard_and_stale_odometry_aborts_with_zero(rig):
+    """No simulator: a best-effort odometry publisher (as many bases have) on wall clock."""
+    r = rig('/t_ex_odom', sim=False, lease=0.0)
+    odom = r.peer.create_publisher(Odometry, 'odom', QoSProfile(
+        depth=5, reliability=ReliabilityPolicy.BEST_EFFORT))
+    feeding = [True]
+
+    def feed() -> None:
+        if feeding[0]:
+            msg = Odometry()
+            msg.header.frame_id = 'odom'
+            msg.pose.pose.orientation.w = 1.0
+            odom.publish(msg)
+    r.peer.create_timer(0.02, feed)
+    pub = r.writer(liveliness_qos(0.0))
+    r.move(pub, distance=1.0, duration=10.0)
+    assert _wait(lambda: any(t.linear.x > 0.0 for t in r.cmd_vel))
+    feeding[0] = False
+    assert _wait(lambda: bool(r.results))
+    assert (r.results[0].status, r.results[0].reason) == (MotionResult.STATUS_ABORTED,
+                                                          MotionResult.REASON_ODOM_STALE)
+    assert _wait(lambda: r.cmd_vel[-1].linear.x == 0.0)
+    # At shutdown: zero velocity at once.
+    feeding[0] = True
+    assert _wait(lambda: r.ex.core.odom_fresh(r.now()))
+    r.move(pub, distance=1.0, duration=10.0)
+    assert _wait(lambda: r.cmd_vel[-1].linear.x > 0.0)
+    r.ex.on_shutdown()
+    assert _wait(lambda: r.results[-1].reason == MotionResult.REASON_SHUTDOWN)
+    assert _wait(lambda: r.cmd_vel[-1].linear.x == 0.0 and r.cmd_vel[-1].angular.z == 0.0)
