@@ -1,7 +1,8 @@
 """The closed loop reaches the tag from the paper's two starting points.
 
-In one process (the four nodes and a monitor on a MultiThreadedExecutor with a private
-Context) and as separate processes started the way `ros2 run` starts them.
+In one process (the five nodes and a monitor on a MultiThreadedExecutor with a private
+Context) and as separate processes started the way `ros2 run` starts them. The chain is a
+real robot's: planner -> cmd_motion -> motion_executor -> cmd_vel -> the simulated base.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from rfid_bringup.bringup import System
 from rfid_bringup.system import sim_system
 from rfid_core.units import paper_xy_to_base
 from rfid_localizer.localizer_node import LocalizerNode
+from rfid_motion.motion_executor import MotionExecutor
 from rfid_mpc_planner.planner_node import PlannerNode
 from rfid_reader_driver.reader_node import ReaderNode
 from rfid_ros.testing import spin_until, stop_spinning, wait_while_spinning
@@ -43,7 +45,7 @@ def _check(monitor: ApproachMonitor) -> None:
 
 
 @pytest.mark.parametrize('target', CASES, ids=['150_120cm', '150_50cm'])
-def test_four_nodes_in_one_process_reach_the_tag(context, fast_thread_switching, target):
+def test_five_nodes_in_one_process_reach_the_tag(context, fast_thread_switching, target):
     tx, ty = target
     sim = WmrSimNode(context=context, parameter_overrides=_params(real_time_factor=RTF))
     nodes = [
@@ -52,17 +54,19 @@ def test_four_nodes_in_one_process_reach_the_tag(context, fast_thread_switching,
             use_sim_time=True, tag_x=tx, tag_y=ty)),
         LocalizerNode(context=context, parameter_overrides=_params(use_sim_time=True)),
         PlannerNode(context=context, parameter_overrides=_params(use_sim_time=True, alpha=0.5)),
+        MotionExecutor(context=context, parameter_overrides=_params(
+            use_sim_time=True, max_command_age=RTF)),
     ]
     monitor = ApproachMonitor(context=context, parameter_overrides=_params(
         use_sim_time=True, target_x=tx, target_y=ty, quiet=True))
-    executor = MultiThreadedExecutor(num_threads=4, context=context)
+    executor = MultiThreadedExecutor(num_threads=5, context=context)
     for n in nodes + [monitor]:
         executor.add_node(n)
     try:
         wait_while_spinning(executor, lambda: monitor.done, WALL_TIMEOUT)
         _check(monitor)
         assert nodes[3].outcome == 'arrived'
-        assert not sim.robot.moving
+        assert not sim.robot.moving and not nodes[4].core.busy
     finally:
         stop_spinning(executor)
         for n in nodes + [monitor]:
@@ -70,7 +74,7 @@ def test_four_nodes_in_one_process_reach_the_tag(context, fast_thread_switching,
 
 
 def _run_processes(context, target, log_dir) -> tuple[ApproachMonitor, dict[str, int]]:
-    """The four executables as separate processes, watched by a monitor in this process;
+    """The five executables as separate processes, watched by a monitor in this process;
     returns the monitor and the nodes' exit codes after SIGINT."""
     tx, ty = target
     monitor = ApproachMonitor(context=context, parameter_overrides=_params(
@@ -97,7 +101,7 @@ def _run_processes(context, target, log_dir) -> tuple[ApproachMonitor, dict[str,
 
 
 @pytest.mark.parametrize('target', CASES, ids=['150_120cm', '150_50cm'])
-def test_four_executables_as_processes_reach_the_tag(context, target, tmp_path):
+def test_five_executables_as_processes_reach_the_tag(context, target, tmp_path):
     monitor, codes = _run_processes(context, target, tmp_path)
     _check(monitor)
     # SIGINT is a clean shutdown for every node.

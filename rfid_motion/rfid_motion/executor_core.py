@@ -169,16 +169,18 @@ class Result:
     elapsed: float = 0.0  # from the window's start to its end (s)
 
 
-def profile(error: float, previous: float, top: float, accel: float, dt: float) -> float:
+def profile(error: float, previous: float, top: float, accel: float, dt: float,
+            settle: float | None = None) -> float:
     """The speed towards ``error`` (signed; what is left), from ``previous``: at most ``top``,
     ramped by ``accel * dt``, slow enough to stop in what is left, and covering at most what
-    is left in one tick. Zero for no error."""
+    is left in ``settle`` seconds (one tick by default; longer where the base's feedback lags,
+    which keeps a delayed loop from overshooting and oscillating). Zero for no error."""
     if error == 0.0:
         return 0.0
     sign = 1.0 if error > 0.0 else -1.0
     left = abs(error)
     speed = min(top, max(0.0, previous * sign) + accel * dt, math.sqrt(2.0 * accel * left),
-                left / dt)
+                left / max(dt, settle or dt))
     return sign * max(0.0, speed)
 
 
@@ -285,6 +287,7 @@ class ExecutorCore:
         self._drivers: dict[bytes, float] = {}
         self._conflict = False
         self._shut = False
+        self.lag = 0.0  # s: how late odometry has come lately (see odom())
         self.tracks = WriterTracks(self.config.conflict_window)
 
     # --- state -----------------------------------------------------------------------------
@@ -362,6 +365,8 @@ class ExecutorCore:
             w.last_yaw = pose.yaw
         age = 0.0 if stamp is None else min(max(0.0, now - stamp), self.config.odom_timeout)
         self._odom = _Odom(pose, now, age, linear, angular)
+        # The loop's delay, from how late odometry comes: up at once, down slowly.
+        self.lag = max(age, 0.98 * self.lag)
         return []
 
     def command(self, cmd: Command, now: float) -> list[Action]:
@@ -507,13 +512,17 @@ class ExecutorCore:
                 if abs(w.cmd.heading - w.turned) <= c.heading_tolerance:
                     return None
                 w.phase = TURN
-        # Where the base is by now, if its pose was measured a while ago (see odom()).
+        # Where the base is by now, if its pose was measured a while ago (see odom()); and
+        # the time to cover the last bit in: one tick for a base that answers at once, a few
+        # delays for one that lags (commands lag as odometry does).
         ahead = min(o.age + max(0.0, now - o.at), c.odom_timeout)
+        settle = dt + 3.0 * self.lag
         if w.phase == TURN:
             left = w.cmd.heading - w.turned - o.angular * ahead
             if not self._settled(w, left, c.heading_tolerance):
-                angular = profile(left, w.angular, c.max_angular_speed, c.angular_accel, dt)
-                w.finishing = abs(angular) == abs(left) / dt
+                angular = profile(left, w.angular, c.max_angular_speed, c.angular_accel, dt,
+                                  settle)
+                w.finishing = abs(angular) == abs(left) / settle
                 return Velocity(0.0, angular)
             w.finishing = False
             w.angular = 0.0
@@ -523,11 +532,12 @@ class ExecutorCore:
             w.drive_start = pose
         left = w.cmd.distance - w.driven(pose) - max(0.0, o.linear) * ahead
         # Never back up: past the mark (a base that lagged its commands) the drive is over.
-        linear = max(0.0, profile(left, w.linear, c.max_linear_speed, c.linear_accel, dt))
+        linear = max(0.0, profile(left, w.linear, c.max_linear_speed, c.linear_accel, dt,
+                                  settle))
         if (self._settled(w, left, c.distance_tolerance) or left < -c.distance_tolerance
                 or (left <= c.distance_tolerance and linear == 0.0)):
             return self._settle(w, now)
-        w.finishing = linear == left / dt
+        w.finishing = linear == left / settle
         # Hold the direction: a rate proportional to the heading error, ramped and capped.
         error = wrap_angle(w.direction - pose.yaw)
         want = max(-c.max_angular_speed, min(c.max_angular_speed, c.heading_gain * error))
@@ -546,8 +556,8 @@ class ExecutorCore:
 
     @staticmethod
     def _settled(w: Window, left: float, tolerance: float) -> bool:
-        # Within tolerance, and either on the mark or after the command that covers the rest
-        # in one tick: an ideal base then stops exactly on it, a lagging one within tolerance.
+        # Within tolerance, and either on the mark or after the command that covers the rest:
+        # an ideal base then stops exactly on it, a lagging one within tolerance.
         return abs(left) <= tolerance and (w.finishing or abs(left) < 1e-12)
 
     def _pause(self, w: Window) -> None:
