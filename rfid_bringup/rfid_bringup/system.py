@@ -47,9 +47,10 @@ def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5
         NodeSpec('rfid_mpc_planner', 'planner_node', 'rfid_planner', 'planner_node.yaml',
                  {'use_sim_time': True, 'mode': mode, 'alpha': alpha}),
         # Delivery delays are wall-clock: at a real-time factor k a command may be k times
-        # as old on the simulated clock its stamp is on.
+        # as old on the simulated clock its stamp is on, and takes k times as long to act.
         NodeSpec('rfid_motion', 'motion_executor', 'motion_executor', 'motion_executor.yaml',
-                 {'use_sim_time': True, 'max_command_age': 1.0 * float(real_time_factor)}),
+                 {'use_sim_time': True, 'max_command_age': 1.0 * float(real_time_factor),
+                  'response_delay': min(2.0, 0.01 * float(real_time_factor))}),
     ]
     if record:
         eps = float(overrides.get('rfid_planner', {}).get('eps', 0.30))

@@ -10,6 +10,7 @@ motion_executor:
     distance_tolerance: 0.005
     heading_gain: 2.0
     odom_timeout: 0.5
+    response_delay: 0.0
     max_window: 15.0
     max_command_age: 1.0
     max_future: 0.5

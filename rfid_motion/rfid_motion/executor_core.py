@@ -96,6 +96,7 @@ class ExecutorConfig:
     heading_gain: float = 2.0         # 1/s: turn rate per rad of heading error while driving
     odom_timeout: float = 0.5         # s without odometry: stale
     rate_hz: float = 20.0             # ticks per second (cmd_vel rate)
+    response_delay: float = 0.0       # s from a command to its effect, beyond odometry's age
     idle_zero_ticks: int = 3
 
     def __post_init__(self) -> None:
@@ -106,7 +107,7 @@ class ExecutorConfig:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
                 raise ValueError(f'{name} must be finite and > 0, got {value}')
-        for name in ('max_command_age', 'max_future'):
+        for name in ('max_command_age', 'max_future', 'response_delay'):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'{name} must be finite and >= 0, got {value}')
@@ -515,8 +516,8 @@ class ExecutorCore:
         # Where the base is by now, if its pose was measured a while ago (see odom()); and
         # the time to cover the last bit in: one tick for a base that answers at once, a few
         # delays for one that lags (commands lag as odometry does).
-        ahead = min(o.age + max(0.0, now - o.at), c.odom_timeout)
-        settle = dt + 3.0 * self.lag
+        ahead = min(o.age + max(0.0, now - o.at) + c.response_delay, c.odom_timeout)
+        settle = dt + 3.0 * max(self.lag, c.response_delay)
         if w.phase == TURN:
             left = w.cmd.heading - w.turned - o.angular * ahead
             if not self._settled(w, left, c.heading_tolerance):

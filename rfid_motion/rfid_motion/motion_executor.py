@@ -44,6 +44,11 @@ PARAMS = (
     Param('odom_timeout', 0.5,
           'Odometry older than this is stale (s, node clock): the window is aborted and '
           'MOVEs are refused until it comes again.', 0.01, 60.0),
+    Param('response_delay', 0.0,
+          'How long a velocity command takes to show in odometry beyond the age of its '
+          'stamp (s): the finish allows for it (predicts that far ahead, slows the last bit '
+          'down). 0: only the measured age of odometry. In simulation the bringup sets 10 ms '
+          'of wall clock times the real-time factor.', 0.0, 2.0),
     Param('max_window', 15.0,
           'Longest command duration accepted (s): no single command drives for longer '
           "without a fresh one (longer than the planner's window, 10 s by default).",
@@ -93,6 +98,7 @@ def executor_config(values) -> ExecutorConfig:
         angular_accel=values['angular_accel'], heading_tolerance=values['heading_tolerance'],
         distance_tolerance=values['distance_tolerance'], heading_gain=values['heading_gain'],
         odom_timeout=values['odom_timeout'], rate_hz=values['rate_hz'],
+        response_delay=values['response_delay'],
         idle_zero_ticks=values['idle_zero_ticks'])
 
 
