@@ -15,7 +15,8 @@
   <exec_depend>geometry_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>python3-hypothesis</test_depend>
+  <!-- the core is tested driving the simulated base -->
+  <test_depend>wmr_sim</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -1,13 +1,14 @@
 """The closed loop fails safe: a node killed mid-approach stops the robot, and the approach
 completes once the node is back.
 
-The four executables run as separate processes (as `ros2 run` starts them); a probe in this
+The executables run as separate processes (as `ros2 run` starts them); a probe in this
 process watches odometry, commands and /diagnostics on simulated time. While the robot is
 driving a window, one node is SIGKILLed, as a crash would end it:
 
 - the localizer: the planner loses the estimate publisher's liveliness and commands STOP,
   holding the approach;
-- the planner: the base loses the last live writer of cmd_motion and stops by itself.
+- the planner: the motion executor loses the last live writer of cmd_motion and stops the
+  robot by itself.
 
 The robot must be standing still within the liveliness lease (wall clock, so times the
 real-time factor in simulated time) plus one window. The node is then restarted and the
@@ -43,7 +44,7 @@ WALL_TIMEOUT = 60.0
 # A restarted localizer starts its belief over, near the tag where one scan says little:
 # arrival asks for two range stddevs of margin inside eps rather than half of one.
 OVERRIDES = {
-    'wmr_sim': {'command_lease': LEASE_REQUESTED},
+    'motion_executor': {'command_lease': LEASE_REQUESTED},
     'rfid_localizer': {'liveliness_lease': LEASE_OFFERED},
     'rfid_planner': {'liveliness_lease': LEASE_OFFERED, 'estimate_lease': LEASE_REQUESTED,
                      'window': WINDOW, 'arrival_confidence': 2.0},
@@ -82,7 +83,7 @@ class Probe(Node):
             self.still_since = self.t
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
-        self.base_status += [s.message for s in msg.status if s.name == 'wmr_sim: base']
+        self.base_status += [s.message for s in msg.status if s.name == 'motion_executor: executor']
 
     def moves(self) -> int:
         return sum(c.mode == MotionCommand.MOVE for c in list(self.commands))
