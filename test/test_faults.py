@@ -83,7 +83,8 @@ class Probe(Node):
             self.still_since = self.t
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
-        self.base_status += [s.message for s in msg.status if s.name == 'motion_executor: executor']
+        self.base_status += [s.message for s in msg.status
+                             if s.name == 'motion_executor: executor']
 
     def moves(self) -> int:
         return sum(c.mode == MotionCommand.MOVE for c in list(self.commands))
