@@ -19,7 +19,7 @@ setup(
     zip_safe=True,
     maintainer='RFID approach maintainers',
     maintainer_email='maintainers@rfid-approach.dev',
-    description='Simulated wheeled mobile robot for the RFID approach.',
+    description='Simulated differential-drive base (cmd_vel in; odometry, TF, clock out).',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -1,5 +1,8 @@
 """The closed loop in simulation: `ros2 launch rfid_bringup sim_approach.launch.py`.
 
+The chain of a real robot: planner -> cmd_motion -> motion_executor -> cmd_vel -> wmr_sim
+(the nodes of rfid_bringup.system.sim_system).
+
 Arguments: target_x, target_y (m, world frame), alpha, mode, method, real_time_factor, and
 record (a bag directory, not existing yet; empty: no bag) to record every topic with
 bag_recorder.
