@@ -1,7 +1,8 @@
 """The closed loop reaches the tag from the paper's two starting points.
 
-In one process (the four nodes and a monitor on a MultiThreadedExecutor with a private
-Context) and as separate processes started the way `ros2 run` starts them.
+In one process (the five nodes and a monitor on a MultiThreadedExecutor with a private
+Context) and as separate processes started the way `ros2 run` starts them. The chain is a
+real robot's: planner -> cmd_motion -> motion_executor -> cmd_vel -> the simulated base.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from rfid_bringup.bringup import System
 from rfid_bringup.system import sim_system
 from rfid_core.units import paper_xy_to_base
 from rfid_localizer.localizer_node import LocalizerNode
+from rfid_motion.motion_executor import MotionExecutor
 from rfid_mpc_planner.planner_node import PlannerNode
 from rfid_reader_driver.reader_node import ReaderNode
 from rfid_ros.testing import spin_until, stop_spinning, wait_while_spinning
@@ -26,6 +28,8 @@ from wmr_sim.wmr_sim_node import WmrSimNode
 CASES = [paper_xy_to_base(150.0, 120.0), paper_xy_to_base(150.0, 50.0)]
 RTF = 20.0
 WALL_TIMEOUT = 120.0
+# How far the processes' later windows may be from the evaluator's (rad, m): see the test.
+AGREEMENT = 0.05
 
 
 def _params(**values) -> list[Parameter]:
@@ -43,7 +47,7 @@ def _check(monitor: ApproachMonitor) -> None:
 
 
 @pytest.mark.parametrize('target', CASES, ids=['150_120cm', '150_50cm'])
-def test_four_nodes_in_one_process_reach_the_tag(context, fast_thread_switching, target):
+def test_five_nodes_in_one_process_reach_the_tag(context, fast_thread_switching, target):
     tx, ty = target
     sim = WmrSimNode(context=context, parameter_overrides=_params(real_time_factor=RTF))
     nodes = [
@@ -52,17 +56,19 @@ def test_four_nodes_in_one_process_reach_the_tag(context, fast_thread_switching,
             use_sim_time=True, tag_x=tx, tag_y=ty)),
         LocalizerNode(context=context, parameter_overrides=_params(use_sim_time=True)),
         PlannerNode(context=context, parameter_overrides=_params(use_sim_time=True, alpha=0.5)),
+        MotionExecutor(context=context, parameter_overrides=_params(
+            use_sim_time=True, max_command_age=RTF)),
     ]
     monitor = ApproachMonitor(context=context, parameter_overrides=_params(
         use_sim_time=True, target_x=tx, target_y=ty, quiet=True))
-    executor = MultiThreadedExecutor(num_threads=4, context=context)
+    executor = MultiThreadedExecutor(num_threads=5, context=context)
     for n in nodes + [monitor]:
         executor.add_node(n)
     try:
         wait_while_spinning(executor, lambda: monitor.done, WALL_TIMEOUT)
         _check(monitor)
         assert nodes[3].outcome == 'arrived'
-        assert not sim.robot.moving
+        assert not sim.robot.moving and not nodes[4].core.busy
     finally:
         stop_spinning(executor)
         for n in nodes + [monitor]:
@@ -70,7 +76,7 @@ def test_four_nodes_in_one_process_reach_the_tag(context, fast_thread_switching,
 
 
 def _run_processes(context, target, log_dir) -> tuple[ApproachMonitor, dict[str, int]]:
-    """The four executables as separate processes, watched by a monitor in this process;
+    """The five executables as separate processes, watched by a monitor in this process;
     returns the monitor and the nodes' exit codes after SIGINT."""
     tx, ty = target
     monitor = ApproachMonitor(context=context, parameter_overrides=_params(
@@ -97,7 +103,7 @@ def _run_processes(context, target, log_dir) -> tuple[ApproachMonitor, dict[str,
 
 
 @pytest.mark.parametrize('target', CASES, ids=['150_120cm', '150_50cm'])
-def test_four_executables_as_processes_reach_the_tag(context, target, tmp_path):
+def test_five_executables_as_processes_reach_the_tag(context, target, tmp_path):
     monitor, codes = _run_processes(context, target, tmp_path)
     _check(monitor)
     # SIGINT is a clean shutdown for every node.
@@ -106,12 +112,21 @@ def test_four_executables_as_processes_reach_the_tag(context, target, tmp_path):
 
 
 def test_the_headless_evaluator_gives_the_nodes_windows(context, tmp_path):
-    """Same scenario, same modules: the processes and the evaluator command the same windows."""
+    """Same scenario, same modules: the processes and the evaluator command the same windows.
+
+    The first window is planned from the same first scan: identical. After it, the processes'
+    robot stands where the executor's closed loop put it over DDS, within the executor's
+    tolerances of the commanded motion (the evaluator's ideal base lands exactly on it), so
+    the later windows agree within what those few millimetres change in the estimates.
+    """
     from rfid_eval.evaluate import Evaluator, Scenario
     monitor, _ = _run_processes(context, CASES[0], tmp_path)
     headless = Evaluator(Scenario(alpha=0.5)).run(CASES[0])
-    nodes = [v for w in monitor.record.windows for v in (w.heading, w.distance)]
-    evaluated = [v for w in headless.log for v in (w.heading, w.distance)]
+    nodes = [(w.heading, w.distance) for w in monitor.record.windows]
+    evaluated = [(w.heading, w.distance) for w in headless.log]
+    print('processes', nodes, 'evaluator', evaluated)
     assert len(nodes) == len(evaluated)
-    assert nodes == pytest.approx(evaluated, abs=1e-6)
+    assert nodes[0] == pytest.approx(evaluated[0], abs=1e-6)
+    for k, (ours, theirs) in enumerate(zip(nodes, evaluated, strict=True)):
+        assert ours == pytest.approx(theirs, abs=AGREEMENT), f'window {k + 1}'
     assert monitor.record.outcome == headless.outcome == 'arrived'
