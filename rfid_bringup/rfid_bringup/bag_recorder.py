@@ -79,7 +79,8 @@ class BagRecorder(Node):
                                     metadata=parse_metadata(p['metadata']))
         except Exception as err:  # an existing bag, an unwritable directory
             raise ValueError(f'cannot open the bag {p["output"]!r}: {err}') from None
-        self.health = Health(self, 'recorder', p['output'], status=self._status,
+        self.health = Health(self, 'recorder', f'{p["storage"]} bag {p["output"]}',
+                             status=self._status,
                              extra=lambda: {'topics': len(self._subs),
                                             'output': p['output']})
         self._subs: dict[str, object] = {}

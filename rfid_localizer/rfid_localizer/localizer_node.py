@@ -22,7 +22,7 @@ from rfid_localizer.fusion import FusionConfig, JOINT_CELLS_PER_RADIUS, MAX_JOIN
 from rfid_localizer.markers import cell_markers, estimate_markers
 from rfid_localizer.scan_sync import ScanSync, SyncConfig, SyncOutput
 from rfid_ros import convert
-from rfid_ros.health import Health, OK, WARN
+from rfid_ros.health import Health, OK
 from rfid_ros.main import run_node
 from rfid_ros.params import Param, Parameters
 from rfid_ros.qos import liveliness_qos
@@ -194,7 +194,7 @@ class LocalizerNode(Node):
         self._built: tuple[tuple, Pipeline] | None = None
         self.params = Parameters(self, PARAMS, cross_check=self._check,
                                  on_change=lambda _: self._configure())
-        self.health = Health(self, 'localizer', 'rfid_localizer', status=self._status)
+        self.health = Health(self, 'localizer', '', status=self._status)
         self.sync: ScanSync | None = None
         self._last_estimate: Estimate | None = None
         # AUTOMATIC liveliness: the planner learns within its lease that this node is gone.
@@ -234,16 +234,16 @@ class LocalizerNode(Node):
             self.sync = ScanSync(self.model.plan, pipeline.sync)
         else:
             self.sync.reconfigure(self.model.plan, pipeline.sync)
+        self.health.set_hardware_id(f'{p["method"]} localizer on a grid of '
+                                    f'{len(self.codebook.cells)} cells')
         self._cells_pub.publish(cell_markers(self.codebook.cells, p['frame_id'],
                                              p['markers.outlines']))
         self.get_logger().info(f'{p["method"]} estimator on a grid of '
                                f'{len(self.codebook.cells)} cells')
 
     def _status(self) -> tuple[bytes, str]:
-        a = self.sync.assembler
-        if sum(a.dropped.values()) or sum(a.incomplete.values()):
-            return WARN, 'dropped reads or incomplete scans (see counters)'
-        return OK, f'{a.completed} scans localized'
+        # Dropped reads and incomplete scans are Health problems: WARN while recent only.
+        return OK, f'{self.sync.assembler.completed} scans localized'
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9

@@ -157,7 +157,7 @@ class PlannerNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__('rfid_planner', **kwargs)
         self.params = Parameters(self, PARAMS, cross_check=_check, on_change=self._on_params)
-        self.health = Health(self, 'planner', 'rfid_mpc_planner', status=self._status)
+        self.health = Health(self, 'planner', self._hardware_id, status=self._status)
         self._lock = threading.RLock()
         self.core = ApproachCore(planner_settings(self.params.values), self._clock_time())
         # The action goal being executed: its handle and the future its execute callback
@@ -220,6 +220,10 @@ class PlannerNode(Node):
         """The node's time, None while simulated time is not set yet."""
         now = self._now()
         return now if now > 0.0 else None
+
+    def _hardware_id(self) -> str:
+        p = self.params
+        return f'MPC planner (mode {p["mode"]}, alpha {p["alpha"]:g}, eps {p["eps"]:g} m)'
 
     def _status(self) -> tuple[bytes, str]:
         warn, text = self.core.status()

@@ -211,7 +211,7 @@ class ReaderNode(Node):
         backend = backend or self._make_backend(model)
         self.core = ReaderCore(model.plan, backend, p['pointing'], settings_from(p.values),
                                p['target_epc'])
-        self.health = Health(self, 'reader', self._hardware_id(), status=self._status,
+        self.health = Health(self, 'reader', self._hardware_id, status=self._status,
                              extra=self._extra)
         self.reads_pub = self.create_publisher(RfidRead, 'rfid/reads', 50)
         self.antenna_pub = None
@@ -257,9 +257,12 @@ class ReaderNode(Node):
             raise ParameterError(f'serial: {err}') from None
 
     def _hardware_id(self) -> str:
-        """'sim', or the serial port and the module's version when it answered at start."""
-        if self.params['backend'] == 'sim':
-            return 'sim'
+        """The simulated reader and its tag, or the serial port and the module's version
+        string once it answered (asked at each report: a reconnect may change it)."""
+        p = self.params
+        if p['backend'] == 'sim':
+            return (f'simulated reader (truth {p["sim.truth"]}, tag {p["tag_epc"]} at '
+                    f'{p["tag_x"]:.2f}, {p["tag_y"]:.2f} m)')
         hardware = self.core.backend.health().hardware
         port = self.params['serial.port']
         return f'{port} ({hardware})' if hardware else port

@@ -68,7 +68,8 @@ def test_a_move_stamped_in_the_future_is_refused_and_counted(stamp):
     assert reasons and 'in the future' in reasons[0]
     run(c, 10.0, 5.0)
     assert travelled(c) == 0.0 and c.rejected == 1
-    assert c.status()[0] == WARN
+    # Counted, not latched: the node's Health reports WARN while the problem is recent.
+    assert c.status()[0] == OK
 
 
 def test_a_move_stamped_a_little_ahead_runs_from_now():

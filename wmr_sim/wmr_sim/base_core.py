@@ -256,8 +256,6 @@ class BaseCore:
                            '(two planners?)')
         if self.commander_lost:
             return WARN, 'stopped: no live writer of cmd_motion'
-        if self.rejected:
-            return WARN, 'rejected commands (see last_problem)'
         return OK, 'moving' if self.robot.moving else 'standing still'
 
     # --- commanders ------------------------------------------------------------------------

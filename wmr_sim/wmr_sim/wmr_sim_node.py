@@ -127,7 +127,8 @@ class WmrSimNode(Node):
                          seed=p['seed'])
         self.core = BaseCore(robot, _base_config(p.values))
         self.sim_time = SIM_START
-        self.health = Health(self, 'base', 'wmr_sim', status=self._status,
+        self.health = Health(self, 'base', self._hardware_id, status=self._status,
+                             now=lambda: self.sim_time,
                              extra=lambda: {'sim_time': f'{self.sim_time:.2f}',
                                             'moving': self.robot.moving,
                                             'writers_alive': self.core.writers_alive,
@@ -156,6 +157,11 @@ class WmrSimNode(Node):
             self.destroy_timer(self._timer)
         dt = 1.0 / self.params['rate_hz']
         self._timer = self.create_timer(dt / self.params['real_time_factor'], self._tick)
+
+    def _hardware_id(self) -> str:
+        p = self.params
+        return (f'simulated base (max {p["max_speed"]:g} m/s, {p["max_turn_rate"]:g} rad/s, '
+                f'{p["rate_hz"]:g} Hz, seed {p["seed"]})')
 
     def _status(self) -> tuple[bytes, str]:
         level, message = self.core.status()
