@@ -25,7 +25,8 @@ LOOP_TOPICS = ('/rfid/reads', '/rfid/plan')
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     from rfid_core.units import paper_xy_to_base
-    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     where = ap.add_mutually_exclusive_group()
     where.add_argument('--target', nargs=2, type=float, metavar=('X', 'Y'),
                        help='tag position in the world frame (m, REP 103); the robot starts '
@@ -48,9 +49,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     args = ap.parse_args(argv)
     if args.target is None:
         args.target = paper_xy_to_base(*(args.paper_target or (150.0, 120.0)))
-    from rfid_bringup.system import parse_overrides
+    from rfid_bringup.system import check_overrides, parse_overrides, sim_system
     try:
         args.overrides = parse_overrides(args.set)
+        check_overrides(args.overrides, sim_system(record='bag' if args.record else None))
     except ValueError as err:
         ap.error(str(err))
     return args
@@ -88,8 +90,9 @@ def main(argv: list[str] | None = None) -> int:
     executor.add_node(monitor)
 
     def spin_until(condition, seconds: float) -> bool:
+        # Ends early when a node exits: its reason is reported at once, not after a timeout.
         deadline = time.monotonic() + seconds
-        while not condition() and time.monotonic() < deadline:
+        while not condition() and time.monotonic() < deadline and not system.exited():
             executor.spin_once(timeout_sec=0.05)
         return condition()
 
@@ -108,19 +111,25 @@ def main(argv: list[str] | None = None) -> int:
         spin_until(lambda: monitor.connected, 30.0)
         if args.record and not spin_until(lambda: recording(BASE_TOPICS), 30.0):
             print('bag_recorder is not recording the base yet; going on', file=sys.stderr)
-        system.start('rfid_localizer')
-        system.start('rfid_planner')
+        if not system.exited():
+            system.start('rfid_localizer')
+            system.start('rfid_planner')
         if args.record and not spin_until(lambda: recording(LOOP_TOPICS), 30.0):
             print('bag_recorder is not recording the loop yet; going on', file=sys.stderr)
-        system.start('rfid_reader')
-        while not monitor.done and time.monotonic() < wall_limit:
+        if not system.exited():
+            system.start('rfid_reader')
+        while not monitor.done and time.monotonic() < wall_limit and not system.exited():
             executor.spin_once(timeout_sec=0.1)
-            dead = [n for n, up in system.alive().items() if not up]
-            if dead:
-                print(f'node(s) exited early: {", ".join(dead)}; see {args.out / "logs"}',
-                      file=sys.stderr)
-                break
+        dead = system.exited()
         codes = system.stop()
+    if dead and not monitor.done:
+        # A node that refused to start (or died): say which and why; no run to report.
+        for name, why in dead.items():
+            print(f'bringup: {name} {why}', file=sys.stderr)
+        print(f'bringup: stopped; the nodes\' logs are in {args.out / "logs"}', file=sys.stderr)
+        monitor.destroy_node()
+        rclpy.try_shutdown()
+        return 2 if any(e.code == 2 for e in dead.values()) else 1
     if not monitor.done:
         monitor._finish('timeout', 'no outcome within the wall-clock limit')
     success = monitor.record.success

@@ -8,6 +8,7 @@ the package's installed YAML plus per-node overrides, as `ros2 launch` would pas
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 import os
 from pathlib import Path
 import signal
@@ -49,6 +50,35 @@ def node_command(spec: NodeSpec) -> list[str]:
     return cmd
 
 
+# Lines of a node's output that say why it refused to start (rfid_ros.main.run_node's).
+_REFUSALS = ('invalid parameters', 'invalid arguments')
+
+
+def exit_reason(output: str) -> str:
+    """Why a node stopped, from its output: its refusal line (run_node prints one for bad
+    parameters or arguments), else the last line of a traceback, else its last line."""
+    lines = [line.strip() for line in output.splitlines() if line.strip()]
+    for line in reversed(lines):
+        if any(r in line for r in _REFUSALS):
+            return line
+    for k in range(len(lines) - 1, 0, -1):
+        if lines[k - 1].startswith('Traceback') or (
+                ':' in lines[k] and lines[k].split(':')[0].endswith(('Error', 'Exception'))):
+            return lines[k]
+    return lines[-1] if lines else 'no output'
+
+
+@dataclass(frozen=True)
+class Exit:
+    """How a node ended: its exit status and the reason it gave."""
+
+    code: int
+    reason: str
+
+    def __str__(self) -> str:
+        return f'exited with status {self.code}: {self.reason}'
+
+
 class System:
     """Processes of a running system; stops them all (SIGINT, then SIGKILL) on exit."""
 
@@ -58,6 +88,7 @@ class System:
         self.log_dir = log_dir
         self.env = dict(os.environ if env is None else env)
         self.procs: dict[str, subprocess.Popen] = {}
+        self._log_start: dict[str, int] = {}
 
     def start(self, name: str | None = None) -> None:
         """Start every node, or only the one called ``name``."""
@@ -68,8 +99,12 @@ class System:
             if self.log_dir is not None:
                 self.log_dir.mkdir(parents=True, exist_ok=True)
                 out = open(self.log_dir / f'{spec.name}.log', 'ab')
+                # Appended to: this run's output starts here.
+                self._log_start[spec.name] = out.tell()
             self.procs[spec.name] = subprocess.Popen(node_command(spec), stdout=out,
                                                      stderr=subprocess.STDOUT, env=self.env)
+            if out is not subprocess.DEVNULL:
+                out.close()  # the child has its own copy
 
     def stop(self, name: str | None = None, timeout: float = 10.0) -> dict[str, int]:
         """SIGINT the nodes (or one), wait up to ``timeout`` s, then SIGKILL; return codes."""
@@ -93,6 +128,30 @@ class System:
         proc = self.procs.pop(name)
         proc.kill()
         proc.wait()
+
+    def log(self, name: str) -> Path | None:
+        """The file ``name``'s output goes to (None without a log directory)."""
+        return None if self.log_dir is None else self.log_dir / f'{name}.log'
+
+    def exited(self) -> dict[str, Exit]:
+        """Nodes that are no longer running, each with its status and the reason it gave
+        (read from its log)."""
+        out = {}
+        for name, proc in self.procs.items():
+            code = proc.poll()
+            if code is None:
+                continue
+            log = self.log(name)
+            text = ''
+            try:
+                with open(log, 'rb') as f:
+                    f.seek(max(self._log_start.get(name, 0), f.seek(0, 2) - 16384))
+                    text = f.read().decode(errors='replace')
+            except (OSError, TypeError):
+                pass
+            reason = exit_reason(text) if log else 'no log kept'
+            out[name] = Exit(code, reason)
+        return out
 
     def alive(self) -> dict[str, bool]:
         """Which nodes are still running."""

@@ -83,3 +83,41 @@ def parse_overrides(items: Iterable[str]) -> dict[str, dict[str, object]]:
             raise ValueError(f'--set wants NODE.PARAM=VALUE, got {item!r}')
         overrides.setdefault(node, {})[param] = parameter_value(value)
     return overrides
+
+
+# Parameters rclpy declares on every node (an override of them is never unknown).
+BUILTIN_PARAMETERS = ('use_sim_time',)
+
+
+def parameter_names(spec: NodeSpec) -> tuple[str, ...] | None:
+    """The parameters ``spec``'s node declares (its module's ``PARAMS``, e.g.
+    ``rfid_mpc_planner.planner_node``), or None when the module cannot say; the node itself
+    then refuses an unknown name at start."""
+    import importlib
+    try:
+        module = importlib.import_module(f'{spec.package}.{spec.executable}')
+        names = tuple(p.name for p in module.PARAMS)
+    except Exception:  # not importable here, or no PARAMS table
+        return None
+    return names + BUILTIN_PARAMETERS
+
+
+def check_overrides(overrides: dict[str, dict[str, object]], specs: Iterable[NodeSpec],
+                    names=parameter_names) -> None:
+    """ValueError (one line, with the valid names) for an override of a node that is not in
+    ``specs`` or of a parameter its node does not declare."""
+    import difflib
+    by_name = {s.name: s for s in specs}
+    for node, values in overrides.items():
+        if node not in by_name:
+            raise ValueError(f'--set: no node {node!r} in this system; nodes: '
+                             f'{", ".join(by_name)}')
+        valid = names(by_name[node])
+        if valid is None:
+            continue
+        for param in values:
+            if param not in valid:
+                close = difflib.get_close_matches(param, valid, n=1)
+                hint = f' (did you mean {close[0]}?)' if close else ''
+                raise ValueError(f'--set: {node} has no parameter {param!r}{hint}; its '
+                                 f'parameters: {", ".join(sorted(valid))}')
