@@ -65,6 +65,8 @@ def main(argv: list[str] | None = None) -> int:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from std_msgs.msg import Bool
 
     from rfid_bringup.approach_monitor import ApproachMonitor
     from rfid_bringup.bringup import System
@@ -100,6 +102,22 @@ def main(argv: list[str] | None = None) -> int:
         return all(any(i.node_name == 'bag_recorder'
                        for i in monitor.get_subscriptions_info_by_topic(t)) for t in topics)
 
+    ready: list[bool] = []
+    monitor.create_subscription(Bool, '/bag_recorder/ready', lambda m: ready.append(m.data),
+                                QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+
+    def not_recording(system, what: str, topics) -> int:
+        dead = system.exited()
+        for name, why in dead.items():
+            print(f'bringup: {name} {why}', file=sys.stderr)
+        if not dead:
+            print(f'bringup: bag_recorder is not recording {what} ({", ".join(topics)}) '
+                  f'after 60 s; see {args.out / "logs"}', file=sys.stderr)
+        system.stop()
+        monitor.destroy_node()
+        rclpy.try_shutdown()
+        return 2 if any(e.code == 2 for e in dead.values()) else 1
+
     wall_limit = time.monotonic() + args.timeout / args.rtf + 60.0
     codes: dict[str, int] = {}
     with System(specs, log_dir=args.out / 'logs') as system:
@@ -109,19 +127,21 @@ def main(argv: list[str] | None = None) -> int:
             system.start('bag_recorder')
         system.start('wmr_sim')
         spin_until(lambda: monitor.connected, 30.0)
-        if args.record and not spin_until(lambda: recording(BASE_TOPICS), 30.0):
-            print('bag_recorder is not recording the base yet; going on', file=sys.stderr)
+        if args.record and not spin_until(lambda: recording(BASE_TOPICS), 60.0):
+            return not_recording(system, 'the base', BASE_TOPICS)
         if not system.exited():
             system.start('rfid_localizer')
             system.start('rfid_planner')
-        if args.record and not spin_until(lambda: recording(LOOP_TOPICS), 30.0):
-            print('bag_recorder is not recording the loop yet; going on', file=sys.stderr)
+        # The reader begins the loop: it starts only once the recorder records every topic
+        # whose publisher runs (its ~/ready) and has subscribed to the reads.
+        if args.record and not spin_until(lambda: ready and recording(LOOP_TOPICS), 60.0):
+            return not_recording(system, 'the loop', LOOP_TOPICS)
         if not system.exited():
             system.start('rfid_reader')
         while not monitor.done and time.monotonic() < wall_limit and not system.exited():
             executor.spin_once(timeout_sec=0.1)
         dead = system.exited()
-        codes = system.stop()
+        codes = system.stop(last=('bag_recorder',))
     if dead and not monitor.done:
         # A node that refused to start (or died): say which and why; no run to report.
         for name, why in dead.items():

@@ -15,8 +15,9 @@ import sys
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Bool
 
-from rfid_core.bag import BagWriter, STORAGES
+from rfid_core.bag import BagWriter, ensure_type, STORAGES
 from rfid_ros.health import Health, OK, WARN
 from rfid_ros.main import run_node
 from rfid_ros.params import Param, Parameters
@@ -30,6 +31,10 @@ PARAMS = (
     Param('discovery_period', 0.25, 'How often new topics are looked for (s, wall clock).',
           0.01, 60.0, read_only=True),
     Param('queue_depth', 100, 'Subscription queue depth per topic.', 1, 10000,
+          read_only=True),
+    Param('expect', [''],
+          'Topics that must be recorded before the recorder is ready: each subscribed and '
+          'matched with a publisher (then ready is published, latched, on ~/ready).',
           read_only=True),
     Param('metadata', '',
           "key=value pairs, comma-separated, stored as the bag's custom data "
@@ -54,9 +59,28 @@ def message_class(msgtype: str) -> type:
     """The Python class of ``pkg/msg/Name`` (as rosidl_runtime_py's get_message finds it);
     ImportError / AttributeError / ValueError when there is none."""
     package, kind, name = (msgtype.split('/') + ['', ''])[:3]
+    if kind == 'action' and name.isidentifier() and '_' in name:
+        # An action's topics: pkg/action/Name_FeedbackMessage is Name.Impl.FeedbackMessage.
+        action, _, part = name.rpartition('_')
+        return getattr(getattr(importlib.import_module(f'{package}.action'), action).Impl,
+                       part)
     if not (package and kind == 'msg' and name.isidentifier()):
         raise ValueError(f'not a message type: {msgtype!r}')
     return getattr(importlib.import_module(f'{package}.msg'), name)
+
+
+def _ns(duration) -> int:
+    return int(getattr(duration, 'nanoseconds', 0))
+
+
+def _qos_dict(q) -> dict[str, object]:
+    """An rclpy QoSProfile as rfid_core.bag.qos_profile takes it."""
+    return {'history': int(q.history), 'depth': int(q.depth),
+            'reliability': int(q.reliability), 'durability': int(q.durability),
+            'liveliness': int(q.liveliness), 'deadline_ns': _ns(q.deadline),
+            'lifespan_ns': _ns(q.lifespan),
+            'liveliness_lease_ns': _ns(q.liveliness_lease_duration),
+            'avoid_ros_namespace_conventions': bool(q.avoid_ros_namespace_conventions)}
 
 
 def _check(values) -> str | None:
@@ -82,8 +106,13 @@ class BagRecorder(Node):
         self.health = Health(self, 'recorder', f'{p["storage"]} bag {p["output"]}',
                              status=self._status,
                              extra=lambda: {'topics': len(self._subs),
-                                            'output': p['output']})
+                                            'output': p['output'], 'ready': self.ready,
+                                            'waiting_for': ' '.join(self.waiting_for())})
         self._subs: dict[str, object] = {}
+        self._types: dict[str, str] = {}
+        self.ready = False
+        self._ready_pub = self.create_publisher(Bool, '~/ready', QoSProfile(
+            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self._skipped: set[tuple[str, str]] = set()
         self._timer = self.create_timer(p['discovery_period'], self.discover,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -92,17 +121,42 @@ class BagRecorder(Node):
     def _status(self) -> tuple[bytes, str]:
         if self.writer.closed:
             return WARN, 'bag closed'
+        if not self.ready:
+            return OK, f'not ready: waiting for {" ".join(self.waiting_for())}'
         return OK, f'recording {len(self._subs)} topics to {self.params["output"]}'
 
     @property
     def topics(self) -> dict[str, str]:
         """Topic to message type of every topic being recorded."""
-        return self.writer.topics
+        return dict(self._types)
+
+    def expected(self) -> list[str]:
+        """The topics that must be recorded before the recorder is ready."""
+        return [t for t in self.params['expect'] if t]
+
+    def waiting_for(self) -> list[str]:
+        """Expected topics not recorded yet: not subscribed, or no publisher matched."""
+        return [t for t in self.expected()
+                if t not in self._subs or self._subs[t].get_publisher_count() < 1]
+
+    def _check_ready(self) -> None:
+        if not self.ready and not self.writer.closed and not self.waiting_for():
+            self.ready = True
+            self._ready_pub.publish(Bool(data=True))
+            self.get_logger().info(f'ready: recording {len(self._subs)} topics')
 
     def discover(self) -> None:
-        """Subscribe to topics that appeared since the last look."""
+        """Subscribe to topics that appeared since the last look; add each to the bag once
+        its publishers (and the QoS they offer) are known."""
         if self.writer.closed:
             return
+        for topic in [t for t in self._types if t not in self.writer.topics]:
+            if self.count_publishers(topic):
+                self._add(topic)
+        self._discover()
+        self._check_ready()
+
+    def _discover(self) -> None:
         exclude = set(self.params['exclude'])
         for topic, types in self.get_topic_names_and_types():
             if topic in self._subs or topic in exclude:
@@ -119,14 +173,31 @@ class BagRecorder(Node):
                 self._skip(topic, msgtype, 'unknown_type',
                            f'{topic}: type {msgtype} is not importable; not recorded')
                 continue
-            if not self.writer.add_topic(topic, msgtype):
+            if not ensure_type(self.writer.store, msgtype):
                 self._skip(topic, msgtype, 'unknown_type',
                            f'{topic}: no definition of {msgtype} for the bag; not recorded')
+                continue
+            self._types[topic] = msgtype
+            if self.count_publishers(topic) and not self._add(topic):
                 continue
             self._subs[topic] = self.create_subscription(
                 cls, topic, lambda data, t=topic: self._on_message(t, data),
                 self._qos(topic), raw=True)
             self.health.count('topics')
+
+    def _add(self, topic: str) -> bool:
+        """The topic into the bag with the QoS its publishers offer now."""
+        offered = [_qos_dict(i.qos_profile) for i in self.get_publishers_info_by_topic(topic)]
+        msgtype = self._types[topic]
+        if self.writer.add_topic(topic, msgtype, offered):
+            return True
+        del self._types[topic]
+        sub = self._subs.pop(topic, None)
+        if sub is not None:
+            self.destroy_subscription(sub)
+        self._skip(topic, msgtype, 'unknown_type',
+                   f'{topic}: no definition of {msgtype} for the bag; not recorded')
+        return False
 
     def _skip(self, topic: str, msgtype: str, counter: str, message: str) -> None:
         self._skipped.add((topic, msgtype))
@@ -156,6 +227,9 @@ class BagRecorder(Node):
         if not isinstance(data, (bytes, bytearray, memoryview)):
             self.health.problem('not_raw', f'{topic}: not serialized bytes; not recorded')
             return
+        if topic not in self.writer.topics and (topic not in self._types
+                                                or not self._add(topic)):
+            return  # the first message came before its publisher was seen, and no type
         try:
             self.writer.write(topic, stamp, data)
         except Exception as err:  # a full disk: counted, the run goes on

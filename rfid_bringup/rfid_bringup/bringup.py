@@ -106,9 +106,19 @@ class System:
             if out is not subprocess.DEVNULL:
                 out.close()  # the child has its own copy
 
-    def stop(self, name: str | None = None, timeout: float = 10.0) -> dict[str, int]:
-        """SIGINT the nodes (or one), wait up to ``timeout`` s, then SIGKILL; return codes."""
+    def stop(self, name: str | None = None, timeout: float = 10.0,
+             last: Sequence[str] = ()) -> dict[str, int]:
+        """SIGINT the nodes (or one), wait up to ``timeout`` s, then SIGKILL; return codes.
+        The nodes named in ``last`` are stopped once the others have ended (a recorder then
+        keeps what they published up to their end)."""
         names = [n for n in self.procs if name is None or n == name]
+        if name is None and last:
+            codes = self._stop([n for n in names if n not in last], timeout)
+            codes.update(self._stop([n for n in names if n in last], timeout))
+            return codes
+        return self._stop(names, timeout)
+
+    def _stop(self, names: Sequence[str], timeout: float) -> dict[str, int]:
         for n in names:
             if self.procs[n].poll() is None:
                 self.procs[n].send_signal(signal.SIGINT)

@@ -22,6 +22,15 @@ class NodeSpec:
     remappings: tuple[tuple[str, str], ...] = ()
 
 
+# Topics the recorder must be recording (subscribed, matched with their publisher) before
+# the reader starts, which begins the loop: then no estimate, command or plan goes unrecorded.
+# The reads themselves need only the recorder's subscription (checked by the runner): their
+# publisher starts after it.
+RECORDED_BEFORE_READS = ('/clock', '/odom', '/ground_truth/pose', '/cmd_motion',
+                         '/rfid/estimate', '/rfid/plan', '/rfid/markers', '/diagnostics',
+                         '/approach_tag/_action/status', '/approach_tag/_action/feedback')
+
+
 def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5,
                mode: str = 'active', method: str = 'fused', real_time_factor: float = 1.0,
                overrides: dict[str, dict[str, object]] | None = None,
@@ -49,6 +58,7 @@ def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5
         eps = float(overrides.get('rfid_planner', {}).get('eps', 0.30))
         specs.append(NodeSpec('rfid_bringup', 'bag_recorder', 'bag_recorder', 'bag_recorder.yaml',
                               {'use_sim_time': True, 'output': str(record),
+                               'expect': list(RECORDED_BEFORE_READS),
                                'metadata': f'target_x={float(target_x)!r},'
                                            f'target_y={float(target_y)!r},eps={eps!r}'}))
     return [NodeSpec(s.package, s.executable, s.name, s.config,

@@ -9,7 +9,7 @@ share directory the first time a topic of that type is seen.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,8 +26,27 @@ def _msg_dir(package: str) -> Path | None:
         return None
 
 
+def _action_types(package: str, name: str, text: str) -> dict:
+    """The topic types of one .action: ``pkg/action/Name_Goal``, ``_Result``, ``_Feedback``
+    and ``_FeedbackMessage`` (what the action's feedback topic carries)."""
+    from rosbags.typesys import get_types_from_msg
+    parts = (text.split('\n---') + ['', ''])[:3]
+    types = {}
+    for part, suffix in zip(parts, ('Goal', 'Result', 'Feedback'), strict=True):
+        # Parsed as a msg of the package so that bare names resolve to pkg/msg/...; kept
+        # under msg/ too, since a bag's schema text can only name nested types of msg/.
+        parsed = get_types_from_msg(part, f'{package}/msg/{name}_{suffix}')
+        types.update(parsed)
+        types.update({k.replace('/msg/', '/action/', 1): v for k, v in parsed.items()})
+    types.update(get_types_from_msg(
+        f'unique_identifier_msgs/msg/UUID goal_id\n{package}/msg/{name}_Feedback feedback',
+        f'{package}/action/{name}_FeedbackMessage'))
+    return types
+
+
 def register_package(store, package: str) -> int:
-    """Register every .msg of an installed ``package`` in ``store``; the number registered."""
+    """Register every .msg (and the topic types of every .action) of an installed
+    ``package`` in ``store``; the number registered."""
     from rosbags.typesys import get_types_from_msg
     folder = _msg_dir(package)
     if folder is None or not folder.is_dir():
@@ -35,6 +54,8 @@ def register_package(store, package: str) -> int:
     types = {}
     for path in sorted(folder.glob('*.msg')):
         types.update(get_types_from_msg(path.read_text(), f'{package}/msg/{path.stem}'))
+    for path in sorted((folder.parent / 'action').glob('*.action')):
+        types.update(_action_types(package, path.stem, path.read_text()))
     store.register(types)
     return len(types)
 
@@ -68,6 +89,50 @@ def ensure_type(store, msgtype: str) -> bool:
     return True
 
 
+_INFINITE = (2147483647, 4294967295)  # how rosbag2 writes an infinite duration
+
+
+def _duration(ns: object):
+    from rosbags.interfaces import QosTime
+    if not isinstance(ns, int) or ns < 0 or ns >= 2**63 - 1:
+        return QosTime(*_INFINITE) if isinstance(ns, int) and ns > 0 else QosTime(0, 0)
+    sec, nsec = divmod(ns, 1_000_000_000)
+    return QosTime(*_INFINITE) if sec > _INFINITE[0] else QosTime(int(sec), int(nsec))
+
+
+def qos_profile(q: Mapping[str, object]):
+    """A rosbags Qos from a dict of rmw's numbers: history, depth, reliability, durability,
+    liveliness (their enum values) and deadline_ns, lifespan_ns, liveliness_lease_ns."""
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
+
+    def enum(kind, key, default):
+        try:
+            return kind(int(q.get(key, default)))
+        except (TypeError, ValueError):
+            return kind(default)
+
+    return Qos(enum(QosHistory, 'history', 1), int(q.get('depth', 0) or 0),
+               enum(QosReliability, 'reliability', 1), enum(QosDurability, 'durability', 2),
+               _duration(q.get('deadline_ns', 0)), _duration(q.get('lifespan_ns', 0)),
+               enum(QosLiveliness, 'liveliness', 1), _duration(q.get('liveliness_lease_ns', 0)),
+               bool(q.get('avoid_ros_namespace_conventions', False)))
+
+
+def offered_qos(path: str | Path) -> dict[str, list[dict[str, object]]]:
+    """Topic to the QoS profiles its publishers offered, as the bag's metadata holds them
+    (durability, reliability, ... as names: ``{'durability': 'transient_local', ...}``)."""
+    from rosbags.rosbag2 import Reader
+    out: dict[str, list[dict[str, object]]] = {}
+    with Reader(_bag_dir(path)) as reader:
+        for conn in reader.connections:
+            profiles = getattr(conn.ext, 'offered_qos_profiles', []) or []
+            out[conn.topic] = [{'durability': p.durability.name.lower(),
+                                'reliability': p.reliability.name.lower(),
+                                'history': p.history.name.lower(), 'depth': p.depth,
+                                'liveliness': p.liveliness.name.lower()} for p in profiles]
+    return out
+
+
 class BagWriter:
     """One bag being written: topics are added once, messages are serialized CDR bytes.
 
@@ -96,14 +161,18 @@ class BagWriter:
         """Topic name to message type of every topic added."""
         return {t: c.msgtype for t, c in self._connections.items()}
 
-    def add_topic(self, topic: str, msgtype: str) -> bool:
-        """Add a topic of ``msgtype``; False (nothing added) when the type is unknown."""
+    def add_topic(self, topic: str, msgtype: str,
+                  qos: Sequence[Mapping[str, object]] = ()) -> bool:
+        """Add a topic of ``msgtype`` with the QoS its publishers offer (``qos``: one dict
+        per publisher, see :func:`qos_profile`; `ros2 bag play` replays with it, so latched
+        topics replay latched); False (nothing added) when the type is unknown."""
         if topic in self._connections:
             return self._connections[topic].msgtype == msgtype
         if self.closed or not ensure_type(self.store, msgtype):
             return False
-        self._connections[topic] = self._writer.add_connection(topic, msgtype,
-                                                               typestore=self.store)
+        self._connections[topic] = self._writer.add_connection(
+            topic, msgtype, typestore=self.store,
+            offered_qos_profiles=[qos_profile(q) for q in qos])
         self.counts[topic] = 0
         return True
 

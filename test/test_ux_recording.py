@@ -1,0 +1,59 @@
+"""Recordings that keep everything: a recorded demo run holds every read the reader
+published, the offered QoS of each topic (latched markers stay latched) and the action's
+topics; the recorder reports ready only once the expected topics are recorded."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+import pytest
+
+from rfid_core.bag import offered_qos, read_messages
+
+SCRIPT = Path(__file__).resolve().parents[1] / 'scripts' / 'bringup.py'
+
+
+@pytest.fixture(scope='module')
+def recorded_run(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp('ux_rec') / 'run'
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    run = subprocess.run([sys.executable, str(SCRIPT), '--record', '--out', str(out)],
+                         capture_output=True, text=True, timeout=400, env=env)
+    assert run.returncode == 0, run.stdout + run.stderr
+    return out / 'bag'
+
+
+def test_the_bag_holds_every_read_the_reader_published(recorded_run):
+    reads, published = [], 0
+    for m in read_messages(recorded_run, ['/rfid/reads', '/diagnostics']):
+        if m.topic == '/rfid/reads':
+            reads.append(m.msg)
+            continue
+        for s in m.msg.status:
+            if s.name == 'rfid_reader: reader':
+                values = {kv.key: kv.value for kv in s.values}
+                published = max(published, int(values.get('count.reads', 0)))
+    assert published > 0
+    # The reader's own count of what it published, at its last report: all in the bag.
+    assert len(reads) >= published
+    scans: dict[int, set[int]] = {}
+    for r in reads:
+        scans.setdefault(r.scan_id, set()).add(r.index)
+    assert min(scans) == 1
+    last = max(scans)
+    for scan_id in range(1, last):
+        count = next(r.count for r in reads if r.scan_id == scan_id)
+        assert scans.get(scan_id) == set(range(count)), scan_id
+    estimates = {m.msg.scan_id for m in read_messages(recorded_run, ['/rfid/estimate'])}
+    assert estimates and estimates <= set(scans)
+
+
+def test_the_bag_keeps_the_offered_qos_and_the_action_topics(recorded_run):
+    qos = offered_qos(recorded_run)
+    assert [p['durability'] for p in qos['/rfid/markers']] == ['transient_local'] * len(
+        qos['/rfid/markers']) and qos['/rfid/markers']
+    assert all(p['liveliness'] == 'manual_by_topic' for p in qos['/cmd_motion'])
+    assert '/approach_tag/_action/status' in qos and '/approach_tag/_action/feedback' in qos
