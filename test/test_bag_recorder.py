@@ -131,7 +131,7 @@ def test_recorder_counts_what_it_cannot_record(context, tmp_path, monkeypatch):
         Parameter('discovery_period', value=0.05)])
     real_add = rec.writer.add_topic
     monkeypatch.setattr(rec.writer, 'add_topic',
-                        lambda t, mt: mt != 'std_msgs/msg/Bool' and real_add(t, mt))
+                        lambda t, mt, *qos: mt != 'std_msgs/msg/Bool' and real_add(t, mt, *qos))
     talker = Node('talker', namespace=ns, context=context)
     talker.create_publisher(Float64, 'no_class', 10)
     talker.create_publisher(Bool, 'no_definition', 10)
@@ -163,6 +163,32 @@ def test_recorder_counts_what_it_cannot_record(context, tmp_path, monkeypatch):
         rec._on_message(f'{ns}/early', b'')
         rec.discover()
         assert c['not_raw'] == 1 and not rec._subs
+    finally:
+        executor.shutdown()
+        talker.destroy_node()
+        rec.destroy_node()
+
+
+def test_recorder_is_ready_only_once_every_expected_topic_is_recorded(context, tmp_path):
+    from std_msgs.msg import Bool
+    ns = '/t_bagrec_ready'
+    rec = _recorder(context, tmp_path / 'bag', expect=[f'{ns}/a', f'{ns}/b'])
+    talker = Node('talker', namespace=ns, context=context)
+    got: list[bool] = []
+    talker.create_subscription(Bool, f'{NS}/bag_recorder/ready', lambda m: got.append(m.data),
+                               QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(rec)
+    executor.add_node(talker)
+    try:
+        a = talker.create_publisher(String, 'a', 10)
+        assert spin_until(executor, lambda: a.get_subscription_count() == 1, 20.0)
+        assert not rec.ready and rec.waiting_for() == [f'{ns}/b'] and not got
+        assert 'waiting for' in rec._status()[1]
+        b = talker.create_publisher(String, 'b', QoSProfile(
+            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        assert spin_until(executor, lambda: got == [True], 20.0)
+        assert rec.ready and b.get_subscription_count() == 1
     finally:
         executor.shutdown()
         talker.destroy_node()

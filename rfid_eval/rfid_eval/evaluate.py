@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from rfid_core.cli import finite_problem, output_problem
 from rfid_core.kinematics import Pose2D, target_in_base
 from rfid_core.reader_truth import TruthFactory
 from rfid_core.sensor_model import RangeTableModel, SensorModel
@@ -378,12 +379,21 @@ def _check_args(args: argparse.Namespace) -> str | None:
         return f'--random must be >= 1, got {args.random}'
     if args.max_windows < 1:
         return f'--max-windows must be >= 1, got {args.max_windows}'
+    for flag in ('target', 'paper_target', 'alpha', 'window', 'eps'):
+        value = getattr(args, flag, None)
+        problem = finite_problem(value if isinstance(value, list) or value is None
+                                 else [value], f'--{flag.replace("_", "-")}')
+        if problem:
+            return problem
+    if args.json is not None:
+        return output_problem(args.json, '--json')
     return None
 
 
 def main(argv: list[str] | None = None) -> int:
     """Command line: one target or a random batch; a per-run table and a summary."""
-    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     where = ap.add_mutually_exclusive_group()
     where.add_argument('--target', nargs=2, type=float, metavar=('X', 'Y'),
                        help='tag in the world frame (m, REP 103)')

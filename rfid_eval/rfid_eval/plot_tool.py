@@ -18,6 +18,7 @@ import math
 from pathlib import Path
 import sys
 
+from rfid_core.cli import finite_problem, output_problem
 from rfid_core.kinematics import Pose2D, target_in_base
 from rfid_eval.run_data import final_outcome, read_run, RunData, STOP
 from rfid_eval.run_record import plot_run, RunRecord, WindowRecord
@@ -138,9 +139,22 @@ def load(source: Path, run: int = 0, target: tuple[float, float] | None = None,
     return record_from_bag(read_run(source), target, eps)
 
 
+def source_problem(source: Path) -> str | None:
+    """Why ``source`` is not something plot_run reads (a bag or an evaluator JSON), or None."""
+    if not source.exists():
+        return f'{source} does not exist'
+    if source.is_dir():
+        return None if (source / 'metadata.yaml').is_file() else \
+            f'{source} is a folder but not a bag (no metadata.yaml)'
+    if source.suffix not in ('.json', '.mcap', '.db3', '.yaml'):
+        return f'{source}: not a bag (folder, .mcap, .db3) or an evaluator JSON'
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of `ros2 run rfid_eval plot_run`."""
-    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument('source', type=Path, help='bag directory (or .mcap) or evaluator JSON')
     ap.add_argument('--run', type=int, default=0, help='which run of an evaluator JSON')
     ap.add_argument('-o', '--output', type=Path, default=Path('run.png'), help='PNG to write')
@@ -150,6 +164,10 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.eps is not None and not (math.isfinite(args.eps) and args.eps > 0.0):
         ap.error('--eps must be positive')
+    problem = (source_problem(args.source) or finite_problem(args.target, '--target')
+               or output_problem(args.output, '--output', make_dirs=True))
+    if problem:
+        ap.error(problem)
     try:
         record = load(args.source, args.run, tuple(args.target) if args.target else None,
                       args.eps)

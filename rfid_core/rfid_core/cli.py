@@ -1,0 +1,39 @@
+"""Checks the command-line tools share (ROS-free): each refuses a bad argument before any
+work starts, with a one-line reason (the tool then exits 2)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+import math
+import os
+from pathlib import Path
+
+
+def output_problem(path: Path | str, flag: str, make_dirs: bool = False) -> str | None:
+    """Why ``path`` cannot be written, or None. Without ``make_dirs`` its folder must exist;
+    with it, the nearest existing folder must be writable (the tool creates the rest)."""
+    path = Path(path)
+    if path.is_dir() and not make_dirs:
+        return f'{flag}: {path} is a folder, not a file'
+    if path.exists() and not os.access(path, os.W_OK):
+        return f'{flag}: {path} is not writable'
+    parent = path.parent if not (make_dirs and path.is_dir()) else path
+    if not make_dirs and not parent.is_dir():
+        return f'{flag}: the folder {parent} does not exist'
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        return f'{flag}: {parent} is a file, not a folder'
+    if not os.access(parent, os.W_OK | os.X_OK):
+        return f'{flag}: the folder {parent} is not writable'
+    return None
+
+
+def finite_problem(values: Iterable[float] | None, flag: str) -> str | None:
+    """Why the numbers given to ``flag`` are refused (not all finite), or None."""
+    if values is None:
+        return None
+    values = list(values)
+    if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
+        return f'{flag} must be finite numbers, got {" ".join(str(v) for v in values)}'
+    return None
