@@ -84,3 +84,16 @@ def test_output_checks(tmp_path, blocked):
     assert finite_problem([1.0, 2.0], '--target') is None
     assert finite_problem(None, '--target') is None
     assert 'finite' in finite_problem([float('nan')], '--target')
+
+
+def test_the_views_of_a_run_show_robot_path_estimate_markers_and_plan():
+    import json
+
+    import yaml
+    config = ROOT / 'rfid_bringup' / 'config'
+    layout = json.dumps(json.loads((config / 'foxglove_layout.json').read_text()))
+    rviz = json.dumps(yaml.safe_load((config / 'run.rviz').read_text()))
+    for text in (layout, rviz):
+        for topic in ('/ground_truth/pose', '/odom', '/rfid/markers', '/rfid/plan'):
+            assert topic in text, topic
+    assert '/rfid/estimate.range_stddev' in layout
