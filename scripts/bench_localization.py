@@ -27,6 +27,7 @@ import time
 
 import numpy as np
 
+from rfid_core.cli import nonnegative_int, positive_int
 from rfid_core.kinematics import Pose2D
 from rfid_core.reader_truth import TruthReader
 from rfid_core.sensor_model import RangeTableModel, SensorModel
@@ -128,9 +129,10 @@ def stats(values: list[float]) -> str:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument('--tags', type=int, default=300, help='tags per scenario')
-    ap.add_argument('--seed', type=int, default=2012)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    ap.add_argument('--tags', type=positive_int, default=300, help='tags per scenario')
+    ap.add_argument('--seed', type=nonnegative_int, default=2012, help='seed of the tags')
     args = ap.parse_args()
     model = localizer_model()
     t0 = time.perf_counter()

@@ -22,6 +22,7 @@ from pathlib import Path
 import sys
 import time
 
+from rfid_core.cli import nonnegative_int, output_problem, positive_int
 from rfid_eval.evaluate import progress_bar, summarize
 from rfid_eval.montecarlo import (
     markdown_table,
@@ -39,15 +40,19 @@ def _progress(done: int, total: int) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    ap.add_argument('--runs', type=int, default=500, help='tags per strategy (default 500)')
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    ap.add_argument('--runs', type=positive_int, default=500, help='tags per strategy')
     ap.add_argument('--preset', default='benchmark', choices=sorted(PRESETS))
-    ap.add_argument('--seed', type=int, help="override the preset's seed")
-    ap.add_argument('--workers', type=int, default=2, help='processes (default 2)')
+    ap.add_argument('--seed', type=nonnegative_int, help="override the preset's seed")
+    ap.add_argument('--workers', type=positive_int, default=2, help='processes')
     ap.add_argument('--strategy', action='append', metavar='NAME',
                     help='run only these strategies (repeatable); default all')
     ap.add_argument('--out', type=Path, default=Path('out/bench'))
     args = ap.parse_args(argv)
+    problem = output_problem(args.out, '--out', make_dirs=True)
+    if problem:
+        ap.error(problem)
     if args.runs < 1 or args.workers < 1:
         ap.error('--runs and --workers must be >= 1')
     preset = PRESETS[args.preset]

@@ -33,6 +33,7 @@ import warnings
 
 import numpy as np
 
+from rfid_core.cli import nonnegative_float, nonnegative_int, positive_int
 from rfid_core.kinematics import polar_to_xy, relative_after
 from rfid_mpc_planner.config import MpcConfig
 from rfid_mpc_planner.mpc import cost, plan, reference_solve, split_distances
@@ -326,12 +327,14 @@ def closed_loop(runs: int, error: float, seed: int) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--instances', type=int, default=1500,
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument('--instances', type=positive_int, default=1500,
                         help='random instances per paper class (free gets a tenth)')
-    parser.add_argument('--runs', type=int, default=300, help='closed-loop tags')
-    parser.add_argument('--error', type=float, default=0.25, help='estimate error radius (m)')
-    parser.add_argument('--seed', type=int, default=2012)
+    parser.add_argument('--runs', type=positive_int, default=300, help='closed-loop tags')
+    parser.add_argument('--error', type=nonnegative_float, default=0.25,
+                        help='estimate error radius (m)')
+    parser.add_argument('--seed', type=nonnegative_int, default=2012)
     parser.add_argument('--closed-loop-only', action='store_true',
                         help='skip table 1 (the solver comparison)')
     args = parser.parse_args()

@@ -19,6 +19,7 @@ _ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 for _pkg in ('rfid_core', 'rfid_reader_driver'):
     sys.path.insert(0, os.path.join(_ROOT, _pkg))
 
+from rfid_core.cli import nonnegative_float, positive_int  # noqa: E402
 from rfid_reader_driver.emulator import M100Emulator, static_tags, StaticTag  # noqa: E402
 from rfid_reader_driver.protocols import m100  # noqa: E402
 from rfid_reader_driver.serial_backend import SerialBackend  # noqa: E402
@@ -59,10 +60,11 @@ def line_time(found_reads: int, baud: int, attempts: int = 3) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--runs', type=int, default=20)
-    parser.add_argument('--baud', type=int, default=115200)
-    parser.add_argument('--inventory-ms', type=float, default=0.0,
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument('--runs', type=positive_int, default=20, help='scans to time')
+    parser.add_argument('--baud', type=positive_int, default=115200, help='serial baud rate')
+    parser.add_argument('--inventory-ms', type=nonnegative_float, default=0.0,
                         help='emulated RF time per inventory round')
     args = parser.parse_args(argv)
     if args.runs < 1 or args.baud <= 0 or not 0.0 <= args.inventory_ms <= 10000.0:

@@ -28,20 +28,30 @@ import tempfile
 import threading
 import time
 
+from rfid_core.cli import (
+    finite_float,
+    nonnegative_int,
+    output_problem,
+    positive_float,
+    positive_int,
+)
+
 BUSY = 'while True:\n    pass\n'
 TOLERANCE = 1e-6
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    ap.add_argument('--runs', type=int, default=5, help='process-loop runs (default 5)')
-    ap.add_argument('--busy', type=int, default=2, help='CPU-bound processes beside (default 2)')
-    ap.add_argument('--paper-target', nargs=2, type=float, default=(150.0, 120.0),
-                    metavar=('X_CM', 'Y_CM'), help="tag in the paper's frame (default 150 120)")
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    ap.add_argument('--runs', type=positive_int, default=5, help='process-loop runs')
+    ap.add_argument('--busy', type=nonnegative_int, default=2,
+                    help='CPU-bound processes beside')
+    ap.add_argument('--paper-target', nargs=2, type=finite_float, default=(150.0, 120.0),
+                    metavar=('X_CM', 'Y_CM'), help="tag in the paper's frame")
     ap.add_argument('--alpha', type=float, default=0.5)
-    ap.add_argument('--rtf', type=float, default=20.0, help='real-time factor (default 20)')
-    ap.add_argument('--timeout', type=float, default=180.0,
-                    help='wall seconds one run may take (default 180)')
+    ap.add_argument('--rtf', type=positive_float, default=20.0, help='real-time factor')
+    ap.add_argument('--timeout', type=positive_float, default=180.0,
+                    help='wall seconds one run may take')
     ap.add_argument('--log-dir', type=Path, default=None,
                     help="keep the nodes' logs here (run-<i>/<node>.log); default: a temp dir")
     ap.add_argument('--stall', action='append', default=[], metavar='NODE:SECONDS:EVERY',
@@ -51,11 +61,15 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
                     help='extra node parameter, e.g. wmr_sim.command_lease=1.0 (repeatable)')
     args = ap.parse_args(argv)
+    problem = args.log_dir and output_problem(args.log_dir, '--log-dir', make_dirs=True)
+    if problem:
+        ap.error(problem)
     if args.runs < 1 or args.busy < 0:
         ap.error('--runs must be >= 1 and --busy >= 0')
-    from rfid_bringup.system import parse_overrides
+    from rfid_bringup.system import check_overrides, parse_overrides, sim_system
     try:
         args.overrides = parse_overrides(args.set)
+        check_overrides(args.overrides, sim_system())
     except ValueError as err:
         ap.error(str(err))
     stalls = []

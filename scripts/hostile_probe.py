@@ -26,6 +26,8 @@ import sys
 import tempfile
 import time
 
+from rfid_core.cli import output_problem
+
 LIMIT = 20.0  # wall seconds any one wait may take
 
 
@@ -316,9 +318,13 @@ def planner_probes(w: Watcher, log_dir: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument('--log-dir', type=Path, default=None, help="keep the nodes' logs here")
     args = ap.parse_args(argv)
+    problem = args.log_dir and output_problem(args.log_dir, '--log-dir', make_dirs=True)
+    if problem:
+        ap.error(problem)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ['ROS_DOMAIN_ID'] = os.environ.get('HOSTILE_PROBE_DOMAIN_ID', _domain())
     log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix='hostile_probe-'))

@@ -15,14 +15,19 @@ from pathlib import Path
 import sys
 import time
 
+from rfid_core.cli import output_problem, positive_int
 from rfid_eval.report import write_report
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument('--out', type=Path, default=Path('out/report'))
-    ap.add_argument('--max-windows', type=int, default=30, help='window budget per run')
+    ap.add_argument('--max-windows', type=positive_int, default=30, help='window budget per run')
     args = ap.parse_args(argv)
+    problem = output_problem(args.out, '--out', make_dirs=True)
+    if problem:
+        ap.error(problem)
     if args.max_windows < 1:
         ap.error('--max-windows must be >= 1')
     t0 = time.perf_counter()

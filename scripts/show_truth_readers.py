@@ -14,6 +14,7 @@ import argparse
 
 import numpy as np
 
+from rfid_core.cli import nonnegative_int, positive_int
 from rfid_core.reader_truth import (
     boresight_read_ranges,
     link_budget_like,
@@ -28,9 +29,10 @@ from rfid_core.sensor_model import RangeTableModel
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument('--draws', type=int, default=400)
-    ap.add_argument('--seed', type=int, default=1)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    ap.add_argument('--draws', type=positive_int, default=400, help='draws per reader')
+    ap.add_argument('--seed', type=nonnegative_int, default=1, help='seed of the draws')
     args = ap.parse_args()
     belief = RangeTableModel()
     fixed = {

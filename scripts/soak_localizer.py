@@ -41,6 +41,7 @@ from rclpy.node import Node
 
 from rfid_bringup.bringup import System
 from rfid_bringup.system import NodeSpec
+from rfid_core.cli import nonnegative_int, output_problem, positive_float, positive_int, share
 from rfid_interfaces.msg import RfidRead, TargetEstimate
 from rfid_localizer.localizer_node import PARAMS
 from rfid_ros.sensor_params import sensor_model_from
@@ -340,25 +341,30 @@ def print_table(f: dict[str, object]) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--duration', type=float, default=60.0,
-                        help='seconds of reads (default 60); with --rate sets the read count')
-    parser.add_argument('--rate', type=float, default=1000.0,
-                        help='reads per second (default 1000)')
-    parser.add_argument('--reads', type=int, default=None,
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument('--duration', type=positive_float, default=60.0,
+                        help='seconds of reads; with --rate sets the read count')
+    parser.add_argument('--rate', type=positive_float, default=1000.0,
+                        help='reads per second')
+    parser.add_argument('--reads', type=positive_int, default=None,
                         help='number of reads to send (default duration * rate)')
-    parser.add_argument('--bad-share', type=float, default=0.05,
-                        help='share of malformed reads among those sent (default 0.05)')
-    parser.add_argument('--odom-rate', type=float, default=50.0,
-                        help='odometry messages per second (default 50)')
+    parser.add_argument('--bad-share', type=share, default=0.05,
+                        help='share of malformed reads among those sent')
+    parser.add_argument('--odom-rate', type=positive_float, default=50.0,
+                        help='odometry messages per second')
     parser.add_argument('--method', default='fused', choices=('grid', 'ml', 'fused'))
-    parser.add_argument('--seed', type=int, default=1)
-    parser.add_argument('--startup-timeout', type=float, default=30.0)
-    parser.add_argument('--drain-timeout', type=float, default=10.0,
+    parser.add_argument('--seed', type=nonnegative_int, default=1)
+    parser.add_argument('--startup-timeout', type=positive_float, default=30.0)
+    parser.add_argument('--drain-timeout', type=positive_float, default=10.0,
                         help='how long to wait for the last estimates after sending (s)')
     parser.add_argument('--log-dir', default='', help="directory of the localizer's log")
     parser.add_argument('--json', default='', help='also write the figures to this file')
     args = parser.parse_args(argv)
+    problem = (args.json and output_problem(args.json, '--json')) or (
+        args.log_dir and output_problem(args.log_dir, '--log-dir', make_dirs=True))
+    if problem:
+        parser.error(problem)
     if not (args.duration > 0.0 and args.rate > 0.0 and 0.0 <= args.bad_share < 1.0
             and args.odom_rate > 0.0) or (args.reads is not None and args.reads < 1):
         parser.error('duration, rate, odom-rate and reads must be positive, bad-share in [0, 1)')

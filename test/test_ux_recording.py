@@ -20,9 +20,13 @@ SCRIPT = Path(__file__).resolve().parents[1] / 'scripts' / 'bringup.py'
 def recorded_run(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp('ux_rec') / 'run'
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    run = subprocess.run([sys.executable, str(SCRIPT), '--record', '--out', str(out)],
-                         capture_output=True, text=True, timeout=400, env=env)
-    assert run.returncode == 0, run.stdout + run.stderr
+    # A slower simulation than the demo's: on a loaded machine the run still ends in time.
+    # Arriving is not what is tested here (1: a run that did not arrive is recorded too).
+    run = subprocess.run([sys.executable, str(SCRIPT), '--record', '--rtf', '5',
+                          '--out', str(out)],
+                         capture_output=True, text=True, timeout=600, env=env)
+    assert run.returncode in (0, 1), run.stdout + run.stderr
+    assert (out / 'bag' / 'metadata.yaml').is_file(), run.stdout + run.stderr
     return out / 'bag'
 
 

@@ -97,3 +97,58 @@ def test_the_views_of_a_run_show_robot_path_estimate_markers_and_plan():
         for topic in ('/ground_truth/pose', '/odom', '/rfid/markers', '/rfid/plan'):
             assert topic in text, topic
     assert '/rfid/estimate.range_stddev' in layout
+
+
+# Each script and console tool: one bad argument, refused at once with its reason.
+SCRIPT_CASES = [
+    ('bench_localization.py', ['--tags', '0'], 'argument --tags: must be an integer'),
+    ('bench_montecarlo.py', ['--runs', '-3'], 'argument --runs: must be an integer'),
+    ('bench_montecarlo.py', ['--out', 'BLOCKED'], 'is a file, not a folder'),
+    ('bench_planner.py', ['--error', 'nan'], 'must be a finite number'),
+    ('bench_serial_scan.py', ['--baud', '0'], 'argument --baud'),
+    ('check_under_load.py', ['--rtf', '-1'], 'argument --rtf: must be a number in (0'),
+    ('check_under_load.py', ['--set', 'nonode.x=1'], "no node 'nonode'"),
+    ('hostile_probe.py', ['--log-dir', 'BLOCKED'], 'is a file, not a folder'),
+    ('reproduce_paper.py', ['--max-windows', '0'], 'argument --max-windows'),
+    ('show_truth_readers.py', ['--draws', 'x'], "not a number: 'x'"),
+    ('soak_localizer.py', ['--bad-share', '2'], 'must be a share in [0, 1]'),
+    ('soak_localizer.py', ['--json', 'BLOCKED'], 'the folder'),
+]
+
+
+@pytest.mark.parametrize('script, args, words', SCRIPT_CASES,
+                         ids=[f'{c[0]}:{c[1][0]}' for c in SCRIPT_CASES])
+def test_scripts_refuse_a_bad_argument_at_once(script, args, words, blocked):
+    args = [str(blocked) if a == 'BLOCKED' else a for a in args]
+    _refused(_run([str(ROOT / 'scripts' / script), *args], timeout=60.0), words)
+
+
+@pytest.mark.parametrize('script', sorted({c[0] for c in SCRIPT_CASES}))
+def test_script_help_shows_the_defaults(script):
+    run = _run([str(ROOT / 'scripts' / script), '--help'], timeout=60.0)
+    assert run.returncode == 0 and '(default:' in run.stdout, run.stderr
+
+
+def test_calibrate_checks_its_outputs_before_the_fit(tmp_path, blocked):
+    rec = tmp_path / 'rec.csv'
+    rec.write_text('x,y\n')
+    _refused(_run(['-m', 'rfid_localizer.calibration', str(rec), '--out', str(blocked)]),
+             'does not exist')
+    _refused(_run(['-m', 'rfid_localizer.calibration', str(rec), '--out',
+                   str(tmp_path / 'p.yaml'), '--codebook', str(tmp_path / 'no' / 'c.yaml')]),
+             'does not exist')
+    _refused(_run(['-m', 'rfid_localizer.calibration', str(rec), '--out',
+                   str(tmp_path / 'p.yaml'), '--tag', 'nan', '0']), 'must be a finite number')
+    run = _run(['-m', 'rfid_localizer.calibration', '--help'])
+    assert '(default: 5.0)' in run.stdout
+
+
+def test_number_types_refuse_with_the_range():
+    import argparse
+
+    from rfid_core.cli import positive_float, positive_int, share
+    assert positive_int('3') == 3 and positive_float('0.5') == 0.5 and share('1') == 1.0
+    for parse, text in ((positive_int, '0'), (positive_int, '1.5'), (positive_float, '0'),
+                        (positive_float, 'inf'), (share, '-0.1'), (share, 'nan')):
+        with pytest.raises(argparse.ArgumentTypeError):
+            parse(text)

@@ -37,3 +37,41 @@ def finite_problem(values: Iterable[float] | None, flag: str) -> str | None:
     if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
         return f'{flag} must be finite numbers, got {" ".join(str(v) for v in values)}'
     return None
+
+
+def _number(text: str, cast: type) -> float:
+    try:
+        value = cast(text)
+    except ValueError:
+        raise ValueError(f'not a number: {text!r}') from None
+    if not math.isfinite(value):
+        raise ValueError(f'must be a finite number, got {text}')
+    return value
+
+
+def _typed(cast: type, low: float, high: float = math.inf, low_open: bool = False,
+           what: str = ''):
+    """An argparse ``type`` that takes a finite number in a range; refuses with the range."""
+    import argparse
+
+    def parse(text: str):
+        try:
+            value = _number(text, cast)
+        except ValueError as err:
+            raise argparse.ArgumentTypeError(str(err)) from None
+        if (value <= low if low_open else value < low) or value > high:
+            lo = '(' if low_open else '['
+            raise argparse.ArgumentTypeError(
+                f'must be {what or "a number"} in {lo}{low:g}, {high:g}], got {text}')
+        return value
+
+    parse.__name__ = what or cast.__name__
+    return parse
+
+
+positive_int = _typed(int, 1, what='an integer')
+nonnegative_int = _typed(int, 0, what='an integer')
+positive_float = _typed(float, 0.0, low_open=True, what='a number')
+nonnegative_float = _typed(float, 0.0, what='a number')
+finite_float = _typed(float, -math.inf, what='a finite number')
+share = _typed(float, 0.0, 1.0, what='a share')

@@ -46,6 +46,7 @@ import numpy as np
 from scipy.optimize import minimize
 import yaml
 
+from rfid_core.cli import finite_float, output_problem, positive_float
 from rfid_core.kinematics import Pose2D, yaw_from_quaternion
 from rfid_core.sensor_model import model_from_params, PROB_CLIP, ScanPlan, SensorModel
 from rfid_localizer.assembler import Read
@@ -439,7 +440,8 @@ def load_params_yaml(path: str | Path) -> dict[str, object]:
 def main(argv: Sequence[str] | None = None) -> int:
     """Fit a sensor model to recordings (a CSV or a ROS 2 bag) and write a localizer
     parameters file."""
-    ap = argparse.ArgumentParser(prog='calibrate', description=main.__doc__)
+    ap = argparse.ArgumentParser(prog='calibrate', description=main.__doc__,
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument('recordings', help='CSV: x,y,s0..s11 (see the module docs), or a ROS 2 '
                     'bag (directory, .mcap or .db3) of RfidRead and ground-truth poses')
     ap.add_argument('--out', required=True, help='parameters YAML to write')
@@ -450,15 +452,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument('--codebook', help='also write the empirical codebook YAML here')
     ap.add_argument('--node-name', default='rfid_localizer')
     bag = ap.add_argument_group('bags')
-    bag.add_argument('--tag', nargs=2, type=float, metavar=('X', 'Y'),
+    bag.add_argument('--tag', nargs=2, type=finite_float, metavar=('X', 'Y'),
                      help='world position of the tag (m); required for a bag')
     bag.add_argument('--reads-topic', default='rfid/reads', help='RfidRead topic')
     bag.add_argument('--pose-topic', default='ground_truth/pose',
                      help='geometry_msgs/PoseStamped topic of the robot world pose')
-    bag.add_argument('--scan-timeout', type=float, default=5.0,
+    bag.add_argument('--scan-timeout', type=positive_float, default=5.0,
                      help='a scan with no new read for this long is dropped (s)')
     bag.add_argument('--save-csv', help="also write the bag's recordings as CSV here")
     args = ap.parse_args(argv)
+    # Everything that can be refused is refused before the (slow) fit.
+    problem = None if Path(args.recordings).exists() else f'{args.recordings} does not exist'
+    for flag in ('out', 'codebook', 'save_csv'):
+        if problem is None and getattr(args, flag):
+            problem = output_problem(getattr(args, flag), f'--{flag.replace("_", "-")}')
+    if problem is None and args.init and not Path(args.init).is_file():
+        problem = f'--init: {args.init} does not exist'
+    if problem:
+        print(f'calibrate: error: {problem}', file=sys.stderr)
+        return 2
     try:
         params: dict[str, object] = load_params_yaml(args.init) if args.init else {}
         if args.model is not None and params.get('model', args.model) != args.model:
