@@ -61,3 +61,18 @@ def test_the_bag_keeps_the_offered_qos_and_the_action_topics(recorded_run):
         qos['/rfid/markers']) and qos['/rfid/markers']
     assert all(p['liveliness'] == 'manual_by_topic' for p in qos['/cmd_motion'])
     assert '/approach_tag/_action/status' in qos and '/approach_tag/_action/feedback' in qos
+
+
+def test_the_monitor_and_the_bag_time_the_run_alike(recorded_run):
+    import json
+
+    from rfid_eval.plot_tool import record_from_bag
+    from rfid_eval.run_data import read_run
+    monitor = json.loads((recorded_run.parent / 'run.json').read_text())
+    bag = record_from_bag(read_run(recorded_run))
+    # Both from the messages' stamps: the same sim times, not ~0.1 s apart.
+    assert [w['time'] for w in monitor['windows']] == pytest.approx(
+        [w.time for w in bag.windows], abs=1e-6)
+    if monitor['outcome'] != 'timeout':
+        assert monitor['elapsed'] == pytest.approx(bag.elapsed, abs=1e-6)
+        assert monitor['final_true_range'] == pytest.approx(bag.final_true_range, abs=1e-6)

@@ -90,13 +90,14 @@ class ApproachMonitor(Node):
     def _on_command(self, msg: MotionCommand) -> None:
         if self.done or self._pose is None:
             return
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         if msg.mode == MotionCommand.STOP:
             outcome = final_outcome(msg.mode, msg.outcome)
             if outcome is not None:
+                self._end_at(t)
                 self._finish(outcome, msg.reason)
             return
         r, b = target_in_base(self._pose, *self.record.target)
-        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         if self._t0 is None:
             self._t0 = t
             self.record.start_time = t
@@ -108,6 +109,18 @@ class ApproachMonitor(Node):
         self.record.windows.append(w)
         self._pending.append(w)
         self._flush()
+
+    def _end_at(self, t: float) -> None:
+        """The approach ends at the stamp of its STOP, as the bag's record of it does: poses
+        stamped later (delivered before the STOP) are not part of it."""
+        rec = self.record
+        if self._t0 is None or not math.isfinite(t) or t < self._t0:
+            return
+        while len(rec.path) > 1 and rec.path[-1][0] > t:
+            rec.path.pop()
+        ranges = [math.hypot(rec.target[0] - x, rec.target[1] - y) for _, x, y in rec.path]
+        rec.final_true_range, rec.closest_approach = ranges[-1], min(ranges)
+        rec.elapsed = t - self._t0
 
     def _check_timeout(self) -> None:
         if not self.done and self._sim_start is not None \

@@ -138,10 +138,22 @@ def _float(text: str | None) -> float | None:
     return value if math.isfinite(value) else None
 
 
+def _stamp_or(msg, received: float) -> float:
+    """The message's header stamp (s), as approach_monitor times a run, else the time it was
+    received: a receive time lags the stamp by the delivery (about 0.1 s of sim time at a
+    real-time factor of 20), so the two would not agree."""
+    try:
+        t = _seconds(msg.header.stamp)
+    except AttributeError:
+        return received
+    return t if math.isfinite(t) and t > 0.0 else received
+
+
 def read_run(path: str | Path, namespace: str = '') -> RunData:
     """The run recorded in the bag at ``path``: true and odom paths, estimates, commands,
     plans, and the tag position and stop radius when the bag's metadata has them
-    (``target_x``, ``target_y``, ``eps``). Times are receive times (s); the robot's topics
+    (``target_x``, ``target_y``, ``eps``). Times are the messages' header stamps (s; receive
+    times for a message without one); the robot's topics
     are looked up under ``namespace``. Malformed messages are counted in ``dropped``."""
     ns = '/' + namespace.strip('/') + '/' if namespace.strip('/') else '/'
     topics = {ns + t: t for t in (TRUTH_TOPIC, ODOM_TOPIC, ESTIMATE_TOPIC, COMMAND_TOPIC,
@@ -155,7 +167,8 @@ def read_run(path: str | Path, namespace: str = '') -> RunData:
     if eps is not None and eps > 0.0:
         data.eps = eps
     for m in read_messages(path, topics):
-        kind, t, msg = topics[m.topic], m.stamp_ns * 1e-9, m.msg
+        kind, msg = topics[m.topic], m.msg
+        t = _stamp_or(msg, m.stamp_ns * 1e-9)
         try:
             if kind == TRUTH_TOPIC and (pose := _pose(msg.pose.position,
                                                       msg.pose.orientation)):
