@@ -181,20 +181,36 @@ def test_simulated_reader_names_its_tag_and_truth(context):
 
 
 def test_localizer_warns_on_a_dropped_read_only_while_it_is_recent(context):
+    from rosgraph_msgs.msg import Clock
+
     from rfid_interfaces.msg import RfidRead
     from rfid_localizer.localizer_node import LocalizerNode
-    node = LocalizerNode(context=context, namespace='/t_uxh_loc')
+    from rfid_ros.convert import stamp
+    node = LocalizerNode(context=context, namespace='/t_uxh_loc', parameter_overrides=[
+        Parameter('use_sim_time', value=True)])
+    clock = Node('sim_clock', context=context)
+    pub = clock.create_publisher(Clock, '/clock', 10)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    executor.add_node(clock)
+
+    def set_time(t: float) -> None:
+        assert spin_until(executor, lambda: (
+            pub.publish(Clock(clock=stamp(t))) or
+            abs(node.get_clock().now().nanoseconds * 1e-9 - t) < 1e-6), 20.0)
+
     try:
-        clock = _Clock(100.0)
-        node.health._now = clock  # the window's clock, as the node's sim clock would move
+        set_time(100.0)
         node.on_read(RfidRead(status=99))
         assert node.health.status().level == health_mod.WARN
-        clock.t = 100.0 + health_mod.DEFAULT_WINDOW + 1.0
+        set_time(100.0 + health_mod.DEFAULT_WINDOW + 1.0)
         status = node.health.status()
         assert status.level == health_mod.OK
         assert {kv.key: kv.value for kv in status.values}['count.dropped.bad_status'] == '1'
         assert 'localizer on a grid of' in status.hardware_id
     finally:
+        executor.shutdown()
+        clock.destroy_node()
         node.destroy_node()
 
 
