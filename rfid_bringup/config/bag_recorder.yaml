@@ -7,4 +7,6 @@ bag_recorder:
     exclude: [/rosout, /parameter_events]
     discovery_period: 0.25
     queue_depth: 100
+    # Topics that must be recorded before ~/ready is published ('' : none).
+    expect: ['']
     metadata: ''
