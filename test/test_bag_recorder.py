@@ -193,3 +193,34 @@ def test_recorder_is_ready_only_once_every_expected_topic_is_recorded(context, t
         executor.shutdown()
         talker.destroy_node()
         rec.destroy_node()
+
+
+def test_a_topic_subscribed_before_its_latched_publisher_keeps_every_message_once(context,
+                                                                                tmp_path):
+    ns = '/t_bagrec_late'
+    bag = tmp_path / 'bag'
+    rec = _recorder(context, bag)
+    talker = Node('talker', namespace=ns, context=context)
+    # Only a listener at first: the recorder subscribes (volatile) with no publisher to ask.
+    talker.create_subscription(String, 'reads', lambda _: None, 10)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(rec)
+    executor.add_node(talker)
+    try:
+        assert spin_until(executor, lambda: f'{ns}/reads' in rec.topics, 20.0)
+        pub = talker.create_publisher(String, 'reads', QoSProfile(
+            depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        # Published at once: some (or all) before the recorder matched this publisher.
+        for k in range(20):
+            pub.publish(String(data=f'read {k}'))
+        assert spin_until(executor, lambda: rec.writer.counts.get(f'{ns}/reads') == 20
+                          and f'{ns}/reads' in rec._latched, 20.0), rec.writer.counts
+        # Nothing written twice, whatever arrived both ways.
+        assert not spin_until(executor, lambda: rec.writer.counts[f'{ns}/reads'] > 20, 1.0)
+        rec.close()
+    finally:
+        executor.shutdown()
+        talker.destroy_node()
+        rec.destroy_node()
+    got = [m.msg.data for m in read_messages(bag, [f'{ns}/reads'])]
+    assert got == [f'read {k}' for k in range(20)]

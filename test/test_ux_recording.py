@@ -60,6 +60,8 @@ def test_the_bag_keeps_the_offered_qos_and_the_action_topics(recorded_run):
     assert [p['durability'] for p in qos['/rfid/markers']] == ['transient_local'] * len(
         qos['/rfid/markers']) and qos['/rfid/markers']
     assert all(p['liveliness'] == 'manual_by_topic' for p in qos['/cmd_motion'])
+    # The reads are kept by the reader: a late subscriber (the recorder) still gets them all.
+    assert [p['durability'] for p in qos['/rfid/reads']] == ['transient_local']
     assert '/approach_tag/_action/status' in qos and '/approach_tag/_action/feedback' in qos
 
 

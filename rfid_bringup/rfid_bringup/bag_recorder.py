@@ -69,6 +69,10 @@ def message_class(msgtype: str) -> type:
     return getattr(importlib.import_module(f'{package}.msg'), name)
 
 
+# Messages remembered per re-subscribed topic to write each once (more than a publisher keeps).
+_DEDUPE_KEPT = 20000
+
+
 def _ns(duration) -> int:
     return int(getattr(duration, 'nanoseconds', 0))
 
@@ -110,6 +114,9 @@ class BagRecorder(Node):
                                             'waiting_for': ' '.join(self.waiting_for())})
         self._subs: dict[str, object] = {}
         self._types: dict[str, str] = {}
+        # Topics subscribed again as transient local, and what each has received lately.
+        self._latched: set[str] = set()
+        self._seen: dict[str, dict[int, None]] = {}
         self.ready = False
         self._ready_pub = self.create_publisher(Bool, '~/ready', QoSProfile(
             depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
@@ -153,6 +160,9 @@ class BagRecorder(Node):
         for topic in [t for t in self._types if t not in self.writer.topics]:
             if self.count_publishers(topic):
                 self._add(topic)
+        for topic in [t for t in self._subs if t not in self._latched]:
+            if self._qos(topic).durability == DurabilityPolicy.TRANSIENT_LOCAL:
+                self._resubscribe(topic)
         self._discover()
         self._check_ready()
 
@@ -180,10 +190,41 @@ class BagRecorder(Node):
             self._types[topic] = msgtype
             if self.count_publishers(topic) and not self._add(topic):
                 continue
+            qos = self._qos(topic)
             self._subs[topic] = self.create_subscription(
-                cls, topic, lambda data, t=topic: self._on_message(t, data),
-                self._qos(topic), raw=True)
+                cls, topic, lambda data, t=topic: self._on_message(t, data), qos, raw=True)
+            if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL:
+                self._latched.add(topic)
+            elif not self.count_publishers(topic):
+                # Its publishers may turn out to keep their history: remember what arrives,
+                # so that their replay (see _resubscribe) is not written twice.
+                self._seen[topic] = {}
             self.health.count('topics')
+
+    def _resubscribe(self, topic: str) -> None:
+        """Subscribed (volatile) before its publishers appeared, and they keep what they
+        published (transient local): subscribe again as transient local so that what was
+        published before this reader matched is recorded too; what arrives twice (already
+        received, then replayed from the publishers' history) is written once."""
+        self._latched.add(topic)
+        self._seen.setdefault(topic, {})
+        old = self._subs.pop(topic)
+        self._subs[topic] = self.create_subscription(
+            message_class(self._types[topic]), topic,
+            lambda data, t=topic: self._on_message(t, data), self._qos(topic), raw=True)
+        self.destroy_subscription(old)
+
+    def _duplicate(self, topic: str, data: bytes) -> bool:
+        seen = self._seen.get(topic)
+        if seen is None:
+            return False
+        key = hash(bytes(data))
+        if key in seen:
+            return True
+        seen[key] = None
+        while len(seen) > _DEDUPE_KEPT:
+            seen.pop(next(iter(seen)))
+        return False
 
     def _add(self, topic: str) -> bool:
         """The topic into the bag with the QoS its publishers offer now."""
@@ -212,6 +253,8 @@ class BagRecorder(Node):
         if infos and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
                          for i in infos):
             qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
+            # Room for the whole history the publishers replay on matching.
+            qos.depth = max(qos.depth, *(int(i.qos_profile.depth) for i in infos))
         if any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos):
             qos.reliability = ReliabilityPolicy.BEST_EFFORT
         return qos
@@ -226,6 +269,9 @@ class BagRecorder(Node):
             return
         if not isinstance(data, (bytes, bytearray, memoryview)):
             self.health.problem('not_raw', f'{topic}: not serialized bytes; not recorded')
+            return
+        if self._duplicate(topic, data):
+            self.health.count('duplicates')
             return
         if topic not in self.writer.topics and (topic not in self._types
                                                 or not self._add(topic)):

@@ -46,7 +46,7 @@ from typing import Any
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
 
 from rfid_core.sensor_model import SensorModel
@@ -79,6 +79,10 @@ from rfid_ros.sensor_params import check_sensor, sensor_model_from, SENSOR_PARAM
 # The console line of a reader that cannot work (not connected) repeats at most this often (s).
 ALARM_THROTTLE = 5.0
 _LEVELS = {CORE_ERROR: ERROR, CORE_WARN: WARN}
+# Reads are kept (transient local, the last READS_KEPT): a recorder whose subscription matches
+# the reader late still gets every read from the first (volatile readers get new ones only).
+READS_KEPT = 2000
+READS_QOS = QoSProfile(depth=READS_KEPT, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 PARAMS = (
     Param('backend', 'sim', 'Reader backend: sim (sensor model) or serial (M100/QM100 reader).',
@@ -213,7 +217,7 @@ class ReaderNode(Node):
                                p['target_epc'])
         self.health = Health(self, 'reader', self._hardware_id, status=self._status,
                              extra=self._extra)
-        self.reads_pub = self.create_publisher(RfidRead, 'rfid/reads', 50)
+        self.reads_pub = self.create_publisher(RfidRead, 'rfid/reads', READS_QOS)
         self.antenna_pub = None
         self.cmd_pub = None
         self.create_subscription(Odometry, 'odom', self.on_odom, 10)
