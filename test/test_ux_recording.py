@@ -77,4 +77,6 @@ def test_the_monitor_and_the_bag_time_the_run_alike(recorded_run):
         [w.time for w in bag.windows], abs=1e-6)
     if monitor['outcome'] != 'timeout':
         assert monitor['elapsed'] == pytest.approx(bag.elapsed, abs=1e-6)
-        assert monitor['final_true_range'] == pytest.approx(bag.final_true_range, abs=1e-6)
+        # The monitor may not have received the last pose stamped before the STOP when the
+        # STOP arrives: at most one pose step (0.25 m/s for 1/20 s) apart.
+        assert monitor['final_true_range'] == pytest.approx(bag.final_true_range, abs=0.02)
