@@ -34,6 +34,7 @@ import time
 
 import numpy as np
 
+from rfid_core.cli import nonnegative_int, positive_int
 from rfid_core.kinematics import Pose2D
 from rfid_core.reader_truth import TruthReader
 from rfid_core.sensor_model import RangeTableModel, ScanPlan, SensorModel
@@ -155,10 +156,11 @@ def stats(values: list[float]) -> str:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument('--tags', type=int, default=300, help='tags per scenario')
-    ap.add_argument('--seed', type=int, default=2012)
-    ap.add_argument('--levels', type=int, default=4,
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    ap.add_argument('--tags', type=positive_int, default=300, help='tags per scenario')
+    ap.add_argument('--seed', type=nonnegative_int, default=2012, help='seed of the tags')
+    ap.add_argument('--levels', type=positive_int, default=4,
                     help='intensity levels of the scan plan (ranges evenly from 1 to 4 m)')
     ap.add_argument('--timings-only', action='store_true',
                     help='print only the timings (the same scans, no error tables)')

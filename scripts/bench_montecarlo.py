@@ -29,6 +29,7 @@ from pathlib import Path
 import sys
 import time
 
+from rfid_core.cli import nonnegative_int, output_problem, positive_int
 from rfid_eval.batch import default_workers, ProgressLine, RunFailed
 from rfid_eval.evaluate import summarize
 from rfid_eval.montecarlo import (
@@ -51,12 +52,13 @@ def machine_load() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    ap.add_argument('--runs', type=int, default=500, help='tags per strategy (default 500)')
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    ap.add_argument('--runs', type=positive_int, default=500, help='tags per strategy')
     ap.add_argument('--preset', default='benchmark', choices=sorted(PRESETS))
-    ap.add_argument('--seed', type=int, help="override the preset's seed")
+    ap.add_argument('--seed', type=nonnegative_int, help="override the preset's seed")
     where = ap.add_mutually_exclusive_group()
-    where.add_argument('--workers', type=int, default=None,
+    where.add_argument('--workers', type=positive_int, default=None,
                        help='local worker processes (default one per core; 1: this process)')
     where.add_argument('--scheduler', metavar='ADDRESS',
                        help='run on this Dask cluster (tcp://host:port) instead')
@@ -66,6 +68,9 @@ def main(argv: list[str] | None = None) -> int:
                     help='run only these strategies (repeatable); default all')
     ap.add_argument('--out', type=Path, default=Path('out/bench'))
     args = ap.parse_args(argv)
+    problem = output_problem(args.out, '--out', make_dirs=True)
+    if problem:
+        ap.error(problem)
     if args.runs < 1 or (args.workers is not None and args.workers < 1):
         ap.error('--runs and --workers must be >= 1')
     preset = PRESETS[args.preset]

@@ -26,7 +26,8 @@ LOOP_TOPICS = ('/rfid/reads', '/rfid/plan')
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     from rfid_core.units import paper_xy_to_base
-    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     where = ap.add_mutually_exclusive_group()
     where.add_argument('--target', nargs=2, type=float, metavar=('X', 'Y'),
                        help='tag position in the world frame (m, REP 103); the robot starts '
@@ -52,9 +53,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     args = ap.parse_args(argv)
     if args.target is None:
         args.target = paper_xy_to_base(*(args.paper_target or (150.0, 120.0)))
-    from rfid_bringup.system import parse_overrides
+    from rfid_bringup.system import check_overrides, parse_overrides, sim_system
     try:
         args.overrides = parse_overrides(args.set)
+        check_overrides(args.overrides, sim_system(record='bag' if args.record else None))
     except ValueError as err:
         ap.error(str(err))
     return args
@@ -67,6 +69,8 @@ def main(argv: list[str] | None = None) -> int:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from std_msgs.msg import Bool
 
     from rfid_bringup.approach_monitor import ApproachMonitor
     from rfid_bringup.bringup import System
@@ -93,14 +97,31 @@ def main(argv: list[str] | None = None) -> int:
     executor.add_node(monitor)
 
     def spin_until(condition, seconds: float) -> bool:
+        # Ends early when a node exits: its reason is reported at once, not after a timeout.
         deadline = time.monotonic() + seconds
-        while not condition() and time.monotonic() < deadline:
+        while not condition() and time.monotonic() < deadline and not system.exited():
             executor.spin_once(timeout_sec=0.05)
         return condition()
 
     def recording(topics) -> bool:
         return all(any(i.node_name == 'bag_recorder'
                        for i in monitor.get_subscriptions_info_by_topic(t)) for t in topics)
+
+    ready: list[bool] = []
+    monitor.create_subscription(Bool, '/bag_recorder/ready', lambda m: ready.append(m.data),
+                                QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+
+    def not_recording(system, what: str, topics) -> int:
+        dead = system.exited()
+        for name, why in dead.items():
+            print(f'bringup: {name} {why}', file=sys.stderr)
+        if not dead:
+            print(f'bringup: bag_recorder is not recording {what} ({", ".join(topics)}) '
+                  f'after 60 s; see {args.out / "logs"}', file=sys.stderr)
+        system.stop()
+        monitor.destroy_node()
+        rclpy.try_shutdown()
+        return 2 if any(e.code == 2 for e in dead.values()) else 1
 
     wall_limit = time.monotonic() + args.timeout / args.rtf + 60.0
     codes: dict[str, int] = {}
@@ -111,22 +132,30 @@ def main(argv: list[str] | None = None) -> int:
             system.start('bag_recorder')
         system.start('wmr_sim')
         spin_until(lambda: monitor.connected, 30.0)
-        if args.record and not spin_until(lambda: recording(BASE_TOPICS), 30.0):
-            print('bag_recorder is not recording the base yet; going on', file=sys.stderr)
-        system.start('motion_executor')
-        system.start('rfid_localizer')
-        system.start('rfid_planner')
-        if args.record and not spin_until(lambda: recording(LOOP_TOPICS), 30.0):
-            print('bag_recorder is not recording the loop yet; going on', file=sys.stderr)
-        system.start('rfid_reader')
-        while not monitor.done and time.monotonic() < wall_limit:
+        if args.record and not spin_until(lambda: recording(BASE_TOPICS), 60.0):
+            return not_recording(system, 'the base', BASE_TOPICS)
+        if not system.exited():
+            system.start('motion_executor')
+            system.start('rfid_localizer')
+            system.start('rfid_planner')
+        # The reader begins the loop: it starts only once the recorder records every topic
+        # whose publisher runs (its ~/ready) and has subscribed to the reads.
+        if args.record and not spin_until(lambda: ready and recording(LOOP_TOPICS), 60.0):
+            return not_recording(system, 'the loop', LOOP_TOPICS)
+        if not system.exited():
+            system.start('rfid_reader')
+        while not monitor.done and time.monotonic() < wall_limit and not system.exited():
             executor.spin_once(timeout_sec=0.1)
-            dead = [n for n, up in system.alive().items() if not up]
-            if dead:
-                print(f'node(s) exited early: {", ".join(dead)}; see {args.out / "logs"}',
-                      file=sys.stderr)
-                break
-        codes = system.stop()
+        dead = system.exited()
+        codes = system.stop(last=('bag_recorder',))
+    if dead and not monitor.done:
+        # A node that refused to start (or died): say which and why; no run to report.
+        for name, why in dead.items():
+            print(f'bringup: {name} {why}', file=sys.stderr)
+        print(f'bringup: stopped; the nodes\' logs are in {args.out / "logs"}', file=sys.stderr)
+        monitor.destroy_node()
+        rclpy.try_shutdown()
+        return 2 if any(e.code == 2 for e in dead.values()) else 1
     if not monitor.done:
         monitor._finish('timeout', 'no outcome within the wall-clock limit')
     success = monitor.record.success

@@ -24,6 +24,7 @@ import shutil
 import sys
 import time
 
+from rfid_core.cli import nonnegative_int, output_problem, positive_int
 from rfid_eval.report import write_report
 from rfid_eval.sweep import plot_tradeoff, run_sweep, SWEEP_PRESETS
 
@@ -31,17 +32,21 @@ DOCS_FIGURE = Path('docs/paper_tradeoff.png')
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument('--out', type=Path, default=Path('out/report'))
-    ap.add_argument('--max-windows', type=int, default=30, help='window budget per run')
-    ap.add_argument('--tags', type=int, default=400,
+    ap.add_argument('--max-windows', type=positive_int, default=30, help='window budget per run')
+    ap.add_argument('--tags', type=nonnegative_int, default=400,
                     help='tags per preset of the trade-off sweep (0: no sweep)')
-    ap.add_argument('--workers', type=int, default=2, help='processes of the sweep')
+    ap.add_argument('--workers', type=positive_int, default=2, help='processes of the sweep')
     ap.add_argument('--presets', nargs='+', default=list(SWEEP_PRESETS),
-                    help='Monte Carlo presets of the sweep (default: %(default)s)')
+                    help='Monte Carlo presets of the sweep')
     ap.add_argument('--docs-figure', type=Path, default=DOCS_FIGURE,
                     help='where the trade-off figure is copied for the README')
     args = ap.parse_args(argv)
+    problem = output_problem(args.out, '--out', make_dirs=True)
+    if problem:
+        ap.error(problem)
     if args.max_windows < 1:
         ap.error('--max-windows must be >= 1')
     if args.tags < 0 or args.workers < 1:

@@ -22,6 +22,15 @@ class NodeSpec:
     remappings: tuple[tuple[str, str], ...] = ()
 
 
+# Topics the recorder must be recording (subscribed, matched with their publisher) before
+# the reader starts, which begins the loop: then no estimate, command or plan goes unrecorded.
+# The reads themselves need only the recorder's subscription (checked by the runner): their
+# publisher starts after it.
+RECORDED_BEFORE_READS = ('/clock', '/odom', '/ground_truth/pose', '/cmd_motion',
+                         '/rfid/estimate', '/rfid/plan', '/rfid/markers', '/diagnostics',
+                         '/approach_tag/_action/status', '/approach_tag/_action/feedback')
+
+
 def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5,
                mode: str = 'active', method: str = 'fused', real_time_factor: float = 1.0,
                overrides: dict[str, dict[str, object]] | None = None,
@@ -63,6 +72,7 @@ def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5
         eps = float(overrides.get('rfid_planner', {}).get('eps', 0.30))
         specs.append(NodeSpec('rfid_bringup', 'bag_recorder', 'bag_recorder', 'bag_recorder.yaml',
                               {'use_sim_time': True, 'output': str(record),
+                               'expect': list(RECORDED_BEFORE_READS),
                                'metadata': f'target_x={float(target_x)!r},'
                                            f'target_y={float(target_y)!r},eps={eps!r}'}))
     return [NodeSpec(s.package, s.executable, s.name, s.config,
@@ -182,3 +192,39 @@ def hardware_system(config: str, dry_run: bool | None = None,
     return [NodeSpec(s.package, s.executable, s.name, s.config,
                      {**s.parameters, **overrides.get(s.name, {})}, s.remappings)
             for s in specs]
+# Parameters rclpy declares on every node (an override of them is never unknown).
+BUILTIN_PARAMETERS = ('use_sim_time',)
+
+
+def parameter_names(spec: NodeSpec) -> tuple[str, ...] | None:
+    """The parameters ``spec``'s node declares (its module's ``PARAMS``, e.g.
+    ``rfid_mpc_planner.planner_node``), or None when the module cannot say; the node itself
+    then refuses an unknown name at start."""
+    import importlib
+    try:
+        module = importlib.import_module(f'{spec.package}.{spec.executable}')
+        names = tuple(p.name for p in module.PARAMS)
+    except Exception:  # not importable here, or no PARAMS table
+        return None
+    return names + BUILTIN_PARAMETERS
+
+
+def check_overrides(overrides: dict[str, dict[str, object]], specs: Iterable[NodeSpec],
+                    names=parameter_names) -> None:
+    """ValueError (one line, with the valid names) for an override of a node that is not in
+    ``specs`` or of a parameter its node does not declare."""
+    import difflib
+    by_name = {s.name: s for s in specs}
+    for node, values in overrides.items():
+        if node not in by_name:
+            raise ValueError(f'--set: no node {node!r} in this system; nodes: '
+                             f'{", ".join(by_name)}')
+        valid = names(by_name[node])
+        if valid is None:
+            continue
+        for param in values:
+            if param not in valid:
+                close = difflib.get_close_matches(param, valid, n=1)
+                hint = f' (did you mean {close[0]}?)' if close else ''
+                raise ValueError(f'--set: {node} has no parameter {param!r}{hint}; its '
+                                 f'parameters: {", ".join(sorted(valid))}')

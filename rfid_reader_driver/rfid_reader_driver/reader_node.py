@@ -61,7 +61,7 @@ from nav_msgs.msg import Odometry
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
 
 from rfid_core.sensor_model import SensorModel
@@ -97,6 +97,10 @@ ALARM_THROTTLE = 5.0
 # (s of wall clock).
 AUTOSTART_RETRY = 2.0
 _LEVELS = {CORE_ERROR: ERROR, CORE_WARN: WARN}
+# Reads are kept (transient local, the last READS_KEPT): a recorder whose subscription matches
+# the reader late still gets every read from the first (volatile readers get new ones only).
+READS_KEPT = 2000
+READS_QOS = QoSProfile(depth=READS_KEPT, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 PARAMS = (
     Param('backend', 'sim', 'Reader backend: sim (sensor model) or serial (M100/QM100 reader).',
@@ -274,7 +278,7 @@ class ReaderNode(LifecycleNode):
                 return response
         self._service_change_state.callback = safe_change_state
         # /diagnostics in every state: an unconfigured reader says why.
-        self.health = Health(self, 'reader', self._hardware_id(), status=self._status,
+        self.health = Health(self, 'reader', self._hardware_id, status=self._status,
                              extra=self._extra)
         if self.params['autostart']:
             self._autostart()
@@ -424,7 +428,7 @@ class ReaderNode(LifecycleNode):
     def _make_interfaces(self) -> None:
         p = self.params
         subs = self._subscriptions_made
-        self.reads_pub = self.create_lifecycle_publisher(RfidRead, 'rfid/reads', 50)
+        self.reads_pub = self.create_lifecycle_publisher(RfidRead, 'rfid/reads', READS_QOS)
         subs.append(self.create_subscription(Odometry, 'odom', self.on_odom, odom_qos()))
         if p['backend'] == 'sim':
             subs.append(self.create_subscription(PoseStamped, 'ground_truth/pose',
@@ -488,9 +492,12 @@ class ReaderNode(LifecycleNode):
         return None if self.core is None else self.core.antenna_pose()
 
     def _hardware_id(self) -> str:
-        """'sim', or the serial port and the module's version when it answered."""
-        if self.params['backend'] == 'sim':
-            return 'sim'
+        """The simulated reader and its tag, or the serial port and the module's version
+        string once it answered (asked at each report: a reconnect may change it)."""
+        p = self.params
+        if p['backend'] == 'sim':
+            return (f'simulated reader (truth {p["sim.truth"]}, tag {p["tag_epc"]} at '
+                    f'{p["tag_x"]:.2f}, {p["tag_y"]:.2f} m)')
         port = self.params['serial.port']
         if self.core is None:
             return port
