@@ -140,6 +140,86 @@ class ScanPlan:
         return arr.astype(bool)
 
 
+# -- level sets: the scan plan's power levels and their read ranges from one rule -----------
+
+# The paper's four levels (relative dB) and their read ranges straight ahead (m).
+PAPER_INTENSITIES_DB = (3.0, 6.0, 9.0, 12.0)
+PAPER_RANGES = (1.0, 2.0, 3.0, 4.0)
+# The lowest level a level set adds: its read range (m) times the longest reader the
+# benchmarks meet (20 % beyond the model) is still inside the default stop radius (0.30 m),
+# so a tag read at that level is inside eps whatever the scale.
+LOWEST_RANGE = 0.25
+# The M100 takes its power in 0.01 dBm steps: levels are rounded to them.
+LEVEL_STEP_DB = 0.01
+MAX_LEVELS = 16
+
+
+def read_range_for(intensity_db: float) -> float:
+    """The range-table read range (m) of a relative intensity (dB), by the levels' rule.
+
+    At and above the paper's lowest level (3 dB) the paper's table, linear between its
+    points (1, 2, 3, 4 m at 3, 6, 9, 12 dB) and beyond 12 dB with its last slope; below it
+    the free-space law of the link budget (:class:`LinkBudgetModel`): the read range falls
+    20 dB per decade of power, ``1 m * 10^((I - 3) / 20)``.
+    """
+    i = _finite('intensity_db', intensity_db)
+    lo = PAPER_INTENSITIES_DB[0]
+    if i < lo:
+        return PAPER_RANGES[0] * 10.0 ** ((i - lo) / 20.0)
+    return float(np.interp(i, PAPER_INTENSITIES_DB, PAPER_RANGES)) if i <= \
+        PAPER_INTENSITIES_DB[-1] else PAPER_RANGES[-1] + (i - PAPER_INTENSITIES_DB[-1]) * (
+            (PAPER_RANGES[-1] - PAPER_RANGES[-2])
+            / (PAPER_INTENSITIES_DB[-1] - PAPER_INTENSITIES_DB[-2]))
+
+
+def level_intensities(levels: int, lowest_range: float = LOWEST_RANGE) -> tuple[float, ...]:
+    """The relative intensities (dB, ascending) of a plan of ``levels`` power levels.
+
+    The paper's four levels, and for ``levels > 4`` another ``levels - 4`` below them, evenly
+    spaced in dB from the level whose read range is ``lowest_range`` (by
+    :func:`read_range_for`: -9.04 dB for 0.25 m) up to, not including, 3 dB, each rounded to
+    the M100's 0.01 dB. 6 levels: -9.04, -3.02 dB (0.25, 0.50 m) below the paper's; 8 levels:
+    -9.04, -6.03, -3.02, -0.01 dB (0.25, 0.35, 0.50, 0.71 m). Fewer than 4 levels are not a
+    level set (the paper's outer ranges are what finds the tag at all).
+    """
+    if isinstance(levels, bool) or not isinstance(levels, (int, np.integer)):
+        raise ValueError(f'levels must be an integer, got {levels!r}')
+    if not 4 <= levels <= MAX_LEVELS:
+        raise ValueError(f'levels must be in [4, {MAX_LEVELS}], got {levels}')
+    low = _finite('lowest_range', lowest_range)
+    if not 0.01 <= low < PAPER_RANGES[0]:
+        raise ValueError(f'lowest_range must be in [0.01, {PAPER_RANGES[0]}) m, got {low}')
+    top = PAPER_INTENSITIES_DB[0]
+    bottom = top + 20.0 * math.log10(low / PAPER_RANGES[0])
+    extra = levels - len(PAPER_INTENSITIES_DB)
+    below = [round(bottom + k * (top - bottom) / extra, 2) for k in range(extra)]
+    return tuple(below) + PAPER_INTENSITIES_DB
+
+
+def level_ranges(intensities_db: Sequence[float]) -> tuple[float, ...]:
+    """The range-table read ranges (m) of the levels, by :func:`read_range_for`, rounded to
+    0.1 mm."""
+    return tuple(round(read_range_for(i), 4)
+                 for i in _float_tuple('intensities_db', intensities_db))
+
+
+def level_set(levels: int, lowest_range: float = LOWEST_RANGE
+              ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """``(intensities_db, ranges)`` of a plan of ``levels`` power levels (see
+    :func:`level_intensities`); ``level_set(4)`` is the paper's 3/6/9/12 dB at 1/2/3/4 m."""
+    intensities = level_intensities(levels, lowest_range)
+    return intensities, level_ranges(intensities)
+
+
+def range_table_for_levels(levels: int, lowest_range: float = LOWEST_RANGE,
+                           angles: Sequence[float] | None = None,
+                           **kwargs: Any) -> RangeTableModel:
+    """A :class:`RangeTableModel` of the level set (``kwargs``: its other arguments)."""
+    intensities, ranges = level_set(levels, lowest_range)
+    plan = ScanPlan(intensities) if angles is None else ScanPlan(intensities, tuple(angles))
+    return RangeTableModel(plan, ranges=ranges, **kwargs)
+
+
 class SensorModel(abc.ABC):
     """P(tag found | tag at x, y in the base frame) for every read of a :class:`ScanPlan`."""
 

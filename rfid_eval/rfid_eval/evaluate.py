@@ -14,8 +14,10 @@ command line: ``scale:0.8``, ``per-tag:2``, ``link-budget``, ``realistic``...), 
 :class:`~rfid_core.sensor_model.SensorModel` or a ``TruthFactory``; the factory is called
 once per run with ``np.random.default_rng([seed, 7])``, a stream of its own, so a truth drawn
 per run does not shift the reads' stream. ``mismatch`` scales every read range of it by
-``1 + mismatch``. The belief is the default range table with the scenario's p_miss, p_false
-and ``belief_edge_width``; the nominal truth is the same reader with hard edges.
+``1 + mismatch``. The belief is the range table of the scenario's ``levels``
+(:func:`rfid_core.sensor_model.level_set`; 4: the paper's) with its p_miss, p_false and
+``belief_edge_width``; the nominal truth is the same reader with hard edges; the planner's
+probe edges are its read ranges.
 
 The planner settings of a :class:`Scenario` default to the planner's own
 (:class:`rfid_mpc_planner.config.MpcConfig` and :class:`~rfid_mpc_planner.approach
@@ -45,7 +47,7 @@ import numpy as np
 
 from rfid_core.kinematics import Pose2D, target_in_base
 from rfid_core.reader_truth import TruthFactory
-from rfid_core.sensor_model import RangeTableModel, SensorModel
+from rfid_core.sensor_model import level_set, range_table_for_levels, SensorModel
 from rfid_core.units import paper_xy_to_base
 from rfid_eval.run_record import WindowRecord
 from rfid_eval.truths import describe, NOMINAL, parse_truth, truth_factory
@@ -65,7 +67,7 @@ from rfid_mpc_planner.approach import (
     PlannerSettings,
 )
 from rfid_mpc_planner.config import MODES as PLANNER_MODES
-from rfid_mpc_planner.config import MpcConfig
+from rfid_mpc_planner.config import MpcConfig, with_model_edges
 from rfid_mpc_planner.mpc import Plan
 from rfid_mpc_planner.watchdog import WatchdogConfig
 from wmr_sim.robot import ActuationNoise, RobotLimits, SimRobot
@@ -112,6 +114,9 @@ class Scenario:
     # the fields above is unchanged.
     truth: Any = NOMINAL
     p_false: float = 0.0           # false reads of the belief and the nominal reader
+    # Power levels of the scan plan (rfid_core.sensor_model.level_set): the belief's and the
+    # nominal reader's intensities and read ranges, and so the planner's probe edges.
+    levels: int = 4
 
     def planner_settings(self) -> PlannerSettings:
         """The approach core's settings of this scenario (ValueError for bad values).
@@ -123,6 +128,7 @@ class Scenario:
                         eps=self.eps, window=self.window, max_speed=self.planner_max_speed,
                         scenario_sigma=self.scenario_sigma, min_distance=self.min_distance,
                         standoff=self.standoff)
+        mpc = with_model_edges(mpc, range_table_for_levels(self.levels))
         approach = ApproachSettings(arrival_confidence=self.arrival_confidence,
                                     safety_sigma=self.safety_sigma,
                                     use_range_lower=self.use_range_lower, creep=self.creep)
@@ -152,8 +158,9 @@ class RunResult:
 
 def models_of(s: Scenario) -> tuple[TruthFactory, SensorModel]:
     """The scenario's truth factory and the localizer's belief (ValueError with the reason)."""
-    belief = RangeTableModel(p_miss=s.p_miss, p_false=s.p_false, edge_width=s.belief_edge_width)
-    reader = RangeTableModel(p_miss=s.p_miss, p_false=s.p_false)
+    belief = range_table_for_levels(s.levels, p_miss=s.p_miss, p_false=s.p_false,
+                                    edge_width=s.belief_edge_width)
+    reader = range_table_for_levels(s.levels, p_miss=s.p_miss, p_false=s.p_false)
     mismatch = float(s.mismatch)
     if not (math.isfinite(mismatch) and mismatch > -1.0):
         raise ValueError(f'mismatch must be a finite number > -1, got {s.mismatch!r}')
@@ -378,6 +385,10 @@ def _check_args(args: argparse.Namespace) -> str | None:
         return f'--random must be >= 1, got {args.random}'
     if args.max_windows < 1:
         return f'--max-windows must be >= 1, got {args.max_windows}'
+    try:
+        level_set(args.levels)
+    except ValueError as err:
+        return f'--levels: {err}'
     return None
 
 
@@ -415,6 +426,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--window', type=float, default=10.0, help='control window (s)')
     ap.add_argument('--eps', type=float, default=0.30, help='stop radius (m)')
     ap.add_argument('--max-windows', type=int, default=30)
+    ap.add_argument('--levels', type=int, default=Scenario.levels,
+                    help='power levels of the scan plan (rfid_core.sensor_model.level_set): 4 '
+                         "is the paper's 3/6/9/12 dB; more add levels below, down to a 0.25 m "
+                         'read range (default: %(default)s)')
     ap.add_argument('--json', type=Path, help='write the runs and the summary as JSON')
     ap.add_argument('--quiet', action='store_true', help='no per-run table')
     ap.add_argument('--progress', action='store_true',
@@ -427,7 +442,7 @@ def main(argv: list[str] | None = None) -> int:
                         window=args.window, max_windows=args.max_windows, p_miss=args.p_miss,
                         mismatch=args.mismatch, distance_noise=args.distance_noise,
                         heading_noise=args.heading_noise, truth=args.truth,
-                        p_false=args.p_false)
+                        p_false=args.p_false, levels=args.levels)
     if args.random:
         targets = random_targets(args.random, args.seed)
     elif args.target:

@@ -104,6 +104,10 @@ STRATEGIES: tuple[Strategy, ...] = (
                                            'use_range_lower': True}),
     Strategy('active fused, stand-off 0.10', {'mode': 'active', 'method': 'fused',
                                               'standoff': 0.10, 'min_distance': 0.05}),
+    Strategy('active adaptive', {'mode': 'active', 'method': 'adaptive'}),
+    # More power levels (rfid_core.sensor_model.level_set): read ranges down to 0.25 m.
+    *(Strategy(f'active {m}, {n} levels', {'mode': 'active', 'method': m, 'levels': n})
+      for m in ('fused', 'adaptive') for n in (6, 8)),
 )
 
 

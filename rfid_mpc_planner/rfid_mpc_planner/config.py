@@ -12,6 +12,10 @@ from dataclasses import dataclass, replace
 import math
 import numbers
 
+import numpy as np
+
+from rfid_core.reader_truth import nominal_read_ranges
+from rfid_core.sensor_model import SensorModel
 from rfid_core.settings import freeze_sequences, reals, setting, validate
 
 # The planner's modes, in the order the documentation lists them.
@@ -40,6 +44,24 @@ def extend_weights(weights: Sequence[float], horizon: int) -> tuple[float, ...]:
     if len(values) >= horizon:
         return values[:horizon - 1] + values[-1:]
     return values + values[-1:] * (horizon - len(values))
+
+
+def read_range_edges(model: SensorModel) -> tuple[float, ...]:
+    """The sensor model's nominal read ranges straight ahead (m, one per intensity): the
+    active mode's ``probe_edges`` (:func:`rfid_core.reader_truth.nominal_read_ranges`, the
+    column of the antenna angle nearest 0 rad). ValueError if they do not grow strictly
+    with power (two levels with one range are one edge to the planner)."""
+    angles = np.abs(np.asarray(model.plan.angles))
+    column = nominal_read_ranges(model)[:, int(np.argmin(angles))]
+    edges = tuple(float(e) for e in column)
+    if any(b <= a for a, b in zip(edges, edges[1:], strict=False)):
+        raise ValueError(f'the read ranges straight ahead must grow with power, got {edges}')
+    return edges
+
+
+def with_model_edges(config: MpcConfig, model: SensorModel) -> MpcConfig:
+    """``config`` with its probe edges from the sensor model (:func:`read_range_edges`)."""
+    return replace(config, probe_edges=read_range_edges(model))
 
 
 @dataclass(frozen=True)
@@ -85,7 +107,8 @@ class MpcConfig:
     probe_edges: tuple[float, ...] = setting(
         (1.0, 2.0, 3.0, 4.0),
         "active mode: the reader's read ranges straight ahead (m, ascending), one per "
-        'intensity.', 0.01, 100.0)
+        "intensity; the planner node and the evaluator set them from the sensor model "
+        '(read_range_edges).', 0.01, 100.0)
     probe_sharp: float = setting(
         0.06, 'active mode: range stddev (m) below which the estimate is sharp and no probe '
         'is made.', 0.0, 10.0)
