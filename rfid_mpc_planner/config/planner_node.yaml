@@ -14,7 +14,6 @@ rfid_planner:
     max_turn: 3.141592653589793
     min_distance: 0.1
     scenario_sigma: 1.0
-    probe_edges: [1.0, 2.0, 3.0, 4.0]
     probe_sharp: 0.06
     probe_inner_sharp: 0.15
     arrival_confidence: 0.5
@@ -38,3 +37,21 @@ rfid_planner:
     search.max_travel: 4.0
     autostart: true
     frame_id: base_link
+    # The localizer's sensor model: its read ranges straight ahead are the probe edges.
+    sensor.model: range_table
+    sensor.levels: 0
+    sensor.intensities_db: [3.0, 6.0, 9.0, 12.0]
+    sensor.angles: [-0.7853981633974483, 0.0, 0.7853981633974483]
+    sensor.ranges: [1.0, 2.0, 3.0, 4.0]
+    sensor.beam_half_width: 0.7853981633974483
+    sensor.edge_width: 0.0
+    sensor.p_miss: 0.0
+    sensor.p_false: 0.0
+    sensor.offset_dbm: 5.5
+    sensor.antenna_gain_dbi: 6.0
+    sensor.beamwidth: 1.2217304763960306
+    sensor.front_to_back_db: 20.0
+    sensor.tag_gain_dbi: 2.0
+    sensor.tag_sensitivity_dbm: -18.0
+    sensor.frequency_hz: 915000000.0
+    sensor.softness_db: 1.0

@@ -56,7 +56,7 @@ from rfid_mpc_planner.approach import (
     Problem,
     Result,
 )
-from rfid_mpc_planner.config import MpcConfig
+from rfid_mpc_planner.config import MpcConfig, with_model_edges
 from rfid_mpc_planner.mpc import Plan
 from rfid_mpc_planner.search import SearchConfig
 from rfid_mpc_planner.watchdog import WatchdogConfig
@@ -65,6 +65,7 @@ from rfid_ros.health import Health, OK, WARN
 from rfid_ros.main import run_node
 from rfid_ros.params import Parameters
 from rfid_ros.qos import liveliness_qos
+from rfid_ros.sensor_params import sensor_model_from, SENSOR_PARAMS
 from rfid_ros.settings_params import build, params_of
 
 
@@ -87,15 +88,16 @@ class LinkSettings:
         validate(self)
 
 
-# Settings of the core the node does not expose.
-_MPC_FIXED = ('gate_heading',)
+# Settings of the core the node does not expose; the probe edges are the sensor model's read
+# ranges (sensor.*, the localizer's belief), not a parameter of their own.
+_MPC_FIXED = ('gate_heading', 'probe_edges')
 _SEARCH_FIXED = ('look_back',)
 _SEARCH = 'search.'
 
 PARAMS = tuple(params_of(MpcConfig, exclude=_MPC_FIXED) + params_of(ApproachSettings)
                + params_of(GateSettings) + params_of(WatchdogConfig)
                + params_of(SearchConfig, _SEARCH, exclude=_SEARCH_FIXED)
-               + params_of(LinkSettings))
+               + params_of(LinkSettings) + SENSOR_PARAMS)
 
 # How often a cancelled goal is checked for completion (s, steady clock).
 _CANCEL_POLL = 0.05
@@ -110,8 +112,12 @@ OUTCOMES = {o: getattr(MotionCommand, f'OUTCOME_{o.name}') for o in Outcome}
 
 def planner_settings(values) -> PlannerSettings:
     """The core's settings from the node's parameter values (ValueError with the reason)."""
+    try:
+        model = sensor_model_from(values)
+    except ValueError as err:
+        raise ValueError(f'sensor: {err}') from None
     return PlannerSettings(
-        mpc=build(MpcConfig, values, exclude=_MPC_FIXED),
+        mpc=with_model_edges(build(MpcConfig, values, exclude=_MPC_FIXED), model),
         approach=build(ApproachSettings, values), gate=build(GateSettings, values),
         watchdog=build(WatchdogConfig, values),
         search=build(SearchConfig, values, _SEARCH, exclude=_SEARCH_FIXED))

@@ -10,7 +10,7 @@ backend never sleeps, so it never blocks the caller for the backoff.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 import logging
 import math
@@ -38,6 +38,10 @@ _LOG = logging.getLogger(__name__)
 
 # The lowest rated power among common M100 variants (20, 26, 30 dBm): safe when unknown.
 DEFAULT_MAX_POWER_DBM = 20.0
+# The highest rated power among them: a plan above it fits no module.
+HIGHEST_MAX_POWER_DBM = 30.0
+# The M100 takes its power in 0.01 dBm units.
+POWER_STEP_DBM = 0.01
 
 IntensityMap = Mapping[float, float] | float | tuple[float, float]
 
@@ -110,11 +114,57 @@ def _intensity_mapper(spec: IntensityMap) -> Callable[[float], float | None]:
     return lambda intensity: offset + scale * intensity
 
 
+def level_powers(intensities_db: Sequence[float], intensity_to_dbm: IntensityMap = 8.0
+                 ) -> tuple[float | None, ...]:
+    """The transmit power (dBm, in the M100's 0.01 dBm units) of every level of a scan plan;
+    None for a level a table has no entry for. ValueError for a bad map."""
+    to_dbm = _intensity_mapper(intensity_to_dbm)
+    out: list[float | None] = []
+    for i in intensities_db:
+        dbm = to_dbm(_finite(i, 'intensity'))
+        out.append(None if dbm is None else round(round(dbm / POWER_STEP_DBM) * POWER_STEP_DBM,
+                                                  2))
+    return tuple(out)
+
+
+def power_plan_problem(intensities_db: Sequence[float], intensity_to_dbm: IntensityMap = 8.0,
+                       max_power_dbm: float | None = None, min_power_dbm: float = 0.0
+                       ) -> str | None:
+    """Why the levels of a scan plan cannot be sent to the reader as they are, or None.
+
+    Every level must map to a power within ``[min_power_dbm, max_power_dbm]`` (the ceiling:
+    the parameter, else the highest rating of a common module, 30 dBm; the module's own
+    rating is checked once it is known, at each read), and two levels must not map to one
+    0.01 dBm step (they would be one read range read twice).
+    """
+    try:
+        powers = level_powers(intensities_db, intensity_to_dbm)
+    except ValueError as err:
+        return str(err)
+    ceiling = HIGHEST_MAX_POWER_DBM if max_power_dbm is None else float(max_power_dbm)
+    for i, dbm in zip(intensities_db, powers, strict=True):
+        if dbm is None:
+            return f'no power configured for intensity {i:g} dB'
+        if not min_power_dbm <= dbm <= ceiling:
+            return (f"intensity {i:g} dB maps to {dbm:g} dBm, outside the reader's "
+                    f'[{min_power_dbm:g}, {ceiling:g}] dBm: shift the power offset (the plan '
+                    f'spans {max(intensities_db) - min(intensities_db):g} dB) or use fewer '
+                    'levels')
+    if len(set(powers)) != len(powers):
+        pairs = dict(zip(intensities_db, powers, strict=True))
+        return f'two intensities map to one power: {pairs}'
+    return None
+
+
 class SerialBackend:
     """An M100-family reader (or another registered protocol) on a serial port or URL.
 
     ``intensity_to_dbm`` is a table {intensity_db: dBm}, an offset (dBm = offset +
-    intensity_db) or ``(offset_dbm, scale)``. Construction raises ``ValueError`` for bad
+    intensity_db) or ``(offset_dbm, scale)``. ``intensities_db``: the scan plan's levels,
+    when known: construction refuses a plan whose levels do not map to valid powers
+    (:func:`power_plan_problem`), and a read whose power is above the module's own rating
+    (known once connected) is refused rather than clamped (a clamped level reads at another
+    range than the localizer believes). Construction raises ``ValueError`` for bad
     settings and never for an absent device. ``clock`` drives the reconnect backoff.
     """
 
@@ -137,6 +187,7 @@ class SerialBackend:
         protocol: str | ReaderProtocol = 'm100',
         clock: Callable[[], float] = time.monotonic,
         transport_factory: Callable[[str, int], SerialTransport] | None = None,
+        intensities_db: Sequence[float] | None = None,
     ) -> None:
         self._target = normalise_epc(target_epc)
         self._attempts = _count(attempts, 'attempts', 1)
@@ -149,6 +200,12 @@ class SerialBackend:
         if self._max_param is not None and self._max_param < self._min_power:
             raise ValueError('max_power_dbm is below min_power_dbm')
         self._tolerance = _finite(power_tolerance_db, 'power_tolerance_db', 0.0, 10.0)
+        self._levels = None if intensities_db is None else tuple(intensities_db)
+        if self._levels is not None:
+            problem = power_plan_problem(self._levels, intensity_to_dbm, self._max_param,
+                                         self._min_power)
+            if problem:
+                raise ValueError(f'scan plan: {problem}')
         self._quiet = _finite(inventory_quiet, 'inventory_quiet', 1e-3, 10.0)
         self._backoff_initial = _finite(backoff_initial, 'backoff_initial', 0.0, 3600.0)
         self._backoff_max = _finite(backoff_max, 'backoff_max', self._backoff_initial, 3600.0)
@@ -316,6 +373,10 @@ class SerialBackend:
         if dbm is None:
             raise _Refused(f'no power configured for intensity {intensity_db:g} dB')
         clamped = min(max(dbm, self._min_power), self.max_power_dbm)
+        if clamped != dbm and self._levels is not None:
+            self._counters['refused_power'] += 1
+            raise _Refused(f'intensity {intensity_db:g} dB needs {dbm:g} dBm, outside the '
+                           f"reader's [{self._min_power:g}, {self.max_power_dbm:g}] dBm")
         if clamped != dbm:
             self._counters['clamped_power'] += 1
         return clamped

@@ -6,6 +6,13 @@ The reads come from a *truth* reader (:func:`sim_truth`): the node's sensor mode
 times ``range_scale``. A found read carries RSSI the way the M100 reports it: the received
 backscatter power of the read's transmit level and geometry plus noise, whole dBm
 (:mod:`rfid_core.rssi`); NaN when not found.
+
+What a scan costs: the reads of a plan are ``n_intensities * n_angles`` (12 with the paper's
+four levels, 18 with six, 24 with eight), each taking the reader node's ``read_period``
+(0.1 s by default; an M100 read is a set-power and a single-poll exchange, tens of ms at
+115200 baud, so the period is the budget), plus the antenna's turns between angles
+(:func:`scan_time`). The simulated backend answers at once; the node's read timer paces it
+as it paces a real reader, so a simulated scan takes as long as a real one.
 """
 
 from __future__ import annotations
@@ -18,12 +25,26 @@ import numpy as np
 from rfid_core.kinematics import Pose2D
 from rfid_core.reader_truth import Realistic, rssi_model_for, TruthReader
 from rfid_core.rssi import RssiModel
-from rfid_core.sensor_model import SensorModel
+from rfid_core.sensor_model import ScanPlan, SensorModel
 from rfid_reader_driver.backend import BackendHealth, ReadResult, ReadStatus
 
 NOMINAL = 'nominal'
 REALISTIC = 'realistic'
 SIM_TRUTHS = (NOMINAL, REALISTIC)
+
+
+def scan_time(plan: ScanPlan, read_period: float = 0.1, turn_time: float = 0.0) -> float:
+    """Duration of one scan (s): every read of ``plan`` at ``read_period`` each, and
+    ``turn_time`` per turn of the antenna between its angles (0 for a fixed antenna; the
+    reader node's ``base_turn_duration`` when the base turns it). With the defaults: 1.2 s
+    for the paper's 4 levels, 1.8 s for 6, 2.4 s for 8."""
+    if not isinstance(plan, ScanPlan):
+        raise ValueError('plan must be a ScanPlan')
+    period, turn = float(read_period), float(turn_time)
+    if not (math.isfinite(period) and period >= 0.0 and math.isfinite(turn) and turn >= 0.0):
+        raise ValueError(f'read_period and turn_time must be finite and >= 0, got '
+                         f'{read_period!r}, {turn_time!r}')
+    return plan.n_reads * period + (plan.n_angles - 1) * turn
 
 
 def sim_truth(model: SensorModel, truth: str = NOMINAL, range_scale: float = 1.0,

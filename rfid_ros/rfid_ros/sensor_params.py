@@ -1,7 +1,13 @@
 """The sensor model as ROS parameters (``sensor.*``), shared by the reader and the localizer.
 
-The simulated reader uses these values as the truth, the localizer as its belief; giving
-them different values is how model mismatch is tested.
+The simulated reader uses these values as the truth, the localizer as its belief, the
+planner its read ranges straight ahead as its probe edges; giving them different values is how
+model mismatch is tested.
+
+``sensor.levels`` picks a level set (:func:`rfid_core.sensor_model.level_set`): ``N > 0``
+replaces ``sensor.intensities_db`` (and, for the range table, ``sensor.ranges``) with the
+set's N levels (4: the paper's 3/6/9/12 dB at 1/2/3/4 m; 6 and 8 add levels below 3 dB down
+to a 0.25 m read range); 0 (the default) takes the two lists as given.
 """
 
 from __future__ import annotations
@@ -10,7 +16,14 @@ from collections.abc import Mapping
 import math
 from typing import Any
 
-from rfid_core.sensor_model import LinkBudgetModel, model_from_params, RangeTableModel, SensorModel
+from rfid_core.sensor_model import (
+    level_set,
+    LinkBudgetModel,
+    MAX_LEVELS,
+    model_from_params,
+    RangeTableModel,
+    SensorModel,
+)
 from rfid_ros.params import Param
 
 PREFIX = 'sensor.'
@@ -18,8 +31,13 @@ PREFIX = 'sensor.'
 SENSOR_PARAMS = (
     Param(PREFIX + 'model', 'range_table', 'Sensor model: range_table or link_budget.',
           choices=('range_table', 'link_budget')),
+    Param(PREFIX + 'levels', 0,
+          'Power levels of a scan from the level set (rfid_core.sensor_model.level_set; 4: '
+          "the paper's, 6 and 8 add levels down to a 0.25 m read range), replacing "
+          'intensities_db and, for range_table, ranges; 0: those lists as given.',
+          0, MAX_LEVELS),
     Param(PREFIX + 'intensities_db', (3.0, 6.0, 9.0, 12.0),
-          'Relative transmit intensities of a scan (dB), ascending.', 0.0, 60.0),
+          'Relative transmit intensities of a scan (dB), ascending.', -60.0, 60.0),
     Param(PREFIX + 'angles', (-math.pi / 4.0, 0.0, math.pi / 4.0),
           'Antenna angles of a scan in the base frame (rad), ascending.', -math.pi, math.pi),
     Param(PREFIX + 'ranges', (1.0, 2.0, 3.0, 4.0),
@@ -59,6 +77,14 @@ def sensor_model_from(values: Mapping[str, Any]) -> SensorModel:
         raise ValueError(f'sensor.model must be one of {sorted(_KEYS)}, got {kind!r}')
     params = {k: values[PREFIX + k] for k in _KEYS[kind] if PREFIX + k in values}
     params['model'] = kind
+    levels = values.get(PREFIX + 'levels', 0)
+    if isinstance(levels, bool) or not isinstance(levels, int) or levels < 0:
+        raise ValueError(f'sensor.levels must be an integer >= 0, got {levels!r}')
+    if levels:
+        intensities, ranges = level_set(levels)
+        params['intensities_db'] = list(intensities)
+        if kind == 'range_table':
+            params['ranges'] = list(ranges)
     return model_from_params(params)
 
 
