@@ -117,6 +117,13 @@ class Scenario:
     # Power levels of the scan plan (rfid_core.sensor_model.level_set): the belief's and the
     # nominal reader's intensities and read ranges, and so the planner's probe edges.
     levels: int = 4
+    # The active planner's arrival on evidence and slow-down (ApproachSettings).
+    confirm_arrival: bool = _APPROACH.confirm_arrival
+    confirm_step: float = _APPROACH.confirm_step
+    confirm_tries: int = _APPROACH.confirm_tries
+    slow_stddev: float = _APPROACH.slow_stddev
+    slow_step: float = _APPROACH.slow_step
+    active_arrival_confidence: float = _APPROACH.active_arrival_confidence
 
     def planner_settings(self) -> PlannerSettings:
         """The approach core's settings of this scenario (ValueError for bad values).
@@ -131,7 +138,12 @@ class Scenario:
         mpc = with_model_edges(mpc, range_table_for_levels(self.levels))
         approach = ApproachSettings(arrival_confidence=self.arrival_confidence,
                                     safety_sigma=self.safety_sigma,
-                                    use_range_lower=self.use_range_lower, creep=self.creep)
+                                    use_range_lower=self.use_range_lower, creep=self.creep,
+                                    confirm_arrival=self.confirm_arrival,
+                                    confirm_step=self.confirm_step,
+                                    confirm_tries=self.confirm_tries,
+                                    slow_stddev=self.slow_stddev, slow_step=self.slow_step,
+                                    active_arrival_confidence=self.active_arrival_confidence)
         timeout = max(WatchdogConfig().estimate_timeout, 1.5 * self.window)
         return PlannerSettings(mpc=mpc, approach=approach,
                                watchdog=WatchdogConfig(estimate_timeout=timeout))

@@ -24,6 +24,9 @@ rfid_planner:
     scale_stddev: 0.0
     slow_stddev: 0.0
     slow_step: 0.1
+    confirm_arrival: true
+    confirm_step: 0.05
+    confirm_tries: 4
     min_step: 0.01
     max_estimate_age: 5.0
     estimate_timeout: 15.0

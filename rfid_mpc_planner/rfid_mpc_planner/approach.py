@@ -31,6 +31,8 @@ import math
 import numbers
 from typing import Any
 
+import numpy as np
+
 from rfid_core.settings import setting, validate
 from rfid_mpc_planner.config import MpcConfig
 from rfid_mpc_planner.mpc import Plan, plan
@@ -85,7 +87,8 @@ class ApproachSettings:
     one) unless that leaves less than ``min_step`` outside eps, where ``creep`` is the limit;
     inside eps a final step shorter than ``min_step`` counts as arrived. In active mode, while
     the stddev exceeds ``slow_stddev`` inside the innermost read range, windows are at most
-    ``slow_step``.
+    ``slow_step``; with ``confirm_arrival`` and a level whose believed read range is inside eps,
+    arrival needs the scan's evidence (:func:`confirmed`).
     """
 
     arrival_confidence: float = setting(
@@ -117,6 +120,16 @@ class ApproachSettings:
         0.0, 10.0)
     slow_step: float = setting(
         0.1, 'active mode: the longest window (m) while slowed down (slow_stddev).', 0.01, 10.0)
+    confirm_arrival: bool = setting(
+        True, 'active mode, with a power level whose believed read range is inside eps: arrive '
+        'only on evidence, the last scan having found the tag straight ahead at such a level '
+        '(and the estimate inside eps); else a step toward the estimate and another look.')
+    confirm_step: float = setting(
+        0.05, 'confirm_arrival: the shortest step (m) toward an estimate inside eps that the '
+        'scan did not confirm (within the safety clamp).', 0.0, 1.0)
+    confirm_tries: int = setting(
+        4, 'confirm_arrival: after this many unconfirmed looks in a row inside eps, the belief '
+        'alone decides the arrival.', 1, 100)
 
     def __post_init__(self) -> None:
         validate(self)
@@ -181,6 +194,8 @@ class PlannerEstimate:
     range_lower: float = math.nan
     range_scale: float = math.nan
     range_scale_stddev: float = math.nan
+    # The scan's code (flat, C order: level-major over the scan angles); () when not known.
+    code: tuple[bool, ...] = ()
 
     @classmethod
     def of(cls, source: Any) -> PlannerEstimate:
@@ -192,7 +207,19 @@ class PlannerEstimate:
                    float(source.range_stddev), float(source.bearing_stddev),
                    float(source.range_lower),
                    float(getattr(source, 'range_scale', math.nan)),
-                   float(getattr(source, 'range_scale_stddev', math.nan)))
+                   float(getattr(source, 'range_scale_stddev', math.nan)),
+                   _code(getattr(source, 'code', ())))
+
+
+def _code(value: Any) -> tuple[bool, ...]:
+    """A code as a tuple of bools; () when it is not a sequence of bools (or 0/1)."""
+    try:
+        bits = tuple(value)
+    except TypeError:
+        return ()
+    if not all(isinstance(b, (bool, int, np.bool_, np.integer)) and b in (0, 1) for b in bits):
+        return ()
+    return tuple(bool(b) for b in bits)
 
 
 # A learnt range scale outside these bounds is not believed (a message's unset 0.0, garbage).
@@ -247,6 +274,42 @@ def effective_stddev(estimate: PlannerEstimate, config: MpcConfig,
     if sigma == 0.0:
         return sr
     return math.hypot(sr, sigma * max(estimate.range, config.probe_edges[0]))
+
+
+def level_ahead(estimate: PlannerEstimate, config: MpcConfig) -> int | None:
+    """The lowest power level (index) at which the estimate's scan found the tag straight
+    ahead (the scan angle nearest 0 rad), -1 if at none; None when the estimate carries no
+    code of the plan's shape (then no evidence can be read from it)."""
+    code = estimate.code
+    n_levels, angles = len(config.probe_edges), config.scan_angles
+    if not isinstance(code, tuple) or len(code) != n_levels * len(angles):
+        return None
+    ahead = min(range(len(angles)), key=lambda j: abs(angles[j]))
+    for i in range(n_levels):
+        if code[i * len(angles) + ahead] is True:
+            return i
+    return -1
+
+
+def confirms(config: MpcConfig) -> bool:
+    """The plan has a level whose (believed) read range is inside eps: a scan can confirm."""
+    return config.probe_edges[0] < config.eps
+
+
+def confirmed(estimate: PlannerEstimate, config: MpcConfig) -> bool | None:
+    """What the scan says of arrival (``config`` with the believed read ranges): True when it
+    found the tag straight ahead at a level whose read range is inside eps, False when it did
+    not, None when it cannot tell (no such level, or no code).
+
+    Only straight ahead: with beams as wide as the angle step (the default's 45 deg) a tag
+    straight ahead is on the edge of the side beams too, so "not at the side angles" tells
+    nothing there."""
+    if not confirms(config):
+        return None
+    level = level_ahead(estimate, config)
+    if level is None:
+        return None
+    return level >= 0 and config.probe_edges[level] < config.eps
 
 
 @dataclass(frozen=True)
@@ -338,10 +401,13 @@ class Approach:
 
     def __init__(self, search: SearchPolicy | None = None) -> None:
         self.search = search if search is not None else SearchPolicy()
+        # Looks in a row inside eps that the scan did not confirm (confirm_arrival).
+        self.unconfirmed = 0
 
     def reset(self) -> None:
-        """A new approach: forget any search."""
+        """A new approach: forget any search and any unconfirmed looks."""
         self.search.reset()
+        self.unconfirmed = 0
 
     def decide(self, estimate: PlannerEstimate, config: MpcConfig, settings: ApproachSettings,
                eps: float | None = None) -> Decision:
@@ -379,7 +445,23 @@ class Approach:
         share = cfg.alpha if cfg.mode == 'paper' else 1.0
         final_step = (min(safe, share * max(0.0, r - cfg.standoff)) if r < cfg.eps
                       else math.inf)
-        if confident or final_step < settings.min_step:
+        evidence = (confirmed(estimate, cfg)
+                    if active and settings.confirm_arrival else None)
+        if evidence is not None and self.unconfirmed < settings.confirm_tries:
+            # Arrival on what the reader says: found straight ahead at a level inside eps.
+            if evidence and r < cfg.eps:
+                return ARRIVAL
+            confident = False
+            if r < cfg.eps:
+                # Inside eps by the belief only: step toward it (at least confirm_step, within
+                # the clamp) and look again.
+                self.unconfirmed += 1
+                final_step = min(safe, max(final_step, settings.confirm_step))
+                if final_step < settings.min_step:
+                    final_step = 0.0  # turn to face the estimate, then look
+            else:
+                self.unconfirmed = 0
+        elif confident or final_step < settings.min_step:
             return ARRIVAL
         slow = (active and settings.slow_stddev > 0.0 and sr > settings.slow_stddev
                 and r < cfg.probe_edges[0])

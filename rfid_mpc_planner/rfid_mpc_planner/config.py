@@ -60,8 +60,10 @@ def read_range_edges(model: SensorModel) -> tuple[float, ...]:
 
 
 def with_model_edges(config: MpcConfig, model: SensorModel) -> MpcConfig:
-    """``config`` with its probe edges from the sensor model (:func:`read_range_edges`)."""
-    return replace(config, probe_edges=read_range_edges(model))
+    """``config`` with its probe edges (:func:`read_range_edges`) and scan angles from the
+    sensor model."""
+    return replace(config, probe_edges=read_range_edges(model),
+                   scan_angles=tuple(model.plan.angles))
 
 
 @dataclass(frozen=True)
@@ -109,6 +111,13 @@ class MpcConfig:
         "active mode: the reader's read ranges straight ahead (m, ascending), one per "
         "intensity; the planner node and the evaluator set them from the sensor model "
         '(read_range_edges).', 0.01, 100.0)
+    # The scan plan's antenna angles (rad, ascending), set with the probe edges from the
+    # sensor model: a code's reads are level-major over them (rfid_core.sensor_model), so the
+    # planner can tell which read of a level looked straight ahead.
+    scan_angles: tuple[float, ...] = setting(
+        (-math.pi / 4.0, 0.0, math.pi / 4.0),
+        "The scan plan's antenna angles (rad, ascending; set from the sensor model).",
+        -math.pi, math.pi)
     probe_sharp: float = setting(
         0.06, 'active mode: range stddev (m) below which the estimate is sharp and no probe '
         'is made.', 0.0, 10.0)
@@ -129,6 +138,9 @@ class MpcConfig:
         edges = self.probe_edges
         if any(b <= a for a, b in zip(edges, edges[1:], strict=False)):
             raise ValueError(f'probe_edges must be ascending, got {edges}')
+        angles = self.scan_angles
+        if any(b <= a for a, b in zip(angles, angles[1:], strict=False)):
+            raise ValueError(f'scan_angles must be ascending, got {angles}')
         if not self.standoff < self.eps:
             raise ValueError(f'standoff must be in [0, eps={self.eps}), got {self.standoff}')
         if self.mode != 'paper' and self.min_distance > self.standoff:

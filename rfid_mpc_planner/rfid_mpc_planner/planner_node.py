@@ -88,16 +88,16 @@ class LinkSettings:
         validate(self)
 
 
-# Settings of the core the node does not expose; the probe edges are the sensor model's read
-# ranges (sensor.*, the localizer's belief), not a parameter of their own.
-_MPC_FIXED = ('gate_heading', 'probe_edges')
+# Settings of the core the node does not expose; the probe edges and scan angles are the
+# sensor model's (sensor.*, the localizer's belief), not parameters of their own.
+_MPC_FIXED = ('gate_heading', 'probe_edges', 'scan_angles')
 _SEARCH_FIXED = ('look_back',)
 _SEARCH = 'search.'
 
 PARAMS = tuple(params_of(MpcConfig, exclude=_MPC_FIXED) + params_of(ApproachSettings)
                + params_of(GateSettings) + params_of(WatchdogConfig)
                + params_of(SearchConfig, _SEARCH, exclude=_SEARCH_FIXED)
-               + params_of(LinkSettings) + SENSOR_PARAMS)
+               + params_of(LinkSettings) + list(SENSOR_PARAMS))
 
 # How often a cancelled goal is checked for completion (s, steady clock).
 _CANCEL_POLL = 0.05

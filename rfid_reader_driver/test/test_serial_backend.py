@@ -331,3 +331,48 @@ def test_closed_backend_fails_reads(make):
 def test_bad_settings_raise_value_error(tmp_path, kwargs):
     with pytest.raises(ValueError):
         SerialBackend(str(tmp_path / 'absent'), **kwargs)
+
+
+# -- the scan plan's levels as M100 powers ---------------------------------------------------
+
+def test_every_level_of_a_plan_maps_to_a_valid_power_or_is_refused_with_a_reason():
+    from rfid_core.sensor_model import level_set
+    from rfid_reader_driver.serial_backend import level_powers, power_plan_problem
+    six = level_set(6)[0]
+    # The default offset (8 dBm) puts the 0.25 m level at -1.04 dBm: refused, with why.
+    reason = power_plan_problem(six, 8.0)
+    assert reason is not None and '-1.04 dBm' in reason and 'offset' in reason
+    # On a 26 dBm module an offset of 12 dBm fits: 2.96 to 24 dBm, in 0.01 dBm units.
+    assert power_plan_problem(six, 12.0, max_power_dbm=26.0) is None
+    assert level_powers(six, 12.0) == (2.96, 8.98, 15.0, 18.0, 21.0, 24.0)
+    # ... but not on a 20 dBm one (the plan spans 21.04 dB).
+    assert '21.04 dB' in power_plan_problem(six, 12.0, max_power_dbm=20.0)
+    assert power_plan_problem((3.0, 3.001), 8.0) is not None     # one 0.01 dBm step
+    assert 'no power' in power_plan_problem((3.0, 6.0), {3.0: 11.0})
+
+
+def test_a_backend_given_the_plan_refuses_levels_it_cannot_send(emulator, clock):
+    from rfid_core.sensor_model import level_set
+    six = level_set(6)[0]
+    with pytest.raises(ValueError, match='scan plan'):
+        SerialBackend(emulator.path, intensity_to_dbm=8.0, clock=clock, intensities_db=six)
+    backend = SerialBackend(emulator.path, target_epc=TARGET, intensity_to_dbm=12.0,
+                            clock=clock, intensities_db=six, timeout=0.15)
+    try:
+        assert backend.read(12.0, 0.0).status == ReadStatus.OK   # 24 dBm on a 26 dBm module
+        assert emulator.power_dbm == 24.0
+    finally:
+        backend.close()
+
+
+def test_a_level_above_the_learnt_rating_is_refused_not_clamped(clock):
+    with M100Emulator(tags_model(), max_power_dbm=20.0, hardware='M100 20dBm V1.0') as emu:
+        backend = SerialBackend(emu.path, target_epc=TARGET, intensity_to_dbm=12.0,
+                                clock=clock, intensities_db=(3.0, 12.0), timeout=0.15)
+        try:
+            result = backend.read(12.0, 0.0)   # 24 dBm asked of a 20 dBm module
+            assert result.status != ReadStatus.OK and '24 dBm' in result.error
+            assert backend.health().counters['refused_power'] == 1
+            assert backend.health().counters['clamped_power'] == 0
+        finally:
+            backend.close()

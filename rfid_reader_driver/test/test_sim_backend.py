@@ -131,3 +131,26 @@ def test_the_node_checks_the_sim_settings():
     assert reason.startswith('sim:') and 'sim.truth' in reason
     # the serial backend does not build the simulated reader
     assert check_params({**values, 'backend': 'serial', 'sim.truth': 'perfect'}) is None
+
+
+def test_a_scan_costs_a_read_period_per_read_and_a_turn_per_angle_step():
+    from rfid_core.sensor_model import level_set, ScanPlan
+    from rfid_reader_driver.sim_backend import scan_time
+    assert scan_time(ScanPlan()) == pytest.approx(1.2)
+    assert scan_time(ScanPlan(level_set(6)[0])) == pytest.approx(1.8)
+    assert scan_time(ScanPlan(level_set(8)[0]), 0.1, 5.0) == pytest.approx(2.4 + 10.0)
+    for bad in ((-0.1, 0.0), (0.1, math.inf)):
+        with pytest.raises(ValueError):
+            scan_time(ScanPlan(), *bad)
+
+
+def test_a_six_level_model_is_read_at_its_short_levels():
+    from rfid_core.kinematics import Pose2D
+    from rfid_core.sensor_model import level_set, range_table_for_levels
+    from rfid_reader_driver.sim_backend import SimBackend
+    model = range_table_for_levels(6)
+    backend = SimBackend(model, 0.2, 0.0, 'E200', lambda: Pose2D())
+    low = level_set(6)[0][0]
+    assert backend.read(low, 0.0).found
+    far = SimBackend(model, 0.3, 0.0, 'E200', lambda: Pose2D())
+    assert not far.read(low, 0.0).found and far.read(level_set(6)[0][1], 0.0).found
