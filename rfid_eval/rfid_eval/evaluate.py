@@ -124,6 +124,7 @@ class Scenario:
     slow_stddev: float = _APPROACH.slow_stddev
     slow_step: float = _APPROACH.slow_step
     active_arrival_confidence: float = _APPROACH.active_arrival_confidence
+    scale_stddev: float = _APPROACH.scale_stddev
 
     def planner_settings(self) -> PlannerSettings:
         """The approach core's settings of this scenario (ValueError for bad values).
@@ -143,7 +144,8 @@ class Scenario:
                                     confirm_step=self.confirm_step,
                                     confirm_tries=self.confirm_tries,
                                     slow_stddev=self.slow_stddev, slow_step=self.slow_step,
-                                    active_arrival_confidence=self.active_arrival_confidence)
+                                    active_arrival_confidence=self.active_arrival_confidence,
+                                    scale_stddev=self.scale_stddev)
         timeout = max(WatchdogConfig().estimate_timeout, 1.5 * self.window)
         return PlannerSettings(mpc=mpc, approach=approach,
                                watchdog=WatchdogConfig(estimate_timeout=timeout))

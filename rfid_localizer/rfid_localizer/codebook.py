@@ -63,7 +63,15 @@ def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
+# Codes are packed into int64 keys: a plan of more reads (e.g. 16 levels x 4 angles) does not
+# fit and is refused rather than silently merging codes.
+MAX_READS = 62
+
+
 def _pack(flat_codes: np.ndarray) -> np.ndarray:
+    if flat_codes.shape[-1] > MAX_READS:
+        raise ValueError(f'a codebook holds codes of at most {MAX_READS} reads, got '
+                         f'{flat_codes.shape[-1]}')
     weights = np.left_shift(np.int64(1), np.arange(flat_codes.shape[-1], dtype=np.int64))
     return flat_codes.astype(np.int64) @ weights
 

@@ -6,6 +6,8 @@ from dataclasses import replace
 import math
 from types import SimpleNamespace
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
 import numpy as np
 import pytest
 
@@ -145,3 +147,19 @@ def test_settings_are_validated():
             ApproachSettings(**bad)
     with pytest.raises(ValueError, match='scan_angles'):
         MpcConfig(scan_angles=(0.5, 0.0))
+
+
+@settings(max_examples=300, deadline=None)
+@given(r=st.floats(0.0, 5.0), b=st.floats(-math.pi, math.pi), sr=st.floats(0.0, 2.0),
+       code=st.lists(st.booleans(), max_size=24), tries=st.integers(0, 6))
+def test_any_code_gives_a_safe_command_that_never_drives_through_the_near_edge(r, b, sr, code,
+                                                                               tries):
+    approach = Approach()
+    approach.unconfirmed = tries
+    d = approach.decide(_estimate(r, b, sr, tuple(code)), ACTIVE6, SETTINGS)
+    if d.stop:
+        assert d.outcome is Outcome.ARRIVED
+        return
+    distance = d.plan.distances[0]
+    assert math.isfinite(distance) and distance >= 0.0
+    assert distance <= max(0.0, r - SETTINGS.safety_sigma * sr - ACTIVE6.min_distance) + 1e-9
