@@ -44,14 +44,13 @@ def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5
     ``overrides`` maps a node name (wmr_sim, rfid_reader, rfid_localizer, rfid_planner,
     motion_executor, bag_recorder) to extra parameter values. ``reader`` is a preset of
     :mod:`rfid_core.readers`: the simulated reader and the localizer use it
-    (``sensor.reader``), and the planner's probe edges are its read ranges; the default
+    (``sensor.reader``, the planner too: its probe edges are the read ranges); the default
     reader leaves the nodes' parameters as their YAML has them.
     """
     from rfid_core.readers import DEFAULT, reader_model
     overrides = overrides or {}
-    model = reader_model(reader)  # ValueError for an unknown preset
+    reader_model(reader)  # ValueError for an unknown preset
     sensor = {} if reader == DEFAULT else {'sensor.reader': reader}
-    probe = {} if reader == DEFAULT else {'probe_edges': list(model.ranges)}
     specs = [
         NodeSpec('wmr_sim', 'wmr_sim_node', 'wmr_sim', 'wmr_sim_node.yaml',
                  {'real_time_factor': real_time_factor}),
@@ -61,7 +60,7 @@ def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5
         NodeSpec('rfid_localizer', 'localizer_node', 'rfid_localizer', 'localizer_node.yaml',
                  {'use_sim_time': True, 'method': method, **sensor}),
         NodeSpec('rfid_mpc_planner', 'planner_node', 'rfid_planner', 'planner_node.yaml',
-                 {'use_sim_time': True, 'mode': mode, 'alpha': alpha, **probe}),
+                 {'use_sim_time': True, 'mode': mode, 'alpha': alpha, **sensor}),
         # Delivery delays are wall-clock: at a real-time factor k a command may be k times
         # as old on the simulated clock its stamp is on, and takes k times as long to act.
         NodeSpec('rfid_motion', 'motion_executor', 'motion_executor', 'motion_executor.yaml',

@@ -17,8 +17,10 @@ command line: ``scale:0.8``, ``per-tag:2``, ``link-budget``, ``realistic``...), 
 :class:`~rfid_core.sensor_model.SensorModel` or a ``TruthFactory``; the factory is called
 once per run with ``np.random.default_rng([seed, 7])``, a stream of its own, so a truth drawn
 per run does not shift the reads' stream. ``mismatch`` scales every read range of it by
-``1 + mismatch``. The belief is the default range table with the scenario's p_miss, p_false
-and ``belief_edge_width``; the nominal truth is the same reader with hard edges.
+``1 + mismatch``. The belief is the range table of the scenario's ``levels``
+(:func:`rfid_core.sensor_model.level_set`; 4: the paper's) with its p_miss, p_false and
+``belief_edge_width``; the nominal truth is the same reader with hard edges; the planner's
+probe edges are its read ranges.
 
 With ``rssi`` (``--rssi``) the reads carry RSSI the way the M100 reports it (the truth
 reader's :meth:`~rfid_core.reader_truth.TruthReader.sample_with_rssi`: the reverse-link budget
@@ -64,7 +66,7 @@ from rfid_core.reader_truth import TruthFactory, TruthReader
 from rfid_core.readers import DEFAULT as DEFAULT_READER
 from rfid_core.readers import reader_model, READERS
 from rfid_core.rssi import RssiModel
-from rfid_core.sensor_model import SensorModel
+from rfid_core.sensor_model import level_set, range_table_for_levels, SensorModel
 from rfid_core.units import paper_xy_to_base
 from rfid_eval.oracle import ORACLE, OracleEstimator
 from rfid_eval.run_record import WindowRecord
@@ -88,7 +90,7 @@ from rfid_mpc_planner.approach import (
     PlannerSettings,
 )
 from rfid_mpc_planner.config import MODES as PLANNER_MODES
-from rfid_mpc_planner.config import MpcConfig
+from rfid_mpc_planner.config import MpcConfig, with_model_edges
 from rfid_mpc_planner.mpc import Plan
 from rfid_mpc_planner.watchdog import WatchdogConfig
 from wmr_sim.diff_drive import DiffDriveBase, DriveLimits, DriveNoise
@@ -141,6 +143,17 @@ class Scenario:
     oracle_error: float = 1.0      # method 'oracle': error bound, times the grid's cell size
     # False: the paper's cost (3.2) as printed, its heading term inside eps too
     gate_heading: bool = _MPC.gate_heading
+    # Power levels of the scan plan (rfid_core.sensor_model.level_set): the belief's and the
+    # nominal reader's intensities and read ranges, and so the planner's probe edges.
+    levels: int = 4
+    # The active planner's arrival on evidence and slow-down (ApproachSettings).
+    confirm_arrival: bool = _APPROACH.confirm_arrival
+    confirm_step: float = _APPROACH.confirm_step
+    confirm_tries: int = _APPROACH.confirm_tries
+    slow_stddev: float = _APPROACH.slow_stddev
+    slow_step: float = _APPROACH.slow_step
+    active_arrival_confidence: float = _APPROACH.active_arrival_confidence
+    scale_stddev: float = _APPROACH.scale_stddev
 
     def planner_settings(self) -> PlannerSettings:
         """The approach core's settings of this scenario (ValueError for bad values).
@@ -148,16 +161,21 @@ class Scenario:
         The naive baseline plans nothing; its config only carries eps, window and speed. The
         estimate timeout outlasts the window, as the planner node requires.
         """
-        # Another reader's read ranges are the active planner's probe edges.
-        edges = ({} if self.reader == DEFAULT_READER
-                 else {'probe_edges': reader_model(self.reader).ranges})
+        # The modelled reader's read ranges straight ahead are the active planner's edges.
         mpc = MpcConfig(mode='paper' if self.mode == NAIVE else self.mode, alpha=self.alpha,
                         eps=self.eps, window=self.window, max_speed=self.planner_max_speed,
                         scenario_sigma=self.scenario_sigma, min_distance=self.min_distance,
-                        standoff=self.standoff, gate_heading=self.gate_heading, **edges)
+                        standoff=self.standoff, gate_heading=self.gate_heading)
+        mpc = with_model_edges(mpc, nominal_model(self))
         approach = ApproachSettings(arrival_confidence=self.arrival_confidence,
                                     safety_sigma=self.safety_sigma,
-                                    use_range_lower=self.use_range_lower, creep=self.creep)
+                                    use_range_lower=self.use_range_lower, creep=self.creep,
+                                    confirm_arrival=self.confirm_arrival,
+                                    confirm_step=self.confirm_step,
+                                    confirm_tries=self.confirm_tries,
+                                    slow_stddev=self.slow_stddev, slow_step=self.slow_step,
+                                    active_arrival_confidence=self.active_arrival_confidence,
+                                    scale_stddev=self.scale_stddev)
         timeout = max(WatchdogConfig().estimate_timeout, 1.5 * self.window)
         return PlannerSettings(mpc=mpc, approach=approach,
                                watchdog=WatchdogConfig(estimate_timeout=timeout))
@@ -182,11 +200,24 @@ class RunResult:
     log: list[WindowRecord] = field(default_factory=list)
 
 
+def nominal_model(s: Scenario, p_miss: float = 0.0, p_false: float = 0.0,
+                  edge_width: float = 0.0) -> SensorModel:
+    """The scenario's reader as the localizer models it: a preset of :mod:`rfid_core.readers`
+    (its own four levels), or the default reader with ``s.levels`` power levels."""
+    if s.reader != DEFAULT_READER:
+        if s.levels != 4:
+            raise ValueError(f'levels apply to the {DEFAULT_READER} reader; the {s.reader} '
+                             f'reader has its own four, got levels {s.levels}')
+        return reader_model(s.reader, p_miss=p_miss, p_false=p_false, edge_width=edge_width)
+    return range_table_for_levels(s.levels, p_miss=p_miss, p_false=p_false,
+                                  edge_width=edge_width)
+
+
 def models_of(s: Scenario) -> tuple[TruthFactory, SensorModel]:
     """The scenario's truth factory and the localizer's belief (ValueError with the reason)."""
-    belief = reader_model(s.reader, p_miss=s.p_miss, p_false=s.p_false,
-                          edge_width=s.belief_edge_width)
-    reader = reader_model(s.reader, p_miss=s.p_miss, p_false=s.p_false)
+    belief = nominal_model(s, p_miss=s.p_miss, p_false=s.p_false,
+                           edge_width=s.belief_edge_width)
+    reader = nominal_model(s, p_miss=s.p_miss, p_false=s.p_false)
     mismatch = float(s.mismatch)
     if not (math.isfinite(mismatch) and mismatch > -1.0):
         raise ValueError(f'mismatch must be a finite number > -1, got {s.mismatch!r}')
@@ -485,6 +516,10 @@ def _check_args(args: argparse.Namespace) -> str | None:
             return problem
     if args.json is not None:
         return output_problem(args.json, '--json')
+    try:
+        level_set(args.levels)
+    except ValueError as err:
+        return f'--levels: {err}'
     return None
 
 
@@ -535,6 +570,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--window', type=float, default=10.0, help='control window (s)')
     ap.add_argument('--eps', type=float, default=0.30, help='stop radius (m)')
     ap.add_argument('--max-windows', type=int, default=30)
+    ap.add_argument('--levels', type=int, default=Scenario.levels,
+                    help='power levels of the scan plan (rfid_core.sensor_model.level_set): 4 '
+                         "is the paper's 3/6/9/12 dB; more add levels below, down to a 0.25 m "
+                         'read range (default: %(default)s)')
     ap.add_argument('--json', type=Path, help='write the runs and the summary as JSON')
     ap.add_argument('--quiet', action='store_true', help='no per-run table')
     ap.add_argument('--progress', action='store_true',
@@ -549,7 +588,7 @@ def main(argv: list[str] | None = None) -> int:
                         heading_noise=args.heading_noise, truth=args.truth,
                         p_false=args.p_false, rssi=args.rssi, reader=args.reader,
                         oracle_error=args.oracle_error,
-                        gate_heading=not args.no_gate_heading)
+                        gate_heading=not args.no_gate_heading, levels=args.levels)
     if args.random:
         targets = random_targets(args.random, args.seed)
     elif args.target:

@@ -112,6 +112,9 @@ STRATEGIES: tuple[Strategy, ...] = (
     Strategy('active fused, rssi', {'mode': 'active', 'method': 'fused', 'rssi': True}),
     Strategy('active adaptive', {'mode': 'active', 'method': 'adaptive'}),
     Strategy('active adaptive, rssi', {'mode': 'active', 'method': 'adaptive', 'rssi': True}),
+    # More power levels (rfid_core.sensor_model.level_set): read ranges down to 0.25 m.
+    *(Strategy(f'active {m}, {n} levels', {'mode': 'active', 'method': m, 'levels': n})
+      for m in ('fused', 'adaptive') for n in (6, 8)),
 )
 
 
