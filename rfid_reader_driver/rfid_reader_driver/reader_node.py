@@ -48,7 +48,7 @@ declares the parameters, converts the messages and carries out the core's action
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 import functools
 import math
 import sys
@@ -82,7 +82,12 @@ from rfid_reader_driver.reader_core import (
 from rfid_reader_driver.reader_core import ERROR as CORE_ERROR
 from rfid_reader_driver.reader_core import WARN as CORE_WARN
 from rfid_reader_driver.scanner import Scanner
-from rfid_reader_driver.serial_backend import normalise_epc, SerialBackend, SerialBackendHealth
+from rfid_reader_driver.serial_backend import (
+    normalise_epc,
+    power_plan_problem,
+    SerialBackend,
+    SerialBackendHealth,
+)
 from rfid_reader_driver.sim_backend import NOMINAL, sim_truth, SIM_TRUTHS, SimBackend
 from rfid_ros import convert
 from rfid_ros.health import ERROR, Health, OK, WARN
@@ -194,13 +199,30 @@ def check_params(values: Mapping[str, Any]) -> str | None:
     if values['pointing'] == 'base' and not values['scan_when_still']:
         return 'pointing base needs scan_when_still (the robot turns only while still)'
     problem = check_sensor(values)
-    if problem or values['backend'] != 'sim':
+    if problem:
         return problem
+    if values['backend'] == 'serial':
+        return serial_plan_problem(sensor_model_from(values).plan.intensities_db, values)
+    if values['backend'] != 'sim':
+        return None
     try:
         sim_truth_from(sensor_model_from(values), values)
     except ValueError as err:
         return f'sim: {err}'
     return None
+
+
+def serial_plan_problem(intensities_db: Sequence[float],
+                        values: Mapping[str, Any]) -> str | None:
+    """Why the M100 cannot send the scan plan's levels with the ``serial.*`` powers, or None.
+
+    A level outside the module's powers would be clamped to another read range than the
+    localizer believes, so such a plan is refused rather than read.
+    """
+    max_power = values['serial.max_power_dbm']
+    problem = power_plan_problem(intensities_db, values['serial.power_offset_dbm'],
+                                 max_power or None)
+    return None if problem is None else f'serial: scan plan: {problem}'
 
 
 def sim_truth_from(model: SensorModel, values: Mapping[str, Any]) -> SensorModel:
@@ -348,7 +370,6 @@ class ReaderNode(LifecycleNode):
             return TransitionCallbackReturn.ERROR
         self._configure_error = ''
         self._make_interfaces()
-        self.health.hardware_id = self._hardware_id()
         self.get_logger().info(f'configured: {self.health.hardware_id}, pointing '
                                f'{self.params["pointing"]}, target '
                                f'{self.core.target or "any tag"}')
@@ -484,7 +505,8 @@ class ReaderNode(LifecycleNode):
                 p['serial.port'], baudrate=p['serial.baudrate'],
                 target_epc=normalise_epc(p['target_epc']), attempts=p['serial.attempts'],
                 intensity_to_dbm=p['serial.power_offset_dbm'], timeout=p['serial.timeout'],
-                max_power_dbm=max_power if max_power > 0 else None)
+                max_power_dbm=max_power if max_power > 0 else None,
+                intensities_db=model.plan.intensities_db)
         except ValueError as err:
             raise ParameterError(f'serial: {err}') from None
 

@@ -438,3 +438,63 @@ def test_reads_that_all_fail_are_an_error_on_diagnostics_until_they_recover(
     n = len(statuses)
     assert rig.spin_until(lambda: any(s.level == OK for s in statuses[n:]), 30.0), \
         'no OK after the reader answers again'
+
+
+# -- the scan plan's powers (sensor.levels) ----------------------------------------------------
+
+LEVELS_OFFSET_DBM = 12.0  # the shipped reader_node.yaml: 8 levels on a 26 dBm module
+
+
+def test_a_plan_the_module_cannot_send_is_refused_with_the_reason(make_rig, emulator):
+    # 8 levels span -9.04 .. 12 dB: at offset 8 the lowest is -1.04 dBm, below 0.
+    with pytest.raises(ParameterError, match=r'scan plan: .*-9\.04 dB maps to -1\.04 dBm'):
+        make_rig(emulator.path, **{'sensor.levels': 8})
+    # at offset 12 the upper levels are 21 .. 24 dBm, above a 20 dBm ceiling
+    with pytest.raises(ParameterError, match=r'scan plan: .*9 dB maps to 21 dBm'):
+        make_rig(emulator.path, **{'sensor.levels': 8,
+                                   'serial.power_offset_dbm': LEVELS_OFFSET_DBM,
+                                   'serial.max_power_dbm': 20.0})
+
+
+def test_a_runtime_plan_change_the_module_cannot_send_is_refused(make_rig, emulator):
+    # the paper's 4 levels at offset 8: 11 .. 20 dBm, within the 20 dBm ceiling
+    rig = make_rig(emulator.path, **{'serial.max_power_dbm': 20.0})
+    assert rig.spin_until(lambda: len(rig.collector.complete()) >= 1)
+    result = rig.reader.set_parameters([Parameter('sensor.levels', value=8)])[0]
+    assert not result.successful and 'scan plan' in result.reason, result.reason
+    assert rig.reader.get_parameter('sensor.levels').value == 0
+    result = rig.reader.set_parameters(
+        [Parameter('sensor.intensities_db', value=[3.0, 6.0, 9.0, 12.5])])[0]
+    assert not result.successful and '20.5 dBm' in result.reason, result.reason
+    # a plan that fits is taken
+    result = rig.reader.set_parameters(
+        [Parameter('sensor.intensities_db', value=[2.0, 6.0, 9.0, 12.0])])[0]
+    assert result.successful, result.reason
+
+
+def test_an_eight_level_plan_reads_at_its_own_powers(make_rig, ctx):
+    powers: list[float] = []
+
+    def tags_for(power_dbm: float) -> list[tuple[str, float]]:
+        powers.append(power_dbm)  # the emulator's power at each inventory round
+        return [(TARGET, -50.0)] if power_dbm >= THRESHOLD_DBM else []
+
+    with M100Emulator(tags_for, max_power_dbm=26.0, hardware='M100 26dBm V1.0') as emu:
+        rig = make_rig(emu.path, **{'sensor.levels': 8,
+                                    'serial.power_offset_dbm': LEVELS_OFFSET_DBM,
+                                    'serial.max_power_dbm': 26.0})
+        intensities = rig.reader.scanner.plan.intensities_db
+        assert len(intensities) == 8
+        reads = len(intensities) * len(ANGLES)
+        assert rig.spin_until(lambda: len(rig.collector.complete()) >= 2), 'no complete scans'
+        scan = rig.collector.complete()[0]
+        assert len(scan) == reads
+        assert all(r.status == RfidRead.STATUS_OK for r in scan), [r.error for r in scan]
+        assert sorted({round(r.intensity_db, 2) for r in scan}) == list(intensities)
+        for r in scan:
+            assert r.found == (round(LEVELS_OFFSET_DBM + r.intensity_db, 2) >= THRESHOLD_DBM)
+        # every level went to the module as offset + intensity, to its 0.01 dBm step
+        wanted = {round(LEVELS_OFFSET_DBM + i, 2) for i in intensities}
+        assert wanted == {2.96, 5.97, 8.98, 11.99, 15.0, 18.0, 21.0, 24.0}
+        assert {round(p, 2) for p in powers} == wanted
+        assert rig.reader.backend.health().counters.get('refused_power', 0) == 0
