@@ -2,8 +2,8 @@
 """Soak the installed localizer_node: reads at a high rate for a fixed time, figures out.
 
 The localizer runs as its own process, started the way `ros2 run` starts it (its installed
-YAML, a namespace of its own); this process publishes complete 12-read scans of a tag at a
-random place in the read field (noise-free codes of the localizer's default sensor model),
+YAML, a namespace of its own); this process publishes complete scans (the plan of that YAML's
+sensor.*) of a tag at a random place in the read field (noise-free codes of its sensor model),
 a share of malformed reads between them (NaN angle, unknown status, wrong count, index out of
 range, unknown intensity: reads the localizer must drop) and standing-still odometry, and it
 listens to rfid/estimate and /diagnostics. It prints one table: reads sent; reads dropped,
@@ -32,6 +32,7 @@ import tempfile
 import threading
 import time
 
+from ament_index_python.packages import get_package_share_directory
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -43,6 +44,7 @@ from rfid_bringup.bringup import System
 from rfid_bringup.system import NodeSpec
 from rfid_core.cli import nonnegative_int, output_problem, positive_float, positive_int, share
 from rfid_interfaces.msg import RfidRead, TargetEstimate
+from rfid_localizer.calibration import load_params_yaml
 from rfid_localizer.localizer_node import PARAMS
 from rfid_ros.sensor_params import sensor_model_from
 
@@ -130,7 +132,12 @@ class Scans:
     """Reads of complete scans of random tags, with malformed reads mixed in."""
 
     def __init__(self, bad_share: float, seed: int) -> None:
-        self.model = sensor_model_from({p.name: p.default for p in PARAMS})
+        # The installed YAML's sensor.*, as the localizer process runs with them: its scan
+        # plan (e.g. sensor.levels) decides how many reads a complete scan has.
+        values = {p.name: p.default for p in PARAMS}
+        values.update(load_params_yaml(Path(get_package_share_directory('rfid_localizer'))
+                                       / 'config' / 'localizer_node.yaml'))
+        self.model = sensor_model_from(values)
         self.plan = self.model.plan
         self.order = self.plan.read_order()
         self.rng = random.Random(seed)

@@ -24,9 +24,13 @@ rfid_reader:
     # approach_tag goal naming an EPC replaces it at runtime.
     target_epc: ''
     # Transmit power at relative intensity 0 dB (dBm = offset + intensity) and its ceiling
-    # (0: from the module's version string, 20 dBm when unknown).
-    serial.power_offset_dbm: 8.0
-    serial.max_power_dbm: 0.0
+    # (0: from the module's version string, 20 dBm when unknown). The default scan plan,
+    # sensor.levels 8 (in the nodes' YAMLs), spans -9.04 .. 12 dB: 2.96 .. 24 dBm here, which
+    # needs a 26 dBm module; the reader refuses at start a plan its powers cannot send. On a
+    # 20 dBm module use the paper's four levels (sensor.levels: 4 in the reader, localizer and
+    # planner sections) with serial.power_offset_dbm 8.
+    serial.power_offset_dbm: 12.0
+    serial.max_power_dbm: 26.0
     # The robot turns in place to each scan angle (an antenna fixed on the robot). Use pan
     # with a pan unit on rfid/antenna/command, none for a fixed antenna that is not turned.
     pointing: base

@@ -18,7 +18,8 @@ command line: ``scale:0.8``, ``per-tag:2``, ``link-budget``, ``realistic``...), 
 once per run with ``np.random.default_rng([seed, 7])``, a stream of its own, so a truth drawn
 per run does not shift the reads' stream. ``mismatch`` scales every read range of it by
 ``1 + mismatch``. The belief is the range table of the scenario's ``levels``
-(:func:`rfid_core.sensor_model.level_set`; 4: the paper's) with its p_miss, p_false and
+(:func:`rfid_core.sensor_model.level_set`; 4: the paper's; 0, the default: the reader's own,
+:data:`DEFAULT_LEVELS` for the default reader) with its p_miss, p_false and
 ``belief_edge_width``; the nominal truth is the same reader with hard edges; the planner's
 probe edges are its read ranges.
 
@@ -104,6 +105,11 @@ MAX_WINDOWS = 'max windows'
 _MPC = MpcConfig()
 _APPROACH = ApproachSettings()
 
+# Power levels of the default reader's scan plan: the shipped default (sensor.levels in the
+# nodes' YAMLs), chosen by the Monte Carlo (levels notes: 8 levels, the most successes in the
+# fewest windows on the noise-free, benchmark, short20 and long20 presets).
+DEFAULT_LEVELS = 8
+
 
 @dataclass(frozen=True)
 class Scenario:
@@ -145,7 +151,9 @@ class Scenario:
     gate_heading: bool = _MPC.gate_heading
     # Power levels of the scan plan (rfid_core.sensor_model.level_set): the belief's and the
     # nominal reader's intensities and read ranges, and so the planner's probe edges.
-    levels: int = 4
+    # 0: the reader's own set, DEFAULT_LEVELS for the default reader (the nodes' shipped
+    # sensor.levels) and a preset's own four; the paper's reproduction asks for 4.
+    levels: int = 0
     # The active planner's arrival on evidence and slow-down (ApproachSettings).
     confirm_arrival: bool = _APPROACH.confirm_arrival
     confirm_step: float = _APPROACH.confirm_step
@@ -203,13 +211,14 @@ class RunResult:
 def nominal_model(s: Scenario, p_miss: float = 0.0, p_false: float = 0.0,
                   edge_width: float = 0.0) -> SensorModel:
     """The scenario's reader as the localizer models it: a preset of :mod:`rfid_core.readers`
-    (its own four levels), or the default reader with ``s.levels`` power levels."""
+    (its own four levels), or the default reader with ``s.levels`` power levels (0:
+    :data:`DEFAULT_LEVELS`)."""
     if s.reader != DEFAULT_READER:
-        if s.levels != 4:
+        if s.levels not in (0, 4):
             raise ValueError(f'levels apply to the {DEFAULT_READER} reader; the {s.reader} '
                              f'reader has its own four, got levels {s.levels}')
         return reader_model(s.reader, p_miss=p_miss, p_false=p_false, edge_width=edge_width)
-    return range_table_for_levels(s.levels, p_miss=p_miss, p_false=p_false,
+    return range_table_for_levels(s.levels or DEFAULT_LEVELS, p_miss=p_miss, p_false=p_false,
                                   edge_width=edge_width)
 
 
@@ -517,7 +526,8 @@ def _check_args(args: argparse.Namespace) -> str | None:
     if args.json is not None:
         return output_problem(args.json, '--json')
     try:
-        level_set(args.levels)
+        if args.levels:
+            level_set(args.levels)
     except ValueError as err:
         return f'--levels: {err}'
     return None
@@ -573,7 +583,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--levels', type=int, default=Scenario.levels,
                     help='power levels of the scan plan (rfid_core.sensor_model.level_set): 4 '
                          "is the paper's 3/6/9/12 dB; more add levels below, down to a 0.25 m "
-                         'read range (default: %(default)s)')
+                         f"read range; 0: the reader's own ({DEFAULT_LEVELS} for the default "
+                         "reader, a preset's four) (default: %(default)s)")
     ap.add_argument('--json', type=Path, help='write the runs and the summary as JSON')
     ap.add_argument('--quiet', action='store_true', help='no per-run table')
     ap.add_argument('--progress', action='store_true',

@@ -96,10 +96,14 @@ class Strategy:
         return replace(Scenario(), **{**preset.scenario_fields(), **dict(self.settings)})
 
 
+# The `paper ...` rows are the paper's system: its four power levels (levels=4); the others
+# take the Scenario's default plan (DEFAULT_LEVELS) unless they name theirs.
 STRATEGIES: tuple[Strategy, ...] = (
-    *(Strategy(f'paper a={a} grid', {'mode': 'paper', 'alpha': a, 'method': 'grid'})
+    *(Strategy(f'paper a={a} grid', {'mode': 'paper', 'alpha': a, 'method': 'grid',
+                                     'levels': 4})
       for a in (0.3, 0.5, 0.7)),
-    *(Strategy(f'paper a={a} fused', {'mode': 'paper', 'alpha': a, 'method': 'fused'})
+    *(Strategy(f'paper a={a} fused', {'mode': 'paper', 'alpha': a, 'method': 'fused',
+                                      'levels': 4})
       for a in (0.3, 0.5, 0.7)),
     Strategy('naive fused', {'mode': 'naive', 'method': 'fused'}),
     Strategy('robust fused', {'mode': 'robust', 'method': 'fused'}),
@@ -112,9 +116,10 @@ STRATEGIES: tuple[Strategy, ...] = (
     Strategy('active fused, rssi', {'mode': 'active', 'method': 'fused', 'rssi': True}),
     Strategy('active adaptive', {'mode': 'active', 'method': 'adaptive'}),
     Strategy('active adaptive, rssi', {'mode': 'active', 'method': 'adaptive', 'rssi': True}),
-    # More power levels (rfid_core.sensor_model.level_set): read ranges down to 0.25 m.
+    # Power levels (rfid_core.sensor_model.level_set): the paper's 4, and 6 and 8 with read
+    # ranges down to 0.25 m.
     *(Strategy(f'active {m}, {n} levels', {'mode': 'active', 'method': m, 'levels': n})
-      for m in ('fused', 'adaptive') for n in (6, 8)),
+      for m in ('fused', 'adaptive') for n in (4, 6, 8)),
 )
 
 
@@ -187,7 +192,9 @@ def plot_success_vs_time(summaries: Mapping[str, Mapping[str, Any]], path: str,
     for k, (name, s) in enumerate(summaries.items()):
         lo, hi = s['success_ci95']
         rate = 100 * s['success_rate']
-        ax.errorbar([s['time_mean']], [rate], yerr=[[rate - 100 * lo], [100 * hi - rate]],
+        # max(0, ...): at 0 or 100 % the interval's bound can round to the far side of the rate
+        yerr = [[max(0.0, rate - 100 * lo)], [max(0.0, 100 * hi - rate)]]
+        ax.errorbar([s['time_mean']], [rate], yerr=yerr,
                     fmt='o', capsize=3)
         ax.annotate(name, (s['time_mean'], rate), textcoords='offset points',
                     xytext=(6, 6 - 11 * (k % 3)),

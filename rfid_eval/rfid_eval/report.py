@@ -231,8 +231,9 @@ def run_case(case: PaperCase, method: str, max_windows: int = 30,
              reader: str = DEFAULT_READER, gate_heading: bool = True) -> CaseResult:
     """The closed loop from a paper case, paper mode, noise-free ``reader``; with
     ``gate_heading`` False the paper's cost as printed (its heading term inside eps too)."""
+    # levels=4: the paper's four power levels, whatever the project's default plan
     s = Scenario(mode='paper', alpha=case.alpha, method=method, max_windows=max_windows,
-                 reader=reader, gate_heading=gate_heading)
+                 reader=reader, gate_heading=gate_heading, levels=4)
     r = Evaluator(s).run(paper_xy_to_base(*case.target_cm))
     angles = _in_eps_angles(r, s.eps)
     worst = max(angles, key=lambda a: abs(a - 90.0)) if angles else math.nan
@@ -630,7 +631,7 @@ def paper_table(runs: Sequence[CaseResult], cb_paper: Codebook, cb_default: Code
 
     def exact(target: tuple[float, float], alpha: float) -> str:
         s = Scenario(mode='paper', alpha=alpha, method='oracle', oracle_error=0.0,
-                     reader=PAPER_READER, gate_heading=False)
+                     reader=PAPER_READER, gate_heading=False, levels=4)
         r = Evaluator(s).run(paper_xy_to_base(*target))
         return (f'with the exact truth (`--method oracle --oracle-error 0`): {r.windows} '
                 f'windows, {"arrived" if r.success else r.outcome}; ')

@@ -32,12 +32,14 @@ from rfid_eval.montecarlo import Preset, PRESETS, run_benchmark, Strategy
 ALPHAS: tuple[float, ...] = tuple(round(0.1 * k, 1) for k in range(1, 10))
 SWEEP_PRESETS: tuple[str, ...] = ('benchmark', 'noise-free')
 
+# The curves reproduce the paper's system: its four power levels (levels=4), whatever the
+# project's default plan; the point is the project's default system as shipped.
 CURVES: Mapping[str, Mapping[str, Any]] = {
     'grid, paper reader': {'mode': 'paper', 'method': 'grid', 'reader': 'paper',
-                           'gate_heading': False},
+                           'gate_heading': False, 'levels': 4},
     'fused, paper reader': {'mode': 'paper', 'method': 'fused', 'reader': 'paper',
-                            'gate_heading': False},
-    'fused, default reader': {'mode': 'paper', 'method': 'fused'},
+                            'gate_heading': False, 'levels': 4},
+    'fused, default reader': {'mode': 'paper', 'method': 'fused', 'levels': 4},
 }
 POINTS: Mapping[str, Mapping[str, Any]] = {
     'active (default)': {'mode': 'active', 'method': 'fused'},

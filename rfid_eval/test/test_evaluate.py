@@ -16,6 +16,7 @@ from rfid_core.sensor_model import LinkBudgetModel, RangeTableModel
 from rfid_eval.evaluate import (
     Evaluator,
     main,
+    nominal_model,
     random_targets,
     Scenario,
     scenario_json,
@@ -86,7 +87,10 @@ def test_same_seed_same_result_in_every_mode(settings):
     b = Evaluator(s).run((2.0, 1.0), seed=3)
     assert a == b
     c = Evaluator(s).run((2.0, 1.0), seed=4)
-    assert [w.true_range for w in c.log] != [w.true_range for w in a.log]
+    # the path: the range at each window's start and where the run ended (a run that
+    # arrives in one window has one logged range, the same start for every seed)
+    assert [w.true_range for w in c.log] + [c.final_range] \
+        != [w.true_range for w in a.log] + [a.final_range]
 
 
 def test_naive_aims_at_the_estimate_and_drives_all_the_way():
@@ -144,8 +148,9 @@ def test_a_unit_scale_truth_and_a_model_truth_change_nothing():
     assert _run(Scenario(truth='scale:1', **NOISY)) == base
     # the Python API: the nominal reader as a model, and a factory that draws (from its own
     # stream) a scale of exactly 1: neither moves the reads' stream
-    assert _run(Scenario(truth=RangeTableModel(p_miss=0.05), **NOISY)) == base
-    unit = PerTagScale(RangeTableModel(p_miss=0.05), 'uniform', low=1.0, high=1.0)
+    nominal = nominal_model(Scenario(), p_miss=0.05)  # the default plan's reader
+    assert _run(Scenario(truth=nominal, **NOISY)) == base
+    unit = PerTagScale(nominal, 'uniform', low=1.0, high=1.0)
     assert _run(Scenario(truth=unit, **NOISY)) == base
     # mismatch is a range scale on the truth
     assert _run(Scenario(mismatch=0.1, **NOISY)) == _run(Scenario(truth='scale:1.1', **NOISY))
@@ -154,9 +159,10 @@ def test_a_unit_scale_truth_and_a_model_truth_change_nothing():
 def test_a_truth_changes_the_reads():
     nominal = Evaluator(Scenario()).truth_of(0)
     short = Evaluator(Scenario(truth='scale:0.8')).truth_of(0)
-    # 3.5 m straight ahead: inside the nominal 4 m range, outside the shorter reader's 3.2 m
+    # 3.5 m straight ahead: inside the nominal 4 m range of the highest level, outside the
+    # shorter reader's 3.2 m
     x, y = np.array([3.5]), np.array([0.0])
-    assert nominal.p_found(x, y)[0, 3, 1] == 1.0 and short.p_found(x, y)[0, 3, 1] == 0.0
+    assert nominal.p_found(x, y)[0, -1, 1] == 1.0 and short.p_found(x, y)[0, -1, 1] == 0.0
     np.testing.assert_allclose(nominal_read_ranges(short), 0.8 * nominal_read_ranges(nominal))
     a, b = _run(Scenario()), _run(Scenario(truth='scale:0.8'))
     assert [w.est_range for w in a.log] != [w.est_range for w in b.log]

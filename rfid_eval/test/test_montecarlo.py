@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from rfid_core.reader_truth import nominal_read_ranges, Realistic, TruthReader
-from rfid_core.sensor_model import RangeTableModel
 from rfid_eval.batch import batch_client
 from rfid_eval.evaluate import (
     Evaluator,
+    nominal_model,
     random_targets,
     RunResult,
     Scenario,
@@ -142,7 +142,7 @@ def test_truth_presets():
     assert PRESETS['realistic'].truth == 'realistic'
     assert PRESETS['benchmark'].truth == PRESETS['noise-free'].truth == 'nominal'
     active = strategy_by_name('active fused')
-    nominal = nominal_read_ranges(RangeTableModel())
+    nominal = nominal_read_ranges(nominal_model(active.scenario(PRESETS['noise-free'])))
     for name, scale in (('short20', 0.8), ('long20', 1.2)):
         sc = active.scenario(PRESETS[name])
         assert sc.mismatch == pytest.approx(scale - 1.0) and sc.p_miss == 0.05
@@ -158,9 +158,9 @@ def test_per_run_truths_do_not_depend_on_the_pool(client):
     same runs in one process and in a pool; the factory reaches the workers pickled."""
     preset = Preset('t', p_miss=0.05, distance_noise=0.05, heading_noise=0.05, seed=3,
                     max_windows=6, truth='per-tag:3')
+    factory = Realistic(nominal_model(Scenario(), p_miss=0.05))  # the default plan's reader
     strategies = [Strategy('spec', {'mode': 'active'}),
-                  Strategy('factory', {'mode': 'active',
-                                       'truth': Realistic(RangeTableModel(p_miss=0.05))})]
+                  Strategy('factory', {'mode': 'active', 'truth': factory})]
     serial = run_benchmark(preset, strategies, 3, workers=1)
     pooled = run_benchmark(preset, strategies, 3, client=client)
     assert serial == pooled

@@ -3,13 +3,14 @@
 import pytest
 
 from rfid_core.readers import DEFAULT, PAPER
+from rfid_core.sensor_model import level_set
 from rfid_core.units import paper_xy_to_base
-from rfid_eval.evaluate import Evaluator, Scenario
+from rfid_eval.evaluate import DEFAULT_LEVELS, Evaluator, Scenario
 
 
-def _run(alpha, target_cm, reader=PAPER, gate_heading=False):
+def _run(alpha, target_cm, reader=PAPER, gate_heading=False, levels=4):
     s = Scenario(mode='paper', alpha=alpha, method='grid', reader=reader,
-                 gate_heading=gate_heading)
+                 gate_heading=gate_heading, levels=levels)
     return Evaluator(s).run(paper_xy_to_base(*target_cm), seed=0)
 
 
@@ -20,10 +21,13 @@ def test_conservative_grid_approach_stops_inside_eps_without_touching(target_cm)
     assert r.final_range < 0.30 and r.closest_approach >= 0.05
 
 
-def test_the_default_reader_grid_never_arrives():
+def test_the_default_reader_grid_never_arrives_with_the_papers_four_levels():
     # its innermost cell spans 0 to 1 m: the estimate never says "inside eps"
     r = _run(0.3, (150.0, 120.0), reader=DEFAULT, gate_heading=True)
     assert not r.success
+    # with the default plan's 8 levels the innermost read range is 0.25 m, inside eps
+    r = _run(0.3, (150.0, 120.0), reader=DEFAULT, gate_heading=True, levels=0)
+    assert r.success and r.final_range < 0.30
 
 
 def test_conservative_takes_more_windows_than_aggressive():
@@ -37,6 +41,11 @@ def test_conservative_takes_more_windows_than_aggressive():
 def test_active_planner_on_the_paper_reader_uses_its_read_ranges():
     s = Scenario(mode='active', reader=PAPER)
     assert s.planner_settings().mpc.probe_edges == pytest.approx((0.1, 0.5, 2.0, 4.0))
-    assert Scenario(mode='active').planner_settings().mpc.probe_edges == (1.0, 2.0, 3.0, 4.0)
+    assert Scenario(mode='active', levels=4).planner_settings().mpc.probe_edges \
+        == (1.0, 2.0, 3.0, 4.0)
+    # the default plan: the level set's read ranges, down to 0.25 m
+    assert Scenario(mode='active').planner_settings().mpc.probe_edges \
+        == level_set(DEFAULT_LEVELS)[1]
+    assert len(level_set(DEFAULT_LEVELS)[1]) == 8
     with pytest.raises(ValueError, match='reader'):
         Evaluator(Scenario(reader='nope'))

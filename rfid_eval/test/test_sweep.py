@@ -22,8 +22,10 @@ def test_strategies_cover_every_alpha_of_every_curve():
     assert len(ss) == len(ALPHAS) * len(CURVES) + len(POINTS)
     assert len({s.name for s in ss}) == len(ss)
     grid = next(s for s in ss if s.name == strategy_name('grid, paper reader', 0.3))
+    # the paper's system keeps the paper's four power levels
     assert grid.settings == {'mode': 'paper', 'method': 'grid', 'reader': 'paper',
-                             'gate_heading': False, 'alpha': 0.3}
+                             'gate_heading': False, 'levels': 4, 'alpha': 0.3}
+    assert all(c['levels'] == 4 for c in CURVES.values())
     with pytest.raises(ValueError):
         sweep_strategies((0.5, 1.5))
 

@@ -28,7 +28,9 @@ rfid_localizer:
     fusion.rssi_noise_db: 2.0
     fusion.rssi_fading_db: 2.0
     sensor.model: range_table
-    sensor.levels: 0
+    # 8 power levels (rfid_core.sensor_model.level_set: 0.25 .. 4 m; they replace the two
+    # lists below); the same value in the reader, the localizer and the planner.
+    sensor.levels: 8
     sensor.intensities_db: [3.0, 6.0, 9.0, 12.0]
     sensor.angles: [-0.7853981633974483, 0.0, 0.7853981633974483]
     sensor.ranges: [1.0, 2.0, 3.0, 4.0]

@@ -19,8 +19,9 @@ rfid_reader:
     serial.port: /dev/ttyUSB0
     serial.baudrate: 115200
     serial.attempts: 3
-    serial.power_offset_dbm: 8.0
-    serial.max_power_dbm: 0.0
+    # The 8 levels span -9.04 .. 12 dB: 2.96 .. 24 dBm on a 26 dBm M100.
+    serial.power_offset_dbm: 12.0
+    serial.max_power_dbm: 26.0
     serial.timeout: 0.3
     pointing: none
     pan_tolerance: 0.02
@@ -31,7 +32,9 @@ rfid_reader:
     autostart: true
     failure_window: 5.0
     sensor.model: range_table
-    sensor.levels: 0
+    # 8 power levels (rfid_core.sensor_model.level_set: 0.25 .. 4 m; they replace the two
+    # lists below); the same value in the reader, the localizer and the planner.
+    sensor.levels: 8
     sensor.intensities_db: [3.0, 6.0, 9.0, 12.0]
     sensor.angles: [-0.7853981633974483, 0.0, 0.7853981633974483]
     sensor.ranges: [1.0, 2.0, 3.0, 4.0]
