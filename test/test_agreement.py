@@ -4,15 +4,16 @@ The evaluator drives the approach core planner_node adapts. Here its runs, nomin
 read misses, model mismatch and actuation noise, are recorded (every estimate the core was
 given, every command it returned) and replayed into a core made the way the node makes its
 own: settings from the node's parameter values (the declared defaults, with the scenario's
-values set as parameters), estimates as TargetEstimate messages converted by the node's
-conversion, stamped on the node's clock with the scans starting when the last window ended.
+values, its scan plan's sensor.levels included, set as parameters), estimates as
+TargetEstimate messages converted by the node's conversion, stamped on the node's clock with
+the scans starting when the last window ended.
 """
 
 from __future__ import annotations
 
 import pytest
 
-from rfid_eval.evaluate import Evaluator, Scenario
+from rfid_eval.evaluate import DEFAULT_LEVELS, Evaluator, Scenario
 from rfid_interfaces.msg import TargetEstimate
 from rfid_mpc_planner.approach import ApproachCore, Command, PlannerEstimate
 from rfid_mpc_planner.planner_node import PARAMS, planner_settings
@@ -59,6 +60,8 @@ def _node_core(s: Scenario, t0: float) -> ApproachCore:
                   min_distance=s.min_distance, standoff=s.standoff,
                   arrival_confidence=s.arrival_confidence, safety_sigma=s.safety_sigma,
                   use_range_lower=s.use_range_lower, creep=s.creep)
+    # the scenario's scan plan (its probe edges are the plan's read ranges)
+    values['sensor.levels'] = s.levels or DEFAULT_LEVELS
     core = ApproachCore(planner_settings(values), t0)
     core.start(t0)
     return core
@@ -67,7 +70,8 @@ def _node_core(s: Scenario, t0: float) -> ApproachCore:
 def _message(e: PlannerEstimate, t: float, scan_id: int) -> TargetEstimate:
     msg = TargetEstimate(found=e.found, range=e.range, bearing=e.bearing,
                          range_stddev=e.range_stddev, bearing_stddev=e.bearing_stddev,
-                         range_lower=e.range_lower, scan_id=scan_id)
+                         range_lower=e.range_lower, scan_id=scan_id,
+                         code=[bool(b) for b in e.code])  # the evidence of arrival
     msg.header.stamp = stamp(t)
     msg.scan_start = stamp(t)
     return msg

@@ -51,7 +51,22 @@ def test_installed_yaml_holds_exactly_the_declared_defaults(module, package, con
     values = section['ros__parameters']
     declared = {p.name: list(p.default) if isinstance(p.default, tuple) else p.default
                 for p in params}
-    assert values == declared
+    # The shipped scan plan: the declared default is the paper's four levels (a node started
+    # without its YAML), the YAMLs ship the measured choice, 8 levels, and the M100 powers
+    # that send it.
+    shipped = {k: v for k, v in SHIPPED_PLAN.items() if k in declared}
+    assert values == {**declared, **shipped}
+
+
+# The shipped plan (rfid_eval.evaluate.DEFAULT_LEVELS levels) where the YAMLs differ from the
+# declared defaults.
+SHIPPED_PLAN = {'sensor.levels': 8, 'serial.power_offset_dbm': 12.0,
+                'serial.max_power_dbm': 26.0}
+
+
+def test_the_shipped_plan_is_the_evaluators_default():
+    from rfid_eval.evaluate import DEFAULT_LEVELS
+    assert SHIPPED_PLAN['sensor.levels'] == DEFAULT_LEVELS
 
 
 def test_bringup_command_carries_params_and_yaml():

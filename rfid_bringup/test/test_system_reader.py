@@ -7,7 +7,10 @@ def test_the_paper_reader_goes_to_reader_localizer_and_planner():
     specs = {s.name: s for s in sim_system(reader='paper')}
     assert specs['rfid_reader'].parameters['sensor.reader'] == 'paper'
     assert specs['rfid_localizer'].parameters['sensor.reader'] == 'paper'
-    assert specs['rfid_planner'].parameters['probe_edges'] == pytest.approx([0.1, 0.5, 2.0, 4.0])
+    assert specs['rfid_planner'].parameters['sensor.reader'] == 'paper'
+    # the preset's own four levels, not the YAMLs' level set
+    assert all(specs[n].parameters['sensor.levels'] == 0
+               for n in ('rfid_reader', 'rfid_localizer', 'rfid_planner'))
 
 
 def test_the_default_reader_leaves_the_yaml_alone():

@@ -27,6 +27,7 @@ rfid_localizer:
     fusion.use_rssi: false
     fusion.rssi_noise_db: 2.0
     fusion.rssi_fading_db: 2.0
+    sensor.reader: ''
     sensor.model: range_table
     # 8 power levels (rfid_core.sensor_model.level_set: 0.25 .. 4 m; they replace the two
     # lists below); the same value in the reader, the localizer and the planner.

@@ -41,6 +41,7 @@ rfid_planner:
     autostart: true
     frame_id: base_link
     # The localizer's sensor model: its read ranges straight ahead are the probe edges.
+    sensor.reader: ''
     sensor.model: range_table
     # 8 power levels (rfid_core.sensor_model.level_set: 0.25 .. 4 m; they replace the two
     # lists below); the same value in the reader, the localizer and the planner.

@@ -31,6 +31,7 @@ rfid_reader:
     liveliness_lease: 0.5
     autostart: true
     failure_window: 5.0
+    sensor.reader: ''
     sensor.model: range_table
     # 8 power levels (rfid_core.sensor_model.level_set: 0.25 .. 4 m; they replace the two
     # lists below); the same value in the reader, the localizer and the planner.
