@@ -282,6 +282,7 @@ def soak(args: argparse.Namespace) -> dict[str, object]:
             'reads_sent': total,
             'malformed_sent': scans.malformed,
             'scans_sent': scans_sent,
+            'reads_per_scan': scans.plan.n_reads,
             'reads_dropped': dropped,
             'reads_in_complete_scans': completed * scans.plan.n_reads,
             'reads_unaccounted': total - dropped - completed * scans.plan.n_reads,

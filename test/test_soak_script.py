@@ -27,11 +27,14 @@ def test_a_short_soak_reports_its_reads_and_a_bounded_backlog(tmp_path):
     # Every malformed read is one the localizer must drop; it drops nothing else.
     assert f['reads_dropped'] == f['malformed_sent']
     valid = 300 - f['malformed_sent']
-    assert f['scans_sent'] == valid // 12
+    # the installed YAML's scan plan: 8 levels x 3 angles
+    n = f['reads_per_scan']
+    assert n == 24
+    assert f['scans_sent'] == valid // n
     # At a tenth of the soak's default rate nothing is lost: every complete scan sent is
     # completed by the localizer; only the reads of the unfinished last scan are left over.
-    assert f['reads_in_complete_scans'] == 12 * f['scans_sent']
-    assert f['reads_unaccounted'] == valid % 12
+    assert f['reads_in_complete_scans'] == n * f['scans_sent']
+    assert f['reads_unaccounted'] == valid % n
     assert f['estimates_out'] >= 1
     # The localizer keeps up: after the drain, no scan is left without its estimate.
     assert 0 <= f['backlog_final'] <= 1 and 0 <= f['unresolved_final'] <= 1
