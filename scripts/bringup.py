@@ -18,9 +18,10 @@ import shutil
 import sys
 import time
 
-# Topics the recorder must have subscribed to before the nodes that publish first start.
-BASE_TOPICS = ('/clock', '/odom', '/ground_truth/pose', '/cmd_motion', '/rfid/estimate')
-LOOP_TOPICS = ('/rfid/reads', '/rfid/plan')
+# Topics the recorder must have subscribed to before the nodes that publish first start
+# (relative: in the robot's namespace; /clock is the robot's clock, see clock_remapping).
+BASE_TOPICS = ('/clock', 'odom', 'ground_truth/pose', 'cmd_motion', 'rfid/estimate')
+LOOP_TOPICS = ('rfid/reads', 'rfid/plan')
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -45,7 +46,16 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                          'draw run.png from it')
     ap.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
                     help='extra parameter, e.g. rfid_reader.sensor.p_miss=0.05 (repeatable)')
+    ap.add_argument('--namespace', default='', metavar='NS',
+                    help='run every node in this namespace (e.g. robot1): topics, frame ids '
+                         'and the simulated clock (<NS>/clock) follow it, so several robots '
+                         'can share one ROS domain; default: the root namespace')
     args = ap.parse_args(argv)
+    from rfid_core.names import normalize_namespace
+    try:
+        args.namespace = normalize_namespace(args.namespace)
+    except ValueError as err:
+        ap.error(str(err))
     if args.target is None:
         args.target = paper_xy_to_base(*(args.paper_target or (150.0, 120.0)))
     from rfid_bringup.system import parse_overrides
@@ -66,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from rfid_bringup.approach_monitor import ApproachMonitor
     from rfid_bringup.bringup import System
-    from rfid_bringup.system import sim_system
+    from rfid_bringup.system import clock_remapping, sim_system
 
     tx, ty = args.target
     bag = args.out / 'bag'
@@ -74,13 +84,19 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(bag)
     args.out.mkdir(parents=True, exist_ok=True)
     specs = sim_system(tx, ty, args.alpha, args.mode, args.method, args.rtf, args.overrides,
-                       record=str(bag.resolve()) if args.record else None)
+                       record=str(bag.resolve()) if args.record else None,
+                       namespace=args.namespace)
     eps = float(args.overrides.get('rfid_planner', {}).get('eps', 0.30))
     print(f'Approach in simulation: tag at ({tx:.2f}, {ty:.2f}) m, mode {args.mode}, '
           f'alpha {args.alpha}, localizer {args.method}, real-time factor {args.rtf:g} '
-          f'(ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]})', flush=True)
+          f'(ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}'
+          f'{", namespace " + args.namespace if args.namespace else ""})', flush=True)
     rclpy.init()
-    monitor = ApproachMonitor(parameter_overrides=[
+    # The monitor watches this robot: in its namespace, on its clock.
+    remaps = [a for old, new in clock_remapping(args.namespace) for a in ('-r', f'{old}:={new}')]
+    monitor = ApproachMonitor(namespace=args.namespace or None,
+                              cli_args=['--ros-args', *remaps] if remaps else None,
+                              parameter_overrides=[
         Parameter('use_sim_time', value=True), Parameter('target_x', value=tx),
         Parameter('target_y', value=ty), Parameter('eps', value=eps),
         Parameter('timeout', value=args.timeout), Parameter('output_dir', value=str(args.out))])
@@ -94,8 +110,11 @@ def main(argv: list[str] | None = None) -> int:
         return condition()
 
     def recording(topics) -> bool:
-        return all(any(i.node_name == 'bag_recorder'
-                       for i in monitor.get_subscriptions_info_by_topic(t)) for t in topics)
+        # Relative names resolve in the monitor's namespace; /clock is named as remapped.
+        clock = dict(clock_remapping(args.namespace)).get('/clock', '/clock')
+        return all(any(i.node_name == 'bag_recorder' for i in
+                       monitor.get_subscriptions_info_by_topic(clock if t == '/clock' else t))
+                   for t in topics)
 
     wall_limit = time.monotonic() + args.timeout / args.rtf + 60.0
     codes: dict[str, int] = {}

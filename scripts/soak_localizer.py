@@ -85,7 +85,8 @@ class Feeder(Node):
         self.found = 0
         self.counters: dict[str, int] = {}
         self.diagnostics = 0
-        self._diag_name = f'{NODE_NAME}: localizer'
+        # The status of the localizer in this namespace: by its fully qualified name.
+        self._diag_name = f'{namespace.strip("/")}/{NODE_NAME}: localizer'
         self.create_subscription(TargetEstimate, 'rfid/estimate', self._on_estimate, 100)
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
 

@@ -167,7 +167,7 @@ def test_diagnostics_after_fuzzing_stay_publishable(context):
     peer.create_subscription(DiagnosticArray, '/diagnostics', sent.append, 10)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(peer)
-    name = f'{node.get_name()}: localizer'
+    name = f'{node.get_fully_qualified_name().lstrip("/")}: localizer'
 
     def ours() -> list:
         return [st for msg in sent for st in msg.status if st.name == name]

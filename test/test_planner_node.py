@@ -342,14 +342,16 @@ class SimClock(Node):
 
 class SimHarness:
     """Planner (autostart), fake localizer and clock on simulated time; /clock remapped into
-    the test's namespace so parallel tests keep their own time."""
+    the test's namespace so parallel tests keep their own time. The watched status is named
+    relative to the namespace, and reported by its full name, as a localizer in it would."""
 
     def __init__(self, context, namespace: str, qos=None, **params) -> None:
         remap = {'cli_args': ['--ros-args', '-r', f'/clock:={namespace}/clock']}
         values = dict(use_sim_time=True, window=1.0, estimate_timeout=3.0, autostart=True,
-                      fault_statuses=[f'{namespace[1:]}: localizer'])
+                      fault_statuses=['rfid_localizer: localizer'])
         values.update(params)
         self.status_name = values['fault_statuses'][0]
+        self.reported_name = f'{namespace[1:]}/{self.status_name}'
         self.clock = SimClock(context, namespace, **remap)
         self.planner = PlannerNode(context=context, namespace=namespace, parameter_overrides=[
             Parameter(k, value=v) for k, v in values.items()], **remap)
@@ -370,7 +372,7 @@ class SimHarness:
 
     def report(self, level: bytes) -> None:
         self.fake.diagnostics.publish(DiagnosticArray(status=[DiagnosticStatus(
-            level=level, name=self.status_name, message='test fault')]))
+            level=level, name=self.reported_name, message='test fault')]))
 
     def close(self) -> None:
         stop_spinning(self.executor)
@@ -451,6 +453,19 @@ def test_an_unwatched_error_status_changes_nothing(sim_harness):
     n = len(h.fake.moves_sent())
     assert _wait(lambda: len(h.fake.moves_sent()) >= n + 2)
     assert not h.fake.stops_sent()
+
+
+def test_the_same_node_of_another_robot_at_error_changes_nothing(sim_harness):
+    """fault_statuses watch this robot's nodes: another namespace's localizer is not ours."""
+    h = sim_harness('/t_planner_diag_robot')
+    assert _wait(lambda: len(h.fake.moves_sent()) >= 1)
+    h.fake.diagnostics.publish(DiagnosticArray(status=[DiagnosticStatus(
+        level=DiagnosticStatus.ERROR, name=f'other_robot/{h.status_name}', message='x')]))
+    n = len(h.fake.moves_sent())
+    assert _wait(lambda: len(h.fake.moves_sent()) >= n + 2)
+    assert not h.fake.stops_sent()
+    h.report(DiagnosticStatus.ERROR)
+    assert _wait(lambda: _held(h, 'reports ERROR'))
 
 
 def test_a_hold_longer_than_the_fault_budget_aborts_the_goal(sim_harness):

@@ -1,6 +1,6 @@
 # Defaults of bag_recorder (the bag of a run; times are receive times, sim time with
 # use_sim_time).
-bag_recorder:
+/**/bag_recorder:
   ros__parameters:
     output: bag
     storage: mcap

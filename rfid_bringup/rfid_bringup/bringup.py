@@ -38,10 +38,13 @@ def _ros_value(value: object) -> str:
 
 
 def node_command(spec: NodeSpec) -> list[str]:
-    """The command line that starts ``spec``, with its YAML, overrides and remappings."""
+    """The command line that starts ``spec``, with its YAML, overrides, remappings and
+    namespace."""
     config = Path(get_package_share_directory(spec.package)) / 'config' / spec.config
     cmd = [str(resolve_executable(spec.package, spec.executable)), '--ros-args',
            '-r', f'__node:={spec.name}', '--params-file', str(config)]
+    if spec.namespace:
+        cmd += ['-r', f'__ns:={spec.namespace}']
     for key, value in spec.parameters.items():
         cmd += ['-p', f'{key}:={_ros_value(value)}']
     for old, new in spec.remappings:

@@ -1,6 +1,6 @@
 # Defaults of localizer_node (REP 103: metres, radians, seconds). Every parameter is
 # described in the node (ros2 param describe /rfid_localizer <name>) and in the README.
-rfid_localizer:
+/**/rfid_localizer:
   ros__parameters:
     method: fused
     lower_quantile: 0.02

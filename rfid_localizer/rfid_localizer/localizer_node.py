@@ -14,6 +14,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from visualization_msgs.msg import MarkerArray
 
+from rfid_core.names import resolve_frame
 from rfid_core.sensor_model import SensorModel
 from rfid_interfaces.msg import RfidRead, TargetEstimate
 from rfid_localizer.assembler import Read, Scan
@@ -41,7 +42,8 @@ PARAMS = (
           choices=METHODS),
     Param('lower_quantile', 0.02,
           "Share of the belief allowed nearer than an estimate's range_lower.", 0.0, 0.49),
-    Param('frame_id', 'base_link', 'Frame of the estimates (the robot base).'),
+    Param('frame_id', 'base_link', 'Frame of the estimates (the robot base); relative to '
+          "the node's namespace unless it starts with /."),
     Param('scan_timeout', 5.0, 'A scan with no new read for this long is dropped (s).',
           0.01, 600.0),
     Param('odom_wait', 5.0,
@@ -262,7 +264,7 @@ class LocalizerNode(Node):
             self.sync = ScanSync(self.model.plan, pipeline.sync)
         else:
             self.sync.reconfigure(self.model.plan, pipeline.sync)
-        self._cells_pub.publish(cell_markers(self.codebook.cells, p['frame_id'],
+        self._cells_pub.publish(cell_markers(self.codebook.cells, self._frame(),
                                              p['markers.outlines']))
         self.get_logger().info(f'{p["method"]} estimator on a grid of '
                                f'{len(self.codebook.cells)} cells')
@@ -277,6 +279,9 @@ class LocalizerNode(Node):
         if sum(a.dropped.values()) or sum(a.incomplete.values()):
             return WARN, 'dropped reads or incomplete scans (see counters)'
         return OK, f'{a.completed} scans localized'
+
+    def _frame(self) -> str:
+        return resolve_frame(self.params['frame_id'], self.get_namespace())
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -332,7 +337,7 @@ class LocalizerNode(Node):
             return
         msg = TargetEstimate()
         msg.header.stamp = convert.stamp(scan.end)
-        msg.header.frame_id = self.params['frame_id']
+        msg.header.frame_id = self._frame()
         msg.scan_start = convert.stamp(scan.start)
         msg.scan_id = scan.scan_id
         msg.found = bool(e.found)

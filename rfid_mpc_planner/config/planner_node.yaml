@@ -1,6 +1,6 @@
 # Defaults of planner_node (REP 103: metres, radians, seconds). Every parameter is
 # described in the node (ros2 param describe /rfid_planner <name>) and in the README.
-rfid_planner:
+/**/rfid_planner:
   ros__parameters:
     mode: active
     alpha: 0.5

@@ -37,6 +37,7 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.task import Future
 
+from rfid_core.names import relative_status_name, resolve_frame
 from rfid_core.settings import setting, validate
 from rfid_interfaces.action import ApproachTag
 from rfid_interfaces.msg import MotionCommand, TargetEstimate
@@ -81,7 +82,8 @@ class LinkSettings:
         'lost after this long without a sign of life, and must offer a shorter lease to be '
         'heard at all. 0: liveliness not watched.', 0.0, 3600.0, read_only=True)
     autostart: bool = setting(True, 'Approach whatever the localizer reports, without a goal.')
-    frame_id: str = setting('base_link', 'Frame of the commands (the robot base).')
+    frame_id: str = setting('base_link', 'Frame of the commands (the robot base); relative '
+                            "to the node's namespace unless it starts with /.")
 
     def __post_init__(self) -> None:
         validate(self)
@@ -247,7 +249,8 @@ class PlannerNode(Node):
                 (log.info if a.level == 'info' else log.warn)(a.text)
 
     def _publish(self, c: Command) -> None:
-        cmd = motion_command(c, self._now(), self.params['frame_id'])
+        cmd = motion_command(c, self._now(),
+                             resolve_frame(self.params['frame_id'], self.get_namespace()))
         self.health.count('move_commands' if c.move else 'stop_commands')
         self._last_cmd = cmd
         self._pub.publish(cmd)
@@ -291,7 +294,10 @@ class PlannerNode(Node):
                 self._act(self.core.writer(True, self._clock_time()))
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
-        levels = [(s.name, _level(s.level), s.message) for s in msg.status]
+        # fault_statuses name this robot's nodes relative to its namespace (see names.py).
+        ns = self.get_namespace()
+        levels = [(relative_status_name(s.name, ns), _level(s.level), s.message)
+                  for s in msg.status]
         with self._lock:
             self._act(self.core.statuses(levels, self._clock_time()))
 

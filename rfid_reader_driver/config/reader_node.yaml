@@ -1,6 +1,6 @@
 # Defaults of reader_node (REP 103: metres, radians, seconds). Every parameter is
 # described in the node (ros2 param describe /rfid_reader <name>) and in the README.
-rfid_reader:
+/**/rfid_reader:
   ros__parameters:
     backend: sim
     frame_id: base_link

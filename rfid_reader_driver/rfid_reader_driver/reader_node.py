@@ -49,6 +49,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
 
+from rfid_core.names import resolve_frame
 from rfid_core.sensor_model import SensorModel
 from rfid_interfaces.msg import MotionCommand, RfidRead
 from rfid_reader_driver.arbitration import Command, MOVE, STOP
@@ -83,7 +84,8 @@ _LEVELS = {CORE_ERROR: ERROR, CORE_WARN: WARN}
 PARAMS = (
     Param('backend', 'sim', 'Reader backend: sim (sensor model) or serial (M100/QM100 reader).',
           choices=('sim', 'serial'), read_only=True),
-    Param('frame_id', 'base_link', 'Frame of the reads (the robot base).'),
+    Param('frame_id', 'base_link', 'Frame of the reads (the robot base); relative to the '
+          "node's namespace unless it starts with /."),
     Param('read_period', 0.1, 'Time per read (s).', 0.001, 10.0),
     Param('scan_when_still', True,
           'Start scans only while odometry says the robot stands still; abort on motion.'),
@@ -330,7 +332,7 @@ class ReaderNode(Node):
     def _turn(self, turn: TurnBase) -> None:
         cmd = MotionCommand()
         cmd.header.stamp = self.get_clock().now().to_msg()
-        cmd.header.frame_id = self.params['frame_id']
+        cmd.header.frame_id = resolve_frame(self.params['frame_id'], self.get_namespace())
         cmd.mode = MotionCommand.MOVE
         cmd.heading = turn.heading
         cmd.distance = 0.0
@@ -343,7 +345,7 @@ class ReaderNode(Node):
         slot, result = action.slot, action.result
         msg = RfidRead()
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.header.frame_id = self.params['frame_id']
+        msg.header.frame_id = resolve_frame(self.params['frame_id'], self.get_namespace())
         msg.scan_id = slot.scan_id
         msg.index = slot.index
         msg.count = slot.count

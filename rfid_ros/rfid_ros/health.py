@@ -9,6 +9,8 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
+from rfid_core.names import status_name
+
 # DiagnosticStatus levels are `byte` fields: rclpy wants them as one-byte bytes objects.
 OK: bytes = DiagnosticStatus.OK
 WARN: bytes = DiagnosticStatus.WARN
@@ -63,7 +65,8 @@ class Health:
         values.update(self._extra())
         if self.last_problem:
             values['last_problem'] = self.last_problem
-        name = f'{self._node.get_name()}: {self._name}'
+        # By the node's fully qualified name: two robots' localizers are two statuses.
+        name = status_name(self._node.get_fully_qualified_name(), self._name)
         status = DiagnosticStatus(level=level, name=name, message=message,
                                   hardware_id=self.hardware_id,
                                   values=[KeyValue(key=k, value=str(v))

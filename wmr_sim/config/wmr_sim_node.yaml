@@ -1,5 +1,5 @@
 # Defaults of wmr_sim_node (REP 103: metres, radians, seconds).
-wmr_sim:
+/**/wmr_sim:
   ros__parameters:
     rate_hz: 20.0
     real_time_factor: 1.0

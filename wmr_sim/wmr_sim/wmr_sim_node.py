@@ -25,6 +25,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from rfid_core.kinematics import Pose2D
+from rfid_core.names import resolve_frame
 from rfid_interfaces.msg import MotionCommand
 from rfid_ros import convert
 from rfid_ros.health import ERROR, Health, OK, WARN
@@ -73,9 +74,12 @@ PARAMS = (
     Param('heading_stddev', 0.0,
           'Actuation noise: stddev of the per-window heading error (rad).', 0.0, 1.0),
     Param('seed', 0, 'Seed of the actuation noise.', 0, 2**31 - 1),
-    Param('odom_frame', 'odom', 'Frame of the odometry.'),
-    Param('base_frame', 'base_link', 'Frame of the robot base.'),
-    Param('world_frame', 'world', 'Frame of the ground truth.'),
+    Param('odom_frame', 'odom', 'Frame of the odometry; relative to the '
+          'namespace unless it starts with /.'),
+    Param('base_frame', 'base_link', 'Frame of the robot base; relative to the '
+          'namespace unless it starts with /.'),
+    Param('world_frame', 'world', 'Frame of the ground truth; relative to the '
+          'namespace unless it starts with /.'),
 )
 
 _LEVELS = {base_core.OK: OK, base_core.WARN: WARN, base_core.ERROR: ERROR}
@@ -189,20 +193,24 @@ class WmrSimNode(Node):
         self._report(self.core.tick(self.sim_time, dt))
         self._publish()
 
+    def _frame(self, name: str) -> str:
+        # Relative frame ids follow the namespace: robot1/odom under /robot1.
+        return resolve_frame(self.params[name], self.get_namespace())
+
     def _publish(self) -> None:
         stamp = convert.stamp(self.sim_time)
         self._clock_pub.publish(Clock(clock=stamp))
         odom = Odometry()
         odom.header.stamp = stamp
-        odom.header.frame_id = self.params['odom_frame']
-        odom.child_frame_id = self.params['base_frame']
+        odom.header.frame_id = self._frame('odom_frame')
+        odom.child_frame_id = self._frame('base_frame')
         odom.pose.pose = convert.pose(self.robot.odom_pose)
         odom.twist.twist.linear.x = self.robot.linear_velocity
         odom.twist.twist.angular.z = self.robot.angular_velocity
         self._odom_pub.publish(odom)
         truth = PoseStamped()
         truth.header.stamp = stamp
-        truth.header.frame_id = self.params['world_frame']
+        truth.header.frame_id = self._frame('world_frame')
         truth.pose = convert.pose(self.robot.true_pose)
         self._truth_pub.publish(truth)
 
