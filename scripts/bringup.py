@@ -147,12 +147,13 @@ def main(argv: list[str] | None = None) -> int:
     rclpy.try_shutdown()
     print(f'Wrote {args.out / "run.png"} and {args.out / "run.json"}')
     if args.record:
-        plot_from_bag(bag, args.out / 'run.png', codes.get('bag_recorder'))
+        plot_from_bag(bag, args.out / 'run.png', codes.get('bag_recorder'), args.namespace)
     return 0 if success else 1
 
 
-def plot_from_bag(bag: Path, png: Path, code: int | None) -> None:
-    """Draw the run from its bag and sum it up in a paragraph."""
+def plot_from_bag(bag: Path, png: Path, code: int | None, namespace: str = '') -> None:
+    """Draw the run (of the robot in ``namespace``) from its bag and sum it up in a
+    paragraph."""
     from rfid_eval.plot_tool import record_from_bag, run_summary
     from rfid_eval.run_data import read_run
     from rfid_eval.run_record import plot_run
@@ -161,7 +162,7 @@ def plot_from_bag(bag: Path, png: Path, code: int | None) -> None:
         print(f'bag_recorder ended with status {code}; the bag may be incomplete',
               file=sys.stderr)
     try:
-        record = record_from_bag(read_run(bag))
+        record = record_from_bag(read_run(bag, namespace))
     except Exception as err:  # no bag, an unreadable bag: the run itself is reported above
         print(f'cannot read the bag {bag}: {err}', file=sys.stderr)
         return

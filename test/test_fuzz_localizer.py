@@ -28,6 +28,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.time import Time
 
+from rfid_core.names import resolve_frame
 from rfid_interfaces.msg import RfidRead
 from rfid_localizer.localizer_node import LocalizerNode, PARAMS
 from rfid_ros.testing import spin_until
@@ -241,7 +242,8 @@ def probe(node, sent: list) -> None:
     e = sent[-1]
     check_estimate(e)
     assert e.scan_id == scan_id and len(e.code) == plan.n_reads
-    assert e.method == node.params['method'] and e.header.frame_id == node.params['frame_id']
+    assert e.method == node.params['method'] and e.header.frame_id == resolve_frame(
+        node.params['frame_id'], node.get_namespace())
 
 
 @pytest.mark.parametrize('method', ['grid', 'fused'])

@@ -188,7 +188,8 @@ def test_the_plan_is_published_as_a_path_in_the_base_frame(harness):
     assert h.result(handle).result.success
     assert _wait(lambda: len(h.fake.paths) == len(h.fake.moves_sent()))
     path, cmd = h.fake.paths[0], h.fake.moves_sent()[0]
-    assert path.header.frame_id == 'base_link'
+    # Frame ids follow the namespace, as topics do.
+    assert path.header.frame_id == 't_planner_path/base_link'
     assert len(path.poses) == 3
     start, first, second = (p.pose.position for p in path.poses)
     assert (start.x, start.y) == (0.0, 0.0)

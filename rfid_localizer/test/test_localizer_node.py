@@ -192,7 +192,8 @@ def test_markers_show_the_cells_latched_and_each_estimate(make_rig):
     assert rig.spin_until(lambda: _markers(rig.markers, CELLS_NS))
     points = [m for m in _markers(rig.markers, CELLS_NS) if m.type == Marker.SPHERE_LIST]
     assert len(points) == 1 and len(points[0].points) == n_cells
-    assert points[0].header.frame_id == 'base_link'
+    # Relative frame ids follow the node's namespace.
+    assert points[0].header.frame_id == rig.node.get_namespace().lstrip('/') + '/base_link'
     lines = [m for m in _markers(rig.markers, CELLS_NS) if m.type == Marker.LINE_LIST]
     assert len(lines) == 1 and len(lines[0].points) % 2 == 0 and lines[0].points
 
