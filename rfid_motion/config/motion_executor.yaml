@@ -1,5 +1,5 @@
 # Defaults of motion_executor (REP 103: metres, radians, seconds).
-motion_executor:
+/**/motion_executor:
   ros__parameters:
     rate_hz: 20.0
     max_linear_speed: 0.25

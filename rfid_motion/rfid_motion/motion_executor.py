@@ -18,6 +18,7 @@ from nav_msgs.msg import Odometry
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 
+from rfid_core.names import resolve_frame
 from rfid_interfaces.msg import MotionCommand, MotionResult
 from rfid_motion import executor_core as core_mod
 from rfid_motion.executor_core import Command, ExecutorConfig, ExecutorCore, Result, Velocity
@@ -214,7 +215,8 @@ class MotionExecutor(Node):
         if self.params['twist_stamped']:
             msg = TwistStamped(twist=twist)
             msg.header.stamp = self.get_clock().now().to_msg()
-            msg.header.frame_id = self.params['base_frame']
+            msg.header.frame_id = resolve_frame(self.params['base_frame'],
+                                                self.get_namespace())
             self._cmd_pub.publish(msg)
         else:
             self._cmd_pub.publish(twist)

@@ -9,6 +9,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
+from rfid_core.names import status_name
 from rfid_core.recent_problems import RecentProblems
 from rfid_ros import convert
 
@@ -103,8 +104,9 @@ class Health:
         values.update(self._extra())
         if self.last_problem:
             values['last_problem'] = self.last_problem
-        return DiagnosticStatus(level=bytes([summary.level]),
-                                name=f'{self._node.get_name()}: {self._name}',
+        # By the node's fully qualified name: two robots' localizers are two statuses.
+        name = status_name(self._node.get_fully_qualified_name(), self._name)
+        return DiagnosticStatus(level=bytes([summary.level]), name=name,
                                 message=summary.message, hardware_id=self.hardware_id,
                                 values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
 

@@ -21,6 +21,7 @@ from rosgraph_msgs.msg import Clock
 from tf2_msgs.msg import TFMessage
 
 from rfid_core.kinematics import Pose2D
+from rfid_core.names import resolve_frame
 from rfid_ros import convert
 from rfid_ros.health import Health, OK, WARN
 from rfid_ros.main import run_node
@@ -63,9 +64,12 @@ PARAMS = (
           0.0, 1.0),
     Param('seed', 0, 'Seed of the slip and odometry noise.', 0, 2**31 - 1),
     Param('publish_tf', True, 'Publish odom -> base_link and world -> odom on /tf.'),
-    Param('odom_frame', 'odom', 'Frame of the odometry.'),
-    Param('base_frame', 'base_link', 'Frame of the robot base.'),
-    Param('world_frame', 'world', 'Frame of the ground truth.'),
+    Param('odom_frame', 'odom', 'Frame of the odometry; relative to the '
+          'namespace unless it starts with /.'),
+    Param('base_frame', 'base_link', 'Frame of the robot base; relative to the '
+          'namespace unless it starts with /.'),
+    Param('world_frame', 'world', 'Frame of the ground truth; relative to the '
+          'namespace unless it starts with /.'),
 )
 
 
@@ -166,28 +170,33 @@ class WmrSimNode(Node):
         self.robot.step(self.sim_time, dt)
         self._publish()
 
+    def _frame(self, name: str) -> str:
+        # Relative frame ids follow the namespace: robot1/odom under /robot1.
+        return resolve_frame(self.params[name], self.get_namespace())
+
     def _publish(self) -> None:
         p = self.params
         stamp = convert.stamp(self.sim_time)
         self._clock_pub.publish(Clock(clock=stamp))
         odom = Odometry()
         odom.header.stamp = stamp
-        odom.header.frame_id = p['odom_frame']
-        odom.child_frame_id = p['base_frame']
+        odom.header.frame_id = self._frame('odom_frame')
+        odom.child_frame_id = self._frame('base_frame')
         odom.pose.pose = convert.pose(self.robot.odom_pose)
         odom.twist.twist.linear.x = self.robot.linear_velocity
         odom.twist.twist.angular.z = self.robot.angular_velocity
         self._odom_pub.publish(odom)
         truth = PoseStamped()
         truth.header.stamp = stamp
-        truth.header.frame_id = p['world_frame']
+        truth.header.frame_id = self._frame('world_frame')
         truth.pose = convert.pose(self.robot.true_pose)
         self._truth_pub.publish(truth)
         if p['publish_tf']:
             world_odom = world_from_odom(self.robot.true_pose, self.robot.odom_pose)
+            world, odom_frame = self._frame('world_frame'), self._frame('odom_frame')
             self._tf_pub.publish(TFMessage(transforms=[
-                transform(p['world_frame'], p['odom_frame'], world_odom, stamp),
-                transform(p['odom_frame'], p['base_frame'], self.robot.odom_pose, stamp)]))
+                transform(world, odom_frame, world_odom, stamp),
+                transform(odom_frame, self._frame('base_frame'), self.robot.odom_pose, stamp)]))
 
 
 def main(args: list[str] | None = None) -> int:
