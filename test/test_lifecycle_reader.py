@@ -29,6 +29,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
 
+from rfid_core.names import status_name
 from rfid_interfaces.msg import RfidRead
 from rfid_reader_driver.emulator import M100Emulator, static_tags, StaticTag
 from rfid_reader_driver.reader_node import ReaderNode
@@ -75,7 +76,8 @@ class Manager(Node):
         self._pan_state.publish(msg)
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
-        self.statuses += [s for s in msg.status if s.name == 'rfid_reader: reader']
+        mine = status_name(f'{self.get_namespace()}/rfid_reader', 'reader')
+        self.statuses += [s for s in msg.status if s.name == mine]
 
     def _publish_truth(self) -> None:
         msg = PoseStamped()

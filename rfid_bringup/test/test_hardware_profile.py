@@ -92,7 +92,7 @@ def test_the_executors_names_in_the_template_are_its_parameters():
     except PackageNotFoundError:
         pytest.skip('rfid_motion is not in this workspace')
     defaults = yaml.safe_load((share / 'config' / 'motion_executor.yaml').read_text())
-    declared = set(defaults['motion_executor']['ros__parameters'])
+    declared = set(defaults['/**/motion_executor']['ros__parameters'])
     section = yaml.safe_load(TEMPLATE.read_text())['motion_executor']['ros__parameters']
     assert set(section) <= declared, set(section) - declared
     assert 'dry_run' in declared, 'the executor has no dry_run parameter'

@@ -7,7 +7,12 @@ def test_the_paper_reader_goes_to_reader_localizer_and_planner():
     specs = {s.name: s for s in sim_system(reader='paper')}
     assert specs['rfid_reader'].parameters['sensor.reader'] == 'paper'
     assert specs['rfid_localizer'].parameters['sensor.reader'] == 'paper'
-    assert specs['rfid_planner'].parameters['probe_edges'] == pytest.approx([0.1, 0.5, 2.0, 4.0])
+    assert specs['rfid_planner'].parameters['sensor.reader'] == 'paper'
+    # the planner's probe edges are that reader's read ranges straight ahead
+    from rfid_core.reader_truth import nominal_read_ranges
+    from rfid_core.readers import reader_model
+    ahead = nominal_read_ranges(reader_model('paper'))[:, 1]
+    assert ahead == pytest.approx([0.1, 0.5, 2.0, 4.0])
 
 
 def test_the_default_reader_leaves_the_yaml_alone():

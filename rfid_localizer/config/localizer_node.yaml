@@ -27,6 +27,7 @@
     fusion.use_rssi: false
     fusion.rssi_noise_db: 2.0
     fusion.rssi_fading_db: 2.0
+    sensor.reader: ''
     sensor.model: range_table
     sensor.levels: 0
     sensor.intensities_db: [3.0, 6.0, 9.0, 12.0]

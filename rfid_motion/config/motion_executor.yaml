@@ -18,4 +18,5 @@
     command_lease: 1.0
     twist_stamped: false
     base_frame: base_link
+    dry_run: false
     idle_zero_ticks: 3

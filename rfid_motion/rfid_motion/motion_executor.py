@@ -71,6 +71,11 @@ PARAMS = (
     Param('twist_stamped', False,
           'Send geometry_msgs/TwistStamped on cmd_vel (else Twist).', read_only=True),
     Param('base_frame', 'base_link', 'frame_id of TwistStamped commands.'),
+    Param('dry_run', False,
+          'Publish nothing on cmd_vel: windows are executed against odometry as usual (so '
+          'they end aborted when the base does not move), for a first run on a robot that '
+          'scans and plans but must not drive. Read-only: driving takes a restart.',
+          read_only=True),
     Param('idle_zero_ticks', 3,
           'Zero velocities sent after a window ends (one per tick), so one lost message '
           'cannot leave the base moving until its own timeout.', 0, 100),
@@ -210,6 +215,10 @@ class MotionExecutor(Node):
                 self.get_logger().info(a.message)
 
     def _send(self, v: Velocity) -> None:
+        if self.params['dry_run']:
+            if v.linear or v.angular:
+                self.health.count('dry_run_suppressed')
+            return
         twist = Twist()
         twist.linear.x, twist.angular.z = float(v.linear), float(v.angular)
         if self.params['twist_stamped']:

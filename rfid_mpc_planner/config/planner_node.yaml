@@ -41,6 +41,7 @@
     autostart: true
     frame_id: base_link
     # The localizer's sensor model: its read ranges straight ahead are the probe edges.
+    sensor.reader: ''
     sensor.model: range_table
     sensor.levels: 0
     sensor.intensities_db: [3.0, 6.0, 9.0, 12.0]

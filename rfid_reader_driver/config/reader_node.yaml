@@ -30,6 +30,7 @@
     liveliness_lease: 0.5
     autostart: true
     failure_window: 5.0
+    sensor.reader: ''
     sensor.model: range_table
     sensor.levels: 0
     sensor.intensities_db: [3.0, 6.0, 9.0, 12.0]

@@ -350,7 +350,6 @@ class ReaderNode(LifecycleNode):
             return TransitionCallbackReturn.ERROR
         self._configure_error = ''
         self._make_interfaces()
-        self.health.hardware_id = self._hardware_id()
         self.get_logger().info(f'configured: {self.health.hardware_id}, pointing '
                                f'{self.params["pointing"]}, target '
                                f'{self.core.target or "any tag"}')
