@@ -148,6 +148,25 @@ def _dot(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.einsum('i,i->', a, b))
 
 
+def _dot64(a: np.ndarray, b: np.ndarray) -> float:
+    """a . b of float32 arrays with float64 products and sum: a float32 product of two small
+    values is often subnormal (a hundred times slower), and a float64 sum is exact enough."""
+    return float(np.einsum('i,i->', a, b, dtype=np.float64))
+
+
+def _posterior32(p: np.ndarray, lik: np.ndarray) -> np.ndarray | None:
+    """``p * lik`` normalised, as float32 with values below TINY32 set to 0; None when it
+    has no mass. Products, sum and division in float64 (see _dot64), one rounding to float32:
+    no subnormal in any step."""
+    q = np.multiply(p, lik, dtype=np.float64)
+    total = float(q.sum())
+    if not total > 0.0:
+        return None
+    q /= total
+    np.putmask(q, q < TINY32, 0.0)
+    return q.astype(np.float32)
+
+
 def _matvec(m: np.ndarray, v: np.ndarray) -> np.ndarray:
     """m @ v without BLAS (see _dot)."""
     return np.einsum('ij,j->i', m, v)
@@ -578,10 +597,13 @@ class TagBelief:
         if self._p is None:
             return BeliefSummary(nan, nan, nan, nan, nan, nan, ((nan, nan), (nan, nan)), nan)
         mx, my, sxx, sxy, syy = self._moments(pose)
-        lx, ly = self._local(pose)
         p = self._pxy()
         rng, brg = math.hypot(mx, my), math.atan2(my, mx)
-        ranges = np.hypot(lx, ly)
+        # ranges and bearings from the odom-frame offsets (a rotation keeps the range, and
+        # turns the bearing): outer sums, no per-cell rotation, no wrap of angles
+        dx, dy = self._offsets(pose)
+        ranges = np.add.outer(dx * dx, dy * dy)
+        np.sqrt(ranges, out=ranges)
         flat_p, flat_r = p.reshape(-1), ranges.reshape(-1)
         total = float(flat_p.sum())
         # E[(r - rng)^2] = Var(r) + (E[r] - rng)^2, Var(r) = E[|x|^2] - E[r]^2
@@ -590,10 +612,16 @@ class TagBelief:
         r_sd = math.sqrt(var_r + (er - rng) ** 2)
         lower = max(0.0, _histogram_quantile(flat_r, flat_p, lower_quantile, 0.25 * self.cs)
                     - 0.5 * self.cs)
-        db = np.arctan2(ly, lx)
-        db -= brg - np.pi
-        db %= 2.0 * np.pi
-        db -= np.pi
+        # the bearing about brg: the angle of each cell in the frame turned by yaw + brg
+        c, s = math.cos(pose.yaw + brg), math.sin(pose.yaw + brg)
+        db = np.arctan2(np.add.outer(-s * dx, c * dy), np.add.outer(c * dx, s * dy))
+        # a cell under the robot has no bearing: atan2 of its (signed) zeros in the robot's
+        # frame, as the robot-frame formula gives
+        cy_, sy_ = math.cos(pose.yaw), math.sin(pose.yaw)
+        for i in np.flatnonzero(dx == 0.0):
+            for j in np.flatnonzero(dy == 0.0):
+                a = math.atan2(-sy_ * dx[i] + cy_ * dy[j], cy_ * dx[i] + sy_ * dy[j])
+                db[i, j] = (a - (brg - np.pi)) % (2.0 * np.pi) - np.pi
         db *= db
         b_sd = math.sqrt(_dot(flat_p, db.reshape(-1)) / total)
         return BeliefSummary(mx, my, rng, brg, r_sd, b_sd, ((sxx, sxy), (sxy, syy)), lower)
@@ -748,8 +776,8 @@ class ScaleBelief(TagBelief):
             self._predict(pose)
             lik = self._likelihood(c, pose, rssi)
             flat = lik.reshape(-1)
-            ev_pred = _dot(self._p.reshape(-1), flat)
-            ev_fresh = _dot(self._fresh.reshape(-1), flat)
+            ev_pred = _dot64(self._p.reshape(-1), flat)
+            ev_fresh = _dot64(self._fresh.reshape(-1), flat)
             log_ratio = math.log(max(ev_pred, 1e-300)) - math.log(max(ev_fresh, 1e-300))
             reset = log_ratio < -self.config.reset_log_ratio
             if reset:
@@ -758,13 +786,10 @@ class ScaleBelief(TagBelief):
                     return UpdateResult(False, True, log_ratio)
                 self._p = self._fresh.copy()
         self._pose = pose
-        self._p *= lik
-        total = float(self._p.sum())
-        if not total > 0.0:  # every cell underflowed: start afresh from this scan alone
-            self._p = self._fresh * lik
-            total = float(self._p.sum())
-        self._p /= total
-        np.putmask(self._p, self._p < TINY32, 0.0)  # no subnormals (see TagBelief.update)
+        self._p = _posterior32(self._p, lik)
+        if self._p is None:  # every cell underflowed: start afresh from this scan alone
+            self._p = _posterior32(self._fresh, lik)
+            assert self._p is not None  # the fresh prior is > 0 where the scan is likeliest
         self._mean_range = self._mean_range_from(pose)
         return UpdateResult(True, reset, log_ratio)
 
