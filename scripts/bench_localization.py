@@ -37,7 +37,7 @@ import numpy as np
 from rfid_core.cli import nonnegative_int, positive_int
 from rfid_core.kinematics import Pose2D
 from rfid_core.reader_truth import TruthReader
-from rfid_core.sensor_model import RangeTableModel, ScanPlan, SensorModel
+from rfid_core.sensor_model import level_set, RangeTableModel, ScanPlan, SensorModel
 from rfid_core.units import wrap_angle
 from rfid_localizer.codebook import Codebook
 from rfid_localizer.estimators import make_estimator
@@ -48,12 +48,10 @@ N_SCANS = 3
 
 def localizer_model(levels: int = 4, p_miss: float = 0.02,
                     range_factor: float = 1.0) -> RangeTableModel:
-    """The default model (4 levels, 1 to 4 m), or ``levels`` levels evenly between."""
-    if levels == 4:
-        plan, ranges = ScanPlan(), (1.0, 2.0, 3.0, 4.0)
-    else:
-        plan = ScanPlan(intensities_db=tuple(float(v) for v in np.linspace(3.0, 12.0, levels)))
-        ranges = tuple(float(v) for v in np.linspace(1.0, 4.0, levels))
+    """The model of the system's ``levels`` power levels (:func:`level_set`: 4 is the paper's
+    3/6/9/12 dB at 1 to 4 m, 8 adds levels down to 0.25 m), three angles."""
+    intensities, ranges = level_set(levels)
+    plan = ScanPlan(intensities_db=intensities)
     return RangeTableModel(plan, ranges=tuple(range_factor * r for r in ranges),
                            p_miss=p_miss, p_false=0.01)
 
@@ -161,7 +159,7 @@ def main() -> None:
     ap.add_argument('--tags', type=positive_int, default=300, help='tags per scenario')
     ap.add_argument('--seed', type=nonnegative_int, default=2012, help='seed of the tags')
     ap.add_argument('--levels', type=positive_int, default=4,
-                    help='intensity levels of the scan plan (ranges evenly from 1 to 4 m)')
+                    help='power levels of the scan plan (rfid_core.sensor_model.level_set)')
     ap.add_argument('--timings-only', action='store_true',
                     help='print only the timings (the same scans, no error tables)')
     args = ap.parse_args()
