@@ -32,7 +32,6 @@ from typing import Any
 
 import numpy as np
 from scipy.ndimage import (
-    correlate1d,
     gaussian_filter,
     maximum_filter,
     minimum_filter,
@@ -152,19 +151,6 @@ def _dot64(a: np.ndarray, b: np.ndarray) -> float:
     """a . b of float32 arrays with float64 products and sum: a float32 product of two small
     values is often subnormal (a hundred times slower), and a float64 sum is exact enough."""
     return float(np.einsum('i,i->', a, b, dtype=np.float64))
-
-
-def _posterior32(p: np.ndarray, lik: np.ndarray) -> np.ndarray | None:
-    """``p * lik`` normalised, as float32 with values below TINY32 set to 0; None when it
-    has no mass. Products, sum and division in float64 (see _dot64), one rounding to float32:
-    no subnormal in any step."""
-    q = np.multiply(p, lik, dtype=np.float64)
-    total = float(q.sum())
-    if not total > 0.0:
-        return None
-    q /= total
-    np.putmask(q, q < TINY32, 0.0)
-    return q.astype(np.float32)
 
 
 def _matvec(m: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -676,11 +662,23 @@ class ScaleBelief(TagBelief):
             raise ValueError(f'{self.scales.size} scales x {self._disc.size} cells exceed '
                              f'{MAX_JOINT_VALUES} joint values: coarser cells or fewer scales')
         self._fresh = (self.scale_prior[:, None, None] * self._disc[None]).astype(np.float32)
+        self._floor32 = cfg.floor * self._fresh  # what each prediction mixes in (float32)
+        self._lin_tables: OrderedDict[bytes, np.ndarray] = OrderedDict()
+        self._pxy_cache: np.ndarray | None = None
         self._local_cache: tuple[tuple, tuple[np.ndarray, np.ndarray]] | None = None
 
     def _pxy(self) -> np.ndarray:
+        # the update's drift range and the summary both ask: one sum over the scales each
+        # update (update and reset clear it)
         assert self._p is not None
-        return self._p.sum(axis=0, dtype=float)
+        if self._pxy_cache is None:
+            self._pxy_cache = self._p.sum(axis=0, dtype=float)
+        return self._pxy_cache
+
+    def reset(self) -> None:
+        super().reset()
+        self._pxy_cache = None
+        self._ps_cache: np.ndarray | None = None
 
     def _local(self, pose: Pose2D) -> tuple[np.ndarray, np.ndarray]:
         # an update asks three times for the same pose (likelihood, drift range, summary)
@@ -721,10 +719,9 @@ class ScaleBelief(TagBelief):
         self._code_tables[key] = table
         return table
 
-    def _scan_log_likelihood(self, code: np.ndarray, pose: Pose2D,
-                             rssi: np.ndarray | None = None) -> np.ndarray:
+    def _table_index(self, pose: Pose2D) -> np.ndarray:
+        """The code table's point of each joint value (scale, cell) seen from ``pose``."""
         lx, ly = self._local(pose)
-        table = self._smoothed_code_table(code)
         n = 2 * self._tn + 1
         f = (1.0 / (self.scales * self._ts)).astype(np.float32)[:, None, None]
         # round half up (exact ties do not matter here); out of the table: its edge, beyond
@@ -734,7 +731,29 @@ class ScaleBelief(TagBelief):
         iy = np.clip(ly.astype(np.float32) * f + half, 0.0, n - 0.01).astype(np.int32)
         ix *= n
         ix += iy
-        out = table.take(ix)
+        return ix
+
+    def _linear_code_table(self, code: np.ndarray) -> np.ndarray:
+        """The code table as likelihoods relative to its best point (float32; below e^-87,
+        where a float32 is subnormal, 0), cached as the log table is."""
+        key = code.tobytes()
+        hit = self._lin_tables.get(key)
+        if hit is not None:
+            self._lin_tables.move_to_end(key)
+            return hit
+        table = self._smoothed_code_table(code)
+        ll = table - table.max()
+        np.putmask(ll, ll < -87.0, -np.inf)
+        lin = np.exp(ll, dtype=np.float32)
+        if len(self._lin_tables) >= CODE_TABLES:
+            self._lin_tables.popitem(last=False)
+        self._lin_tables[key] = lin
+        return lin
+
+    def _scan_log_likelihood(self, code: np.ndarray, pose: Pose2D,
+                             rssi: np.ndarray | None = None) -> np.ndarray:
+        lx, ly = self._local(pose)
+        out = self._smoothed_code_table(code).take(self._table_index(pose))
         if rssi is not None and self._rssi_term is not None:
             extra = self._rssi_term.log_likelihood(code, rssi, lx, ly, self.scales)
             if extra is not None:
@@ -753,12 +772,13 @@ class ScaleBelief(TagBelief):
         f = self.config.floor
         total = float(self._p.sum())
         self._p *= (1.0 - f) / total if total > 0.0 else 0.0
-        self._p += f * self._fresh
+        self._p += self._floor32
 
     def update(self, code: np.ndarray, pose: Pose2D,
                rssi: np.ndarray | None = None) -> UpdateResult:
         """As :meth:`TagBelief.update`, over the joint (in place, single precision)."""
         self._moments_cache = None
+        self._pxy_cache = self._ps_cache = None
         c = self.model.plan.validate_code(code)
         rssi = check_rssi(self.model.plan, rssi)
         if not isinstance(pose, Pose2D) or not all(
@@ -770,26 +790,35 @@ class ScaleBelief(TagBelief):
             if not c.any():
                 return UpdateResult(False, False, 0.0)
             self._recentre(pose)
-            self._p = self._fresh.copy()
             lik = self._likelihood(c, pose, rssi)
+            q = np.multiply(self._fresh, lik, dtype=np.float64)
+            total = float(q.sum())
         else:
             self._predict(pose)
             lik = self._likelihood(c, pose, rssi)
-            flat = lik.reshape(-1)
-            ev_pred = _dot64(self._p.reshape(-1), flat)
-            ev_fresh = _dot64(self._fresh.reshape(-1), flat)
+            # products and sums in float64: a float32 product of two small values is often
+            # subnormal (a hundred times slower); the prediction's evidence is the product's sum
+            q = np.multiply(self._p, lik, dtype=np.float64)
+            total = ev_pred = float(q.sum())
+            ev_fresh = _dot64(self._fresh.reshape(-1), lik.reshape(-1))
             log_ratio = math.log(max(ev_pred, 1e-300)) - math.log(max(ev_fresh, 1e-300))
             reset = log_ratio < -self.config.reset_log_ratio
             if reset:
                 if not c.any():
                     self.reset()
                     return UpdateResult(False, True, log_ratio)
-                self._p = self._fresh.copy()
+                q = np.multiply(self._fresh, lik, dtype=np.float64)
+                total = float(q.sum())
         self._pose = pose
-        self._p = _posterior32(self._p, lik)
-        if self._p is None:  # every cell underflowed: start afresh from this scan alone
-            self._p = _posterior32(self._fresh, lik)
-            assert self._p is not None  # the fresh prior is > 0 where the scan is likeliest
+        if not total > 0.0:  # every cell underflowed: start afresh from this scan alone
+            q = np.multiply(self._fresh, lik, dtype=np.float64)
+            total = float(q.sum())
+        np.putmask(q, q < TINY32 * total, 0.0)  # no subnormals (see TagBelief.update)
+        q *= 1.0 / total
+        self._p = q.astype(np.float32)
+        # the marginals the drift range and the summaries read, from the float64 posterior
+        self._pxy_cache = q.sum(axis=0)
+        self._ps_cache = q.sum(axis=(1, 2))
         self._mean_range = self._mean_range_from(pose)
         return UpdateResult(True, reset, log_ratio)
 
@@ -797,6 +826,15 @@ class ScaleBelief(TagBelief):
                     rssi: np.ndarray | None) -> np.ndarray:
         """The scan's likelihood over the joint, scaled to a maximum of 1 (single precision:
         what falls below 1e-38 of the best is the floor's business)."""
+        if rssi is None or self._rssi_term is None or not (
+                np.isfinite(rssi) & code).any():
+            # No RSSI term: look the likelihood up in the code's linear table (no log, no
+            # exp per joint value); the scale is relative to the table's best point, not to
+            # the best value looked up, which is no matter (the posterior is normalised and
+            # the check is a ratio) while the two are close: else the log path below.
+            lik = self._linear_code_table(code).take(self._table_index(pose))
+            if float(lik.max()) > LINEAR_LOOKUP_MIN:
+                return lik
         ll = self._scan_log_likelihood(code, pose, rssi)
         ll -= ll.max()
         # below e^-87 a float32 is subnormal (slow in every later product): zero instead
@@ -807,7 +845,8 @@ class ScaleBelief(TagBelief):
         """The marginal over the scale, None before the first belief."""
         if self._p is None:
             return None
-        ps = self._p.sum(axis=(1, 2), dtype=float)
+        ps = self._ps_cache if self._ps_cache is not None else self._p.sum(axis=(1, 2),
+                                                                           dtype=float)
         ps = ps / ps.sum()
         mean = float((ps * self.scales).sum())
         sd = math.sqrt(max(0.0, float((ps * (self.scales - mean) ** 2).sum())))
@@ -816,6 +855,10 @@ class ScaleBelief(TagBelief):
 
 
 MAX_JOINT_VALUES = 4_000_000
+# The linear code table is used while the best value looked up is within e^-20 of the table's
+# best: what it sets to 0 (below e^-87 of the table's best) is then below e^-67 of the best
+# value, as negligible as what the log path sets to 0.
+LINEAR_LOOKUP_MIN = math.exp(-20.0)
 
 
 def _drift_blur(p: np.ndarray, sigma: float) -> np.ndarray:
@@ -832,10 +875,17 @@ def _drift_blur(p: np.ndarray, sigma: float) -> np.ndarray:
     if sigma >= 1.0:
         sig = (0.0,) * (p.ndim - 2) + (sigma, sigma)
         return gaussian_filter(p, sig, mode='constant', truncate=3.0)
-    a = 0.5 * sigma * sigma
-    w = np.array([a, 1.0 - 2.0 * a, a])
-    out = correlate1d(p, w, axis=-1, mode='constant')
-    return correlate1d(out, w, axis=-2, mode='constant')
+    # three taps by shifted slices, in p's precision (scipy's line buffers along the
+    # non-contiguous axis cost several times the arithmetic)
+    a = p.dtype.type(0.5 * sigma * sigma)
+    b = p.dtype.type(1.0) - a - a
+    out = p * b
+    out[..., 1:] += a * p[..., :-1]
+    out[..., :-1] += a * p[..., 1:]
+    res = out * b
+    res[..., 1:, :] += a * out[..., :-1, :]
+    res[..., :-1, :] += a * out[..., 1:, :]
+    return res
 
 
 def _replace(cfg: FusionConfig, **changes: Any) -> FusionConfig:

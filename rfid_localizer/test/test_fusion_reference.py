@@ -29,6 +29,7 @@ from rfid_localizer.fusion import (
     ScaleBelief,
     SUBSAMPLES,
     TagBelief,
+    UpdateResult,
     weighted_quantile,
 )
 
@@ -95,6 +96,43 @@ class ReferenceScaleBelief(ScaleBelief):
         top = float(ll.max())
         lik = uniform_filter(np.exp(ll - top), SUBSAMPLES, mode='nearest')
         return (top + np.log(np.maximum(lik, 1e-300))).astype(np.float32).ravel()
+
+    def _likelihood(self, code, pose, rssi):
+        # every joint value's log-likelihood looked up, relative to the best one looked up
+        ll = self._scan_log_likelihood(code, pose, rssi)
+        ll -= ll.max()
+        np.putmask(ll, ll < -87.0, -np.inf)
+        return np.exp(ll, dtype=np.float32)
+
+    def update(self, code, pose, rssi=None):
+        # float32 products, float32 sums, as the joint was first written
+        self._moments_cache = None
+        self._pxy_cache = self._ps_cache = None
+        c = self.model.plan.validate_code(code)
+        reset, log_ratio = False, 0.0
+        if self._p is None:
+            if not c.any():
+                return UpdateResult(False, False, 0.0)
+            self._recentre(pose)
+            self._p = self._fresh.copy()
+            lik = self._likelihood(c, pose, rssi)
+        else:
+            self._predict(pose)
+            lik = self._likelihood(c, pose, rssi)
+            ev_pred = float((self._p.astype(float) * lik).sum())
+            ev_fresh = float((self._fresh.astype(float) * lik).sum())
+            log_ratio = math.log(max(ev_pred, 1e-300)) - math.log(max(ev_fresh, 1e-300))
+            reset = log_ratio < -self.config.reset_log_ratio
+            if reset:
+                if not c.any():
+                    self.reset()
+                    return UpdateResult(False, True, log_ratio)
+                self._p = self._fresh.copy()
+        self._pose = pose
+        self._p *= lik
+        self._p /= float(self._p.sum())
+        self._mean_range = math.hypot(*self._moments(pose)[:2])
+        return UpdateResult(True, reset, log_ratio)
 
     def summary(self, pose, lower_quantile=0.02):
         return plain_summary(self, pose, lower_quantile)
