@@ -18,13 +18,16 @@ import math
 
 import numpy as np
 import pytest
-from scipy.ndimage import uniform_filter
+from scipy.ndimage import correlate1d, uniform_filter
 
 from rfid_core.kinematics import Pose2D
-from rfid_core.reader_truth import TruthReader
-from rfid_core.sensor_model import RangeTableModel, ScanPlan
+from rfid_core.reader_truth import rssi_model_for, TruthReader
+from rfid_core.sensor_model import range_table_for_levels, RangeTableModel, ScanPlan
+from rfid_localizer import fusion
 from rfid_localizer.fusion import (
+    _drift_blur,
     BeliefSummary,
+    check_rssi,
     FusionConfig,
     ScaleBelief,
     SUBSAMPLES,
@@ -109,6 +112,7 @@ class ReferenceScaleBelief(ScaleBelief):
         self._moments_cache = None
         self._pxy_cache = self._ps_cache = None
         c = self.model.plan.validate_code(code)
+        rssi = check_rssi(self.model.plan, rssi)
         reset, log_ratio = False, 0.0
         if self._p is None:
             if not c.any():
@@ -138,7 +142,8 @@ class ReferenceScaleBelief(ScaleBelief):
         return plain_summary(self, pose, lower_quantile)
 
 
-def compare(new, old, model, truth, rng, scans=6, rtol=1e-9, atol=1e-15, joint=False):
+def compare(new, old, model, truth, rng, scans=6, rtol=1e-9, atol=1e-15, joint=False,
+            rssi=None):
     """Feed both the same scans along a wandering approach; assert they agree."""
     tag = (rng.uniform(0.5, 3.8), rng.uniform(-2.0, 2.0))
     pose = Pose2D(0.0, 0.0, rng.uniform(-1.0, 1.0))
@@ -146,7 +151,8 @@ def compare(new, old, model, truth, rng, scans=6, rtol=1e-9, atol=1e-15, joint=F
     for _ in range(scans):
         lx, ly = pose.to_local(*tag)
         code = truth.sample(np.array(lx), np.array(ly), rng)
-        rn, ro = new.update(code, pose), old.update(code, pose)
+        obs = None if rssi is None else rssi.sample(np.array(lx), np.array(ly), code, rng)
+        rn, ro = new.update(code, pose, obs), old.update(code, pose, obs)
         assert rn.initialized == ro.initialized
         assert rn.reset == ro.reset
         resets += rn.reset
@@ -225,3 +231,88 @@ def test_atoms_grow_with_the_levels_not_with_the_codes(levels):
     pts = np.random.default_rng(1).integers(0, t.log_q.size, 2000)
     np.testing.assert_array_equal(t.u_log_q[t.atom[pts]], t.log_q[pts])
     np.testing.assert_array_equal(t.u_log_ratio[t.atom[pts]], t.log_ratio[pts])
+
+
+def level_model(levels: int) -> RangeTableModel:
+    """The system's plan of ``levels`` power levels (8: ranges down to 0.25 m)."""
+    return range_table_for_levels(levels, p_miss=0.02, p_false=0.01)
+
+
+def test_fused_update_equals_the_straightforward_one_on_the_system_levels():
+    model = level_model(8)
+    truth = TruthReader(model, range_scale=1.1)
+    rng = np.random.default_rng(48)
+    for _ in range(3):
+        compare(TagBelief(model), ReferenceBelief(model), model, truth, rng)
+
+
+@pytest.mark.parametrize('s_true', [0.8, 1.0, 1.2])
+def test_joint_update_equals_the_straightforward_one_on_the_system_levels(s_true):
+    # the fast joint takes its likelihood from the linear code table: check that it did
+    model = level_model(8)
+    cfg = FusionConfig(learn_scale=True)
+    rng = np.random.default_rng(70)
+    new = ScaleBelief(model, cfg)
+    compare(new, ReferenceScaleBelief(model, cfg), model, TruthReader(model, range_scale=s_true),
+            rng, scans=8, rtol=1e-4, atol=1e-8, joint=True)
+    assert new._lin_tables
+
+
+def test_joint_log_path_equals_the_straightforward_one(monkeypatch):
+    # the log-domain path (taken when the best value looked up is far below the linear
+    # table's best, or with RSSI) on its own
+    monkeypatch.setattr(fusion, 'LINEAR_LOOKUP_MIN', 2.0)
+    cfg = FusionConfig(learn_scale=True)
+    rng = np.random.default_rng(71)
+    compare(ScaleBelief(MODEL, cfg), ReferenceScaleBelief(MODEL, cfg), MODEL,
+            TruthReader(MODEL, range_scale=1.1), rng, scans=6, rtol=1e-4, atol=1e-8, joint=True)
+
+
+def test_joint_with_rssi_equals_the_straightforward_one():
+    cfg = FusionConfig(learn_scale=True, use_rssi=True)
+    rng = np.random.default_rng(72)
+    compare(ScaleBelief(MODEL, cfg), ReferenceScaleBelief(MODEL, cfg), MODEL, MODEL, rng,
+            scans=6, rtol=1e-4, atol=1e-8, joint=True, rssi=rssi_model_for(MODEL))
+
+
+def test_joint_first_scans_and_resets_are_the_same():
+    # no belief from an all-false first scan; a tag that jumps resets both; an all-false
+    # scan that contradicts the belief drops it, and the next scan starts afresh
+    rng = np.random.default_rng(9)
+    cfg = FusionConfig(learn_scale=True)
+    new, old = ScaleBelief(MODEL, cfg), ReferenceScaleBelief(MODEL, cfg)
+    pose = Pose2D()
+    none = np.zeros(MODEL.plan.shape, dtype=bool)
+    rn, ro = new.update(none, pose), old.update(none, pose)
+    assert not rn.initialized and not ro.initialized and not new.initialized
+    seen = dropped = 0
+    tags = ((0.6, -0.5), (0.6, -0.5), (0.6, -0.5), (1.2, 3.0), (1.2, 3.0), (0.5, 0.0), None,
+            (0.6, -0.5), (0.6, -0.5))
+    for tag in tags:
+        code = none if tag is None else MODEL.sample(np.array(tag[0]), np.array(tag[1]), rng)
+        if tag is None:
+            # a scan that misses a tag held right in front: contradicts the belief
+            assert new.initialized
+        rn, ro = new.update(code, pose), old.update(code, pose)
+        assert (rn.reset, rn.initialized) == (ro.reset, ro.initialized)
+        assert rn.log_ratio == pytest.approx(ro.log_ratio, abs=1e-6)
+        seen += rn.reset
+        dropped += rn.reset and not rn.initialized
+        if new.initialized:
+            np.testing.assert_allclose(new._p, old._p, rtol=1e-4, atol=1e-8)
+            ps_new, ps_old = new.scale_summary(), old.scale_summary()
+            np.testing.assert_allclose(ps_new.probabilities, ps_old.probabilities, rtol=1e-4,
+                                       atol=1e-8)
+    assert seen >= 1
+
+
+@pytest.mark.parametrize('sigma', [0.05, 0.3, 0.9])
+def test_drift_blur_by_slices_equals_the_filter(sigma):
+    # the sub-cell blur's three taps by slices are scipy's correlate1d (mode constant)
+    p = np.random.default_rng(2).random((3, 40, 40)).astype(np.float32)
+    a = 0.5 * sigma * sigma
+    w = np.array([a, 1.0 - 2.0 * a, a])
+    ref = correlate1d(correlate1d(p, w, axis=-1, mode='constant'), w, axis=-2, mode='constant')
+    out = _drift_blur(p, sigma)
+    assert out.dtype == np.float32
+    np.testing.assert_allclose(out, ref, rtol=1e-6, atol=0.0)
