@@ -17,8 +17,9 @@ gives the adaptive estimate's scale error and stddev after each scan, and how of
 truth is within two stddevs.
 
 Last, the update times (median and p99) of ``fused`` and ``adaptive`` on the bench scans and
-along the approaches, with the machine's load average (the figures are wall-clock times on a
-shared machine: a load above its core count inflates them).
+along the approaches, with the machine's load average: wall-clock times (a load above the
+core count inflates them) and CPU times of the calling thread (quote these on a shared
+machine).
 
 Usage: PYTHONPATH=rfid_core:rfid_localizer python scripts/bench_localization.py [--tags N]
 [--levels N] [--timings-only]
@@ -139,10 +140,15 @@ def simulate(truth: SensorModel, n_tags: int, rng: np.random.Generator):
 
 
 def timed(timings: dict[str, list[tuple[float, float]]], key: str, call):
-    """Run ``call``; record its wall-clock and CPU (process) time under ``key``."""
-    t, c = time.perf_counter(), time.process_time()
+    """Run ``call``; record its wall-clock and CPU time under ``key``.
+
+    CPU is the calling thread's time: the updates are single-threaded, while the process
+    time would also count the BLAS worker threads that spin after another estimator's
+    matrix product (``ml``, the codebook), on whichever call comes next.
+    """
+    t, c = time.perf_counter(), time.thread_time()
     out = call()
-    timings[key].append((time.perf_counter() - t, time.process_time() - c))
+    timings[key].append((time.perf_counter() - t, time.thread_time() - c))
     return out
 
 
@@ -241,7 +247,7 @@ def main() -> None:
         w, c = v[:, 0], v[:, 1]
         print(f'| {step} | {w.size} | {np.median(w):.3f} | {np.percentile(w, 99):.3f} '
               f'| {w.max():.3f} | {np.median(c):.3f} / {np.percentile(c, 99):.3f} |')
-    print('\n(CPU: the process time of the call, what the load does not add; wall-clock '
+    print('\n(CPU: the thread time of the call, what the load does not add; wall-clock '
           'figures include the waits for a core.)')
 
 
