@@ -17,8 +17,9 @@ gives the adaptive estimate's scale error and stddev after each scan, and how of
 truth is within two stddevs.
 
 Last, the update times (median and p99) of ``fused`` and ``adaptive`` on the bench scans and
-along the approaches, with the machine's load average (the figures are wall-clock times on a
-shared machine: a load above its core count inflates them).
+along the approaches, with the machine's load average: wall-clock times (a load above the
+core count inflates them) and CPU times of the calling thread (quote these on a shared
+machine).
 
 Usage: PYTHONPATH=rfid_core:rfid_localizer python scripts/bench_localization.py [--tags N]
 [--levels N] [--timings-only]
@@ -37,7 +38,7 @@ import numpy as np
 from rfid_core.cli import nonnegative_int, positive_int
 from rfid_core.kinematics import Pose2D
 from rfid_core.reader_truth import TruthReader
-from rfid_core.sensor_model import RangeTableModel, ScanPlan, SensorModel
+from rfid_core.sensor_model import level_set, RangeTableModel, ScanPlan, SensorModel
 from rfid_core.units import wrap_angle
 from rfid_localizer.codebook import Codebook
 from rfid_localizer.estimators import make_estimator
@@ -48,12 +49,10 @@ N_SCANS = 3
 
 def localizer_model(levels: int = 4, p_miss: float = 0.02,
                     range_factor: float = 1.0) -> RangeTableModel:
-    """The default model (4 levels, 1 to 4 m), or ``levels`` levels evenly between."""
-    if levels == 4:
-        plan, ranges = ScanPlan(), (1.0, 2.0, 3.0, 4.0)
-    else:
-        plan = ScanPlan(intensities_db=tuple(float(v) for v in np.linspace(3.0, 12.0, levels)))
-        ranges = tuple(float(v) for v in np.linspace(1.0, 4.0, levels))
+    """The model of the system's ``levels`` power levels (:func:`level_set`: 4 is the paper's
+    3/6/9/12 dB at 1 to 4 m, 8 adds levels down to 0.25 m), three angles."""
+    intensities, ranges = level_set(levels)
+    plan = ScanPlan(intensities_db=intensities)
     return RangeTableModel(plan, ranges=tuple(range_factor * r for r in ranges),
                            p_miss=p_miss, p_false=0.01)
 
@@ -141,10 +140,15 @@ def simulate(truth: SensorModel, n_tags: int, rng: np.random.Generator):
 
 
 def timed(timings: dict[str, list[tuple[float, float]]], key: str, call):
-    """Run ``call``; record its wall-clock and CPU (process) time under ``key``."""
-    t, c = time.perf_counter(), time.process_time()
+    """Run ``call``; record its wall-clock and CPU time under ``key``.
+
+    CPU is the calling thread's time: the updates are single-threaded, while the process
+    time would also count the BLAS worker threads that spin after another estimator's
+    matrix product (``ml``, the codebook), on whichever call comes next.
+    """
+    t, c = time.perf_counter(), time.thread_time()
     out = call()
-    timings[key].append((time.perf_counter() - t, time.process_time() - c))
+    timings[key].append((time.perf_counter() - t, time.thread_time() - c))
     return out
 
 
@@ -161,7 +165,7 @@ def main() -> None:
     ap.add_argument('--tags', type=positive_int, default=300, help='tags per scenario')
     ap.add_argument('--seed', type=nonnegative_int, default=2012, help='seed of the tags')
     ap.add_argument('--levels', type=positive_int, default=4,
-                    help='intensity levels of the scan plan (ranges evenly from 1 to 4 m)')
+                    help='power levels of the scan plan (rfid_core.sensor_model.level_set)')
     ap.add_argument('--timings-only', action='store_true',
                     help='print only the timings (the same scans, no error tables)')
     args = ap.parse_args()
@@ -243,7 +247,7 @@ def main() -> None:
         w, c = v[:, 0], v[:, 1]
         print(f'| {step} | {w.size} | {np.median(w):.3f} | {np.percentile(w, 99):.3f} '
               f'| {w.max():.3f} | {np.median(c):.3f} / {np.percentile(c, 99):.3f} |')
-    print('\n(CPU: the process time of the call, what the load does not add; wall-clock '
+    print('\n(CPU: the thread time of the call, what the load does not add; wall-clock '
           'figures include the waits for a core.)')
 
 

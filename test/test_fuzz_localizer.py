@@ -28,6 +28,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.time import Time
 
+from rfid_core.names import resolve_frame
 from rfid_interfaces.msg import RfidRead
 from rfid_localizer.localizer_node import LocalizerNode, PARAMS
 from rfid_ros.testing import spin_until
@@ -167,7 +168,7 @@ def test_diagnostics_after_fuzzing_stay_publishable(context):
     peer.create_subscription(DiagnosticArray, '/diagnostics', sent.append, 10)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(peer)
-    name = f'{node.get_name()}: localizer'
+    name = f'{node.get_fully_qualified_name().lstrip("/")}: localizer'
 
     def ours() -> list:
         return [st for msg in sent for st in msg.status if st.name == name]
@@ -241,7 +242,8 @@ def probe(node, sent: list) -> None:
     e = sent[-1]
     check_estimate(e)
     assert e.scan_id == scan_id and len(e.code) == plan.n_reads
-    assert e.method == node.params['method'] and e.header.frame_id == node.params['frame_id']
+    assert e.method == node.params['method'] and e.header.frame_id == resolve_frame(
+        node.params['frame_id'], node.get_namespace())
 
 
 @pytest.mark.parametrize('method', ['grid', 'fused'])

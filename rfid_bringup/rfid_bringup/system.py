@@ -9,6 +9,8 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
+from rfid_core.names import normalize_namespace
+
 
 @dataclass(frozen=True)
 class NodeSpec:
@@ -20,6 +22,18 @@ class NodeSpec:
     config: str  # file name under share/<package>/config
     parameters: dict[str, object] = field(default_factory=dict)
     remappings: tuple[tuple[str, str], ...] = ()
+    namespace: str = ''  # '' (the root) or '/robot1'
+
+
+def clock_remapping(namespace: str) -> tuple[tuple[str, str], ...]:
+    """Remapping of /clock for the nodes of a simulated robot in ``namespace``.
+
+    Each simulated robot has its own wmr_sim, the source of its simulated time; two of them on
+    one /clock would make every node's time jump between two clocks. So under a namespace the
+    robot's clock is ``<namespace>/clock``, for the simulator that publishes it and for every
+    node that reads it (use_sim_time): one remapping, no code. In the root namespace /clock.
+    """
+    return (('/clock', f'{namespace}/clock'),) if namespace else ()
 
 
 # Topics the recorder must be recording (subscribed, matched with their publisher) before
@@ -34,7 +48,8 @@ RECORDED_BEFORE_READS = ('/clock', '/odom', '/ground_truth/pose', '/cmd_motion',
 def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5,
                mode: str = 'active', method: str = 'fused', real_time_factor: float = 1.0,
                overrides: dict[str, dict[str, object]] | None = None,
-               record: str | None = None, reader: str = 'default') -> list[NodeSpec]:
+               record: str | None = None, reader: str = 'default',
+               namespace: str = '') -> list[NodeSpec]:
     """The nodes of the closed loop in simulation: base, reader, localizer, planner and the
     motion executor (planner -> ``cmd_motion`` -> motion_executor -> ``cmd_vel`` -> base,
     the chain of a real robot), and with ``record`` (a bag
@@ -45,13 +60,17 @@ def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5
     motion_executor, bag_recorder) to extra parameter values. ``reader`` is a preset of
     :mod:`rfid_core.readers`: the simulated reader and the localizer use it
     (``sensor.reader``, the planner too: its probe edges are the read ranges); the default
-    reader leaves the nodes' parameters as their YAML has them.
+    reader leaves the nodes' parameters as their YAML has them. With ``namespace``
+    (``robot1`` or ``/robot1``) every node runs in it: topics and frame ids follow it, the
+    YAML files still apply (their keys are ``/**/<node>``), and the robot has its own clock
+    (:func:`clock_remapping`). ValueError if ``namespace`` is not a ROS namespace.
     """
     from rfid_core.readers import DEFAULT, reader_model
     overrides = overrides or {}
     reader_model(reader)  # ValueError for an unknown preset
     # A preset brings its own levels: sensor.levels 0 instead of the YAMLs' level set.
     sensor = {} if reader == DEFAULT else {'sensor.reader': reader, 'sensor.levels': 0}
+    ns = normalize_namespace(namespace)
     specs = [
         NodeSpec('wmr_sim', 'wmr_sim_node', 'wmr_sim', 'wmr_sim_node.yaml',
                  {'real_time_factor': real_time_factor}),
@@ -76,14 +95,16 @@ def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5
                                'metadata': f'target_x={float(target_x)!r},'
                                            f'target_y={float(target_y)!r},eps={eps!r}'}))
     return [NodeSpec(s.package, s.executable, s.name, s.config,
-                     {**s.parameters, **overrides.get(s.name, {})}, s.remappings)
+                     {**s.parameters, **overrides.get(s.name, {})},
+                     s.remappings + clock_remapping(ns), ns)
             for s in specs]
 
 
 # Start order of the simulated system after the base: each node's listeners exist before the
 # node that talks to them, so no window is commanded before the base and a watcher hear it.
-START_ORDER = (('motion_executor', '/cmd_vel'), ('rfid_planner', '/cmd_motion'),
-               ('rfid_localizer', '/rfid/estimate'), ('rfid_reader', '/rfid/reads'))
+# The topics are relative: a watcher in the robot's namespace resolves them into it.
+START_ORDER = (('motion_executor', 'cmd_vel'), ('rfid_planner', 'cmd_motion'),
+               ('rfid_localizer', 'rfid/estimate'), ('rfid_reader', 'rfid/reads'))
 
 
 def parameter_value(text: str) -> object:

@@ -11,6 +11,11 @@ def test_the_paper_reader_goes_to_reader_localizer_and_planner():
     # the preset's own four levels, not the YAMLs' level set
     assert all(specs[n].parameters['sensor.levels'] == 0
                for n in ('rfid_reader', 'rfid_localizer', 'rfid_planner'))
+    # the planner's probe edges are that reader's read ranges straight ahead
+    from rfid_core.reader_truth import nominal_read_ranges
+    from rfid_core.readers import reader_model
+    ahead = nominal_read_ranges(reader_model('paper'))[:, 1]
+    assert ahead == pytest.approx([0.1, 0.5, 2.0, 4.0])
 
 
 def test_the_default_reader_leaves_the_yaml_alone():

@@ -16,6 +16,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from visualization_msgs.msg import MarkerArray
 
 from rfid_core.kinematics import Pose2D
+from rfid_core.names import resolve_frame
 from rfid_core.sensor_model import SensorModel
 from rfid_interfaces.msg import RfidRead, TargetEstimate
 from rfid_localizer.assembler import Read, Scan
@@ -43,7 +44,8 @@ PARAMS = (
           choices=METHODS),
     Param('lower_quantile', 0.02,
           "Share of the belief allowed nearer than an estimate's range_lower.", 0.0, 0.49),
-    Param('frame_id', 'base_link', 'Frame of the estimates (the robot base).'),
+    Param('frame_id', 'base_link', 'Frame of the estimates (the robot base); relative to '
+          "the node's namespace unless it starts with /."),
     Param('scan_timeout', 5.0, 'A scan with no new read for this long is dropped (s).',
           0.01, 600.0),
     Param('odom_wait', 5.0,
@@ -269,7 +271,7 @@ class LocalizerNode(Node):
             self.sync.reconfigure(self.model.plan, pipeline.sync)
         self.health.set_hardware_id(f'{p["method"]} localizer on a grid of '
                                     f'{len(self.codebook.cells)} cells')
-        self._cells_pub.publish(cell_markers(self.codebook.cells, p['frame_id'],
+        self._cells_pub.publish(cell_markers(self.codebook.cells, self._frame(),
                                              p['markers.outlines']))
         self.get_logger().info(f'{p["method"]} estimator on a grid of '
                                f'{len(self.codebook.cells)} cells')
@@ -282,6 +284,9 @@ class LocalizerNode(Node):
     def _status(self) -> tuple[bytes, str]:
         # Dropped reads and incomplete scans are Health problems: WARN while recent only.
         return OK, f'{self.sync.assembler.completed} scans localized'
+
+    def _frame(self) -> str:
+        return resolve_frame(self.params['frame_id'], self.get_namespace())
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -338,7 +343,7 @@ class LocalizerNode(Node):
             return
         msg = TargetEstimate()
         msg.header.stamp = convert.stamp(scan.end)
-        msg.header.frame_id = self.params['frame_id']
+        msg.header.frame_id = self._frame()
         msg.scan_start = convert.stamp(scan.start)
         msg.scan_id = scan.scan_id
         msg.found = bool(e.found)

@@ -1,5 +1,5 @@
 # Defaults of motion_executor (REP 103: metres, radians, seconds).
-motion_executor:
+/**/motion_executor:
   ros__parameters:
     rate_hz: 20.0
     max_linear_speed: 0.25
@@ -18,4 +18,5 @@ motion_executor:
     command_lease: 1.0
     twist_stamped: false
     base_frame: base_link
+    dry_run: false
     idle_zero_ticks: 3
