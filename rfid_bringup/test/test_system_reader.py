@@ -8,6 +8,9 @@ def test_the_paper_reader_goes_to_reader_localizer_and_planner():
     assert specs['rfid_reader'].parameters['sensor.reader'] == 'paper'
     assert specs['rfid_localizer'].parameters['sensor.reader'] == 'paper'
     assert specs['rfid_planner'].parameters['sensor.reader'] == 'paper'
+    # the preset's own four levels, not the YAMLs' level set
+    assert all(specs[n].parameters['sensor.levels'] == 0
+               for n in ('rfid_reader', 'rfid_localizer', 'rfid_planner'))
     # the planner's probe edges are that reader's read ranges straight ahead
     from rfid_core.reader_truth import nominal_read_ranges
     from rfid_core.readers import reader_model
