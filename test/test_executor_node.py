@@ -129,7 +129,7 @@ def test_a_window_is_executed_on_the_base_and_reported(rig, stamped):
     c = r.ex.core.config
     assert done.executed_turn == pytest.approx(0.8, abs=c.heading_tolerance)
     assert done.executed_distance == pytest.approx(0.6, abs=c.distance_tolerance)
-    assert done.header.frame_id == 'odom'
+    assert done.header.frame_id == f'{r.sim.get_namespace()[1:]}/odom'
     assert _wait(lambda: not r.sim.robot.moving)
     p = r.sim.robot.odom_pose
     assert math.hypot(p.x, p.y) == pytest.approx(0.6, abs=0.02)

@@ -26,7 +26,7 @@ from wmr_sim.wmr_sim_node import WmrSimNode
 
 # Node name -> (class, a parameter, a value unlike its default).
 NODES = {
-    'wmr_sim': (WmrSimNode, 'max_speed', 0.2),
+    'wmr_sim': (WmrSimNode, 'max_wheel_speed', 0.4),
     'rfid_reader': (ReaderNode, 'read_period', 0.2),
     'rfid_localizer': (LocalizerNode, 'method', 'grid'),
     'rfid_planner': (PlannerNode, 'alpha', 0.3),

@@ -111,7 +111,10 @@ def test_two_robots_in_one_domain_each_reach_their_own_tag_without_hearing_the_o
         # base and localizer settle (their statuses report them once a simulated second).
         for system in systems.values():
             assert system.stop('rfid_reader') == {'rfid_reader': 0}
-        names = {ns: (f'{ns[1:]}/wmr_sim: base', f'{ns[1:]}/rfid_localizer: localizer')
+        # The executor counts the planner's windows (MOVEs) it is given; the base then hears
+        # only cmd_vel.
+        names = {ns: (f'{ns[1:]}/motion_executor: executor',
+                      f'{ns[1:]}/rfid_localizer: localizer')
                  for ns in ROBOTS}
 
         def settled() -> bool:
@@ -129,7 +132,7 @@ def test_two_robots_in_one_domain_each_reach_their_own_tag_without_hearing_the_o
             # Only this robot's tag was read on its topic.
             assert spy.epcs[ns] == {epc}, (ns, spy.epcs[ns])
             # Each node of this robot listens and talks in its namespace (or on a global topic).
-            for node in ('wmr_sim', 'rfid_localizer', 'rfid_planner'):
+            for node in ('wmr_sim', 'rfid_localizer', 'rfid_planner', 'motion_executor'):
                 for query in (spy.get_subscriber_names_and_types_by_node,
                               spy.get_publisher_names_and_types_by_node):
                     stray = [t for t, _ in query(node, ns)

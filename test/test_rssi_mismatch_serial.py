@@ -31,6 +31,7 @@ from rfid_core.sensor_model import RangeTableModel
 from rfid_core.units import paper_xy_to_base
 from rfid_interfaces.msg import RfidRead, TargetEstimate
 from rfid_localizer.localizer_node import LocalizerNode
+from rfid_motion.motion_executor import MotionExecutor
 from rfid_mpc_planner.planner_node import PlannerNode
 from rfid_reader_driver.emulator import M100Emulator, ReaderTags
 from rfid_reader_driver.reader_node import ReaderNode
@@ -98,7 +99,11 @@ def test_adaptive_loop_reaches_the_tag_with_a_longer_reader_on_the_serial_line(
         monitor = ApproachMonitor(namespace=NAMESPACE, context=context,
                                   parameter_overrides=_params(
                                       use_sim_time=True, target_x=tx, target_y=ty, quiet=True))
-        nodes = [sim, reader, localizer, planner, pan, monitor]
+        # the simulated base takes cmd_vel: the executor runs the planner's windows on it
+        base = MotionExecutor(namespace=NAMESPACE, context=context,
+                              parameter_overrides=_params(use_sim_time=True,
+                                                          max_command_age=RTF))
+        nodes = [sim, reader, localizer, planner, pan, monitor, base]
         executor = MultiThreadedExecutor(num_threads=4, context=context)
         for n in nodes:
             executor.add_node(n)

@@ -157,12 +157,12 @@ def test_wmr_sim_stamps_its_diagnostics_in_sim_time_and_names_its_device(context
     sim = WmrSimNode(context=context, namespace='/t_uxh_sim', parameter_overrides=[
         Parameter('real_time_factor', value=5.0)])
     try:
-        got = _diagnostics(context, sim, 'wmr_sim: base')
+        got = _diagnostics(context, sim, 't_uxh_sim/wmr_sim: base')
         for stamp, status in got:
             t = stamp.sec + stamp.nanosec * 1e-9
             # Sim time starts near 1 s; wall time would be ~1.8e9 s.
             assert 0.0 < t <= sim.sim_time + 1e-6, t
-            assert status.hardware_id.startswith('simulated base (max 0.25 m/s')
+            assert status.hardware_id.startswith('simulated diff-drive base (wheels 0.5 m/s')
     finally:
         sim.destroy_node()
 

@@ -16,6 +16,7 @@ from rclpy.parameter import Parameter
 from tf2_msgs.msg import TFMessage
 
 from rfid_core.kinematics import Pose2D
+from rfid_core.names import resolve_frame
 from rfid_ros import convert
 from rfid_ros.qos import odom_qos
 from rfid_ros.testing import stop_spinning, wait_until, wait_while_spinning
@@ -80,7 +81,10 @@ def test_velocity_commands_drive_the_base_and_odometry_follows(rig, stamped):
         wait_until(lambda: False, 0.1)
     assert r.sim.robot.true_pose.x > 0.5
     last = r.odom[-1]
-    assert last.header.frame_id == 'odom' and last.child_frame_id == 'base_link'
+    # the frames follow the node's namespace
+    ns = r.sim.get_namespace()
+    assert last.header.frame_id == resolve_frame('odom', ns) == f'{ns[1:]}/odom'
+    assert last.child_frame_id == resolve_frame('base_link', ns)
     assert last.pose.pose.position.x > 0.5
     assert r.sim.health.counters['velocity_commands'] >= 20
 
@@ -120,8 +124,9 @@ def test_tf_places_the_robot_at_its_true_pose_in_the_world(rig):
     assert _wait(lambda: convert.seconds(r.tf[-1].transforms[0].header.stamp) > t + 0.5)
     msg = r.tf[-1]
     frames = {(t.header.frame_id, t.child_frame_id): t.transform for t in msg.transforms}
-    assert set(frames) == {('world', 'odom'), ('odom', 'base_link')}
-    wo, ob = frames[('world', 'odom')], frames[('odom', 'base_link')]
+    world, odom, base = (f't_wmr_tf/{f}' for f in ('world', 'odom', 'base_link'))
+    assert set(frames) == {(world, odom), (odom, base)}
+    wo, ob = frames[(world, odom)], frames[(odom, base)]
     world_odom = Pose2D(wo.translation.x, wo.translation.y, convert.yaw(wo.rotation))
     x, y = world_odom.to_world(ob.translation.x, ob.translation.y)
     truth = r.sim.robot.true_pose

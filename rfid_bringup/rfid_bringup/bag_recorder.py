@@ -22,6 +22,9 @@ from rfid_ros.health import Health, OK, WARN
 from rfid_ros.main import run_node
 from rfid_ros.params import Param, Parameters
 
+# Topics every robot shares (a recorder under a namespace records them too).
+SHARED_TOPICS = ('/diagnostics', '/tf', '/tf_static')
+
 PARAMS = (
     Param('output', 'bag', 'Directory of the bag to write; must not exist yet.',
           read_only=True),
@@ -168,8 +171,12 @@ class BagRecorder(Node):
 
     def _discover(self) -> None:
         exclude = set(self.params['exclude'])
+        ns = self.get_namespace()
         for topic, types in self.get_topic_names_and_types():
             if topic in self._subs or topic in exclude:
+                continue
+            # Under a namespace, the robot's own topics and the shared ones; not another's.
+            if ns != '/' and not (topic.startswith(ns + '/') or topic in SHARED_TOPICS):
                 continue
             msgtype = types[0]
             if (topic, msgtype) in self._skipped:

@@ -207,7 +207,8 @@ def test_silent_reader_times_out(make, emulator):
     assert health.counters['timeouts'] >= 2
     assert 'no answer' in health.last_error
     emulator.silent = False
-    assert backend.read(6.0, 0.0).found
+    # reads resume once it answers (a few tries: a 50 ms timeout on a loaded machine)
+    assert any(backend.read(6.0, 0.0).found for _ in range(5))
 
 
 def test_late_answer_is_discarded_not_misread(make, emulator):

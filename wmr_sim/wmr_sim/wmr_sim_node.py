@@ -149,8 +149,8 @@ class WmrSimNode(Node):
 
     def _hardware_id(self) -> str:
         p = self.params
-        return (f'simulated base (max {p["max_speed"]:g} m/s, {p["max_turn_rate"]:g} rad/s, '
-                f'{p["rate_hz"]:g} Hz, seed {p["seed"]})')
+        return (f'simulated diff-drive base (wheels {p["max_wheel_speed"]:g} m/s, '
+                f'{p["wheel_separation"]:g} m apart, {p["rate_hz"]:g} Hz, seed {p["seed"]})')
 
     def _status(self) -> tuple[bytes, str]:
         if self.health.counters['rejected_commands']:
