@@ -1,7 +1,9 @@
 """approach_monitor: watches an approach (estimates, commands, ground truth) and records it.
 
 Prints one line per window and the outcome; with ``output_dir`` set it writes the record as
-JSON and the trajectory as PNG when the approach ends.
+JSON and the trajectory as PNG when the approach ends. Each window's report of the motion
+executor (``motion_result``: status, reason, executed turn and distance) goes into its
+record, and the summary says how many windows were done, aborted (and why) or refused.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from rclpy.node import Node
 from rfid_core.kinematics import Pose2D, target_in_base, yaw_from_quaternion
 from rfid_eval.run_data import final_outcome
 from rfid_eval.run_record import plot_run, RunRecord, window_line, WindowRecord
-from rfid_interfaces.msg import MotionCommand, TargetEstimate
+from rfid_interfaces.msg import MotionCommand, MotionResult, TargetEstimate
 from rfid_ros.main import run_node
 from rfid_ros.params import Param, Parameters
 
@@ -29,6 +31,23 @@ PARAMS = (
     Param('output_dir', '', 'Where to write run.json and run.png; empty: nowhere.'),
     Param('quiet', False, 'Do not print the per-window lines.'),
 )
+
+# MotionResult's values as the record's words (an unknown value: 'unknown <n>').
+_STATUS_NAMES = ('DONE', 'ABORTED', 'REFUSED')
+_REASON_NAMES = ('NONE', 'STOP', 'REPLACED', 'DURATION', 'ODOM_STALE', 'COMMANDER_LOST',
+                 'SHUTDOWN', 'INVALID')
+STATUS_WORDS = {getattr(MotionResult, f'STATUS_{n}'): n.lower() for n in _STATUS_NAMES}
+REASON_WORDS = {getattr(MotionResult, f'REASON_{n}'): n.lower() for n in _REASON_NAMES}
+# Reports kept for windows whose command has not been seen yet.
+_RESULT_MEMORY = 100
+
+
+def note_result(w: WindowRecord, msg: MotionResult) -> None:
+    """Record the executor's report ``msg`` of window ``w``."""
+    w.motion_status = STATUS_WORDS.get(msg.status, f'unknown {msg.status}')
+    w.motion_reason = REASON_WORDS.get(msg.reason, f'unknown {msg.reason}')
+    w.executed_turn = float(msg.executed_turn)
+    w.executed_distance = float(msg.executed_distance)
 
 
 def _yaw(q) -> float:
@@ -49,9 +68,11 @@ class ApproachMonitor(Node):
         self._t0: float | None = None  # first command: the approach's clock starts
         self._sim_start: float | None = None
         self._pending: list[WindowRecord] = []
+        self._results: dict[int, MotionResult] = {}  # reports of windows not yet recorded
         self.create_subscription(PoseStamped, 'ground_truth/pose', self._on_pose, 10)
         self.create_subscription(TargetEstimate, 'rfid/estimate', self._on_estimate, 10)
         self.create_subscription(MotionCommand, 'cmd_motion', self._on_command, 10)
+        self.create_subscription(MotionResult, 'motion_result', self._on_result, 10)
         self.create_timer(0.5, self._check_timeout)
 
     @property
@@ -87,6 +108,19 @@ class ApproachMonitor(Node):
             if not self.params['quiet']:
                 print(window_line(w), flush=True)
 
+    def _on_result(self, msg: MotionResult) -> None:
+        if self.done:
+            return
+        # The latest window of that scan (a command and its report may cross on the wire).
+        for w in reversed(self.record.windows):
+            if w.scan_id == msg.scan_id:
+                if not w.motion_status:
+                    note_result(w, msg)
+                return
+        self._results[msg.scan_id] = msg
+        while len(self._results) > _RESULT_MEMORY:
+            self._results.pop(next(iter(self._results)))
+
     def _on_command(self, msg: MotionCommand) -> None:
         if self.done or self._pose is None:
             return
@@ -106,6 +140,9 @@ class ApproachMonitor(Node):
                          math.nan, math.nan, math.nan, math.nan,
                          msg.heading, msg.distance, msg.next_heading, msg.next_distance, r, b,
                          (self._pose.x, self._pose.y, self._pose.yaw))
+        early = self._results.pop(msg.scan_id, None)
+        if early is not None:
+            note_result(w, early)
         self.record.windows.append(w)
         self._pending.append(w)
         self._flush()

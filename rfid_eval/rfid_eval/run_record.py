@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import asdict, dataclass, field
 import json
 import math
@@ -28,6 +29,13 @@ class WindowRecord:
     true_range: float
     true_bearing: float
     pose: tuple[float, float, float]   # true pose (x, y, yaw) when the command was issued
+    # What the motion executor reported of the window (motion_result): status ('done',
+    # 'aborted', 'refused'; '' none received), reason ('none' when done), the executed turn
+    # (rad) and distance (m).
+    motion_status: str = ''
+    motion_reason: str = ''
+    executed_turn: float = math.nan
+    executed_distance: float = math.nan
 
 
 @dataclass
@@ -75,7 +83,24 @@ class RunRecord:
                 f'final true range {self.final_true_range:.3f} m (stop radius {self.eps:.2f} m), '
                 f'closest approach {self.closest_approach:.3f} m, '
                 f'path length {self.path_length():.2f} m.')
-        return text
+        motion = self.motion_summary()
+        return f'{text} {motion}' if motion else text
+
+    def motion_summary(self) -> str:
+        """How many windows the base reported done, aborted (and why), refused, or not at
+        all; '' when no window has a report (a record without the executor's results)."""
+        if not any(w.motion_status for w in self.windows):
+            return ''
+        counts = Counter(w.motion_status for w in self.windows)
+        aborted = Counter(w.motion_reason for w in self.windows if w.motion_status == 'aborted')
+        parts = [f'{counts["done"]} done', f'{counts["aborted"]} aborted' + (
+            ' (' + ', '.join(f'{r} {n}' for r, n in sorted(aborted.items())) + ')'
+            if aborted else '')]
+        known = {'done', 'aborted', ''}
+        parts += [f'{n} {s}' for s, n in sorted(counts.items()) if s not in known]
+        if counts['']:
+            parts.append(f'{counts[""]} not reported')
+        return 'Windows executed: ' + ', '.join(parts) + '.'
 
     def path_length(self) -> float:
         """Length of the true path (m)."""

@@ -4,7 +4,9 @@
 node's diagnostics level, the estimate writer's liveliness, a goal, a cancel, a shutdown)
 and returns actions (:class:`Command` MOVE or STOP with a typed :class:`Outcome`,
 :class:`Feedback`, :class:`Result`, :class:`Problem` and :class:`Count` for the node's
-health, :class:`Log` lines). planner_node converts messages into events and actions into
+health, :class:`Log` lines). The motion executor's report of each window
+(:class:`WindowReport`, :meth:`ApproachCore.motion_result`) is validated against the windows
+the core commanded, counted, and handed back as a :class:`WindowOutcome`. planner_node converts messages into events and actions into
 messages; the headless evaluator (``rfid_eval.evaluate``) drives the same object, so the two
 decide alike by construction.
 
@@ -62,6 +64,38 @@ class Outcome(enum.StrEnum):
     HOLD = 'hold'
     CANCELED = 'canceled'
     SHUTDOWN = 'shutdown'
+
+
+class WindowStatus(enum.StrEnum):
+    """What the motion executor did with a window (MotionResult's STATUS_* names)."""
+
+    DONE = 'done'
+    ABORTED = 'aborted'
+    REFUSED = 'refused'
+
+
+class WindowReason(enum.StrEnum):
+    """Why a window was not done (MotionResult's REASON_* names)."""
+
+    NONE = 'none'
+    STOP = 'stop'
+    REPLACED = 'replaced'
+    DURATION = 'duration'
+    ODOM_STALE = 'odom_stale'
+    COMMANDER_LOST = 'commander_lost'
+    SHUTDOWN = 'shutdown'
+    INVALID = 'invalid'
+
+
+# The reasons a status may come with (the executor's contract): anything else is malformed.
+_REASONS_OF = {
+    WindowStatus.DONE: frozenset({WindowReason.NONE}),
+    WindowStatus.ABORTED: frozenset(WindowReason) - {WindowReason.NONE, WindowReason.INVALID},
+    WindowStatus.REFUSED: frozenset({WindowReason.INVALID}),
+}
+# How many commanded windows are remembered for their results (the executor reports each
+# within its duration; older ones are long over).
+WINDOW_MEMORY = 64
 
 
 # The reasons of the two outcomes whose reason is the outcome itself.
@@ -592,7 +626,35 @@ class Log:
     text: str
 
 
-Act = Command | Feedback | Result | Problem | Count | Log
+@dataclass(frozen=True)
+class WindowReport:
+    """The motion executor's report of one window, as it came (untrusted).
+
+    ``status`` / ``reason`` are None for a value the caller could not name (``code`` keeps
+    the raw (status, reason) for the log); the executed turn (rad), distance (m) and the
+    window's elapsed time (s) are odometry's.
+    """
+
+    status: WindowStatus | None
+    reason: WindowReason | None
+    scan_id: int
+    executed_turn: float
+    executed_distance: float
+    elapsed: float
+    code: tuple[Any, Any] = (None, None)
+    token: Any = None
+
+
+@dataclass(frozen=True)
+class WindowOutcome:
+    """A valid report of window ``window`` (of the current approach: ``current``)."""
+
+    window: int
+    current: bool
+    report: WindowReport
+
+
+Act = Command | Feedback | Result | Problem | Count | Log | WindowOutcome
 DecideFn = Callable[[Approach, PlannerEstimate, PlannerSettings, 'float | None'], Decision]
 
 
@@ -625,6 +687,10 @@ class ApproachCore:
         self.ready_at = -math.inf if now is None else now
         self.started = now
         self.final: Any = None
+        # The MOVEs commanded and not yet reported: scan_id -> (approach number, window).
+        self.approaches = 0
+        self._commanded: dict[int, tuple[int, int]] = {}
+        self.last_window: WindowOutcome | None = None
 
     # --- settings and goals ----------------------------------------------------------------
 
@@ -670,6 +736,8 @@ class ApproachCore:
         self.eps = stop_radius if stop_radius > 0.0 else None
         self.started = now
         self.final = None
+        self.approaches += 1
+        self.last_window = None
         self.approach.reset()
         return self._watch(self.watchdog.start(now), now)
 
@@ -729,6 +797,42 @@ class ApproachCore:
         if decision.clamped:
             out.append(Count('clamped_windows'))
         return out + self._move(decision.plan, scan_id, now, token)
+
+    def motion_result(self, report: WindowReport) -> list[Act]:
+        """The executor's report of a window: counted (``windows.done``,
+        ``windows.aborted.<reason>``, ``windows.refused``) if it is of a window this core
+        commanded; a window of the current approach not done is logged at WARN (once: a
+        window has one report). Anything else is a problem, never acted on."""
+        st, why = report.status, report.reason
+        if st is None or why is None:
+            return [Problem('bad_motion_results', f'motion result ignored: unknown status or '
+                            f'reason {report.code!r}')]
+        if why not in _REASONS_OF[st]:
+            return [Problem('bad_motion_results', f'motion result ignored: status {st} with '
+                            f'reason {why}')]
+        values = (report.executed_turn, report.executed_distance, report.elapsed)
+        if not all(isinstance(v, numbers.Real) and math.isfinite(v) for v in values) \
+                or report.elapsed < 0.0:
+            return [Problem('bad_motion_results', 'motion result ignored: non-finite or '
+                            f'negative executed values {values!r}')]
+        key = report.scan_id
+        known = (self._commanded.pop(key & 0xFFFFFFFF, None) if isinstance(key, int)
+                 else None)
+        if known is None:
+            return [Problem('unknown_window_results', f'motion result ignored: scan {key!r} '
+                            'is of no window this planner commanded (or already reported)')]
+        approach, window = known
+        outcome = WindowOutcome(window, approach == self.approaches, report)
+        out: list[Act] = [Count(f'windows.{st}' if st is not WindowStatus.ABORTED
+                                else f'windows.aborted.{why}'), outcome]
+        if outcome.current:
+            self.last_window = outcome
+            if st is not WindowStatus.DONE:
+                out.append(Log('warn', f'window {window} (scan {key}) {st}: {why}; executed '
+                                       f'turn {report.executed_turn:.3f} rad, distance '
+                                       f'{report.executed_distance:.3f} m in '
+                                       f'{report.elapsed:.2f} s'))
+        return out
 
     def tick(self, now: float | None) -> list[Act]:
         """The periodic check of the estimate timeout and the fault budget."""
@@ -805,6 +909,12 @@ class ApproachCore:
                       cost=p.cost, scan_id=scan_id, plan=p)
         self.windows += 1
         self.ready_at = now + window
+        # Remembered for its result; a scan planned from twice keeps its latest window.
+        key = int(scan_id) & 0xFFFFFFFF  # as the command carries it (uint32)
+        self._commanded.pop(key, None)
+        self._commanded[key] = (self.approaches, self.windows)
+        while len(self._commanded) > WINDOW_MEMORY:
+            self._commanded.pop(next(iter(self._commanded)))
         return [cmd, Feedback(self.windows, cmd, token)]
 
     def _end(self, decision: Decision, estimate: PlannerEstimate, scan_id: int,

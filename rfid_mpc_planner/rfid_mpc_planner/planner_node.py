@@ -9,6 +9,13 @@ beside its ``reason``), the plan as a nav_msgs/Path on ``rfid/plan``, the feedba
 of the ``approach_tag`` action (one goal at a time; with ``autostart`` an approach also runs
 by itself on whatever the localizer reports), and /diagnostics.
 
+The motion executor's report of each window (MotionResult on ``motion_result``) is checked
+by the core against the windows this planner commanded and counted on /diagnostics
+(``windows.done``, ``windows.aborted.<reason>``, ``windows.refused``; malformed or foreign
+reports as ``bad_motion_results`` / ``unknown_window_results``); a window of the current
+approach that was not done is logged at WARN, and the latest report goes out in the
+action's feedback (``last_result``, ``result_window``).
+
 The goal is driven from the estimate callback and completed there: the execute callback only
 awaits a future, so it never blocks an executor. An exception in any callback commands STOP
 and ends the approach with the reason.
@@ -51,7 +58,7 @@ from rclpy.task import Future
 from rfid_core.names import relative_status_name, resolve_frame
 from rfid_core.settings import setting, validate
 from rfid_interfaces.action import ApproachTag
-from rfid_interfaces.msg import MotionCommand, TargetEstimate
+from rfid_interfaces.msg import MotionCommand, MotionResult, TargetEstimate
 from rfid_mpc_planner.approach import (
     ApproachCore,
     ApproachSettings,
@@ -67,6 +74,10 @@ from rfid_mpc_planner.approach import (
     PlannerSettings,
     Problem,
     Result,
+    WindowOutcome,
+    WindowReason,
+    WindowReport,
+    WindowStatus,
 )
 from rfid_mpc_planner.config import MpcConfig, with_model_edges
 from rfid_mpc_planner.mpc import Plan
@@ -126,6 +137,17 @@ READER_TIMEOUT = 5.0
 
 # The core's outcomes as the message's constants, by name.
 OUTCOMES = {o: getattr(MotionCommand, f'OUTCOME_{o.name}') for o in Outcome}
+
+# MotionResult's STATUS_* / REASON_* values as the core's names (same names).
+STATUSES = {getattr(MotionResult, f'STATUS_{s.name}'): s for s in WindowStatus}
+REASONS = {getattr(MotionResult, f'REASON_{r.name}'): r for r in WindowReason}
+
+
+def window_report(msg: MotionResult) -> WindowReport:
+    """The core's event of a MotionResult (unknown status / reason values: None)."""
+    return WindowReport(STATUSES.get(msg.status), REASONS.get(msg.reason), msg.scan_id,
+                        msg.executed_turn, msg.executed_distance, msg.elapsed,
+                        (msg.status, msg.reason), msg)
 
 
 def planner_settings(values) -> PlannerSettings:
@@ -189,6 +211,9 @@ class PlannerNode(Node):
         self._goal = None
         self._goal_done: Future | None = None
         self._last_cmd = MotionCommand()
+        # The latest report of a window of the current approach (feedback).
+        self._last_result = MotionResult()
+        self._result_window = 0
         lease = float(self.params['liveliness_lease'])
         self._pub = self.create_publisher(MotionCommand, 'cmd_motion',
                                           liveliness_qos(lease, manual=True))
@@ -199,6 +224,8 @@ class PlannerNode(Node):
                                  self._guarded(self._on_estimate),
                                  liveliness_qos(self.params['estimate_lease']),
                                  event_callbacks=events)
+        self.create_subscription(MotionResult, 'motion_result',
+                                 self._guarded(self._on_motion_result), 10)
         self.create_subscription(DiagnosticArray, '/diagnostics',
                                  self._guarded(self._on_diagnostics), 50)
         self.create_timer(_WATCH_PERIOD, self._guarded(self._watch))
@@ -208,7 +235,7 @@ class PlannerNode(Node):
             self.create_timer(lease / _ASSERTS_PER_LEASE, self._pub.assert_liveliness,
                               clock=steady)
         if self.params['autostart']:
-            self._act(self.core.start(self._clock_time()))
+            self._start()
         group = ReentrantCallbackGroup()
         self._action = ActionServer(self, ApproachTag, 'approach_tag',
                                     execute_callback=self._execute,
@@ -263,12 +290,15 @@ class PlannerNode(Node):
             if isinstance(a, Command):
                 self._publish(a)
             elif isinstance(a, Feedback):
-                if self._goal is not None:
-                    self._goal.publish_feedback(ApproachTag.Feedback(
-                        window=a.window, estimate=a.token, command=self._last_cmd))
+                self._feedback(a.window, a.token)
             elif isinstance(a, Result):
                 if self._goal_done is not None and not self._goal_done.done():
                     self._goal_done.set_result(a)
+            elif isinstance(a, WindowOutcome):
+                if a.current and isinstance(a.report.token, MotionResult):
+                    self._last_result = a.report.token
+                    self._result_window = a.window
+                    self._feedback(self.core.windows, self.core.final)
             elif isinstance(a, Problem):
                 self.health.problem(a.key, a.text)
             elif isinstance(a, Count):
@@ -276,6 +306,19 @@ class PlannerNode(Node):
             elif isinstance(a, Log):
                 log = self.get_logger()
                 (log.info if a.level == 'info' else log.warn)(a.text)
+
+    def _feedback(self, window: int, estimate) -> None:
+        if self._goal is None:
+            return
+        est = estimate if isinstance(estimate, TargetEstimate) else TargetEstimate()
+        self._goal.publish_feedback(ApproachTag.Feedback(
+            window=window, estimate=est, command=self._last_cmd,
+            last_result=self._last_result, result_window=self._result_window))
+
+    def _start(self, stop_radius: float = 0.0) -> None:
+        self._last_result = MotionResult()
+        self._result_window = 0
+        self._act(self.core.start(self._clock_time(), stop_radius))
 
     def _publish(self, c: Command) -> None:
         cmd = motion_command(c, self._now(),
@@ -340,6 +383,10 @@ class PlannerNode(Node):
             self._act(self.core.estimate(estimate, self._clock_time(),
                                          seconds(msg.header.stamp), seconds(msg.scan_start),
                                          msg.scan_id, msg))
+
+    def _on_motion_result(self, msg: MotionResult) -> None:
+        with self._lock:
+            self._act(self.core.motion_result(window_report(msg)))
 
     def stop(self, reason: str, scan_id: int = 0) -> None:
         """Command STOP now (outcome HOLD: the approach, if any, goes on)."""
@@ -413,7 +460,7 @@ class PlannerNode(Node):
         with self._lock:
             self._goal = goal_handle
             self._goal_done = done
-            self._act(self.core.start(self._clock_time(), request.stop_radius))
+            self._start(request.stop_radius)
             self.health.count('goals_accepted')
             self.get_logger().info(f'approach goal accepted (epc {request.epc or "any"}, stop '
                                    f'radius {self.core.stop_radius} m)')
