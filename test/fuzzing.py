@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
 
-from rfid_interfaces.msg import MotionCommand, RfidRead, TargetEstimate
+from rfid_interfaces.msg import MotionCommand, MotionResult, RfidRead, TargetEstimate
 
 # RFID_FUZZ_EXAMPLES raises the count for a longer local run.
 FUZZ = settings(max_examples=int(os.environ.get('RFID_FUZZ_EXAMPLES', '100')), deadline=None,
@@ -167,6 +167,36 @@ def motion_commands(draw, now: float) -> MotionCommand:
     msg.next_heading, msg.next_distance, msg.cost = (draw(floats64) for _ in range(3))
     msg.scan_id = draw(uint32)
     msg.reason = draw(text)
+    return msg
+
+
+@st.composite
+def motion_results(draw, now: float, scan_ids: st.SearchStrategy[int] = uint32
+                   ) -> MotionResult:
+    """A MotionResult of any shape: well formed (status and its reason, finite executed
+    values) or not (any byte, NaN, negative elapsed); its scan_id from ``scan_ids``."""
+    msg = MotionResult()
+    set_stamp(msg.header, draw(stamps(now)))
+    set_stamp(msg.command_stamp, draw(stamps(now)))
+    msg.header.frame_id = draw(text)
+    if draw(st.booleans()):
+        msg.status, msg.reason = draw(st.sampled_from([
+            (MotionResult.STATUS_DONE, MotionResult.REASON_NONE),
+            (MotionResult.STATUS_REFUSED, MotionResult.REASON_INVALID)] + [
+            (MotionResult.STATUS_ABORTED, r) for r in (
+                MotionResult.REASON_STOP, MotionResult.REASON_REPLACED,
+                MotionResult.REASON_DURATION, MotionResult.REASON_ODOM_STALE,
+                MotionResult.REASON_COMMANDER_LOST, MotionResult.REASON_SHUTDOWN)]))
+        msg.executed_turn = draw(st.floats(-math.pi, math.pi))
+        msg.executed_distance = draw(st.floats(-0.1, 3.0))
+        msg.elapsed = draw(st.floats(0.0, 30.0))
+    else:
+        msg.status, msg.reason = draw(uint8), draw(uint8)
+        msg.executed_turn, msg.executed_distance, msg.elapsed = (
+            draw(floats64) for _ in range(3))
+    msg.heading, msg.distance, msg.duration = (draw(floats64) for _ in range(3))
+    msg.scan_id = draw(scan_ids)
+    msg.message = draw(text)
     return msg
 
 

@@ -4,17 +4,20 @@ node's parameters changed across their declared ranges at runtime.
 The core is fuzzed directly: the estimates are generated messages (every field, stamps
 anywhere in their range: negative, zero, far future, 2^31 - 1) converted as planner_node
 converts them, between /diagnostics of any shape, ticks of any time (also an unset clock),
-writer liveliness changes, goals and cancels. For every sequence: no exception, every command
-converts to a valid MotionCommand, a holding or cancelling approach never moves the robot,
-an estimate from the future never moves it, a STOP always says why (a typed outcome), a
-HOLD never ends the approach and every other STOP outcome does.
+writer liveliness changes, goals, cancels and the motion executor's MotionResult reports
+(converted as planner_node converts them; scan ids of commanded windows or any). For every
+sequence: no exception, every command converts to a valid MotionCommand, a holding or
+cancelling approach never moves the robot, an estimate from the future never moves it, a
+STOP always says why (a typed outcome), a HOLD never ends the approach and every other STOP
+outcome does; a report never commands anything, and is counted as a window's outcome only
+if it is well formed and of a window commanded and not yet reported.
 """
 
 from __future__ import annotations
 
 import math
 
-from fuzzing import build, check_command, estimates, FUZZ, text, uint8
+from fuzzing import build, check_command, estimates, FUZZ, motion_results, text, uint8
 from hypothesis import given
 from hypothesis import strategies as st
 import pytest
@@ -23,15 +26,25 @@ from rclpy.parameter import Parameter
 from rfid_mpc_planner.approach import (
     ApproachCore,
     Command,
+    Count,
     GateSettings,
     Outcome,
     PlannerEstimate,
     PlannerSettings,
     Problem,
     Result,
+    WindowOutcome,
+    WindowStatus,
 )
 from rfid_mpc_planner.config import MpcConfig
-from rfid_mpc_planner.planner_node import motion_command, PARAMS, PlannerNode
+from rfid_mpc_planner.planner_node import (
+    motion_command,
+    PARAMS,
+    PlannerNode,
+    REASONS,
+    STATUSES,
+    window_report,
+)
 from rfid_ros.convert import seconds
 
 NOW = 1000.0
@@ -61,7 +74,21 @@ events = st.one_of(
     st.tuples(st.just('goal'), st.one_of(st.floats(allow_nan=True), st.just(0.0)), times),
     st.tuples(st.just('cancel'), times),
     st.tuples(st.just('complete_cancel'), times),
+    # A report of any scan, or (True) of the latest window commanded.
+    st.tuples(st.just('result'), motion_results(NOW), st.booleans()),
 )
+
+
+def _well_formed(msg) -> bool:
+    status, reason = STATUSES.get(msg.status), REASONS.get(msg.reason)
+    if status is None or reason is None:
+        return False
+    if (status is WindowStatus.DONE) != (reason.name == 'NONE'):
+        return False
+    if (status is WindowStatus.REFUSED) != (reason.name == 'INVALID'):
+        return False
+    values = (msg.executed_turn, msg.executed_distance, msg.elapsed)
+    return all(math.isfinite(v) for v in values) and msg.elapsed >= 0.0
 
 
 def _step(core: ApproachCore, event) -> tuple[list, bool]:
@@ -86,12 +113,14 @@ def _step(core: ApproachCore, event) -> tuple[list, bool]:
         return [], True
     if kind == 'cancel':
         return core.cancel(event[1]), True
+    if kind == 'result':
+        return core.motion_result(window_report(event[1])), True
     return core.complete_cancel(event[1]), True
 
 
 @pytest.mark.parametrize('mode', ['paper', 'free', 'robust', 'active'])
 def test_the_approach_core_under_any_events(mode):
-    counts = {'move': 0, 'hold': 0, 'refused': 0}
+    counts = {'move': 0, 'hold': 0, 'refused': 0, 'reported': 0, 'bad_report': 0}
 
     @FUZZ
     @given(st.lists(events, min_size=1, max_size=12), st.booleans())
@@ -99,13 +128,32 @@ def test_the_approach_core_under_any_events(mode):
         gate = GateSettings(fault_statuses=() if empty_watch else NAMES)
         core = ApproachCore(PlannerSettings(mpc=MpcConfig(mode=mode), gate=gate), now=None)
         core.start(None)
+        open_windows: set[int] = set()  # scan ids of MOVEs not yet reported
+        latest: list[int] = []
         for event in sequence:
             active = core.active
+            if event[0] == 'result' and event[2] and latest:
+                event[1].scan_id = latest[-1]
             actions, no_move = _step(core, event)
+            if event[0] == 'result':
+                msg = event[1]
+                counted = [a for a in actions if isinstance(a, Count)]
+                valid = _well_formed(msg) and msg.scan_id in open_windows
+                assert bool(counted) == valid, (msg, actions)
+                assert len([a for a in actions if isinstance(a, WindowOutcome)]) == valid
+                if valid:
+                    open_windows.discard(msg.scan_id)
+                    counts['reported'] += 1
+                    assert counted[0].key.startswith('windows.')
+                else:
+                    counts['bad_report'] += 1
+                    assert [type(a) for a in actions] == [Problem]
             for a in actions:
                 if isinstance(a, Command):
                     check_command(motion_command(a, NOW, 'base_link'))
                     if a.move:
+                        open_windows.add(a.scan_id & 0xFFFFFFFF)
+                        latest.append(a.scan_id & 0xFFFFFFFF)
                         counts['move'] += 1
                         assert not no_move, (event, a)
                         assert a.duration == core.settings.mpc.window
@@ -124,6 +172,54 @@ def test_the_approach_core_under_any_events(mode):
     run()
     # The generator reaches every kind of behaviour.
     assert counts['move'] and counts['hold'] and counts['refused']
+    assert counts['bad_report']
+
+
+def test_window_reports_of_commanded_windows_under_any_reports():
+    """Windows commanded one after another, reports of any shape between them (of any scan,
+    or of a window commanded, reported or not): each window is counted at most once, only
+    by a well-formed report, its number is the window's, and a report never commands."""
+    counts = {'reported': 0, 'ignored': 0}
+    far = PlannerEstimate(True, 3.0, 0.2, 0.05, 0.05)
+
+    @FUZZ
+    @given(st.lists(st.one_of(
+        st.tuples(st.just('window'), st.integers(0, 2**32 - 1)),
+        st.tuples(st.just('result'), motion_results(NOW), st.integers(-1, 8))),
+        min_size=1, max_size=16))
+    def run(sequence):
+        core = ApproachCore(now=0.0)
+        core.start(0.0)
+        windows: list[int] = []  # scan id of each window commanded, in order
+        reported: set[int] = set()
+        t = 0.0
+        for event in sequence:
+            if event[0] == 'window':
+                t = core.ready_at + 0.1
+                moves = [a for a in core.estimate(far, t, t, t, event[1])
+                         if isinstance(a, Command)]
+                assert len(moves) == 1 and moves[0].move
+                windows.append(event[1])
+                continue
+            msg, pick = event[1], event[2]
+            if 0 <= pick < len(windows):
+                msg.scan_id = windows[pick]
+            actions = core.motion_result(window_report(msg))
+            assert not [a for a in actions if isinstance(a, Command)]
+            # The window it may be of: the latest commanded from that scan.
+            numbers = [k + 1 for k, s in enumerate(windows) if s == msg.scan_id]
+            open_ = bool(numbers) and numbers[-1] not in reported
+            outcomes = [a for a in actions if isinstance(a, WindowOutcome)]
+            if _well_formed(msg) and open_:
+                assert len(outcomes) == 1 and outcomes[0].window == numbers[-1]
+                assert outcomes[0].current and core.last_window == outcomes[0]
+                reported.add(numbers[-1])
+                counts['reported'] += 1
+            else:
+                assert not outcomes and [type(a) for a in actions] == [Problem]
+                counts['ignored'] += 1
+    run()
+    assert counts['reported'] and counts['ignored']
 
 
 def _in_range(p) -> st.SearchStrategy:

@@ -6,9 +6,9 @@ and returns actions (:class:`Command` MOVE or STOP with a typed :class:`Outcome`
 :class:`Feedback`, :class:`Result`, :class:`Problem` and :class:`Count` for the node's
 health, :class:`Log` lines). The motion executor's report of each window
 (:class:`WindowReport`, :meth:`ApproachCore.motion_result`) is validated against the windows
-the core commanded, counted, and handed back as a :class:`WindowOutcome`. planner_node converts messages into events and actions into
-messages; the headless evaluator (``rfid_eval.evaluate``) drives the same object, so the two
-decide alike by construction.
+the core commanded, counted, and handed back as a :class:`WindowOutcome`. planner_node
+converts messages into events and actions into messages; the headless evaluator
+(``rfid_eval.evaluate``) drives the same object, so the two decide alike by construction.
 
 One window at a time: after a MOVE the core plans only from a scan that started once the
 window was over (the robot stood still for the whole scan); a STOP ends the wait at once.
