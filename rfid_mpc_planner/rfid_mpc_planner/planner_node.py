@@ -304,8 +304,11 @@ class PlannerNode(Node):
             elif isinstance(a, Count):
                 self.health.count(a.key)
             elif isinstance(a, Log):
-                log = self.get_logger()
-                (log.info if a.level == 'info' else log.warn)(a.text)
+                # Two call sites: rclpy refuses one call site logging at two severities.
+                if a.level == 'info':
+                    self.get_logger().info(a.text)
+                else:
+                    self.get_logger().warning(a.text)
 
     def _feedback(self, window: int, estimate) -> None:
         if self._goal is None:
