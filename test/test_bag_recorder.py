@@ -18,9 +18,10 @@ from rfid_ros.testing import spin_until
 NS = '/t_bagrec'
 
 
-def _recorder(context, output, **values) -> BagRecorder:
+def _recorder(context, output, namespace: str = NS, **values) -> BagRecorder:
+    # A recorder under a namespace records its robot's topics (and the shared ones) only.
     params = {'output': str(output), 'discovery_period': 0.05, **values}
-    return BagRecorder(context=context, namespace=NS,
+    return BagRecorder(context=context, namespace=namespace,
                        parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
 
 
@@ -172,10 +173,10 @@ def test_recorder_counts_what_it_cannot_record(context, tmp_path, monkeypatch):
 def test_recorder_is_ready_only_once_every_expected_topic_is_recorded(context, tmp_path):
     from std_msgs.msg import Bool
     ns = '/t_bagrec_ready'
-    rec = _recorder(context, tmp_path / 'bag', expect=[f'{ns}/a', f'{ns}/b'])
+    rec = _recorder(context, tmp_path / 'bag', namespace=ns, expect=[f'{ns}/a', f'{ns}/b'])
     talker = Node('talker', namespace=ns, context=context)
     got: list[bool] = []
-    talker.create_subscription(Bool, f'{NS}/bag_recorder/ready', lambda m: got.append(m.data),
+    talker.create_subscription(Bool, f'{ns}/bag_recorder/ready', lambda m: got.append(m.data),
                                QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(rec)
@@ -199,7 +200,7 @@ def test_a_topic_subscribed_before_its_latched_publisher_keeps_every_message_onc
                                                                                 tmp_path):
     ns = '/t_bagrec_late'
     bag = tmp_path / 'bag'
-    rec = _recorder(context, bag)
+    rec = _recorder(context, bag, namespace=ns)
     talker = Node('talker', namespace=ns, context=context)
     # Only a listener at first: the recorder subscribes (volatile) with no publisher to ask.
     talker.create_subscription(String, 'reads', lambda _: None, 10)
