@@ -27,7 +27,10 @@ of the commanded distance, steering to hold that direction (``heading_gain``). E
 follows a trapezoidal profile: it ramps up by at most ``*_accel * dt`` per tick, never exceeds
 the speed from which the robot can still stop in what is left (``sqrt(2 a e)``), nor what one
 tick can cover (``e / dt``), so the motion ends on its mark without overshoot when the base
-follows the command, and settles with a small error when it does not.
+follows the command, and settles with a small error when it does not. ``dt`` is the time since
+the last tick (at least ``1 / rate_hz``, at most ``odom_timeout``): an executor whose ticks come
+late (a loaded computer, a simulated clock that runs ahead) ramps as fast per second as an
+on-time one and covers in one command no more than what is left over the longer wait.
 
 Zero velocity at once on STOP, when a window is done, when its duration runs out, when
 odometry goes stale (no pose for ``odom_timeout``: the window is aborted, never executed
@@ -289,6 +292,8 @@ class ExecutorCore:
         self._conflict = False
         self._shut = False
         self.lag = 0.0  # s: how late odometry has come lately (see odom())
+        self._last_tick = -math.inf
+        self._interval = self.config.dt  # s between the last two ticks (see tick())
         self.tracks = WriterTracks(self.config.conflict_window)
 
     # --- state -----------------------------------------------------------------------------
@@ -454,6 +459,10 @@ class ExecutorCore:
 
     def tick(self, now: float) -> list[Action]:
         """The clock ticked: the velocity to send now (if any) and what ended."""
+        c = self.config
+        since = now - self._last_tick
+        self._interval = min(max(c.dt, since), c.odom_timeout) if math.isfinite(since) else c.dt
+        self._last_tick = now
         actions: list[Action] = list(self._expire(now))
         w = self.window
         if w is None:
@@ -492,15 +501,15 @@ class ExecutorCore:
     def _control(self, w: Window, now: float) -> Velocity | None:
         """The velocity for this tick, None when the window is done."""
         c = self.config
-        dt = c.dt
+        dt = self._interval
         o = self._odom
         pose = o.pose
         assert pose is not None
         if w.phase == SETTLE:
             # Done once odometry, measured since the zeros went out, shows the robot still
             # on its mark; a base that lagged and stopped short goes on (never backwards).
-            still = (o.at >= w.settle_since and abs(o.linear) <= c.linear_accel * dt
-                     and abs(o.angular) <= c.angular_accel * dt)
+            still = (o.at >= w.settle_since and abs(o.linear) <= c.linear_accel * c.dt
+                     and abs(o.angular) <= c.angular_accel * c.dt)
             if not still:
                 return _ZERO
             w.finishing = False

@@ -72,9 +72,11 @@ class Loop:
     def command(self, cmd: Command) -> list:
         return self.take(self.core.command(cmd, self.now))
 
-    def run(self, seconds: float) -> None:
-        for _ in range(int(round(seconds / DT))):
-            self.take(self.core.tick(self.now))
+    def run(self, seconds: float, every: int = 1) -> None:
+        """Step the base ``seconds``; the core ticks every ``every`` steps (late ticks)."""
+        for step in range(int(round(seconds / DT))):
+            if step % every == 0:
+                self.take(self.core.tick(self.now))
             self.now += DT
             self.base.step(self.now, DT)
             if self.odom:
@@ -155,6 +157,28 @@ def test_a_lagging_base_finishes_within_tolerance_without_backing_up(lag):
     along = p.x * math.cos(0.7) + p.y * math.sin(0.7)
     assert abs(along - 1.2) <= c.distance_tolerance + 0.01
     assert all(s.linear >= 0.0 for s in loop.sent)
+
+
+@pytest.mark.parametrize('every', [4, 8])
+def test_late_ticks_ramp_per_second_not_per_tick_and_still_end_on_the_mark(every):
+    # Ticks every 0.2 / 0.4 s instead of 0.05 s (a loaded computer, a simulated clock that
+    # runs ahead): the window takes about as long as on time, not four or eight times longer.
+    on_time = Loop()
+    on_time.command(move(on_time.now, 1.0, 1.0))
+    on_time.run(10.0)
+    late = Loop()
+    late.command(move(late.now, 1.0, 1.0))
+    late.run(10.0, every=every)
+    done, = late.results
+    assert done.status == DONE
+    assert done.elapsed <= on_time.results[0].elapsed + 4 * every * DT
+    c = late.core.config
+    p = late.base.odom_pose
+    assert abs(p.yaw - 1.0) <= c.heading_tolerance + 1e-9
+    along = p.x * math.cos(1.0) + p.y * math.sin(1.0)
+    assert abs(along - 1.0) <= c.distance_tolerance + 1e-9
+    assert all(s.linear >= 0.0 for s in late.sent)
+    assert max(s.linear for s in late.sent) <= c.max_linear_speed + 1e-12
 
 
 def test_a_window_longer_than_its_duration_is_cut_at_the_end_with_zero_velocity():
