@@ -51,22 +51,21 @@ def test_installed_yaml_holds_exactly_the_declared_defaults(module, package, con
     values = section['ros__parameters']
     declared = {p.name: list(p.default) if isinstance(p.default, tuple) else p.default
                 for p in params}
-    # The shipped scan plan: the declared default is the paper's four levels (a node started
-    # without its YAML), the YAMLs ship the measured choice, 8 levels, and the M100 powers
-    # that send it.
-    shipped = {k: v for k, v in SHIPPED_PLAN.items() if k in declared}
-    assert values == {**declared, **shipped}
+    assert values == declared
 
 
-# The shipped plan (rfid_eval.evaluate.DEFAULT_LEVELS levels) where the YAMLs differ from the
-# declared defaults.
-SHIPPED_PLAN = {'sensor.levels': 8, 'serial.power_offset_dbm': 12.0,
-                'serial.max_power_dbm': 26.0}
-
-
-def test_the_shipped_plan_is_the_evaluators_default():
+def test_the_nodes_default_plan_is_the_evaluators_and_the_m100_can_send_it():
+    from rfid_core.sensor_model import level_set
     from rfid_eval.evaluate import DEFAULT_LEVELS
-    assert SHIPPED_PLAN['sensor.levels'] == DEFAULT_LEVELS
+    from rfid_reader_driver.reader_node import PARAMS as READER_PARAMS
+    from rfid_reader_driver.serial_backend import power_plan_problem
+    from rfid_ros.sensor_params import SENSOR_PARAMS
+    levels, = (p.default for p in SENSOR_PARAMS if p.name == 'sensor.levels')
+    assert levels == DEFAULT_LEVELS == 8
+    serial = {p.name: p.default for p in READER_PARAMS if p.name.startswith('serial.')}
+    intensities, _ = level_set(levels)
+    assert power_plan_problem(intensities, serial['serial.power_offset_dbm'],
+                              serial['serial.max_power_dbm']) is None
 
 
 def test_bringup_command_carries_params_and_yaml():

@@ -171,7 +171,7 @@ def emulator() -> Iterator[M100Emulator]:
 def _serial(emulator: M100Emulator, **values) -> dict:
     return {'backend': 'serial', 'serial.port': emulator.path, 'scan_when_still': False,
             'read_period': 0.02, 'serial.timeout': 0.5, 'target_epc': TARGET,
-            'serial.power_offset_dbm': 8.0, **values}
+            'sensor.levels': 0, 'serial.power_offset_dbm': 8.0, **values}
 
 
 def test_every_transition_with_the_serial_reader(make_rig, emulator):

@@ -68,8 +68,7 @@ def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5
     from rfid_core.readers import DEFAULT, reader_model
     overrides = overrides or {}
     reader_model(reader)  # ValueError for an unknown preset
-    # A preset brings its own levels: sensor.levels 0 instead of the YAMLs' level set.
-    sensor = {} if reader == DEFAULT else {'sensor.reader': reader, 'sensor.levels': 0}
+    sensor = {} if reader == DEFAULT else {'sensor.reader': reader}
     ns = normalize_namespace(namespace)
     specs = [
         NodeSpec('wmr_sim', 'wmr_sim_node', 'wmr_sim', 'wmr_sim_node.yaml',
@@ -191,9 +190,6 @@ def hardware_system(config: str, dry_run: bool | None = None,
     """
     loaded = load_robot_config(config)
     robot, nodes = loaded['robot'], loaded['nodes']
-    # A node given a reader preset takes the preset's own levels, not the YAML's level set.
-    nodes = {name: ({'sensor.levels': 0, **values} if values.get('sensor.reader') else values)
-             for name, values in nodes.items()}
     dry = robot['dry_run'] if dry_run is None else bool(dry_run)
     base_topics = (('cmd_vel', robot['cmd_vel_topic']), ('odom', robot['odom_topic']))
     odom = base_topics[1:]

@@ -8,9 +8,12 @@ def test_the_paper_reader_goes_to_reader_localizer_and_planner():
     assert specs['rfid_reader'].parameters['sensor.reader'] == 'paper'
     assert specs['rfid_localizer'].parameters['sensor.reader'] == 'paper'
     assert specs['rfid_planner'].parameters['sensor.reader'] == 'paper'
-    # the preset's own four levels, not the YAMLs' level set
-    assert all(specs[n].parameters['sensor.levels'] == 0
-               for n in ('rfid_reader', 'rfid_localizer', 'rfid_planner'))
+    # the preset's own four levels, whatever sensor.levels says
+    from rfid_ros.sensor_params import sensor_model_from, SENSOR_PARAMS
+    for n in ('rfid_reader', 'rfid_localizer', 'rfid_planner'):
+        values = {**{p.name: p.default for p in SENSOR_PARAMS}, **specs[n].parameters}
+        assert values['sensor.levels'] == 8
+        assert sensor_model_from(values).plan.intensities_db == (3.0, 6.0, 9.0, 12.0)
     # the planner's probe edges are that reader's read ranges straight ahead
     from rfid_core.reader_truth import nominal_read_ranges
     from rfid_core.readers import reader_model

@@ -153,6 +153,10 @@ LOWEST_RANGE = 0.25
 # The M100 takes its power in 0.01 dBm steps: levels are rounded to them.
 LEVEL_STEP_DB = 0.01
 MAX_LEVELS = 16
+# The default scan plan's number of levels (the nodes' ``sensor.levels`` and the evaluator's
+# default reader), chosen by the Monte Carlo: 8 levels gave the most successes in the fewest
+# windows on the noise-free, benchmark, short20 and long20 presets (README, results).
+DEFAULT_LEVELS = 8
 
 
 def read_range_for(intensity_db: float) -> float:

@@ -61,6 +61,7 @@ from typing import Any
 
 import numpy as np
 
+from rfid_core import sensor_model
 from rfid_core.cli import finite_problem, output_problem
 from rfid_core.kinematics import Pose2D, target_in_base
 from rfid_core.reader_truth import TruthFactory, TruthReader
@@ -105,10 +106,8 @@ MAX_WINDOWS = 'max windows'
 _MPC = MpcConfig()
 _APPROACH = ApproachSettings()
 
-# Power levels of the default reader's scan plan: the shipped default (sensor.levels in the
-# nodes' YAMLs), chosen by the Monte Carlo (levels notes: 8 levels, the most successes in the
-# fewest windows on the noise-free, benchmark, short20 and long20 presets).
-DEFAULT_LEVELS = 8
+# Power levels of the default reader's scan plan: the nodes' default (sensor.levels).
+DEFAULT_LEVELS = sensor_model.DEFAULT_LEVELS
 
 
 @dataclass(frozen=True)

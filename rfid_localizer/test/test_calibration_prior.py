@@ -22,7 +22,8 @@ from rfid_localizer.calibration import (
 from rfid_localizer.localizer_node import build_pipeline, check_params, PARAMS
 
 TRUE_RANGES = (0.8, 1.7, 2.6, 3.5)
-VALUES = {p.name: p.default for p in PARAMS}
+# The paper's plan (the lists as given), the plan of the recordings here.
+VALUES = {**{p.name: p.default for p in PARAMS}, 'sensor.levels': 0}
 
 
 def simulate(model, n, seed, r_max=4.0):

@@ -38,8 +38,10 @@ class Rig:
     def __init__(self, ctx, **overrides) -> None:
         Rig._count += 1
         ns = f'/t_localizer_{os.getpid()}_{Rig._count}'
+        # The paper's plan (sensor.levels 0: the lists as given): 12 reads a scan.
+        values = {'sensor.levels': 0, **overrides}
         self.node = LocalizerNode(namespace=ns, context=ctx, parameter_overrides=[
-            Parameter(k, value=v) for k, v in overrides.items()])
+            Parameter(k, value=v) for k, v in values.items()])
         self.peer = Node('localizer_peer', namespace=ns, context=ctx)
         self.reads = self.peer.create_publisher(RfidRead, 'rfid/reads', 100)
         self.odom = self.peer.create_publisher(Odometry, 'odom', 10)

@@ -145,12 +145,13 @@ PARAMS = (
     Param('serial.attempts', 3,
           'serial: clean inventory rounds without the target before a read is "not found".',
           1, 100, read_only=True),
-    Param('serial.power_offset_dbm', 8.0,
+    Param('serial.power_offset_dbm', 12.0,
           'serial: transmit power (dBm) at relative intensity 0 dB (dBm = offset + intensity).',
           -100.0, 100.0, read_only=True),
-    Param('serial.max_power_dbm', 0.0,
-          'serial: transmit power ceiling (dBm); 0 = learn it from the hardware version of the '
-          'module (20 dBm when unknown).', 0.0, 655.35, read_only=True),
+    Param('serial.max_power_dbm', 26.0,
+          'serial: transmit power ceiling (dBm): the 26 dBm M100 that sends the default plan '
+          '(8 levels, 2.96 .. 24 dBm); 0 = learn it from the hardware version of the module '
+          '(20 dBm when unknown).', 0.0, 655.35, read_only=True),
     Param('serial.timeout', 0.3, 'serial: time to wait for an answer of the reader (s).',
           0.001, 60.0, read_only=True),
     Param('pointing', 'none',

@@ -86,9 +86,11 @@ class Rig:
     _count = 0
 
     def __init__(self, ctx, port: str, **overrides) -> None:
+        # The paper's plan (sensor.levels 0: the lists as given, 3 .. 12 dB) at offset 8:
+        # 11 .. 20 dBm, which any M100 sends.
         values = {'backend': 'serial', 'serial.port': port, 'scan_when_still': False,
                   'read_period': 0.02, 'serial.timeout': 0.5, 'target_epc': TARGET,
-                  'serial.power_offset_dbm': OFFSET_DBM, **overrides}
+                  'sensor.levels': 0, 'serial.power_offset_dbm': OFFSET_DBM, **overrides}
         # A namespace of its own: other nodes in the ROS domain must not reach this rig.
         Rig._count += 1
         self.namespace = f'/reader_test_{os.getpid()}_{Rig._count}'
@@ -442,7 +444,7 @@ def test_reads_that_all_fail_are_an_error_on_diagnostics_until_they_recover(
 
 # -- the scan plan's powers (sensor.levels) ----------------------------------------------------
 
-LEVELS_OFFSET_DBM = 12.0  # the shipped reader_node.yaml: 8 levels on a 26 dBm module
+LEVELS_OFFSET_DBM = 12.0  # the node's default: 8 levels on a 26 dBm module
 
 
 def test_a_plan_the_module_cannot_send_is_refused_with_the_reason(make_rig, emulator):

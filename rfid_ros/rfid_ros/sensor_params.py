@@ -5,14 +5,16 @@ planner its read ranges straight ahead as its probe edges; giving them different
 model mismatch is tested.
 
 ``sensor.reader`` names a preset of :mod:`rfid_core.readers` (``default``, ``paper``): the
-model is then that reader's range table with this node's ``sensor.p_miss``,
-``sensor.p_false`` and ``sensor.edge_width``, and the other shape parameters are not used.
-Empty (the default) builds the model from the ``sensor.*`` values as before.
+model is then that reader's range table, with its own levels, and this node's
+``sensor.p_miss``, ``sensor.p_false`` and ``sensor.edge_width``; the other shape parameters
+(``sensor.levels`` included) are not used. Empty (the default) builds the model from the
+``sensor.*`` values.
 
 ``sensor.levels`` picks a level set (:func:`rfid_core.sensor_model.level_set`): ``N > 0``
 replaces ``sensor.intensities_db`` (and, for the range table, ``sensor.ranges``) with the
 set's N levels (4: the paper's 3/6/9/12 dB at 1/2/3/4 m; 6 and 8 add levels below 3 dB down
-to a 0.25 m read range); 0 (the default) takes the two lists as given.
+to a 0.25 m read range; the default is :data:`rfid_core.sensor_model.DEFAULT_LEVELS`, 8); 0
+takes the two lists as given.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from typing import Any
 
 from rfid_core.readers import reader_model, READERS
 from rfid_core.sensor_model import (
+    DEFAULT_LEVELS,
     level_set,
     LinkBudgetModel,
     MAX_LEVELS,
@@ -41,10 +44,11 @@ SENSOR_PARAMS = (
           'shape; empty: the sensor.* values.', choices=('', *READERS)),
     Param(PREFIX + 'model', 'range_table', 'Sensor model: range_table or link_budget.',
           choices=('range_table', 'link_budget')),
-    Param(PREFIX + 'levels', 0,
+    Param(PREFIX + 'levels', DEFAULT_LEVELS,
           'Power levels of a scan from the level set (rfid_core.sensor_model.level_set; 4: '
           "the paper's, 6 and 8 add levels down to a 0.25 m read range), replacing "
-          'intensities_db and, for range_table, ranges; 0: those lists as given.',
+          'intensities_db and, for range_table, ranges; 0: those lists as given. Not used '
+          'with sensor.reader (a preset has its own levels).',
           0, MAX_LEVELS),
     Param(PREFIX + 'intensities_db', (3.0, 6.0, 9.0, 12.0),
           'Relative transmit intensities of a scan (dB), ascending.', -60.0, 60.0),
@@ -84,9 +88,6 @@ def sensor_model_from(values: Mapping[str, Any]) -> SensorModel:
     """Build the sensor model from a node's parameter values; ValueError with the reason."""
     preset = values.get(READER, '')
     if preset:
-        if values.get(PREFIX + 'levels', 0):
-            raise ValueError(f'sensor.levels applies to the sensor.* model; the {preset} '
-                             'reader has its own levels (set sensor.levels to 0)')
         return reader_model(str(preset), values.get(PREFIX + 'p_miss', 0.0),
                             values.get(PREFIX + 'p_false', 0.0),
                             values.get(PREFIX + 'edge_width', 0.0))
@@ -99,6 +100,9 @@ def sensor_model_from(values: Mapping[str, Any]) -> SensorModel:
     if isinstance(levels, bool) or not isinstance(levels, int) or levels < 0:
         raise ValueError(f'sensor.levels must be an integer >= 0, got {levels!r}')
     if levels:
+        # The lists a level set replaces must still be sound: a bad value is refused, not
+        # kept silently for the day sensor.levels goes to 0.
+        model_from_params(params)
         intensities, ranges = level_set(levels)
         params['intensities_db'] = list(intensities)
         if kind == 'range_table':

@@ -1,6 +1,7 @@
 import pytest
 
 from rfid_core.readers import reader_model
+from rfid_core.sensor_model import DEFAULT_LEVELS, range_table_for_levels
 from rfid_ros.sensor_params import check_sensor, READER, sensor_model_from, SENSOR_PARAMS
 
 
@@ -11,6 +12,8 @@ def _defaults():
 def test_no_preset_keeps_the_sensor_values():
     v = _defaults()
     assert v[READER] == ''
+    assert sensor_model_from(v).to_params() == range_table_for_levels(DEFAULT_LEVELS).to_params()
+    v['sensor.levels'] = 0
     assert sensor_model_from(v).to_params() == reader_model().to_params()
     v['sensor.ranges'] = (0.5, 1.0, 1.5, 2.0)
     assert sensor_model_from(v).ranges == (0.5, 1.0, 1.5, 2.0)
