@@ -23,7 +23,7 @@ from std_msgs.msg import Float64
 from test_closed_loop import _check, _params
 
 from rfid_bringup.approach_monitor import ApproachMonitor
-from rfid_core.sensor_model import RangeTableModel
+from rfid_core.sensor_model import DEFAULT_LEVELS, range_table_for_levels
 from rfid_core.units import paper_xy_to_base
 from rfid_interfaces.msg import RfidRead
 from rfid_localizer.localizer_node import LocalizerNode
@@ -36,7 +36,7 @@ from wmr_sim.wmr_sim_node import WmrSimNode
 
 TARGET = paper_xy_to_base(150.0, 120.0)  # (1.2, -1.5) m
 EPC = 'E28011700000020ABCDEF001'
-OFFSET_DBM = 8.0
+OFFSET_DBM = 12.0  # the reader's default serial.power_offset_dbm (8 levels: 2.96 .. 24 dBm)
 RTF = 8.0
 READ_PERIOD = 0.4  # simulated s: 50 ms of wall time a read at RTF 8
 WALL_TIMEOUT = 120.0
@@ -47,7 +47,7 @@ class ModelTag:
     """``tags_for`` of the emulator: the sensor model at the true pose and antenna angle."""
 
     def __init__(self, sim: WmrSimNode, tag_xy: tuple[float, float]) -> None:
-        self.model = RangeTableModel()
+        self.model = range_table_for_levels(DEFAULT_LEVELS)  # the nodes' default plan
         self.sim = sim
         self.tag_xy = tag_xy
         self.angle: float | None = None  # set by the pan unit, read by the emulator thread
@@ -105,8 +105,9 @@ class Observer(Node):
         scans: dict[int, dict[int, RfidRead]] = {}
         for r in self.reads:
             scans.setdefault(r.scan_id, {})[r.index] = r
-        return [[s[i] for i in range(12)] for s in scans.values()
-                if len(s) == 12 and all(r.status == RfidRead.STATUS_OK for r in s.values())]
+        size = self.tag.model.plan.n_reads
+        return [[s[i] for i in range(size)] for s in scans.values()
+                if len(s) == size and all(r.status == RfidRead.STATUS_OK for r in s.values())]
 
 
 def _stamp_ns(msg: RfidRead) -> int:
@@ -154,15 +155,17 @@ def test_serial_reader_in_the_closed_loop_reaches_the_tag(context, fast_thread_s
             assert tag.unknown == 0
             assert set(observer.commands) <= set(reader.scanner.plan.angles)
             # scan_when_still: every complete scan was taken while the base stood still, and
-            # a read published after the base started moving (made just before) was the last
-            # of its scan: the scan was aborted.
+            # a scan with a read stamped after the base started moving (made before the
+            # reader heard of the motion) was aborted.
             motion = sorted(observer.motion)
-            moving_reads = 0
+            moved_scans = set()
             for r in observer.reads:
                 before = [m for s, m in motion if s <= _stamp_ns(r)]
-                moving_reads += r.status == RfidRead.STATUS_OK and bool(before) and before[-1]
-            assert moving_reads <= reader.health.counters['aborted_scans']
+                if r.status == RfidRead.STATUS_OK and before and before[-1]:
+                    moved_scans.add(r.scan_id)
             complete = observer.complete_scans()
+            assert not moved_scans & {scan[0].scan_id for scan in complete}
+            assert len(moved_scans) <= reader.health.counters['aborted_scans']
             assert len(complete) >= len(monitor.record.windows)
             for scan in complete:
                 first, last = _stamp_ns(scan[0]), _stamp_ns(scan[-1])

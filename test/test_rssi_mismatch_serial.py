@@ -27,7 +27,7 @@ from test_closed_loop import _check, _params
 
 from rfid_bringup.approach_monitor import ApproachMonitor
 from rfid_core.reader_truth import TruthReader
-from rfid_core.sensor_model import RangeTableModel
+from rfid_core.sensor_model import DEFAULT_LEVELS, range_table_for_levels
 from rfid_core.units import paper_xy_to_base
 from rfid_interfaces.msg import RfidRead, TargetEstimate
 from rfid_localizer.localizer_node import LocalizerNode
@@ -41,7 +41,7 @@ from wmr_sim.wmr_sim_node import WmrSimNode
 
 TARGET = paper_xy_to_base(150.0, 120.0)  # (1.2, -1.5) m
 EPC = 'E28011700000020ABCDEF002'
-OFFSET_DBM = 8.0
+OFFSET_DBM = 12.0  # the reader's default serial.power_offset_dbm (8 levels: 2.96 .. 24 dBm)
 RANGE_SCALE = 1.2  # the emulated reader reaches 20 % further than the localizer's model
 RTF = 8.0
 READ_PERIOD = 0.4  # simulated s: 50 ms of wall time a read at RTF 8
@@ -80,7 +80,7 @@ def test_adaptive_loop_reaches_the_tag_with_a_longer_reader_on_the_serial_line(
     sim = WmrSimNode(namespace=NAMESPACE, context=context,
                      parameter_overrides=_params(real_time_factor=RTF))
     pan = PanUnit(context)
-    model = RangeTableModel()
+    model = range_table_for_levels(DEFAULT_LEVELS)  # the nodes' default plan
     truth = TruthReader(model, range_scale=RANGE_SCALE)
     backend = SimBackend(model, tx, ty, EPC, pose=lambda: sim.robot.true_pose, seed=3,
                          truth=truth)
