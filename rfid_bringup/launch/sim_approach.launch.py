@@ -3,11 +3,13 @@
 The chain of a real robot: planner -> cmd_motion -> motion_executor -> cmd_vel -> wmr_sim
 (the nodes of rfid_bringup.system.sim_system).
 
-Arguments: target_x, target_y (m, world frame), alpha, mode, method, real_time_factor, and
-record (a bag directory, not existing yet; empty: no bag) to record every topic with
-bag_recorder, and namespace (e.g. robot1; empty: the root) to run the robot in: its topics
-and frame ids follow it and its simulated clock is <namespace>/clock, so several robots
-(one launch each, each with its own namespace) share one ROS domain.
+Arguments: target_x, target_y (m, world frame), alpha, mode, method, real_time_factor,
+reader (a preset of rfid_core.readers, e.g. paper: the simulated reader, the localizer and
+the planner's probe edges all take it; default: the nodes' YAMLs), record (a bag directory,
+not existing yet; empty: no bag) to record every topic with bag_recorder, and namespace (e.g.
+robot1; empty: the root) to run the robot in: its topics and frame ids follow it and its
+simulated clock is <namespace>/clock, so several robots (one launch each, each with its own
+namespace) share one ROS domain.
 """
 
 import os
@@ -21,7 +23,8 @@ from launch_ros.actions import Node
 from rfid_bringup.system import sim_system
 
 ARGS = {'target_x': '1.2', 'target_y': '-1.5', 'alpha': '0.5', 'mode': 'active',
-        'method': 'fused', 'real_time_factor': '1.0', 'record': '', 'namespace': ''}
+        'method': 'fused', 'real_time_factor': '1.0', 'reader': 'default', 'record': '',
+        'namespace': ''}
 
 
 def _nodes(context):
@@ -29,7 +32,7 @@ def _nodes(context):
     specs = sim_system(float(value['target_x']), float(value['target_y']),
                        float(value['alpha']), value['mode'], value['method'],
                        float(value['real_time_factor']), record=value['record'] or None,
-                       namespace=value['namespace'])
+                       namespace=value['namespace'], reader=value['reader'])
     return [Node(package=s.package, executable=s.executable, name=s.name, output='screen',
                  namespace=s.namespace,
                  parameters=[os.path.join(get_package_share_directory(s.package), 'config',

@@ -516,7 +516,7 @@ def _check_args(args: argparse.Namespace) -> str | None:
         return f'--max-windows must be >= 1, got {args.max_windows}'
     if not (math.isfinite(args.oracle_error) and args.oracle_error >= 0.0):
         return f'--oracle-error must be a finite number >= 0, got {args.oracle_error}'
-    for flag in ('target', 'paper_target', 'alpha', 'window', 'eps'):
+    for flag in ('target', 'paper_target', 'alpha', 'window', 'eps', 'min_distance', 'creep'):
         value = getattr(args, flag, None)
         problem = finite_problem(value if isinstance(value, list) or value is None
                                  else [value], f'--{flag.replace("_", "-")}')
@@ -579,6 +579,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--window', type=float, default=10.0, help='control window (s)')
     ap.add_argument('--eps', type=float, default=0.30, help='stop radius (m)')
     ap.add_argument('--max-windows', type=int, default=30)
+    ap.add_argument('--use-range-lower', action='store_true',
+                    help="the planner's near-edge clamp: never drive nearer the tag than the "
+                         "estimate's range_lower (the grid: its cell's inner edge) less "
+                         '--min-distance')
+    ap.add_argument('--min-distance', type=float, default=Scenario.min_distance,
+                    help="the planner's clearance from the estimate's near edge (m)")
+    ap.add_argument('--creep', type=float, default=Scenario.creep,
+                    help='--use-range-lower: the longest window (m) where the near edge '
+                         'leaves no room outside eps (0: turn to the estimate and look again)')
     ap.add_argument('--levels', type=int, default=Scenario.levels,
                     help='power levels of the scan plan (rfid_core.sensor_model.level_set): 4 '
                          "is the paper's 3/6/9/12 dB; more add levels below, down to a 0.25 m "
@@ -598,7 +607,9 @@ def main(argv: list[str] | None = None) -> int:
                         heading_noise=args.heading_noise, truth=args.truth,
                         p_false=args.p_false, rssi=args.rssi, reader=args.reader,
                         oracle_error=args.oracle_error,
-                        gate_heading=not args.no_gate_heading, levels=args.levels)
+                        gate_heading=not args.no_gate_heading, levels=args.levels,
+                        use_range_lower=args.use_range_lower, min_distance=args.min_distance,
+                        creep=args.creep)
     if args.random:
         targets = random_targets(args.random, args.seed)
     elif args.target:

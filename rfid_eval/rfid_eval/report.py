@@ -25,7 +25,7 @@ degrees, x to the right, y forward, 90 deg straight ahead. The conversions go th
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
@@ -228,12 +228,14 @@ def _in_eps_angles(r: RunResult, eps: float) -> list[float]:
 
 
 def run_case(case: PaperCase, method: str, max_windows: int = 30,
-             reader: str = DEFAULT_READER, gate_heading: bool = True) -> CaseResult:
+             reader: str = DEFAULT_READER, gate_heading: bool = True,
+             **scenario: Any) -> CaseResult:
     """The closed loop from a paper case, paper mode, noise-free ``reader``; with
-    ``gate_heading`` False the paper's cost as printed (its heading term inside eps too)."""
+    ``gate_heading`` False the paper's cost as printed (its heading term inside eps too).
+    ``scenario``: other :class:`Scenario` fields (e.g. :data:`NEAR_EDGE`)."""
     # levels=4: the paper's four power levels, whatever the project's default plan
     s = Scenario(mode='paper', alpha=case.alpha, method=method, max_windows=max_windows,
-                 reader=reader, gate_heading=gate_heading, levels=4)
+                 reader=reader, gate_heading=gate_heading, levels=4, **scenario)
     r = Evaluator(s).run(paper_xy_to_base(*case.target_cm))
     angles = _in_eps_angles(r, s.eps)
     worst = max(angles, key=lambda a: abs(a - 90.0)) if angles else math.nan
@@ -442,19 +444,47 @@ EXTRA_CASES: tuple[PaperCase, ...] = (
 )
 
 
+# The planner's near-edge clamp (ApproachSettings.use_range_lower) as the paper's system
+# takes it: a window never ends nearer the tag than the grid cell's inner edge less 5 cm
+# (min_distance; the 5 cm that count as touching), and where the cell reaches the robot (its
+# inner edge at 0: the side cells beyond the 3 dB beams) the robot turns to the estimate
+# without driving (creep 0) and looks again, the tag then ahead, where the 3 dB beam tells
+# the band from the innermost cells. The planner node takes the same three values.
+NEAR_EDGE: dict[str, Any] = {'use_range_lower': True, 'min_distance': 0.05, 'creep': 0.0}
+
+
 def other_starts(alphas: Sequence[float] = (0.3, 0.5, 0.7), method: str = 'grid',
                  starts_cm: Sequence[tuple[float, float]] = OTHER_STARTS_CM,
-                 max_windows: int = 30) -> list[dict[str, Any]]:
+                 max_windows: int = 30, **scenario: Any) -> list[dict[str, Any]]:
     """The paper's system (paper reader, paper cost) from other starts: one row per start,
-    the outcome per alpha."""
+    the outcome per alpha. ``scenario``: other :class:`Scenario` fields."""
     rows = []
     for start in starts_cm:
         row: dict[str, Any] = {'target_cm': tuple(start), 'r_cm': math.hypot(*start)}
         for a in alphas:
             case = PaperCase('other', tuple(start), a, None, None, '')
-            row[a] = run_case(case, method, max_windows, PAPER_READER, gate_heading=False)
+            row[a] = run_case(case, method, max_windows, PAPER_READER, gate_heading=False,
+                              **scenario)
         rows.append(row)
     return rows
+
+
+def _starts_table(rows: Sequence[Mapping[str, Any]], alphas: Sequence[float]) -> list[str]:
+    """Markdown rows of :func:`other_starts` and a line of how many arrived."""
+    md = ['| start (cm) | r (cm) | ' + ' | '.join(f'alpha {a}' for a in alphas) + ' |',
+          '|---|---|' + '---|' * len(alphas)]
+    for row in rows:
+        t = row['target_cm']
+        md.append(f"| ({t[0]:g}, {t[1]:g}) | {row['r_cm']:.0f} | "
+                  + ' | '.join(_case_cell(row[a]) for a in alphas) + ' |')
+    ok = {a: sum(row[a].success for row in rows) for a in alphas}
+    hit = {a: sum(_word(row[a]) == 'hit the tag' for row in rows) for a in alphas}
+    win = {a: [row[a].windows for row in rows if row[a].success] for a in alphas}
+    md += ['', 'Arrived: ' + ', '.join(
+        f'alpha {a}: {ok[a]} of {len(rows)}'
+        + (f' (mean {np.mean(win[a]):.1f} windows)' if win[a] else '')
+        + f', {hit[a]} hit the tag' for a in alphas) + '.']
+    return md
 
 
 def _word(r: CaseResult) -> str:
@@ -502,6 +532,10 @@ def paper_reader_sections(out_dir: Path, max_windows: int = 30,
                    f"{fig} on the paper reader: paper mode, the paper's cost; grid, oracle, "
                    'fused')
     others = other_starts(max_windows=max_windows, starts_cm=starts_cm)
+    clamped_cases = [c for c in cases if c.figure.startswith(('Fig. 3', 'Fig. 4'))]
+    clamped = [run_case(c, 'grid', max_windows, PAPER_READER, gate_heading=False, **NEAR_EDGE)
+               for c in clamped_cases]
+    clamped_others = other_starts(max_windows=max_windows, starts_cm=starts_cm, **NEAR_EDGE)
     inner = [c for c in cells if c['r_extent_cm'][1] <= 10.0 + 1e-6]
     bits = {r: paper_order_bits(paper, r) for r in (5.0, 9.0, 30.0, 100.0, 300.0)}
 
@@ -585,16 +619,30 @@ def paper_reader_sections(out_dir: Path, max_windows: int = 30,
            '### Other starting points', '',
            "The paper's system (grid, paper reader, paper cost, noise-free) from starts across "
            'the field; each cell: outcome, windows, final true range.', '',
-           '| start (cm) | r (cm) | alpha 0.3 | alpha 0.5 | alpha 0.7 |', '|---|---|---|---|---|']
-    for row in others:
-        t = row['target_cm']
-        md.append(f"| ({t[0]:g}, {t[1]:g}) | {row['r_cm']:.0f} | "
-                  + ' | '.join(_case_cell(row[a]) for a in (0.3, 0.5, 0.7)) + ' |')
-    ok = {a: sum(row[a].success for row in others) for a in (0.3, 0.5, 0.7)}
-    win = {a: [row[a].windows for row in others if row[a].success] for a in (0.3, 0.5, 0.7)}
-    md += ['', 'Arrived: ' + ', '.join(
-        f'alpha {a}: {ok[a]} of {len(others)}'
-        + (f' (mean {np.mean(win[a]):.1f} windows)' if win[a] else '') for a in ok) + '.']
+           *_starts_table(others, (0.3, 0.5, 0.7)),
+           '', "### The paper's system with the near-edge clamp", '',
+           "The grid's estimate in the 10 to 50 cm band is its cell's nominal point, 31.5 to "
+           '33.5 cm out, wherever in the band the tag is, so a step of alpha (range - '
+           'stand-off) taken from just outside 10 cm lands on the tag: 9 cm at alpha 0.5, '
+           "more than the 5 cm that count as touching. The planner's near-edge clamp "
+           f"(`use_range_lower: true`, `min_distance: {NEAR_EDGE['min_distance']:g}`, "
+           f"`creep: {NEAR_EDGE['creep']:g}` on the planner node; `--use-range-lower "
+           f"--min-distance {NEAR_EDGE['min_distance']:g} --creep {NEAR_EDGE['creep']:g}` "
+           "for the evaluator) keeps every window short of the cell's inner edge less 5 cm, "
+           'and where a cell reaches the robot (the side cells beyond the 3 dB beams) turns '
+           'to the estimate without driving, so the next scan sees the tag ahead, where the 3 '
+           'dB beam tells the band from the innermost cells. Same runs otherwise (grid, paper '
+           'reader, paper cost, noise-free).', '',
+           '| figure | target (cm) | alpha | paper | outcome | windows | time (s) '
+           '| final range (cm) | closest (cm) | passed the tag |',
+           '|---|---|---|---|---|---|---|---|---|---|']
+    for r in clamped:
+        c = r.case
+        md.append(f'| {c.figure} | ({c.target_cm[0]:g}, {c.target_cm[1]:g}) | {c.alpha} | '
+                  f'{c.paper_says} | {_word(r)} | {r.windows} | {r.travel_time_s:g} | '
+                  f'{r.final_range_cm:.1f} | {r.closest_cm:.1f} | '
+                  f'{"yes" if r.passed_tag else "no"} |')
+    md += ['', 'From the other starts:', '', *_starts_table(clamped_others, (0.3, 0.5, 0.7))]
     if sweeps:
         from rfid_eval.sweep import markdown_table
         md += ['', '## The trade-off over alpha', '',
@@ -608,7 +656,8 @@ def paper_reader_sections(out_dir: Path, max_windows: int = 30,
             md += [f'### {preset}', '', markdown_table(summaries), '']
     md += paper_table(runs, cb_paper, cb_default, span, sweeps)
     return md, {'paper_cells': cells, 'paper_runs': runs, 'other_starts': others,
-                'paper_span_cm': span}
+                'paper_span_cm': span, 'near_edge_runs': clamped,
+                'near_edge_other_starts': clamped_others}
 
 
 def _run(runs: Sequence[CaseResult], target: tuple[float, float], alpha: float,

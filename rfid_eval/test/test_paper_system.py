@@ -8,9 +8,9 @@ from rfid_core.units import paper_xy_to_base
 from rfid_eval.evaluate import DEFAULT_LEVELS, Evaluator, Scenario
 
 
-def _run(alpha, target_cm, reader=PAPER, gate_heading=False, levels=4):
+def _run(alpha, target_cm, reader=PAPER, gate_heading=False, levels=4, **scenario):
     s = Scenario(mode='paper', alpha=alpha, method='grid', reader=reader,
-                 gate_heading=gate_heading, levels=levels)
+                 gate_heading=gate_heading, levels=levels, **scenario)
     return Evaluator(s).run(paper_xy_to_base(*target_cm), seed=0)
 
 
@@ -49,3 +49,25 @@ def test_active_planner_on_the_paper_reader_uses_its_read_ranges():
     assert len(level_set(DEFAULT_LEVELS)[1]) == 8
     with pytest.raises(ValueError, match='reader'):
         Evaluator(Scenario(reader='nope'))
+
+
+def test_the_paper_system_at_alpha_half_hits_the_tag_crossing_the_blind_band():
+    # the band's estimate stays 31.5 to 33.5 cm out: a 9 cm step from just past 10 cm
+    r = _run(0.5, (150.0, 120.0))
+    assert r.closest_approach < 0.05
+
+
+@pytest.mark.parametrize('alpha', [0.3, 0.5])
+@pytest.mark.parametrize('target_cm', [(150.0, 120.0), (150.0, 50.0)])
+def test_with_the_near_edge_clamp_the_paper_system_stops_inside_eps_untouched(alpha, target_cm):
+    from rfid_eval.report import NEAR_EDGE
+    r = _run(alpha, target_cm, **NEAR_EDGE)
+    assert r.success and r.outcome == 'arrived'
+    assert r.final_range < 0.30 and r.closest_approach >= 0.05
+
+
+def test_with_the_near_edge_clamp_conservative_still_takes_more_windows():
+    from rfid_eval.report import NEAR_EDGE
+    slow = _run(0.3, (150.0, 120.0), **NEAR_EDGE)
+    fast = _run(0.7, (150.0, 120.0), **NEAR_EDGE)
+    assert slow.success and fast.success and slow.windows > fast.windows
