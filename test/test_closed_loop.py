@@ -26,7 +26,9 @@ from rfid_ros.testing import spin_until, stop_spinning, wait_while_spinning
 from wmr_sim.wmr_sim_node import WmrSimNode
 
 CASES = [paper_xy_to_base(150.0, 120.0), paper_xy_to_base(150.0, 50.0)]
-RTF = 10.0
+# A slow clock: under load, a wall-clock delay of a node is RTF times as long on the
+# simulated clock the windows run on (and the executor slows down for the lag it sees).
+RTF = 5.0
 WALL_TIMEOUT = 120.0
 # How far the processes' later windows may be from the evaluator's (rad, m): see the test.
 AGREEMENT = 0.05

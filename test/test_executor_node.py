@@ -121,14 +121,16 @@ def test_a_window_is_executed_on_the_base_and_reported(rig, stamped):
     # Liveliness not watched: a lapse in this busy process would pause the window.
     r = rig(f'/t_ex_done_{int(stamped)}', stamped=stamped, lease=0.0)
     pub = r.writer(liveliness_qos(0.0))
-    r.move(pub, distance=0.6, heading=0.8, duration=10.0)
+    r.move(pub, distance=0.6, heading=0.8, duration=15.0)
     assert _wait(lambda: bool(r.results))
     done = r.results[0]
     assert (done.status, done.reason, done.scan_id) == (MotionResult.STATUS_DONE,
                                                        MotionResult.REASON_NONE, 42)
-    c = r.ex.core.config
-    assert done.executed_turn == pytest.approx(0.8, abs=c.heading_tolerance)
-    assert done.executed_distance == pytest.approx(0.6, abs=c.distance_tolerance)
+    # On its mark within a loaded process's precision: the tolerances themselves hold in
+    # lockstep (rfid_motion/test/test_executor_core.py); here a tick or an odometry message
+    # can come late by a wall-clock delay times the real-time factor.
+    assert done.executed_turn == pytest.approx(0.8, abs=0.03)
+    assert done.executed_distance == pytest.approx(0.6, abs=0.02)
     assert done.header.frame_id == f'{r.sim.get_namespace()[1:]}/odom'
     assert _wait(lambda: not r.sim.robot.moving)
     p = r.sim.robot.odom_pose

@@ -24,13 +24,17 @@ def test_the_levels_give_the_probe_edges(n):
 
 
 def test_a_link_budget_belief_gives_its_read_ranges():
-    mpc = planner_settings({**DEFAULTS, 'sensor.model': 'link_budget'}).mpc
+    # the paper's intensities (the lists as given): 3 dB reads 1.38 m in the link budget
+    mpc = planner_settings({**DEFAULTS, 'sensor.model': 'link_budget', 'sensor.levels': 0}).mpc
     assert mpc.probe_edges[0] == pytest.approx(1.38, abs=0.01)
+    # the default level set: its lowest level reads closer
+    lowest = planner_settings({**DEFAULTS, 'sensor.model': 'link_budget'}).mpc.probe_edges[0]
+    assert lowest < 0.5 * mpc.probe_edges[0]
 
 
 @pytest.mark.parametrize('change, reason', [
     ({'sensor.levels': 3}, 'levels'),
-    ({'sensor.ranges': [1.0, 1.0, 3.0, 4.0]}, 'grow'),
+    ({'sensor.levels': 0, 'sensor.ranges': [1.0, 1.0, 3.0, 4.0]}, 'grow'),
     ({'sensor.ranges': [1.0, 2.0]}, 'ranges'),
 ])
 def test_a_sensor_set_the_planner_cannot_use_is_refused_with_a_reason(change, reason):

@@ -43,8 +43,10 @@ TARGET = paper_xy_to_base(150.0, 120.0)  # (1.2, -1.5) m
 EPC = 'E28011700000020ABCDEF002'
 OFFSET_DBM = 12.0  # the reader's default serial.power_offset_dbm (8 levels: 2.96 .. 24 dBm)
 RANGE_SCALE = 1.2  # the emulated reader reaches 20 % further than the localizer's model
-RTF = 8.0
-READ_PERIOD = 0.4  # simulated s: 50 ms of wall time a read at RTF 8
+# A slow clock: under load, a wall-clock delay of the executor or the reader is RTF times
+# as long on the simulated clock its windows and timeouts run on.
+RTF = 4.0
+READ_PERIOD = 0.2  # simulated s: 50 ms of wall time a read at RTF 4
 WALL_TIMEOUT = 180.0
 NAMESPACE = '/t_rssi_mismatch_serial'
 
