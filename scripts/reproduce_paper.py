@@ -41,8 +41,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--workers', type=positive_int, default=2, help='processes of the sweep')
     ap.add_argument('--presets', nargs='+', default=list(SWEEP_PRESETS),
                     help='Monte Carlo presets of the sweep')
-    ap.add_argument('--docs-figure', type=Path, default=DOCS_FIGURE,
-                    help='where the trade-off figure is copied for the README')
+    ap.add_argument('--docs-figure', type=lambda text: Path(text) if text else None,
+                    default=DOCS_FIGURE,
+                    help="where the trade-off figure is copied for the README ('': nowhere)")
     args = ap.parse_args(argv)
     problem = output_problem(args.out, '--out', make_dirs=True)
     if problem:

@@ -45,6 +45,7 @@ from rfid_core.units import (
     paper_xy_to_base,
 )
 from rfid_eval.evaluate import Evaluator, RunResult, Scenario
+from rfid_eval.sweep import NEAR_EDGE
 from rfid_localizer.codebook import Codebook
 from rfid_mpc_planner.config import MpcConfig
 
@@ -444,13 +445,6 @@ EXTRA_CASES: tuple[PaperCase, ...] = (
 )
 
 
-# The planner's near-edge clamp (ApproachSettings.use_range_lower) as the paper's system
-# takes it: a window never ends nearer the tag than the grid cell's inner edge less 5 cm
-# (min_distance; the 5 cm that count as touching), and where the cell reaches the robot (its
-# inner edge at 0: the side cells beyond the 3 dB beams) the robot turns to the estimate
-# without driving (creep 0) and looks again, the tag then ahead, where the 3 dB beam tells
-# the band from the innermost cells. The planner node takes the same three values.
-NEAR_EDGE: dict[str, Any] = {'use_range_lower': True, 'min_distance': 0.05, 'creep': 0.0}
 
 
 def other_starts(alphas: Sequence[float] = (0.3, 0.5, 0.7), method: str = 'grid',

@@ -9,6 +9,8 @@ as a point (:data:`POINTS`), under each preset asked for:
 * ``grid, paper reader``: the paper's system, the single-scan grid localizer on the ``paper``
   reader (:mod:`rfid_core.readers`), paper mode with the paper's cost as printed (the heading
   term is kept inside eps, ``gate_heading=False``);
+* ``grid + near-edge clamp, paper reader``: the same with the planner's near-edge clamp
+  (:data:`NEAR_EDGE`);
 * ``fused, paper reader``: the same planner and reader with the fused localizer;
 * ``fused, default reader``: the project's paper mode (its own cost) on the default reader;
 * ``active (default)``: the project's default planner (active mode, fused, default reader).
@@ -32,11 +34,22 @@ from rfid_eval.montecarlo import Preset, PRESETS, run_benchmark, Strategy
 ALPHAS: tuple[float, ...] = tuple(round(0.1 * k, 1) for k in range(1, 10))
 SWEEP_PRESETS: tuple[str, ...] = ('benchmark', 'noise-free')
 
+# The planner's near-edge clamp (ApproachSettings.use_range_lower) as the paper's system
+# takes it: a window never ends nearer the tag than the grid cell's inner edge less 5 cm
+# (min_distance; the 5 cm that count as touching), and where the cell reaches the robot (its
+# inner edge at 0: the side cells beyond the 3 dB beams) the robot turns to the estimate
+# without driving (creep 0) and looks again, the tag then ahead, where the 3 dB beam tells
+# the band from the innermost cells. The planner node takes the same three values.
+NEAR_EDGE: dict[str, Any] = {'use_range_lower': True, 'min_distance': 0.05, 'creep': 0.0}
+
 # The curves reproduce the paper's system: its four power levels (levels=4), whatever the
 # project's default plan; the point is the project's default system as shipped.
 CURVES: Mapping[str, Mapping[str, Any]] = {
     'grid, paper reader': {'mode': 'paper', 'method': 'grid', 'reader': 'paper',
                            'gate_heading': False, 'levels': 4},
+    'grid + near-edge clamp, paper reader': {'mode': 'paper', 'method': 'grid',
+                                             'reader': 'paper', 'gate_heading': False,
+                                             'levels': 4, **NEAR_EDGE},
     'fused, paper reader': {'mode': 'paper', 'method': 'fused', 'reader': 'paper',
                             'gate_heading': False, 'levels': 4},
     'fused, default reader': {'mode': 'paper', 'method': 'fused', 'levels': 4},

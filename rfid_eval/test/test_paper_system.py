@@ -60,14 +60,14 @@ def test_the_paper_system_at_alpha_half_hits_the_tag_crossing_the_blind_band():
 @pytest.mark.parametrize('alpha', [0.3, 0.5])
 @pytest.mark.parametrize('target_cm', [(150.0, 120.0), (150.0, 50.0)])
 def test_with_the_near_edge_clamp_the_paper_system_stops_inside_eps_untouched(alpha, target_cm):
-    from rfid_eval.report import NEAR_EDGE
+    from rfid_eval.sweep import NEAR_EDGE
     r = _run(alpha, target_cm, **NEAR_EDGE)
     assert r.success and r.outcome == 'arrived'
     assert r.final_range < 0.30 and r.closest_approach >= 0.05
 
 
 def test_with_the_near_edge_clamp_conservative_still_takes_more_windows():
-    from rfid_eval.report import NEAR_EDGE
+    from rfid_eval.sweep import NEAR_EDGE
     slow = _run(0.3, (150.0, 120.0), **NEAR_EDGE)
     fast = _run(0.7, (150.0, 120.0), **NEAR_EDGE)
     assert slow.success and fast.success and slow.windows > fast.windows
