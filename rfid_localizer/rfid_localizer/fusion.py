@@ -598,6 +598,10 @@ class TagBelief:
         r_sd = math.sqrt(var_r + (er - rng) ** 2)
         lower = max(0.0, _histogram_quantile(flat_r, flat_p, lower_quantile, 0.25 * self.cs)
                     - 0.5 * self.cs)
+        # A belief spread around the robot (a ring: the bearing lost) has its mean point
+        # nearer than nearly all of its mass; the bound still holds at the mean's range, and an
+        # estimate's range_lower never exceeds its range (the planner refuses one that does).
+        lower = min(lower, rng)
         # the bearing about brg: the angle of each cell in the frame turned by yaw + brg
         c, s = math.cos(pose.yaw + brg), math.sin(pose.yaw + brg)
         db = np.arctan2(np.add.outer(-s * dx, c * dy), np.add.outer(c * dx, s * dy))

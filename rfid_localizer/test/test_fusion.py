@@ -146,3 +146,15 @@ def test_a_tag_close_to_the_robot_is_never_ruled_out():
             step = 0.5 * max(0.0, s.range - 0.1)
             pose = Pose2D(pose.x + step * math.cos(yaw), pose.y + step * math.sin(yaw), yaw)
     assert worst > 1e-3
+
+
+def test_a_ring_belief_never_reports_a_lower_bound_beyond_its_range():
+    # found within 1 m, not within 0.5 m, all round: a ring about the robot, whose mean point
+    # is at the robot while nearly all its mass is beyond 0.5 m
+    plan = ScanPlan(intensities_db=(0.0, 3.0), angles=(0.0,))
+    model = RangeTableModel(plan, ranges=(0.5, 1.0), beam_half_width=math.pi)
+    belief = TagBelief(model, FusionConfig(cell_size=0.05, radius=1.5))
+    assert belief.update(np.array([[False], [True]]), Pose2D()).initialized
+    s = belief.summary(Pose2D())
+    assert s.range < 0.2
+    assert 0.0 <= s.range_lower <= s.range
