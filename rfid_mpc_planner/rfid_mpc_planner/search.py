@@ -24,9 +24,12 @@ class SearchConfig:
 
     leg: float = setting(0.5, 'First leg of the search spiral when the tag is not seen (m); '
                          'legs grow by this every second leg.', 0.01, 10.0)
-    max_legs: int = setting(6, 'Search legs before the search gives up.', 0, 100)
+    # 8 legs of 0.5, 0.5, 1, 1 ... 2 m (10 m, max_travel) walk a square about 3 m across: a
+    # reader reaching 20 % short of its model leaves the tags beyond 3.2 m of a 4 m field
+    # unseen from the start, and a spiral of 6 legs (4 m) found too few of them.
+    max_legs: int = setting(8, 'Search legs before the search gives up.', 0, 100)
     max_steps: int = setting(20, 'Search commands before the search gives up.', 0, 1000)
-    max_travel: float = setting(4.0, 'Distance the search may drive before giving up (m).',
+    max_travel: float = setting(10.0, 'Distance the search may drive before giving up (m).',
                                 0.0, 100.0)
     look_back: float = setting(math.pi, 'The half turn that shows the other half (rad).', 0.0,
                                math.pi, lo_open=True)
