@@ -96,20 +96,21 @@ class Strategy:
         return replace(Scenario(), **{**preset.scenario_fields(), **dict(self.settings)})
 
 
-# The `paper ...` rows are the paper's system: its four power levels (levels=4); the others
-# take the Scenario's default plan (DEFAULT_LEVELS) unless they name theirs.
+# The `paper ...` rows are the paper's system: its four power levels (levels=4) and no
+# near-edge clamp (use_range_lower False); the others take the Scenario's defaults (the
+# default plan, DEFAULT_LEVELS, and the clamp) unless they name theirs.
 STRATEGIES: tuple[Strategy, ...] = (
     *(Strategy(f'paper a={a} grid', {'mode': 'paper', 'alpha': a, 'method': 'grid',
-                                     'levels': 4})
+                                     'levels': 4, 'use_range_lower': False})
       for a in (0.3, 0.5, 0.7)),
     *(Strategy(f'paper a={a} fused', {'mode': 'paper', 'alpha': a, 'method': 'fused',
-                                      'levels': 4})
+                                      'levels': 4, 'use_range_lower': False})
       for a in (0.3, 0.5, 0.7)),
     Strategy('naive fused', {'mode': 'naive', 'method': 'fused'}),
     Strategy('robust fused', {'mode': 'robust', 'method': 'fused'}),
     Strategy('active fused', {'mode': 'active', 'method': 'fused'}),
-    Strategy('active fused, lower bound', {'mode': 'active', 'method': 'fused',
-                                           'use_range_lower': True}),
+    Strategy('active fused, no lower bound', {'mode': 'active', 'method': 'fused',
+                                              'use_range_lower': False}),
     Strategy('active fused, stand-off 0.10', {'mode': 'active', 'method': 'fused',
                                               'standoff': 0.10, 'min_distance': 0.05}),
     # RSSI: the same loop with the reads' RSSI used by the localizer, and the scale learnt.

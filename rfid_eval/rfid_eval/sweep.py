@@ -43,16 +43,18 @@ SWEEP_PRESETS: tuple[str, ...] = ('benchmark', 'noise-free')
 NEAR_EDGE: dict[str, Any] = {'use_range_lower': True, 'min_distance': 0.05, 'creep': 0.0}
 
 # The curves reproduce the paper's system: its four power levels (levels=4), whatever the
-# project's default plan; the point is the project's default system as shipped.
+# project's default plan, and no near-edge clamp unless named; the point is the project's
+# default system as shipped.
 CURVES: Mapping[str, Mapping[str, Any]] = {
     'grid, paper reader': {'mode': 'paper', 'method': 'grid', 'reader': 'paper',
-                           'gate_heading': False, 'levels': 4},
+                           'gate_heading': False, 'levels': 4, 'use_range_lower': False},
     'grid + near-edge clamp, paper reader': {'mode': 'paper', 'method': 'grid',
                                              'reader': 'paper', 'gate_heading': False,
                                              'levels': 4, **NEAR_EDGE},
     'fused, paper reader': {'mode': 'paper', 'method': 'fused', 'reader': 'paper',
-                            'gate_heading': False, 'levels': 4},
-    'fused, default reader': {'mode': 'paper', 'method': 'fused', 'levels': 4},
+                            'gate_heading': False, 'levels': 4, 'use_range_lower': False},
+    'fused, default reader': {'mode': 'paper', 'method': 'fused', 'levels': 4,
+                              'use_range_lower': False},
 }
 POINTS: Mapping[str, Mapping[str, Any]] = {
     'active (default)': {'mode': 'active', 'method': 'fused'},

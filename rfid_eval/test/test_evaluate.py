@@ -164,8 +164,10 @@ def test_a_truth_changes_the_reads():
     x, y = np.array([3.5]), np.array([0.0])
     assert nominal.p_found(x, y)[0, -1, 1] == 1.0 and short.p_found(x, y)[0, -1, 1] == 0.0
     np.testing.assert_allclose(nominal_read_ranges(short), 0.8 * nominal_read_ranges(nominal))
-    a, b = _run(Scenario()), _run(Scenario(truth='scale:0.8'))
-    assert [w.est_range for w in a.log] != [w.est_range for w in b.log]
+    # there the nominal reader's first scan finds the tag, the shorter one's does not
+    a = _run(Scenario(), target=(3.5, 0.0))
+    b = _run(Scenario(truth='scale:0.8'), target=(3.5, 0.0))
+    assert math.isfinite(a.log[0].est_range) and math.isnan(b.log[0].est_range)
     lb = Evaluator(Scenario(truth='link-budget')).truth_of(0)
     assert isinstance(lb, TruthReader) and isinstance(lb.base, LinkBudgetModel)
 

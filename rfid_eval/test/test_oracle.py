@@ -52,7 +52,8 @@ def test_scale_zero_is_the_truth_and_bad_arguments_are_refused(paper):
 def test_oracle_from_the_papers_starts_arrives_in_few_windows():
     windows = {}
     for a in (0.3, 0.7):
-        s = Scenario(mode='paper', alpha=a, method='oracle', reader=PAPER, gate_heading=False)
+        s = Scenario(mode='paper', alpha=a, method='oracle', reader=PAPER, gate_heading=False,
+                     use_range_lower=False)
         r = Evaluator(s).run(paper_xy_to_base(150.0, 120.0), seed=0)
         assert r.success
         windows[a] = r.windows

@@ -10,7 +10,8 @@ from rfid_eval.evaluate import DEFAULT_LEVELS, Evaluator, Scenario
 
 def _run(alpha, target_cm, reader=PAPER, gate_heading=False, levels=4, **scenario):
     s = Scenario(mode='paper', alpha=alpha, method='grid', reader=reader,
-                 gate_heading=gate_heading, levels=levels, **scenario)
+                 gate_heading=gate_heading, levels=levels,
+                 **{'use_range_lower': False, **scenario})
     return Evaluator(s).run(paper_xy_to_base(*target_cm), seed=0)
 
 

@@ -18,7 +18,7 @@
     probe_inner_sharp: 0.15
     arrival_confidence: 0.5
     safety_sigma: 1.0
-    use_range_lower: false
+    use_range_lower: true
     creep: 0.1
     active_arrival_confidence: 0.5
     scale_stddev: 0.0

@@ -134,8 +134,10 @@ class ApproachSettings:
         0.0, 10.0)
     min_step: float = setting(
         0.01, 'Inside eps, a final step shorter than this (m) counts as arrived.', 0.0, 1.0)
+    # On by default: against a reader 20 % shorter than its model it cut collisions from 7
+    # to 1 in 100 approaches, for 0.1 to 0.4 windows more on the other presets (README).
     use_range_lower: bool = setting(
-        False, "Also never drive further than the estimate's range_lower - min_distance "
+        True, "Also never drive further than the estimate's range_lower - min_distance "
         '(where that leaves room outside eps; else at most creep).')
     creep: float = setting(
         0.1, 'use_range_lower: the longest window (m) when the lower bound leaves no room.',

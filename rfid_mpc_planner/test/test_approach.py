@@ -193,8 +193,9 @@ def test_settings_are_validated(field, bad):
 def test_the_lower_range_bound_clamps_windows_when_asked_to():
     config = MpcConfig(mode='active')
     est = PlannerEstimate(True, 2.0, 0.0, 0.02, 0.02, range_lower=0.9)
-    free = Approach().decide(est, config, SETTINGS)
+    free = Approach().decide(est, config, ApproachSettings(use_range_lower=False))
     assert free.plan.distances[0] == pytest.approx(2.0 - config.standoff)
+    assert ApproachSettings().use_range_lower  # the default
     bounded = Approach().decide(est, config, ApproachSettings(use_range_lower=True))
     assert bounded.clamped
     assert bounded.plan.distances[0] == pytest.approx(0.9 - config.min_distance)
