@@ -17,6 +17,7 @@ import yaml
 
 from rfid_bringup.bag_recorder import BagRecorder
 from rfid_bringup.system import sim_system
+from rfid_core.names import ROS_TOPICS, SHARED_TOPICS
 from rfid_localizer.localizer_node import LocalizerNode
 from rfid_motion.motion_executor import MotionExecutor
 from rfid_mpc_planner.planner_node import PlannerNode
@@ -36,7 +37,7 @@ NODES = {
 # Names every robot shares: /diagnostics (one aggregator for all, statuses named by the node's
 # full name), /clock (remapped to <ns>/clock by the bringup when robots have clocks of their
 # own), /tf and /tf_static (frame ids carry the namespace instead), and rclcpp's own.
-GLOBAL = {'/diagnostics', '/clock', '/tf', '/tf_static', '/rosout', '/parameter_events'}
+GLOBAL = {*SHARED_TOPICS, '/clock', *ROS_TOPICS}
 
 
 def _spec(name: str):

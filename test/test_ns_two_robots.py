@@ -20,6 +20,7 @@ from system_rig import start_after_base
 from rfid_bringup.approach_monitor import ApproachMonitor
 from rfid_bringup.bringup import System
 from rfid_bringup.system import clock_remapping, sim_system
+from rfid_core.names import ROS_TOPICS, SHARED_TOPICS
 from rfid_core.units import paper_xy_to_base
 from rfid_interfaces.msg import MotionCommand, RfidRead, TargetEstimate
 from rfid_ros.testing import spin_until, stop_spinning
@@ -31,7 +32,7 @@ ROBOTS = {
     '/t_ns_robot2': (paper_xy_to_base(150.0, 50.0), 'E2801160600002066300D00D'),
 }
 TOPICS = ('rfid/reads', 'rfid/estimate', 'cmd_motion', 'odom')
-GLOBAL = {'/diagnostics', '/clock', '/rosout', '/parameter_events', '/tf', '/tf_static'}
+GLOBAL = {*SHARED_TOPICS, '/clock', *ROS_TOPICS}
 
 
 class Spy(Node):

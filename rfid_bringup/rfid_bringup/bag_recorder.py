@@ -18,18 +18,16 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool
 
 from rfid_core.bag import BagWriter, ensure_type, STORAGES
+from rfid_core.names import ROS_TOPICS, SHARED_TOPICS
 from rfid_ros.health import Health, OK, WARN
 from rfid_ros.main import run_node
 from rfid_ros.params import Param, Parameters
-
-# Topics every robot shares (a recorder under a namespace records them too).
-SHARED_TOPICS = ('/diagnostics', '/tf', '/tf_static')
 
 PARAMS = (
     Param('output', 'bag', 'Directory of the bag to write; must not exist yet.',
           read_only=True),
     Param('storage', 'mcap', 'Storage of the bag.', choices=STORAGES, read_only=True),
-    Param('exclude', ('/rosout', '/parameter_events'),
+    Param('exclude', ROS_TOPICS,
           'Topics not recorded (full names, e.g. /rosout).'),
     Param('discovery_period', 0.25, 'How often new topics are looked for (s, wall clock).',
           0.01, 60.0, read_only=True),
@@ -176,6 +174,7 @@ class BagRecorder(Node):
             if topic in self._subs or topic in exclude:
                 continue
             # Under a namespace, the robot's own topics and the shared ones; not another's.
+            # under a namespace: the robot's own topics and the ones every robot shares
             if ns != '/' and not (topic.startswith(ns + '/') or topic in SHARED_TOPICS):
                 continue
             msgtype = types[0]

@@ -20,6 +20,13 @@ import re
 
 _TOKEN = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')
 
+# Topics the robots share whatever their namespace: one /diagnostics for every node, one tf
+# tree whose frames carry each robot's prefix. (/clock is shared too, unless each simulated
+# robot runs its own: rfid_bringup.system.clock_remapping.)
+SHARED_TOPICS = ('/diagnostics', '/tf', '/tf_static')
+# Topics rclpy itself keeps in the root namespace.
+ROS_TOPICS = ('/rosout', '/parameter_events')
+
 
 def normalize_namespace(text: str) -> str:
     """``robot1``, ``/robot1/`` -> ``/robot1``; ``''`` or ``/`` -> ``''`` (the root);
