@@ -315,6 +315,18 @@ class Evaluator:
         core.start(0.0)
         return core
 
+    def _step(self, robot: DiffDriveBase, executor: ExecutorCore, now: float,
+              target: tuple[float, float], result: RunResult) -> float:
+        """One tick of the base (the executor's rate): step it, give the executor its
+        odometry, keep the closest approach; the new time."""
+        dt = 1.0 / self.s.rate_hz
+        now += dt
+        robot.step(now, dt)
+        _odometry(executor, robot, now)
+        d = math.hypot(target[0] - robot.true_pose.x, target[1] - robot.true_pose.y)
+        result.closest_approach = min(result.closest_approach, d)
+        return now
+
     def run(self, target: tuple[float, float], seed: int = 0) -> RunResult:
         """One approach to a tag at ``target`` (world frame, m)."""
         s = self.s
@@ -336,7 +348,6 @@ class Evaluator:
         core = self.core()
         result = RunResult(target, seed)
         result.closest_approach = math.hypot(*target)
-        dt = 1.0 / s.rate_hz
         now = 0.0
         for k in range(1, s.max_windows + 1):
             core.tick(now)
@@ -366,27 +377,18 @@ class Evaluator:
                 cmd.next_distance, tr, tb,
                 (robot.true_pose.x, robot.true_pose.y, robot.true_pose.yaw)))
             end = now + cmd.duration
-            executor.odom(robot.odom_pose, now, None, robot.linear_velocity,
-                          robot.angular_velocity)
+            _odometry(executor, robot, now)
             executor.command(executor_core.Command(executor_core.MOVE, now, heading, distance,
                                                    cmd.duration), now)
             while (executor.busy or robot.moving) and now < end - 1e-9:
                 _drive(executor.tick(now), robot, now)
-                now += dt
-                robot.step(now, dt)
-                executor.odom(robot.odom_pose, now, None, robot.linear_velocity,
-                              robot.angular_velocity)
-                d = math.hypot(target[0] - robot.true_pose.x, target[1] - robot.true_pose.y)
-                result.closest_approach = min(result.closest_approach, d)
+                now = self._step(robot, executor, now, target, result)
             # The window is over: the executor's last word (a stop, if it was still driving);
             # the reader scans once the base stands still, as it does in the processes.
             now = end
             _drive(executor.tick(now), robot, now)
             while robot.moving:
-                now += dt
-                robot.step(now, dt)
-                executor.odom(robot.odom_pose, now, None, robot.linear_velocity,
-                              robot.angular_velocity)
+                now = self._step(robot, executor, now, target, result)
         result.windows = len(result.log)
         result.travel_time = result.windows * s.window
         result.path_length = robot.path_length
@@ -396,6 +398,11 @@ class Evaluator:
         result.success = (result.outcome == Outcome.ARRIVED and result.final_range < s.eps
                           and result.closest_approach >= s.collision)
         return result
+
+
+def _odometry(executor: ExecutorCore, robot: DiffDriveBase, now: float) -> None:
+    """The base's odometry to the executor, as the node's odometry message gives it."""
+    executor.odom(robot.odom_pose, now, None, robot.linear_velocity, robot.angular_velocity)
 
 
 def _drive(actions, robot: DiffDriveBase, now: float) -> None:
