@@ -146,10 +146,12 @@ def start_probes(log_dir: Path) -> None:
         ('rfid_reader_driver', 'reader_node', ['--ros-args', '--params-file',
                                                 '/nonexistent.yaml'],
          'reader_node --params-file /nonexistent.yaml'),
-        ('wmr_sim', 'wmr_sim_node', ['--ros-args', '-p', 'max_window:=-1.0'],
-         'wmr_sim_node -p max_window:=-1.0'),
-        ('wmr_sim', 'wmr_sim_node', ['--ros-args', '-p', 'max_future:=nan'],
-         'wmr_sim_node -p max_future:=nan'),
+        ('rfid_motion', 'motion_executor', ['--ros-args', '-p', 'max_window:=-1.0'],
+         'motion_executor -p max_window:=-1.0'),
+        ('rfid_motion', 'motion_executor', ['--ros-args', '-p', 'max_future:=nan'],
+         'motion_executor -p max_future:=nan'),
+        ('wmr_sim', 'wmr_sim_node', ['--ros-args', '-p', 'cmd_timeout:=-1.0'],
+         'wmr_sim_node -p cmd_timeout:=-1.0'),
         ('rfid_localizer', 'localizer_node', ['--ros-args', '-p', 'grid_range_step:=0.001',
                                               '-p', 'grid_bearing_step:=0.0001'],
          'localizer_node grid_range_step:=0.001 grid_bearing_step:=0.0001'),
@@ -169,17 +171,24 @@ def start_probes(log_dir: Path) -> None:
 
 
 def base_probes(w: Watcher, log_dir: Path) -> None:
-    """Commands to a running wmr_sim: far-future stamps, an over-long MOVE, two planners."""
+    """Commands to a running motion_executor on the simulated base: far-future stamps, an
+    over-long MOVE, two planners."""
     from builtin_interfaces.msg import Time as TimeMsg
     from rclpy.node import Node
 
     from rfid_interfaces.msg import MotionCommand
     from rfid_ros.qos import liveliness_qos
 
-    base = Probe('wmr_sim', 'wmr_sim_node',
-                 ['--ros-args', '--params-file', _config('wmr_sim', 'wmr_sim_node.yaml'),
-                  '-p', 'real_time_factor:=5.0'], log_dir, 'wmr_sim')
-    name = 'wmr_sim: base'
+    rtf = 5.0
+    sim = Probe('wmr_sim', 'wmr_sim_node',
+                ['--ros-args', '--params-file', _config('wmr_sim', 'wmr_sim_node.yaml'),
+                 '-p', f'real_time_factor:={rtf}'], log_dir, 'wmr_sim')
+    # As the bringup runs it on a simulated clock: commands age rtf times as fast.
+    base = Probe('rfid_motion', 'motion_executor',
+                 ['--ros-args', '--params-file',
+                  _config('rfid_motion', 'motion_executor.yaml'), '-p', 'use_sim_time:=true',
+                  '-p', f'max_command_age:={rtf}'], log_dir, 'motion_executor')
+    name = 'motion_executor: executor'
     planner = Node('probe_planner', context=w.node.context)
     second = Node('probe_second_planner', context=w.node.context)
     pub = planner.create_publisher(MotionCommand, 'cmd_motion', liveliness_qos(0.5))
@@ -189,7 +198,8 @@ def base_probes(w: Watcher, log_dir: Path) -> None:
     try:
         if not w.spin(lambda: w.pose is not None and name in w.status
                       and pub.get_subscription_count() >= 1):
-            report('wmr_sim_node start', 'no ground truth or diagnostics', False)
+            report('motion_executor and wmr_sim_node start', 'no ground truth or diagnostics',
+                   False)
             return
 
         def rejected() -> int:
@@ -219,21 +229,24 @@ def base_probes(w: Watcher, log_dir: Path) -> None:
             moved = math.hypot(w.pose[0] - x0, w.pose[1] - y0)
             did = (f'rejected_commands {before} -> {rejected()}, moved {moved:.2f} m, '
                    f'alive {base.alive()}')
-            report(f'wmr_sim {sent}', did, rejected() > before and moved < 1e-6 and base.alive())
+            report(f'motion_executor {sent}', did,
+                   rejected() > before and moved < 1e-6 and base.alive())
         # Two planners: both command drives; a base reports ERROR while both are alive.
         send(pub, now_stamp(), 0.1, 2.0)
         send(pub2, now_stamp(), 0.1, 2.0)
         error = w.spin(lambda: w.level(name) == 2, 10.0)
         status = w.status.get(name)
-        did = (f'base diagnostics level {w.level(name)} "{status.message if status else ""}", '
-               f'alive {base.alive()}')
-        report('wmr_sim two writers on cmd_motion, both MOVE 0.1 m', did, error)
+        did = (f'executor diagnostics level {w.level(name)} '
+               f'"{status.message if status else ""}", alive {base.alive()}')
+        report('motion_executor two writers on cmd_motion, both MOVE 0.1 m', did, error)
     finally:
         w.executor.remove_node(planner)
         w.executor.remove_node(second)
         planner.destroy_node()
         second.destroy_node()
         code = base.stop()
+        report('motion_executor SIGINT after the probes', f'exit {code}', code == 0)
+        code = sim.stop()
         report('wmr_sim SIGINT after the probes', f'exit {code}', code == 0)
 
 
