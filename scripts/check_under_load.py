@@ -1,13 +1,16 @@
 #!/usr/bin/env python3
-"""The process loop under CPU load: the same windows as the headless evaluator, N of N runs.
+"""The process loop under CPU load: the headless evaluator's windows, N of N runs.
 
 Starts ``--busy`` CPU-bound processes (plain ``while True`` loops, ended by their PIDs when
-the check is over), then runs the four installed executables as separate processes
-(:class:`rfid_bringup.bringup.System`, started in the order the closed-loop test uses: the
-base, then planner, localizer and reader once the previous one's output is seen) ``--runs``
-times, each watched by an ApproachMonitor in this process, and compares every run's windows
-(heading, distance) with what :class:`rfid_eval.evaluate.Evaluator` commands for the same
-case. Prints a table; exits 0 only if every run gives the evaluator's windows.
+the check is over), then runs the installed executables of the simulated system as separate
+processes (:class:`rfid_bringup.bringup.System`, in ``START_ORDER``, each once the previous
+one's output is seen) ``--runs`` times, each watched by an ApproachMonitor in this process,
+and compares every run's windows (heading, distance) with what
+:class:`rfid_eval.evaluate.Evaluator` commands for the same case, as
+``test/test_closed_loop.py`` does: the first window to 1e-6, the later ones within
+``AGREEMENT`` (over DDS the executor ends each window a few mm from where the evaluator's
+lockstep base does, and the estimates follow), the same number of windows and outcome.
+Prints a table; exits 0 only if every run agrees.
 
 Run it in a shell that sourced scripts/env.sh; it talks to nothing off this machine
 (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) and uses its own ROS_DOMAIN_ID unless one is set.
@@ -37,7 +40,8 @@ from rfid_core.cli import (
 )
 
 BUSY = 'while True:\n    pass\n'
-TOLERANCE = 1e-6
+TOLERANCE = 1e-6   # the first window (rad, m)
+AGREEMENT = 0.05   # the later ones
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -90,13 +94,13 @@ def _windows(pairs) -> list[tuple[float, float]]:
 
 
 def _same(a: list[tuple[float, float]], b: list[tuple[float, float]]) -> tuple[bool, float]:
-    """Same number of windows and every value within TOLERANCE; the largest difference."""
-    if len(a) != len(b):
-        return False, math.inf
-    pairs = zip(a, b, strict=True)
-    diff = max((abs(x - y) for wa, wb in pairs for x, y in zip(wa, wb, strict=True)),
-               default=0.0)
-    return diff <= TOLERANCE, diff
+    """Same number of windows, the first within TOLERANCE and the rest within AGREEMENT;
+    the largest difference."""
+    if len(a) != len(b) or not a:
+        return not a and not b, math.inf if a or b else 0.0
+    diffs = [max(abs(x - y) for x, y in zip(wa, wb, strict=True))
+             for wa, wb in zip(a, b, strict=True)]
+    return diffs[0] <= TOLERANCE and max(diffs) <= AGREEMENT, max(diffs)
 
 
 class Staller:
