@@ -31,6 +31,7 @@ from collections import OrderedDict
 from collections.abc import Callable, Iterator, Sequence
 import contextlib
 from dataclasses import dataclass
+import logging
 import math
 import os
 import sys
@@ -184,10 +185,14 @@ def local_cluster_kwargs(workers: int) -> dict[str, Any]:
     """The LocalCluster of a batch: processes of one thread (the runs are Python-bound: the
     GIL would serialise threads), every port on 127.0.0.1 and chosen by the system, no
     dashboard (the scheduler's HTTP server, health and metrics only, still listens: on
-    127.0.0.1, not on 8787, which another cluster may hold)."""
+    127.0.0.1, not on 8787, which another cluster may hold). The workers log only CRITICAL:
+    on a loaded machine a heartbeat racing the cluster's shutdown logs a traceback at ERROR
+    after every batch, and what a batch must hear of (a run that raised, a worker lost)
+    reaches it as an exception, not through the logs."""
     return {'n_workers': workers, 'threads_per_worker': 1, 'processes': True,
             'host': '127.0.0.1', 'scheduler_port': 0, 'dashboard_address': None,
-            'scheduler_kwargs': {'dashboard_address': '127.0.0.1:0'}}
+            'scheduler_kwargs': {'dashboard_address': '127.0.0.1:0'},
+            'silence_logs': logging.CRITICAL}
 
 
 #: Worker settings of the batches' LocalCluster. A nanny starts its worker with
