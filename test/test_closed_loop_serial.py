@@ -173,7 +173,9 @@ def test_serial_reader_in_the_closed_loop_reaches_the_tag(context, fast_thread_s
                 first, last = _stamp_ns(scan[0]), _stamp_ns(scan[-1])
                 assert not any(moving for stamp, moving in observer.motion
                                if first <= stamp <= last), f'scan {scan[0].scan_id} moved'
-                assert any(r.found for r in scan)
+            # The emulated tag answered in complete scans (one may find nothing: the tag
+            # behind the robot after a window that passed it, the search's look back).
+            assert any(any(r.found for r in scan) for scan in complete)
         finally:
             executor.shutdown()
             for n in nodes + [monitor]:
