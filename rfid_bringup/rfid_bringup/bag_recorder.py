@@ -114,6 +114,7 @@ class BagRecorder(Node):
                                             'output': p['output'], 'ready': self.ready,
                                             'waiting_for': ' '.join(self.waiting_for())})
         self._subs: dict[str, object] = {}
+        self._handled = 0  # messages taken from the subscriptions (see drain_progress)
         self._types: dict[str, str] = {}
         # Topics subscribed again as transient local, and what each has received lately.
         self._latched: set[str] = set()
@@ -266,6 +267,7 @@ class BagRecorder(Node):
         return qos
 
     def _on_message(self, topic: str, data: bytes) -> None:
+        self._handled += 1
         if self.writer.closed:
             return
         stamp = self.get_clock().now().nanoseconds
@@ -299,6 +301,12 @@ class BagRecorder(Node):
             total = sum(self.writer.counts.values())
             self.get_logger().info(f'wrote {total} messages on {len(self.writer.counts)} '
                                    f'topics to {self.params["output"]}')
+
+    def drain_progress(self) -> int:
+        """Messages handled so far: run_node spins on after a signal while this grows, so
+        what already reached the recorder (e.g. the reader's last reads, queued behind a
+        /diagnostics message) is written before the bag is closed."""
+        return self._handled
 
     def on_shutdown(self) -> None:
         """run_node's hook: the bag is finished before the node goes."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 import signal
 import sys
+import time
 
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
@@ -37,6 +38,26 @@ def _rcl_reason(err: Exception) -> str:
     return text.split(', at /')[0]
 
 
+DRAIN_LIMIT = 2.0  # s of wall clock a node may take to handle what already reached it
+DRAIN_QUIET = 0.05  # s: a spin that waited this long for work found none
+
+
+def _drain(executor: SingleThreadedExecutor, progress: Callable[[], int] | None) -> None:
+    """Spin until a spin waits DRAIN_QUIET for work and ``progress`` did not move (a spin
+    that ran a timer returns at once: messages may still wait), at most DRAIN_LIMIT."""
+    if progress is None:
+        return
+    end = time.monotonic() + DRAIN_LIMIT
+    before = progress()
+    while time.monotonic() < end:
+        t0 = time.monotonic()
+        executor.spin_once(timeout_sec=DRAIN_QUIET)
+        after = progress()
+        if after == before and time.monotonic() - t0 >= DRAIN_QUIET:
+            return
+        before = after
+
+
 def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> int:
     """Create the node, spin it until SIGINT/SIGTERM; exit 2 with a clear message on bad
     parameters.
@@ -45,6 +66,11 @@ def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = No
     interpreter happens to be, including inside a message conversion, which then fails with
     an unrelated error. Here the loop ends between callbacks, and ``on_shutdown`` of the
     node, when it has one, still runs with the middleware up, so a planner can say STOP.
+
+    A node with ``drain_progress`` (a callable returning a count of what it has handled) is
+    spun on after the signal, before its hook, while each spin still handles something and
+    for at most ``DRAIN_LIMIT`` seconds: a recorder then writes what had already reached it
+    (messages waiting in its subscriptions' queues when the signal came).
     """
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -81,6 +107,8 @@ def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = No
     except ExternalShutdownException:
         pass
     finally:
+        if rclpy.ok():
+            _drain(executor, getattr(node, 'drain_progress', None))
         hook = getattr(node, 'on_shutdown', None)
         if hook is not None and rclpy.ok():
             hook()
