@@ -157,13 +157,17 @@ def test_serial_reader_in_the_closed_loop_reaches_the_tag(context, fast_thread_s
             assert tag.unknown == 0
             assert set(observer.commands) <= set(reader.scanner.plan.angles)
             # scan_when_still: every complete scan was taken while the base stood still, and
-            # a scan with a read stamped after the base started moving (made before the
-            # reader heard of the motion) was aborted.
+            # a scan with a read made while the base moved (odometry says so on both sides of
+            # the read's stamp: the read was made before the reader heard of the motion) was
+            # aborted. One side alone is the base settling as a scan begins.
             motion = sorted(observer.motion)
             moved_scans = set()
             for r in observer.reads:
-                before = [m for s, m in motion if s <= _stamp_ns(r)]
-                if r.status == RfidRead.STATUS_OK and before and before[-1]:
+                t = _stamp_ns(r)
+                before = [m for s, m in motion if s <= t]
+                after = [m for s, m in motion if s > t]
+                if (r.status == RfidRead.STATUS_OK and before and before[-1] and after
+                        and after[0]):
                     moved_scans.add(r.scan_id)
             complete = observer.complete_scans()
             assert not moved_scans & {scan[0].scan_id for scan in complete}
