@@ -108,6 +108,9 @@ _APPROACH = ApproachSettings()
 
 # Power levels of the default reader's scan plan: the nodes' default (sensor.levels).
 DEFAULT_LEVELS = sensor_model.DEFAULT_LEVELS
+# The paper's planner as printed, where it differs from the project's defaults: its four
+# power levels and no near-edge clamp. The reproduction's rows, curves and cases start here.
+AS_PRINTED: dict[str, Any] = {'levels': 4, 'use_range_lower': False}
 
 
 @dataclass(frozen=True)

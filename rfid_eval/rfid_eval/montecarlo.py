@@ -28,6 +28,7 @@ from typing import Any, TYPE_CHECKING
 from rfid_eval.batch import Job, ProgressArg, run_batch
 from rfid_eval.batch import run_one as run_one  # re-exported: one approach, evaluator kept
 from rfid_eval.evaluate import (
+    AS_PRINTED,
     models_of,
     random_targets,
     RunResult,
@@ -100,12 +101,8 @@ class Strategy:
 # near-edge clamp (use_range_lower False); the others take the Scenario's defaults (the
 # default plan, DEFAULT_LEVELS, and the clamp) unless they name theirs.
 STRATEGIES: tuple[Strategy, ...] = (
-    *(Strategy(f'paper a={a} grid', {'mode': 'paper', 'alpha': a, 'method': 'grid',
-                                     'levels': 4, 'use_range_lower': False})
-      for a in (0.3, 0.5, 0.7)),
-    *(Strategy(f'paper a={a} fused', {'mode': 'paper', 'alpha': a, 'method': 'fused',
-                                      'levels': 4, 'use_range_lower': False})
-      for a in (0.3, 0.5, 0.7)),
+    *(Strategy(f'paper a={a} {m}', {'mode': 'paper', 'alpha': a, 'method': m, **AS_PRINTED})
+      for m in ('grid', 'fused') for a in (0.3, 0.5, 0.7)),
     Strategy('naive fused', {'mode': 'naive', 'method': 'fused'}),
     Strategy('robust fused', {'mode': 'robust', 'method': 'fused'}),
     Strategy('active fused', {'mode': 'active', 'method': 'fused'}),

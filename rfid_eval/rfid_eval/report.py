@@ -44,7 +44,7 @@ from rfid_core.units import (
     paper_angle_to_bearing,
     paper_xy_to_base,
 )
-from rfid_eval.evaluate import Evaluator, RunResult, Scenario
+from rfid_eval.evaluate import AS_PRINTED, Evaluator, RunResult, Scenario
 from rfid_eval.sweep import NEAR_EDGE
 from rfid_localizer.codebook import Codebook
 from rfid_mpc_planner.config import MpcConfig
@@ -234,11 +234,9 @@ def run_case(case: PaperCase, method: str, max_windows: int = 30,
     """The closed loop from a paper case, paper mode, noise-free ``reader``; with
     ``gate_heading`` False the paper's cost as printed (its heading term inside eps too).
     ``scenario``: other :class:`Scenario` fields (e.g. :data:`NEAR_EDGE`)."""
-    # levels=4: the paper's four power levels, whatever the project's default plan; no
-    # near-edge clamp (the paper's planner as printed) unless ``scenario`` asks for it
+    # the paper's planner as printed unless ``scenario`` asks for more
     s = Scenario(mode='paper', alpha=case.alpha, method=method, max_windows=max_windows,
-                 reader=reader, gate_heading=gate_heading, levels=4,
-                 **{'use_range_lower': False, **scenario})
+                 reader=reader, gate_heading=gate_heading, **{**AS_PRINTED, **scenario})
     r = Evaluator(s).run(paper_xy_to_base(*case.target_cm))
     angles = _in_eps_angles(r, s.eps)
     worst = max(angles, key=lambda a: abs(a - 90.0)) if angles else math.nan

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from rfid_eval.evaluate import RunResult, summarize
+from rfid_eval.evaluate import AS_PRINTED, RunResult, summarize
 from rfid_eval.montecarlo import Preset, PRESETS, run_benchmark, Strategy
 
 ALPHAS: tuple[float, ...] = tuple(round(0.1 * k, 1) for k in range(1, 10))
@@ -47,14 +47,13 @@ NEAR_EDGE: dict[str, Any] = {'use_range_lower': True, 'min_distance': 0.05, 'cre
 # default system as shipped.
 CURVES: Mapping[str, Mapping[str, Any]] = {
     'grid, paper reader': {'mode': 'paper', 'method': 'grid', 'reader': 'paper',
-                           'gate_heading': False, 'levels': 4, 'use_range_lower': False},
+                           'gate_heading': False, **AS_PRINTED},
     'grid + near-edge clamp, paper reader': {'mode': 'paper', 'method': 'grid',
                                              'reader': 'paper', 'gate_heading': False,
-                                             'levels': 4, **NEAR_EDGE},
+                                             **AS_PRINTED, **NEAR_EDGE},
     'fused, paper reader': {'mode': 'paper', 'method': 'fused', 'reader': 'paper',
-                            'gate_heading': False, 'levels': 4, 'use_range_lower': False},
-    'fused, default reader': {'mode': 'paper', 'method': 'fused', 'levels': 4,
-                              'use_range_lower': False},
+                            'gate_heading': False, **AS_PRINTED},
+    'fused, default reader': {'mode': 'paper', 'method': 'fused', **AS_PRINTED},
 }
 POINTS: Mapping[str, Mapping[str, Any]] = {
     'active (default)': {'mode': 'active', 'method': 'fused'},
