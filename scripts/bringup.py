@@ -26,6 +26,7 @@ LOOP_TOPICS = ('rfid/reads', 'rfid/plan')
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     from rfid_core.units import paper_xy_to_base
+    from rfid_localizer.estimators import DEFAULT_METHOD, METHODS
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     where = ap.add_mutually_exclusive_group()
@@ -38,7 +39,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument('--alpha', type=float, default=0.5, help='first-window share (paper mode)')
     ap.add_argument('--mode', default='active',
                     choices=('paper', 'free', 'robust', 'active'))
-    ap.add_argument('--method', default='fused', choices=('grid', 'ml', 'fused'))
+    ap.add_argument('--method', default=DEFAULT_METHOD, choices=METHODS)
     ap.add_argument('--reader', default='default', choices=('default', 'paper'),
                     help='reader preset of the simulated reader and the localizer '
                          '(rfid_core.readers)')

@@ -71,6 +71,7 @@ def _message(e: PlannerEstimate, t: float, scan_id: int) -> TargetEstimate:
     msg = TargetEstimate(found=e.found, range=e.range, bearing=e.bearing,
                          range_stddev=e.range_stddev, bearing_stddev=e.bearing_stddev,
                          range_lower=e.range_lower, scan_id=scan_id,
+                         range_scale=e.range_scale, range_scale_stddev=e.range_scale_stddev,
                          code=[bool(b) for b in e.code])  # the evidence of arrival
     msg.header.stamp = stamp(t)
     msg.scan_start = stamp(t)

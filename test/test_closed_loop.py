@@ -77,15 +77,17 @@ def test_five_nodes_in_one_process_reach_the_tag(context, fast_thread_switching,
             n.destroy_node()
 
 
-def _run_processes(context, target, log_dir) -> tuple[ApproachMonitor, dict[str, int]]:
-    """The five executables as separate processes, watched by a monitor in this process;
-    returns the monitor and the nodes' exit codes after SIGINT."""
+def _run_processes(context, target, log_dir, overrides=None
+                   ) -> tuple[ApproachMonitor, dict[str, int]]:
+    """The five executables as separate processes, watched by a monitor in this process
+    (``overrides``: sim_system's); returns the monitor and the nodes' exit codes after
+    SIGINT."""
     tx, ty = target
     monitor = ApproachMonitor(context=context, parameter_overrides=_params(
         use_sim_time=True, target_x=tx, target_y=ty, quiet=True))
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(monitor)
-    specs = sim_system(tx, ty, alpha=0.5, real_time_factor=RTF)
+    specs = sim_system(tx, ty, alpha=0.5, real_time_factor=RTF, overrides=overrides)
     try:
         with System(specs, log_dir=log_dir, env=dict(os.environ)) as system:
             # The base first, then the rest once the monitor sees it: no window unrecorded.
@@ -122,8 +124,10 @@ def test_the_headless_evaluator_gives_the_nodes_windows(context, tmp_path):
     the later windows agree within what those few millimetres change in the estimates.
     """
     from rfid_eval.evaluate import Evaluator, Scenario
-    monitor, _ = _run_processes(context, CASES[0], tmp_path)
-    headless = Evaluator(Scenario(alpha=0.5)).run(CASES[0])
+    monitor, _ = _run_processes(context, CASES[0], tmp_path,
+                                {'rfid_reader': {'sim.rssi_noise_db': 0.0}})
+    # Exact RSSI (no noise) on both sides: the reader's noise stream is not the evaluator's.
+    headless = Evaluator(Scenario(alpha=0.5, rssi_noise_db=0.0)).run(CASES[0])
     nodes = [(w.heading, w.distance) for w in monitor.record.windows]
     evaluated = [(w.heading, w.distance) for w in headless.log]
     print('processes', nodes, 'evaluator', evaluated)

@@ -17,12 +17,14 @@ import math
 import threading
 
 from nav_msgs.msg import Odometry
+import numpy as np
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from std_msgs.msg import Float64
 from test_closed_loop import _check, _params
 
 from rfid_bringup.approach_monitor import ApproachMonitor
+from rfid_core.reader_truth import rssi_model_for
 from rfid_core.sensor_model import DEFAULT_LEVELS, range_table_for_levels
 from rfid_core.units import paper_xy_to_base
 from rfid_interfaces.msg import RfidRead
@@ -50,6 +52,8 @@ class ModelTag:
 
     def __init__(self, sim: WmrSimNode, tag_xy: tuple[float, float]) -> None:
         self.model = range_table_for_levels(DEFAULT_LEVELS)  # the nodes' default plan
+        # the M100 reports the backscatter's power: the localizer's RSSI model, to the dBm
+        self.rssi = rssi_model_for(self.model)
         self.sim = sim
         self.tag_xy = tag_xy
         self.angle: float | None = None  # set by the pan unit, read by the emulator thread
@@ -76,7 +80,7 @@ class ModelTag:
         x, y = self.sim.robot.true_pose.to_local(*self.tag_xy)
         if self.model.p_found(x, y)[i, j] < 0.5:
             return []
-        return [(EPC, -45.0 - 20.0 * math.log10(max(math.hypot(x, y), 0.05)))]
+        return [(EPC, float(np.rint(self.rssi.predicted_dbm(x, y)[i, j])))]
 
 
 class Observer(Node):

@@ -21,9 +21,10 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from rfid_bringup.system import sim_system
+from rfid_localizer.estimators import DEFAULT_METHOD
 
 ARGS = {'target_x': '1.2', 'target_y': '-1.5', 'alpha': '0.5', 'mode': 'active',
-        'method': 'fused', 'real_time_factor': '1.0', 'reader': 'default', 'record': '',
+        'method': DEFAULT_METHOD, 'real_time_factor': '1.0', 'reader': 'default', 'record': '',
         'namespace': ''}
 
 

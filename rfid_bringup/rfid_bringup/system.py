@@ -10,6 +10,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from rfid_core.names import normalize_namespace
+from rfid_localizer.estimators import DEFAULT_METHOD
 
 
 @dataclass(frozen=True)
@@ -46,7 +47,8 @@ RECORDED_BEFORE_READS = ('/clock', '/odom', '/ground_truth/pose', '/cmd_motion',
 
 
 def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5,
-               mode: str = 'active', method: str = 'fused', real_time_factor: float = 1.0,
+               mode: str = 'active', method: str = DEFAULT_METHOD,
+               real_time_factor: float = 1.0,
                overrides: dict[str, dict[str, object]] | None = None,
                record: str | None = None, reader: str = 'default',
                namespace: str = '') -> list[NodeSpec]:

@@ -109,8 +109,8 @@ class RssiModel:
             if not math.isfinite(v) or abs(v) > 100.0:
                 raise ValueError(f'{name} must be finite and within +-100 dB, got {v}')
             object.__setattr__(self, name, v)
-        if self.noise_db <= 0.0:
-            raise ValueError(f'noise_db must be > 0 dB, got {self.noise_db}')
+        if self.noise_db < 0.0:
+            raise ValueError(f'noise_db must be >= 0 dB, got {self.noise_db}')
 
     @property
     def plan(self) -> ScanPlan:

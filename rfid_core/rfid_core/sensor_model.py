@@ -157,6 +157,11 @@ MAX_LEVELS = 16
 # default reader), chosen by the Monte Carlo: 8 levels gave the most successes in the fewest
 # windows on the noise-free, benchmark, short20 and long20 presets (README, results).
 DEFAULT_LEVELS = 8
+# The false reads the localizer's belief allows for (the localizer's ``sensor.p_false`` and
+# the evaluator's belief): a real reader answers now and then through a reflection from
+# outside its beam, and a belief that rules such reads out is wrecked by one. 1 % is the
+# rate of the `realistic` truth; the Monte Carlo found it worth 20 points of success there.
+BELIEF_P_FALSE = 0.01
 
 
 def read_range_for(intensity_db: float) -> float:

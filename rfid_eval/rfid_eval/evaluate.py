@@ -68,14 +68,15 @@ from rfid_core.reader_truth import TruthFactory, TruthReader
 from rfid_core.readers import DEFAULT as DEFAULT_READER
 from rfid_core.readers import reader_model, READERS
 from rfid_core.rssi import RssiModel
-from rfid_core.sensor_model import level_set, range_table_for_levels, SensorModel
+from rfid_core.sensor_model import BELIEF_P_FALSE, level_set, range_table_for_levels, SensorModel
 from rfid_core.units import paper_xy_to_base
 from rfid_eval.oracle import ORACLE, OracleEstimator
 from rfid_eval.run_record import WindowRecord
 from rfid_eval.truths import describe, NOMINAL, parse_truth, truth_factory
 from rfid_localizer.codebook import Codebook
-from rfid_localizer.estimators import make_estimator
+from rfid_localizer.estimators import DEFAULT_METHOD, make_estimator
 from rfid_localizer.estimators import METHODS as LOCALIZER_METHODS
+from rfid_localizer.fusion import FusionConfig
 from rfid_motion import executor_core
 from rfid_motion.executor_core import ExecutorConfig, ExecutorCore, Velocity
 from rfid_mpc_planner.approach import (
@@ -105,12 +106,15 @@ MAX_WINDOWS = 'max windows'
 
 _MPC = MpcConfig()
 _APPROACH = ApproachSettings()
+_FUSION = FusionConfig()
 
 # Power levels of the default reader's scan plan: the nodes' default (sensor.levels).
 DEFAULT_LEVELS = sensor_model.DEFAULT_LEVELS
-# The paper's planner as printed, where it differs from the project's defaults: its four
-# power levels and no near-edge clamp. The reproduction's rows, curves and cases start here.
-AS_PRINTED: dict[str, Any] = {'levels': 4, 'use_range_lower': False}
+# The paper's system as printed, where it differs from the project's defaults: its four
+# power levels, no near-edge clamp, no RSSI and a belief that is the nominal reader. The
+# reproduction's rows, curves and cases start here.
+AS_PRINTED: dict[str, Any] = {'levels': 4, 'use_range_lower': False, 'rssi': False,
+                              'belief_p_false': None}
 
 
 @dataclass(frozen=True)
@@ -119,7 +123,7 @@ class Scenario:
 
     mode: str = _MPC.mode          # a planner mode (see MODES) or 'naive'
     alpha: float = _MPC.alpha
-    method: str = 'fused'
+    method: str = DEFAULT_METHOD   # the localizer's default (localizer_node's method)
     eps: float = _MPC.eps
     window: float = _MPC.window
     max_windows: int = 30
@@ -146,7 +150,17 @@ class Scenario:
     # the fields above is unchanged.
     truth: Any = NOMINAL
     p_false: float = 0.0           # false reads of the belief and the nominal reader
-    rssi: bool = False             # the reads carry RSSI and the localizer uses it
+    # The localizer's false-read rate (None: the nominal reader's p_false); the default is the
+    # localizer's own (its sensor.p_false), which allows for reflections the reader has not.
+    belief_p_false: float | None = BELIEF_P_FALSE
+    # The reads carry RSSI, as the M100's do, and a fused or adaptive localizer uses it.
+    rssi: bool = True
+    # The truth reader's RSSI this many dB above its link budget (a module's calibration
+    # error), and its noise (None: the truth's own, the M100's few dB).
+    rssi_offset_db: float = 0.0
+    rssi_noise_db: float | None = None
+    # The localizer's stddev of an RSSI offset it does not know (FusionConfig).
+    rssi_offset_sigma_db: float = _FUSION.rssi_offset_sigma_db
     reader: str = DEFAULT_READER   # a preset of rfid_core.readers: belief and nominal truth
     oracle_error: float = 1.0      # method 'oracle': error bound, times the grid's cell size
     # False: the paper's cost (3.2) as printed, its heading term inside eps too
@@ -160,6 +174,7 @@ class Scenario:
     confirm_arrival: bool = _APPROACH.confirm_arrival
     confirm_step: float = _APPROACH.confirm_step
     confirm_tries: int = _APPROACH.confirm_tries
+    confirm_max_step: float = _APPROACH.confirm_max_step
     slow_stddev: float = _APPROACH.slow_stddev
     slow_step: float = _APPROACH.slow_step
     active_arrival_confidence: float = _APPROACH.active_arrival_confidence
@@ -183,6 +198,7 @@ class Scenario:
                                     confirm_arrival=self.confirm_arrival,
                                     confirm_step=self.confirm_step,
                                     confirm_tries=self.confirm_tries,
+                                    confirm_max_step=self.confirm_max_step,
                                     slow_stddev=self.slow_stddev, slow_step=self.slow_step,
                                     active_arrival_confidence=self.active_arrival_confidence,
                                     scale_stddev=self.scale_stddev)
@@ -226,7 +242,8 @@ def nominal_model(s: Scenario, p_miss: float = 0.0, p_false: float = 0.0,
 
 def models_of(s: Scenario) -> tuple[TruthFactory, SensorModel]:
     """The scenario's truth factory and the localizer's belief (ValueError with the reason)."""
-    belief = nominal_model(s, p_miss=s.p_miss, p_false=s.p_false,
+    belief_p_false = s.p_false if s.belief_p_false is None else s.belief_p_false
+    belief = nominal_model(s, p_miss=s.p_miss, p_false=belief_p_false,
                            edge_width=s.belief_edge_width)
     reader = nominal_model(s, p_miss=s.p_miss, p_false=s.p_false)
     mismatch = float(s.mismatch)
@@ -245,13 +262,18 @@ class OwnStreamRssi(RssiModel):
         return super().observe(predicted, found, self.stream if self.stream is not None else rng)
 
 
-def with_rssi_stream(truth: SensorModel, stream: np.random.Generator) -> TruthReader:
+def with_rssi_stream(truth: SensorModel, stream: np.random.Generator, offset_db: float = 0.0,
+                     noise_db: float | None = None) -> TruthReader:
     """The truth reader reporting RSSI with noise from ``stream``: its codes (and the reads'
-    random stream) are those of ``truth.sample``, bit for bit."""
+    random stream) are those of ``truth.sample``, bit for bit. ``offset_db`` is added to its
+    RSSI; ``noise_db`` replaces its noise (None keeps it)."""
     reader = truth if isinstance(truth, TruthReader) else TruthReader(truth)
     rm = reader.rssi
-    own = OwnStreamRssi(**{f.name: getattr(rm, f.name) for f in fields(RssiModel)},
-                        stream=stream)
+    kw = {f.name: getattr(rm, f.name) for f in fields(RssiModel)}
+    kw['offset_db'] = kw['offset_db'] + float(offset_db)
+    if noise_db is not None:
+        kw['noise_db'] = float(noise_db)
+    own = OwnStreamRssi(**kw, stream=stream)
     return reader.replace(rssi=own)
 
 
@@ -279,8 +301,17 @@ class Evaluator:
         self.truth, self.belief = models_of(scenario)
         if not isinstance(scenario.rssi, bool):
             raise ValueError(f'rssi must be a bool, got {scenario.rssi!r}')
-        if scenario.rssi and scenario.method not in ('fused', 'adaptive'):
-            raise ValueError(f'rssi needs a fused or adaptive localizer, not {scenario.method}')
+        for name in ('rssi_offset_db', 'rssi_offset_sigma_db'):
+            v = getattr(scenario, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v)):
+                raise ValueError(f'{name} must be a finite number, got {v!r}')
+        if scenario.rssi_noise_db is not None and not (
+                isinstance(scenario.rssi_noise_db, (int, float))
+                and 0.0 <= scenario.rssi_noise_db <= 50.0):
+            raise ValueError(f'rssi_noise_db must be None or in [0, 50], got '
+                             f'{scenario.rssi_noise_db!r}')
+        # Only the fused and adaptive localizers use RSSI; the others read without it.
+        self.uses_rssi = scenario.rssi and scenario.method in ('fused', 'adaptive')
         self.codebook = Codebook.generate(self.belief)
         self.planner = scenario.planner_settings()
         self.config = self.planner.mpc
@@ -345,9 +376,13 @@ class Evaluator:
             oracle = OracleEstimator(self.belief, self.codebook, np.random.default_rng(
                 [seed, 11]), s.oracle_error)
         else:
+            fusion = ({'use_rssi': self.uses_rssi,
+                       'rssi_offset_sigma_db': s.rssi_offset_sigma_db}
+                      if s.method in ('fused', 'adaptive') else {})
             estimator = make_estimator(s.method, self.belief, self.codebook, s.lower_quantile,
-                                       **({'use_rssi': True} if s.rssi else {}))
-        reader = with_rssi_stream(truth, rssi_rng(seed)) if s.rssi else None
+                                       **fusion)
+        reader = (with_rssi_stream(truth, rssi_rng(seed), s.rssi_offset_db, s.rssi_noise_db)
+                  if self.uses_rssi else None)
         core = self.core()
         result = RunResult(target, seed)
         result.closest_approach = math.hypot(*target)
@@ -514,6 +549,10 @@ def _check_args(args: argparse.Namespace) -> str | None:
         v = getattr(args, name)
         if not 0.0 <= v < 0.5:
             return f'--{name.replace("_", "-")} must be in [0, 0.5), got {v}'
+    if not (args.belief_p_false == -1.0 or 0.0 <= args.belief_p_false < 0.5):
+        return f'--belief-p-false must be -1 or in [0, 0.5), got {args.belief_p_false}'
+    if not (math.isfinite(args.rssi_offset) and abs(args.rssi_offset) <= 50.0):
+        return f'--rssi-offset must be within +-50 dB, got {args.rssi_offset}'
     if not (math.isfinite(args.mismatch) and args.mismatch > -1.0):
         return f'--mismatch must be a finite number > -1, got {args.mismatch}'
     for name in ('distance_noise', 'heading_noise'):
@@ -557,7 +596,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--mode', default=Scenario.mode, choices=MODES,
                     help="planner mode, or 'naive': aim at the estimate and drive all the way")
     ap.add_argument('--alpha', type=float, default=0.5)
-    ap.add_argument('--method', default='fused', choices=METHODS,
+    ap.add_argument('--method', default=Scenario.method, choices=METHODS,
                     help="localizer method, or 'oracle': the true position plus an error "
                          "bounded by the grid's cell size there (default: %(default)s)")
     ap.add_argument('--reader', default=DEFAULT_READER, choices=READERS,
@@ -570,7 +609,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--p-miss', type=float, default=0.0,
                     help='read-miss probability (belief and nominal reader), [0, 0.5)')
     ap.add_argument('--p-false', type=float, default=0.0,
-                    help='false-read probability (belief and nominal reader), [0, 0.5)')
+                    help="false-read probability of the nominal reader (and the belief's, "
+                         'with --belief-p-false -1), [0, 0.5)')
+    ap.add_argument('--belief-p-false', type=float, default=Scenario.belief_p_false,
+                    help="the localizer's false-read probability (its sensor.p_false); -1: "
+                         '--p-false')
     ap.add_argument('--mismatch', type=float, default=0.0,
                     help='truth read ranges = belief ranges * (1 + mismatch), > -1')
     ap.add_argument('--truth', default=NOMINAL, type=_truth_spec, metavar='SPEC',
@@ -578,9 +621,12 @@ def main(argv: list[str] | None = None) -> int:
                          'nominal, scale:S, per-tag:SIGMA_DB, dipole:MAX_TILT_DEG, soft:EDGE, '
                          'softness:DB, beam:S, link-budget, fade:SIGMA_DB, miss:P, false:P, '
                          'realistic (see rfid_eval.truths)')
-    ap.add_argument('--rssi', action='store_true',
-                    help='the reads carry M100-style RSSI and the localizer uses it '
-                         '(fused or adaptive)')
+    ap.add_argument('--rssi', action=argparse.BooleanOptionalAction, default=Scenario.rssi,
+                    help='the reads carry M100-style RSSI and a fused or adaptive localizer '
+                         'uses it')
+    ap.add_argument('--rssi-offset', type=float, default=0.0, metavar='DB',
+                    help="the simulated reader's RSSI this many dB above the model's (an "
+                         'uncalibrated module)')
     ap.add_argument('--distance-noise', type=float, default=0.0,
                     help='distance scale error stddev of the base, drawn at each start from '
                          'standstill (fraction)')
@@ -589,7 +635,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--window', type=float, default=10.0, help='control window (s)')
     ap.add_argument('--eps', type=float, default=0.30, help='stop radius (m)')
     ap.add_argument('--max-windows', type=int, default=30)
-    ap.add_argument('--use-range-lower', action='store_true',
+    ap.add_argument('--use-range-lower', action=argparse.BooleanOptionalAction,
+                    default=Scenario.use_range_lower,
                     help="the planner's near-edge clamp: never drive nearer the tag than the "
                          "estimate's range_lower (the grid: its cell's inner edge) less "
                          '--min-distance')
@@ -616,6 +663,9 @@ def main(argv: list[str] | None = None) -> int:
                         mismatch=args.mismatch, distance_noise=args.distance_noise,
                         heading_noise=args.heading_noise, truth=args.truth,
                         p_false=args.p_false, rssi=args.rssi, reader=args.reader,
+                        belief_p_false=(None if args.belief_p_false == -1.0
+                                        else args.belief_p_false),
+                        rssi_offset_db=args.rssi_offset,
                         oracle_error=args.oracle_error,
                         gate_heading=not args.no_gate_heading, levels=args.levels,
                         use_range_lower=args.use_range_lower, min_distance=args.min_distance,

@@ -97,27 +97,44 @@ class Strategy:
         return replace(Scenario(), **{**preset.scenario_fields(), **dict(self.settings)})
 
 
-# The `paper ...` rows are the paper's system: its four power levels (levels=4) and no
-# near-edge clamp (use_range_lower False); the others take the Scenario's defaults (the
-# default plan, DEFAULT_LEVELS, and the clamp) unless they name theirs.
+# The localizer as it was before the default learnt the reader: fused (the scale fixed),
+# no RSSI, a belief without false reads. The rows that name it keep their earlier figures.
+FIXED_MODEL: dict[str, Any] = {'method': 'fused', 'rssi': False, 'belief_p_false': None}
+
+# `default` is the nodes' shipped configuration (the Scenario's defaults: the active planner,
+# the adaptive localizer with RSSI and false reads allowed for, DEFAULT_LEVELS, the near-edge
+# clamp). The `paper ...` rows are the paper's system: its four power levels (levels=4), no
+# near-edge clamp, no RSSI (AS_PRINTED). The others change one thing each.
 STRATEGIES: tuple[Strategy, ...] = (
     *(Strategy(f'paper a={a} {m}', {'mode': 'paper', 'alpha': a, 'method': m, **AS_PRINTED})
       for m in ('grid', 'fused') for a in (0.3, 0.5, 0.7)),
-    Strategy('naive fused', {'mode': 'naive', 'method': 'fused'}),
-    Strategy('robust fused', {'mode': 'robust', 'method': 'fused'}),
-    Strategy('active fused', {'mode': 'active', 'method': 'fused'}),
-    Strategy('active fused, no lower bound', {'mode': 'active', 'method': 'fused',
+    Strategy('default', {}),
+    Strategy('default, no rssi', {'rssi': False}),
+    Strategy('default, no false reads', {'belief_p_false': None}),
+    Strategy('default, fused', {'method': 'fused'}),
+    # A module whose RSSI is 6 dB off the model's (not calibrated), and the same with the
+    # localizer told that its offset is unknown (fusion.rssi_offset_sigma_db 3 dB).
+    *(Strategy(f'default, module rssi {d:+d} dB', {'rssi_offset_db': float(d)}) for d in (6, -6)),
+    *(Strategy(f'default, module rssi {d:+d} dB, offset sigma 3', {
+        'rssi_offset_db': float(d), 'rssi_offset_sigma_db': 3.0}) for d in (6, -6)),
+    Strategy('default, no lower bound', {'use_range_lower': False}),
+    Strategy('naive fused', {'mode': 'naive', **FIXED_MODEL}),
+    Strategy('robust fused', {'mode': 'robust', **FIXED_MODEL}),
+    Strategy('active fused', {'mode': 'active', **FIXED_MODEL}),
+    Strategy('active fused, no lower bound', {'mode': 'active', **FIXED_MODEL,
                                               'use_range_lower': False}),
-    Strategy('active fused, stand-off 0.10', {'mode': 'active', 'method': 'fused',
+    Strategy('active fused, stand-off 0.10', {'mode': 'active', **FIXED_MODEL,
                                               'standoff': 0.10, 'min_distance': 0.05}),
-    # RSSI: the same loop with the reads' RSSI used by the localizer, and the scale learnt.
-    Strategy('active fused, rssi', {'mode': 'active', 'method': 'fused', 'rssi': True}),
-    Strategy('active adaptive', {'mode': 'active', 'method': 'adaptive'}),
-    Strategy('active adaptive, rssi', {'mode': 'active', 'method': 'adaptive', 'rssi': True}),
+    # RSSI and the scale learnt, one at a time, on the fixed model's belief.
+    Strategy('active fused, rssi', {'mode': 'active', **FIXED_MODEL, 'rssi': True}),
+    Strategy('active adaptive', {'mode': 'active', **FIXED_MODEL, 'method': 'adaptive'}),
+    Strategy('active adaptive, rssi', {'mode': 'active', **FIXED_MODEL, 'method': 'adaptive',
+                                       'rssi': True}),
     # Power levels (rfid_core.sensor_model.level_set): the paper's 4, and 6 and 8 with read
-    # ranges down to 0.25 m.
-    *(Strategy(f'active {m}, {n} levels', {'mode': 'active', 'method': m, 'levels': n})
-      for m in ('fused', 'adaptive') for n in (4, 6, 8)),
+    # ranges down to 0.25 m; with the fixed model and with the default's localizer.
+    *(Strategy(f'active fused, {n} levels', {'mode': 'active', **FIXED_MODEL, 'levels': n})
+      for n in (4, 6, 8)),
+    *(Strategy(f'default, {n} levels', {'levels': n}) for n in (4, 6, 8)),
 )
 
 

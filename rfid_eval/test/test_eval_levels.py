@@ -39,4 +39,4 @@ def test_the_command_line_takes_and_checks_levels(capsys):
 def test_strategies_with_more_levels():
     s = strategy_by_name('active fused, 6 levels').scenario(PRESETS['benchmark'])
     assert s.levels == 6 and s.method == 'fused' and s.mode == 'active' and s.p_miss == 0.05
-    assert strategy_by_name('active adaptive, 8 levels').scenario(PRESETS['realistic']).levels == 8
+    assert strategy_by_name('default, 8 levels').scenario(PRESETS['realistic']).levels == 8

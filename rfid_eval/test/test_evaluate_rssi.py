@@ -38,7 +38,8 @@ def test_the_rssi_stream_leaves_the_codes_and_the_reads_stream_alone(truth):
 def test_rssi_reaches_the_localizer():
     runs = {}
     for rssi in (False, True):
-        ev = Evaluator(Scenario(rssi=rssi, max_windows=1))
+        # the fixed model's belief (no false reads), where one scan's RSSI shows most
+        ev = Evaluator(Scenario(method='fused', belief_p_false=None, rssi=rssi, max_windows=1))
         runs[rssi] = ev.run(TARGET, seed=4)
     without, with_rssi = runs[False].log[0], runs[True].log[0]
     # the same first scan; its RSSI narrows the range the planner is given
@@ -47,12 +48,31 @@ def test_rssi_reaches_the_localizer():
     assert abs(with_rssi.est_range - true_range) < abs(without.est_range - true_range) + 0.05
 
 
-def test_rssi_needs_a_fused_localizer():
+def test_only_a_fused_localizer_uses_rssi():
     for method in ('grid', 'ml'):
-        with pytest.raises(ValueError, match='rssi needs'):
-            Evaluator(Scenario(method=method, rssi=True))
+        with_rssi = Evaluator(Scenario(method=method, rssi=True, max_windows=3))
+        without = Evaluator(Scenario(method=method, rssi=False, max_windows=3))
+        assert not with_rssi.uses_rssi
+        a, b = with_rssi.run(TARGET, seed=2), without.run(TARGET, seed=2)
+        assert [w.est_range for w in a.log] == [w.est_range for w in b.log]
+    assert Evaluator(Scenario()).uses_rssi  # the default: adaptive, with RSSI
     with pytest.raises(ValueError, match='bool'):
         Evaluator(Scenario(rssi=1))
+    for bad in ({'rssi_offset_db': math.nan}, {'rssi_noise_db': -1.0},
+                {'rssi_offset_sigma_db': math.inf}):
+        with pytest.raises(ValueError):
+            Evaluator(Scenario(**bad))
+
+
+def test_a_module_offset_moves_the_reported_rssi():
+    model = RangeTableModel()
+    x, y = np.array([1.0]), np.array([0.0])
+    plain = with_rssi_stream(model, np.random.default_rng(0), noise_db=0.0)
+    shifted = with_rssi_stream(model, np.random.default_rng(0), offset_db=6.0, noise_db=0.0)
+    _, a = plain.sample_with_rssi(x, y, np.random.default_rng(1))
+    _, b = shifted.sample_with_rssi(x, y, np.random.default_rng(1))
+    found = np.isfinite(a)
+    assert found.any() and np.array_equal(b[found], a[found] + 6.0)
 
 
 def test_a_plain_model_gets_rssi_too():
@@ -69,13 +89,18 @@ def test_command_line_rssi(tmp_path, capsys):
     assert main(['--target', *map(str, TARGET), '--rssi', '--quiet', '--max-windows', '2',
                  '--json', str(out)]) == 0
     assert json.loads(out.read_text())['scenario']['rssi'] is True
-    with pytest.raises(SystemExit):
-        main(['--target', '1', '0', '--rssi', '--method', 'grid', '--quiet'])
+    assert main(['--target', *map(str, TARGET), '--no-rssi', '--quiet', '--max-windows', '2',
+                 '--json', str(out)]) == 0
+    assert json.loads(out.read_text())['scenario']['rssi'] is False
+    for bad in (['--rssi-offset', 'nan'], ['--belief-p-false', '0.7']):
+        with pytest.raises(SystemExit):
+            main(['--target', '1', '0', '--quiet', *bad])
     capsys.readouterr()
 
 
 def test_monte_carlo_has_strategies_with_and_without_rssi():
     settings = {s.name: dict(s.settings) for s in STRATEGIES}
+    assert settings['default'] == {} and settings['default, no rssi'] == {'rssi': False}
     for method in ('fused', 'adaptive'):
         plain = settings[f'active {method}']
         assert not plain.get('rssi', False) and plain['method'] == method

@@ -87,7 +87,7 @@ def test_strategies_and_presets():
     assert (bench.p_miss, bench.mismatch, bench.distance_noise, bench.heading_noise) == \
         (0.05, 0.10, 0.05, 0.05)
     assert strategy_by_name('robust fused').scenario(PRESETS['noise-free']) == \
-        Scenario(mode='robust')
+        Scenario(mode='robust', method='fused', rssi=False, belief_p_false=None)
     with pytest.raises(ValueError, match='unknown Scenario field'):
         Strategy('bad', {'alfa': 0.3}).scenario(PRESETS['noise-free'])
     with pytest.raises(ValueError, match='unknown strategy'):

@@ -62,7 +62,8 @@ def test_oracle_from_the_papers_starts_arrives_in_few_windows():
 
 def test_evaluator_command_line_takes_oracle_and_reader(capsys):
     assert main(['--paper-target', '150', '50', '--mode', 'paper', '--method', 'oracle',
-                 '--reader', 'paper', '--no-gate-heading', '--quiet']) == 0
+                 '--reader', 'paper', '--no-gate-heading', '--no-use-range-lower',
+                 '--quiet']) == 0
     assert '"successes": 1' in capsys.readouterr().out
     with pytest.raises(SystemExit):
         main(['--reader', 'nope'])

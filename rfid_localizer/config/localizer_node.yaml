@@ -2,7 +2,7 @@
 # described in the node (ros2 param describe /rfid_localizer <name>) and in the README.
 /**/rfid_localizer:
   ros__parameters:
-    method: fused
+    method: adaptive
     lower_quantile: 0.02
     frame_id: base_link
     scan_timeout: 5.0
@@ -24,9 +24,12 @@
     fusion.scale_max: 1.6
     fusion.n_scales: 17
     fusion.scale_sigma: 0.2
-    fusion.use_rssi: false
+    fusion.use_rssi: true
     fusion.rssi_noise_db: 2.0
     fusion.rssi_fading_db: 2.0
+    # calibrate fits the module's RSSI offset (a calibration_file sets it)
+    fusion.rssi_offset_db: 0.0
+    fusion.rssi_offset_sigma_db: 0.0
     sensor.reader: ''
     sensor.model: range_table
     # 8 power levels (rfid_core.sensor_model.level_set: 0.25 .. 4 m; they replace the two
@@ -38,7 +41,8 @@
     sensor.beam_half_width: 0.7853981633974483
     sensor.edge_width: 0.0
     sensor.p_miss: 0.0
-    sensor.p_false: 0.0
+    # the belief allows for reads through reflections (the reader's own sensor.p_false is 0)
+    sensor.p_false: 0.01
     sensor.offset_dbm: 5.5
     sensor.antenna_gain_dbi: 6.0
     sensor.beamwidth: 1.2217304763960306

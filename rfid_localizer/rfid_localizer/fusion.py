@@ -62,9 +62,15 @@ class FusionConfig:
     n_scales: int = 17  # log-spaced from scale_min to scale_max
     scale_sigma: float = 0.2  # prior: log-normal about 1, this stddev of ln(scale)
     # RSSI as an extra likelihood term where reads carry it (NaN: not known).
-    use_rssi: bool = False
+    use_rssi: bool = True
     rssi_noise_db: float = 2.0  # the reader's RSSI noise
     rssi_fading_db: float = 2.0  # fading margin stddev; it enters the reverse link twice
+    # The module's RSSI against the model: reported = model + rssi_offset_db (calibrate fits
+    # it), give or take an offset unknown to the model of this stddev (dB), common to the
+    # reads of a scan and marginalised per scan, so an uncalibrated module is not believed
+    # to the last dB.
+    rssi_offset_db: float = 0.0
+    rssi_offset_sigma_db: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ('drift_per_m', 'drift_per_rad', 'floor', 'reset_log_ratio'):
@@ -86,7 +92,7 @@ class FusionConfig:
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f'{name} must be a bool, got {getattr(self, name)!r}')
         for name in ('scale_min', 'scale_max', 'scale_sigma', 'rssi_noise_db',
-                     'rssi_fading_db'):
+                     'rssi_fading_db', 'rssi_offset_db', 'rssi_offset_sigma_db'):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f'{name} must be a finite number, got {v!r}')
@@ -104,6 +110,11 @@ class FusionConfig:
             raise ValueError(f'rssi_noise_db must be in (0, 50] dB, got {self.rssi_noise_db}')
         if not 0.0 <= self.rssi_fading_db <= 50.0:
             raise ValueError(f'rssi_fading_db must be in [0, 50] dB, got {self.rssi_fading_db}')
+        if not -50.0 <= self.rssi_offset_db <= 50.0:
+            raise ValueError(f'rssi_offset_db must be in [-50, 50] dB, got {self.rssi_offset_db}')
+        if not 0.0 <= self.rssi_offset_sigma_db <= 50.0:
+            raise ValueError('rssi_offset_sigma_db must be in [0, 50] dB, got '
+                             f'{self.rssi_offset_sigma_db}')
 
     def scales(self) -> np.ndarray:
         """The range scales of the belief, log-spaced, ascending."""
@@ -280,15 +291,25 @@ class RssiTerm:
     :attr:`FusionConfig.rssi_sigma_db`). Under a range scale s the prediction is the
     model's at range r / s (every read range times s, as a truth reader's), i.e. the
     scale-1 prediction plus ``40 log10 s`` dB: the term is a quadratic in that shift.
+
+    ``offset_db`` is the module's known offset (reported minus model). An unknown one of
+    stddev ``offset_sigma_db``, shared by the m reads of a scan, is integrated out: with
+    residuals e_i the term is ``-(sum e^2 - w (sum e)^2) / (2 sigma^2)``, ``w = tau^2 /
+    (sigma^2 + m tau^2)`` (the Gaussian marginal; its normaliser does not depend on the
+    cell). The scan's common level then counts for ``sigma^2 / m + tau^2``, its differences
+    across angles and levels in full.
     """
 
     def __init__(self, model: SensorModel, sigma_db: float,
-                 rssi: RssiModel | None = None) -> None:
+                 rssi: RssiModel | None = None, offset_db: float = 0.0,
+                 offset_sigma_db: float = 0.0) -> None:
         self.model = model
         self.rssi = rssi if rssi is not None else rssi_model_for(model)
         if self.rssi.plan != model.plan:
             raise ValueError('the RSSI model and the sensor model have different scan plans')
         self.sigma_db = float(sigma_db)
+        self.offset_db = float(offset_db)
+        self.offset_sigma_db = float(offset_sigma_db)
 
     def log_likelihood(self, code: np.ndarray, rssi: np.ndarray, lx: np.ndarray,
                        ly: np.ndarray, scales: np.ndarray) -> np.ndarray | None:
@@ -299,12 +320,18 @@ class RssiTerm:
             return None
         r = np.maximum(np.hypot(lx, ly), 1e-3)[..., None, None]
         off = self.model._off_boresight(np.arctan2(ly, lx))
-        pred = self.rssi.predicted_rb(r, off)
+        pred = self.rssi.predicted_rb(r, off) + self.offset_db
         e = np.where(valid, np.where(valid, rssi, 0.0) - pred, 0.0)
         s1 = e.sum(axis=(-2, -1))
         s2 = (e * e).sum(axis=(-2, -1))
         t = (40.0 * np.log10(scales)).reshape((-1,) + (1,) * lx.ndim)
-        return -(s2 - 2.0 * t * s1 + m * t * t) / (2.0 * self.sigma_db ** 2)
+        var = self.sigma_db ** 2
+        tau2 = self.offset_sigma_db ** 2
+        # residuals of scale s: e - t; sum of squares s2 - 2 t s1 + m t^2, sum s1 - m t
+        sq = s2 - 2.0 * t * s1 + m * t * t
+        if tau2 > 0.0:
+            sq = sq - tau2 / (var + m * tau2) * (s1 - m * t) ** 2
+        return -sq / (2.0 * var)
 
 
 def check_rssi(plan: Any, rssi: Any) -> np.ndarray | None:
@@ -347,7 +374,9 @@ class TagBelief:
         self._disc = (np.hypot(self._dx, self._dy) <= self.radius).astype(float)
         self._disc /= self._disc.sum()
         self._build_table()
-        self._rssi_term = (RssiTerm(model, self.config.rssi_sigma_db)
+        self._rssi_term = (RssiTerm(model, self.config.rssi_sigma_db,
+                                    offset_db=self.config.rssi_offset_db,
+                                    offset_sigma_db=self.config.rssi_offset_sigma_db)
                            if self.config.use_rssi else None)
         self._floor_cache: np.ndarray | None = None
         self.reset()

@@ -22,7 +22,13 @@ from rfid_interfaces.msg import RfidRead, TargetEstimate
 from rfid_localizer.assembler import Read, Scan
 from rfid_localizer.calibration import Calibration, load_calibration
 from rfid_localizer.codebook import Codebook
-from rfid_localizer.estimators import Estimate, Estimator, make_estimator, METHODS
+from rfid_localizer.estimators import (
+    DEFAULT_METHOD,
+    Estimate,
+    Estimator,
+    make_estimator,
+    METHODS,
+)
 from rfid_localizer.fusion import FusionConfig, JOINT_CELLS_PER_RADIUS, MAX_JOINT_VALUES
 from rfid_localizer.markers import cell_markers, estimate_markers
 from rfid_localizer.scan_sync import ScanSync, SyncConfig, SyncOutput
@@ -31,13 +37,13 @@ from rfid_ros.health import Health, OK
 from rfid_ros.main import run_node
 from rfid_ros.params import Param, Parameters
 from rfid_ros.qos import liveliness_qos, odom_qos
-from rfid_ros.sensor_params import check_sensor, sensor_model_from, SENSOR_PARAMS
+from rfid_ros.sensor_params import BELIEF_SENSOR_PARAMS, check_sensor, sensor_model_from
 
 FUSION = 'fusion.'
 MAX_BELIEF_CELLS = 1_000_000  # the most TagBelief accepts
 
 PARAMS = (
-    Param('method', 'fused',
+    Param('method', DEFAULT_METHOD,
           'Estimator: grid (the paper: cell nominal point), ml (single-scan maximum '
           'likelihood), fused (recursive Bayes across scans) or adaptive (fused with the '
           "reader's range scale learnt jointly).",
@@ -104,7 +110,14 @@ PARAMS = (
     Param(FUSION + 'rssi_fading_db', FusionConfig.rssi_fading_db,
           'fused/adaptive: fading margin stddev (dB); it enters the RSSI twice, so the '
           'likelihood uses hypot(noise, 2 fading).', 0.0, 50.0),
-) + SENSOR_PARAMS
+    Param(FUSION + 'rssi_offset_db', FusionConfig.rssi_offset_db,
+          "fused/adaptive: the module's RSSI minus the model's (dB); calibrate fits it, a "
+          'calibration_file sets it.', -50.0, 50.0),
+    Param(FUSION + 'rssi_offset_sigma_db', FusionConfig.rssi_offset_sigma_db,
+          'fused/adaptive: stddev (dB) of an RSSI offset the model does not know, common to '
+          "a scan's reads and integrated out per scan (0: rssi_offset_db is exact).",
+          0.0, 50.0),
+) + BELIEF_SENSOR_PARAMS
 
 
 def fusion_params(values: Mapping[str, Any], method: str = 'fused') -> dict[str, Any]:

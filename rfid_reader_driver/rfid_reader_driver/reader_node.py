@@ -132,8 +132,8 @@ PARAMS = (
     Param('sim.truth_seed', 0, "sim: seed of the realistic reader's draw.", 0, 2**31 - 1,
           read_only=True),
     Param('sim.rssi_noise_db', 2.0,
-          'sim: noise of the reported RSSI (dB), before it is rounded to whole dBm.',
-          0.01, 20.0, read_only=True),
+          'sim: noise of the reported RSSI (dB), before it is rounded to whole dBm (0: '
+          'none).', 0.0, 20.0, read_only=True),
     Param('target_epc', '',
           'EPC (hex) of the tag to find; empty = any tag. Reads of other tags are not found. '
           'May change at runtime (an approach goal naming its tag sets it): the scan in '

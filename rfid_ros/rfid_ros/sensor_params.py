@@ -2,7 +2,8 @@
 
 The simulated reader uses these values as the truth, the localizer as its belief, the
 planner its read ranges straight ahead as its probe edges; giving them different values is how
-model mismatch is tested.
+model mismatch is tested. The localizer's belief differs from the others' in one default:
+``sensor.p_false`` is :data:`rfid_core.sensor_model.BELIEF_P_FALSE` (``BELIEF_SENSOR_PARAMS``).
 
 ``sensor.reader`` names a preset of :mod:`rfid_core.readers` (``default``, ``paper``): the
 model is then that reader's range table, with its own levels, and this node's
@@ -20,11 +21,13 @@ takes the two lists as given.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import replace
 import math
 from typing import Any
 
 from rfid_core.readers import reader_model, READERS
 from rfid_core.sensor_model import (
+    BELIEF_P_FALSE,
     DEFAULT_LEVELS,
     level_set,
     LinkBudgetModel,
@@ -39,7 +42,7 @@ PREFIX = 'sensor.'
 
 READER = PREFIX + 'reader'
 
-SENSOR_PARAMS = (
+_SENSOR_PARAMS = (
     Param(READER, '', 'A reader preset (' + ', '.join(READERS) + ') instead of the sensor.* '
           'shape; empty: the sensor.* values.', choices=('', *READERS)),
     Param(PREFIX + 'model', 'range_table', 'Sensor model: range_table or link_budget.',
@@ -77,6 +80,24 @@ SENSOR_PARAMS = (
     Param(PREFIX + 'softness_db', 1.0,
           'link_budget: width of the read-probability edge in link margin (dB).', 0.01, 100.0),
 )
+
+
+
+def sensor_params(**defaults: Any) -> tuple[Param, ...]:
+    """The ``sensor.*`` parameters with some defaults of one node's own (keys without the
+    prefix); ValueError for a name that is not one of them."""
+    names = {p.name for p in _SENSOR_PARAMS}
+    unknown = sorted(PREFIX + k for k in defaults if PREFIX + k not in names)
+    if unknown:
+        raise ValueError(f'unknown sensor parameter(s) {unknown}')
+    return tuple(replace(p, default=defaults[p.name[len(PREFIX):]])
+                 if p.name[len(PREFIX):] in defaults else p for p in _SENSOR_PARAMS)
+
+
+# The reader's and the planner's: the reader as it is (the simulated one's truth).
+SENSOR_PARAMS = sensor_params()
+# The localizer's belief of the reader: the same, allowing for false reads.
+BELIEF_SENSOR_PARAMS = sensor_params(p_false=BELIEF_P_FALSE)
 
 _KEYS = {
     'range_table': tuple(RangeTableModel().to_params()),
