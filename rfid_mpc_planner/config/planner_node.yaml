@@ -26,6 +26,7 @@
     slow_step: 0.1
     confirm_arrival: true
     confirm_step: 0.05
+    confirm_max_step: 0.07
     confirm_tries: 4
     min_step: 0.01
     max_estimate_age: 5.0

@@ -163,6 +163,10 @@ class ApproachSettings:
     confirm_step: float = setting(
         0.05, 'confirm_arrival: the shortest step (m) toward an estimate inside eps that the '
         'scan did not confirm (within the safety clamp).', 0.0, 1.0)
+    confirm_max_step: float = setting(
+        0.07, 'active mode: the longest step (m) toward an estimate inside eps that is not an '
+        "arrival: near the tag the belief's range rests on the innermost read range, which "
+        'fading moves by about a quarter (2 dB) from read to read. 0: no limit.', 0.0, 1.0)
     confirm_tries: int = setting(
         4, 'confirm_arrival: after this many unconfirmed looks in a row inside eps, the belief '
         'alone decides the arrival.', 1, 100)
@@ -497,8 +501,15 @@ class Approach:
                     final_step = 0.0  # turn to face the estimate, then look
             else:
                 self.unconfirmed = 0
-        elif confident or final_step < settings.min_step:
+        elif confident or final_step < settings.min_step and not (
+                active and share * (r - cfg.standoff) >= settings.min_step):
+            # (active mode: a step the safety clamp cut short is not an arrival; the robot
+            # turns to the estimate and looks again)
             return ARRIVAL
+        if active and math.isfinite(final_step) and settings.confirm_max_step > 0.0:
+            # Inside eps with no scan to confirm the arrival (none, or no level whose believed
+            # read range is inside eps): short steps, each followed by a look.
+            final_step = min(final_step, settings.confirm_max_step)
         slow = (active and settings.slow_stddev > 0.0 and sr > settings.slow_stddev
                 and r < cfg.probe_edges[0])
         if slow:
