@@ -67,3 +67,48 @@ def test_the_term_is_absent_without_rssi():
     assert term.log_likelihood(code, np.full(code.shape, np.nan), lx, ly, np.ones(1)) is None
     # RSSI on reads that did not find the tag is not evidence either
     assert term.log_likelihood(code, np.where(code, np.nan, -50.0), lx, ly, np.ones(1)) is None
+
+
+def _ring_cells() -> tuple[np.ndarray, np.ndarray]:
+    r = np.linspace(1.2, 3.5, 24)
+    return r * math.cos(BEARING), r * math.sin(BEARING)
+
+
+def test_a_known_module_offset_is_taken_off_the_reports():
+    code = MODEL.expected_code(*_at(2.0))
+    rssi = np.where(code, _rssi_at(2.0), np.nan)
+    lx, ly = _ring_cells()
+    plain = RssiTerm(MODEL, sigma_db=3.0).log_likelihood(code, rssi, lx, ly, np.ones(1))
+    shifted = RssiTerm(MODEL, sigma_db=3.0, offset_db=6.0).log_likelihood(
+        code, rssi + 6.0, lx, ly, np.ones(1))
+    assert np.allclose(plain, shifted)
+    # and told nothing, the shifted reports pull the range in (a stronger tag is nearer)
+    naive = RssiTerm(MODEL, sigma_db=3.0).log_likelihood(code, rssi + 6.0, lx, ly, np.ones(1))
+    assert np.argmax(naive[0]) < np.argmax(plain[0])
+
+
+def test_an_unknown_offset_is_integrated_out_per_scan():
+    # With the offset's stddev far above the noise, a common shift of every report changes
+    # the term by nearly the same amount in every cell (only the scan's differences count);
+    # with none, it moves the belief. The marginal never exceeds the exact term's range of
+    # values: it is the same quadratic with the common part discounted.
+    code = MODEL.expected_code(*_at(2.0))
+    rssi = np.where(code, _rssi_at(2.0), np.nan)
+    lx, ly = _ring_cells()
+    for tau, spread in ((0.0, 1.0), (50.0, 0.05)):
+        term = RssiTerm(MODEL, sigma_db=3.0, offset_sigma_db=tau)
+        a = term.log_likelihood(code, rssi, lx, ly, np.ones(1))[0]
+        b = term.log_likelihood(code, rssi + 6.0, lx, ly, np.ones(1))[0]
+        change = b - a
+        if tau:
+            assert np.ptp(change) < spread
+        else:
+            assert np.ptp(change) > spread
+    exact = RssiTerm(MODEL, sigma_db=3.0).log_likelihood(code, rssi, lx, ly, np.ones(1))
+    loose = RssiTerm(MODEL, sigma_db=3.0, offset_sigma_db=3.0).log_likelihood(
+        code, rssi, lx, ly, np.ones(1))
+    assert np.all(loose >= exact - 1e-9)
+    for bad in ({'rssi_offset_db': math.nan}, {'rssi_offset_sigma_db': -1.0},
+                {'rssi_offset_db': 80.0}):
+        with pytest.raises(ValueError):
+            FusionConfig(**bad)

@@ -163,3 +163,27 @@ def test_any_code_gives_a_safe_command_that_never_drives_through_the_near_edge(r
     distance = d.plan.distances[0]
     assert math.isfinite(distance) and distance >= 0.0
     assert distance <= max(0.0, r - SETTINGS.safety_sigma * sr - ACTIVE6.min_distance) + 1e-9
+
+
+def test_inside_eps_without_an_arrival_the_steps_are_short():
+    # 0.25 +- 0.1 m, the paper's levels (no scan can confirm), no stddev margin: not sure
+    # enough to arrive; the step toward the stand-off (0.10 m) is cut to confirm_max_step.
+    est = _estimate(0.25, sr=0.1)
+    loose = replace(SETTINGS, safety_sigma=0.0)
+    d = Approach().decide(est, ACTIVE4, loose)
+    assert not d.stop and d.plan.distances[0] == pytest.approx(loose.confirm_max_step)
+    d = Approach().decide(est, ACTIVE4, replace(loose, confirm_max_step=0.0))
+    assert d.plan.distances[0] == pytest.approx(0.25 - ACTIVE4.standoff)
+
+
+def test_a_step_the_clamp_cut_short_is_no_arrival():
+    # A near-uniform belief whose mean falls inside eps: the clamp leaves no step, which in
+    # active mode is a turn and another look, not an arrival; at the stand-off it arrives.
+    vague = _estimate(0.17, sr=3.2)
+    d = Approach().decide(vague, ACTIVE4, SETTINGS)
+    assert not d.stop and d.plan.distances[0] == 0.0
+    at_standoff = _estimate(ACTIVE4.standoff + 0.005, sr=3.2)
+    assert Approach().decide(at_standoff, ACTIVE4, SETTINGS).outcome is Outcome.ARRIVED
+    # the paper's mode keeps its rule
+    paper = replace(ACTIVE4, mode='paper')
+    assert Approach().decide(vague, paper, SETTINGS).outcome is Outcome.ARRIVED
