@@ -21,7 +21,7 @@ along the approaches, with the machine's load average: wall-clock times (a load 
 core count inflates them) and CPU times of the calling thread (quote these on a shared
 machine).
 
-Usage: PYTHONPATH=rfid_core:rfid_localizer python scripts/bench_localization.py [--tags N]
+Usage (after `source scripts/env.sh`): python3 scripts/bench_localization.py [--tags N]
 [--levels N] [--timings-only]
 """
 
@@ -38,8 +38,15 @@ import numpy as np
 from rfid_core.cli import nonnegative_int, positive_int
 from rfid_core.kinematics import Pose2D
 from rfid_core.reader_truth import TruthReader
-from rfid_core.sensor_model import level_set, RangeTableModel, ScanPlan, SensorModel
+from rfid_core.sensor_model import (
+    DEFAULT_LEVELS,
+    level_set,
+    RangeTableModel,
+    ScanPlan,
+    SensorModel,
+)
 from rfid_core.units import wrap_angle
+from rfid_eval.evaluate import with_rssi_stream
 from rfid_localizer.codebook import Codebook
 from rfid_localizer.estimators import make_estimator
 
@@ -83,9 +90,13 @@ def scale_learning(model: SensorModel, book: Codebook, n_tags: int, seed: int,
         print('|---|---|---|---|---|---|---|')
     est = make_estimator('adaptive', model, book)
     fused = make_estimator('fused', model, book)
+    # the localizer's default: adaptive, fed the reads' RSSI (M100-like, from the truth)
+    with_rssi = make_estimator('adaptive', model, book)
     for s_true in (0.8, 1.0, 1.2):
         truth = TruthReader(model, range_scale=s_true)
         rng = np.random.default_rng(seed)
+        # RSSI noise from a stream of its own: the codes are those of truth.sample
+        reporting = with_rssi_stream(truth, np.random.default_rng([seed, 11]))
         rows: list[dict[str, list[float]]] = [
             {'r': [], 'e': [], 'sd': [], 'in': [], 'n': []} for _ in range(APPROACH_SCANS)]
         for _ in range(n_tags):
@@ -94,12 +105,15 @@ def scale_learning(model: SensorModel, book: Codebook, n_tags: int, seed: int,
             pose = Pose2D()
             est.reset()
             fused.reset()
+            with_rssi.reset()
             for k in range(APPROACH_SCANS):
                 lx, ly = pose.to_local(*tag)
-                code = truth.sample(np.array(lx), np.array(ly), rng)
+                code, rssi = reporting.sample_with_rssi(np.array(lx), np.array(ly), rng)
                 e = timed(timings, 'adaptive update (approaches)',
                           partial(est.update, code, pose))
                 timed(timings, 'fused update (approaches)', partial(fused.update, code, pose))
+                timed(timings, 'adaptive + rssi update (approaches; the default)',
+                      partial(with_rssi.update, code, pose, rssi))
                 row = rows[k]
                 row['r'].append(math.hypot(lx, ly))
                 row['n'].append(float(e.found))
@@ -164,7 +178,7 @@ def main() -> None:
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument('--tags', type=positive_int, default=300, help='tags per scenario')
     ap.add_argument('--seed', type=nonnegative_int, default=2012, help='seed of the tags')
-    ap.add_argument('--levels', type=positive_int, default=4,
+    ap.add_argument('--levels', type=positive_int, default=DEFAULT_LEVELS,
                     help='power levels of the scan plan (rfid_core.sensor_model.level_set)')
     ap.add_argument('--timings-only', action='store_true',
                     help='print only the timings (the same scans, no error tables)')
@@ -181,7 +195,8 @@ def main() -> None:
     adaptive = make_estimator('adaptive', model, book)
     timings: dict[str, list[tuple[float, float]]] = {
         k: [] for k in ('decode (grid)', 'ml update', 'fused update', 'adaptive update',
-                        'fused update (approaches)', 'adaptive update (approaches)')}
+                        'fused update (approaches)', 'adaptive update (approaches)',
+                        'adaptive + rssi update (approaches; the default)')}
     print(f'localizer model: {model.to_params()}')
     print(f'codebook: {len(book.cells)} cells, generated in {t_book:.2f} s\n')
     for name, truth in scenarios(args.levels).items():

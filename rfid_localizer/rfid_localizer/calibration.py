@@ -9,7 +9,8 @@ relative to the robot::
 ``x``, ``y``: the tag in the base frame at scan time (m, REP 103: x forward, y left).
 ``s<k>`` (0 or 1): whether the tag was found at read ``k`` of the code in canonical flattened
 order, ``k = i_intensity * n_angles + i_angle`` (intensities ascending, angles ascending, i.e.
-right to left). The number of ``s`` columns must match the scan plan (12 by default).
+right to left). The number of ``s`` columns must match the scan plan (12 by default). The
+reads' RSSI may follow as ``r0 .. r11`` (dBm; empty or ``nan`` where unknown or not found).
 
 The fit maximises the summed log-likelihood of the recorded codes over the chosen parameters
 of the model (bounded Powell search, started from the given model with the read ranges
@@ -27,9 +28,12 @@ The file ``calibrate`` writes is a calibration: the fitted model's parameters un
 ``<node>: ros__parameters:`` and, beside them, a ``calibration:`` mapping with how well the
 recordings pin the read ranges down (``range_scale``, ``range_scale_stddev``: the posterior
 mean and stddev of a range scale of the fitted model, from the profile likelihood of the
-recordings; ``n_scans``). ``localizer_node`` loads it as its prior (parameter
-``calibration_file``, :func:`load_calibration`): the fitted model replaces the parameters'
-sensor model, and the scale's stddev sets the scale belief's prior.
+recordings; ``n_scans``) and, when the reads carry RSSI, the module's RSSI offset against the
+fitted model's reverse link (``rssi_offset_db``, the median of reported minus predicted over
+the reads found; ``rssi_residual_stddev_db``; ``n_rssi_reads``). ``localizer_node`` loads it
+as its prior (parameter ``calibration_file``, :func:`load_calibration`): the fitted model
+replaces the parameters' sensor model, the scale's stddev sets the scale belief's prior and
+the offset ``fusion.rssi_offset_db``.
 
 Command line (``main``)::
 
@@ -91,11 +95,44 @@ BOUNDS = {
 
 @dataclass(frozen=True)
 class Recordings:
-    """Scans at known tag positions: x, y (N,) and codes (N, n_intensities, n_angles)."""
+    """Scans at known tag positions: x, y (N,) and codes (N, n_intensities, n_angles); the
+    reads' RSSI (dBm, NaN unknown; the codes' shape) when they carry it."""
 
     x: np.ndarray
     y: np.ndarray
     codes: np.ndarray
+    rssi: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class RssiFit:
+    """The module's RSSI against a model's reverse link (:func:`rfid_core.reader_truth.
+    rssi_model_for`): reported minus predicted, over the reads found with an RSSI."""
+
+    offset_db: float          # median
+    residual_stddev_db: float  # about the median
+    n_reads: int
+
+
+# The fewest reads with RSSI an offset is fitted from.
+MIN_RSSI_READS = 10
+
+
+def fit_rssi_offset(rec: Recordings, model: SensorModel) -> RssiFit | None:
+    """The RSSI offset of the recordings against ``model`` (None: fewer than
+    :data:`MIN_RSSI_READS` reads found with an RSSI). The median, so that a few reads
+    through a reflection do not move it."""
+    from rfid_core.reader_truth import rssi_model_for
+    if rec.rssi is None:
+        return None
+    rssi = np.asarray(rec.rssi, dtype=float)
+    valid = np.isfinite(rssi) & np.asarray(rec.codes, dtype=bool)
+    if int(valid.sum()) < MIN_RSSI_READS:
+        return None
+    predicted = rssi_model_for(model).predicted_dbm(np.asarray(rec.x), np.asarray(rec.y))
+    e = (rssi - predicted)[valid]
+    offset = float(np.median(e))
+    return RssiFit(offset, float(np.sqrt(np.mean((e - offset) ** 2))), int(valid.sum()))
 
 
 @dataclass(frozen=True)
@@ -143,6 +180,7 @@ class Calibration:
     model: SensorModel
     range_scale: float = 1.0
     range_scale_stddev: float = math.nan
+    rssi_offset_db: float = math.nan  # NaN: the file has none
 
 
 def scaled_model(model: SensorModel, scale: float) -> SensorModel:
@@ -204,12 +242,15 @@ def load_calibration(path: str | Path, plan: ScanPlan | None = None) -> Calibrat
         raise ValueError(f'{path}: range_scale must be in [0.05, 20], got {scale}')
     if not (math.isnan(sd) or 0.0 < sd <= 5.0):
         raise ValueError(f'{path}: range_scale_stddev must be in (0, 5], got {sd}')
+    offset = _number(extra, 'rssi_offset_db', math.nan, path)
+    if not (math.isnan(offset) or -50.0 <= offset <= 50.0):
+        raise ValueError(f'{path}: rssi_offset_db must be in [-50, 50] dB, got {offset}')
     if abs(math.log(scale)) > 1e-9:
         try:
             model = scaled_model(model, scale)
         except ValueError as exc:
             raise ValueError(f'{path}: range_scale {scale}: {exc}') from None
-    return Calibration(model, scale, sd)
+    return Calibration(model, scale, sd, offset)
 
 
 def _number(extra: Mapping[str, object], key: str, default: float, path: str | Path) -> float:
@@ -233,12 +274,17 @@ def read_recordings(path: str | Path, plan: ScanPlan | None = None) -> Recording
     """Read a recordings CSV (see the module docstring); ValueError on any bad row."""
     plan = plan if plan is not None else ScanPlan()
     expected = ['x', 'y'] + [f's{k}' for k in range(plan.n_reads)]
-    xs, ys, codes = [], [], []
+    with_rssi = expected + [f'r{k}' for k in range(plan.n_reads)]
+    xs, ys, codes, rssis = [], [], [], []
     with open(path, newline='') as f:
         reader = csv.reader(f)
         header = next(reader, None)
-        if header is None or [h.strip() for h in header] != expected:
-            raise ValueError(f'{path}: header must be {",".join(expected)}, got {header}')
+        names = [h.strip() for h in header] if header is not None else None
+        if names == with_rssi:
+            expected = with_rssi
+        elif names != expected:
+            raise ValueError(f'{path}: header must be {",".join(expected)} (then, with RSSI, '
+                             f'r0..r{plan.n_reads - 1}), got {header}')
         for line, row in enumerate(reader, start=2):
             if not row or all(not c.strip() for c in row):
                 continue
@@ -251,26 +297,47 @@ def read_recordings(path: str | Path, plan: ScanPlan | None = None) -> Recording
                 raise ValueError(f'{path}:{line}: x and y must be numbers') from None
             if not (math.isfinite(x) and math.isfinite(y)):
                 raise ValueError(f'{path}:{line}: x and y must be finite')
-            bits = [c.strip() for c in row[2:]]
+            bits = [c.strip() for c in row[2:2 + plan.n_reads]]
             if any(b not in ('0', '1') for b in bits):
                 raise ValueError(f'{path}:{line}: read flags must be 0 or 1, got {bits}')
             xs.append(x)
             ys.append(y)
             codes.append(plan.unflatten([b == '1' for b in bits]))
+            if expected is with_rssi:
+                rssis.append(_rssi_row(row[2 + plan.n_reads:], plan, path, line))
     if not xs:
         raise ValueError(f'{path}: no recordings')
-    return Recordings(np.array(xs), np.array(ys), np.array(codes, dtype=bool))
+    rssi = np.array(rssis) if rssis else None
+    return Recordings(np.array(xs), np.array(ys), np.array(codes, dtype=bool), rssi)
+
+
+def _rssi_row(cells: Sequence[str], plan: ScanPlan, path: str | Path, line: int) -> np.ndarray:
+    values = []
+    for c in cells:
+        c = c.strip()
+        try:
+            v = float(c) if c else math.nan
+        except ValueError:
+            raise ValueError(f'{path}:{line}: RSSI must be a number or empty, got {c!r}') from None
+        if math.isinf(v) or not (math.isnan(v) or -200.0 <= v <= 200.0):
+            raise ValueError(f'{path}:{line}: RSSI {c} dBm is out of range')
+        values.append(v)
+    return np.array(values, dtype=float).reshape(plan.shape)
 
 
 def write_recordings(path: str | Path, rec: Recordings, plan: ScanPlan | None = None) -> None:
     """Write recordings in the CSV format :func:`read_recordings` reads."""
     plan = plan if plan is not None else ScanPlan()
+    rssi_cols = [f'r{k}' for k in range(plan.n_reads)] if rec.rssi is not None else []
     with open(path, 'w', newline='') as f:
         w = csv.writer(f)
-        w.writerow(['x', 'y'] + [f's{k}' for k in range(plan.n_reads)])
-        for x, y, code in zip(rec.x, rec.y, rec.codes, strict=False):
+        w.writerow(['x', 'y'] + [f's{k}' for k in range(plan.n_reads)] + rssi_cols)
+        for i, (x, y, code) in enumerate(zip(rec.x, rec.y, rec.codes, strict=False)):
+            rssi = ([] if rec.rssi is None else
+                    ['' if not math.isfinite(v) else repr(float(v))
+                     for v in np.asarray(rec.rssi[i], dtype=float).reshape(-1)])
             w.writerow([repr(float(x)), repr(float(y))]
-                       + ['1' if b else '0' for b in plan.flatten(code)])
+                       + ['1' if b else '0' for b in plan.flatten(code)] + rssi)
 
 
 BAG_SUFFIXES = ('.mcap', '.db3')
@@ -337,7 +404,8 @@ def read_bag_recordings(path: str | Path, tag_xy: tuple[float, float],
                 skipped['bad_read'] += 1
                 continue
             read = Read(msg.scan_id, msg.index, msg.count, msg.intensity_db, msg.angle,
-                        msg.status == READ_OK, bool(msg.found), _seconds(msg.header.stamp))
+                        msg.status == READ_OK, bool(msg.found), _seconds(msg.header.stamp),
+                        float(msg.rssi))
             ready += sync.add_read(read, now).scans
         ready += sync.finish().scans
     except Exception as exc:
@@ -353,7 +421,7 @@ def read_bag_recordings(path: str | Path, tag_xy: tuple[float, float],
     skipped['bad_pose'] += sync.counters['bad_odom'] + sync.counters['odom_out_of_order']
     skipped['moved'] = sync.counters['moving_scans']
     skipped['no_pose'] = sync.counters['odom_lag']
-    xs, ys, codes = [], [], []
+    xs, ys, codes, rssis = [], [], [], []
     for r in ready:
         end = r.pose
         if end is None:  # never: the synchroniser requires a pose
@@ -363,9 +431,13 @@ def read_bag_recordings(path: str | Path, tag_xy: tuple[float, float],
         xs.append(c * dx + s * dy)
         ys.append(-s * dx + c * dy)
         codes.append(r.scan.code)
+        rssis.append(np.full(plan.shape, np.nan) if r.scan.rssi is None
+                     else np.asarray(r.scan.rssi, dtype=float).reshape(plan.shape))
     if not xs:
         raise ValueError(f'{path}: no complete scan with a ground-truth pose ({skipped})')
-    return Recordings(np.array(xs), np.array(ys), np.array(codes, dtype=bool)), skipped
+    rssi = np.array(rssis)
+    return Recordings(np.array(xs), np.array(ys), np.array(codes, dtype=bool),
+                      rssi if np.isfinite(rssi).any() else None), skipped
 
 
 def _initial_ranges(rec: Recordings, plan: ScanPlan) -> list[float]:
@@ -547,9 +619,9 @@ def _plain(value: object) -> object:
 
 def write_params_yaml(path: str | Path, model: SensorModel,
                       node_name: str = 'rfid_localizer', scale: ScaleFit | None = None,
-                      n_scans: int | None = None) -> None:
+                      n_scans: int | None = None, rssi: RssiFit | None = None) -> None:
     """Write the model's parameters as a ROS 2 parameters file for ``node_name``; with
-    ``scale``, also the ``calibration`` mapping (see the module docstring)."""
+    ``scale`` (and ``rssi``), also the ``calibration`` mapping (see the module docstring)."""
     params = {k: _plain(v) for k, v in model.to_params().items()}
     doc: dict[str, object] = {node_name: {'ros__parameters': params}}
     if scale is not None:
@@ -557,6 +629,10 @@ def write_params_yaml(path: str | Path, model: SensorModel,
                                     'range_scale_stddev': float(scale.range_scale_stddev)}
         if n_scans is not None:
             extra['n_scans'] = int(n_scans)
+        if rssi is not None:
+            extra.update(rssi_offset_db=round(rssi.offset_db, 3),
+                         rssi_residual_stddev_db=round(rssi.residual_stddev_db, 3),
+                         n_rssi_reads=rssi.n_reads)
         doc[CALIBRATION_KEY] = extra
     Path(path).write_text(yaml.safe_dump(doc, sort_keys=False))
 
@@ -634,7 +710,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         fit = [k.strip() for k in args.fit.split(',') if k.strip()] if args.fit else None
         result = fit_model(rec, initial, fit)
         scale = fit_scale(rec, result.model)
-        write_params_yaml(args.out, result.model, args.node_name, scale, result.n_scans)
+        rssi = fit_rssi_offset(rec, result.model)
+        write_params_yaml(args.out, result.model, args.node_name, scale, result.n_scans, rssi)
         if args.codebook:
             empirical_codebook(rec, result.model).to_yaml(args.codebook)
     except (OSError, ValueError) as exc:
@@ -646,6 +723,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'  {k}: {_plain(v)}')
     print(f'  range scale: {scale.range_scale:.3f} +- {scale.range_scale_stddev:.3f} '
           "(ln stddev; the localizer's scale prior when it loads this file)")
+    if rssi is None:
+        print('  RSSI offset: not fitted (the recordings carry RSSI on fewer than '
+              f'{MIN_RSSI_READS} reads found)')
+    else:
+        print(f'  RSSI offset: {rssi.offset_db:+.1f} dB against the model, residual '
+              f'{rssi.residual_stddev_db:.1f} dB over {rssi.n_reads} reads '
+              '(fusion.rssi_offset_db when the localizer loads this file)')
     return 0
 
 

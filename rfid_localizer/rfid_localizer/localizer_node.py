@@ -111,8 +111,8 @@ PARAMS = (
           'fused/adaptive: fading margin stddev (dB); it enters the RSSI twice, so the '
           'likelihood uses hypot(noise, 2 fading).', 0.0, 50.0),
     Param(FUSION + 'rssi_offset_db', FusionConfig.rssi_offset_db,
-          "fused/adaptive: the module's RSSI minus the model's (dB); calibrate fits it, a "
-          'calibration_file sets it.', -50.0, 50.0),
+          "fused/adaptive: the module's RSSI minus the model's (dB); calibrate fits it, and a "
+          'calibration_file with one replaces this value.', -50.0, 50.0),
     Param(FUSION + 'rssi_offset_sigma_db', FusionConfig.rssi_offset_sigma_db,
           'fused/adaptive: stddev (dB) of an RSSI offset the model does not know, common to '
           "a scan's reads and integrated out per scan (0: rssi_offset_db is exact).",
@@ -185,6 +185,8 @@ def build_pipeline(values: Mapping[str, Any]) -> Pipeline:
         if (calibration is not None and values.get('calibration_scale_prior', True)
                 and math.isfinite(calibration.range_scale_stddev)):
             tuning['scale_sigma'] = min(max(calibration.range_scale_stddev, 0.01), 5.0)
+        if calibration is not None and math.isfinite(calibration.rssi_offset_db):
+            tuning['rssi_offset_db'] = calibration.rssi_offset_db
         try:
             config = FusionConfig(**{'learn_scale': values['method'] == 'adaptive', **tuning})
         except ValueError as err:

@@ -11,9 +11,11 @@ import yaml
 from rfid_core.reader_truth import TruthReader
 from rfid_core.sensor_model import LinkBudgetModel, RangeTableModel, ScanPlan
 from rfid_localizer.calibration import (
+    fit_rssi_offset,
     fit_scale,
     load_calibration,
     main,
+    read_recordings,
     Recordings,
     scaled_model,
     write_params_yaml,
@@ -112,6 +114,8 @@ def _write(path, text):
      'range_scale must be'),
     ('n: {ros__parameters: {model: range_table}}\ncalibration: {range_scale_stddev: -1}\n',
      'range_scale_stddev must be'),
+    ('n: {ros__parameters: {model: range_table}}\ncalibration: {rssi_offset_db: 99}\n',
+     'rssi_offset_db must be'),
     ('n: {ros__parameters: {model: range_table, angles: [-1.0, 0.0, 1.0]}}\n', 'scan plan'),
     ('n: {ros__parameters: {model: range_table, intensities_db: [3, 6, 9, 12, 15], '
      'ranges: [1, 2, 3, 4, 5]}}\n', 'scan plan'),
@@ -131,3 +135,38 @@ def test_an_unreadable_calibration_is_refused(tmp_path):
     with pytest.raises(ValueError, match='too big'):
         load_calibration(big)
     assert check_params({**VALUES, 'calibration_file': ''}) is None
+
+
+def test_calibrate_fits_the_modules_rssi_offset(tmp_path, capsys):
+    # A module reporting 4 dB above the model's reverse link, with its noise, and a few scans
+    # 20 dB weaker (reflections): the fitted offset is the module's (the median), the CSV
+    # keeps the RSSI, and the localizer takes the offset as fusion.rssi_offset_db.
+    from rfid_core.reader_truth import rssi_model_for
+    truth = RangeTableModel(ranges=TRUE_RANGES, p_miss=0.05, p_false=0.02)
+    rec = simulate(truth, 2000, 11)
+    rng = np.random.default_rng(3)
+    reported = rssi_model_for(truth, offset_db=4.0).sample(rec.x, rec.y, rec.codes, rng)
+    reported[:40] -= 20.0  # the scans of 40 of the 2000 tags through a reflection
+    rec = Recordings(rec.x, rec.y, rec.codes, reported)
+    fit = fit_rssi_offset(rec, truth)
+    assert fit is not None and fit.offset_db == pytest.approx(4.0, abs=0.3)
+    assert fit.n_reads == int((np.isfinite(reported) & rec.codes).sum())
+    assert fit_rssi_offset(Recordings(rec.x, rec.y, rec.codes), truth) is None
+    write_recordings(tmp_path / 'rec.csv', rec)
+    again = read_recordings(tmp_path / 'rec.csv')
+    np.testing.assert_array_equal(np.isnan(again.rssi), np.isnan(reported))
+    np.testing.assert_allclose(again.rssi[np.isfinite(again.rssi)],
+                               reported[np.isfinite(reported)])
+    out = tmp_path / 'cal.yaml'
+    assert main([str(tmp_path / 'rec.csv'), '--out', str(out)]) == 0
+    assert 'RSSI offset: +' in capsys.readouterr().out
+    cal = load_calibration(out, ScanPlan())
+    assert cal.rssi_offset_db == pytest.approx(4.0, abs=0.5)
+    pipeline = build_pipeline({**VALUES, 'calibration_file': str(out)})
+    assert pipeline.estimator.belief.config.rssi_offset_db == cal.rssi_offset_db
+    # a CSV without RSSI columns still reads, and a bad RSSI is refused with its line
+    text = (tmp_path / 'rec.csv').read_text().splitlines()
+    bad = text[:2] + [text[2].rsplit(',', 1)[0] + ',loud']
+    (tmp_path / 'bad.csv').write_text('\n'.join(bad) + '\n')
+    with pytest.raises(ValueError, match='bad.csv:3: RSSI'):
+        read_recordings(tmp_path / 'bad.csv')
