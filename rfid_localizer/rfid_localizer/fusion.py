@@ -313,25 +313,51 @@ class RssiTerm:
 
     def log_likelihood(self, code: np.ndarray, rssi: np.ndarray, lx: np.ndarray,
                        ly: np.ndarray, scales: np.ndarray) -> np.ndarray | None:
-        """Shape ``(len(scales),) + lx.shape``, or None when no read found has an RSSI."""
+        """Shape ``(len(scales),) + lx.shape`` (float32), or None when no read found has an
+        RSSI."""
         valid = np.isfinite(rssi) & code
         m = int(valid.sum())
         if not m:
             return None
-        r = np.maximum(np.hypot(lx, ly), 1e-3)[..., None, None]
-        off = self.model._off_boresight(np.arctan2(ly, lx))
-        pred = self.rssi.predicted_rb(r, off) + self.offset_db
-        e = np.where(valid, np.where(valid, rssi, 0.0) - pred, 0.0)
-        s1 = e.sum(axis=(-2, -1))
-        s2 = (e * e).sum(axis=(-2, -1))
-        t = (40.0 * np.log10(scales)).reshape((-1,) + (1,) * lx.ndim)
+        # The prediction is a sum of a level's part, an angle's part (the antenna's gain, both
+        # ways) and the range's (the path loss, both ways): with b the reports less the
+        # levels' parts, the residuals' sum and sum of squares per cell need only the
+        # cell's gain at each angle and its path loss, not all n_reads predictions.
+        rm, link = self.rssi, self.rssi.link
+        level = (rm.tx_dbm() + 2.0 * link.tag_gain_dbi - rm.backscatter_loss_db
+                 + rm.offset_db + self.offset_db)
+        b = np.where(valid, np.where(valid, rssi, 0.0) - level[:, None], 0.0)
+        cols = valid.any(axis=0)
+        n_j = valid.sum(axis=0)[cols].astype(float)
+        big_b = b.sum(axis=0)[cols]
+        sb, sbb = float(b.sum()), float((b * b).sum())
+        # single precision for the per-cell geometry (a tenth of a dB is far below the noise)
+        x32, y32 = lx.astype(np.float32), ly.astype(np.float32)
+        r = np.maximum(np.hypot(x32, y32), np.float32(1e-3))
+        d = np.abs(np.arctan2(y32, x32)[..., None]
+                   - np.asarray(self.model.plan.angles, dtype=np.float32)[cols])
+        off = np.minimum(d, np.float32(2.0 * math.pi) - d)  # |wrapped angle|: both in [-pi, pi]
+        g = (2.0 * link.gain_dbi(off)).astype(np.float64)
+        el = -2.0 * link.fspl_db(r).astype(np.float64)
+        ng = g @ n_j
+        s1 = sb - ng - m * el
+        s2 = sbb + (g * g) @ n_j + m * el * el - 2.0 * (g @ big_b) - 2.0 * el * sb \
+            + 2.0 * el * ng
         var = self.sigma_db ** 2
         tau2 = self.offset_sigma_db ** 2
-        # residuals of scale s: e - t; sum of squares s2 - 2 t s1 + m t^2, sum s1 - m t
-        sq = s2 - 2.0 * t * s1 + m * t * t
-        if tau2 > 0.0:
-            sq = sq - tau2 / (var + m * tau2) * (s1 - m * t) ** 2
-        return -sq / (2.0 * var)
+        w = tau2 / (var + m * tau2)
+        # Under scale s the residuals are e - t, t = 40 log10 s: their sum of squares less
+        # w times their squared sum is a - 2 t b + c t^2 with a = s2 - w s1^2,
+        # b = s1 (1 - w m), c = m (1 - w m); the term is minus that over 2 var, built over
+        # the joint in single precision (what it is added to is single precision).
+        t = (40.0 * np.log10(np.asarray(scales, dtype=float)))
+        alpha = (-(s2 - w * s1 * s1) / (2.0 * var)).astype(np.float32)
+        beta = (s1 * (1.0 - w * m) / var).astype(np.float32)
+        gamma = (-m * (1.0 - w * m) / (2.0 * var) * t * t).astype(np.float32)
+        out = np.multiply.outer(t.astype(np.float32), beta)
+        out += alpha
+        out += gamma.reshape((-1,) + (1,) * lx.ndim)
+        return out
 
 
 def check_rssi(plan: Any, rssi: Any) -> np.ndarray | None:

@@ -112,3 +112,26 @@ def test_an_unknown_offset_is_integrated_out_per_scan():
                 {'rssi_offset_db': 80.0}):
         with pytest.raises(ValueError):
             FusionConfig(**bad)
+
+
+def test_the_factorised_term_is_the_sum_over_reads():
+    # The term as a sum over the reads found of the squared residual against the model's
+    # prediction at each cell, for codes and reports drawn at random.
+    rng = np.random.default_rng(4)
+    lx, ly = rng.uniform(-4.0, 4.0, (2, 7, 5))
+    scales = FusionConfig(learn_scale=True).scales()
+    term = RssiTerm(MODEL, sigma_db=3.0, offset_db=1.5)
+    for _ in range(20):
+        code = rng.random(MODEL.plan.shape) < 0.6
+        rssi = np.where(rng.random(MODEL.plan.shape) < 0.9, rng.normal(-60, 8, code.shape),
+                        np.nan)
+        valid = np.isfinite(rssi) & code
+        if not valid.any():
+            continue
+        r = np.maximum(np.hypot(lx, ly), 1e-3)[..., None, None]
+        pred = RSSI.predicted_rb(r, MODEL._off_boresight(np.arctan2(ly, lx))) + 1.5
+        t = (40.0 * np.log10(scales))[:, None, None, None, None]
+        e = np.where(valid, np.where(valid, rssi, 0.0) - pred - t, 0.0)
+        expected = -(e * e).sum(axis=(-2, -1)) / (2.0 * 9.0)
+        np.testing.assert_allclose(term.log_likelihood(code, rssi, lx, ly, scales), expected,
+                                   rtol=1e-5, atol=1e-3)
