@@ -7,7 +7,8 @@ processes (:class:`rfid_bringup.bringup.System`, in ``START_ORDER``, each once t
 one's output is seen) ``--runs`` times, each watched by an ApproachMonitor in this process,
 and compares every run's windows (heading, distance) with what
 :class:`rfid_eval.evaluate.Evaluator` commands for the same case, as
-``test/test_closed_loop.py`` does: the first window to 1e-6, the later ones within
+``test/test_closed_loop.py`` does without RSSI (the localizer's ``fusion.use_rssi`` off on
+both sides): the first window to 1e-6, the later ones within
 ``AGREEMENT`` (over DDS the executor ends each window a few mm from where the evaluator's
 lockstep base does, and the estimates follow), the same number of windows and outcome.
 Prints a table; exits 0 only if every run agrees.
@@ -42,6 +43,7 @@ from rfid_core.cli import (
 BUSY = 'while True:\n    pass\n'
 TOLERANCE = 1e-6   # the first window (rad, m)
 AGREEMENT = 0.05   # the later ones
+NO_RSSI = {'rfid_localizer': {'fusion.use_rssi': False}}
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -161,8 +163,13 @@ def run_once(context, target, args, log_dir: Path) -> dict[str, object]:
                         f' {msg.reason}')
 
     monitor.create_subscription(MotionCommand, 'cmd_motion', note, 50)
+    # Without RSSI, as the test compares: a whole-dBm report can move by a dB for the few mm
+    # the executor ends a window off, and the later windows with it.
+    overrides = {**NO_RSSI, **(args.overrides or {})}
+    overrides['rfid_localizer'] = {**NO_RSSI['rfid_localizer'],
+                                   **(args.overrides or {}).get('rfid_localizer', {})}
     specs = sim_system(tx, ty, alpha=args.alpha, real_time_factor=args.rtf,
-                       overrides=args.overrides)
+                       overrides=overrides)
     problem = ''
     codes: dict[str, int] = {}
     t0 = time.monotonic()
@@ -233,7 +240,7 @@ def main(argv: list[str] | None = None) -> int:
     from rfid_eval.evaluate import Evaluator, Scenario
 
     target = paper_xy_to_base(*args.paper_target)
-    headless = Evaluator(Scenario(alpha=args.alpha)).run(target)
+    headless = Evaluator(Scenario(alpha=args.alpha, rssi=False)).run(target)
     expected = _windows((w.heading, w.distance) for w in headless.log)
     root = args.log_dir or Path(tempfile.mkdtemp(prefix='check_under_load-'))
     print(f'case {args.paper_target[0]:g} {args.paper_target[1]:g} cm (base frame '

@@ -115,24 +115,31 @@ def test_five_executables_as_processes_reach_the_tag(context, target, tmp_path):
     assert not bad, f'exit codes {codes}: {bad}'
 
 
-def test_the_headless_evaluator_gives_the_nodes_windows(context, tmp_path):
+@pytest.mark.parametrize('rssi', [False, True], ids=['without_rssi', 'with_rssi'])
+def test_the_headless_evaluator_gives_the_nodes_windows(context, tmp_path, rssi):
     """Same scenario, same modules: the processes and the evaluator command the same windows.
 
-    The first window is planned from the same first scan: identical. After it, the processes'
-    robot stands where the executor's closed loop put it over DDS, within the executor's
-    tolerances of the commanded motion (the evaluator's ideal base lands exactly on it), so
-    the later windows agree within what those few millimetres change in the estimates.
+    The first window is planned from the same first scan: identical, with the reads' RSSI
+    too (exact on both sides: the reader's noise stream is not the evaluator's). After it,
+    the processes' robot stands where the executor's closed loop put it over DDS, within the
+    executor's tolerances of the commanded motion (the evaluator's ideal base lands exactly
+    on it), so without RSSI the later windows agree within what those few millimetres
+    change in the estimates. With RSSI they need not: a report is a whole dBm, and a few
+    millimetres can move one by a dB, and the estimate by centimetres near the tag; then
+    both must still arrive.
     """
     from rfid_eval.evaluate import Evaluator, Scenario
-    monitor, _ = _run_processes(context, CASES[0], tmp_path,
-                                {'rfid_reader': {'sim.rssi_noise_db': 0.0}})
-    # Exact RSSI (no noise) on both sides: the reader's noise stream is not the evaluator's.
-    headless = Evaluator(Scenario(alpha=0.5, rssi_noise_db=0.0)).run(CASES[0])
+    overrides = ({'rfid_reader': {'sim.rssi_noise_db': 0.0}} if rssi
+                 else {'rfid_localizer': {'fusion.use_rssi': False}})
+    monitor, _ = _run_processes(context, CASES[0], tmp_path, overrides)
+    headless = Evaluator(Scenario(alpha=0.5, rssi=rssi, rssi_noise_db=0.0)).run(CASES[0])
     nodes = [(w.heading, w.distance) for w in monitor.record.windows]
     evaluated = [(w.heading, w.distance) for w in headless.log]
     print('processes', nodes, 'evaluator', evaluated)
-    assert len(nodes) == len(evaluated)
     assert nodes[0] == pytest.approx(evaluated[0], abs=1e-6)
+    assert monitor.record.outcome == headless.outcome == 'arrived'
+    if rssi:
+        return
+    assert len(nodes) == len(evaluated)
     for k, (ours, theirs) in enumerate(zip(nodes, evaluated, strict=True)):
         assert ours == pytest.approx(theirs, abs=AGREEMENT), f'window {k + 1}'
-    assert monitor.record.outcome == headless.outcome == 'arrived'

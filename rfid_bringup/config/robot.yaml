@@ -40,9 +40,14 @@ rfid_reader:
 
 rfid_localizer:
   ros__parameters:
-    method: fused
     # The sensor.* model (ranges per intensity and angle) must be the same in the reader and
     # the localizer: measure it with `ros2 run rfid_localizer calibrate` and put it in both.
+    # The default localizer (adaptive) also uses the reads' RSSI, which is only as good as
+    # the module's RSSI offset: calibrate fits it. Until then, leave RSSI out (a module that
+    # reports weaker than the model makes the tag seem further); with a calibration:
+    #   calibration_file: /path/to/cal.yaml
+    #   fusion.use_rssi: true
+    fusion.use_rssi: false
 
 rfid_planner:
   ros__parameters:
