@@ -13,8 +13,9 @@ localizer's; 20 % shorter; 20 % longer (truth readers of rfid_core.reader_truth)
 
 Then the scale learnt along approaches: the robot starts 4 m from a tag (bearing within
 +-60 deg), turns to the true line of sight and drives 0.35 m after every scan; the table
-gives the adaptive estimate's scale error and stddev after each scan, and how often the
-truth is within two stddevs.
+gives the scale error and stddev after each scan of the default localizer (adaptive, fed the
+reads' RSSI) and of ``adaptive`` without RSSI, and how often the truth is within two
+stddevs.
 
 Last, the update times (median and p99) of ``fused`` and ``adaptive`` on the bench scans and
 along the approaches, with the machine's load average: wall-clock times (a load above the
@@ -81,24 +82,25 @@ APPROACH_STEP = 0.35  # m driven toward the tag after each scan
 
 def scale_learning(model: SensorModel, book: Codebook, n_tags: int, seed: int,
                    timings: dict[str, list[tuple[float, float]]], quiet: bool = False) -> None:
-    """Print the adaptive estimate's scale error against the scans of an approach; time
-    ``fused`` on the same scans."""
+    """Print the scale-learning estimates' scale error against the scans of an approach (the
+    default, fed the reads' RSSI, and without it); time ``fused`` on the same scans."""
     if not quiet:
         print('### scale learnt along approaches\n')
-        print('| truth scale | scan | true range (m) med | found | scale err med / p95 '
-              '| scale stddev med | truth within 2 sd |')
-        print('|---|---|---|---|---|---|---|')
+        print('| truth scale | scan | true range (m) med | localizer | found '
+              '| scale err med / p95 | scale stddev med | truth within 2 sd |')
+        print('|---|---|---|---|---|---|---|---|')
     est = make_estimator('adaptive', model, book)
     fused = make_estimator('fused', model, book)
     # the localizer's default: adaptive, fed the reads' RSSI (M100-like, from the truth)
     with_rssi = make_estimator('adaptive', model, book)
+    labels = ('adaptive + rssi (default)', 'adaptive')
     for s_true in (0.8, 1.0, 1.2):
         truth = TruthReader(model, range_scale=s_true)
         rng = np.random.default_rng(seed)
         # RSSI noise from a stream of its own: the codes are those of truth.sample
         reporting = with_rssi_stream(truth, np.random.default_rng([seed, 11]))
-        rows: list[dict[str, list[float]]] = [
-            {'r': [], 'e': [], 'sd': [], 'in': [], 'n': []} for _ in range(APPROACH_SCANS)]
+        rows = {label: [{'r': [], 'e': [], 'sd': [], 'in': [], 'n': []}
+                        for _ in range(APPROACH_SCANS)] for label in labels}
         for _ in range(n_tags):
             b = rng.uniform(-math.pi / 3, math.pi / 3)
             tag = (4.0 * math.cos(b), 4.0 * math.sin(b))
@@ -109,29 +111,31 @@ def scale_learning(model: SensorModel, book: Codebook, n_tags: int, seed: int,
             for k in range(APPROACH_SCANS):
                 lx, ly = pose.to_local(*tag)
                 code, rssi = reporting.sample_with_rssi(np.array(lx), np.array(ly), rng)
-                e = timed(timings, 'adaptive update (approaches)',
-                          partial(est.update, code, pose))
+                plain = timed(timings, 'adaptive update (approaches)',
+                              partial(est.update, code, pose))
                 timed(timings, 'fused update (approaches)', partial(fused.update, code, pose))
-                timed(timings, 'adaptive + rssi update (approaches; the default)',
-                      partial(with_rssi.update, code, pose, rssi))
-                row = rows[k]
-                row['r'].append(math.hypot(lx, ly))
-                row['n'].append(float(e.found))
-                if e.found:
-                    err = e.range_scale - s_true
-                    row['e'].append(abs(err))
-                    row['sd'].append(e.range_scale_stddev)
-                    row['in'].append(float(abs(err) <= 2.0 * e.range_scale_stddev))
+                default = timed(timings, 'adaptive + rssi update (approaches; the default)',
+                                partial(with_rssi.update, code, pose, rssi))
+                for label, e in zip(labels, (default, plain), strict=True):
+                    row = rows[label][k]
+                    row['r'].append(math.hypot(lx, ly))
+                    row['n'].append(float(e.found))
+                    if e.found:
+                        err = e.range_scale - s_true
+                        row['e'].append(abs(err))
+                        row['sd'].append(e.range_scale_stddev)
+                        row['in'].append(float(abs(err) <= 2.0 * e.range_scale_stddev))
                 step = min(APPROACH_STEP, max(0.0, math.hypot(lx, ly) - 0.1))
                 pose = pose.compose_motion(math.atan2(ly, lx), step)
-        for k, row in enumerate(rows):
-            if not row['e'] or quiet:
-                continue
-            e = np.asarray(row['e'])
-            print(f'| {s_true:g} | {k + 1} | {np.median(row["r"]):.2f} '
-                  f'| {100 * np.mean(row["n"]):.0f} % '
-                  f'| {np.median(e):.3f} / {np.percentile(e, 95):.3f} '
-                  f'| {np.median(row["sd"]):.3f} | {100 * np.mean(row["in"]):.0f} % |')
+        for label in labels:
+            for k, row in enumerate(rows[label]):
+                if not row['e'] or quiet:
+                    continue
+                e = np.asarray(row['e'])
+                print(f'| {s_true:g} | {k + 1} | {np.median(row["r"]):.2f} | {label} '
+                      f'| {100 * np.mean(row["n"]):.0f} % '
+                      f'| {np.median(e):.3f} / {np.percentile(e, 95):.3f} '
+                      f'| {np.median(row["sd"]):.3f} | {100 * np.mean(row["in"]):.0f} % |')
     if not quiet:
         print()
 

@@ -43,7 +43,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument('--reader', default='default', choices=('default', 'paper'),
                     help='reader preset of the simulated reader and the localizer '
                          '(rfid_core.readers)')
-    ap.add_argument('--rtf', type=float, default=20.0, help='real-time factor of the sim')
+    # 10: at 20, on two cores, the executor's ticks came too late for a 1 m window to end
+    # inside its 10 s (aborted at 0.959 of 0.966 m); at 10 every window is done.
+    ap.add_argument('--rtf', type=float, default=10.0, help='real-time factor of the sim')
     ap.add_argument('--timeout', type=float, default=600.0, help='sim seconds before giving up')
     ap.add_argument('--out', type=Path, default=Path('out/demo'), help='output directory')
     ap.add_argument('--record', action='store_true',
