@@ -72,7 +72,7 @@ def test_help_shows_the_defaults(module):
 
 def test_bringup_help_shows_the_defaults():
     run = _run([str(ROOT / 'scripts' / 'bringup.py'), '--help'])
-    assert run.returncode == 0 and '(default: 20.0)' in run.stdout
+    assert run.returncode == 0 and '(default: 10.0)' in run.stdout
 
 
 def test_output_checks(tmp_path, blocked):

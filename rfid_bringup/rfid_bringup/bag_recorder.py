@@ -114,6 +114,9 @@ class BagRecorder(Node):
                                             'output': p['output'], 'ready': self.ready,
                                             'waiting_for': ' '.join(self.waiting_for())})
         self._subs: dict[str, object] = {}
+        # Volatile subscriptions a transient-local one replaced, kept for one more discovery
+        # period: what is queued in a subscription is lost with it.
+        self._retired: list[object] = []
         self._handled = 0  # messages taken from the subscriptions (see drain_progress)
         self._types: dict[str, str] = {}
         # Topics subscribed again as transient local, and what each has received lately.
@@ -159,6 +162,9 @@ class BagRecorder(Node):
         its publishers (and the QoS they offer) are known."""
         if self.writer.closed:
             return
+        for old in self._retired:
+            self.destroy_subscription(old)
+        self._retired.clear()
         for topic in [t for t in self._types if t not in self.writer.topics]:
             if self.count_publishers(topic):
                 self._add(topic)
@@ -219,7 +225,9 @@ class BagRecorder(Node):
         self._subs[topic] = self.create_subscription(
             message_class(self._types[topic]), topic,
             lambda data, t=topic: self._on_message(t, data), self._qos(topic), raw=True)
-        self.destroy_subscription(old)
+        # Destroyed at the next discovery, not now: what has reached it and not yet its
+        # callback would be lost (both deliver the same messages: written once).
+        self._retired.append(old)
 
     def _duplicate(self, topic: str, data: bytes) -> bool:
         seen = self._seen.get(topic)
@@ -293,9 +301,10 @@ class BagRecorder(Node):
 
     def close(self) -> None:
         """Stop recording and finish the bag."""
-        for sub in self._subs.values():
+        for sub in [*self._subs.values(), *self._retired]:
             self.destroy_subscription(sub)
         self._subs.clear()
+        self._retired.clear()
         if not self.writer.closed:
             self.writer.close()
             total = sum(self.writer.counts.values())
