@@ -43,7 +43,6 @@ from rfid_core.cli import (
 BUSY = 'while True:\n    pass\n'
 TOLERANCE = 1e-6   # the first window (rad, m)
 AGREEMENT = 0.05   # the later ones
-NO_RSSI = {'rfid_localizer': {'fusion.use_rssi': False}}
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -163,11 +162,11 @@ def run_once(context, target, args, log_dir: Path) -> dict[str, object]:
                         f' {msg.reason}')
 
     monitor.create_subscription(MotionCommand, 'cmd_motion', note, 50)
-    # Without RSSI, as the test compares: a whole-dBm report can move by a dB for the few mm
-    # the executor ends a window off, and the later windows with it.
-    overrides = {**NO_RSSI, **(args.overrides or {})}
-    overrides['rfid_localizer'] = {**NO_RSSI['rfid_localizer'],
-                                   **(args.overrides or {}).get('rfid_localizer', {})}
+    # Without RSSI (unless --set says otherwise), as the test compares: a whole-dBm report
+    # can move by a dB for the few mm the executor ends a window off, and the later windows
+    # with it.
+    overrides = {node: dict(values) for node, values in (args.overrides or {}).items()}
+    overrides.setdefault('rfid_localizer', {}).setdefault('fusion.use_rssi', False)
     specs = sim_system(tx, ty, alpha=args.alpha, real_time_factor=args.rtf,
                        overrides=overrides)
     problem = ''

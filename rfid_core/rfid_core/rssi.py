@@ -123,6 +123,21 @@ class RssiModel:
             tx = tx + np.asarray(self.level_offsets_db)
         return tx
 
+    # The mean RSSI is a sum of three parts: the level's, the antenna's gain at the tag's
+    # angle off boresight and the path loss at its range (both of them both ways).
+    def level_db(self) -> np.ndarray:
+        """The part of the mean RSSI (dBm) that depends only on the level, per intensity."""
+        return (self.tx_dbm() + 2.0 * self.link.tag_gain_dbi - self.backscatter_loss_db
+                + self.offset_db)
+
+    def angle_db(self, off_boresight: Any) -> np.ndarray:
+        """The part that depends on the angle off the antenna's boresight (rad)."""
+        return 2.0 * self.link.gain_dbi(off_boresight)
+
+    def range_db(self, r: Any) -> np.ndarray:
+        """The part that depends on the range (m)."""
+        return -2.0 * self.link.fspl_db(r)
+
     def predicted_rb(self, r: Any, off_boresight: Any) -> np.ndarray:
         """Mean RSSI (dBm, unquantised) for ranges and off-boresight angles.
 
@@ -130,10 +145,7 @@ class RssiModel:
         in their last two axes (e.g. ``r[..., None, None]`` and ``off`` of shape
         ``S + (1, n_angles)``), elementwise: a truth reader passes per-read effective ranges.
         """
-        link = self.link
-        tx = self.tx_dbm()[:, None]
-        return (tx + 2.0 * link.gain_dbi(off_boresight) + 2.0 * link.tag_gain_dbi
-                - 2.0 * link.fspl_db(r) - self.backscatter_loss_db + self.offset_db)
+        return self.level_db()[:, None] + self.angle_db(off_boresight) + self.range_db(r)
 
     def predicted_dbm(self, x: Any, y: Any) -> np.ndarray:
         """Mean RSSI (dBm) for a tag at ``x, y`` (m, shape S): shape ``S + plan.shape``."""

@@ -74,7 +74,7 @@ from rfid_eval.oracle import ORACLE, OracleEstimator
 from rfid_eval.run_record import WindowRecord
 from rfid_eval.truths import describe, NOMINAL, parse_truth, truth_factory
 from rfid_localizer.codebook import Codebook
-from rfid_localizer.estimators import DEFAULT_METHOD, make_estimator
+from rfid_localizer.estimators import DEFAULT_METHOD, FUSED_METHODS, make_estimator
 from rfid_localizer.estimators import METHODS as LOCALIZER_METHODS
 from rfid_localizer.fusion import FusionConfig
 from rfid_motion import executor_core
@@ -311,7 +311,7 @@ class Evaluator:
             raise ValueError(f'rssi_noise_db must be None or in [0, 50], got '
                              f'{scenario.rssi_noise_db!r}')
         # Only the fused and adaptive localizers use RSSI; the others read without it.
-        self.uses_rssi = scenario.rssi and scenario.method in ('fused', 'adaptive')
+        self.uses_rssi = scenario.rssi and scenario.method in FUSED_METHODS
         self.codebook = Codebook.generate(self.belief)
         self.planner = scenario.planner_settings()
         self.config = self.planner.mpc
@@ -378,7 +378,7 @@ class Evaluator:
         else:
             fusion = ({'use_rssi': self.uses_rssi,
                        'rssi_offset_sigma_db': s.rssi_offset_sigma_db}
-                      if s.method in ('fused', 'adaptive') else {})
+                      if s.method in FUSED_METHODS else {})
             estimator = make_estimator(s.method, self.belief, self.codebook, s.lower_quantile,
                                        **fusion)
         reader = (with_rssi_stream(truth, rssi_rng(seed), s.rssi_offset_db, s.rssi_noise_db)

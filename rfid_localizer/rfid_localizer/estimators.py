@@ -43,6 +43,8 @@ from rfid_localizer.fusion import (
 METHODS = ('grid', 'ml', 'fused', 'adaptive')
 # The localizer's default (localizer_node's method, the evaluator's, the bringups').
 DEFAULT_METHOD = 'adaptive'
+# The methods with a belief over time (FusionConfig tuning, odometry, RSSI).
+FUSED_METHODS = ('fused', 'adaptive')
 
 
 @dataclass(frozen=True)

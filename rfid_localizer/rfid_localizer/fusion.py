@@ -310,6 +310,10 @@ class RssiTerm:
         self.sigma_db = float(sigma_db)
         self.offset_db = float(offset_db)
         self.offset_sigma_db = float(offset_sigma_db)
+        # the prediction's level part with the known offset, and the antennas' angles: the
+        # same for every scan
+        self._level_db = self.rssi.level_db() + self.offset_db
+        self._angles32 = np.asarray(model.plan.angles, dtype=np.float32)
 
     def log_likelihood(self, code: np.ndarray, rssi: np.ndarray, lx: np.ndarray,
                        ly: np.ndarray, scales: np.ndarray) -> np.ndarray | None:
@@ -319,14 +323,11 @@ class RssiTerm:
         m = int(valid.sum())
         if not m:
             return None
-        # The prediction is a sum of a level's part, an angle's part (the antenna's gain, both
-        # ways) and the range's (the path loss, both ways): with b the reports less the
-        # levels' parts, the residuals' sum and sum of squares per cell need only the
-        # cell's gain at each angle and its path loss, not all n_reads predictions.
-        rm, link = self.rssi, self.rssi.link
-        level = (rm.tx_dbm() + 2.0 * link.tag_gain_dbi - rm.backscatter_loss_db
-                 + rm.offset_db + self.offset_db)
-        b = np.where(valid, np.where(valid, rssi, 0.0) - level[:, None], 0.0)
+        # The prediction is a level's part plus an angle's plus the range's (RssiModel): with
+        # b the reports less the levels' parts, the residuals' sum and sum of squares per
+        # cell need only the cell's angle part at each angle and its range part, not all
+        # n_reads predictions.
+        b = np.where(valid, np.where(valid, rssi, 0.0) - self._level_db[:, None], 0.0)
         cols = valid.any(axis=0)
         n_j = valid.sum(axis=0)[cols].astype(float)
         big_b = b.sum(axis=0)[cols]
@@ -334,11 +335,11 @@ class RssiTerm:
         # single precision for the per-cell geometry (a tenth of a dB is far below the noise)
         x32, y32 = lx.astype(np.float32), ly.astype(np.float32)
         r = np.maximum(np.hypot(x32, y32), np.float32(1e-3))
-        d = np.abs(np.arctan2(y32, x32)[..., None]
-                   - np.asarray(self.model.plan.angles, dtype=np.float32)[cols])
-        off = np.minimum(d, np.float32(2.0 * math.pi) - d)  # |wrapped angle|: both in [-pi, pi]
-        g = (2.0 * link.gain_dbi(off)).astype(np.float64)
-        el = -2.0 * link.fspl_db(r).astype(np.float64)
+        d = np.abs(np.arctan2(y32, x32)[..., None] - self._angles32[cols])
+        # |wrapped angle| without the modulo of SensorModel._off_boresight: both in [-pi, pi]
+        off = np.minimum(d, np.float32(2.0 * math.pi) - d)
+        g = self.rssi.angle_db(off)  # float64: the link's formulas compute in it
+        el = self.rssi.range_db(r)
         ng = g @ n_j
         s1 = sb - ng - m * el
         s2 = sbb + (g * g) @ n_j + m * el * el - 2.0 * (g @ big_b) - 2.0 * el * sb \

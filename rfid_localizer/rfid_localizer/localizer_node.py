@@ -26,6 +26,7 @@ from rfid_localizer.estimators import (
     DEFAULT_METHOD,
     Estimate,
     Estimator,
+    FUSED_METHODS,
     make_estimator,
     METHODS,
 )
@@ -180,7 +181,7 @@ def build_pipeline(values: Mapping[str, Any]) -> Pipeline:
     if calibration is not None:
         model = calibration.model
     tuning: dict[str, Any] = {}
-    if values['method'] in ('fused', 'adaptive'):
+    if values['method'] in FUSED_METHODS:
         tuning = fusion_params(values, values['method'])
         if (calibration is not None and values.get('calibration_scale_prior', True)
                 and math.isfinite(calibration.range_scale_stddev)):
@@ -213,7 +214,7 @@ def build_pipeline(values: Mapping[str, Any]) -> Pipeline:
     except ValueError as err:
         raise ValueError(f'{values["method"]} estimator: {err}') from None
     sync = SyncConfig(scan_timeout=values['scan_timeout'], odom_wait=values['odom_wait'],
-                      require_pose=values['method'] in ('fused', 'adaptive'))
+                      require_pose=values['method'] in FUSED_METHODS)
     return Pipeline(model, codebook, estimator, sync, calibration)
 
 

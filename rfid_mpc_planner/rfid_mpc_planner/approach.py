@@ -483,8 +483,8 @@ class Approach:
         # stand-off, by the first-window share in paper mode and all the way in the others
         # (the MPC's cost is flat inside eps).
         share = cfg.alpha if cfg.mode == 'paper' else 1.0
-        final_step = (min(safe, share * max(0.0, r - cfg.standoff)) if r < cfg.eps
-                      else math.inf)
+        reach = share * max(0.0, r - cfg.standoff)  # the step before the safety clamp
+        final_step = min(safe, reach) if r < cfg.eps else math.inf
         evidence = (confirmed(estimate, cfg)
                     if active and settings.confirm_arrival else None)
         if evidence is not None and self.unconfirmed < settings.confirm_tries:
@@ -501,8 +501,8 @@ class Approach:
                     final_step = 0.0  # turn to face the estimate, then look
             else:
                 self.unconfirmed = 0
-        elif confident or final_step < settings.min_step and not (
-                active and share * (r - cfg.standoff) >= settings.min_step):
+        elif confident or final_step < settings.min_step and (
+                not active or reach < settings.min_step):
             # (active mode: a step the safety clamp cut short is not an arrival; the robot
             # turns to the estimate and looks again)
             return ARRIVAL

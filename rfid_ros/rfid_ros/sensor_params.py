@@ -82,7 +82,6 @@ _SENSOR_PARAMS = (
 )
 
 
-
 def sensor_params(**defaults: Any) -> tuple[Param, ...]:
     """The ``sensor.*`` parameters with some defaults of one node's own (keys without the
     prefix); ValueError for a name that is not one of them."""
