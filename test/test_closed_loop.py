@@ -124,9 +124,9 @@ def test_the_headless_evaluator_gives_the_nodes_windows(context, tmp_path, rssi)
     the processes' robot stands where the executor's closed loop put it over DDS, within the
     executor's tolerances of the commanded motion (the evaluator's ideal base lands exactly
     on it), so without RSSI the later windows agree within what those few millimetres
-    change in the estimates. With RSSI they need not: a report is a whole dBm, and a few
-    millimetres can move one by a dB, and the estimate by centimetres near the tag; then
-    both must still arrive.
+    change in the estimates, and their number to one look. With RSSI they need not: a
+    report is a whole dBm, and a few millimetres can move one by a dB, and the estimate by
+    centimetres near the tag; then both must still arrive.
     """
     from rfid_eval.evaluate import Evaluator, Scenario
     overrides = ({'rfid_reader': {'sim.rssi_noise_db': 0.0}} if rssi
@@ -140,6 +140,8 @@ def test_the_headless_evaluator_gives_the_nodes_windows(context, tmp_path, rssi)
     assert monitor.record.outcome == headless.outcome == 'arrived'
     if rssi:
         return
-    assert len(nodes) == len(evaluated)
-    for k, (ours, theirs) in enumerate(zip(nodes, evaluated, strict=True)):
+    # The last look may differ: inside eps the arrival waits for a read at the innermost
+    # level, which those millimetres can give one look earlier or later.
+    assert abs(len(nodes) - len(evaluated)) <= 1
+    for k, (ours, theirs) in enumerate(zip(nodes, evaluated, strict=False)):
         assert ours == pytest.approx(theirs, abs=AGREEMENT), f'window {k + 1}'
