@@ -30,8 +30,9 @@ CASES = [paper_xy_to_base(150.0, 120.0), paper_xy_to_base(150.0, 50.0)]
 # simulated clock the windows run on (and the executor slows down for the lag it sees).
 RTF = 5.0
 WALL_TIMEOUT = 120.0
-# How far the processes' later windows may be from the evaluator's (rad, m): see the test.
-AGREEMENT = 0.05
+# How far the processes' windows may be from the modules' at the same poses (rad, m): the
+# poses are the ground truth's, published as float64, the scans' odometry is the same.
+AGREEMENT = 1e-6
 
 
 def _params(**values) -> list[Parameter]:
@@ -116,32 +117,36 @@ def test_five_executables_as_processes_reach_the_tag(context, target, tmp_path):
 
 
 @pytest.mark.parametrize('rssi', [False, True], ids=['without_rssi', 'with_rssi'])
-def test_the_headless_evaluator_gives_the_nodes_windows(context, tmp_path, rssi):
-    """Same scenario, same modules: the processes and the evaluator command the same windows.
+def test_the_processes_command_what_the_headless_modules_do(context, tmp_path, rssi):
+    """Same scenario, same modules: the processes command what the evaluator's do.
 
-    The first window is planned from the same first scan: identical, with the reads' RSSI
-    too (exact on both sides: the reader's noise stream is not the evaluator's). After it,
-    the processes' robot stands where the executor's closed loop put it over DDS, within the
-    executor's tolerances of the commanded motion (the evaluator's ideal base lands exactly
-    on it), so without RSSI the later windows agree within what those few millimetres
-    change in the estimates, and their number to one look. With RSSI they need not: a
-    report is a whole dBm, and a few millimetres can move one by a dB, and the estimate by
-    centimetres near the tag; then both must still arrive.
+    Where the processes' robot stood at each scan, the evaluator's localizer and planner
+    (:meth:`Evaluator.replay`) command the same windows and end the approach the same way:
+    the nodes add transport and nothing else. The reads are exact on both sides (no noise;
+    with RSSI, none on it either), so each scan is a function of the pose. Run headless
+    from the start (its ideal base), the evaluator plans the same first window from the
+    same first scan and arrives too; its later windows start from where its own base put
+    the robot, which differs from the processes' by the executor's tolerances and can move
+    a read across its edge, so they are not compared.
     """
+    from rfid_core.kinematics import Pose2D
     from rfid_eval.evaluate import Evaluator, Scenario
     overrides = ({'rfid_reader': {'sim.rssi_noise_db': 0.0}} if rssi
                  else {'rfid_localizer': {'fusion.use_rssi': False}})
     monitor, _ = _run_processes(context, CASES[0], tmp_path, overrides)
-    headless = Evaluator(Scenario(alpha=0.5, rssi=rssi, rssi_noise_db=0.0)).run(CASES[0])
-    nodes = [(w.heading, w.distance) for w in monitor.record.windows]
-    evaluated = [(w.heading, w.distance) for w in headless.log]
-    print('processes', nodes, 'evaluator', evaluated)
-    assert nodes[0] == pytest.approx(evaluated[0], abs=1e-6)
-    assert monitor.record.outcome == headless.outcome == 'arrived'
-    if rssi:
-        return
-    # The last look may differ: inside eps the arrival waits for a read at the innermost
-    # level, which those millimetres can give one look earlier or later.
-    assert abs(len(nodes) - len(evaluated)) <= 1
-    for k, (ours, theirs) in enumerate(zip(nodes, evaluated, strict=False)):
-        assert ours == pytest.approx(theirs, abs=AGREEMENT), f'window {k + 1}'
+    record = monitor.record
+    assert record.outcome == 'arrived', record.summary()
+    evaluator = Evaluator(Scenario(alpha=0.5, rssi=rssi, rssi_noise_db=0.0))
+    nodes = [(w.heading, w.distance) for w in record.windows]
+    poses = [Pose2D(*w.pose) for w in record.windows] + [Pose2D(*record.final_pose)]
+    replayed = evaluator.replay(CASES[0], poses)
+    print('processes', nodes, 'replayed', [(c.heading, c.distance) for c in replayed])
+    assert len(replayed) == len(nodes) + 1
+    for k, (ours, theirs) in enumerate(zip(nodes, replayed, strict=False)):
+        assert ours == pytest.approx((theirs.heading, theirs.distance), abs=AGREEMENT), \
+            f'window {k + 1}'
+    assert not replayed[-1].move and replayed[-1].outcome == 'arrived'
+    headless = evaluator.run(CASES[0])
+    assert nodes[0] == pytest.approx((headless.log[0].heading, headless.log[0].distance),
+                                     abs=AGREEMENT)
+    assert headless.outcome == 'arrived'

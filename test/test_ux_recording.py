@@ -80,3 +80,4 @@ def test_the_monitor_and_the_bag_time_the_run_alike(recorded_run):
         # The monitor may not have received the last pose stamped before the STOP when the
         # STOP arrives: at most one pose step (0.25 m/s for 1/20 s) apart.
         assert monitor['final_true_range'] == pytest.approx(bag.final_true_range, abs=0.02)
+        assert monitor['final_pose'][:2] == pytest.approx(bag.final_pose[:2], abs=0.02)

@@ -128,6 +128,7 @@ class ApproachMonitor(Node):
         if msg.mode == MotionCommand.STOP:
             outcome = final_outcome(msg.mode, msg.outcome)
             if outcome is not None:
+                self.record.final_pose = (self._pose.x, self._pose.y, self._pose.yaw)
                 self._end_at(t)
                 self._finish(outcome, msg.reason)
             return

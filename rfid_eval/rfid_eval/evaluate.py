@@ -361,19 +361,13 @@ class Evaluator:
         result.closest_approach = min(result.closest_approach, d)
         return now
 
-    def run(self, target: tuple[float, float], seed: int = 0) -> RunResult:
-        """One approach to a tag at ``target`` (world frame, m)."""
+    def sensing(self, seed: int = 0) -> Sensing:
+        """Run ``seed``'s reader and localizer, before its first scan."""
         s = self.s
-        rng = np.random.default_rng(seed)
         truth = self.truth_of(seed)
-        robot = DiffDriveBase(DriveLimits(), DriveNoise(s.distance_noise, s.heading_noise),
-                              Pose2D(), seed=seed)
-        executor = ExecutorCore(ExecutorConfig(max_linear_speed=s.max_speed,
-                                               max_angular_speed=s.max_turn_rate,
-                                               rate_hz=s.rate_hz))
         if s.method == ORACLE:
             # its own stream, so the reads' one is the same as any other method's
-            oracle = OracleEstimator(self.belief, self.codebook, np.random.default_rng(
+            estimator = OracleEstimator(self.belief, self.codebook, np.random.default_rng(
                 [seed, 11]), s.oracle_error)
         else:
             fusion = ({'use_rssi': self.uses_rssi,
@@ -383,21 +377,47 @@ class Evaluator:
                                        **fusion)
         reader = (with_rssi_stream(truth, rssi_rng(seed), s.rssi_offset_db, s.rssi_noise_db)
                   if self.uses_rssi else None)
+        return Sensing(truth, np.random.default_rng(seed), reader, estimator)
+
+    def replay(self, target: tuple[float, float], poses: Sequence[Pose2D],
+               seed: int = 0) -> list[Command | None]:
+        """The planner's commands for scans taken at ``poses``, without a base in the loop.
+
+        ``poses`` are where the robot stood at each scan (world frame, the tag at
+        ``target``), e.g. a recorded run's; the odometry is the same poses (an exact base
+        that starts at the origin). Each scan is stamped when the last command's window
+        ends, as :meth:`run` stamps it. Ends at the first command that is no move (or
+        none); what a run of the same modules would have decided where that robot stood.
+        """
+        sensing = self.sensing(seed)
+        core = self.core()
+        commands: list[Command | None] = []
+        now = 0.0
+        for k, pose in enumerate(poses, start=1):
+            core.tick(now)
+            cmd = command_of(core.estimate(sensing.scan(pose, pose, target), now, now, now, k))
+            commands.append(cmd)
+            if cmd is None or not cmd.move:
+                break
+            now += cmd.duration
+        return commands
+
+    def run(self, target: tuple[float, float], seed: int = 0) -> RunResult:
+        """One approach to a tag at ``target`` (world frame, m)."""
+        s = self.s
+        robot = DiffDriveBase(DriveLimits(), DriveNoise(s.distance_noise, s.heading_noise),
+                              Pose2D(), seed=seed)
+        executor = ExecutorCore(ExecutorConfig(max_linear_speed=s.max_speed,
+                                               max_angular_speed=s.max_turn_rate,
+                                               rate_hz=s.rate_hz))
+        sensing = self.sensing(seed)
         core = self.core()
         result = RunResult(target, seed)
         result.closest_approach = math.hypot(*target)
         now = 0.0
         for k in range(1, s.max_windows + 1):
             core.tick(now)
-            x, y = robot.true_pose.to_local(*target)
-            if reader is None:
-                code, rssi = truth.sample(np.array([x]), np.array([y]), rng)[0], None
-            else:
-                codes, rssis = reader.sample_with_rssi(np.array([x]), np.array([y]), rng)
-                code, rssi = codes[0], rssis[0]
-            e = (oracle.observe(float(x), float(y)) if s.method == ORACLE
-                 else estimator.update(code, robot.odom_pose, rssi))
-            estimate = PlannerEstimate.of(e)
+            estimate = sensing.scan(robot.true_pose, robot.odom_pose, target)
             # The scan is taken at ``now`` (the last window is over), stamped as it started.
             cmd = command_of(core.estimate(estimate, now, now, now, k))
             if cmd is None:
@@ -436,6 +456,31 @@ class Evaluator:
         result.success = (result.outcome == Outcome.ARRIVED and result.final_range < s.eps
                           and result.closest_approach >= s.collision)
         return result
+
+
+@dataclass
+class Sensing:
+    """A run's reader and localizer: a scan from where the robot stands, an estimate of it."""
+
+    truth: SensorModel
+    rng: np.random.Generator       # the reads' stream
+    reader: TruthReader | None     # the truth reporting RSSI; None: reads without it
+    estimator: Any                 # a localizer estimator, or the oracle
+
+    def scan(self, true_pose: Pose2D, odom_pose: Pose2D,
+             target: tuple[float, float]) -> PlannerEstimate:
+        """The reader scans from ``true_pose``, the localizer updates at ``odom_pose``."""
+        x, y = true_pose.to_local(*target)
+        if isinstance(self.estimator, OracleEstimator):
+            self.truth.sample(np.array([x]), np.array([y]), self.rng)  # the stream moves on
+            return PlannerEstimate.of(self.estimator.observe(float(x), float(y)))
+        if self.reader is None:
+            code, rssi = self.truth.sample(np.array([x]), np.array([y]), self.rng)[0], None
+        else:
+            codes, rssis = self.reader.sample_with_rssi(np.array([x]), np.array([y]),
+                                                        self.rng)
+            code, rssi = codes[0], rssis[0]
+        return PlannerEstimate.of(self.estimator.update(code, odom_pose, rssi))
 
 
 def _odometry(executor: ExecutorCore, robot: DiffDriveBase, now: float) -> None:

@@ -73,6 +73,9 @@ def record_from_bag(data: RunData, target: tuple[float, float] | None = None,
         # The approach lasts until the STOP that ended it, not until the last pose sample
         # recorded before that STOP.
         record.elapsed = end - t0
+    last = data.truth_at(end) if math.isfinite(end) else None
+    if last is not None:
+        record.final_pose = (last.x, last.y, last.yaw)
     return record
 
 
@@ -103,6 +106,7 @@ def record_from_evaluator(doc: dict, run: int = 0) -> RunRecord:
             record.note_pose(record.windows[-1].time, Pose2D(*pose))
         final = Pose2D(*(float(v) for v in r['final_pose']))
         record.note_pose(float(r.get('travel_time', len(record.windows) * window)), final)
+        record.final_pose = (final.x, final.y, final.yaw)
         record.closest_approach = float(r.get('closest_approach', record.closest_approach))
         record.final_true_range = float(r.get('final_range', record.final_true_range))
         outcome = str(r.get('outcome', ''))

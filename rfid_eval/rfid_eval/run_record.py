@@ -53,6 +53,8 @@ class RunRecord:
     closest_approach: float = math.inf
     elapsed: float = 0.0
     start_time: float = math.nan
+    # The true pose (x, y, yaw) when the planner ended the approach: its last scan's.
+    final_pose: tuple[float, float, float] = (math.nan, math.nan, math.nan)
 
     def note_pose(self, t: float, pose: Pose2D) -> None:
         """Track the true path and the closest approach to the tag.

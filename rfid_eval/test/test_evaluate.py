@@ -5,6 +5,7 @@ import pickle
 import numpy as np
 import pytest
 
+from rfid_core.kinematics import Pose2D
 from rfid_core.reader_truth import (
     Fixed,
     nominal_read_ranges,
@@ -31,6 +32,32 @@ def test_same_seed_same_result():
     a = Evaluator(s).run((1.2, -1.5), seed=7)
     b = Evaluator(s).run((1.2, -1.5), seed=7)
     assert a == b
+
+
+@pytest.mark.parametrize('rssi', [False, True])
+def test_a_replay_of_a_runs_poses_commands_its_windows(rssi):
+    """Scans where a run's robot stood give the run's windows, then its arrival."""
+    s = Scenario(rssi=rssi, rssi_noise_db=0.0)
+    ev = Evaluator(s)
+    for k, target in enumerate(random_targets(4, seed=5)):
+        run = ev.run(target, seed=k)
+        poses = [Pose2D(*w.pose) for w in run.log] + [Pose2D(*run.final_pose)]
+        commands = ev.replay(target, poses, seed=k)
+        assert [(c.heading, c.distance) for c in commands[:-1]] == [
+            (w.heading, w.distance) for w in run.log]
+        assert not commands[-1].move and commands[-1].outcome == run.outcome
+
+
+def test_a_replay_from_elsewhere_commands_otherwise():
+    ev = Evaluator(Scenario())
+    target = (1.2, -1.5)
+    run = ev.run(target)
+    poses = [Pose2D(*w.pose) for w in run.log]
+    moved = [poses[0], Pose2D(poses[1].x + 0.3, poses[1].y, poses[1].yaw), *poses[2:]]
+    assert ev.replay(target, moved)[1].distance != pytest.approx(run.log[1].distance,
+                                                                  abs=1e-3)
+    # It stops at the first command that is no move.
+    assert len(ev.replay(target, poses + [Pose2D(*run.final_pose)] * 3)) == len(poses) + 1
 
 
 def test_the_paper_case_arrives_without_touching_the_tag():

@@ -39,6 +39,7 @@ def test_evaluator_run_becomes_a_record(evaluator_json):
         assert rec.success == run.success  # the record judges as the evaluator did
         assert rec.path[0][1:] == pytest.approx(run.log[0].pose[:2])
         assert rec.path[-1][1:] == pytest.approx(run.final_pose[:2])
+        assert rec.final_pose == pytest.approx(run.final_pose)
         assert [w.est_range for w in rec.windows] == [w.est_range for w in run.log]
         assert [(w.next_heading, w.next_distance) for w in rec.windows] == [
             (w.next_heading, w.next_distance) for w in run.log]
@@ -75,6 +76,8 @@ def test_bag_run_becomes_a_record(tmp_path):
     stop = next(c for c in data.commands if c.mode == STOP)
     assert len(rec.path) == 3 and rec.elapsed == pytest.approx(stop.t - data.moves[0].t)
     assert rec.final_true_range < 0.30 and rec.success
+    last = data.truth_at(stop.t)
+    assert rec.final_pose == (last.x, last.y, last.yaw)
     summary = run_summary(rec, tmp_path / 'p.png', tmp_path / 'bag')
     assert f'reached the tag in 2 windows and {stop.t - data.moves[0].t:.1f} s' in summary
     assert 'inside the stop radius of 0.30 m' in summary and 'p.png' in summary
@@ -107,3 +110,4 @@ def test_an_unfinished_recording_says_so(tmp_path):
     data.commands = [c for c in data.commands if c.mode == MOVE]
     rec = record_from_bag(data)
     assert rec.outcome == 'unfinished' and not rec.success
+    assert all(math.isnan(v) for v in rec.final_pose)
