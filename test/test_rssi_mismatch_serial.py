@@ -12,7 +12,7 @@ position, the reads' RSSI used) brings the loop to the tag with a reader it was 
 about. The fused localizer with the same reader stops about 0.5 m short believing it has
 arrived (the headless evaluator, this target, every seed); the adaptive one without RSSI does
 not arrive within the window budget there. This test holds the adaptive loop with RSSI to
-arriving for real, with the scale it learnt above 1.
+arriving for real, with the scale it learnt along the approach above 1.
 """
 
 from __future__ import annotations
@@ -121,9 +121,14 @@ def test_adaptive_loop_reaches_the_tag_with_a_longer_reader_on_the_serial_line(
             _check(monitor)
             assert monitor.record.success, monitor.record.summary()
             assert planner.outcome == 'arrived'
-            # the localizer learnt a reader longer than its model
-            last = [e for e in pan.estimates if e.found][-1]
-            assert last.range_scale > 1.0, (last.range_scale, last.range_scale_stddev)
+            # The localizer learnt a reader longer than its model along the approach. In
+            # the last half metre its scale is overconfident and can fall back towards 1
+            # (README, "How fast the scale is learnt"): there the arrival rests on the
+            # innermost level's answer, not on the scale, so that is not what is held here.
+            along = [e for e in pan.estimates if e.found and e.range >= 0.5]
+            assert along, 'no estimate beyond half a metre'
+            assert along[-1].range_scale > 1.0, [
+                (e.range, e.range_scale, e.range_scale_stddev) for e in pan.estimates]
         finally:
             executor.shutdown()
             for n in nodes:
