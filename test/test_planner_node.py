@@ -14,7 +14,6 @@ from action_msgs.msg import GoalStatus
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Path
 import pytest
-from rclpy.action import ActionClient
 from rclpy.duration import Duration
 from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
@@ -27,7 +26,12 @@ from rfid_interfaces.action import ApproachTag
 from rfid_interfaces.msg import MotionCommand, TargetEstimate
 from rfid_mpc_planner.planner_node import PlannerNode
 from rfid_ros.qos import liveliness_qos
-from rfid_ros.testing import stop_spinning, wait_until, wait_while_spinning
+from rfid_ros.testing import (
+    stop_spinning,
+    ThreadSafeActionClient,
+    wait_until,
+    wait_while_spinning,
+)
 
 TIMEOUT = 20.0
 
@@ -52,7 +56,7 @@ class FakeLocalizer(Node):
         self.diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(MotionCommand, 'cmd_motion', self._on_command, 10)
         self.create_subscription(Path, 'rfid/plan', self.paths.append, 10)
-        self.client = ActionClient(self, ApproachTag, 'approach_tag')
+        self.client = ThreadSafeActionClient(self, ApproachTag, 'approach_tag')
         self.create_timer(period, self._tick)
 
     def _on_command(self, msg: MotionCommand) -> None:

@@ -1,4 +1,5 @@
-"""Helpers for tests of nodes: a private rclpy Context, and bounded waits on a condition.
+"""Helpers for tests of nodes: a private rclpy Context, bounded waits on a condition, and an
+action client that can be used from a thread other than the one spinning it.
 
 Package tests (run by `colcon test`) and the workspace's integration tests share them, so a
 test waits for what it expects, for at most a bound, instead of sleeping.
@@ -12,6 +13,7 @@ import threading
 import time
 
 import rclpy
+from rclpy.action import ActionClient
 from rclpy.context import Context
 
 
@@ -63,3 +65,34 @@ def stop_spinning(executor, timeout: float = 10.0) -> None:
     thread = getattr(executor, 'test_spin_thread', None)
     if thread is not None:
         thread.join(timeout)
+
+
+class ThreadSafeActionClient(ActionClient):
+    """An ActionClient whose requests may be sent from any thread while another spins it.
+
+    rclpy's async requests (goal, cancel, result) send the request and then register its
+    future (ros2/rclpy#1123): spun by another thread, the client can take the response in
+    between, log "Ignoring unexpected ... response" and leave the future pending for ever.
+    Here sending and registering are one step, which handling a response waits for.
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        self._registering = threading.RLock()
+        super().__init__(*args, **kwargs)
+
+    def send_goal_async(self, *args, **kwargs):
+        with self._registering:
+            return super().send_goal_async(*args, **kwargs)
+
+    def _cancel_goal_async(self, goal_handle):
+        with self._registering:
+            return super()._cancel_goal_async(goal_handle)
+
+    def _get_result_async(self, goal_handle):
+        with self._registering:
+            return super()._get_result_async(goal_handle)
+
+    async def execute(self, taken_data):
+        with self._registering:
+            pass  # a request being sent is registered before its response is looked up
+        await super().execute(taken_data)
