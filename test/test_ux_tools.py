@@ -105,6 +105,7 @@ SCRIPT_CASES = [
     ('bench_montecarlo.py', ['--runs', '-3'], 'argument --runs: must be an integer'),
     ('bench_montecarlo.py', ['--out', 'BLOCKED'], 'is a file, not a folder'),
     ('bench_planner.py', ['--error', 'nan'], 'must be a finite number'),
+    ('bench_rssi_learning.py', ['--offset', 'nan'], '--offset must be within +-50 dB'),
     ('bench_serial_scan.py', ['--baud', '0'], 'argument --baud'),
     ('check_under_load.py', ['--rtf', '-1'], 'argument --rtf: must be a number in (0'),
     ('check_under_load.py', ['--set', 'nonode.x=1'], "no node 'nonode'"),

@@ -43,11 +43,14 @@ rfid_localizer:
     # The sensor.* model (ranges per intensity and angle) must be the same in the reader and
     # the localizer: measure it with `ros2 run rfid_localizer calibrate` and put it in both.
     # The default localizer (adaptive) also uses the reads' RSSI, which is only as good as
-    # the module's RSSI offset: calibrate fits it. Until then, leave RSSI out (a module that
-    # reports weaker than the model makes the tag seem further); with a calibration:
-    #   calibration_file: /path/to/cal.yaml
-    #   fusion.use_rssi: true
-    fusion.use_rssi: false
+    # the module's RSSI offset (a module that reports weaker than the model makes the tag
+    # seem further). Not calibrated, the localizer learns the offset from its scans, from
+    # 0 +- 6 dB, and keeps it from one goal to the next (the diagnostics say what it has
+    # learnt); calibrate fits it, and a calibration_file with one sets fusion.rssi_offset_db
+    # (then keep learning from a tighter prior, e.g. 2 dB, or set learn_rssi_offset false).
+    fusion.use_rssi: true
+    fusion.learn_rssi_offset: true
+    fusion.rssi_offset_sigma_db: 6.0
 
 rfid_planner:
   ros__parameters:

@@ -161,6 +161,11 @@ class Scenario:
     rssi_noise_db: float | None = None
     # The localizer's stddev of an RSSI offset it does not know (FusionConfig).
     rssi_offset_sigma_db: float = _FUSION.rssi_offset_sigma_db
+    # The localizer learns that offset across the scans (FusionConfig.learn_rssi_offset).
+    learn_rssi_offset: bool = _FUSION.learn_rssi_offset
+    # The offset the localizer takes as known (its fusion.rssi_offset_db: a calibration's, or
+    # what an earlier approach learnt), with rssi_offset_sigma_db its uncertainty.
+    belief_rssi_offset_db: float = _FUSION.rssi_offset_db
     reader: str = DEFAULT_READER   # a preset of rfid_core.readers: belief and nominal truth
     oracle_error: float = 1.0      # method 'oracle': error bound, times the grid's cell size
     # False: the paper's cost (3.2) as printed, its heading term inside eps too
@@ -224,6 +229,9 @@ class RunResult:
     final_range: float = math.nan
     final_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
     log: list[WindowRecord] = field(default_factory=list)
+    # The localizer's RSSI offset (mean, stddev; dB) after the run: a learnt one for the next
+    # approach (None: no RSSI).
+    rssi_offset: tuple[float, float] | None = None
 
 
 def nominal_model(s: Scenario, p_miss: float = 0.0, p_false: float = 0.0,
@@ -301,7 +309,7 @@ class Evaluator:
         self.truth, self.belief = models_of(scenario)
         if not isinstance(scenario.rssi, bool):
             raise ValueError(f'rssi must be a bool, got {scenario.rssi!r}')
-        for name in ('rssi_offset_db', 'rssi_offset_sigma_db'):
+        for name in ('rssi_offset_db', 'rssi_offset_sigma_db', 'belief_rssi_offset_db'):
             v = getattr(scenario, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v)):
                 raise ValueError(f'{name} must be a finite number, got {v!r}')
@@ -371,7 +379,9 @@ class Evaluator:
                 [seed, 11]), s.oracle_error)
         else:
             fusion = ({'use_rssi': self.uses_rssi,
-                       'rssi_offset_sigma_db': s.rssi_offset_sigma_db}
+                       'rssi_offset_db': s.belief_rssi_offset_db,
+                       'rssi_offset_sigma_db': s.rssi_offset_sigma_db,
+                       'learn_rssi_offset': s.learn_rssi_offset}
                       if s.method in FUSED_METHODS else {})
             estimator = make_estimator(s.method, self.belief, self.codebook, s.lower_quantile,
                                        **fusion)
@@ -448,6 +458,7 @@ class Evaluator:
             while robot.moving:
                 now = self._step(robot, executor, now, target, result)
         result.windows = len(result.log)
+        result.rssi_offset = sensing.rssi_offset()
         result.travel_time = result.windows * s.window
         result.path_length = robot.path_length
         result.final_pose = (robot.true_pose.x, robot.true_pose.y, robot.true_pose.yaw)
@@ -481,6 +492,11 @@ class Sensing:
                                                         self.rng)
             code, rssi = codes[0], rssis[0]
         return PlannerEstimate.of(self.estimator.update(code, odom_pose, rssi))
+
+    def rssi_offset(self) -> tuple[float, float] | None:
+        """The localizer's RSSI offset (mean, stddev; dB), None when it uses no RSSI."""
+        belief = getattr(self.estimator, 'belief', None)
+        return belief.rssi_offset() if self.reader is not None and belief is not None else None
 
 
 def _odometry(executor: ExecutorCore, robot: DiffDriveBase, now: float) -> None:

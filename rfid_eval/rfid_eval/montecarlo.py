@@ -29,6 +29,7 @@ from rfid_eval.batch import Job, ProgressArg, run_batch
 from rfid_eval.batch import run_one as run_one  # re-exported: one approach, evaluator kept
 from rfid_eval.evaluate import (
     AS_PRINTED,
+    Evaluator,
     models_of,
     random_targets,
     RunResult,
@@ -101,6 +102,10 @@ class Strategy:
 # no RSSI, a belief without false reads. The rows that name it keep their earlier figures.
 FIXED_MODEL: dict[str, Any] = {'method': 'fused', 'rssi': False, 'belief_p_false': None}
 
+# The robot's RSSI settings (rfid_bringup's robot.yaml): the module's offset learnt across
+# scans from a prior of 0 +- 6 dB.
+LEARN_RSSI_OFFSET: dict[str, Any] = {'learn_rssi_offset': True, 'rssi_offset_sigma_db': 6.0}
+
 # `default` is the nodes' shipped configuration (the Scenario's defaults: the active planner,
 # the adaptive localizer with RSSI and false reads allowed for, DEFAULT_LEVELS, the near-edge
 # clamp). The `paper ...` rows are the paper's system: its four power levels (levels=4), no
@@ -117,6 +122,12 @@ STRATEGIES: tuple[Strategy, ...] = (
     *(Strategy(f'default, module rssi {d:+d} dB', {'rssi_offset_db': float(d)}) for d in (6, -6)),
     *(Strategy(f'default, module rssi {d:+d} dB, offset sigma 3', {
         'rssi_offset_db': float(d), 'rssi_offset_sigma_db': 3.0}) for d in (6, -6)),
+    # ... and the localizer learning it from its scans, from a prior of 0 +- 6 dB
+    # (fusion.learn_rssi_offset; the robot's configuration). Each run starts from the prior:
+    # the first approach. learning_sequences carries the offset from one approach to the next.
+    *(Strategy(f'default, module rssi {d:+d} dB, offset learnt', {
+        'rssi_offset_db': float(d), **LEARN_RSSI_OFFSET}) for d in (6, -6)),
+    Strategy('default, offset learnt', dict(LEARN_RSSI_OFFSET)),
     Strategy('default, no lower bound', {'use_range_lower': False}),
     Strategy('naive fused', {'mode': 'naive', **FIXED_MODEL}),
     Strategy('robust fused', {'mode': 'robust', **FIXED_MODEL}),
@@ -176,6 +187,43 @@ def run_benchmark(preset: Preset, strategies: Sequence[Strategy], n: int,
     out = run_batch(jobs, client=client, scheduler=scheduler, workers=workers,
                     progress=progress)
     return {s.name: out[k * n:(k + 1) * n] for k, s in enumerate(strategies)}
+
+
+def _sequence(args: tuple[Scenario, list[tuple[float, float]], list[int]]) -> list[RunResult]:
+    scenario, targets, seeds = args
+    out: list[RunResult] = []
+    for target, seed in zip(targets, seeds, strict=True):
+        run = Evaluator(scenario).run(target, seed)
+        out.append(run)
+        if run.rssi_offset is not None:
+            mean, sd = run.rssi_offset
+            scenario = replace(scenario, belief_rssi_offset_db=mean, rssi_offset_sigma_db=sd)
+    return out
+
+
+def learning_sequences(preset: Preset, strategy: Strategy, n_sequences: int, length: int,
+                       workers: int = 1) -> list[list[RunResult]]:
+    """``n_sequences`` sequences of ``length`` approaches, each to the next of the preset's
+    tags (run ``i`` of :func:`run_benchmark` with as many runs: its tag, its seed), by one
+    localizer that carries its learnt RSSI offset from an approach to the next, as a node
+    does from one goal to the next. ``strategy`` must learn it (``learn_rssi_offset``).
+    ``workers`` processes run the sequences (each one in order).
+    """
+    if n_sequences < 1 or length < 1:
+        raise ValueError(f'n_sequences and length must be >= 1, got {n_sequences}, {length}')
+    scenario = strategy.scenario(preset)
+    if not scenario.learn_rssi_offset:
+        raise ValueError(f'strategy {strategy.name} does not learn the RSSI offset')
+    n = n_sequences * length
+    targets = random_targets(n, preset.seed)
+    jobs = [(scenario, targets[k * length:(k + 1) * length],
+             [preset.seed + i for i in range(k * length, (k + 1) * length)])
+            for k in range(n_sequences)]
+    if workers <= 1:
+        return [_sequence(j) for j in jobs]
+    from concurrent.futures import ProcessPoolExecutor
+    with ProcessPoolExecutor(workers) as pool:
+        return list(pool.map(_sequence, jobs))
 
 
 def markdown_table(summaries: Mapping[str, Mapping[str, Any]]) -> str:

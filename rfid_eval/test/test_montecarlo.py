@@ -138,6 +138,42 @@ def test_table_plot_and_script(tmp_path, capsys):
     assert (out / 'success_vs_time.png').exists()
 
 
+def test_learning_sequences_carry_the_offset_from_one_approach_to_the_next(capsys):
+    from rfid_eval.montecarlo import LEARN_RSSI_OFFSET, learning_sequences
+    preset = PRESETS['benchmark']
+    learning = Strategy('learnt', {'rssi_offset_db': -6.0, **LEARN_RSSI_OFFSET})
+    seqs = learning_sequences(preset, learning, 2, 3)
+    assert [len(s) for s in seqs] == [3, 3]
+    # the runs of a Monte Carlo of as many runs: its tags and seeds, in order
+    assert [r.seed for s in seqs for r in s] == [preset.seed + i for i in range(6)]
+    assert [r.target for s in seqs for r in s] == random_targets(6, preset.seed)
+    # the first approach of a sequence is a fresh run; the next ones start from what the
+    # last one learnt, which heads for the module's -6 dB and narrows
+    fresh = run_benchmark(preset, [learning], 6, workers=1)['learnt']
+
+    def windows(r):  # a Monte Carlo run keeps no log
+        return r.windows, r.final_pose, r.rssi_offset
+    assert windows(seqs[0][0]) == windows(fresh[0]) and windows(seqs[1][0]) == windows(fresh[3])
+    assert windows(seqs[0][1]) != windows(fresh[1])
+    for s in seqs:
+        means = [r.rssi_offset[0] for r in s]
+        sds = [r.rssi_offset[1] for r in s]
+        assert means[-1] < -3.0 and sds[-1] < sds[0] < 6.0
+    assert [[windows(r) for r in s] for s in learning_sequences(
+        preset, learning, 2, 3, workers=2)] == [[windows(r) for r in s] for s in seqs]
+    with pytest.raises(ValueError, match='does not learn'):
+        learning_sequences(preset, Strategy('x', {}), 1, 1)
+    spec = importlib.util.spec_from_file_location('bench_rl', ROOT / 'scripts' /
+                                                  'bench_rssi_learning.py')
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(['--preset', 'noise-free', '--sequences', '2', '--length', '2',
+                     '--workers', '1']) == 0
+    printed = capsys.readouterr().out
+    assert '| 2 | ' in printed and '| offset learnt, kept across approaches |' in printed
+    assert '| offset taken as 0 |' in printed
+
+
 def test_truth_presets():
     assert PRESETS['realistic'].truth == 'realistic'
     assert PRESETS['benchmark'].truth == PRESETS['noise-free'].truth == 'nominal'

@@ -30,6 +30,7 @@
     # calibrate fits the module's RSSI offset (a calibration_file sets it)
     fusion.rssi_offset_db: 0.0
     fusion.rssi_offset_sigma_db: 0.0
+    fusion.learn_rssi_offset: false
     sensor.reader: ''
     sensor.model: range_table
     # 8 power levels (rfid_core.sensor_model.level_set: 0.25 .. 4 m; they replace the two

@@ -71,6 +71,10 @@ class FusionConfig:
     # to the last dB.
     rssi_offset_db: float = 0.0
     rssi_offset_sigma_db: float = 0.0
+    # With learn_rssi_offset that unknown offset is the module's, one for every scan: its
+    # prior is rssi_offset_db +- rssi_offset_sigma_db, and each scan's RSSI updates it
+    # (RssiTerm.learn) instead of being discounted afresh.
+    learn_rssi_offset: bool = False
 
     def __post_init__(self) -> None:
         for name in ('drift_per_m', 'drift_per_rad', 'floor', 'reset_log_ratio'):
@@ -88,7 +92,7 @@ class FusionConfig:
             if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
                                   or not math.isfinite(v) or v <= 0.0):
                 raise ValueError(f'{name} must be a finite number > 0 m, got {v!r}')
-        for name in ('learn_scale', 'use_rssi'):
+        for name in ('learn_scale', 'use_rssi', 'learn_rssi_offset'):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f'{name} must be a bool, got {getattr(self, name)!r}')
         for name in ('scale_min', 'scale_max', 'scale_sigma', 'rssi_noise_db',
@@ -115,6 +119,9 @@ class FusionConfig:
         if not 0.0 <= self.rssi_offset_sigma_db <= 50.0:
             raise ValueError('rssi_offset_sigma_db must be in [0, 50] dB, got '
                              f'{self.rssi_offset_sigma_db}')
+        if self.learn_rssi_offset and self.rssi_offset_sigma_db <= 0.0:
+            raise ValueError('learn_rssi_offset needs rssi_offset_sigma_db > 0 (the stddev '
+                             'of the offset before any scan); with 0 the offset is known')
 
     def scales(self) -> np.ndarray:
         """The range scales of the belief, log-spaced, ascending."""
@@ -293,27 +300,45 @@ class RssiTerm:
     scale-1 prediction plus ``40 log10 s`` dB: the term is a quadratic in that shift.
 
     ``offset_db`` is the module's known offset (reported minus model). An unknown one of
-    stddev ``offset_sigma_db``, shared by the m reads of a scan, is integrated out: with
-    residuals e_i the term is ``-(sum e^2 - w (sum e)^2) / (2 sigma^2)``, ``w = tau^2 /
+    stddev ``offset_sigma_db`` (tau), shared by the m reads of a scan, is integrated out:
+    with residuals e_i the term is ``-(sum e^2 - w (sum e)^2) / (2 sigma^2)``, ``w = tau^2 /
     (sigma^2 + m tau^2)`` (the Gaussian marginal; its normaliser does not depend on the
     cell). The scan's common level then counts for ``sigma^2 / m + tau^2``, its differences
     across angles and levels in full.
+
+    With ``learn_offset`` the offset is one for every scan (of every tag: it is the
+    module's), and :meth:`learn` updates its Gaussian (``offset_db``, ``offset_sigma_db``)
+    from the last scan under the posterior the scan gave: given a cell and a scale the
+    update is conjugate, and the mixture over the posterior is matched by its mean and
+    variance (an assumed-density filter). Its stddev stays above
+    :data:`OFFSET_STDDEV_FLOOR_DB`, so it keeps following a module that drifts.
     """
 
     def __init__(self, model: SensorModel, sigma_db: float,
                  rssi: RssiModel | None = None, offset_db: float = 0.0,
-                 offset_sigma_db: float = 0.0) -> None:
+                 offset_sigma_db: float = 0.0, learn_offset: bool = False) -> None:
         self.model = model
         self.rssi = rssi if rssi is not None else rssi_model_for(model)
         if self.rssi.plan != model.plan:
             raise ValueError('the RSSI model and the sensor model have different scan plans')
         self.sigma_db = float(sigma_db)
+        self.learn_offset = bool(learn_offset)
+        self.prior = (float(offset_db), float(offset_sigma_db))
+        self._angles32 = np.asarray(model.plan.angles, dtype=np.float32)
+        # the last scan's residual sums per cell and its read count (learn)
+        self._last: tuple[np.ndarray, int] | None = None
+        self.set_offset(*self.prior)
+
+    def set_offset(self, offset_db: float, offset_sigma_db: float) -> None:
+        """The offset's mean and stddev (dB) the next scans are taken with."""
         self.offset_db = float(offset_db)
         self.offset_sigma_db = float(offset_sigma_db)
-        # the prediction's level part with the known offset, and the antennas' angles: the
-        # same for every scan
+        # the prediction's level part with the offset: the same for every scan
         self._level_db = self.rssi.level_db() + self.offset_db
-        self._angles32 = np.asarray(model.plan.angles, dtype=np.float32)
+
+    def forget_scan(self) -> None:
+        """Learn nothing from the last scan (the belief it was for is gone)."""
+        self._last = None
 
     def log_likelihood(self, code: np.ndarray, rssi: np.ndarray, lx: np.ndarray,
                        ly: np.ndarray, scales: np.ndarray) -> np.ndarray | None:
@@ -358,7 +383,50 @@ class RssiTerm:
         out = np.multiply.outer(t.astype(np.float32), beta)
         out += alpha
         out += gamma.reshape((-1,) + (1,) * lx.ndim)
+        if self.learn_offset:
+            self._last = (np.asarray(s1, dtype=float), m)
         return out
+
+    def learn(self, posterior: np.ndarray, scales: np.ndarray) -> bool:
+        """Update the offset from the last scan's RSSI (once), ``posterior`` the normalised
+        belief after it, over ``(len(scales),) + cells`` or over the cells (scale 1).
+
+        Given a cell and a scale s the scan's mean residual z = (sum e) / m - t (residuals e
+        at the current mean, t = 40 log10 s) observes the offset with variance v =
+        sigma^2 / m: its Gaussian (variance P) moves by K z, K = P / (P + v), and its
+        variance becomes (1 - K) P; the new Gaussian has the mixture's mean and variance over
+        the posterior. False when there was nothing to learn from.
+        """
+        if not self.learn_offset or self._last is None:
+            return False
+        s1, m = self._last
+        self._last = None
+        q = np.asarray(posterior, dtype=float)
+        if q.shape == s1.shape:
+            q = q[None]
+            scales = np.ones(1)
+        t = 40.0 * np.log10(np.asarray(scales, dtype=float))
+        flat = q.reshape(q.shape[0], -1)
+        e = s1.reshape(-1)
+        per_scale = flat @ e                      # sum over cells of q(s, c) e(c)
+        pxy = flat.sum(axis=0)
+        ps = flat.sum(axis=1)
+        mean = float(pxy @ e) - m * float(ps @ t)
+        second = float(pxy @ (e * e)) - 2.0 * m * float(t @ per_scale) \
+            + m * m * float(ps @ (t * t))
+        spread = max(0.0, second - mean * mean)
+        big_p = self.offset_sigma_db ** 2
+        gain = big_p / (big_p + self.sigma_db ** 2 / m)
+        new_var = (1.0 - gain) * big_p + gain * gain * spread / (m * m)
+        self.set_offset(self.offset_db + gain * mean / m,
+                        math.sqrt(max(new_var, OFFSET_STDDEV_FLOOR_DB ** 2)))
+        return True
+
+
+# The learnt RSSI offset's stddev stays above this (dB), so later scans keep their say: a
+# module's offset drifts (temperature, a cable changed), and the update's independence
+# assumptions would otherwise freeze it after a few dozen scans.
+OFFSET_STDDEV_FLOOR_DB = 0.5
 
 
 def check_rssi(plan: Any, rssi: Any) -> np.ndarray | None:
@@ -403,7 +471,8 @@ class TagBelief:
         self._build_table()
         self._rssi_term = (RssiTerm(model, self.config.rssi_sigma_db,
                                     offset_db=self.config.rssi_offset_db,
-                                    offset_sigma_db=self.config.rssi_offset_sigma_db)
+                                    offset_sigma_db=self.config.rssi_offset_sigma_db,
+                                    learn_offset=self.config.learn_rssi_offset)
                            if self.config.use_rssi else None)
         self._floor_cache: np.ndarray | None = None
         self.reset()
@@ -494,6 +563,15 @@ class TagBelief:
         self._pose: Pose2D | None = None
         self._mean_range = math.nan
         self._moments_cache: tuple[tuple, tuple[float, ...]] | None = None
+        # The RSSI offset learnt is the module's, not the tag's: it outlives the belief.
+        if self._rssi_term is not None:
+            self._rssi_term.forget_scan()
+
+    def rssi_offset(self) -> tuple[float, float] | None:
+        """The RSSI offset (mean, stddev; dB) the next scan is taken with, None without
+        RSSI. A learnt one is kept by :meth:`reset` (it is the module's)."""
+        t = self._rssi_term
+        return None if t is None else (t.offset_db, t.offset_sigma_db)
 
     def probabilities(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """(x, y, p) of the grid in the odom frame, or None before the first belief."""
@@ -596,6 +674,8 @@ class TagBelief:
         self._pose = pose
         self._p *= lik
         self._p /= self._p.sum()
+        if self._rssi_term is not None:
+            self._rssi_term.learn(self._p, np.ones(1))
         # Values ~1e-200 below the floor's mean no scan can bring back (a scan's likelihood
         # ratio is within PROB_CLIP^reads); subnormal numbers would slow every later pass.
         np.putmask(self._p, self._p < TINY, 0.0)
@@ -875,6 +955,8 @@ class ScaleBelief(TagBelief):
             total = float(q.sum())
         np.putmask(q, q < TINY32 * total, 0.0)  # no subnormals (see TagBelief.update)
         q *= 1.0 / total
+        if self._rssi_term is not None:
+            self._rssi_term.learn(q, self.scales)
         self._p = q.astype(np.float32)
         # the marginals the drift range and the summaries read, from the float64 posterior
         self._pxy_cache = q.sum(axis=0)

@@ -116,8 +116,11 @@ PARAMS = (
           'calibration_file with one replaces this value.', -50.0, 50.0),
     Param(FUSION + 'rssi_offset_sigma_db', FusionConfig.rssi_offset_sigma_db,
           'fused/adaptive: stddev (dB) of an RSSI offset the model does not know, common to '
-          "a scan's reads and integrated out per scan (0: rssi_offset_db is exact).",
-          0.0, 50.0),
+          "a scan's reads and integrated out per scan (0: rssi_offset_db is exact); with "
+          'learn_rssi_offset, its stddev before the first scan.', 0.0, 50.0),
+    Param(FUSION + 'learn_rssi_offset', FusionConfig.learn_rssi_offset,
+          "fused/adaptive: the unknown RSSI offset is the module's, one for every scan, "
+          'learnt from the scans (needs rssi_offset_sigma_db > 0; reported in diagnostics).'),
 ) + BELIEF_SENSOR_PARAMS
 
 
@@ -299,7 +302,13 @@ class LocalizerNode(Node):
 
     def _status(self) -> tuple[bytes, str]:
         # Dropped reads and incomplete scans are Health problems: WARN while recent only.
-        return OK, f'{self.sync.assembler.completed} scans localized'
+        text = f'{self.sync.assembler.completed} scans localized'
+        belief = getattr(self.estimator, 'belief', None)
+        if self.params['fusion.learn_rssi_offset'] and belief is not None:
+            offset = belief.rssi_offset()
+            if offset is not None:
+                text += f'; RSSI offset {offset[0]:+.1f} +- {offset[1]:.1f} dB'
+        return OK, text
 
     def _frame(self) -> str:
         return resolve_frame(self.params['frame_id'], self.get_namespace())

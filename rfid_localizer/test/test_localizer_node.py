@@ -251,6 +251,8 @@ def test_fusion_parameters_reach_the_estimator(make_rig):
     ('fusion.cell_size', 0.001, 'too fine'),
     ('method', 'magic', 'one of'),
     ('sensor.ranges', [4.0, 3.0, 2.0, 1.0], 'sensor'),
+    # learning an offset with a prior of 0 dB (the default rssi_offset_sigma_db)
+    ('fusion.learn_rssi_offset', True, 'learn_rssi_offset needs rssi_offset_sigma_db > 0'),
 ])
 def test_bad_parameters_are_refused_with_a_reason(make_rig, name, value, reason):
     rig = make_rig()
@@ -348,6 +350,22 @@ def test_rssi_of_the_reads_reaches_the_estimator(make_rig):
     assert counters['rssi_ignored.non_finite'] + counters['rssi_ignored.out_of_range'] == found
     assert counters['rssi_ignored.non_finite'] > 0 and counters['rssi_ignored.out_of_range'] > 0
     assert garbage.dropped() == 0
+
+
+def test_the_rssi_offset_learnt_is_in_the_status(make_rig):
+    from rfid_core.reader_truth import rssi_model_for
+    rig = make_rig(**{'method': 'fused', 'fusion.use_rssi': True,
+                      'fusion.learn_rssi_offset': True, 'fusion.rssi_offset_sigma_db': 6.0})
+    assert rig.node._status()[1].endswith('RSSI offset +0.0 +- 6.0 dB')
+    predicted = rssi_model_for(rig.node.model).predicted_dbm(
+        np.array([TAG[0]]), np.array([TAG[1]]))[0]
+    rig.publish_odom(-1.0)
+    rig.feed(_rssi_scan(rig, 0.0, lambda i, j: round(predicted[i, j]) - 6.0), odom_after=1.0)
+    assert rig.spin_until(lambda: rig.estimates)
+    mean, sd = rig.node.estimator.belief.rssi_offset()
+    # one scan: its reads are 6 dB weak, give or take where in its cell the tag could be
+    assert -8.0 < mean < -2.0 and sd < 3.0
+    assert rig.node._status()[1].endswith(f'RSSI offset {mean:+.1f} +- {sd:.1f} dB')
 
 
 def test_a_calibration_file_replaces_the_sensor_model(make_rig, tmp_path):

@@ -135,3 +135,99 @@ def test_the_factorised_term_is_the_sum_over_reads():
         expected = -(e * e).sum(axis=(-2, -1)) / (2.0 * 9.0)
         np.testing.assert_allclose(term.log_likelihood(code, rssi, lx, ly, scales), expected,
                                    rtol=1e-5, atol=1e-3)
+
+
+def _learning_term(tau: float = 6.0, mean: float = 0.0) -> RssiTerm:
+    return RssiTerm(MODEL, sigma_db=3.0, offset_db=mean, offset_sigma_db=tau,
+                    learn_offset=True)
+
+
+def test_one_cell_learns_the_conjugate_posterior():
+    # All belief on one cell, scale 1: the offset's posterior is the Gaussian one of m
+    # reports, each the prediction plus the offset plus noise.
+    code = MODEL.expected_code(*_at(2.0))
+    pred = RSSI.predicted_dbm(*_at(2.0))
+    rssi = np.where(code, np.rint(pred) - 5.0, np.nan)
+    lx, ly = (np.atleast_1d(v) for v in _at(2.0))
+    term = _learning_term(tau=6.0, mean=1.0)
+    term.log_likelihood(code, rssi, lx, ly, np.ones(1))
+    assert term.learn(np.ones(1), np.ones(1))
+    valid = np.isfinite(rssi) & code
+    m = int(valid.sum())
+    precision = 1.0 / 36.0 + m / 9.0
+    mean = (1.0 / 36.0 + float((rssi - pred)[valid].sum()) / 9.0) / precision
+    assert term.offset_db == pytest.approx(mean, abs=1e-6)
+    assert term.offset_sigma_db == pytest.approx(math.sqrt(1.0 / precision), rel=1e-6)
+    # once: a second call without a new scan learns nothing
+    assert not term.learn(np.ones(1), np.ones(1))
+    assert term.offset_db == pytest.approx(mean, abs=1e-6)
+
+
+def test_a_scale_and_an_offset_are_one_shift_of_the_reports():
+    # Belief on one cell at scale s: the reports read 40 log10 s dB stronger are explained by
+    # the scale, not by the offset.
+    s = 1.25
+    code = MODEL.expected_code(*_at(2.0))
+    rssi = np.where(code, RSSI.predicted_dbm(*_at(2.0)) + 40.0 * math.log10(s), np.nan)
+    lx, ly = (np.atleast_1d(v) for v in _at(2.0))
+    term = _learning_term()
+    scales = np.array([1.0, s])
+    term.log_likelihood(code, rssi, lx, ly, scales)
+    term.learn(np.array([[0.0], [1.0]]), scales)
+    assert term.offset_db == pytest.approx(0.0, abs=1e-6)
+
+
+def test_a_split_belief_learns_the_mixtures_mean_and_spread():
+    # Half the belief 1.6 m away, half 2.6 m: the offset's mean is the two cells' average
+    # and its stddev covers their disagreement (8 dB of range between them).
+    code = MODEL.expected_code(*_at(2.0))
+    rssi = np.where(code, _rssi_at(2.0), np.nan)
+    near, far = _at(1.6), _at(2.6)
+    lx, ly = np.array([near[0], far[0]]), np.array([near[1], far[1]])
+    means = []
+    for cell in (0, 1):
+        one = _learning_term()
+        one.log_likelihood(code, rssi, lx[cell:cell + 1], ly[cell:cell + 1], np.ones(1))
+        one.learn(np.ones(1), np.ones(1))
+        means.append(one.offset_db)
+        conditional = one.offset_sigma_db
+    both = _learning_term()
+    both.log_likelihood(code, rssi, lx, ly, np.ones(1))
+    both.learn(np.array([0.5, 0.5]), np.ones(1))
+    assert means[0] < -3.0 < 3.0 < means[1]
+    assert both.offset_db == pytest.approx(sum(means) / 2.0, abs=1e-6)
+    assert both.offset_sigma_db == pytest.approx(
+        math.hypot(conditional, (means[1] - means[0]) / 2.0), rel=1e-6)
+
+
+@pytest.mark.parametrize('method', ['fused', 'adaptive'])
+@pytest.mark.parametrize('offset', [-6.0, 6.0])
+def test_an_approach_learns_the_modules_offset(method, offset):
+    # A module `offset` dB off the model, read along a straight approach: the localizer
+    # that learns the offset ends near it, and keeps it for the next tag (reset).
+    est = make_estimator(method, MODEL, use_rssi=True, rssi_offset_sigma_db=8.0,
+                         learn_rssi_offset=True)
+    rng = np.random.default_rng(2)
+    tag = (3.2, 0.4)
+    for k in range(9):
+        pose = Pose2D(0.3 * k, 0.0, 0.0)
+        x, y = pose.to_local(*tag)
+        code = MODEL.expected_code(x, y)
+        rssi = np.where(code, np.rint(RSSI.predicted_dbm(x, y) + offset
+                                      + rng.normal(0.0, 2.0, code.shape)), np.nan)
+        e = est.update(code, pose, rssi)
+    mean, sd = est.belief.rssi_offset()
+    assert abs(mean - offset) < max(2.0, 2.0 * sd) and sd < 3.0
+    assert math.hypot(e.x - x, e.y - y) < 0.2  # the estimate is in the robot's frame
+    est.reset()
+    assert est.belief.rssi_offset() == (mean, sd)
+    assert make_estimator(method, MODEL, use_rssi=True, rssi_offset_sigma_db=8.0,
+                          learn_rssi_offset=True).belief.rssi_offset() == (0.0, 8.0)
+
+
+def test_learning_needs_an_offset_stddev():
+    with pytest.raises(ValueError, match='learn_rssi_offset needs'):
+        FusionConfig(learn_rssi_offset=True)
+    with pytest.raises(ValueError, match='must be a bool'):
+        FusionConfig(learn_rssi_offset=1, rssi_offset_sigma_db=3.0)
+    assert FusionConfig(learn_rssi_offset=True, rssi_offset_sigma_db=3.0).learn_rssi_offset
