@@ -323,11 +323,10 @@ class RssiTerm:
             raise ValueError('the RSSI model and the sensor model have different scan plans')
         self.sigma_db = float(sigma_db)
         self.learn_offset = bool(learn_offset)
-        self.prior = (float(offset_db), float(offset_sigma_db))
         self._angles32 = np.asarray(model.plan.angles, dtype=np.float32)
         # the last scan's residual sums per cell and its read count (learn)
         self._last: tuple[np.ndarray, int] | None = None
-        self.set_offset(*self.prior)
+        self.set_offset(offset_db, offset_sigma_db)
 
     def set_offset(self, offset_db: float, offset_sigma_db: float) -> None:
         """The offset's mean and stddev (dB) the next scans are taken with."""
@@ -417,9 +416,11 @@ class RssiTerm:
         spread = max(0.0, second - mean * mean)
         big_p = self.offset_sigma_db ** 2
         gain = big_p / (big_p + self.sigma_db ** 2 / m)
+        new_mean = self.offset_db + gain * mean / m
         new_var = (1.0 - gain) * big_p + gain * gain * spread / (m * m)
-        self.set_offset(self.offset_db + gain * mean / m,
-                        math.sqrt(max(new_var, OFFSET_STDDEV_FLOOR_DB ** 2)))
+        if not (math.isfinite(new_mean) and math.isfinite(new_var)):
+            return False  # a belief that underflowed teaches nothing; keep what was learnt
+        self.set_offset(new_mean, math.sqrt(max(new_var, OFFSET_STDDEV_FLOOR_DB ** 2)))
         return True
 
 

@@ -161,6 +161,10 @@ def test_one_cell_learns_the_conjugate_posterior():
     # once: a second call without a new scan learns nothing
     assert not term.learn(np.ones(1), np.ones(1))
     assert term.offset_db == pytest.approx(mean, abs=1e-6)
+    # a posterior that is not a distribution teaches nothing either
+    term.log_likelihood(code, rssi, lx, ly, np.ones(1))
+    assert not term.learn(np.full(1, np.nan), np.ones(1))
+    assert term.offset_db == pytest.approx(mean, abs=1e-6)
 
 
 def test_a_scale_and_an_offset_are_one_shift_of_the_reports():
