@@ -10,12 +10,16 @@ A read may carry the received signal strength (RSSI, dBm; NaN: none). It is only
 beside the read's found flag, so a value that cannot be right (infinite, outside what an
 M100-style reader reports, or on a read that did not find the tag) is counted by reason in
 :attr:`ScanAssembler.rssi_ignored` and left out (NaN in the scan), never a dropped read.
+
+A found read names its tag (EPC): a scan carries the tags its found reads named, and
+:class:`TagTracker` tells when the scans are of another tag than before (a new belief).
 """
 
 from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass
+import enum
 import math
 
 import numpy as np
@@ -27,6 +31,9 @@ INTENSITY_TOLERANCE = 1e-3  # dB
 # What a reader can report as RSSI (dBm): the M100's signed byte. A reader's RSSI is not a
 # calibrated power, so the bound is the wire format's, not a physical one.
 RSSI_RANGE_DBM = (-128.0, 127.0)
+# The longest EPC kept (hex characters): an EPC has at most 496 bits; a longer string is
+# cut, so a hostile one cannot grow a scan or a log line.
+MAX_EPC_CHARS = 124
 
 
 @dataclass(frozen=True)
@@ -42,6 +49,7 @@ class Read:
     found: bool
     stamp: float
     rssi: float = math.nan  # dBm; NaN: none
+    epc: str = ''  # the tag a found read names ('' none)
 
 
 @dataclass(frozen=True)
@@ -54,6 +62,7 @@ class Scan:
     start: float
     end: float
     rssi: np.ndarray | None = None
+    tags: frozenset[str] = frozenset()  # the EPCs its found reads named (upper case)
 
 
 def rssi_problem(rssi: float, found: bool) -> str | None:
@@ -89,6 +98,7 @@ class ScanAssembler:
         self._scan_id: int | None = None
         self._bits: dict[int, bool] = {}
         self._rssi: dict[int, float] = {}
+        self._tags: set[str] = set()
         self._start = 0.0
         self._last = 0.0
         self._failed = False
@@ -109,6 +119,7 @@ class ScanAssembler:
         self._scan_id = None
         self._bits = {}
         self._rssi = {}
+        self._tags = set()
         self._failed = False
 
     def _check(self, read: Read) -> str | None:
@@ -148,6 +159,8 @@ class ScanAssembler:
             self._drop('duplicate')
             return None
         self._bits[read.index] = read.found
+        if read.found and isinstance(read.epc, str) and read.epc.strip():
+            self._tags.add(read.epc.strip().upper()[:MAX_EPC_CHARS])
         problem = rssi_problem(read.rssi, read.found)
         if problem is not None:
             self.rssi_ignored[problem] += 1
@@ -169,7 +182,7 @@ class ScanAssembler:
             rssi = np.full(self.plan.shape, math.nan)
             for index, value in self._rssi.items():
                 rssi[self._order[index]] = value
-        scan = Scan(self._scan_id, code, self._start, self._last, rssi)
+        scan = Scan(self._scan_id, code, self._start, self._last, rssi, frozenset(self._tags))
         self.completed += 1
         self._close(None)
         return scan
@@ -180,3 +193,33 @@ class ScanAssembler:
             self._close('timeout')
             return True
         return False
+
+
+class TagChange(enum.Enum):
+    """What a scan's tags say of the tag the belief is about."""
+
+    SAME = 'same'          # the tag of the scans before (or the first one named)
+    NONE = 'none'          # no found read named a tag: nothing to go by
+    CHANGED = 'changed'    # one tag, another than before: the belief is of the old one
+    SEVERAL = 'several'    # reads of several tags in one scan: a reader set to any tag
+
+
+class TagTracker:
+    """Which tag the scans are of. A belief is one tag's: when a scan names another tag
+    alone (the reader's target_epc changed, a new goal), the belief must start again."""
+
+    def __init__(self) -> None:
+        self.tag: str | None = None
+
+    def observe(self, tags: frozenset[str]) -> TagChange:
+        """The verdict on one scan's tags; the tracker follows a change."""
+        if not tags:
+            return TagChange.NONE
+        if len(tags) > 1:
+            return TagChange.SEVERAL
+        tag = next(iter(tags))
+        if self.tag is None or tag == self.tag:
+            self.tag = tag
+            return TagChange.SAME
+        self.tag = tag
+        return TagChange.CHANGED

@@ -19,7 +19,7 @@ from rfid_core.kinematics import Pose2D
 from rfid_core.names import resolve_frame
 from rfid_core.sensor_model import SensorModel
 from rfid_interfaces.msg import RfidRead, TargetEstimate
-from rfid_localizer.assembler import Read, Scan
+from rfid_localizer.assembler import Read, Scan, TagChange, TagTracker
 from rfid_localizer.calibration import Calibration, load_calibration
 from rfid_localizer.codebook import Codebook
 from rfid_localizer.estimators import (
@@ -248,6 +248,7 @@ class LocalizerNode(Node):
         self.health = Health(self, 'localizer', '', status=self._status)
         self.sync: ScanSync | None = None
         self._last_estimate: Estimate | None = None
+        self._tags = TagTracker()
         # AUTOMATIC liveliness: the planner learns within its lease that this node is gone.
         self.estimate_pub = self.create_publisher(TargetEstimate, 'rfid/estimate',
                                           liveliness_qos(self.params['liveliness_lease']))
@@ -332,7 +333,7 @@ class LocalizerNode(Node):
             return
         read = Read(msg.scan_id, msg.index, msg.count, msg.intensity_db, msg.angle,
                     msg.status == RfidRead.STATUS_OK, bool(msg.found),
-                    convert.seconds(msg.header.stamp), float(msg.rssi))
+                    convert.seconds(msg.header.stamp), float(msg.rssi), msg.epc)
         ignored = self.sync.assembler.rssi_ignored
         before = Counter(ignored)
         out = self.sync.add_read(read, self._now())
@@ -354,11 +355,27 @@ class LocalizerNode(Node):
                 self.health.count('repeated_scans')
                 self._publish(ready.scan, self._last_estimate, ready.pose)
                 continue
+            self._follow_tag(ready.scan)
             # The estimator uses the RSSI only when fusion.use_rssi is set (NaN: none).
             estimate = self.estimator.update(ready.scan.code, ready.pose, ready.scan.rssi)
             if ready.pose is not None:
                 self._last_estimate = estimate
             self._publish(ready.scan, estimate, ready.pose)
+
+    def _follow_tag(self, scan: Scan) -> None:
+        change = self._tags.observe(scan.tags)
+        if change is TagChange.CHANGED:
+            # The belief is of the tag before: a new target starts afresh (a learnt RSSI
+            # offset is the module's and stays).
+            self.estimator.reset()
+            self._last_estimate = None
+            self.health.count('tag_changes')
+            self.get_logger().info(f'scan {scan.scan_id} is of tag {self._tags.tag}: the '
+                                   'belief of the tag before is dropped')
+        elif change is TagChange.SEVERAL:
+            self.health.problem('several_tags', f'scan {scan.scan_id} found '
+                                f'{len(scan.tags)} tags ({", ".join(sorted(scan.tags))}): '
+                                "its estimate mixes them; set the reader's target_epc")
 
     def _publish(self, scan: Scan, e: Estimate, pose: Pose2D | None = None) -> None:
         numbers = (e.range, e.bearing, e.range_stddev, e.bearing_stddev, e.x, e.y)

@@ -155,3 +155,34 @@ def test_any_rssi_leaves_the_scan_whole():
             assert sorted(finite.tolist()) == sorted(kept)
             assert np.all(np.isnan(scan.rssi[~code]))
     run()
+
+
+def _named(items: list[Read], epc: str, every: int = 1) -> list[Read]:
+    """The reads, the found ones naming ``epc`` (every ``every``-th of them; '' the rest)."""
+    return [Read(**{**r.__dict__, 'epc': epc if r.found and k % every == 0 else ''})
+            for k, r in enumerate(items)]
+
+
+def test_a_scan_carries_the_tags_its_found_reads_named():
+    code = np.zeros(PLAN.shape, bool)
+    code[2:, :] = True
+    asm = ScanAssembler(PLAN, timeout=2.0)
+    # a read that did not find the tag names none, whatever its field says
+    items = [Read(**{**r.__dict__, 'epc': ' e200aa ' if r.found else 'FFFF'})
+             for r in reads(1, code)]
+    assert feed(asm, items)[0].tags == frozenset({'E200AA'})
+    mixed = _named(reads(2, code), 'E200AA', every=2)
+    mixed[-1] = Read(**{**mixed[-1].__dict__, 'epc': 'E200BB' * 40})
+    assert feed(asm, mixed)[0].tags == frozenset({'E200AA', ('E200BB' * 40)[:124]})
+    assert feed(asm, reads(3, code))[0].tags == frozenset()
+
+
+def test_the_tracker_says_when_the_scans_are_of_another_tag():
+    from rfid_localizer.assembler import TagChange, TagTracker
+    t = TagTracker()
+    verdicts = [t.observe(frozenset(tags)) for tags in (
+        (), ('A',), ('A',), (), ('B',), ('A', 'B'), ('B',), ('A',))]
+    assert verdicts == [TagChange.NONE, TagChange.SAME, TagChange.SAME, TagChange.NONE,
+                        TagChange.CHANGED, TagChange.SEVERAL, TagChange.SAME,
+                        TagChange.CHANGED]
+    assert t.tag == 'A'

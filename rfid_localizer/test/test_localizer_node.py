@@ -83,9 +83,10 @@ class Rig:
         scan_id, self.next_scan = self.next_scan, self.next_scan + 1
         return [self.read(scan_id, k, t + 0.01 * k) for k in range(self.node.model.plan.n_reads)]
 
-    def publish_odom(self, t: float) -> None:
+    def publish_odom(self, t: float, x: float = 0.0) -> None:
         msg = Odometry()
         msg.header.stamp = Time(nanoseconds=int((self.t0 + t) * 1e9)).to_msg()
+        msg.pose.pose.position.x = x
         msg.pose.pose.orientation.w = 1.0
         self.odom.publish(msg)
 
@@ -350,6 +351,51 @@ def test_rssi_of_the_reads_reaches_the_estimator(make_rig):
     assert counters['rssi_ignored.non_finite'] + counters['rssi_ignored.out_of_range'] == found
     assert counters['rssi_ignored.non_finite'] > 0 and counters['rssi_ignored.out_of_range'] > 0
     assert garbage.dropped() == 0
+
+
+def _scans_of(rig: Rig, scans: list[tuple[str, float]]) -> list[TargetEstimate]:
+    """Feed one scan per (epc, x): its found reads name ``epc``, the robot stands at x (m)
+    for it and moves between scans; the estimates."""
+    for k, (epc, x) in enumerate(scans):
+        rig.publish_odom(0.4 * k - 0.1, x)
+        reads = rig.scan(0.4 * k)
+        for msg in reads:
+            msg.epc = epc if msg.found else ''
+        rig.feed(reads, odom_after=0.4 * k + 0.3)
+        rig.publish_odom(0.4 * k + 0.3, x)
+        assert rig.spin_until(lambda n=k + 1: len(rig.estimates) == n)
+    return rig.estimates
+
+
+def test_a_scan_of_another_tag_starts_a_new_belief(make_rig):
+    xs = (0.0, 0.1, 0.2)
+    named = _scans_of(make_rig(method='fused'), list(zip(('A1', 'A1', 'B2'), xs,
+                                                          strict=True)))
+    unnamed = _scans_of(make_rig(method='fused'), [('', x) for x in xs])
+    fresh = _scans_of(make_rig(method='fused'), [('B2', xs[2])])
+
+    def estimate(e):
+        return e.range, e.bearing, e.range_stddev, e.bearing_stddev
+    # the same tag's scans are fused; the other tag's first scan starts afresh
+    assert estimate(named[1]) == pytest.approx(estimate(unnamed[1]))
+    assert estimate(named[2]) == pytest.approx(estimate(fresh[0]))
+    assert named[2].range_stddev > 1.1 * unnamed[2].range_stddev
+
+
+def test_a_scan_of_two_tags_is_said_and_counted(make_rig):
+    rig = make_rig(method='fused')
+    _scans_of(rig, [('A1', 0.0), ('B2', 0.1)])
+    assert rig.node.health.counters['tag_changes'] == 1
+    reads = rig.scan(1.0)
+    found = [m for m in reads if m.found]
+    for k, msg in enumerate(found):
+        msg.epc = 'B2' if k else 'C3'
+    rig.publish_odom(0.9, 0.2)
+    rig.feed(reads, odom_after=1.3)
+    rig.publish_odom(1.3, 0.2)
+    assert rig.spin_until(lambda: len(rig.estimates) == 3)
+    assert rig.node.health.counters['several_tags'] == 1
+    assert rig.node.health.counters['tag_changes'] == 1
 
 
 def test_the_rssi_offset_learnt_is_in_the_status(make_rig):
