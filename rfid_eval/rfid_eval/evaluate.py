@@ -10,7 +10,9 @@ in the processes: the motion executor's core (:class:`rfid_motion.executor_core
 .ExecutorCore`, what motion_executor adapts) closes the loop on odometry and sends
 velocities to the differential-drive base (:class:`wmr_sim.diff_drive.DiffDriveBase`, what
 wmr_sim_node steps), both ticked at the same rate on simulated time; the next scan starts
-once the base stands still. Thousands of approaches take minutes.
+once the base stands still. Thousands of approaches take minutes. :meth:`Evaluator.replay`
+gives the commands of the same localizer and planner for scans at given poses (a recorded
+run's, without a base in the loop).
 
 The truth (:attr:`Scenario.truth`) is a spec of :mod:`rfid_eval.truths` (``--truth`` on the
 command line: ``scale:0.8``, ``per-tag:2``, ``link-budget``, ``realistic``...), a
