@@ -1,17 +1,18 @@
 #!/usr/bin/env python3
-"""The process loop under CPU load: the headless evaluator's windows, N of N runs.
+"""The process loop under CPU load: the evaluator's modules' windows, N of N runs.
 
 Starts ``--busy`` CPU-bound processes (plain ``while True`` loops, ended by their PIDs when
 the check is over), then runs the installed executables of the simulated system as separate
 processes (:class:`rfid_bringup.bringup.System`, in ``START_ORDER``, each once the previous
 one's output is seen) ``--runs`` times, each watched by an ApproachMonitor in this process,
-and compares every run's windows (heading, distance) with what
-:class:`rfid_eval.evaluate.Evaluator` commands for the same case, as
-``test/test_closed_loop.py`` does without RSSI (the localizer's ``fusion.use_rssi`` off on
-both sides): the first window to 1e-6, the later ones within
-``AGREEMENT`` (over DDS the executor ends each window a few mm from where the evaluator's
-lockstep base does, and the estimates follow), the same number of windows and outcome.
-Prints a table; exits 0 only if every run agrees.
+and compares every run's windows (heading, distance) with what the evaluator's modules
+command at the poses that run's robot stood at for its scans
+(:meth:`rfid_eval.evaluate.Evaluator.replay`, as ``test/test_closed_loop.py`` does): every
+window to 1e-6 and the same end. The headless run from the start
+(:meth:`~rfid_eval.evaluate.Evaluator.run`) is printed beside, and its first window must be
+the processes' too; its later ones start from where its own base ended each window, a few
+mm from the processes' robot, and are not compared. Prints a table; exits 0 only if every
+run agrees.
 
 Run it in a shell that sourced scripts/env.sh; it talks to nothing off this machine
 (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) and uses its own ROS_DOMAIN_ID unless one is set.
@@ -41,8 +42,7 @@ from rfid_core.cli import (
 )
 
 BUSY = 'while True:\n    pass\n'
-TOLERANCE = 1e-6   # the first window (rad, m)
-AGREEMENT = 0.05   # the later ones
+TOLERANCE = 1e-6   # every window against the replay, the first against the headless run (rad, m)
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -95,13 +95,12 @@ def _windows(pairs) -> list[tuple[float, float]]:
 
 
 def _same(a: list[tuple[float, float]], b: list[tuple[float, float]]) -> tuple[bool, float]:
-    """Same number of windows, the first within TOLERANCE and the rest within AGREEMENT;
-    the largest difference."""
+    """Same number of windows, each within TOLERANCE; the largest difference."""
     if len(a) != len(b) or not a:
         return not a and not b, math.inf if a or b else 0.0
-    diffs = [max(abs(x - y) for x, y in zip(wa, wb, strict=True))
-             for wa, wb in zip(a, b, strict=True)]
-    return diffs[0] <= TOLERANCE and max(diffs) <= AGREEMENT, max(diffs)
+    diff = max(max(abs(x - y) for x, y in zip(wa, wb, strict=True))
+               for wa, wb in zip(a, b, strict=True))
+    return diff <= TOLERANCE, diff
 
 
 class Staller:
@@ -162,11 +161,10 @@ def run_once(context, target, args, log_dir: Path) -> dict[str, object]:
                         f' {msg.reason}')
 
     monitor.create_subscription(MotionCommand, 'cmd_motion', note, 50)
-    # Without RSSI (unless --set says otherwise), as the test compares: a whole-dBm report
-    # can move by a dB for the few mm the executor ends a window off, and the later windows
-    # with it.
+    # The reader's RSSI noise off (unless --set says otherwise), as the evaluator's: each
+    # scan is then a function of the pose, which is what the replay compares.
     overrides = {node: dict(values) for node, values in (args.overrides or {}).items()}
-    overrides.setdefault('rfid_localizer', {}).setdefault('fusion.use_rssi', False)
+    overrides.setdefault('rfid_reader', {}).setdefault('sim.rssi_noise_db', 0.0)
     specs = sim_system(tx, ty, alpha=args.alpha, real_time_factor=args.rtf,
                        overrides=overrides)
     problem = ''
@@ -207,6 +205,7 @@ def run_once(context, target, args, log_dir: Path) -> dict[str, object]:
     windows = _windows((w.heading, w.distance) for w in record.windows)
     sim_duration = (record.windows[-1].time if record.windows else math.nan)
     return {'windows': windows, 'outcome': record.outcome, 'problem': problem,
+            'scan_poses': record.scan_poses(),
             'codes': codes, 'wall': time.monotonic() - t0, 'last_window_t': sim_duration,
             'final_range': record.final_true_range if record.windows else math.nan}
 
@@ -239,14 +238,16 @@ def main(argv: list[str] | None = None) -> int:
     from rfid_eval.evaluate import Evaluator, Scenario
 
     target = paper_xy_to_base(*args.paper_target)
-    headless = Evaluator(Scenario(alpha=args.alpha, rssi=False)).run(target)
+    # The reader's RSSI noise off, as the processes' (run_once).
+    evaluator = Evaluator(Scenario(alpha=args.alpha, rssi_noise_db=0.0))
+    headless = evaluator.run(target)
     expected = _windows((w.heading, w.distance) for w in headless.log)
     root = args.log_dir or Path(tempfile.mkdtemp(prefix='check_under_load-'))
     print(f'case {args.paper_target[0]:g} {args.paper_target[1]:g} cm (base frame '
           f'{target[0]:.3f}, {target[1]:.3f} m), alpha {args.alpha}, rtf {args.rtf:g}, '
           f'{args.busy} busy processes, ROS_DOMAIN_ID {os.environ["ROS_DOMAIN_ID"]}, '
           f'logs in {root}', flush=True)
-    print(f'evaluator: {len(expected)} windows, {headless.outcome}: '
+    print(f'headless run: {len(expected)} windows, {headless.outcome}: '
           + ' '.join(f'({h:+.3f}, {d:.3f})' for h, d in expected), flush=True)
     busy = start_busy(args.busy)
     print('busy PIDs: ' + ' '.join(str(p.pid) for p in busy), flush=True)
@@ -259,26 +260,32 @@ def main(argv: list[str] | None = None) -> int:
                 r = run_once(context, target, args, root / f'run-{i}')
             finally:
                 rclpy.try_shutdown(context=context)
-            same, diff = _same(r['windows'], expected)
-            r['same'] = same and r['outcome'] == headless.outcome and not r['problem']
-            r['diff'] = diff
+            replayed = evaluator.replay(target, r['scan_poses'])
+            end = replayed[-1] if replayed else None
+            moves = _windows((c.heading, c.distance) for c in replayed if c is not None and c.move)
+            same, diff = _same(r['windows'], moves)
+            first, _ = _same(r['windows'][:1], expected[:1])
+            r['same'] = (same and first and end is not None and not end.move
+                         and end.outcome == r['outcome'] == headless.outcome
+                         and not r['problem'])
+            r['diff'], r['replayed'] = diff, len(moves)
             results.append(r)
             print(f'run {i}: {len(r["windows"])} windows, {r["outcome"]}, '
                   f'{"same" if r["same"] else "DIFFERENT"} {r["problem"]}', flush=True)
     finally:
         stop_busy(busy)
     print()
-    print('| run | windows (nodes) | windows (evaluator) | max |diff| | outcome | '
+    print('| run | windows (nodes) | windows (replay) | max |diff| | outcome | '
           'last window at (sim s) | wall (s) | exit codes | same |')
     print('|---|---|---|---|---|---|---|---|---|')
     for i, r in enumerate(results, 1):
         codes = ','.join(f'{v}' for v in r['codes'].values()) or '-'
-        print(f'| {i} | {len(r["windows"])} | {len(expected)} | {r["diff"]:.1e} | '
+        print(f'| {i} | {len(r["windows"])} | {r["replayed"]} | {r["diff"]:.1e} | '
               f'{r["outcome"]}{" (" + r["problem"] + ")" if r["problem"] else ""} | '
               f'{r["last_window_t"]:.1f} | {r["wall"]:.0f} | {codes} | '
               f'{"yes" if r["same"] else "NO"} |')
     ok = sum(r['same'] for r in results)
-    print(f"\n{ok} of {len(results)} runs gave the evaluator's windows")
+    print(f"\n{ok} of {len(results)} runs commanded what the evaluator's modules do")
     return 0 if ok == len(results) else 1
 
 

@@ -129,7 +129,6 @@ def test_the_processes_command_what_the_headless_modules_do(context, tmp_path, r
     the robot, which differs from the processes' by the executor's tolerances and can move
     a read across its edge, so they are not compared.
     """
-    from rfid_core.kinematics import Pose2D
     from rfid_eval.evaluate import Evaluator, Scenario
     overrides = ({'rfid_reader': {'sim.rssi_noise_db': 0.0}} if rssi
                  else {'rfid_localizer': {'fusion.use_rssi': False}})
@@ -138,8 +137,7 @@ def test_the_processes_command_what_the_headless_modules_do(context, tmp_path, r
     assert record.outcome == 'arrived', record.summary()
     evaluator = Evaluator(Scenario(alpha=0.5, rssi=rssi, rssi_noise_db=0.0))
     nodes = [(w.heading, w.distance) for w in record.windows]
-    poses = [Pose2D(*w.pose) for w in record.windows] + [Pose2D(*record.final_pose)]
-    replayed = evaluator.replay(CASES[0], poses)
+    replayed = evaluator.replay(CASES[0], record.scan_poses())
     print('processes', nodes, 'replayed', [(c.heading, c.distance) for c in replayed])
     assert len(replayed) == len(nodes) + 1
     for k, (ours, theirs) in enumerate(zip(nodes, replayed, strict=False)):

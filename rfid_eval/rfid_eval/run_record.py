@@ -72,6 +72,15 @@ class RunRecord:
         self.final_true_range = d
         self.elapsed = t - self.start_time
 
+    def scan_poses(self) -> list[Pose2D]:
+        """Where the robot stood at each scan the planner decided on: each window's pose and,
+        once the approach has ended, its final pose (what :meth:`rfid_eval.evaluate.Evaluator
+        .replay` takes)."""
+        poses = [Pose2D(*w.pose) for w in self.windows]
+        if all(math.isfinite(v) for v in self.final_pose):
+            poses.append(Pose2D(*self.final_pose))
+        return poses
+
     @property
     def success(self) -> bool:
         """Stopped inside the stop circle."""

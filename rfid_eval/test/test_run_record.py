@@ -79,3 +79,11 @@ def test_plot_leaves_out_what_is_not_known(tmp_path):
     assert ax.get_title() == 'custom title'
     labels = ax.get_legend_handles_labels()[1]
     assert {'start', 'end', 'planned first window', 'planned second window'} <= set(labels)
+
+
+def test_the_scan_poses_are_the_windows_and_the_end():
+    rec = _record()
+    poses = [Pose2D(*w.pose) for w in rec.windows]
+    assert rec.scan_poses() == poses  # not over: no final pose yet
+    rec.final_pose = (1.0, -1.3, -0.8)
+    assert rec.scan_poses() == [*poses, Pose2D(1.0, -1.3, -0.8)]

@@ -60,7 +60,7 @@ import yaml
 from rfid_core.cli import finite_float, output_problem, positive_float
 from rfid_core.kinematics import Pose2D, yaw_from_quaternion
 from rfid_core.sensor_model import model_from_params, PROB_CLIP, ScanPlan, SensorModel
-from rfid_localizer.assembler import Read
+from rfid_localizer.assembler import Read, RSSI_RANGE_DBM
 from rfid_localizer.codebook import Codebook
 from rfid_localizer.scan_sync import ReadyScan, ScanSync, SyncConfig
 
@@ -319,8 +319,9 @@ def _rssi_row(cells: Sequence[str], plan: ScanPlan, path: str | Path, line: int)
             v = float(c) if c else math.nan
         except ValueError:
             raise ValueError(f'{path}:{line}: RSSI must be a number or empty, got {c!r}') from None
-        if math.isinf(v) or not (math.isnan(v) or -200.0 <= v <= 200.0):
-            raise ValueError(f'{path}:{line}: RSSI {c} dBm is out of range')
+        if math.isinf(v) or not (math.isnan(v) or RSSI_RANGE_DBM[0] <= v <= RSSI_RANGE_DBM[1]):
+            raise ValueError(f'{path}:{line}: RSSI {c} dBm is outside what a reader reports '
+                             f'({RSSI_RANGE_DBM[0]:g} to {RSSI_RANGE_DBM[1]:g} dBm)')
         values.append(v)
     return np.array(values, dtype=float).reshape(plan.shape)
 

@@ -324,8 +324,9 @@ class RssiTerm:
         self.sigma_db = float(sigma_db)
         self.learn_offset = bool(learn_offset)
         self._angles32 = np.asarray(model.plan.angles, dtype=np.float32)
-        # the last scan's residual sums per cell and its read count (learn)
-        self._last: tuple[np.ndarray, int] | None = None
+        # the last scan's residual sums per cell, its read count and its scales' shifts t
+        # (learn)
+        self._last: tuple[np.ndarray, int, np.ndarray] | None = None
         self.set_offset(offset_db, offset_sigma_db)
 
     def set_offset(self, offset_db: float, offset_sigma_db: float) -> None:
@@ -383,12 +384,13 @@ class RssiTerm:
         out += alpha
         out += gamma.reshape((-1,) + (1,) * lx.ndim)
         if self.learn_offset:
-            self._last = (np.asarray(s1, dtype=float), m)
+            self._last = (np.asarray(s1, dtype=float), m, t)
         return out
 
-    def learn(self, posterior: np.ndarray, scales: np.ndarray) -> bool:
+    def learn(self, posterior: np.ndarray) -> bool:
         """Update the offset from the last scan's RSSI (once), ``posterior`` the normalised
-        belief after it, over ``(len(scales),) + cells`` or over the cells (scale 1).
+        belief after it, over ``(len(scales),) + cells`` of the scales that scan was taken
+        with.
 
         Given a cell and a scale s the scan's mean residual z = (sum e) / m - t (residuals e
         at the current mean, t = 40 log10 s) observes the offset with variance v =
@@ -398,14 +400,9 @@ class RssiTerm:
         """
         if not self.learn_offset or self._last is None:
             return False
-        s1, m = self._last
+        s1, m, t = self._last
         self._last = None
-        q = np.asarray(posterior, dtype=float)
-        if q.shape == s1.shape:
-            q = q[None]
-            scales = np.ones(1)
-        t = 40.0 * np.log10(np.asarray(scales, dtype=float))
-        flat = q.reshape(q.shape[0], -1)
+        flat = np.asarray(posterior, dtype=float).reshape(t.size, -1)
         e = s1.reshape(-1)
         per_scale = flat @ e                      # sum over cells of q(s, c) e(c)
         pxy = flat.sum(axis=0)
@@ -676,7 +673,7 @@ class TagBelief:
         self._p *= lik
         self._p /= self._p.sum()
         if self._rssi_term is not None:
-            self._rssi_term.learn(self._p, np.ones(1))
+            self._rssi_term.learn(self._p[None])  # one scale: 1
         # Values ~1e-200 below the floor's mean no scan can bring back (a scan's likelihood
         # ratio is within PROB_CLIP^reads); subnormal numbers would slow every later pass.
         np.putmask(self._p, self._p < TINY, 0.0)
@@ -957,7 +954,7 @@ class ScaleBelief(TagBelief):
         np.putmask(q, q < TINY32 * total, 0.0)  # no subnormals (see TagBelief.update)
         q *= 1.0 / total
         if self._rssi_term is not None:
-            self._rssi_term.learn(q, self.scales)
+            self._rssi_term.learn(q)
         self._p = q.astype(np.float32)
         # the marginals the drift range and the summaries read, from the float64 posterior
         self._pxy_cache = q.sum(axis=0)

@@ -151,7 +151,7 @@ def test_one_cell_learns_the_conjugate_posterior():
     lx, ly = (np.atleast_1d(v) for v in _at(2.0))
     term = _learning_term(tau=6.0, mean=1.0)
     term.log_likelihood(code, rssi, lx, ly, np.ones(1))
-    assert term.learn(np.ones(1), np.ones(1))
+    assert term.learn(np.ones((1, 1)))
     valid = np.isfinite(rssi) & code
     m = int(valid.sum())
     precision = 1.0 / 36.0 + m / 9.0
@@ -159,11 +159,11 @@ def test_one_cell_learns_the_conjugate_posterior():
     assert term.offset_db == pytest.approx(mean, abs=1e-6)
     assert term.offset_sigma_db == pytest.approx(math.sqrt(1.0 / precision), rel=1e-6)
     # once: a second call without a new scan learns nothing
-    assert not term.learn(np.ones(1), np.ones(1))
+    assert not term.learn(np.ones((1, 1)))
     assert term.offset_db == pytest.approx(mean, abs=1e-6)
     # a posterior that is not a distribution teaches nothing either
     term.log_likelihood(code, rssi, lx, ly, np.ones(1))
-    assert not term.learn(np.full(1, np.nan), np.ones(1))
+    assert not term.learn(np.full((1, 1), np.nan))
     assert term.offset_db == pytest.approx(mean, abs=1e-6)
 
 
@@ -177,7 +177,7 @@ def test_a_scale_and_an_offset_are_one_shift_of_the_reports():
     term = _learning_term()
     scales = np.array([1.0, s])
     term.log_likelihood(code, rssi, lx, ly, scales)
-    term.learn(np.array([[0.0], [1.0]]), scales)
+    term.learn(np.array([[0.0], [1.0]]))
     assert term.offset_db == pytest.approx(0.0, abs=1e-6)
 
 
@@ -192,12 +192,12 @@ def test_a_split_belief_learns_the_mixtures_mean_and_spread():
     for cell in (0, 1):
         one = _learning_term()
         one.log_likelihood(code, rssi, lx[cell:cell + 1], ly[cell:cell + 1], np.ones(1))
-        one.learn(np.ones(1), np.ones(1))
+        one.learn(np.ones((1, 1)))
         means.append(one.offset_db)
         conditional = one.offset_sigma_db
     both = _learning_term()
     both.log_likelihood(code, rssi, lx, ly, np.ones(1))
-    both.learn(np.array([0.5, 0.5]), np.ones(1))
+    both.learn(np.array([[0.5, 0.5]]))
     assert means[0] < -3.0 < 3.0 < means[1]
     assert both.offset_db == pytest.approx(sum(means) / 2.0, abs=1e-6)
     assert both.offset_sigma_db == pytest.approx(
