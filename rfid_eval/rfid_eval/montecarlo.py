@@ -25,7 +25,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any, TYPE_CHECKING
 
-from rfid_eval.batch import Job, ProgressArg, run_batch
+from rfid_eval.batch import batch_client, Job, ProgressArg, run_batch
 from rfid_eval.batch import run_one as run_one  # re-exported: one approach, evaluator kept
 from rfid_eval.evaluate import (
     AS_PRINTED,
@@ -207,7 +207,8 @@ def learning_sequences(preset: Preset, strategy: Strategy, n_sequences: int, len
     tags (run ``i`` of :func:`run_benchmark` with as many runs: its tag, its seed), by one
     localizer that carries its learnt RSSI offset from an approach to the next, as a node
     does from one goal to the next. ``strategy`` must learn it (``learn_rssi_offset``).
-    ``workers`` processes run the sequences (each one in order).
+    ``workers``: 1 runs them in this process, more on the batches' local Dask cluster
+    (:func:`rfid_eval.batch.batch_client`), a sequence per task, each one in order.
     """
     if n_sequences < 1 or length < 1:
         raise ValueError(f'n_sequences and length must be >= 1, got {n_sequences}, {length}')
@@ -221,9 +222,8 @@ def learning_sequences(preset: Preset, strategy: Strategy, n_sequences: int, len
             for k in range(n_sequences)]
     if workers <= 1:
         return [_sequence(j) for j in jobs]
-    from concurrent.futures import ProcessPoolExecutor
-    with ProcessPoolExecutor(workers) as pool:
-        return list(pool.map(_sequence, jobs))
+    with batch_client(workers=workers) as client:
+        return client.gather(client.map(_sequence, jobs, pure=False))
 
 
 def markdown_table(summaries: Mapping[str, Mapping[str, Any]]) -> str:
