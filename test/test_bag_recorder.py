@@ -225,3 +225,30 @@ def test_a_topic_subscribed_before_its_latched_publisher_keeps_every_message_onc
         rec.destroy_node()
     got = [m.msg.data for m in read_messages(bag, [f'{ns}/reads'])]
     assert got == [f'read {k}' for k in range(20)]
+
+
+def test_a_latched_history_longer_than_the_queue_is_recorded_whole(context, tmp_path):
+    # Discovery does not carry a publisher's depth (the graph reports 0), so the recorder
+    # cannot size its queue to the history replayed on matching: the whole replay, 300
+    # messages in one burst into a queue of 10, must still reach the bag.
+    ns = '/t_bagrec_history'
+    bag = tmp_path / 'bag'
+    talker = Node('talker', namespace=ns, context=context)
+    pub = talker.create_publisher(String, 'reads', QoSProfile(
+        depth=2000, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    for k in range(300):
+        pub.publish(String(data=f'read {k}'))
+    rec = _recorder(context, bag, namespace=ns, queue_depth=10)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(rec)
+    executor.add_node(talker)
+    try:
+        assert spin_until(executor, lambda: rec.writer.counts.get(f'{ns}/reads', 0) >= 300,
+                          20.0), rec.writer.counts
+        rec.close()
+    finally:
+        executor.shutdown()
+        talker.destroy_node()
+        rec.destroy_node()
+    got = [m.msg.data for m in read_messages(bag, [f'{ns}/reads'])]
+    assert got == [f'read {k}' for k in range(300)]

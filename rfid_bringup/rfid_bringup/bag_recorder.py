@@ -14,7 +14,7 @@ import sys
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool
 
 from rfid_core.bag import BagWriter, ensure_type, STORAGES
@@ -31,7 +31,8 @@ PARAMS = (
           'Topics not recorded (full names, e.g. /rosout).'),
     Param('discovery_period', 0.25, 'How often new topics are looked for (s, wall clock).',
           0.01, 60.0, read_only=True),
-    Param('queue_depth', 100, 'Subscription queue depth per topic.', 1, 10000,
+    Param('queue_depth', 100, 'Subscription queue depth per volatile topic (a transient-'
+          'local one keeps all its publishers replay).', 1, 10000,
           read_only=True),
     Param('expect', [''],
           'Topics that must be recorded before the recorder is ready: each subscribed and '
@@ -268,8 +269,9 @@ class BagRecorder(Node):
         if infos and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
                          for i in infos):
             qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
-            # Room for the whole history the publishers replay on matching.
-            qos.depth = max(qos.depth, *(int(i.qos_profile.depth) for i in infos))
+            # Room for the whole history the publishers replay on matching, in one burst:
+            # discovery does not carry their depth (the graph reports 0), so keep all.
+            qos.history = HistoryPolicy.KEEP_ALL
         if any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos):
             qos.reliability = ReliabilityPolicy.BEST_EFFORT
         return qos
