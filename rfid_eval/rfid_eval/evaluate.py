@@ -15,7 +15,8 @@ gives the commands of the same localizer and planner for scans at given poses (a
 run's, without a base in the loop).
 
 The truth (:attr:`Scenario.truth`) is a spec of :mod:`rfid_eval.truths` (``--truth`` on the
-command line: ``scale:0.8``, ``per-tag:2``, ``link-budget``, ``realistic``...), a
+command line: ``scale:0.8``, ``per-tag:2``, ``link-budget``, ``realistic``, and readers
+written from the link budget rather than the belief, ``physical-typical``...), a
 :class:`~rfid_core.sensor_model.SensorModel` or a ``TruthFactory``; the factory is called
 once per run with ``np.random.default_rng([seed, 7])``, a stream of its own, so a truth drawn
 per run does not shift the reads' stream. ``mismatch`` scales every read range of it by
@@ -66,6 +67,7 @@ import numpy as np
 from rfid_core import sensor_model
 from rfid_core.cli import finite_problem, output_problem
 from rfid_core.kinematics import Pose2D, target_in_base
+from rfid_core.physical_reader import PhysicalReader
 from rfid_core.reader_truth import TruthFactory, TruthReader
 from rfid_core.readers import DEFAULT as DEFAULT_READER
 from rfid_core.readers import reader_model, READERS
@@ -99,6 +101,9 @@ from rfid_mpc_planner.config import MpcConfig, with_model_edges
 from rfid_mpc_planner.mpc import Plan
 from rfid_mpc_planner.watchdog import WatchdogConfig
 from wmr_sim.diff_drive import DiffDriveBase, DriveLimits, DriveNoise
+
+# A run's reader: one the belief's code makes (a SensorModel) or one physics makes
+Truth = SensorModel | PhysicalReader
 
 NAIVE = 'naive'
 MODES = (*PLANNER_MODES, NAIVE)
@@ -272,11 +277,14 @@ class OwnStreamRssi(RssiModel):
         return super().observe(predicted, found, self.stream if self.stream is not None else rng)
 
 
-def with_rssi_stream(truth: SensorModel, stream: np.random.Generator, offset_db: float = 0.0,
-                     noise_db: float | None = None) -> TruthReader:
+def with_rssi_stream(truth: Truth, stream: np.random.Generator, offset_db: float = 0.0,
+                     noise_db: float | None = None) -> TruthReader | PhysicalReader:
     """The truth reader reporting RSSI with noise from ``stream``: its codes (and the reads'
     random stream) are those of ``truth.sample``, bit for bit. ``offset_db`` is added to its
-    RSSI; ``noise_db`` replaces its noise (None keeps it)."""
+    RSSI; ``noise_db`` replaces its noise (None keeps it; a physical reader's is its
+    receiver's)."""
+    if isinstance(truth, PhysicalReader):
+        return truth.with_rssi(stream, offset_db, noise_db)
     reader = truth if isinstance(truth, TruthReader) else TruthReader(truth)
     rm = reader.rssi
     kw = {f.name: getattr(rm, f.name) for f in fields(RssiModel)}
@@ -348,7 +356,7 @@ class Evaluator:
         return Decision(stop=False, plan=Plan((heading, 0.0), (distance, 0.0), 0.0,
                                               ((left, 0.0), (left, 0.0)), False))
 
-    def truth_of(self, seed: int) -> SensorModel:
+    def truth_of(self, seed: int) -> Truth:
         """The truth reader of run ``seed``."""
         return self.truth(truth_rng(seed))
 
@@ -475,9 +483,10 @@ class Evaluator:
 class Sensing:
     """A run's reader and localizer: a scan from where the robot stands, an estimate of it."""
 
-    truth: SensorModel
+    truth: Truth
     rng: np.random.Generator       # the reads' stream
-    reader: TruthReader | None     # the truth reporting RSSI; None: reads without it
+    # the truth reporting RSSI; None: reads without it
+    reader: TruthReader | PhysicalReader | None
     estimator: Any                 # a localizer estimator, or the oracle
 
     def scan(self, true_pose: Pose2D, odom_pose: Pose2D,
@@ -683,7 +692,7 @@ def main(argv: list[str] | None = None) -> int:
                     help='the simulated reader: terms joined by +, applied in order, e.g. '
                          'nominal, scale:S, per-tag:SIGMA_DB, dipole:MAX_TILT_DEG, soft:EDGE, '
                          'softness:DB, beam:S, link-budget, fade:SIGMA_DB, miss:P, false:P, '
-                         'realistic (see rfid_eval.truths)')
+                         'realistic, physical-typical (see rfid_eval.truths)')
     ap.add_argument('--rssi', action=argparse.BooleanOptionalAction, default=Scenario.rssi,
                     help='the reads carry M100-style RSSI and a fused or adaptive localizer '
                          'uses it')

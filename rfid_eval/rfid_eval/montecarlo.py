@@ -36,7 +36,7 @@ from rfid_eval.evaluate import (
     Scenario,
     scenario_json,
 )
-from rfid_eval.truths import NOMINAL, REALISTIC
+from rfid_eval.truths import NOMINAL, PHYSICAL, REALISTIC
 
 if TYPE_CHECKING:
     from distributed import Client
@@ -78,6 +78,11 @@ PRESETS: dict[str, Preset] = {
                       heading_noise=0.05),
     'long20': Preset('long20', p_miss=0.05, mismatch=0.20, distance_noise=0.05,
                      heading_noise=0.05),
+    # Readers written from the link budget (rfid_core.physical_reader: a careful site, a
+    # typical room, a cluttered one; every run draws its reader, antenna, room and tag), the
+    # shipped belief (no misses) and the benchmark's actuation noise.
+    **{spec: Preset(spec, distance_noise=0.05, heading_noise=0.05, truth=spec)
+       for spec in PHYSICAL},
 }
 
 

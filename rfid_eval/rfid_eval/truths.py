@@ -20,6 +20,9 @@ is a ``+``-joined list of terms applied left to right, starting from the *nomina
 ``miss:P`` ``false:P``    the truth's own miss / false-read probability, [0, 0.5)
 ``realistic``             :class:`rfid_core.reader_truth.Realistic` over the reader so far
                           (first: over the belief); per run
+``physical-careful``      a reader written from the link budget, not from the belief
+``physical-typical``      (:mod:`rfid_core.physical_reader`: a careful site, a typical room, a
+``physical-cluttered``    cluttered one); drawn per run; only on its own, without mismatch
 ========================  =====================================================================
 
 E.g. ``realistic+scale:0.8`` is a realistic deployment whose reader falls 20 % short,
@@ -39,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from rfid_core.physical_reader import FAMILIES, family, PhysicalFamily
 from rfid_core.reader_truth import (
     Fixed,
     link_budget_like,
@@ -52,6 +56,9 @@ from rfid_core.sensor_model import SensorModel
 
 NOMINAL = 'nominal'
 REALISTIC = 'realistic'
+# The physical readers' specs: 'physical-' and a preset of rfid_core.physical_reader.FAMILIES
+PHYSICAL_PREFIX = 'physical-'
+PHYSICAL = tuple(PHYSICAL_PREFIX + n for n in FAMILIES)
 
 # name -> (takes a value, lowest, highest, highest is exclusive, what the value is)
 _TERMS: dict[str, tuple[bool, float, float, bool, str]] = {
@@ -69,7 +76,7 @@ _TERMS: dict[str, tuple[bool, float, float, bool, str]] = {
 }
 # Terms drawn anew every run.
 _PER_RUN = ('per-tag', 'dipole', REALISTIC)
-TERMS = (NOMINAL, *_TERMS)
+TERMS = (NOMINAL, *_TERMS, *PHYSICAL)
 
 
 @dataclass(frozen=True)
@@ -123,6 +130,10 @@ def parse_truth(spec: str) -> tuple[Term, ...]:
     words = [w.strip() for w in spec.split('+')]
     if words == [NOMINAL]:
         return ()
+    if any(w in PHYSICAL for w in words):
+        if len(words) != 1:
+            raise ValueError(f'a physical reader stands on its own, got {spec!r}')
+        return (Term(words[0]),)
     terms = []
     for word in words:
         name, sep, text = word.partition(':')
@@ -179,6 +190,10 @@ def truth_factory(truth: str | SensorModel | Callable[[np.random.Generator], Sen
     if not (math.isfinite(scale) and scale > 0.0):
         raise ValueError(f'the range scale (1 + mismatch) must be > 0, got {range_scale!r}')
     tail = (Term('scale', scale),) if scale != 1.0 else ()
+    if isinstance(truth, str) and truth.strip() in PHYSICAL:
+        if tail:
+            raise ValueError(f'{truth} takes no model mismatch (its ranges are its own)')
+        return physical_factory(truth.strip(), reader)
     if isinstance(truth, str):
         terms = parse_truth(truth) + tail
         if terms and terms[0].name == REALISTIC:
@@ -199,6 +214,14 @@ def truth_factory(truth: str | SensorModel | Callable[[np.random.Generator], Sen
     if callable(truth):
         return Chain(truth, tail) if tail else truth
     raise ValueError(f'a truth must be a spec, a SensorModel or a factory, got {truth!r}')
+
+
+def physical_factory(spec: str, reader: SensorModel) -> PhysicalFamily:
+    """The physical reader family of a spec of :data:`PHYSICAL`, scanning ``reader``'s plan
+    (its levels at the robot file's transmit power)."""
+    if spec not in PHYSICAL:
+        raise ValueError(f'not a physical reader: {spec!r}; known: {", ".join(PHYSICAL)}')
+    return family(spec[len(PHYSICAL_PREFIX):], reader.plan)
 
 
 def describe(truth: Any) -> Any:

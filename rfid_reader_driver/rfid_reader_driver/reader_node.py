@@ -89,7 +89,7 @@ from rfid_reader_driver.serial_backend import (
     SerialBackend,
     SerialBackendHealth,
 )
-from rfid_reader_driver.sim_backend import NOMINAL, sim_truth, SIM_TRUTHS, SimBackend
+from rfid_reader_driver.sim_backend import NOMINAL, sim_truth, SIM_TRUTHS, SimBackend, SimTruth
 from rfid_ros import convert
 from rfid_ros.health import ERROR, Health, OK, WARN
 from rfid_ros.main import run_node
@@ -123,14 +123,17 @@ PARAMS = (
     Param('tag_y', -1.5, 'sim: y of the tag in the world frame (m).', -1e4, 1e4),
     Param('seed', 0, 'sim: seed of the read outcomes.', 0, 2**31 - 1),
     Param('sim.truth', NOMINAL,
-          'sim: the simulated reader: nominal (the sensor.* model itself) or realistic (a '
+          'sim: the simulated reader: nominal (the sensor.* model itself), realistic (a '
           "real deployment's reader over it: rfid_core.reader_truth.Realistic, drawn once "
-          'from sim.truth_seed).', choices=SIM_TRUTHS, read_only=True),
+          'from sim.truth_seed) or physical-careful / physical-typical / physical-cluttered '
+          '(a reader written from the link budget, not the model: '
+          'rfid_core.physical_reader, drawn once from sim.truth_seed, sending '
+          'serial.power_offset_dbm + intensity dBm).', choices=SIM_TRUTHS, read_only=True),
     Param('sim.range_scale', 1.0,
           'sim: every read range of the simulated reader times this (a reader shorter or '
           'longer than the sensor.* model says).', 0.1, 10.0, read_only=True),
-    Param('sim.truth_seed', 0, "sim: seed of the realistic reader's draw.", 0, 2**31 - 1,
-          read_only=True),
+    Param('sim.truth_seed', 0, "sim: seed of the realistic or physical reader's draw.", 0,
+          2**31 - 1, read_only=True),
     Param('sim.rssi_noise_db', 2.0,
           'sim: noise of the reported RSSI (dB), before it is rounded to whole dBm (0: '
           'none).', 0.0, 20.0, read_only=True),
@@ -228,10 +231,10 @@ def serial_plan_problem(intensities_db: Sequence[float],
     return None if problem is None else f'serial: scan plan: {problem}'
 
 
-def sim_truth_from(model: SensorModel, values: Mapping[str, Any]) -> SensorModel:
+def sim_truth_from(model: SensorModel, values: Mapping[str, Any]) -> SimTruth:
     """The simulated reader over the sensor model (``sim.*``); ValueError with the reason."""
     return sim_truth(model, values['sim.truth'], values['sim.range_scale'],
-                     values['sim.truth_seed'])
+                     values['sim.truth_seed'], values['serial.power_offset_dbm'])
 
 
 def settings_from(values: Mapping[str, Any]) -> Settings:

@@ -3,9 +3,12 @@
 The reads come from a *truth* reader (:func:`sim_truth`): the node's sensor model as it is
 (``nominal``, the default) or a real deployment's reader over it (``realistic``:
 :class:`rfid_core.reader_truth.Realistic`, one draw from its seed), with every read range
-times ``range_scale``. A found read carries RSSI the way the M100 reports it: the received
-backscatter power of the read's transmit level and geometry plus noise, whole dBm
-(:mod:`rfid_core.rssi`); NaN when not found.
+times ``range_scale``; or a reader written from the link budget instead of the model
+(``physical-careful``, ``physical-typical``, ``physical-cluttered``:
+:mod:`rfid_core.physical_reader`, one draw from its seed, at the node's transmit powers; its
+RSSI is its own reverse link, and ``range_scale`` must stay 1). A found read carries RSSI
+the way the M100 reports it: the received backscatter power of the read's transmit level
+and geometry plus noise, whole dBm (:mod:`rfid_core.rssi`); NaN when not found.
 
 What a scan costs: the reads of a plan are ``n_intensities * n_angles`` (12 with the paper's
 four levels, 18 with six, 24 with eight), each taking the reader node's ``read_period``
@@ -23,6 +26,7 @@ import math
 import numpy as np
 
 from rfid_core.kinematics import Pose2D
+from rfid_core.physical_reader import family, PhysicalReader, ROBOT_POWER_OFFSET_DBM
 from rfid_core.reader_truth import Realistic, rssi_model_for, TruthReader
 from rfid_core.rssi import RssiModel
 from rfid_core.sensor_model import ScanPlan, SensorModel
@@ -30,7 +34,10 @@ from rfid_reader_driver.backend import BackendHealth, ReadResult, ReadStatus
 
 NOMINAL = 'nominal'
 REALISTIC = 'realistic'
-SIM_TRUTHS = (NOMINAL, REALISTIC)
+PHYSICAL_PREFIX = 'physical-'
+SIM_TRUTHS = (NOMINAL, REALISTIC, *(PHYSICAL_PREFIX + n for n in ('careful', 'typical',
+                                                                  'cluttered')))
+SimTruth = SensorModel | PhysicalReader
 
 
 def scan_time(plan: ScanPlan, read_period: float = 0.1, turn_time: float = 0.0) -> float:
@@ -48,14 +55,22 @@ def scan_time(plan: ScanPlan, read_period: float = 0.1, turn_time: float = 0.0) 
 
 
 def sim_truth(model: SensorModel, truth: str = NOMINAL, range_scale: float = 1.0,
-              truth_seed: int = 0) -> SensorModel:
-    """The reader the simulation reads with, over the sensor ``model``; ValueError with the
-    reason. Defaults: the model itself."""
+              truth_seed: int = 0, power_offset_dbm: float = ROBOT_POWER_OFFSET_DBM
+              ) -> SimTruth:
+    """The reader the simulation reads with, over the sensor ``model`` (a physical one scans
+    its plan at ``power_offset_dbm`` + intensity); ValueError with the reason. Defaults: the
+    model itself."""
     if truth not in SIM_TRUTHS:
         raise ValueError(f'sim.truth must be one of {SIM_TRUTHS}, got {truth!r}')
     s = float(range_scale)
     if isinstance(range_scale, bool) or not (math.isfinite(s) and s > 0.0):
         raise ValueError(f'sim.range_scale must be a finite number > 0, got {range_scale!r}')
+    if truth.startswith(PHYSICAL_PREFIX):
+        if s != 1.0:
+            raise ValueError(f'sim.range_scale must be 1 with {truth} (its ranges are its own)')
+        fam = family(truth[len(PHYSICAL_PREFIX):], model.plan,
+                     power_offset_dbm=float(power_offset_dbm))
+        return fam(np.random.default_rng(int(truth_seed)))
     out = model
     if truth == REALISTIC:
         out = Realistic(model)(np.random.default_rng(int(truth_seed)))
@@ -78,7 +93,7 @@ class SimBackend:
 
     def __init__(self, model: SensorModel, tag_x: float, tag_y: float, epc: str,
                  pose: Callable[[], Pose2D | None], seed: int = 0,
-                 truth: SensorModel | None = None, rssi_noise_db: float = 2.0) -> None:
+                 truth: SimTruth | None = None, rssi_noise_db: float = 2.0) -> None:
         self.model = model
         self.truth = model if truth is None else truth
         if self.truth.plan != model.plan:
@@ -89,8 +104,12 @@ class SimBackend:
         self._pose = pose
         self._rng = np.random.default_rng(seed)
         self._rssi_rng = np.random.default_rng([seed, 1])
-        if isinstance(self.truth, TruthReader):
-            self.rssi: RssiModel = rssi_model_for(self.truth.base, noise_db=rssi_noise_db)
+        self.rssi: RssiModel | None = None
+        if isinstance(self.truth, PhysicalReader):
+            # its RSSI is its reverse link, its noise its receiver's; the noise apart
+            self.truth = self.truth.with_rssi(self._rssi_rng)
+        elif isinstance(self.truth, TruthReader):
+            self.rssi = rssi_model_for(self.truth.base, noise_db=rssi_noise_db)
             self.truth = self.truth.replace(rssi=self.rssi)
         else:
             self.rssi = rssi_model_for(self.truth, noise_db=rssi_noise_db)
@@ -109,9 +128,10 @@ class SimBackend:
         """(found, rssi) of every read of a scan for a tag at ``x, y`` in the antenna's frame
         (plan.shape each; rssi NaN where not found)."""
         xa, ya = np.array([x]), np.array([y])
-        if isinstance(self.truth, TruthReader):
+        if isinstance(self.truth, (TruthReader, PhysicalReader)):
             code, rssi = self.truth.sample_with_rssi(xa, ya, self._rng)
         else:
+            assert self.rssi is not None
             code = self.truth.sample(xa, ya, self._rng)
             rssi = self.rssi.sample(xa, ya, code, self._rssi_rng)
         return code[0], rssi[0]
