@@ -7,10 +7,12 @@ nothing is built.
 
 from __future__ import annotations
 
+import hashlib
 import os
 from pathlib import Path
 import shutil
 import subprocess
+import xml.etree.ElementTree as ET
 
 import pytest
 
@@ -59,3 +61,16 @@ def test_the_bootstrap_leaves_an_installed_tf2_msgs_alone(tmp_path):
     names = _colcon_names(*listed)
     assert 'tf2_msgs' not in names
     assert {'rfid_interfaces', 'rfid_eval', 'rfid_bringup'} <= names
+
+
+# sha256 of the Apache License 2.0 as apache.org publishes it (LICENSE-2.0.txt).
+APACHE_2_SHA256 = 'cfc7749b96f63bd31c3c42b5c471bf756814053e847c10f3eb003417bc523d30'
+
+
+def test_the_licence_file_is_the_apache_2_text_every_manifest_names():
+    assert hashlib.sha256((ROOT / 'LICENSE').read_bytes()).hexdigest() == APACHE_2_SHA256
+    licences = {p.parent.relative_to(ROOT).as_posix(): ET.parse(p).getroot().findtext('license')
+                for p in (*ROOT.glob('*/package.xml'), *ROOT.glob('vendor/*/package.xml'))}
+    # The tf2_msgs stand-in copies ROS's definition and keeps its licence.
+    assert licences.pop('vendor/tf2_msgs') == 'BSD-3-Clause'
+    assert set(licences.values()) == {'Apache-2.0'}, licences
