@@ -11,7 +11,6 @@
   <exec_depend>rfid_interfaces</exec_depend>
   <exec_depend>rfid_core</exec_depend>
   <exec_depend>rfid_ros</exec_depend>
-  <exec_depend>rfid_eval</exec_depend>
   <exec_depend>rfid_localizer</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -19,9 +19,9 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- rosbags (PyPI, requirements/runtime.txt; no rosdep key): reads and writes ROS 2 bags without a rosbag2 install -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-rosbags-pip</test_depend>
   <test_depend>python3-hypothesis</test_depend>
 
   <export>

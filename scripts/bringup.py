@@ -190,9 +190,9 @@ def main(argv: list[str] | None = None) -> int:
 def plot_from_bag(bag: Path, png: Path, code: int | None, namespace: str = '') -> None:
     """Draw the run (of the robot in ``namespace``) from its bag and sum it up in a
     paragraph."""
+    from rfid_core.run_data import read_run
+    from rfid_core.run_record import plot_run
     from rfid_eval.plot_tool import record_from_bag, run_summary
-    from rfid_eval.run_data import read_run
-    from rfid_eval.run_record import plot_run
 
     if code != 0:
         print(f'bag_recorder ended with status {code}; the bag may be incomplete',

@@ -1,6 +1,6 @@
 """The ROS-free readers of recorded runs use MotionCommand's constants, value for value."""
 
-from rfid_eval import run_data
+from rfid_core import run_data
 from rfid_interfaces.action import ApproachTag
 from rfid_interfaces.msg import MotionCommand
 

@@ -12,7 +12,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from rfid_bringup.approach_monitor import ApproachMonitor, note_result
-from rfid_eval.run_record import RunRecord, WindowRecord
+from rfid_core.run_record import RunRecord, WindowRecord
 from rfid_interfaces.msg import MotionCommand, MotionResult
 from rfid_ros.testing import stop_spinning, wait_until, wait_while_spinning
 

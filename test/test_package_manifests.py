@@ -28,11 +28,26 @@ ROSDEP = {
     'matplotlib': 'python3-matplotlib',
     'pytest': 'python3-pytest',
     'hypothesis': 'python3-hypothesis',
-    'dask': 'python3-dask',
-    'distributed': 'python3-distributed',
+    'rosbags': 'python3-rosbags-pip',
 }
 # PyPI-only libraries with no rosdep key: the manifest names them in a comment instead.
-PIP_ONLY = {'rosbags'}
+PIP_ONLY = {'dask', 'distributed'}
+# The rosdep keys the manifests may name: each checked to be a key of rosdistro's
+# rosdep/python.yaml (python3-rosbags-pip installs with pip; dask and distributed have none).
+ROSDEP_KEYS = {'python3-numpy', 'python3-scipy', 'python3-yaml', 'python3-serial',
+               'python3-matplotlib', 'python3-pytest', 'python3-hypothesis',
+               'python3-rosbags-pip'}
+# The ROS 2 Jazzy packages the manifests may name (each released in jazzy/distribution.yaml).
+ROS_PACKAGES = {'rclpy', 'rcl_interfaces', 'lifecycle_msgs', 'builtin_interfaces', 'std_msgs',
+                'geometry_msgs', 'nav_msgs', 'diagnostic_msgs', 'visualization_msgs',
+                'rosgraph_msgs', 'action_msgs', 'tf2_msgs', 'ament_index_python', 'launch',
+                'launch_ros', 'ros2launch', 'ament_cmake', 'rosidl_default_generators',
+                'rosidl_default_runtime'}
+# What a robot installs: the nodes, their cores and the bringup, never the evaluation tools.
+ROBOT_PACKAGES = ['rfid_interfaces', 'rfid_core', 'rfid_ros', 'rfid_reader_driver',
+                  'rfid_localizer', 'rfid_mpc_planner', 'rfid_motion', 'rfid_bringup']
+DEPEND_TAGS = ('depend', 'exec_depend', 'build_depend', 'buildtool_depend', 'test_depend',
+               'build_export_depend')
 # Modules of the build itself, never imported at run time by a node.
 IGNORED = {'setuptools'}
 
@@ -200,3 +215,62 @@ def test_packages_depend_on_each_other_one_way():
 def test_the_cycle_check_finds_a_cycle():
     assert _cycle({'a': {'b'}, 'b': {'c'}, 'c': {'a'}}) == ['a', 'b', 'c', 'a']
     assert _cycle({'a': {'b'}, 'b': set()}) is None
+
+
+def _run_closure(pkg: str) -> set[str]:
+    """The workspace packages ``pkg`` needs at run time, itself included (exec and plain
+    depends, transitively)."""
+    seen: set[str] = set()
+    todo = [pkg]
+    while todo:
+        name = todo.pop()
+        if name in seen or name not in PACKAGES:
+            continue
+        seen.add(name)
+        todo.extend(_declared(name, 'exec_depend', 'depend'))
+    return seen
+
+
+@pytest.mark.parametrize('pkg', ROBOT_PACKAGES)
+def test_the_robot_stack_does_not_need_the_evaluation_tools(pkg):
+    """A robot install (rosdep, pip -r requirements/runtime.txt) brings no Dask."""
+    needs = _run_closure(pkg)
+    assert 'rfid_eval' not in needs, f'{pkg} needs rfid_eval: {sorted(needs)}'
+    assert not needs & {'wmr_sim'}, f'{pkg} needs the simulator: {sorted(needs)}'
+
+
+def test_the_closure_sees_a_dependency_two_steps_away():
+    assert 'rfid_ros' not in _declared('rfid_eval', 'exec_depend', 'depend')
+    assert {'rfid_eval', 'rfid_motion', 'rfid_ros'} <= _run_closure('rfid_eval')
+
+
+@pytest.mark.parametrize('pkg', PACKAGES)
+def test_every_dependency_resolves_with_rosdep_on_jazzy(pkg):
+    """``rosdep install --from-paths . -i`` resolves each name: a package of this workspace,
+    one of ROS 2 Jazzy, or a key of the rosdep database."""
+    declared = _declared(pkg, *DEPEND_TAGS)
+    unknown = declared - set(PACKAGES) - ROS_PACKAGES - ROSDEP_KEYS
+    assert not unknown, f'{pkg}/package.xml names {sorted(unknown)}: no rosdep key resolves it'
+
+
+def test_the_vendored_stand_ins_resolve_too():
+    for path in ROOT.glob('vendor/*/package.xml'):
+        root = ET.parse(path).getroot()
+        declared = {e.text.strip() for tag in DEPEND_TAGS for e in root.iter(tag) if e.text}
+        assert declared <= ROS_PACKAGES, (path, sorted(declared - ROS_PACKAGES))
+
+
+def test_the_robot_requirements_bring_no_dask():
+    """pip's route mirrors rosdep's: the robot's file has no evaluation-only library."""
+    def names(path: Path) -> set[str]:
+        out = set()
+        for line in path.read_text().splitlines():
+            line = line.split('#')[0].strip()
+            if line and not line.startswith('-'):
+                out.add(re.split(r'[=<>~!\[ ;]', line)[0].lower())
+        return out
+
+    robot = names(ROOT / 'requirements' / 'runtime.txt')
+    assert {'numpy', 'scipy', 'pyserial', 'pyyaml', 'rosbags', 'matplotlib'} <= robot
+    assert not robot & {'dask', 'distributed'}
+    assert {'dask', 'distributed'} <= names(ROOT / 'requirements' / 'eval.txt')

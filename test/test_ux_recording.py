@@ -68,8 +68,8 @@ def test_the_bag_keeps_the_offered_qos_and_the_action_topics(recorded_run):
 def test_the_monitor_and_the_bag_time_the_run_alike(recorded_run):
     import json
 
+    from rfid_core.run_data import read_run
     from rfid_eval.plot_tool import record_from_bag
-    from rfid_eval.run_data import read_run
     monitor = json.loads((recorded_run.parent / 'run.json').read_text())
     bag = record_from_bag(read_run(recorded_run))
     # Both from the messages' stamps: the same sim times, not ~0.1 s apart.

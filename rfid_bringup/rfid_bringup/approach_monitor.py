@@ -16,8 +16,8 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 
 from rfid_core.kinematics import Pose2D, target_in_base, yaw_from_quaternion
-from rfid_eval.run_data import final_outcome
-from rfid_eval.run_record import plot_run, RunRecord, window_line, WindowRecord
+from rfid_core.run_data import final_outcome
+from rfid_core.run_record import plot_run, RunRecord, window_line, WindowRecord
 from rfid_interfaces.msg import MotionCommand, MotionResult, TargetEstimate
 from rfid_ros.main import run_node
 from rfid_ros.params import Param, Parameters

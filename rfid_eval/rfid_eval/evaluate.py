@@ -70,10 +70,10 @@ from rfid_core.reader_truth import TruthFactory, TruthReader
 from rfid_core.readers import DEFAULT as DEFAULT_READER
 from rfid_core.readers import reader_model, READERS
 from rfid_core.rssi import RssiModel
+from rfid_core.run_record import WindowRecord
 from rfid_core.sensor_model import BELIEF_P_FALSE, level_set, range_table_for_levels, SensorModel
 from rfid_core.units import paper_xy_to_base
 from rfid_eval.oracle import ORACLE, OracleEstimator
-from rfid_eval.run_record import WindowRecord
 from rfid_eval.truths import describe, NOMINAL, parse_truth, truth_factory
 from rfid_localizer.codebook import Codebook
 from rfid_localizer.estimators import DEFAULT_METHOD, FUSED_METHODS, make_estimator

@@ -20,8 +20,8 @@ import sys
 
 from rfid_core.cli import finite_problem, output_problem
 from rfid_core.kinematics import Pose2D, target_in_base
-from rfid_eval.run_data import final_outcome, read_run, RunData, STOP
-from rfid_eval.run_record import plot_run, RunRecord, WindowRecord
+from rfid_core.run_data import final_outcome, read_run, RunData, STOP
+from rfid_core.run_record import plot_run, RunRecord, WindowRecord
 
 
 def _outcome(data: RunData) -> tuple[str, str, float]:

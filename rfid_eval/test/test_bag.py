@@ -9,7 +9,7 @@ import pytest
 
 from rfid_core.bag import bag_metadata, BagWriter, ensure_type, make_typestore, read_messages
 from rfid_core.kinematics import Pose2D
-from rfid_eval.run_data import (
+from rfid_core.run_data import (
     MOVE,
     OUTCOME_ARRIVED,
     OUTCOME_NONE,

@@ -10,9 +10,9 @@ import pytest
 from test_bag import write_run_bag
 
 from rfid_core.bag import make_typestore
+from rfid_core.run_data import MOVE, read_run, STOP
 from rfid_eval.evaluate import Evaluator, Scenario
 from rfid_eval.plot_tool import main, record_from_bag, record_from_evaluator, run_summary
-from rfid_eval.run_data import MOVE, read_run, STOP
 
 PNG = b'\x89PNG\r\n\x1a\n'
 

@@ -4,7 +4,7 @@ import math
 import pytest
 
 from rfid_core.kinematics import Pose2D
-from rfid_eval.run_record import plot_run, RunRecord, window_line, WindowRecord
+from rfid_core.run_record import plot_run, RunRecord, window_line, WindowRecord
 
 
 def _record() -> RunRecord:
