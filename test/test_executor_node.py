@@ -221,6 +221,8 @@ def test_best_effort_odometry_is_heard_and_stale_odometry_aborts_with_zero(rig):
         if feeding[0]:
             msg = Odometry()
             msg.header.frame_id = 'odom'
+            # Stamped now: freshness is by the stamp (one stamped 0 is stale).
+            msg.header.stamp = r.peer.get_clock().now().to_msg()
             msg.pose.pose.orientation.w = 1.0
             odom.publish(msg)
     r.peer.create_timer(0.02, feed)

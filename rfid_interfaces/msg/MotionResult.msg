@@ -27,6 +27,14 @@ uint8 REASON_COMMANDER_LOST=5
 uint8 REASON_SHUTDOWN=6
 # The command was refused (STATUS_REFUSED).
 uint8 REASON_INVALID=7
+# The safety input (safety_stop) said stop.
+uint8 REASON_SAFETY_STOP=8
+# Odometry jumped further than the base can move in one step (a reset, a second source).
+uint8 REASON_ODOM_JUMP=9
+# The base did not follow the commands (stuck, inverted, another type on cmd_vel).
+uint8 REASON_NOT_FOLLOWING=10
+# Nothing on cmd_vel takes the executor's commands (no subscriber, or of another type).
+uint8 REASON_NO_BASE=11
 
 # stamp: when the window ended; frame_id: the odometry frame.
 std_msgs/Header header

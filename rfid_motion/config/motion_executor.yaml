@@ -16,7 +16,10 @@
     max_future: 0.5
     conflict_window: 30.0
     command_lease: 1.0
-    twist_stamped: false
+    twist_stamped: auto
     base_frame: base_link
     dry_run: false
     idle_zero_ticks: 3
+    follow_timeout: 1.0
+    odom_frame: ''
+    safety_required: false

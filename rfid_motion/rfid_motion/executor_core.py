@@ -40,7 +40,8 @@ so a lost message cannot leave a base moving until its own command timeout.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections import deque
+from dataclasses import dataclass, field
 import math
 
 from rfid_core.kinematics import Pose2D
@@ -75,6 +76,10 @@ ODOM_STALE = 'odom stale'        # odometry stopped coming
 COMMANDER_LOST = 'commander lost'  # no live writer of the commands until the window's end
 SHUTDOWN = 'shutdown'
 INVALID = 'invalid'              # the command was refused (see the message)
+SAFETY = 'safety stop'           # the safety input said stop
+ODOM_JUMP = 'odom jump'          # odometry moved further in one step than the base can
+NOT_FOLLOWING = 'not following'  # the base does not follow the commands (stuck, inverted)
+NO_BASE = 'no base'              # nothing on cmd_vel takes the executor's commands
 
 # Phases of a window.
 TURN = 'turn'
@@ -101,11 +106,14 @@ class ExecutorConfig:
     rate_hz: float = 20.0             # ticks per second (cmd_vel rate)
     response_delay: float = 0.0       # s from a command to its effect, beyond odometry's age
     idle_zero_ticks: int = 3
+    follow_timeout: float = 1.0       # s: progress looked at over this; a missing base waited
+    check_progress: bool = True       # False in a dry run: the base is not commanded
 
     def __post_init__(self) -> None:
         positive = ('max_window', 'conflict_window', 'max_linear_speed', 'max_angular_speed',
                     'linear_accel', 'angular_accel', 'heading_tolerance',
-                    'distance_tolerance', 'heading_gain', 'odom_timeout', 'rate_hz')
+                    'distance_tolerance', 'heading_gain', 'odom_timeout', 'rate_hz',
+                    'follow_timeout')
         for name in positive:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
@@ -124,6 +132,37 @@ class ExecutorConfig:
     def dt(self) -> float:
         """One tick (s)."""
         return 1.0 / self.rate_hz
+
+    @property
+    def max_stamp_age(self) -> float:
+        """Odometry stamped longer ago than this (s) is stale: ``odom_timeout``, or
+        ``max_command_age`` where that is longer (it is how far the clock of stamps may lag
+        ``now``, which a simulation scales by its real-time factor)."""
+        return max(self.odom_timeout, self.max_command_age)
+
+    @property
+    def max_stamp_lead(self) -> float:
+        """Odometry stamped further ahead of ``now`` than this (s) is stale."""
+        return max(self.odom_timeout, self.max_future)
+
+
+# Odometry twist beyond this many times the limits (plus a little) is not believed: a base
+# cannot move that fast, and the finish would extrapolate the pose by it.
+TWIST_FACTOR = 2.0
+TWIST_SLACK = (0.1, 0.2)          # m/s, rad/s
+# A pose step between two odometry messages beyond this many times what the limits allow in
+# the time between them, plus a little (noise, a tick's jitter), is a jump (a reset, a
+# second source): a window is never followed on it.
+JUMP_FACTOR = 2.0
+JUMP_SLACK = (0.05, 0.1)          # m, rad
+# Progress: over ``follow_timeout`` the base must make at least this share of what the
+# commands asked for (a lagging base makes most of it; a stuck or inverted one none), once
+# they asked for at least MIN_ASKED (m in a drive, rad in a turn).
+FOLLOW_RATIO = 0.25
+MIN_ASKED = (0.05, 0.1)
+# ERROR on /diagnostics this long (s) after a window failed for a fault of the base or its
+# odometry (jump, not following, no base), unless a window is done since.
+FAULT_HOLD = 10.0
 
 
 @dataclass(frozen=True)
@@ -205,6 +244,9 @@ class Window:
     settle_since: float = math.inf
     linear: float = 0.0    # last commanded
     angular: float = 0.0
+    asked: float = 0.0     # the motion commanded so far along the phase's axis (m or rad)
+    progress: deque = field(default_factory=deque)  # (time, phase, asked, made)
+    base_wait: float | None = None  # since when it waits for a base on cmd_vel
 
     @property
     def direction(self) -> float:
@@ -225,6 +267,7 @@ class _Odom:
     pose: Pose2D | None = None
     at: float = -math.inf      # when it came (executor's clock)
     age: float = 0.0           # how old it was then (its stamp to its arrival, s)
+    stamp: float | None = None  # its stamp (None: unknown)
     linear: float = 0.0        # the base's measured speeds then
     angular: float = 0.0
 
@@ -295,6 +338,12 @@ class ExecutorCore:
         self._last_tick = -math.inf
         self._interval = self.config.dt  # s between the last two ticks (see tick())
         self.tracks = WriterTracks(self.config.conflict_window)
+        self.writers_lost = 0  # writers whose liveliness lapsed (killed or hung), not removed
+        self.safety_stop: str | None = None  # why the safety input holds the robot, or None
+        self.base_problem: str | None = None  # why nothing on cmd_vel takes the commands
+        self.peer_problem: str | None = None  # a second executor in the namespace
+        self.odom_frame_problem: str | None = None
+        self._fault: tuple[str, float] | None = None  # the last fault of base or odometry
 
     # --- state -----------------------------------------------------------------------------
 
@@ -315,9 +364,17 @@ class ExecutorCore:
 
     def odom_fresh(self, now: float) -> bool:
         """Odometry came within ``odom_timeout`` (and not from the future of ``now`` by
-        more than that)."""
-        return (self._odom.pose is not None
-                and abs(now - self._odom.at) <= self.config.odom_timeout)
+        more than that), and its stamp says it is recent (see :meth:`stamp_fresh`)."""
+        o = self._odom
+        return (o.pose is not None and abs(now - o.at) <= self.config.odom_timeout
+                and (o.stamp is None or self.stamp_fresh(o.stamp, now)))
+
+    def stamp_fresh(self, stamp: float, now: float) -> bool:
+        """An odometry stamp neither older than ``max_stamp_age`` nor further ahead than
+        ``max_stamp_lead``: freshness by the stamp, not by arrival (a base that replays old
+        poses, or stamps 0, is not fresh however often it publishes)."""
+        c = self.config
+        return -c.max_stamp_lead <= now - stamp <= c.max_stamp_age
 
     @property
     def commanders(self) -> int:
@@ -334,8 +391,23 @@ class ExecutorCore:
         if self._conflict:
             return ERROR, (f'{self.commanders} writers command drives on cmd_motion '
                            '(two planners?)')
+        if self.peer_problem:
+            return ERROR, self.peer_problem
+        if self.base_problem and (self.busy or self._recent_fault(now)):
+            return ERROR, self.base_problem
+        if self._recent_fault(now):
+            return ERROR, self._fault[0]
+        if self.safety_stop:
+            return WARN, f'safety stop: {self.safety_stop}'
+        if self.base_problem:
+            return WARN, self.base_problem
         if self.commander_lost:
             return WARN, 'stopped: no live writer of cmd_motion'
+        if self.window is not None and self.window.paused:
+            return WARN, ('window paused: a writer of cmd_motion lost its liveliness (killed '
+                          'or hung)')
+        if self.odom_frame_problem:
+            return WARN, self.odom_frame_problem
         if not self.odom_fresh(now):
             return WARN, 'no fresh odometry: every MOVE is refused'
         if self.rejected:
@@ -349,6 +421,9 @@ class ExecutorCore:
         self.tracks.expiry = self.config.conflict_window
         drive = kind == MOVE and isinstance(distance, float) and distance > 0.0
         return self.tracks.identify(sequence, now, drive)
+
+    def _recent_fault(self, now: float) -> bool:
+        return self._fault is not None and now - self._fault[1] <= FAULT_HOLD
 
     # --- events ----------------------------------------------------------------------------
 
@@ -365,15 +440,93 @@ class ExecutorCore:
         if (pose is None or not all(math.isfinite(v) for v in (pose.x, pose.y, pose.yaw))
                 or not all(math.isfinite(v) for v in values)):
             return [Note(PROBLEM, 'bad_odometry', 'odometry with non-finite values ignored')]
+        c = self.config
+        actions: list[Action] = []
+        if (abs(linear) > TWIST_FACTOR * c.max_linear_speed + TWIST_SLACK[0]
+                or abs(angular) > TWIST_FACTOR * c.max_angular_speed + TWIST_SLACK[1]):
+            # Not what a base within the limits can do: the pose alone is used.
+            actions.append(Note(PROBLEM, 'bad_odometry_twist',
+                                f'odometry twist ({linear:g} m/s, {angular:g} rad/s) beyond '
+                                f'{TWIST_FACTOR:g} x the limits: ignored, the pose is used'))
+            linear = angular = 0.0
+        if stamp is not None and not self.stamp_fresh(stamp, now) and now > 0.0:
+            # (now == 0: a node on simulated time before its first clock message.)
+            actions.append(Note(PROBLEM, 'stale_odometry_stamps',
+                                f'odometry stamped {now - stamp:.2f} s before now (fresh: '
+                                f'-{c.max_stamp_lead:g} to {c.max_stamp_age:g} s): stale, '
+                                'no window is executed on it'))
+        jump = self._jump(pose, now, stamp)
         w = self.window
         if w is not None:
             w.turned += wrap_angle(pose.yaw - w.last_yaw)
             w.last_yaw = pose.yaw
-        age = 0.0 if stamp is None else min(max(0.0, now - stamp), self.config.odom_timeout)
-        self._odom = _Odom(pose, now, age, linear, angular)
+        age = 0.0 if stamp is None else min(max(0.0, now - stamp), c.odom_timeout)
+        self._odom = _Odom(pose, now, age, stamp, linear, angular)
         # The loop's delay, from how late odometry comes: up at once, down slowly.
         self.lag = max(age, 0.98 * self.lag)
-        return []
+        if jump is not None:
+            if w is None:
+                actions.append(Note(PROBLEM, 'odom_jumps', jump))
+            else:
+                actions += self._fail(ODOM_JUMP, 'odom_jumps', f'{jump}: window aborted', now)
+        return actions
+
+    def _jump(self, pose: Pose2D, now: float, stamp: float | None) -> str | None:
+        """Why the step from the last pose to ``pose`` is a jump, or None."""
+        c = self.config
+        prev = self._odom
+        if prev.pose is None:
+            return None
+        # The longer of the times between the messages by arrival and by stamp, within a
+        # stale gap: lenient with odometry that comes in bursts or with coarse stamps.
+        spans = [now - prev.at]
+        if stamp is not None and prev.stamp is not None:
+            spans.append(stamp - prev.stamp)
+        span = min(max(0.0, *spans), c.odom_timeout)
+        step = math.hypot(pose.x - prev.pose.x, pose.y - prev.pose.y)
+        turn = abs(wrap_angle(pose.yaw - prev.pose.yaw))
+        most_step = JUMP_FACTOR * c.max_linear_speed * span + JUMP_SLACK[0]
+        most_turn = JUMP_FACTOR * c.max_angular_speed * span + JUMP_SLACK[1]
+        if step > most_step:
+            return (f'odometry jumped {step:.3f} m in {span:.3f} s (at most {most_step:.3f} m '
+                    'at the limits)')
+        if turn > most_turn:
+            return (f'odometry jumped {turn:.3f} rad in {span:.3f} s (at most '
+                    f'{most_turn:.3f} rad at the limits)')
+        return None
+
+    def _fail(self, reason: str, counter: str, message: str, now: float) -> list[Action]:
+        """End the window at ERROR for a fault of the base or its odometry."""
+        self._fault = (message, now)
+        return [_ZERO, Note(ALERT, counter, message)] + self._finish(ABORTED, reason, message,
+                                                                    now)
+
+    def safety(self, stop: bool, why: str, now: float) -> list[Action]:
+        """The safety input said stop (latched until it says go) or go."""
+        if not stop:
+            was = self.safety_stop
+            self.safety_stop = None
+            return [Note(INFO, 'safety_releases', 'safety stop released')] if was else []
+        onset = self.safety_stop is None
+        self.safety_stop = why
+        actions: list[Action] = [_ZERO]
+        if onset:
+            actions.append(Note(PROBLEM, 'safety_stops', f'safety stop: {why}'))
+        return actions + self._finish(ABORTED, SAFETY, f'safety stop: {why}', now)
+
+    def base(self, problem: str | None) -> list[Action]:
+        """What the graph says of cmd_vel: None when a subscriber takes the executor's
+        commands, else why not (no subscriber, one of another type)."""
+        onset = problem is not None and problem != self.base_problem
+        self.base_problem = problem
+        return [Note(PROBLEM, 'no_base', problem)] if onset else []
+
+    def peers(self, problem: str | None) -> list[Action]:
+        """What the graph says of other executors: None, or a second one in the
+        namespace."""
+        onset = problem is not None and problem != self.peer_problem
+        self.peer_problem = problem
+        return [Note(ALERT, 'second_executors', problem)] if onset else []
 
     def command(self, cmd: Command, now: float) -> list[Action]:
         """A command arrived at ``now``: execute it or refuse it."""
@@ -425,15 +578,34 @@ class ExecutorCore:
             return f'command distance {cmd.distance} refused (finite, >= 0)'
         if self._shut:
             return 'shutting down'
+        if self.safety_stop:
+            return f'safety stop active ({self.safety_stop})'
         if not self.odom_fresh(now):
             return (f'no fresh odometry (none for {now - self._odom.at:.2f} s, odom_timeout '
                     f'{c.odom_timeout:g} s): a window is never executed blind')
         return None
 
-    def liveliness(self, alive_count: int, alive_change: int) -> list[Action]:
-        """The number of live command writers changed: stand still when the last one is lost."""
+    def liveliness(self, alive_count: int, alive_change: int, not_alive_count: int = 0,
+                   not_alive_change: int = 0) -> list[Action]:
+        """The number of live command writers changed: stand still when the last one is
+        lost, and pause the window when any writer's liveliness lapses (killed or hung):
+        which writer it was is not told (DDS does not say through rmw), and a window must
+        never outlive its own commander. The paused window goes on only if every lapsed
+        writer is alive again before its end (a hung one resumed); a writer that comes or
+        goes cleanly changes nothing."""
         self.writers_alive = alive_count
+        self.writers_lost = max(0, not_alive_count)
         actions: list[Action] = []
+        if not_alive_change > 0 and alive_count > 0 and self.window is not None:
+            self._pause(self.window)
+            actions += [_ZERO, Note(PROBLEM, 'writers_lapsed',
+                                    'a writer of cmd_motion lost its liveliness (killed or '
+                                    'hung): the window is paused')]
+        elif (alive_change > 0 and not_alive_count <= 0 and self.window is not None
+              and self.window.paused and not self.commander_lost):
+            self.window.paused = False
+            actions.append(Note(INFO, 'writers_back', 'every writer of cmd_motion is alive '
+                                'again: the window goes on until its end'))
         if alive_change < 0:
             # Which writer went is not known: forget every commander.
             self._drivers.clear()
@@ -450,8 +622,8 @@ class ExecutorCore:
                                     'last live writer of cmd_motion lost: robot stopped')]
         elif alive_count > 0 and self.commander_lost:
             self.commander_lost = False
-            resumed = self.window is not None
-            if self.window is not None:
+            resumed = self.window is not None and not_alive_count <= 0
+            if resumed:
                 self.window.paused = False
             actions.append(Note(INFO, 'commanders_back', 'a live writer of cmd_motion is back'
                                 + (': the window goes on until its end' if resumed else '')))
@@ -471,10 +643,11 @@ class ExecutorCore:
                 actions.append(_ZERO)
             return actions
         if now >= w.end - 1e-9:
-            if w.paused and self.commander_lost:
+            if w.paused:
                 return actions + [_ZERO] + self._finish(
                     ABORTED, COMMANDER_LOST, 'no live writer of cmd_motion until the end of '
-                    'the window', now)
+                    'the window' if self.commander_lost else 'a writer of cmd_motion lost its '
+                    'liveliness and was not back by the end of the window', now)
             return actions + [_ZERO] + self._finish(
                 ABORTED, DURATION, f'the window ({w.cmd.duration:g} s) ended first', now)
         if not self.odom_fresh(now):
@@ -484,9 +657,25 @@ class ExecutorCore:
             return actions + [_ZERO] + self._finish(ABORTED, ODOM_STALE,
                                                     'odometry went stale', now)
         if w.paused:
+            w.progress.clear()
             return actions + [_ZERO]
+        if self.base_problem is not None and c.check_progress:
+            # Nothing takes the commands: send none that moves, and end after a while.
+            w.linear = w.angular = 0.0
+            w.progress.clear()
+            if w.base_wait is None:
+                w.base_wait = now
+            if now - w.base_wait >= c.follow_timeout:
+                return actions + self._fail(NO_BASE, 'no_base_windows',
+                                            f'{self.base_problem}: window aborted', now)
+            return actions + [_ZERO]
+        w.base_wait = None
+        lagging = self._not_following(w, now)
+        if lagging is not None:
+            return actions + self._fail(NOT_FOLLOWING, 'not_following', lagging, now)
         velocity = self._control(w, now)
         if velocity is None:
+            self._fault = None
             return actions + [_ZERO] + self._finish(DONE, NONE, 'done', now)
         w.linear, w.angular = velocity.linear, velocity.angular
         return actions + [velocity]
@@ -497,6 +686,38 @@ class ExecutorCore:
         return [_ZERO] + self._finish(ABORTED, SHUTDOWN, 'the executor shut down', now)
 
     # --- the closed loop -------------------------------------------------------------------
+
+    def _not_following(self, w: Window, now: float) -> str | None:
+        """Why the base does not follow the commands of this phase, or None: over the last
+        ``follow_timeout`` it made less than FOLLOW_RATIO of the turn or drive the commands
+        asked for (nothing: stuck; the other way: inverted)."""
+        c = self.config
+        pose = self._odom.pose
+        if not c.check_progress or w.phase == SETTLE or pose is None:
+            w.progress.clear()
+            return None
+        turn = w.phase == TURN
+        # The last command, held since the last tick.
+        w.asked += (w.angular if turn else w.linear) * self._interval
+        made = w.turned if turn else w.driven(pose)
+        track = w.progress
+        if track and track[-1][1] != w.phase:
+            track.clear()
+        track.append((now, w.phase, w.asked, made))
+        horizon = now - c.follow_timeout
+        while len(track) > 1 and track[1][0] <= horizon:
+            track.popleft()
+        since, _, asked0, made0 = track[0]
+        asked, made = w.asked - asked0, made - made0
+        if since > horizon or abs(asked) < MIN_ASKED[0 if not turn else 1]:
+            return None
+        if made * math.copysign(1.0, asked) >= FOLLOW_RATIO * abs(asked):
+            return None
+        unit = 'rad' if turn else 'm'
+        return (f'the base does not follow: in {now - since:.2f} s the commands asked for '
+                f'{asked:+.3f} {unit} of {"turn" if turn else "drive"}, odometry shows '
+                f'{made:+.3f} {unit} (stuck, inverted, or another type on cmd_vel?): '
+                'window aborted')
 
     def _control(self, w: Window, now: float) -> Velocity | None:
         """The velocity for this tick, None when the window is done."""
