@@ -16,6 +16,7 @@
     scenario_sigma: 1.0
     probe_sharp: 0.06
     probe_inner_sharp: 0.15
+    footprint_radius: 0.0
     arrival_confidence: 0.5
     safety_sigma: 1.0
     use_range_lower: true

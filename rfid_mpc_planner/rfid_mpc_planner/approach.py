@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from rfid_core.settings import setting, validate
-from rfid_mpc_planner.config import MpcConfig
+from rfid_mpc_planner.config import about_centre, MAX_STOP_RADIUS, MpcConfig
 from rfid_mpc_planner.mpc import Plan, plan
 from rfid_mpc_planner.search import SearchConfig, SearchPolicy
 from rfid_mpc_planner.watchdog import (
@@ -416,8 +416,10 @@ def check_stop_radius(stop_radius: float, config: MpcConfig) -> str | None:
         return f'stop_radius must be a number, got {stop_radius!r}'
     if not math.isfinite(stop_radius):
         return f'stop_radius must be finite, got {stop_radius}'
-    if stop_radius > 0.0 and not config.standoff < stop_radius <= 10.0:
-        return f'stop_radius must be in (standoff={config.standoff}, 10] m, got {stop_radius}'
+    top = MAX_STOP_RADIUS - config.footprint_radius
+    if stop_radius > 0.0 and not config.standoff < stop_radius <= top:
+        return (f'stop_radius must be in (standoff={config.standoff}, {top:g}] m, got '
+                f'{stop_radius}')
     return None
 
 
@@ -461,7 +463,9 @@ class Approach:
         if not estimate.found:
             return self._search()
         self.search.reset()
-        cfg = config if eps is None or eps == config.eps else replace(config, eps=eps)
+        # The estimate is of the base's centre; eps, the stand-off and the clearance are
+        # from the footprint's edge.
+        cfg = about_centre(config, eps)
         active = cfg.mode == 'active'
         if active:
             # Probes put the believed read ranges on the tag, not the nominal ones.

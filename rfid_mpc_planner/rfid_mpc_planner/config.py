@@ -14,6 +14,7 @@ import numbers
 
 import numpy as np
 
+from rfid_core.geometry import footprint_setting
 from rfid_core.reader_truth import nominal_read_ranges
 from rfid_core.sensor_model import SensorModel
 from rfid_core.settings import freeze_sequences, reals, setting, validate
@@ -66,6 +67,23 @@ def with_model_edges(config: MpcConfig, model: SensorModel) -> MpcConfig:
                    scan_angles=tuple(model.plan.angles))
 
 
+# The largest stop radius about the base's centre (m): eps's upper bound.
+MAX_STOP_RADIUS = 10.0
+
+
+def about_centre(config: MpcConfig, eps: float | None = None) -> MpcConfig:
+    """``config`` with its radii from the base's centre, the frame of the estimates and of the
+    plans: the stop radius (``eps``, None: the config's own), the stand-off and the clearance
+    ``min_distance``, all from the footprint's edge, each grow by ``footprint_radius`` (then
+    0). With no footprint this is ``config`` (with ``eps``) as it is."""
+    eps = config.eps if eps is None else eps
+    grow = config.footprint_radius
+    if grow == 0.0:
+        return config if eps == config.eps else replace(config, eps=eps)
+    return replace(config, eps=eps + grow, standoff=config.standoff + grow,
+                   min_distance=config.min_distance + grow, footprint_radius=0.0)
+
+
 @dataclass(frozen=True)
 class MpcConfig:
     """Planner settings; validated on construction (ValueError with the reason).
@@ -83,8 +101,8 @@ class MpcConfig:
         'reader on it (probe_edges), then drives to the stand-off.', choices=MODES)
     alpha: float = setting(0.5, 'Share of the distance the first window travels (paper mode).',
                            0.0, 1.0)
-    eps: float = setting(0.30, 'Stop radius: the approach ends once the tag is closer (m).',
-                         0.01, 10.0)
+    eps: float = setting(0.30, 'Stop radius: the approach ends once the tag is closer (m) to '
+                         "the footprint's edge.", 0.01, 10.0)
     standoff: float = setting(0.15, 'Distance short of the tag the plan aims at (m), < eps.',
                               0.0, 10.0)
     horizon: int = setting(2, 'Number of control windows planned.', 2, 10)
@@ -126,6 +144,9 @@ class MpcConfig:
     probe_inner_sharp: float = setting(
         0.15, 'active mode: range stddev (m) the estimate needs before the innermost read '
         'range is crossed while an outer one is in reach.', 0.0, 10.0)
+    # eps, standoff and min_distance are from the footprint's edge; the plans are made about
+    # the base's centre (about_centre).
+    footprint_radius: float = footprint_setting()
 
     def __post_init__(self) -> None:
         # Lists are accepted for the sequences but stored as tuples: the config stays hashable.
@@ -141,6 +162,9 @@ class MpcConfig:
         angles = self.scan_angles
         if any(b <= a for a, b in zip(angles, angles[1:], strict=False)):
             raise ValueError(f'scan_angles must be ascending, got {angles}')
+        if self.eps + self.footprint_radius > MAX_STOP_RADIUS:
+            raise ValueError(f'eps + footprint_radius must be <= {MAX_STOP_RADIUS:g} m, got '
+                             f'{self.eps} + {self.footprint_radius}')
         if not self.standoff < self.eps:
             raise ValueError(f'standoff must be in [0, eps={self.eps}), got {self.standoff}')
         if self.mode != 'paper' and self.min_distance > self.standoff:
