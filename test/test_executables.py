@@ -5,10 +5,11 @@ import subprocess
 
 from ament_index_python.packages import get_package_share_directory
 import pytest
+import rclpy
 import yaml
 
 from rfid_bringup.bringup import node_command, resolve_executable
-from rfid_bringup.system import sim_system
+from rfid_bringup.system import NodeSpec, sim_system
 
 EXECUTABLES = [
     ('rfid_reader_driver', 'reader_node'),
@@ -68,13 +69,47 @@ def test_the_nodes_default_plan_is_the_evaluators_and_the_m100_can_send_it():
                               serial['serial.max_power_dbm']) is None
 
 
-def test_bringup_command_carries_params_and_yaml():
+def test_bringup_command_carries_params_and_yaml(tmp_path):
     spec = sim_system(1.0, 2.0, alpha=0.3)[3]
-    cmd = node_command(spec)
+    cmd = node_command(spec, tmp_path)
     assert cmd[0].endswith('lib/rfid_mpc_planner/planner_node')
-    assert '--params-file' in cmd and cmd[cmd.index('--params-file') + 1].endswith(
-        'planner_node.yaml')
-    assert 'alpha:=0.3' in cmd and '__node:=rfid_planner' in cmd
+    files = [cmd[i + 1] for i, a in enumerate(cmd) if a == '--params-file']
+    assert files[0].endswith('planner_node.yaml') and '__node:=rfid_planner' in cmd
+    assert yaml.safe_load(Path(files[1]).read_text())['/rfid_planner']['ros__parameters'][
+        'alpha'] == 0.3
+    assert not any(a == '-p' for a in cmd)
+
+
+def _parameters_rcl_reads(cmd: list[str], name: str, namespace: str) -> dict[str, object]:
+    """The parameter overrides rcl parses from ``cmd``'s ROS arguments for the node."""
+    from rclpy.context import Context
+    from rclpy.node import Node
+    ctx = Context()
+    rclpy.init(args=['node', *cmd[cmd.index('--ros-args'):]], context=ctx)
+    try:
+        node = Node(name, namespace=namespace or None, context=ctx,
+                    automatically_declare_parameters_from_overrides=True)
+        values = {n: p.value for n, p in node._parameters.items()}
+        node.destroy_node()
+        return values
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_parameters_reach_the_node_with_their_yaml_types(tmp_path):
+    """A quoted all-digit EPC stays a string, names holding ': ' stay whole, a float stays
+    a float: the parameters go as a params file, not as -p strings that rcl retypes."""
+    spec = NodeSpec('rfid_mpc_planner', 'planner_node', 'rfid_planner', 'planner_node.yaml',
+                    {'fault_statuses': ['rfid_localizer: localizer', 'rfid_reader: reader'],
+                     'eps': 1.0, 'use_sim_time': False}, namespace='/robot1')
+    values = _parameters_rcl_reads(node_command(spec, tmp_path), 'rfid_planner', '/robot1')
+    assert values['fault_statuses'] == ['rfid_localizer: localizer', 'rfid_reader: reader']
+    assert isinstance(values['eps'], float) and values['use_sim_time'] is False
+    spec = NodeSpec('rfid_reader_driver', 'reader_node', 'rfid_reader', 'reader_node.yaml',
+                    {'target_epc': '300833', 'sensor.ranges': [4, 3.5, 3, 2.5]})
+    values = _parameters_rcl_reads(node_command(spec, tmp_path), 'rfid_reader', '')
+    assert values['target_epc'] == '300833'
+    assert values['sensor.ranges'] == [4.0, 3.5, 3.0, 2.5]
 
 
 @pytest.mark.parametrize('package, executable, bad', [

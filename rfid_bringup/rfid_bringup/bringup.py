@@ -13,6 +13,7 @@ import os
 from pathlib import Path
 import signal
 import subprocess
+import tempfile
 import time
 
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
@@ -28,26 +29,49 @@ def resolve_executable(package: str, executable: str) -> Path:
     return path
 
 
-def _ros_value(value: object) -> str:
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
+def _typed(value: object) -> object:
+    """A parameter value as a params file holds it: a list mixing ints and floats is a list
+    of floats (ROS arrays have one type)."""
     if isinstance(value, (list, tuple)):
-        return '[' + ', '.join(_ros_value(v) for v in value) + ']'
-    if isinstance(value, float):
-        return repr(value)
-    return str(value)
+        items = list(value)
+        if any(isinstance(v, float) for v in items):
+            return [float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+                    for v in items]
+        return items
+    return value
 
 
-def node_command(spec: NodeSpec) -> list[str]:
-    """The command line that starts ``spec``, with its YAML, overrides, remappings and
-    namespace."""
+def write_params_file(spec: NodeSpec, folder: Path) -> Path:
+    """``spec``'s parameters as a ROS params file in ``folder`` (``<name>.params.yaml``),
+    keyed by the node's fully qualified name, each value with its YAML type: a quoted
+    all-digit EPC stays a string, a value holding ``: `` stays whole (a ``-p name:=value``
+    string would be retyped and reparsed by rcl)."""
+    import yaml
+
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f'{spec.name}.params.yaml'
+    doc = {f'{spec.namespace}/{spec.name}': {
+        'ros__parameters': {k: _typed(v) for k, v in spec.parameters.items()}}}
+    # No aliases: rcl's parser does not read them, and a shared list would become one.
+    dumper = type('NoAliases', (yaml.SafeDumper,), {'ignore_aliases': lambda *_: True})
+    path.write_text(yaml.dump(doc, Dumper=dumper, default_flow_style=False, sort_keys=False,
+                              allow_unicode=True), encoding='utf-8')
+    return path
+
+
+def node_command(spec: NodeSpec, params_dir: Path | None = None) -> list[str]:
+    """The command line that starts ``spec``: its installed YAML, then its parameters as a
+    params file written to ``params_dir`` (a new temporary folder if None), its namespace
+    and remappings."""
     config = Path(get_package_share_directory(spec.package)) / 'config' / spec.config
     cmd = [str(resolve_executable(spec.package, spec.executable)), '--ros-args',
            '-r', f'__node:={spec.name}', '--params-file', str(config)]
     if spec.namespace:
         cmd += ['-r', f'__ns:={spec.namespace}']
-    for key, value in spec.parameters.items():
-        cmd += ['-p', f'{key}:={_ros_value(value)}']
+    if spec.parameters:
+        folder = params_dir if params_dir is not None else Path(
+            tempfile.mkdtemp(prefix='rfid_params_'))
+        cmd += ['--params-file', str(write_params_file(spec, folder))]
     for old, new in spec.remappings:
         cmd += ['-r', f'{old}:={new}']
     return cmd
@@ -83,7 +107,10 @@ class Exit:
 
 
 class System:
-    """Processes of a running system; stops them all (SIGINT, then SIGKILL) on exit."""
+    """Processes of a running system; stops them all (SIGINT, then SIGKILL) on exit.
+
+    The nodes' params files go to ``<log_dir>/params`` (a temporary folder, removed on exit,
+    without a log directory)."""
 
     def __init__(self, specs: Sequence[NodeSpec], log_dir: Path | None = None,
                  env: Mapping[str, str] | None = None) -> None:
@@ -92,6 +119,9 @@ class System:
         self.env = dict(os.environ if env is None else env)
         self.procs: dict[str, subprocess.Popen] = {}
         self._log_start: dict[str, int] = {}
+        self._tmp = None if log_dir is not None else tempfile.TemporaryDirectory(
+            prefix='rfid_params_')
+        self.params_dir = log_dir / 'params' if log_dir is not None else Path(self._tmp.name)
 
     def start(self, name: str | None = None) -> None:
         """Start every node, or only the one called ``name``."""
@@ -104,8 +134,9 @@ class System:
                 out = open(self.log_dir / f'{spec.name}.log', 'ab')
                 # Appended to: this run's output starts here.
                 self._log_start[spec.name] = out.tell()
-            self.procs[spec.name] = subprocess.Popen(node_command(spec), stdout=out,
-                                                     stderr=subprocess.STDOUT, env=self.env)
+            self.procs[spec.name] = subprocess.Popen(
+                node_command(spec, self.params_dir), stdout=out, stderr=subprocess.STDOUT,
+                env=self.env)
             if out is not subprocess.DEVNULL:
                 out.close()  # the child has its own copy
 
@@ -175,3 +206,5 @@ class System:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+        if self._tmp is not None:
+            self._tmp.cleanup()

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+import re
 
 from rfid_core.names import normalize_namespace
 from rfid_localizer.estimators import DEFAULT_METHOD
@@ -109,7 +110,10 @@ START_ORDER = (('motion_executor', 'cmd_vel'), ('rfid_planner', 'cmd_motion'),
 
 
 def parameter_value(text: str) -> object:
-    """A command-line parameter value as ROS would take it: int, float, bool or string."""
+    """A command-line parameter value as ROS would take it: int, float, bool or string; a
+    value in quotes (``'0123'``) is the string inside them."""
+    if len(text) >= 2 and text[0] == text[-1] and text[0] in '\'"':
+        return text[1:-1]
     for cast in (int, float):
         try:
             return cast(text)
@@ -145,35 +149,139 @@ ROBOT_DEFAULTS = {'cmd_vel_topic': '/cmd_vel', 'odom_topic': '/odom', 'dry_run':
 HARDWARE_START_ORDER = ('motion_executor', 'rfid_planner', 'rfid_localizer', 'rfid_reader')
 
 
-def load_robot_config(path: str) -> dict[str, object]:
-    """The robot file (rfid_bringup/config/robot.yaml as the template): ``robot`` settings
-    and each node's ``ros__parameters``; ValueError naming what is wrong."""
+# A robot file is a few kilobytes; a bound keeps a hostile one from exhausting memory.
+MAX_ROBOT_FILE_BYTES = 1 << 20
+_TOPIC_TOKEN = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')
+
+
+def _read_robot_yaml(path: str) -> object:
+    """The robot file's YAML document; ValueError (one line) for a file too large, not UTF-8,
+    with a NUL, with YAML aliases (a few bytes of them expand to gigabytes) or not YAML."""
     import yaml
 
-    with open(path, encoding='utf-8') as f:
-        data = yaml.safe_load(f) or {}
+    with open(path, 'rb') as f:
+        raw = f.read(MAX_ROBOT_FILE_BYTES + 1)
+    if len(raw) > MAX_ROBOT_FILE_BYTES:
+        raise ValueError(f'{path}: larger than {MAX_ROBOT_FILE_BYTES} bytes: not a robot file')
+    if b'\0' in raw:
+        line = raw[:raw.index(b'\0')].count(b'\n') + 1
+        raise ValueError(f'{path}: line {line}: a NUL byte: not a text file')
+    try:
+        text = raw.decode('utf-8')
+    except UnicodeDecodeError as err:
+        raise ValueError(f'{path}: not UTF-8 text (byte {err.start})') from None
+    try:
+        for event in yaml.parse(text, Loader=yaml.SafeLoader):
+            if isinstance(event, yaml.AliasEvent):
+                raise ValueError(f'{path}: line {event.start_mark.line + 1}: YAML alias '
+                                 f'*{event.anchor}: aliases are not allowed in a robot file '
+                                 '(write each value out)')
+        return yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, 'problem_mark', None)
+        where = f'line {mark.line + 1}, column {mark.column + 1}: ' if mark else ''
+        what = getattr(err, 'problem', None) or str(err).splitlines()[0]
+        hint = ' (YAML indents with spaces, never tabs)' if '\t' in text else ''
+        raise ValueError(f'{path}: {where}not valid YAML: {what}{hint}') from None
+
+
+def _flat(section: dict, prefix: str = '') -> dict[str, object]:
+    """Nested parameter maps as ROS names them: ``{serial: {port: x}}`` -> ``serial.port``."""
+    out: dict[str, object] = {}
+    for key, value in section.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, dict):
+            out.update(_flat(value, f'{name}.'))
+        else:
+            out[name] = value
+    return out
+
+
+def parameter_problem(name: str, value: object) -> str | None:
+    """Why ``value`` cannot be a ROS parameter value (bool, int, float, string, or a list of
+    one of them; ints among floats are floats), or None."""
+    scalars = (bool, int, float, str)
+    if value is None:
+        return f"{name} has no value (write '' for an empty string)"
+    if isinstance(value, scalars):
+        return None
+    if isinstance(value, list):
+        kinds = {type(v) for v in value}
+        if len(kinds) <= 1 and kinds <= set(scalars) or kinds == {int, float}:
+            return None
+        return f'{name} must be a list of values of one type, got {value!r}'[:200]
+    return f'{name} must be a number, a string, true/false or a list, got {value!r}'[:200]
+
+
+def topic_problem(key: str, topic: object) -> str | None:
+    """Why ``topic`` (the robot file's ``robot.<key>``) is not a ROS topic name, or None."""
+    if not isinstance(topic, str) or not topic.strip('/ '):
+        return f'robot.{key} must be a topic name, got {topic!r}'
+    tokens = topic.removeprefix('~').removeprefix('/').split('/')
+    if len(topic) > 255 or not all(_TOPIC_TOKEN.fullmatch(t) for t in tokens):
+        return (f'robot.{key}: {topic[:80]!r} is not a ROS topic name (tokens of letters, '
+                'digits and underscores, not starting with a digit, joined by /)')
+    return None
+
+
+def load_robot_config(path: str) -> dict[str, object]:
+    """The robot file (rfid_bringup/config/robot.yaml as the template): ``robot`` settings
+    and each node's ``ros__parameters`` (flattened to ROS names, each a typed value);
+    ValueError naming what is wrong.
+
+    A node section must hold ``ros__parameters:`` and nothing else: that is the ROS params
+    file shape the template documents and ``--params-file`` reads, so a section of another
+    shape (the parameters directly under the node) is refused, not silently ignored.
+    """
+    data = _read_robot_yaml(path)
+    data = {} if data is None else data
     if not isinstance(data, dict):
         raise ValueError(f'{path}: not a mapping of sections')
-    unknown = sorted(set(data) - {'robot', *HARDWARE_NODES})
+    unknown = sorted(set(data) - {'robot', *HARDWARE_NODES}, key=str)
     if unknown:
         raise ValueError(f'{path}: unknown section(s) {", ".join(map(str, unknown))}; valid: '
                          f'robot, {", ".join(HARDWARE_NODES)}')
-    robot = data.get('robot') or {}
-    bad = sorted(set(robot) - set(ROBOT_DEFAULTS)) if isinstance(robot, dict) else ['robot']
+    robot = data.get('robot')
+    robot = {} if robot is None else robot
+    if not isinstance(robot, dict):
+        raise ValueError(f'{path}: the robot section must be a mapping of settings '
+                         f'({", ".join(ROBOT_DEFAULTS)}), got {robot!r}'[:300])
+    bad = sorted(set(robot) - set(ROBOT_DEFAULTS), key=str)
     if bad:
         raise ValueError(f'{path}: unknown robot setting(s) {", ".join(map(str, bad))}; valid: '
                          f'{", ".join(ROBOT_DEFAULTS)}')
     robot = {**ROBOT_DEFAULTS, **robot}
     nodes: dict[str, dict[str, object]] = {}
     for name in HARDWARE_NODES:
-        section = data.get(name) or {}
-        params = section.get('ros__parameters', {}) if isinstance(section, dict) else None
+        section = data.get(name)
+        section = {} if section is None else section
+        shape = f'{path}: {name} must hold ros__parameters: {{name: value}}'
+        if not isinstance(section, dict):
+            raise ValueError(shape)
+        others = sorted(set(section) - {'ros__parameters'}, key=str)
+        if others:
+            raise ValueError(f'{shape}; found {", ".join(map(str, others))} directly under '
+                             f'{name} (indent it under ros__parameters:)'[:300])
+        params = section.get('ros__parameters')
+        params = {} if params is None else params
         if not isinstance(params, dict):
-            raise ValueError(f'{path}: {name} must hold ros__parameters: {{name: value}}')
+            raise ValueError(shape)
+        if not all(isinstance(k, str) for k in params):
+            raise ValueError(f'{shape}; the names must be strings')
+        params = _flat(params)
+        for key, value in params.items():
+            problem = parameter_problem(key, value)
+            if problem:
+                raise ValueError(f'{path}: {name}: {problem}')
         nodes[name] = params
     for key in ('cmd_vel_topic', 'odom_topic'):
-        if not isinstance(robot[key], str) or not robot[key].strip():
-            raise ValueError(f'{path}: robot.{key} must be a topic name, got {robot[key]!r}')
+        problem = topic_problem(key, robot[key])
+        if problem:
+            raise ValueError(f'{path}: {problem}')
+    if robot['cmd_vel_topic'].strip('/') == robot['odom_topic'].strip('/'):
+        raise ValueError(f'{path}: robot.cmd_vel_topic and robot.odom_topic are both '
+                         f'{robot["odom_topic"]!r}: the base\'s velocity input and its '
+                         'odometry are two topics')
     if not isinstance(robot['dry_run'], bool):
         raise ValueError(f'{path}: robot.dry_run must be true or false, got {robot["dry_run"]!r}')
     return {'robot': robot, 'nodes': nodes}
@@ -193,6 +301,12 @@ def hardware_system(config: str, dry_run: bool | None = None,
     loaded = load_robot_config(config)
     robot, nodes = loaded['robot'], loaded['nodes']
     dry = robot['dry_run'] if dry_run is None else bool(dry_run)
+    overrides = overrides or {}
+    if dry and overrides.get('motion_executor', {}).get('dry_run', True) is not True:
+        # A dry run is the promise that nothing moves: an override cannot take it back.
+        why = '--dry-run' if dry_run else f"{config}'s robot.dry_run: true"
+        raise ValueError(f'{why} contradicts --set motion_executor.dry_run='
+                         f'{overrides["motion_executor"]["dry_run"]}: drive with --drive')
     base_topics = (('cmd_vel', robot['cmd_vel_topic']), ('odom', robot['odom_topic']))
     odom = base_topics[1:]
     wall = {'use_sim_time': False}
@@ -210,7 +324,6 @@ def hardware_system(config: str, dry_run: bool | None = None,
         NodeSpec('rfid_reader_driver', 'reader_node', 'rfid_reader', 'reader_node.yaml',
                  reader, odom),
     ]
-    overrides = overrides or {}
     return [NodeSpec(s.package, s.executable, s.name, s.config,
                      {**s.parameters, **overrides.get(s.name, {})}, s.remappings)
             for s in specs]

@@ -72,6 +72,18 @@ def test_topics_parameters_and_overrides_come_from_the_file(tmp_path):
     ({'robot': {'dry_run': 'yes'}}, 'robot.dry_run must be true or false'),
     ({'rfid_reader': {'ros__parameters': [1]}}, 'rfid_reader must hold ros__parameters'),
     ([1, 2], 'not a mapping'),
+    # Parameters written directly under the node would be ignored: refused instead.
+    ({'motion_executor': {'max_linear_speed': 0.05}},
+     'found max_linear_speed directly under motion_executor'),
+    ({'robot': [1, 2]}, 'the robot section must be a mapping of settings'),
+    ({'robot': {'cmd_vel_topic': '/odom', 'odom_topic': 'odom'}},
+     'robot.cmd_vel_topic and robot.odom_topic are both'),
+    ({'robot': {'odom_topic': '/odom?x'}}, 'is not a ROS topic name'),
+    ({'rfid_reader': {'ros__parameters': {'target_epc': None}}}, 'target_epc has no value'),
+    ({'rfid_planner': {'ros__parameters': {'fault_statuses': ['a', 1]}}},
+     'fault_statuses must be a list of values of one type'),
+    ({'rfid_planner': {'ros__parameters': {'eps': {'x': [{'y': 1}]}}}},
+     'eps.x must be a list of values of one type'),
 ])
 def test_a_bad_robot_file_is_refused_with_the_reason(tmp_path, data, says):
     with pytest.raises(ValueError, match=None) as err:
@@ -96,3 +108,39 @@ def test_the_executors_names_in_the_template_are_its_parameters():
     section = yaml.safe_load(TEMPLATE.read_text())['motion_executor']['ros__parameters']
     assert set(section) <= declared, set(section) - declared
     assert 'dry_run' in declared, 'the executor has no dry_run parameter'
+
+
+@pytest.mark.parametrize('text, says', [
+    # 499 bytes that expand to hundreds of megabytes of parameters.
+    ('a: &a [x, x, x, x, x, x, x, x, x, x]\nb: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a, *a]\n'
+     'rfid_reader:\n  ros__parameters:\n    c: [*b, *b, *b, *b, *b, *b, *b, *b, *b, *b]\n',
+     'line 2: YAML alias *a: aliases are not allowed'),
+    ('robot:\n\tdry_run: true\n', 'line 2, column 1: not valid YAML'),
+    ('robot:\n  dry_run: true\0\n', 'line 2: a NUL byte'),
+    ('robot: {dry_run: true\n', 'not valid YAML'),
+    ('robot: {dry_run: \xe9}\n'.encode('latin-1'), 'not UTF-8'),
+    ('#' * (2 << 20), 'larger than'),
+])
+def test_a_hostile_robot_file_is_one_line_of_refusal(tmp_path, text, says):
+    path = tmp_path / 'robot.yaml'
+    path.write_bytes(text if isinstance(text, bytes) else text.encode())
+    with pytest.raises(ValueError) as err:
+        hardware_system(str(path))
+    assert says in str(err.value) and '\n' not in str(err.value)
+
+
+def test_nested_names_are_flattened_and_typed_values_kept(tmp_path):
+    path = _write(tmp_path, {'rfid_reader': {'ros__parameters': {
+        'serial': {'port': '/dev/rfid'}, 'target_epc': '300833'}}})
+    reader = {s.name: s for s in hardware_system(path)}['rfid_reader']
+    assert reader.parameters['serial.port'] == '/dev/rfid'
+    assert reader.parameters['target_epc'] == '300833'
+
+
+@pytest.mark.parametrize('dry_run, data', [(True, {}), (None, {'robot': {'dry_run': True}})])
+def test_a_dry_run_cannot_be_undone_by_an_override(tmp_path, dry_run, data):
+    with pytest.raises(ValueError, match='contradicts --set motion_executor.dry_run=False'):
+        hardware_system(_write(tmp_path, data), dry_run,
+                        {'motion_executor': {'dry_run': False}})
+    specs = hardware_system(_write(tmp_path, data), False, {'motion_executor': {'dry_run': True}})
+    assert {s.name: s for s in specs}['motion_executor'].parameters['dry_run'] is True

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import pytest
+import yaml
 
-from rfid_bringup.bringup import _ros_value
-from rfid_bringup.system import parse_overrides, sim_system, START_ORDER
+from rfid_bringup.bringup import write_params_file
+from rfid_bringup.system import NodeSpec, parse_overrides, sim_system, START_ORDER
 
 
 def test_the_simulated_system_is_the_nodes_of_the_loop():
@@ -36,10 +37,15 @@ def test_recording_adds_the_recorder_with_the_run_in_its_metadata(tmp_path):
     assert 'eps=0.25' in recorder.parameters['metadata']
 
 
-@pytest.mark.parametrize('value, text', [(True, 'true'), (False, 'false'), (2, '2'),
-                                         (0.5, '0.5'), ('fused', 'fused')])
-def test_values_are_passed_as_ros_parameters(value, text):
-    assert _ros_value(value) == text
+def test_the_params_file_keeps_each_values_type_under_the_nodes_full_name(tmp_path):
+    values = {'flag': True, 'n': 2, 'x': 0.5, 'epc': '0123', 'word': 'true',
+              'names': ['a: b', 'c'], 'mixed': [1, 2.5], 'empty': []}
+    path = write_params_file(NodeSpec('p', 'e', 'rfid_planner', 'c.yaml', values,
+                                      namespace='/robot1'), tmp_path)
+    doc = yaml.safe_load(path.read_text())
+    assert doc == {'/robot1/rfid_planner': {'ros__parameters': {**values,
+                                                                'mixed': [1.0, 2.5]}}}
+    assert '&' not in path.read_text()  # no anchors: rcl does not read them
 
 
 def test_overrides_from_the_command_line_are_typed_per_node():
@@ -48,6 +54,9 @@ def test_overrides_from_the_command_line_are_typed_per_node():
     assert got == {'rfid_planner': {'alpha': 0.3, 'autostart': False},
                    'rfid_reader': {'seed': 7}, 'rfid_localizer': {'method': 'grid'}}
     assert isinstance(got['rfid_reader']['seed'], int)
+    # Quotes make a string of what would be a number.
+    assert parse_overrides(["rfid_reader.target_epc='0123'"]) == {
+        'rfid_reader': {'target_epc': '0123'}}
 
 
 @pytest.mark.parametrize('item', ['alpha=0.3', 'rfid_planner.alpha', '.alpha=1', 'node.=1'])
