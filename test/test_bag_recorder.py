@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from diagnostic_msgs.msg import DiagnosticArray
 import pytest
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -10,8 +11,9 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
 from rfid_bringup.bag_recorder import BagRecorder, parse_metadata
-from rfid_core.bag import read_messages
+from rfid_core.bag import bag_metadata, read_messages
 from rfid_interfaces.msg import MotionCommand, TargetEstimate
+from rfid_ros.health import ERROR
 from rfid_ros.params import ParameterError
 from rfid_ros.testing import spin_until
 
@@ -158,9 +160,12 @@ def test_recorder_counts_what_it_cannot_record(context, tmp_path, monkeypatch):
         monkeypatch.setattr(rec.writer, 'write', broken)
         rec._on_message(f'{ns}/early', b'\x00\x01\x00\x00')
         assert c['write_failed'] == 1 and rec.writer.counts.get(f'{ns}/early', 0) == 0
-        assert rec._status()[1].startswith('recording')
+        # The first write the disk refuses stops the recording, at ERROR.
+        assert rec._status()[0] == ERROR and 'disk full' in rec._status()[1]
+        rec._on_message(f'{ns}/early', b'\x00\x01\x00\x00')
+        assert c['write_failed'] == 1 and rec._lost == 2
         rec.close()
-        assert rec._status()[1] == 'bag closed'
+        assert rec._status()[0] == ERROR  # closed, and still said why it stopped
         rec._on_message(f'{ns}/early', b'')
         rec.discover()
         assert c['not_raw'] == 1 and not rec._subs
@@ -252,3 +257,129 @@ def test_a_latched_history_longer_than_the_queue_is_recorded_whole(context, tmp_
         rec.destroy_node()
     got = [m.msg.data for m in read_messages(bag, [f'{ns}/reads'])]
     assert got == [f'read {k}' for k in range(300)]
+
+
+def test_a_full_disk_stops_the_recording_at_error_and_keeps_what_was_written(context,
+                                                                             tmp_path):
+    ns = '/t_bagrec_full'
+    bag = tmp_path / 'bag'
+    rec = _recorder(context, bag, namespace=ns, flush_period=60.0)
+    talker = Node('talker', namespace=ns, context=context)
+    pub = talker.create_publisher(String, 'chatter', 10)
+    statuses = []
+    talker.create_subscription(
+        DiagnosticArray, '/diagnostics',
+        lambda m: statuses.extend(s for s in m.status if 'recorder' in s.name), 10)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(rec)
+    executor.add_node(talker)
+    try:
+        assert spin_until(executor, lambda: pub.get_subscription_count() == 1, 20.0)
+        for k in range(5):
+            pub.publish(String(data=f'kept {k}'))
+        assert spin_until(executor, lambda: rec.writer.counts.get(f'{ns}/chatter') == 5, 20.0)
+        rec.flush()
+        # From here on the disk is full: the kernel's own ENOSPC (/dev/full), not a mock.
+        storage = rec.writer._writer.storage
+        storage.bio.close()
+        storage.bio = open('/dev/full', 'wb')  # the writer closes it
+        for k in range(5):
+            pub.publish(String(data=f'lost {k}'))
+        assert spin_until(executor, lambda: rec.writer.counts.get(f'{ns}/chatter') == 10, 20.0)
+        rec.flush()
+        level, message = rec._status()
+        assert level == ERROR and 'No space left on device' in message, message
+        assert spin_until(executor, lambda: any(s.level == ERROR for s in statuses), 20.0)
+        assert not rec.ready or rec.health.counters['write_failed'] == 1
+        pub.publish(String(data='after the failure'))
+        assert spin_until(executor, lambda: rec._lost == 1, 20.0)
+        rec.close()  # no exception: the bag is finished at its last flush
+    finally:
+        executor.shutdown()
+        talker.destroy_node()
+        rec.destroy_node()
+    assert [m.msg.data for m in read_messages(bag, [f'{ns}/chatter'])] == [
+        f'kept {k}' for k in range(5)]
+
+
+def test_repeated_identical_messages_on_a_topic_first_seen_without_publishers_are_all_kept(
+        context, tmp_path):
+    # /cmd_vel in the demo: subscribed before the executor published, then a run of
+    # identical zero Twists. Each is a message sent, none a replay.
+    from geometry_msgs.msg import Twist
+    ns = '/t_bagrec_same'
+    bag = tmp_path / 'bag'
+    rec = _recorder(context, bag, namespace=ns)
+    talker = Node('talker', namespace=ns, context=context)
+    talker.create_subscription(Twist, 'cmd_vel', lambda _: None, 10)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(rec)
+    executor.add_node(talker)
+    try:
+        assert spin_until(executor, lambda: f'{ns}/cmd_vel' in rec.topics, 20.0)
+        assert f'{ns}/cmd_vel' in rec._seen  # the dedupe is on for this topic
+        pub = talker.create_publisher(Twist, 'cmd_vel', 10)
+        assert spin_until(executor, lambda: pub.get_subscription_count() == 2, 20.0)
+        for _ in range(30):
+            pub.publish(Twist())
+            executor.spin_once(timeout_sec=0.01)
+        assert spin_until(executor, lambda: rec.writer.counts.get(f'{ns}/cmd_vel') == 30,
+                          20.0), rec.writer.counts
+        rec.close()
+    finally:
+        executor.shutdown()
+        talker.destroy_node()
+        rec.destroy_node()
+    assert len(list(read_messages(bag, [f'{ns}/cmd_vel']))) == 30
+
+
+def test_a_recorder_killed_leaves_a_bag_readable_up_to_its_last_flush(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import time
+
+    import rclpy
+
+    from rfid_bringup.bringup import resolve_executable
+
+    ns = '/t_bagrec_kill'
+    bag = tmp_path / 'bag'
+    exe = resolve_executable('rfid_bringup', 'bag_recorder')
+    proc = subprocess.Popen(
+        [str(exe), '--ros-args', '-r', f'__ns:={ns}', '-p', f'output:={bag}',
+         '-p', 'flush_period:=0.1', '-p', 'discovery_period:=0.05', '-p', 'metadata:=run=7'],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = Node('talker', namespace=ns, context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    pub = node.create_publisher(String, 'chatter', 10)
+
+    def on_disk() -> int:
+        try:
+            return len(list(read_messages(bag, [f'{ns}/chatter'])))
+        except Exception:  # not created yet
+            return 0
+
+    try:
+        assert spin_until(executor, lambda: pub.get_subscription_count() == 1, 60.0)
+        for k in range(40):
+            pub.publish(String(data=f'm {k}'))
+        # Bounded wait for the recorder's flush, then no goodbye at all.
+        deadline = time.monotonic() + 30.0
+        while on_disk() < 40 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.stderr.close()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+    got = [m.msg.data for m in read_messages(bag, [f'{ns}/chatter'])]
+    assert got == [f'm {k}' for k in range(40)]
+    assert bag_metadata(bag) == {'run': '7'}

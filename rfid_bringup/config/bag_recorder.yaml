@@ -6,6 +6,7 @@
     storage: mcap
     exclude: [/rosout, /parameter_events]
     discovery_period: 0.25
+    flush_period: 1.0
     queue_depth: 100
     # Topics that must be recorded before ~/ready is published ('' : none).
     expect: ['']

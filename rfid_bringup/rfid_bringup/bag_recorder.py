@@ -4,7 +4,11 @@ Discovers topics periodically (on the steady clock, so it works before /clock ru
 subscribes to each new one with raw=True (the serialized bytes go to the bag as received,
 never deserialized) and writes each message with its receive time: simulated time when
 ``use_sim_time`` is set. Messages that arrive before the clock is set are counted and left
-out. The bag is closed cleanly on shutdown.
+out. The bag is closed cleanly on shutdown, and what reached the disk stays readable however
+the recorder ends: the messages go to disk every ``flush_period`` (whole MCAP chunks after a
+metadata.yaml written at the start), so a recorder killed (SIGKILL) leaves a bag that
+rfid_core.bag reads up to its last flush, and a disk that refuses a write (full) stops the
+recording at ERROR, the bag finished at its last flush.
 """
 
 from __future__ import annotations
@@ -17,9 +21,9 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool
 
-from rfid_core.bag import BagWriter, ensure_type, STORAGES
+from rfid_core.bag import BagWriter, ensure_type, STORAGES, WRITE_ERRORS
 from rfid_core.names import ROS_TOPICS, SHARED_TOPICS
-from rfid_ros.health import Health, OK, WARN
+from rfid_ros.health import ERROR, Health, OK, WARN
 from rfid_ros.main import run_node
 from rfid_ros.params import Param, Parameters
 
@@ -31,6 +35,8 @@ PARAMS = (
           'Topics not recorded (full names, e.g. /rosout).'),
     Param('discovery_period', 0.25, 'How often new topics are looked for (s, wall clock).',
           0.01, 60.0, read_only=True),
+    Param('flush_period', 1.0, 'How often what was received is put on disk (s, wall clock): '
+          'what a recorder that is killed can lose.', 0.05, 60.0, read_only=True),
     Param('queue_depth', 100, 'Subscription queue depth per volatile topic (a transient-'
           'local one keeps all its publishers replay).', 1, 10000,
           read_only=True),
@@ -75,6 +81,18 @@ def message_class(msgtype: str) -> type:
 _DEDUPE_KEPT = 20000
 
 
+def message_id(data: bytes, info: object) -> tuple[int, int, int] | None:
+    """What tells one message from another sent with the same bytes: its publisher's
+    source timestamp and sequence number (the same in a transient-local replay); None when
+    the middleware does not say them."""
+    if not isinstance(info, dict):
+        return None
+    stamp, seq = info.get('source_timestamp'), info.get('publication_sequence_number')
+    if not isinstance(stamp, int) or not isinstance(seq, int) or stamp <= 0:
+        return None
+    return stamp, seq, hash(bytes(data))
+
+
 def _ns(duration) -> int:
     return int(getattr(duration, 'nanoseconds', 0))
 
@@ -109,10 +127,13 @@ class BagRecorder(Node):
                                     metadata=parse_metadata(p['metadata']))
         except Exception as err:  # an existing bag, an unwritable directory
             raise ValueError(f'cannot open the bag {p["output"]!r}: {err}') from None
+        self._lost = 0  # messages received after the bag could no longer be written
+        self._failure: Exception | None = None  # the first write the disk refused
         self.health = Health(self, 'recorder', f'{p["storage"]} bag {p["output"]}',
                              status=self._status,
                              extra=lambda: {'topics': len(self._subs),
                                             'output': p['output'], 'ready': self.ready,
+                                            'on_disk': self.writer.flushed,
                                             'waiting_for': ' '.join(self.waiting_for())})
         self._subs: dict[str, object] = {}
         # Volatile subscriptions a transient-local one replaced, kept for one more discovery
@@ -127,11 +148,17 @@ class BagRecorder(Node):
         self._ready_pub = self.create_publisher(Bool, '~/ready', QoSProfile(
             depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self._skipped: set[tuple[str, str]] = set()
-        self._timer = self.create_timer(p['discovery_period'], self.discover,
-                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._timer = self.create_timer(p['discovery_period'], self.discover, clock=steady)
+        self._flush_timer = self.create_timer(p['flush_period'], self.flush, clock=steady)
+        if self.writer.failed is not None:
+            self._write_failed(self.writer.failed)
         self.discover()
 
     def _status(self) -> tuple[bytes, str]:
+        if self._failure is not None:
+            return ERROR, (f'bag write failed ({self._failure}): not recording; the bag '
+                           f'keeps {self.writer.flushed} messages, {self._lost} lost')
         if self.writer.closed:
             return WARN, 'bag closed'
         if not self.ready:
@@ -153,7 +180,8 @@ class BagRecorder(Node):
                 if t not in self._subs or self._subs[t].get_publisher_count() < 1]
 
     def _check_ready(self) -> None:
-        if not self.ready and not self.writer.closed and not self.waiting_for():
+        if (not self.ready and not self.writer.closed and self._failure is None
+                and not self.waiting_for()):
             self.ready = True
             self._ready_pub.publish(Bool(data=True))
             self.get_logger().info(f'ready: recording {len(self._subs)} topics')
@@ -206,7 +234,8 @@ class BagRecorder(Node):
                 continue
             qos = self._qos(topic)
             self._subs[topic] = self.create_subscription(
-                cls, topic, lambda data, t=topic: self._on_message(t, data), qos, raw=True)
+                cls, topic, lambda data, info, t=topic: self._on_message(t, data, info), qos,
+                raw=True)
             if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL:
                 self._latched.add(topic)
             elif not self.count_publishers(topic):
@@ -219,22 +248,28 @@ class BagRecorder(Node):
         """Subscribed (volatile) before its publishers appeared, and they keep what they
         published (transient local): subscribe again as transient local so that what was
         published before this reader matched is recorded too; what arrives twice (already
-        received, then replayed from the publishers' history) is written once."""
+        received, then replayed from the publishers' history: the same publisher's source
+        stamp and sequence number) is written once."""
         self._latched.add(topic)
         self._seen.setdefault(topic, {})
         old = self._subs.pop(topic)
         self._subs[topic] = self.create_subscription(
             message_class(self._types[topic]), topic,
-            lambda data, t=topic: self._on_message(t, data), self._qos(topic), raw=True)
+            lambda data, info, t=topic: self._on_message(t, data, info), self._qos(topic),
+            raw=True)
         # Destroyed at the next discovery, not now: what has reached it and not yet its
         # callback would be lost (both deliver the same messages: written once).
         self._retired.append(old)
 
-    def _duplicate(self, topic: str, data: bytes) -> bool:
+    def _duplicate(self, topic: str, data: bytes, info: object) -> bool:
         seen = self._seen.get(topic)
         if seen is None:
             return False
-        key = hash(bytes(data))
+        # By content alone, repeated identical messages (a stream of zero Twists) would be
+        # taken for a replay: only the same message of the same publisher is one.
+        key = message_id(data, info)
+        if key is None:
+            return False
         if key in seen:
             return True
         seen[key] = None
@@ -276,9 +311,12 @@ class BagRecorder(Node):
             qos.reliability = ReliabilityPolicy.BEST_EFFORT
         return qos
 
-    def _on_message(self, topic: str, data: bytes) -> None:
+    def _on_message(self, topic: str, data: bytes, info: object = None) -> None:
         self._handled += 1
         if self.writer.closed:
+            return
+        if self._failure is not None:
+            self._lost += 1
             return
         stamp = self.get_clock().now().nanoseconds
         if stamp <= 0:
@@ -288,7 +326,7 @@ class BagRecorder(Node):
         if not isinstance(data, (bytes, bytearray, memoryview)):
             self.health.problem('not_raw', f'{topic}: not serialized bytes; not recorded')
             return
-        if self._duplicate(topic, data):
+        if self._duplicate(topic, data, info):
             self.health.count('duplicates')
             return
         if topic not in self.writer.topics and (topic not in self._types
@@ -296,10 +334,31 @@ class BagRecorder(Node):
             return  # the first message came before its publisher was seen, and no type
         try:
             self.writer.write(topic, stamp, data)
-        except Exception as err:  # a full disk: counted, the run goes on
-            self.health.problem('write_failed', f'{topic}: write failed: {err}')
+        except WRITE_ERRORS as err:  # a full disk: the run goes on, not its recording
+            self._lost += 1
+            self._write_failed(err)
             return
         self.health.count('messages')
+
+    def flush(self) -> None:
+        """Put what was received on disk (the flush timer's callback)."""
+        if self.writer.closed or self._failure is not None:
+            return
+        try:
+            self.writer.flush()
+        except WRITE_ERRORS as err:
+            self._write_failed(err)
+
+    def _write_failed(self, err: Exception) -> None:
+        """The first write the disk refused: said once, at ERROR; recording stops."""
+        if self._failure is not None:
+            return
+        self._failure = err
+        self.health.count('write_failed')
+        self.get_logger().error(
+            f'cannot write the bag {self.params["output"]}: {err}; recording stopped, the '
+            f'bag keeps the {self.writer.flushed} messages written before')
+        self.health.publish()
 
     def close(self) -> None:
         """Stop recording and finish the bag."""
@@ -307,11 +366,25 @@ class BagRecorder(Node):
             self.destroy_subscription(sub)
         self._subs.clear()
         self._retired.clear()
-        if not self.writer.closed:
+        if self.writer.closed:
+            return
+        failed = self._failure
+        try:
             self.writer.close()
-            total = sum(self.writer.counts.values())
-            self.get_logger().info(f'wrote {total} messages on {len(self.writer.counts)} '
-                                   f'topics to {self.params["output"]}')
+        except WRITE_ERRORS as err:
+            self.get_logger().error(
+                f'cannot finish the bag {self.params["output"]}: {err}; it holds the '
+                f'{self.writer.flushed} messages written before (read by rfid_core.bag, '
+                'which finishes a copy)')
+            return
+        if failed is not None:
+            self.get_logger().error(
+                f'the bag {self.params["output"]} holds the {self.writer.flushed} messages '
+                f'written before the disk refused a write ({failed}); {self._lost} lost')
+            return
+        total = sum(self.writer.counts.values())
+        self.get_logger().info(f'wrote {total} messages on {len(self.writer.counts)} '
+                               f'topics to {self.params["output"]}')
 
     def drain_progress(self) -> int:
         """Messages handled so far: run_node spins on after a signal while this grows, so
