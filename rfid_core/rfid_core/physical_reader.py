@@ -19,7 +19,7 @@ and the reverse link, the backscatter the module reports as RSSI (both ways thro
 antenna, tag and channel, hence twice the gains and the fade; Griffin & Durgin, "Complete
 link budgets for backscatter-radio and RFID systems", IEEE AP Magazine 51(2), 2009):
 
-    P_rx = P_tx,i - 2 L_cable + 2 (G_r(phi) - L_pol + G_tag + dG_tag - L_object)
+    P_rx = P_tx,i - 2 L_cable + 2 (G_r(phi) - L_pol + G_tag + dG_tag - L_object) + L_match
            - PL_f(r) - PL_r(r) - L_mod + 2 F + offset
 
 Every magnitude, and where it comes from (a "judgement" is ours, not a source's):
@@ -49,7 +49,12 @@ Every magnitude, and where it comes from (a "judgement" is ours, not a source's)
   taken from a source: it puts the fade-free, boresight read range of the median tag at the
   level ``ref_intensity_db`` (the paper's 3 dB) at ``ref_range_m`` (the paper's 1 m), 7.5 dB
   with the figures above. Without it the same module would read 2.4 times further (a tag in
-  free space; :func:`analysis`).
+  free space; :func:`analysis`). A share ``L_match`` of it (``match_share``, half: judgement)
+  is the chip's impedance mismatch, the power transfer coefficient tau of Rao, Nikitin & Lam's
+  read-range equation, which costs the forward link only; the rest is gain the tag loses on
+  its object, both ways. How it splits sets the RSSI's absolute level for given read ranges
+  (+-3.7 dB between "all mismatch" and "all gain"), one reason a module's RSSI needs an
+  offset calibrated or learnt.
 * Path loss: free space up to ``break_m`` (1 m), then the log-distance law with the room's
   exponent n (Rappaport, "Wireless Communications": n = 2 in free space, 1.6 to 1.8 in
   buildings with line of sight, 2 to 3 and more with obstructions):
@@ -168,6 +173,7 @@ class PhysicalReader:
     tag_gain_dbi: float = 2.15
     tag_offset_db: float = 0.0
     object_loss_db: float = 7.5
+    match_share: float = 0.5
     tag_sensitivity_dbm: float = -18.0
     exponent: float = 2.0
     reverse_exponent: float = 2.0
@@ -206,6 +212,7 @@ class PhysicalReader:
         _check('w_angle', self.w_angle, 0.0, 1.0)
         if self.w_position + self.w_angle > 1.0 + 1e-12:
             raise ValueError('w_position + w_angle must be <= 1 (the rest is per read)')
+        _check('match_share', self.match_share, 0.0, 1.0)
         _check('p_false', self.p_false, 0.0, 0.5)
         _check('p_miss', self.p_miss, 0.0, 0.5)
         _check('rssi_noise_db', self.rssi_noise_db, 0.0, 50.0)
@@ -315,8 +322,8 @@ class PhysicalReader:
         pl_r = self.path_loss_db(r, reverse=True)[..., None, None]
         p_tag = tx + g + self.link_db - pl_f + fade
         # both ways through the cable, the antenna, the polarisation mismatch and the tag
-        p_rx = (tx + 2.0 * (g + self.link_db) - pl_f - pl_r - self.modulation_loss_db
-                + 2.0 * fade + self.rssi_offset_db)
+        p_rx = (tx + 2.0 * (g + self.link_db) + self.match_share * self.object_loss_db
+                - pl_f - pl_r - self.modulation_loss_db + 2.0 * fade + self.rssi_offset_db)
         return p_tag, p_rx
 
     def sample_with_rssi(self, x: Any, y: Any, rng: np.random.Generator,

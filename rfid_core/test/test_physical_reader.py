@@ -99,6 +99,15 @@ def test_reverse_link_falls_twice_the_one_way_loss():
     _, p3 = r.links(np.array([2.0]), np.array([0.0]))
     _, p4 = r.links(np.array([4.0]), np.array([0.0]))
     assert float(p3[0, 0, 1] - p4[0, 0, 1]) == pytest.approx(50.0 * math.log10(2.0))
+    # the chip's mismatch costs the forward link only; the object's gain loss both ways
+    for share in (0.0, 1.0):
+        m = replace(r, match_share=share)
+        p_tag, p_rx = m.links(np.array([0.6]), np.array([0.0]))
+        assert float(p_tag[0, 0, 1]) == pytest.approx(float(r.links(
+            np.array([0.6]), np.array([0.0]))[0][0, 0, 1]))
+        lost = 2.0 * r.object_loss_db - share * r.object_loss_db
+        bare = replace(m, object_loss_db=0.0).links(np.array([0.6]), np.array([0.0]))[1]
+        assert float(bare[0, 0, 1] - p_rx[0, 0, 1]) == pytest.approx(lost)
 
 
 # -- fading -------------------------------------------------------------------------------------

@@ -239,6 +239,9 @@ class RunResult:
     # The localizer's RSSI offset (mean, stddev; dB) after the run: a learnt one for the next
     # approach (None: no RSSI).
     rssi_offset: tuple[float, float] | None = None
+    # (estimated range, its stddev, true range) of the last two windows, kept when a batch
+    # drops the log (range_coverage).
+    last_ranges: tuple[tuple[float, float, float], ...] = ()
 
 
 def nominal_model(s: Scenario, p_miss: float = 0.0, p_false: float = 0.0,
@@ -468,6 +471,8 @@ class Evaluator:
             while robot.moving:
                 now = self._step(robot, executor, now, target, result)
         result.windows = len(result.log)
+        result.last_ranges = tuple((w.est_range, w.est_range_stddev, w.true_range)
+                                   for w in result.log[-2:])
         result.rssi_offset = sensing.rssi_offset()
         result.travel_time = result.windows * s.window
         result.path_length = robot.path_length
@@ -590,6 +595,31 @@ def summarize(results: Iterable[RunResult], collision: float = 0.05,
                               for r in rs),
         'outcomes': dict(sorted(outcomes.items())),
     }
+
+
+def range_coverage(results: Iterable[RunResult], last: int = 2,
+                   sigmas: Sequence[float] = (1.0, 2.0)) -> dict[str, Any]:
+    """How often the reported range stddev covers the truth over each run's ``last`` windows.
+
+    For every window record (the estimate a command was planned from, and the true range at
+    that scan), whether ``|est_range - true_range| <= k * est_range_stddev`` for each k of
+    ``sigmas``; records without a finite estimate or stddev are left out (``n`` counts the
+    rest). A calibrated belief covers 68 % at 1 sigma and 95 % at 2. Runs without their log
+    (a batch's) count their ``last_ranges`` (two windows at most).
+    """
+    hits = {float(k): 0 for k in sigmas}
+    n = 0
+    for r in results:
+        records = ([(w.est_range, w.est_range_stddev, w.true_range) for w in r.log]
+                   if r.log else list(r.last_ranges))
+        for est, sd, true in (records[-last:] if last > 0 else []):
+            err = abs(est - true)
+            if not (math.isfinite(err) and math.isfinite(sd)):
+                continue
+            n += 1
+            for k in hits:
+                hits[k] += err <= k * sd
+    return {'n': n, **{f'{k:g}sigma': (hits[k] / n if n else math.nan) for k in hits}}
 
 
 def progress_bar(done: int, total: int, unit: str = '', force: bool = False) -> None:

@@ -46,7 +46,37 @@ def test_monte_carlo_presets_run_the_default_on_them():
                         2, workers=1)
     runs = out['default, offset learnt']
     assert len(runs) == 2 and all(r.windows >= 1 for r in runs)
+    assert all(1 <= len(r.last_ranges) <= 2 and not r.log for r in runs)
     again = run_benchmark(PRESETS['physical-careful'],
                           [strategy_by_name('default, offset learnt')], 2, workers=1)
     assert [r.closest_approach for r in runs] == [
         r.closest_approach for r in again['default, offset learnt']]
+
+
+def _run(*windows):
+    from rfid_eval.evaluate import RunResult
+    from rfid_eval.run_record import WindowRecord
+    r = RunResult((1.0, 0.0), 0)
+    r.log = [WindowRecord(k, 0.0, k, est, 0.0, sd, 0.0, 0.0, 0.0, 0.0, 0.0, true, 0.0,
+                          (0.0, 0.0, 0.0)) for k, (est, sd, true) in enumerate(windows)]
+    return r
+
+
+def test_range_coverage_counts_the_last_windows():
+    from rfid_eval.evaluate import range_coverage
+    runs = [
+        # the first window is left out (last two only); then inside 1 sigma, inside 2
+        _run((5.0, 0.1, 1.0), (1.05, 0.1, 1.0), (0.85, 0.1, 1.0)),
+        # outside 2 sigma; no stddev (left out)
+        _run((0.64, 0.07, 0.34), (0.5, float('nan'), 0.3)),
+    ]
+    cov = range_coverage(runs)
+    assert cov['n'] == 3
+    assert cov['1sigma'] == pytest.approx(1 / 3)
+    assert cov['2sigma'] == pytest.approx(2 / 3)
+    assert range_coverage(runs, last=3)['n'] == 4
+    # a batch's run keeps its last two windows without the log
+    kept = _run()
+    kept.last_ranges = ((1.05, 0.1, 1.0), (0.5, 0.05, 0.3))
+    cov = range_coverage([kept])
+    assert cov['n'] == 2 and cov['1sigma'] == 0.5 and cov['2sigma'] == 0.5
