@@ -56,16 +56,18 @@ Every magnitude, and where it comes from (a "judgement" is ours, not a source's)
   (+-3.7 dB between "all mismatch" and "all gain"), one reason a module's RSSI needs an
   offset calibrated or learnt.
 * Path loss: free space up to ``break_m`` (1 m), then the log-distance law with the room's
-  exponent n (Rappaport, "Wireless Communications": n = 2 in free space, 1.6 to 1.8 in
-  buildings with line of sight, 2 to 3 and more with obstructions):
+  exponent n (Rappaport, "Wireless Communications", the log-distance model and its table of
+  exponents: 2 in free space, 1.6 to 1.8 in a building with line of sight, 2 to 3 obstructed
+  in a factory; the presets take 1.9 to 2.1, 2.2 to 2.5 and 2.8 to 3.0, judgement):
   ``PL(r) = FSPL(d0) + 10 n log10(r / d0)`` beyond ``d0``. The reverse link has its own
   exponent (``reverse_exponent``: the same path, judged slightly worse in clutter).
   Read range therefore grows ``10^(dB / (10 n))`` per dB of power beyond 1 m (x sqrt(2) per
   3 dB in free space).
 * Multipath fading: the channel's complex gain is Rician, ``h = sqrt(K/(K+1)) +
   sqrt(1/(K+1)) w`` with ``w ~ CN(0, 1)``, and ``F = 10 log10 |h|^2`` (mean power 1).
-  K from 10 to 20 (a careful site: fades of about 1 dB) down to 0 (Rayleigh, 5.6 dB stddev
-  in dB) in clutter; Griffin & Durgin 2009 on why a backscatter link needs a fade margin of
+  The stddev of F is 1.4 to 2.0 dB for K from 20 to 10 (the careful preset), 3.3 to 4.4 dB
+  for K 4 to 2 (typical), 5.1 to 5.6 dB for K 1 to 0 (cluttered; Rayleigh at 0, whose 1 % of
+  reads fade 20 dB); Griffin & Durgin 2009 on why a backscatter link needs a fade margin of
   its own and why the monostatic link fades twice. ``w`` is the sum of three independent
   parts with weights summing to 1: a part fixed by the tag's position relative to the
   antenna (a sum of plane waves from random directions, drawn once per reader: any point's
@@ -87,9 +89,13 @@ Every magnitude, and where it comes from (a "judgement" is ours, not a source's)
   0.62 sqrt(D^3 / lambda) of a 20 cm patch, Balanis) the far-field law no longer holds; the
   path loss is held at its value there and the pattern's roll-off fades out towards the
   antenna (judgement: a tag against the antenna couples at any angle).
-* False reads: with probability ``p_false`` a read the links do not close is heard anyway
-  (a reflection; 0 to 2 %, judgement), at an RSSI uniform within 15 dB above the module's
-  sensitivity; misses ``p_miss`` (lost inventory rounds, 0 to 5 %; judgement).
+* False reads: a reflector inside the beam (a wall, a shelf, the floor) can carry a read the
+  direct path does not (the tag outside the beam or behind the antenna): with probability
+  ``p_false`` (0 to 2 %, judgement) a read the direct links do not close is heard if the links
+  close by the reflector, i.e. at the antenna's peak gain less ``reflection_loss_db`` (6 dB
+  each way, judgement: the reflector's loss and the longer path) at the tag's range, with
+  the RSSI of that path. A reflection therefore never makes a low level hear a tag beyond
+  that level's reach; misses ``p_miss`` (lost inventory rounds, 0 to 5 %; judgement).
 
 What the localizer needs of a truth is the narrow interface of :meth:`PhysicalReader.sample`
 and :meth:`PhysicalReader.sample_with_rssi`: found / not found and RSSI (NaN where not found)
@@ -190,7 +196,7 @@ class PhysicalReader:
     near_field_m: float = 0.1
     p_false: float = 0.0
     p_miss: float = 0.0
-    false_rssi_span_db: float = 15.0
+    reflection_loss_db: float = 6.0
     rssi_stream: np.random.Generator | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -219,7 +225,7 @@ class PhysicalReader:
         for name in ('antenna_gain_dbic', 'pol_loss_db', 'cable_loss_db', 'tag_gain_dbi',
                      'tag_offset_db', 'object_loss_db', 'tag_sensitivity_dbm',
                      'modulation_loss_db', 'rssi_offset_db', 'rssi_saturation_dbm',
-                     'reader_sensitivity_dbm', 'false_rssi_span_db', 'boresight_error'):
+                     'reader_sensitivity_dbm', 'reflection_loss_db', 'boresight_error'):
             _check(name, getattr(self, name), -200.0, 200.0)
         waves = np.asarray(self.waves, dtype=float).reshape(-1, 4) if len(self.waves) else \
             np.zeros((0, 4))
@@ -309,14 +315,20 @@ class PhysicalReader:
         a = np.asarray(self.plan.angles) + self.boresight_error
         return np.abs(_wrap(bearing[..., None] - a))
 
-    def links(self, x: Any, y: Any, fade: np.ndarray | float = 0.0
+    def links(self, x: Any, y: Any, fade: np.ndarray | float = 0.0, reflected: bool = False
               ) -> tuple[np.ndarray, np.ndarray]:
         """(P_tag, P_rx) in dBm for tags at x, y with fades ``fade`` (dB), shape
-        ``x.shape + plan.shape``; P_rx before the module's noise, clipping and rounding."""
+        ``x.shape + plan.shape``; P_rx before the module's noise, clipping and rounding.
+        ``reflected``: by a reflector inside the beam instead of the direct path (the peak
+        gain less ``reflection_loss_db`` each way)."""
         xa, ya = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
         r = np.hypot(xa, ya)
-        off = self._off_boresight(np.arctan2(ya, xa))[..., None, :]
-        g = self.gain_db(off, r[..., None, None])
+        if reflected:
+            g = np.full(r.shape + (1, self.plan.n_angles),
+                        self.antenna_gain_dbic - self.reflection_loss_db)
+        else:
+            off = self._off_boresight(np.arctan2(ya, xa))[..., None, :]
+            g = self.gain_db(off, r[..., None, None])
         tx = np.asarray(self.tx_dbm)[:, None]
         pl_f = self.path_loss_db(r)[..., None, None]
         pl_r = self.path_loss_db(r, reverse=True)[..., None, None]
@@ -341,18 +353,18 @@ class PhysicalReader:
         fade = self.fade_db(xa, ya, rng)
         p_tag, p_rx = self.links(xa, ya, fade)
         closes = (p_tag >= self.tag_sensitivity_dbm) & (p_rx >= self.reader_sensitivity_dbm)
+        q_tag, q_rx = self.links(xa, ya, fade, reflected=True)
+        echo = (q_tag >= self.tag_sensitivity_dbm) & (q_rx >= self.reader_sensitivity_dbm)
         u_miss = rng.random(closes.shape)
         u_false = rng.random(closes.shape)
-        u_level = rng.random(closes.shape)
         heard = closes & (u_miss >= self.p_miss)
-        false = ~closes & (u_false < self.p_false)
+        false = ~closes & echo & (u_false < self.p_false)
         found = heard | false
         if not with_rssi:
             return found, np.full(found.shape, np.nan)
         stream = self.rssi_stream if self.rssi_stream is not None else rng
         noise = self.rssi_noise_db * stream.standard_normal(found.shape)
-        level = np.where(false, self.reader_sensitivity_dbm + self.false_rssi_span_db * u_level,
-                         np.minimum(p_rx + noise, self.rssi_saturation_dbm))
+        level = np.minimum(np.where(false, q_rx, p_rx) + noise, self.rssi_saturation_dbm)
         rssi = np.clip(np.round(level), RSSI_MIN_DBM, RSSI_MAX_DBM)
         return found, np.where(found, rssi, np.nan)
 

@@ -208,13 +208,22 @@ def test_codes_do_not_depend_on_rssi_and_the_offset_adds():
 
 
 def test_false_reads_and_misses_at_their_rates():
-    r = reader(p_false=0.02, reader_sensitivity_dbm=-70.0, false_rssi_span_db=15.0)
+    r = reader(p_false=0.02, reader_sensitivity_dbm=-70.0, reflection_loss_db=6.0)
     n = 20000
-    found, rssi = r.sample_with_rssi(np.full(n, 200.0), np.zeros(n), np.random.default_rng(6))
-    rate = found.mean()
-    sd = math.sqrt(0.02 * 0.98 / found.size)
+    # behind the antenna (direct link 20 dB down) but within the reflected path's reach
+    behind = (np.full(n, -0.6), np.zeros(n))
+    found, rssi = r.sample_with_rssi(*behind, np.random.default_rng(6))
+    direct_tag, _ = r.links(*behind)
+    echo_tag, echo_rx = r.links(*behind, reflected=True)
+    possible = (direct_tag < r.tag_sensitivity_dbm) & (echo_tag >= r.tag_sensitivity_dbm)
+    assert possible[0].sum() >= 6  # several levels reach it only by the reflector
+    rate = found[:, possible[0]].mean()
+    sd = math.sqrt(0.02 * 0.98 / found[:, possible[0]].size)
     assert abs(rate - 0.02) < 4 * sd
-    assert rssi[found].min() >= -70.0 and rssi[found].max() <= -55.0
+    assert not found[:, ~possible[0] & (direct_tag[0] < r.tag_sensitivity_dbm)].any()
+    assert np.array_equal(rssi[found], np.broadcast_to(np.round(echo_rx), found.shape)[found])
+    # far beyond any reach: never, reflection or not
+    assert not r.sample(np.full(n, 200.0), np.zeros(n), np.random.default_rng(6)).any()
     m = reader(p_miss=0.05)
     found = m.sample(np.full(n, 0.05), np.zeros(n), np.random.default_rng(7))
     assert abs(1.0 - found.mean() - 0.05) < 4 * math.sqrt(0.05 * 0.95 / found.size)
