@@ -5,7 +5,9 @@ Every strategy of ``rfid_eval.montecarlo.STRATEGIES`` (the paper's fixed split a
 0.5 and 0.7 with the single-scan grid and with the fused localizer, the naive "aim and drive"
 baseline, robust mode) meets the same N tags under the same disturbances (a named preset:
 'benchmark', 'noise-free', 'realistic' (a real deployment's reader, drawn per tag), 'short20'
-or 'long20' (the benchmark with read ranges 20 % shorter / longer than the model)). Writes
+or 'long20' (the benchmark with read ranges 20 % shorter / longer than the model), or
+'physical-careful', 'physical-typical', 'physical-cluttered' (readers written from the link
+budget, rfid_core.physical_reader, drawn per tag)). Writes
 out/bench/MONTECARLO.md, out/bench/montecarlo.json and out/bench/success_vs_time.png (success
 rate against mean travel time per strategy).
 
