@@ -20,6 +20,7 @@
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>diagnostic_msgs</test_depend>
+  <test_depend>lifecycle_msgs</test_depend>
   <test_depend>builtin_interfaces</test_depend>
 
   <export>

@@ -44,7 +44,11 @@ than a second ahead of the reader's clock, or longer than any base accepts, is r
 counted (``future_commands``, ``bad_commands``) and does not hold the scans.
 
 All decisions are made by :class:`~rfid_reader_driver.reader_core.ReaderCore`; this node
-declares the parameters, converts the messages and carries out the core's actions."""
+declares the parameters, converts the messages and carries out the core's actions. With a
+backend whose reads block (serial), the core's reads run on a worker thread
+(:class:`~rfid_reader_driver.core_worker.CoreWorker`): odometry, commands, /diagnostics and
+the lifecycle services go on while a read waits, and what arrives meanwhile reaches the core
+after the read, in order."""
 
 from __future__ import annotations
 
@@ -69,6 +73,7 @@ from rfid_core.sensor_model import SensorModel
 from rfid_interfaces.msg import MotionCommand, RfidRead
 from rfid_reader_driver.arbitration import Command, MOVE, STOP
 from rfid_reader_driver.backend import ReaderBackend, ReadStatus
+from rfid_reader_driver.core_worker import CoreWorker
 from rfid_reader_driver.reader_core import (
     Action,
     Alarm,
@@ -277,13 +282,16 @@ class ReaderNode(LifecycleNode):
         self.params = Parameters(self, PARAMS, cross_check=check_params,
                                  on_change=self._on_params)
         self._given_backend = backend
-        self.core: ReaderCore | None = None
+        self.core: ReaderCore | CoreWorker | None = None
         self.reads_pub = None
         self.antenna_pub = None
         self.cmd_pub = None
         self._subscriptions_made: list = []
         self._timer = None
         self._retry = None
+        # A backend whose reads block (serial) reads on a worker thread (CoreWorker): the
+        # read's results come back to this executor through the guard condition.
+        self._io_done = self.create_guard_condition(self._on_io_done)
         self._configure_error = ''
         self._last_alarm = -math.inf
         # rclpy's change_state service raises on a transition the current state does not
@@ -323,7 +331,7 @@ class ReaderNode(LifecycleNode):
         """The label of the current lifecycle state ('unconfigured', 'active', ...)."""
         return self._state_machine.current_state[1]
 
-    def _configured(self) -> ReaderCore:
+    def _configured(self) -> ReaderCore | CoreWorker:
         if self.core is None:
             raise RuntimeError(f'the reader is {self.lifecycle_state}, not configured')
         return self.core
@@ -427,7 +435,7 @@ class ReaderNode(LifecycleNode):
         if self.lifecycle_state in ('unconfigured', 'inactive', 'active'):
             self.trigger_shutdown()
 
-    def _make_core(self) -> ReaderCore:
+    def _make_core(self) -> ReaderCore | CoreWorker:
         p = self.params
         reason = check_params(p.values)
         if reason:
@@ -443,11 +451,14 @@ class ReaderNode(LifecycleNode):
                 backend.close()
                 raise OSError(f'reader not connected: {health.last_error or "no answer"}')
         try:
-            return ReaderCore(model.plan, backend, p['pointing'], settings_from(p.values),
+            core = ReaderCore(model.plan, backend, p['pointing'], settings_from(p.values),
                               p['target_epc'])
         except Exception:
             backend.close()  # a configure that fails leaves no port open
             raise
+        if getattr(backend, 'blocking_io', False):
+            return CoreWorker(core, self._io_done.trigger)
+        return core
 
     def _make_interfaces(self) -> None:
         p = self.params
@@ -488,6 +499,8 @@ class ReaderNode(LifecycleNode):
             if pub is not None:
                 self.destroy_lifecycle_publisher(pub)
                 setattr(self, name, None)
+        if isinstance(self.core, CoreWorker):
+            self.core.close()  # after the read in progress: the port closes under no read
         if self.core is not None:
             try:
                 self.core.backend.close()
@@ -592,6 +605,12 @@ class ReaderNode(LifecycleNode):
         core = self.core
         if core is not None and self._timer is not None:
             self._apply(core.tick(self._now()))
+
+    def _on_io_done(self) -> None:
+        """The worker's read (and the events queued behind it) ended: carry out the actions."""
+        core = self.core
+        if isinstance(core, CoreWorker):
+            self._apply(core.take())
 
     # --- actions ---
 

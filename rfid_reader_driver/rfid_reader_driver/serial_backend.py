@@ -166,7 +166,12 @@ class SerialBackend:
     (known once connected) is refused rather than clamped (a clamped level reads at another
     range than the localizer believes). Construction raises ``ValueError`` for bad
     settings and never for an absent device. ``clock`` drives the reconnect backoff.
+
+    Its reads block for as long as the exchanges take (``timeout`` each): the node makes them
+    on a worker thread (``blocking_io``), and :meth:`health` never waits for one.
     """
+
+    blocking_io = True
 
     def __init__(
         self,
@@ -258,17 +263,20 @@ class SerialBackend:
             return result
 
     def health(self) -> SerialBackendHealth:
-        """Connection, hardware string, power limits and the fault/read counters."""
-        with self._lock:
-            counters = dict(self._counters)
-            for key, value in self._decoder.counters.items():
-                counters[key] = value
-            counters['stale_bytes'] = getattr(self._transport, 'stale_bytes', 0)
-            return SerialBackendHealth(
-                connected=self._connected, hardware=self._hardware,
-                last_error=self._last_error, counters=counters,
-                min_power_dbm=self._min_power, max_power_dbm=self.max_power_dbm,
-                power_dbm=self._power)
+        """Connection, hardware string, power limits and the fault/read counters.
+
+        Never waits for a read in progress (the lock is held across its exchanges, up to
+        seconds): each value is read whole (a dict copy is atomic), so a report taken during
+        a read may be one read behind.
+        """
+        counters = dict(self._counters)
+        counters.update(dict(self._decoder.counters))
+        counters['stale_bytes'] = getattr(self._transport, 'stale_bytes', 0)
+        return SerialBackendHealth(
+            connected=self._connected, hardware=self._hardware,
+            last_error=self._last_error, counters=counters,
+            min_power_dbm=self._min_power, max_power_dbm=self.max_power_dbm,
+            power_dbm=self._power)
 
     def reconnect(self) -> bool:
         """Reopen a lost device now if its backoff has passed; True when connected.
