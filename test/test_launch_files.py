@@ -1,9 +1,9 @@
 """The launch files' node lists, built the way ``ros2 launch`` builds them.
 
-``launch`` and ``launch_ros`` are not installable here, so minimal stand-ins of the four
+``launch`` and ``launch_ros`` are not installable here, so minimal stand-ins of the five
 names the files use are put in ``sys.modules``: a launch argument's value is read from a
-dict, ``Node`` keeps its keyword arguments. What is tested is the files' own code: their
-arguments, their defaults, and how the values reach the system table.
+dict, ``Node`` and ``LifecycleNode`` keep their keyword arguments. What is tested is the
+files' own code: their arguments, their defaults, and how the values reach the system table.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import types
 
 from ament_index_python.packages import get_package_share_directory
 import pytest
+import yaml
 
 
 class _Config:
@@ -36,7 +37,12 @@ class _Function:
 
 
 def _node(**kwargs) -> dict:
-    return kwargs
+    return {**kwargs, 'lifecycle': False}
+
+
+def _lifecycle_node(*, name, namespace, **kwargs) -> dict:
+    # launch_ros's LifecycleNode takes name and namespace as required keywords.
+    return {**kwargs, 'name': name, 'namespace': namespace, 'lifecycle': True}
 
 
 @pytest.fixture
@@ -49,7 +55,7 @@ def load_launch(monkeypatch):
     substitutions.LaunchConfiguration = _Config
     launch_ros = types.ModuleType('launch_ros')
     ros_actions = types.ModuleType('launch_ros.actions')
-    ros_actions.Node = _node
+    ros_actions.Node, ros_actions.LifecycleNode = _node, _lifecycle_node
     for name, module in (('launch', launch), ('launch.actions', actions),
                          ('launch.substitutions', substitutions), ('launch_ros', launch_ros),
                          ('launch_ros.actions', ros_actions)):
@@ -110,3 +116,19 @@ def test_robot_launch_starts_the_robot_file_and_checks_dry_run(load_launch):
     assert _params(nodes['motion_executor']).get('dry_run') is True
     with pytest.raises(ValueError, match='dry_run'):
         _launch(module, dry_run='maybe')
+
+
+@pytest.mark.parametrize('name, values', [
+    ('sim_approach.launch.py', {}), ('sim_approach.launch.py', {'namespace': 'robot1'}),
+    ('robot_approach.launch.py', {})])
+def test_the_reader_starts_as_a_lifecycle_node_that_activates_itself(load_launch, name, values):
+    nodes = _launch(load_launch(name), **values)
+    assert nodes['rfid_reader']['lifecycle'] is True
+    assert nodes['rfid_reader']['namespace'] == ('/robot1' if values else '')
+    assert not any(n['lifecycle'] for k, n in nodes.items() if k != 'rfid_reader')
+    # Nothing in the launch turns the reader's own autostart off, and its YAML has it on.
+    yaml_file, overrides = nodes['rfid_reader']['parameters']
+    with open(yaml_file) as f:
+        defaults = yaml.safe_load(f)
+    assert next(iter(defaults.values()))['ros__parameters']['autostart'] is True
+    assert overrides.get('autostart', True) is True

@@ -5,6 +5,8 @@ The serial reader, the localizer, the planner and the motion executor (rfid_moti
 base's cmd_vel and odometry; no simulator and no /clock. Arguments: config (the robot file;
 default the installed rfid_bringup/config/robot.yaml) and dry_run (true / false; empty: the
 file's robot.dry_run, which is true in the template: nothing moves until it is false).
+The reader starts as a lifecycle node (launch_ros LifecycleNode) that configures and activates
+itself; with the reader's ``autostart: false`` in the robot file a lifecycle manager does.
 """
 
 import os
@@ -13,8 +15,8 @@ from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
-from launch_ros.actions import Node
 
+from rfid_bringup.launch_nodes import launch_action
 from rfid_bringup.system import hardware_system
 
 DEFAULT_CONFIG = os.path.join(get_package_share_directory('rfid_bringup'), 'config',
@@ -32,11 +34,7 @@ def _dry_run(text: str):
 def _nodes(context):
     value = {k: LaunchConfiguration(k).perform(context) for k in ARGS}
     specs = hardware_system(value['config'], _dry_run(value['dry_run']))
-    return [Node(package=s.package, executable=s.executable, name=s.name, output='screen',
-                 parameters=[os.path.join(get_package_share_directory(s.package), 'config',
-                                          s.config), s.parameters],
-                 remappings=list(s.remappings))
-            for s in specs]
+    return [launch_action(s) for s in specs]
 
 
 def generate_launch_description():

@@ -9,17 +9,16 @@ the planner's probe edges all take it; default: the nodes' YAMLs), record (a bag
 not existing yet; empty: no bag) to record every topic with bag_recorder, and namespace (e.g.
 robot1; empty: the root) to run the robot in: its topics and frame ids follow it and its
 simulated clock is <namespace>/clock, so several robots (one launch each, each with its own
-namespace) share one ROS domain.
+namespace) share one ROS domain. The reader starts as a lifecycle node (launch_ros
+LifecycleNode) that configures and activates itself (its ``autostart``).
 """
 
-import os
 
-from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
-from launch_ros.actions import Node
 
+from rfid_bringup.launch_nodes import launch_action
 from rfid_bringup.system import sim_system
 from rfid_localizer.estimators import DEFAULT_METHOD
 
@@ -34,12 +33,7 @@ def _nodes(context):
                        float(value['alpha']), value['mode'], value['method'],
                        float(value['real_time_factor']), record=value['record'] or None,
                        namespace=value['namespace'], reader=value['reader'])
-    return [Node(package=s.package, executable=s.executable, name=s.name, output='screen',
-                 namespace=s.namespace,
-                 parameters=[os.path.join(get_package_share_directory(s.package), 'config',
-                                          s.config), s.parameters],
-                 remappings=list(s.remappings))
-            for s in specs]
+    return [launch_action(s) for s in specs]
 
 
 def generate_launch_description():
