@@ -29,6 +29,8 @@ from rfid_reader_driver.reader_core import Action, Problem, ReaderCore, Settings
 # The longest a transition that needs the core (deactivate, cleanup) waits for a read in
 # progress: far above any read's own bound (timeout x retries x attempts of the backend).
 DEFAULT_WAIT = 30.0
+# Methods of the core that decide nothing: they run on the caller's thread at any time.
+QUERIES = frozenset({'status', 'extra', 'antenna_pose'})
 
 
 class CoreWorker:
@@ -111,8 +113,13 @@ class CoreWorker:
             return self._busy
 
     def __getattr__(self, name: str) -> Any:
-        # Queries and state of the core (status, extra, backend, scanner, target, in_scan...).
-        return getattr(self.core, name)
+        # The core's state and queries (backend, scanner, target, in_scan, status, extra...)
+        # as they are; any other method of the core is an event (it returns actions): it is
+        # serialised like the ones above, so a method added to the core never races a read.
+        value = getattr(self.core, name)
+        if callable(value) and not name.startswith('_') and name not in QUERIES:
+            return lambda *args, **kwargs: self._call(lambda: value(*args, **kwargs))
+        return value
 
     # --- internals ---
 

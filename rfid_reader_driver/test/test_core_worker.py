@@ -11,7 +11,14 @@ from reader_rig import EPC, FakeBackend
 from rfid_core.sensor_model import ScanPlan
 from rfid_reader_driver.backend import ReadResult, ReadStatus
 from rfid_reader_driver.core_worker import CoreWorker
-from rfid_reader_driver.reader_core import Count, Problem, PublishRead, ReaderCore, Settings
+from rfid_reader_driver.reader_core import (
+    Count,
+    OK,
+    Problem,
+    PublishRead,
+    ReaderCore,
+    Settings,
+)
 
 WAIT = 10.0  # s: a bound, never a timing expectation
 
@@ -152,3 +159,19 @@ def test_close_ends_the_worker(rig):
     worker.close()
     assert not worker._thread.is_alive()
     assert worker.tick(1.0) == [] and not worker.busy
+
+
+def test_a_core_method_it_does_not_name_is_an_event_too(rig):
+    worker, backend, notified = rig
+    calls: list[str] = []
+    worker.core.on_something = lambda x: calls.append(x) or [Count('something')]
+    assert [a.counter for a in worker.on_something('now')] == ['something']
+    _still(worker)
+    worker.tick(1.0)
+    assert backend.reading.wait(WAIT)
+    assert worker.on_something('later') == [] and calls == ['now']  # queued behind the read
+    assert worker.status(1.0)[0] == OK  # a query runs at once
+    backend.gate.set()
+    assert notified.event.wait(WAIT)
+    assert calls == ['now', 'later']
+    assert any(isinstance(a, Count) and a.counter == 'something' for a in worker.take())
