@@ -245,7 +245,7 @@ class Window:
     linear: float = 0.0    # last commanded
     angular: float = 0.0
     asked: float = 0.0     # the motion commanded so far along the phase's axis (m or rad)
-    progress: deque = field(default_factory=deque)  # (time, phase, asked, made)
+    progress: deque = field(default_factory=deque)  # (time, phase, asked, made, speed)
     base_wait: float | None = None  # since when it waits for a base on cmd_vel
 
     @property
@@ -698,20 +698,24 @@ class ExecutorCore:
             return None
         turn = w.phase == TURN
         # The last command, held since the last tick.
-        w.asked += (w.angular if turn else w.linear) * self._interval
+        speed = w.angular if turn else w.linear
+        w.asked += speed * self._interval
         made = w.turned if turn else w.driven(pose)
         track = w.progress
         if track and track[-1][1] != w.phase:
             track.clear()
-        track.append((now, w.phase, w.asked, made))
+        track.append((now, w.phase, w.asked, made, speed))
         horizon = now - c.follow_timeout
         while len(track) > 1 and track[1][0] <= horizon:
             track.popleft()
-        since, _, asked0, made0 = track[0]
+        since, _, asked0, made0, _ = track[0]
         asked, made = w.asked - asked0, made - made0
         if since > horizon or abs(asked) < MIN_ASKED[0 if not turn else 1]:
             return None
-        if made * math.copysign(1.0, asked) >= FOLLOW_RATIO * abs(asked):
+        sign = math.copysign(1.0, asked)
+        # Only commands all one way are judged: a lagging base that the loop corrects back
+        # and forth makes the opposite of the last commands for a while, and is no fault.
+        if made * sign >= FOLLOW_RATIO * abs(asked) or any(s * sign < 0.0 for *_, s in track):
             return None
         unit = 'rad' if turn else 'm'
         return (f'the base does not follow: in {now - since:.2f} s the commands asked for '
