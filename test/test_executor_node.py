@@ -1,8 +1,10 @@
 """motion_executor through DDS, in one process, driving wmr_sim_node on cmd_vel: it executes
 a window and reports it, stands still when its commander is gone (liveliness of cmd_motion),
-refuses commands stamped in the future or longer than max_window (and says so on
-motion_result), reports two planners, hears best-effort odometry, aborts on stale odometry
-and stands still at shutdown.
+also while another writer is alive, refuses commands stamped in the future or longer than
+max_window (and says so on motion_result), reports two planners, hears best-effort odometry,
+aborts on stale odometry and stands still at shutdown; it sends the type the base takes
+(twist_stamped: auto) and fails a window no base takes, obeys safety_stop, follows one
+odometry frame and reports a second executor in its namespace.
 
 The base runs on its own simulated time (it is the clock); commanders are test nodes whose
 writers offer liveliness. A writer with MANUAL_BY_TOPIC liveliness asserts it only by
@@ -13,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 import math
+from types import SimpleNamespace
 
 from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import Twist, TwistStamped
@@ -25,12 +28,13 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
+from std_msgs.msg import Bool
 
 from rfid_interfaces.msg import MotionCommand, MotionResult
 from rfid_motion import executor_core
-from rfid_motion.motion_executor import MotionExecutor
+from rfid_motion.motion_executor import MotionExecutor, TWIST_STAMPED
 from rfid_ros.qos import liveliness_qos
-from rfid_ros.testing import stop_spinning, wait_until, wait_while_spinning
+from rfid_ros.testing import private_context, stop_spinning, wait_until, wait_while_spinning
 from wmr_sim.wmr_sim_node import WmrSimNode
 
 TIMEOUT = 20.0
@@ -48,14 +52,17 @@ def _qos(policy: LivelinessPolicy, lease: float) -> QoSProfile:
 
 class Rig:
     def __init__(self, context, namespace: str, lease: float = 0.3, stamped: bool = False,
-                 sim: bool = True, **params) -> None:
+                 sim: bool = True, executor_context=None, **params) -> None:
         self.sim = WmrSimNode(context=context, namespace=namespace, parameter_overrides=[
             Parameter('real_time_factor', value=RTF),
             Parameter('twist_stamped', value=stamped)]) if sim else None
         overrides = {'use_sim_time': sim, 'command_lease': lease, 'twist_stamped': stamped,
                      'max_command_age': RTF, **params}
-        self.ex = MotionExecutor(context=context, namespace=namespace, parameter_overrides=[
-            Parameter(k, value=v) for k, v in overrides.items()])
+        # In a context of its own, the executor is another DDS participant, as another
+        # process is (one participant holds a topic with one type only).
+        self.ex = MotionExecutor(context=executor_context or context, namespace=namespace,
+                                 parameter_overrides=[Parameter(k, value=v)
+                                                      for k, v in overrides.items()])
         self.peer = Node('commander', context=context, namespace=namespace)
         self.results: list[MotionResult] = []
         self.cmd_vel: list[Twist] = []
@@ -64,9 +71,17 @@ class Rig:
             TwistStamped if stamped else Twist, 'cmd_vel',
             lambda m: self.cmd_vel.append(m.twist if stamped else m), 100)
         self.executor = MultiThreadedExecutor(num_threads=3, context=context)
+        self.closed = False
+        self.own = None
         for n in self.nodes:
-            self.executor.add_node(n)
+            if n is self.ex and executor_context is not None:
+                self.own = MultiThreadedExecutor(num_threads=2, context=executor_context)
+                self.own.add_node(n)
+            else:
+                self.executor.add_node(n)
         wait_while_spinning(self.executor, lambda: True, 0.0)
+        if self.own is not None:
+            wait_while_spinning(self.own, lambda: True, 0.0)
 
     @property
     def nodes(self) -> list[Node]:
@@ -98,7 +113,12 @@ class Rig:
         return math.hypot(p.x, p.y)
 
     def close(self) -> None:
+        if self.closed:
+            return
+        self.closed = True
         stop_spinning(self.executor)
+        if self.own is not None:
+            stop_spinning(self.own)
         for n in self.nodes:
             n.destroy_node()
 
@@ -242,3 +262,115 @@ def test_best_effort_odometry_is_heard_and_stale_odometry_aborts_with_zero(rig):
     r.ex.on_shutdown()
     assert _wait(lambda: r.results[-1].reason == MotionResult.REASON_SHUTDOWN)
     assert _wait(lambda: r.cmd_vel[-1].linear.x == 0.0 and r.cmd_vel[-1].angular.z == 0.0)
+
+
+def test_auto_sends_the_type_the_base_takes(rig):
+    # A TwistStamped-only base (as a Jazzy TurtleBot 4): the graph says so, the window runs.
+    r = rig('/t_ex_auto', stamped=True, twist_stamped='auto', lease=0.0)
+    pub = r.writer(liveliness_qos(0.0))
+    r.move(pub, distance=0.3, duration=10.0)
+    assert _wait(lambda: bool(r.results))
+    assert r.results[0].status == MotionResult.STATUS_DONE
+    assert r.ex._cmd_type == TWIST_STAMPED
+    assert r.travelled() > 0.25
+
+
+def test_a_base_of_another_type_fails_the_window_at_error_and_is_not_driven(rig):
+    with private_context() as own:
+        r = rig('/t_ex_wrong_type', stamped=True, twist_stamped=False, lease=0.0,
+                executor_context=own)
+        try:
+            _another_type(r)
+        finally:
+            r.close()
+
+
+def _another_type(r: Rig) -> None:
+    pub = r.writer(liveliness_qos(0.0))
+    r.move(pub, distance=1.0, duration=10.0)
+    assert _wait(lambda: bool(r.results))
+    result = r.results[0]
+    assert (result.status, result.reason) == (MotionResult.STATUS_ABORTED,
+                                              MotionResult.REASON_NO_BASE)
+    assert result.elapsed < 3.0 and 'TwistStamped' in result.message
+    assert r.travelled() == 0.0
+    level, message = r.ex.core.status(r.now())
+    assert level == executor_core.ERROR and 'TwistStamped' in message
+
+
+def test_a_hung_planner_stops_the_robot_while_the_reader_is_alive(rig):
+    # The reader (pointing: base) writes cmd_motion too and stays alive while the planner's
+    # writer lapses (SIGSTOP, SIGKILL). In one process a participant's writers lapse
+    # together, so the middleware's event for two processes is given to the node as DDS
+    # would: one writer alive, one not alive.
+    r = rig('/t_ex_hung_planner', lease=0.0)
+    planner = r.writer(liveliness_qos(0.0))
+    r.move(planner, distance=4.0, duration=10.0)
+    assert _wait(lambda: r.travelled() > 0.05)
+    r.ex._on_liveliness(SimpleNamespace(alive_count=1, alive_count_change=-1,
+                                        not_alive_count=1, not_alive_count_change=1))
+    assert r.counter('writers_lapsed') == 1
+    assert _wait(lambda: not r.sim.robot.moving)
+    stopped_at = r.travelled()
+    assert stopped_at < 2.4, 'the 4 m window ran on without its commander'
+    assert _wait(lambda: any(m.reason == MotionResult.REASON_COMMANDER_LOST
+                             for m in r.results))
+    assert r.travelled() == pytest.approx(stopped_at, abs=0.02)
+
+
+def test_the_safety_input_stops_the_robot_at_once_and_holds_until_released(rig):
+    r = rig('/t_ex_safety', lease=0.0)
+    pub = r.writer(liveliness_qos(0.0))
+    safety = r.peer.create_publisher(Bool, 'safety_stop', 10)
+    assert _wait(lambda: safety.get_subscription_count() >= 1)
+    r.move(pub, distance=4.0, duration=10.0)
+    assert _wait(lambda: r.travelled() > 0.05)
+    safety.publish(Bool(data=True))
+    assert _wait(lambda: bool(r.results))
+    assert (r.results[0].status, r.results[0].reason) == (MotionResult.STATUS_ABORTED,
+                                                          MotionResult.REASON_SAFETY_STOP)
+    assert _wait(lambda: not r.sim.robot.moving)
+    stopped_at = r.travelled()
+    assert stopped_at < 1.0
+    assert r.ex.core.status(r.now())[0] == executor_core.WARN
+    r.move(pub, distance=1.0, duration=10.0)
+    assert _wait(lambda: len(r.results) == 2)
+    assert r.results[1].status == MotionResult.STATUS_REFUSED
+    safety.publish(Bool(data=False))
+    assert _wait(lambda: r.ex.core.safety_stop is None)
+    r.move(pub, distance=0.2, duration=10.0)
+    assert _wait(lambda: r.travelled() > stopped_at + 0.05)
+
+
+def test_odometry_in_a_second_frame_is_refused_and_counted(rig):
+    r = rig('/t_ex_frames', sim=False, lease=0.0)
+    odom = r.peer.create_publisher(Odometry, 'odom', 10)
+    frames = ['odom', 'odom_ekf']
+
+    def feed() -> None:
+        frames.reverse()
+        msg = Odometry()
+        msg.header.frame_id = frames[0]
+        msg.header.stamp = r.peer.get_clock().now().to_msg()
+        msg.pose.pose.position.x = 0.0 if frames[0] == 'odom' else 0.55
+        msg.pose.pose.orientation.w = 1.0
+        odom.publish(msg)
+    r.peer.create_timer(0.02, feed)
+    assert _wait(lambda: r.counter('wrong_odom_frame') >= 5)
+    assert r.ex._odom_frame in frames
+    followed = 0.0 if r.ex._odom_frame == 'odom' else 0.55
+    assert r.ex.core.pose.x == followed
+
+
+def test_a_second_executor_in_the_namespace_is_an_error(rig, context):
+    r = rig('/t_ex_twin', lease=0.0)
+    twin = MotionExecutor(context=context, namespace='/t_ex_twin', parameter_overrides=[
+        Parameter('use_sim_time', value=True), Parameter('command_lease', value=0.0)])
+    try:
+        r.executor.add_node(twin)
+        assert _wait(lambda: r.counter('second_executors') >= 1)
+        level, message = r.ex.core.status(r.now())
+        assert level == executor_core.ERROR and 'second motion executor' in message
+    finally:
+        r.executor.remove_node(twin)
+        twin.destroy_node()

@@ -22,6 +22,7 @@ import threading
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -296,7 +297,14 @@ class MotionExecutor(Node):
         if self._cmd_pub is not None:
             self.destroy_publisher(self._cmd_pub)
         self._cmd_type = msgtype
-        self._cmd_pub = self.create_publisher(_TYPES[msgtype], 'cmd_vel', 10)
+        try:
+            self._cmd_pub = self.create_publisher(_TYPES[msgtype], 'cmd_vel', 10)
+        except RCLError as err:
+            # One process (one DDS participant) holds cmd_vel with the other type already.
+            self._cmd_pub = None
+            self.get_logger().error(f'cannot send {_SHORT[msgtype]} on {self._cmd_topic}: '
+                                    f'{err}')
+            return
         self.get_logger().info(f'sending {_SHORT[msgtype]} on {self._cmd_topic}')
 
     def _check_graph(self) -> None:
@@ -313,6 +321,8 @@ class MotionExecutor(Node):
                                           self._cmd_type)
             if chosen is not None:
                 self._use_type(chosen)
+            if problem is None and self._cmd_pub is None:
+                problem = f'cannot send {_SHORT.get(chosen, chosen)} on {self._cmd_topic}'
             if self.params['dry_run']:
                 problem = None  # nothing is sent: no base is needed
             self._act(self.core.base(problem))
