@@ -1,6 +1,8 @@
 """motion_executor: the executor's core fed generated events (see fuzzing.py): MotionCommand
 messages of any shape and stamp, from several writers, odometry (NaN included) or none,
-liveliness changes and ticks, with a differential-drive base in the loop."""
+liveliness changes (a writer lapsing while another lives) and ticks, with a
+differential-drive base in the loop that may turn faulty (inverted signs, stuck) and
+odometry that may jump, come stamped long ago or report a bogus twist."""
 
 from __future__ import annotations
 
@@ -46,7 +48,20 @@ events = st.one_of(
     st.tuples(st.just('alive'), st.integers(0, 3)),
     st.tuples(st.just('tick'), st.integers(1, 40), st.booleans(), st.integers(0, 3)),
     st.tuples(st.just('bad odom'), st.sampled_from([math.nan, math.inf, -math.inf])),
+    # Faults of a base and its odometry, and valid drives for them to spoil.
+    st.tuples(st.just('drive'), st.floats(-3.0, 3.0), st.floats(0.0, 2.0),
+              st.floats(1.0, 10.0)),
+    st.tuples(st.just('lapse')),
+    st.tuples(st.just('base'), st.sampled_from(['ok', 'inverted linear', 'inverted angular',
+                                                'stuck'])),
+    st.tuples(st.just('jump'), st.sampled_from([(-1.0, 0.0), (1.0, 0.0), (0.0, 0.5),
+                                                (0.0, -2.0)])),
+    st.tuples(st.just('odom stamps'), st.sampled_from([0.0, 100.0, START])),
+    st.tuples(st.just('twist'), st.sampled_from([None, 1e6, -1e6])),
 )
+# How long a window may go on commanding motion on a base that does not follow (s): the
+# progress horizon, and the ramp until the commands ask for enough to judge.
+FOLLOW_BOUND = ExecutorConfig().follow_timeout + 1.0
 
 
 @FUZZ
@@ -60,8 +75,30 @@ def test_the_executor_refuses_exactly_the_bad_commands_and_never_drives_unsafely
     core.liveliness(1, 1)
     core.odom(base.odom_pose, now)
     numbers = [0, 0, 0]
+    signs = (1.0, 1.0)          # the base's faults: what it makes of each command
+    offset = (0.0, 0.0)         # odometry jumps so far (x, yaw)
+    stamp_age = None            # odometry stamped this long ago (None: by its lag)
+    twist = None                # a bogus reported turn rate
+    faulty = (None, 0)          # (window, ticks of motion commanded on a faulty base)
+
+    def send(v: Velocity) -> None:
+        base.cmd_vel(signs[0] * v.linear, signs[1] * v.angular, now)
+
+    def feed(at: float, lag: int) -> list:
+        p = base.odom_pose
+        stamp = at - DT * lag if stamp_age is None else at - stamp_age
+        return core.odom(Pose2D(p.x + offset[0], p.y, p.yaw + offset[1]), at, stamp,
+                         base.linear_velocity, base.angular_velocity if twist is None
+                         else twist)
+
     for event in seq:
-        if event[0] == 'command':
+        if event[0] == 'drive':
+            _, heading, distance, duration = event
+            for a in core.command(Command(executor_core.MOVE, now, heading, distance,
+                                          duration, b'planner'), now):
+                if isinstance(a, Velocity):
+                    send(a)
+        elif event[0] == 'command':
             _, msg, fresh, writer = event
             if fresh:
                 msg.header.stamp.sec, msg.header.stamp.nanosec = int(now), \
@@ -89,7 +126,30 @@ def test_the_executor_refuses_exactly_the_bad_commands_and_never_drives_unsafely
                 assert w.end <= now + config.max_window + 1e-9
             for a in actions:
                 if isinstance(a, Velocity):
-                    base.cmd_vel(a.linear, a.angular, now)
+                    send(a)
+        elif event[0] == 'lapse':
+            # A writer's liveliness lapses (killed, hung) while another stays alive.
+            window = core.window
+            actions = core.liveliness(max(alive, 1), -1 if alive > 1 else 0, 1, 1)
+            alive = max(alive - 1, 1)
+            if window is not None:
+                assert ZERO in actions and not core.moving
+        elif event[0] == 'base':
+            signs = {'ok': (1.0, 1.0), 'inverted linear': (-1.0, 1.0),
+                     'inverted angular': (1.0, -1.0), 'stuck': (0.0, 0.0)}[event[1]]
+        elif event[0] == 'jump':
+            offset = (offset[0] + event[1][0], offset[1] + event[1][1])
+            window = core.window
+            actions = feed(now, 0)
+            if window is not None:
+                # Never followed: the window ends on the jump, with zero velocity.
+                assert core.window is None and ZERO in actions
+                assert any(isinstance(a, Result) and a.reason == executor_core.ODOM_JUMP
+                           for a in actions)
+        elif event[0] == 'odom stamps':
+            stamp_age = None if event[1] == START else now - event[1]
+        elif event[0] == 'twist':
+            twist = event[1]
         elif event[0] == 'alive':
             change = event[1] - alive
             alive = event[1]
@@ -112,17 +172,22 @@ def test_the_executor_refuses_exactly_the_bad_commands_and_never_drives_unsafely
                     if a != ZERO:
                         # Motion only for a window being executed, on fresh odometry.
                         assert busy and core.odom_fresh(now) and not core.commander_lost
-                    base.cmd_vel(a.linear, a.angular, now)
+                        assert abs(a.angular) < 1e3  # a bogus twist never spins it
+                        if signs != (1.0, 1.0):
+                            # A base that does not follow is given up on in bounded time.
+                            w, n = faulty
+                            faulty = (core.window, n + 1 if w is core.window else 1)
+                            assert faulty[1] * DT <= FOLLOW_BOUND
+                    send(a)
                 if any(isinstance(a, Result) for a in actions):
                     assert ZERO in actions
                 now += DT
                 base.step(now, DT)
                 if odom:
-                    core.odom(base.odom_pose, now, now - DT * lag, base.linear_velocity,
-                              base.angular_velocity)
+                    feed(now, lag)
                 p = base.true_pose
                 assert all(math.isfinite(v) for v in (p.x, p.y, p.yaw))
         level, _ = core.status(now)
         assert level in (executor_core.OK, executor_core.WARN, executor_core.ERROR)
-        assert (level == executor_core.ERROR) == core.conflict
+        assert level == executor_core.ERROR or not core.conflict
         assert core.conflict == (core.commanders > 1)
