@@ -5,9 +5,11 @@ Starts installed executables as processes (bounded: every probe has a wall-clock
 whole run a few minutes) on loopback only (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) and a
 ROS_DOMAIN_ID of its own, sends them bad start parameters, commands and reads stamped far in
 the past and future, runtime parameter changes, a second planner and ``fault_statuses:=[]``,
-and prints one line per probe: what was sent, what the node did (exit code, counters from
-/diagnostics, whether it stayed alive) and PASS or FAIL against what the contract says it
-should do. It reports what happens on the code it runs against; it fixes nothing.
+a faulty base and faulty odometry (inverted, stuck, jumps, stale stamps, two frames, a bogus
+twist, no subscriber, a planner that hangs beside another writer), and prints one line per
+probe: what was sent, what the node did (exit code, counters from /diagnostics, whether it
+stayed alive) and PASS or FAIL against what the contract says it should do. It reports what
+happens on the code it runs against; it fixes nothing.
 
 Run it in a shell that sourced scripts/env.sh. Exit status: 0 if every probe passed.
 """
@@ -330,6 +332,227 @@ def planner_probes(w: Watcher, log_dir: Path) -> None:
         p.stop()
 
 
+# A planner in a process of its own (a DDS participant of its own): it sends one MOVE and then
+# asserts its liveliness no more, as a hung or killed one; the probe also SIGSTOPs it.
+HUNG_PLANNER = """
+import time
+import rclpy
+from rclpy.duration import Duration
+from rclpy.qos import LivelinessPolicy, QoSProfile
+from rfid_interfaces.msg import MotionCommand
+rclpy.init()
+node = rclpy.create_node('probe_hung_planner')
+pub = node.create_publisher(MotionCommand, 'cmd_motion', QoSProfile(
+    depth=10, liveliness=LivelinessPolicy.MANUAL_BY_TOPIC,
+    liveliness_lease_duration=Duration(seconds=0.3)))
+while pub.get_subscription_count() < 1:
+    time.sleep(0.05)
+time.sleep(0.5)
+cmd = MotionCommand(mode=MotionCommand.MOVE, distance=2.0, duration=12.0)
+cmd.header.stamp = node.get_clock().now().to_msg()
+pub.publish(cmd)
+time.sleep(60.0)
+"""
+
+
+class FakeBase:
+    """A base played by the probe (wall clock, 50 Hz odometry) that may be faulty: ``mode``
+    inverts or drops the commands, ``offset`` jumps the odometry, ``stamp_age`` stamps it in
+    the past, ``second_frame`` interleaves a second source, ``twist`` reports a bogus turn
+    rate; ``stamped`` chooses the type it takes on cmd_vel (None: it takes nothing)."""
+
+    def __init__(self, node) -> None:
+        from nav_msgs.msg import Odometry
+        self.node = node
+        self.mode = 'ok'
+        self.offset = [0.0, 0.0, 0.0]
+        self.stamp_age = 0.0
+        self.second_frame = False
+        self.twist: float | None = None
+        self.pose = [0.0, 0.0, 0.0]
+        self.v = (0.0, 0.0)
+        self._flip = False
+        self._sub = None
+        self.take(False)
+        self._pub = node.create_publisher(Odometry, 'odom', 10)
+        self._timer = node.create_timer(0.02, self._step)
+
+    def take(self, stamped: bool | None) -> None:
+        from geometry_msgs.msg import Twist, TwistStamped
+        if self._sub is not None:
+            self.node.destroy_subscription(self._sub)
+            self._sub = None
+        self.v = (0.0, 0.0)
+        if stamped is not None:
+            self._sub = self.node.create_subscription(TwistStamped if stamped else Twist,
+                                                      'cmd_vel', self._on_cmd, 10)
+
+    def _on_cmd(self, msg) -> None:
+        t = getattr(msg, 'twist', msg)
+        lin, ang = t.linear.x, t.angular.z
+        lin, ang = {'ok': (lin, ang), 'inverted linear': (-lin, ang),
+                    'inverted angular': (lin, -ang), 'stuck': (0.0, 0.0)}[self.mode]
+        self.v = (lin, ang)
+
+    def _step(self) -> None:
+        from nav_msgs.msg import Odometry
+        from rclpy.duration import Duration
+        dt = 0.02
+        x, y, yaw = self.pose
+        self.pose = [x + self.v[0] * math.cos(yaw) * dt, y + self.v[0] * math.sin(yaw) * dt,
+                     yaw + self.v[1] * dt]
+        self._flip = not self._flip
+        second = self.second_frame and self._flip
+        x, y, yaw = (a + b for a, b in zip(self.pose, self.offset, strict=True))
+        if second:
+            y += 0.55
+        msg = Odometry()
+        msg.header.frame_id = 'odom_ekf' if second else 'odom'
+        msg.header.stamp = (self.node.get_clock().now()
+                            - Duration(seconds=self.stamp_age)).to_msg()
+        msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
+        msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = (math.sin(yaw / 2.0),
+                                                                   math.cos(yaw / 2.0))
+        msg.twist.twist.linear.x = self.v[0]
+        msg.twist.twist.angular.z = self.v[1] if self.twist is None else self.twist
+        self._pub.publish(msg)
+
+
+def faulty_base_probes(w: Watcher, log_dir: Path) -> None:
+    """motion_executor on a faulty base and faulty odometry (played by the probe), a planner
+    that hangs while another writer of cmd_motion lives, the safety input: each window must
+    end at once or within a second or two, and the robot not run on."""
+    from rclpy.node import Node
+    from std_msgs.msg import Bool
+
+    from rfid_interfaces.msg import MotionCommand, MotionResult
+    from rfid_ros.qos import liveliness_qos
+
+    exe = Probe('rfid_motion', 'motion_executor',
+                ['--ros-args', '--params-file',
+                 _config('rfid_motion', 'motion_executor.yaml')], log_dir,
+                'motion_executor-faulty-base')
+    name = 'motion_executor: executor'
+    node = Node('probe_faulty_base', context=w.node.context)
+    base = FakeBase(node)
+    reader = node.create_publisher(MotionCommand, 'cmd_motion', liveliness_qos(0.5))
+    safety = node.create_publisher(Bool, 'safety_stop', 10)
+    results: list = []
+    node.create_subscription(MotionResult, 'motion_result', results.append, 10)
+    w.executor.add_node(node)
+    reasons = {getattr(MotionResult, n): n[len('REASON_'):].lower()
+               for n in dir(MotionResult) if n.startswith('REASON_')}
+
+    def window(heading: float = 0.0, distance: float = 1.0, during=None,
+               publisher=None) -> tuple[str, float, float, float]:
+        """Send a MOVE; (reason, elapsed, travelled, turned) of its result."""
+        before = len(results)
+        start = list(base.pose)
+        if publisher is None:
+            cmd = MotionCommand(mode=MotionCommand.MOVE, heading=heading, distance=distance,
+                                duration=10.0)
+            cmd.header.stamp = node.get_clock().now().to_msg()
+            reader.publish(cmd)
+        if during is not None:
+            w.spin(lambda: math.hypot(base.pose[0] - start[0], base.pose[1] - start[1])
+                   > 0.05 or abs(base.pose[2] - start[2]) > 0.05, LIMIT)
+            during()
+        w.spin(lambda: len(results) > before, 15.0)
+        moved = math.hypot(base.pose[0] - start[0], base.pose[1] - start[1])
+        turned = base.pose[2] - start[2]
+        if len(results) == before:
+            return 'no result', math.inf, moved, turned
+        r = results[-1]
+        why = 'done' if r.status == MotionResult.STATUS_DONE else reasons.get(r.reason, '?')
+        return why, r.elapsed, moved, turned
+
+    def reset() -> None:
+        base.mode, base.offset, base.stamp_age = 'ok', [0.0, 0.0, 0.0], 0.0
+        base.second_frame, base.twist = False, None
+        w.spin(lambda: False, 1.0)
+
+    try:
+        if not w.spin(lambda: name in w.status and reader.get_subscription_count() >= 1):
+            report('motion_executor on a probe base starts', 'no diagnostics', False)
+            return
+        for mode, heading, distance in (('inverted linear', 0.0, 1.0),
+                                        ('inverted angular', 1.0, 0.0),
+                                        ('stuck', 0.0, 1.0)):
+            base.mode = mode
+            why, elapsed, moved, turned = window(heading, distance)
+            report(f'motion_executor MOVE heading {heading:g} distance {distance:g} on a base '
+                   f'{mode}', f'{why} after {elapsed:.2f} s, moved {moved:.2f} m, turned '
+                   f'{turned:.2f} rad, level {w.level(name)}',
+                   why == 'not_following' and elapsed <= 3.0 and moved < 0.5
+                   and abs(turned) < 1.0)
+            reset()
+        for sent, fault in (('odometry reset 1 m back', lambda: base.offset.__setitem__(0, -1.0)),
+                            ('odometry +1 m forward', lambda: base.offset.__setitem__(0, 1.0)),
+                            ('odometry yaw +0.5 rad', lambda: base.offset.__setitem__(2, 0.5))):
+            why, elapsed, moved, _ = window(0.0, 1.0, during=fault)
+            report(f'motion_executor MOVE 1 m, {sent} mid-window', f'{why}, moved {moved:.2f} m',
+                   why == 'odom_jump' and moved < 0.6)
+            reset()
+        base.twist = 1e6
+        why, elapsed, moved, turned = window(0.0, 1.0)
+        report('motion_executor MOVE 1 m with an odometry twist of 1e6 rad/s',
+               f'{why}, moved {moved:.2f} m, turned {turned:.2f} rad', abs(turned) < 0.1)
+        reset()
+        base.stamp_age = 100.0
+        w.spin(lambda: False, 1.0)
+        why, _, moved, _ = window(0.0, 1.0)
+        report('motion_executor MOVE 1 m on odometry stamped 100 s ago', f'{why}, moved '
+               f'{moved:.2f} m', why == 'invalid' and moved < 1e-3)
+        reset()
+        base.second_frame = True
+        x0, y0, yaw0 = base.pose
+        why, _, moved, _ = window(0.0, 1.0)
+        # Off the line the window began on (its heading then).
+        off = abs(-(base.pose[0] - x0) * math.sin(yaw0) + (base.pose[1] - y0) * math.cos(yaw0))
+        refused = int(w.counters(name).get('count.wrong_odom_frame', 0))
+        report('motion_executor MOVE 1 m on odometry from frames odom and odom_ekf',
+               f'{why}, {off:.3f} m off the line, wrong_odom_frame {refused}',
+               off < 0.05 and refused > 0)
+        reset()
+        base.take(True)
+        w.spin(lambda: False, 2.0)  # the executor's look at the graph, once a second
+        why, _, moved, _ = window(0.0, 0.3)
+        report('motion_executor (twist_stamped: auto) MOVE 0.3 m on a TwistStamped-only base',
+               f'{why}, moved {moved:.2f} m', why == 'done' and moved > 0.25)
+        base.take(None)
+        w.spin(lambda: False, 2.0)
+        why, elapsed, moved, _ = window(0.0, 1.0)
+        report('motion_executor MOVE 1 m with no subscriber on cmd_vel',
+               f'{why} after {elapsed:.2f} s, level {w.level(name)}',
+               why == 'no_base' and elapsed <= 3.0)
+        base.take(False)
+        w.spin(lambda: False, 2.0)
+        why, _, moved, _ = window(0.0, 2.0, during=lambda: safety.publish(Bool(data=True)))
+        report('motion_executor safety_stop true mid-window', f'{why}, moved {moved:.2f} m',
+               why == 'safety_stop' and moved < 0.5)
+        safety.publish(Bool(data=False))
+        reset()
+        planner = subprocess.Popen([sys.executable, '-c', HUNG_PLANNER],
+                                   stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+        try:
+            def hang() -> None:
+                planner.send_signal(signal.SIGSTOP)
+            why, _, moved, _ = window(publisher=planner, during=hang)
+        finally:
+            planner.send_signal(signal.SIGCONT)
+            planner.kill()
+            planner.wait()
+        report('motion_executor MOVE 2 m from a planner SIGSTOPped mid-window while another '
+               'writer of cmd_motion lives', f'{why}, moved {moved:.2f} m',
+               why == 'commander_lost' and moved < 1.0)
+    finally:
+        w.executor.remove_node(node)
+        node.destroy_node()
+        code = exe.stop()
+        report('motion_executor (probe base) SIGINT after the probes', f'exit {code}',
+               code == 0)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -347,6 +570,7 @@ def main(argv: list[str] | None = None) -> int:
     w = Watcher()
     try:
         base_probes(w, log_dir)
+        faulty_base_probes(w, log_dir)
         localizer_probes(w, log_dir)
         planner_probes(w, log_dir)
     finally:
