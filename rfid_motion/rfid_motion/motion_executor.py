@@ -93,8 +93,9 @@ def choose_type(stamped: bool | None, subscriber_types: list[str],
                         'move the base')
     seen = ', '.join(_SHORT.get(t, t) for t in sorted(takers) if takers[t]) or ''
     seen = ', '.join(v for v in (seen, ', '.join(others)) if v)
-    return chosen, (f'the subscribers of cmd_vel take {seen}, the executor sends '
-                    f'{_SHORT.get(chosen, chosen)} (twist_stamped: {setting})')
+    sends = _SHORT[chosen] if chosen else 'Twist or TwistStamped only'
+    return chosen, (f'the subscribers of cmd_vel take {seen}, the executor sends {sends} '
+                    f'(twist_stamped: {setting})')
 
 
 PARAMS = (
