@@ -52,3 +52,8 @@
     sensor.tag_sensitivity_dbm: -18.0
     sensor.frequency_hz: 915000000.0
     sensor.softness_db: 1.0
+    antenna.x: 0.0
+    antenna.y: 0.0
+    antenna.yaw: 0.0
+    antenna_frame: rfid_antenna
+    world_frame: ''

@@ -4,17 +4,26 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 import sys
 from typing import Any
 
-from geometry_msgs.msg import PointStamped
+from geometry_msgs.msg import PointStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
+from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
+from rfid_core.geometry import (
+    ANTENNA_FRAME,
+    AntennaMount,
+    in_frame,
+    PolarEstimate,
+    rotate_covariance,
+    to_base,
+)
 from rfid_core.kinematics import Pose2D
 from rfid_core.names import resolve_frame
 from rfid_core.sensor_model import SensorModel
@@ -39,8 +48,10 @@ from rfid_ros.main import run_node
 from rfid_ros.params import Param, Parameters
 from rfid_ros.qos import liveliness_qos, odom_qos
 from rfid_ros.sensor_params import BELIEF_SENSOR_PARAMS, check_sensor, sensor_model_from
+from rfid_ros.settings_params import build, params_of
 
 FUSION = 'fusion.'
+ANTENNA = 'antenna.'
 MAX_BELIEF_CELLS = 1_000_000  # the most TagBelief accepts
 
 PARAMS = (
@@ -121,7 +132,15 @@ PARAMS = (
     Param(FUSION + 'learn_rssi_offset', FusionConfig.learn_rssi_offset,
           "fused/adaptive: the unknown RSSI offset is the module's, one for every scan, "
           'learnt from the scans (needs rssi_offset_sigma_db > 0; reported in diagnostics).'),
-) + BELIEF_SENSOR_PARAMS
+) + BELIEF_SENSOR_PARAMS + tuple(params_of(AntennaMount, ANTENNA)) + (
+    Param('antenna_frame', ANTENNA_FRAME,
+          "The antenna's frame, a static transform from frame_id at the mount (antenna.*) on "
+          "/tf_static; relative to the node's namespace unless it starts with /."),
+    Param('world_frame', '',
+          'A world-fixed frame to publish the tag pose in too (rfid/tag_pose/world) once TF '
+          '(/tf, /tf_static) gives its transform to the odometry frame directly; empty: the '
+          'odometry frame only.'),
+)
 
 
 def fusion_params(values: Mapping[str, Any], method: str = 'fused') -> dict[str, Any]:
@@ -156,6 +175,7 @@ class Pipeline:
     estimator: Estimator
     sync: SyncConfig
     calibration: Calibration | None = None
+    mount: AntennaMount = AntennaMount()
 
 
 def calibration_of(values: Mapping[str, Any]) -> Calibration | None:
@@ -179,6 +199,10 @@ def build_pipeline(values: Mapping[str, Any]) -> Pipeline:
     reason = check_sensor(values)
     if reason:
         raise ValueError(reason)
+    try:
+        mount = build(AntennaMount, values, ANTENNA)
+    except ValueError as err:
+        raise ValueError(f'antenna: {err}') from None
     model = sensor_model_from(values)
     calibration = calibration_of(values)
     if calibration is not None:
@@ -218,7 +242,7 @@ def build_pipeline(values: Mapping[str, Any]) -> Pipeline:
         raise ValueError(f'{values["method"]} estimator: {err}') from None
     sync = SyncConfig(scan_timeout=values['scan_timeout'], odom_wait=values['odom_wait'],
                       require_pose=values['method'] in FUSED_METHODS)
-    return Pipeline(model, codebook, estimator, sync, calibration)
+    return Pipeline(model, codebook, estimator, sync, calibration, mount)
 
 
 def check_params(values: Mapping[str, Any]) -> str | None:
@@ -229,6 +253,26 @@ def check_params(values: Mapping[str, Any]) -> str | None:
     except ValueError as err:
         return str(err)
     return None
+
+
+def polar(e: Estimate) -> PolarEstimate:
+    """The numbers of an estimate :mod:`rfid_core.geometry` transforms."""
+    return PolarEstimate(e.range, e.bearing, e.range_stddev, e.bearing_stddev, e.range_lower,
+                         e.x, e.y)
+
+
+def in_base(mount: AntennaMount, e: Estimate) -> Estimate:
+    """An estimate made in the antenna frame, in the base frame (as it is at the origin, not
+    found or not finite: the publisher refuses a non-finite one)."""
+    if mount.at_origin or not e.found:
+        return e
+    p = polar(e)
+    if not all(math.isfinite(v) for v in (p.range, p.bearing, p.range_stddev,
+                                          p.bearing_stddev, p.x, p.y)):
+        return e
+    b = to_base(mount, p)
+    return replace(e, range=b.range, bearing=b.bearing, range_stddev=b.range_stddev,
+                   bearing_stddev=b.bearing_stddev, range_lower=b.range_lower, x=b.x, y=b.y)
 
 
 def _key(values: Mapping[str, Any]) -> tuple:
@@ -261,6 +305,15 @@ class LocalizerNode(Node):
         # The estimate as a standard message too, in the odometry frame, for RViz/Foxglove.
         self._odom_frame = 'odom'
         self._point_pub = self.create_publisher(PointStamped, 'rfid/estimate/point', 10)
+        self._tag_pose_pub = self.create_publisher(PoseWithCovarianceStamped, 'rfid/tag_pose',
+                                                   10)
+        self._world_pose_pub = self.create_publisher(PoseWithCovarianceStamped,
+                                                     'rfid/tag_pose/world', 10)
+        # The odometry frame's pose in a world frame, from TF: {(world, odom): pose}.
+        self._world: dict[tuple[str, str], Pose2D] = {}
+        self._tf_subscribed = False
+        # As tf2_ros's static broadcaster: latched, reliable; every publisher keeps its own.
+        self._tf_static_pub = self.create_publisher(TFMessage, '/tf_static', latched)
         self.create_subscription(Odometry, 'odom', self.on_odom, odom_qos())
         self._configure()
         self._expiry = self.create_timer(0.5, self.on_timer)
@@ -284,6 +337,14 @@ class LocalizerNode(Node):
         pipeline = self._built[1]
         self.model, self.codebook, self.estimator = (pipeline.model, pipeline.codebook,
                                                      pipeline.estimator)
+        self.mount = pipeline.mount
+        self._publish_antenna_frame()
+        if p['world_frame'] and not self._tf_subscribed:
+            # Only a node asked for a world frame listens to TF (it is busy).
+            self.create_subscription(TFMessage, '/tf', self.on_tf, 100)
+            self.create_subscription(TFMessage, '/tf_static', self.on_tf, QoSProfile(
+                depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+            self._tf_subscribed = True
         self._last_estimate = None
         if self.sync is None:
             self.sync = ScanSync(self.model.plan, pipeline.sync)
@@ -291,7 +352,8 @@ class LocalizerNode(Node):
             self.sync.reconfigure(self.model.plan, pipeline.sync)
         self.health.set_hardware_id(f'{p["method"]} localizer on a grid of '
                                     f'{len(self.codebook.cells)} cells')
-        self._cells_pub.publish(cell_markers(self.codebook.cells, self._frame(),
+        # The grid is the antenna's (the scans' frame).
+        self._cells_pub.publish(cell_markers(self.codebook.cells, self._antenna_frame(),
                                              p['markers.outlines']))
         self.get_logger().info(f'{p["method"]} estimator on a grid of '
                                f'{len(self.codebook.cells)} cells')
@@ -313,6 +375,35 @@ class LocalizerNode(Node):
 
     def _frame(self) -> str:
         return resolve_frame(self.params['frame_id'], self.get_namespace())
+
+    def _antenna_frame(self) -> str:
+        # At the base's origin the antenna's frame is the base's: the figures of a point
+        # robot need no TF.
+        if self.mount.at_origin:
+            return self._frame()
+        return resolve_frame(self.params['antenna_frame'], self.get_namespace())
+
+    def _publish_antenna_frame(self) -> None:
+        child = resolve_frame(self.params['antenna_frame'], self.get_namespace())
+        self._tf_static_pub.publish(TFMessage(transforms=[convert.transform(
+            self._frame(), child, self.mount.antenna_pose(Pose2D()),
+            self.get_clock().now().to_msg())]))
+
+    def on_tf(self, msg: TFMessage) -> None:
+        """TF (``/tf``, ``/tf_static``): keep the odometry frame's pose in ``world_frame``."""
+        world = self._world_frame()
+        for t in msg.transforms:
+            if t.header.frame_id != world or t.child_frame_id != self._odom_frame:
+                continue
+            pose = convert.transform_pose2d(t.transform)
+            if pose is None:
+                self.health.problem('bad_tf', f'non-finite transform {world} -> '
+                                    f'{t.child_frame_id} ignored')
+                continue
+            self._world[(world, t.child_frame_id)] = pose
+
+    def _world_frame(self) -> str:
+        return resolve_frame(self.params['world_frame'], self.get_namespace())
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -356,8 +447,12 @@ class LocalizerNode(Node):
                 self._publish(ready.scan, self._last_estimate, ready.pose)
                 continue
             self._follow_tag(ready.scan)
-            # The estimator uses the RSSI only when fusion.use_rssi is set (NaN: none).
-            estimate = self.estimator.update(ready.scan.code, ready.pose, ready.scan.rssi)
+            # The scans are the antenna's: the estimator follows the antenna's pose, and its
+            # estimate is re-expressed in the base frame. The estimator uses the RSSI only
+            # when fusion.use_rssi is set (NaN: none).
+            antenna = None if ready.pose is None else self.mount.antenna_pose(ready.pose)
+            estimate = in_base(self.mount, self.estimator.update(ready.scan.code, antenna,
+                                                                 ready.scan.rssi))
             if ready.pose is not None:
                 self._last_estimate = estimate
             self._publish(ready.scan, estimate, ready.pose)
@@ -405,11 +500,20 @@ class LocalizerNode(Node):
         self.health.count('estimates')
         self.estimate_pub.publish(msg)
         if e.found and pose is not None:
+            x, y, cov = in_frame(pose, polar(e))
             point = PointStamped()
             point.header.stamp = msg.header.stamp
             point.header.frame_id = self._odom_frame
-            point.point.x, point.point.y = (float(v) for v in pose.to_world(e.x, e.y))
+            point.point.x, point.point.y = float(x), float(y)
             self._point_pub.publish(point)
+            self._tag_pose_pub.publish(convert.pose_with_covariance(
+                x, y, cov, self._odom_frame, msg.header.stamp))
+            world = self._world.get((self._world_frame(), self._odom_frame))
+            if self.params['world_frame'] and world is not None:
+                wx, wy = world.to_world(x, y)
+                self._world_pose_pub.publish(convert.pose_with_covariance(
+                    wx, wy, rotate_covariance(cov, world.yaw), self._world_frame(),
+                    msg.header.stamp))
         self._estimate_markers_pub.publish(
             estimate_markers(e, msg.header.frame_id, msg.header.stamp))
 

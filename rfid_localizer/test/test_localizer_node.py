@@ -1,4 +1,5 @@
-"""LocalizerNode in process: reads in, estimates and markers out, bad input refused.
+"""LocalizerNode in process: reads in, estimates, markers, the antenna frame and the tag pose
+out, bad input refused.
 
 Nodes run on a SingleThreadedExecutor with a private Context (the ``context`` fixture of
 conftest.py), each test in a namespace of its own; every wait is a bounded spin until a
@@ -11,6 +12,7 @@ from collections.abc import Callable, Iterator
 import math
 import os
 
+from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
@@ -19,12 +21,16 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.time import Time
+from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import Marker, MarkerArray
 
+from rfid_core.geometry import polar_covariance
+from rfid_core.kinematics import Pose2D
 from rfid_interfaces.msg import RfidRead, TargetEstimate
 from rfid_localizer.codebook import Codebook
 from rfid_localizer.localizer_node import LocalizerNode
 from rfid_localizer.markers import CELLS_NS, ESTIMATE_NS
+from rfid_ros import convert
 from rfid_ros.testing import spin_until
 
 TAG = (1.5, 0.3)  # the tag in the base frame (m): in the second ring, ahead
@@ -433,3 +439,109 @@ def test_a_calibration_file_replaces_the_sensor_model(make_rig, tmp_path):
     rig.publish_odom(-1.0)
     rig.feed(rig.scan(0.0), odom_after=1.0)
     assert rig.spin_until(lambda: rig.estimates)
+
+
+# --- the robot's geometry: the antenna frame, the base frame, the tag pose ---------------
+
+def _listen(rig, msg_type, topic, qos=10) -> list:
+    out: list = []
+    rig.peer.create_subscription(msg_type, topic, out.append, qos)
+    return out
+
+
+def _scan_estimate(rig, odom_x: float = 0.0):
+    rig.publish_odom(-1.0, odom_x)
+    rig.feed(rig.scan(0.0))
+    rig.publish_odom(1.0, odom_x)
+    assert rig.spin_until(lambda: rig.estimates)
+    return rig.estimates[-1]
+
+
+def test_the_antenna_frame_is_a_static_transform_from_the_base(make_rig):
+    rig = make_rig(method='grid', **{'antenna.x': 0.2, 'antenna.y': -0.05, 'antenna.yaw': 0.3})
+    latched = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    tf = _listen(rig, TFMessage, '/tf_static', latched)
+    ns = rig.node.get_namespace().lstrip('/')
+    child = f'{ns}/rfid_antenna'
+
+    def ours():
+        return [t for m in tf for t in m.transforms if t.child_frame_id == child]
+    assert rig.spin_until(ours)
+    t = ours()[-1]
+    assert t.header.frame_id == f'{ns}/base_link'
+    assert (t.transform.translation.x, t.transform.translation.y) == pytest.approx((0.2, -0.05))
+    assert convert.yaw(t.transform.rotation) == pytest.approx(0.3)
+    # The grid is drawn in the antenna's frame, where the scans are.
+    assert rig.spin_until(lambda: _markers(rig.markers, CELLS_NS))
+    cells = [m for m in _markers(rig.markers, CELLS_NS) if m.type == Marker.SPHERE_LIST]
+    assert cells[-1].header.frame_id == child
+
+
+def test_an_antenna_off_the_origin_gives_the_estimate_in_the_base_frame(make_rig):
+    here = _scan_estimate(make_rig(method='grid'))
+    mount = {'antenna.x': 0.2, 'antenna.y': 0.1, 'antenna.yaw': 0.5}
+    there = _scan_estimate(make_rig(method='grid', **mount))
+    # The same reads, so the same cell in the antenna's frame, moved onto the base.
+    c, s = math.cos(0.5), math.sin(0.5)
+    ax, ay = here.position.x, here.position.y
+    assert (there.position.x, there.position.y) == pytest.approx(
+        (0.2 + c * ax - s * ay, 0.1 + s * ax + c * ay))
+    px, py = 0.2 + c * here.range * math.cos(here.bearing) - s * here.range * math.sin(
+        here.bearing), 0.1 + s * here.range * math.cos(here.bearing) + c * here.range * math.sin(
+        here.bearing)
+    assert there.range == pytest.approx(math.hypot(px, py))
+    assert there.bearing == pytest.approx(math.atan2(py, px))
+    assert there.cell == here.cell
+    assert there.bearing_stddev != pytest.approx(here.bearing_stddev)
+
+
+def test_the_tag_pose_is_in_the_odometry_frame_with_its_covariance(make_rig):
+    rig = make_rig(method='grid', **{'antenna.x': 0.1})
+    poses = _listen(rig, PoseWithCovarianceStamped, 'rfid/tag_pose')
+    e = _scan_estimate(rig, odom_x=1.0)
+    assert rig.spin_until(lambda: poses)
+    p, = poses
+    assert p.header.frame_id == 'odom' and p.header.stamp == e.header.stamp
+    assert (p.pose.pose.position.x, p.pose.pose.position.y) == pytest.approx(
+        (1.0 + e.position.x, e.position.y))
+    cov = np.array(p.pose.covariance).reshape(6, 6)
+    assert cov[:2, :2] == pytest.approx(polar_covariance(e.range, e.bearing, e.range_stddev,
+                                                         e.bearing_stddev))
+    assert cov[2, 2] == 0.0 and cov[5, 5] == convert.UNKNOWN_ORIENTATION_VARIANCE
+
+
+def test_a_world_frame_from_tf_gives_the_tag_pose_there_too(make_rig):
+    rig = make_rig(method='grid', world_frame='/world')
+    world = _listen(rig, PoseWithCovarianceStamped, 'rfid/tag_pose/world')
+    tf = rig.peer.create_publisher(TFMessage, '/tf', 10)
+    # odom sits at (2, 0) in the world, turned a quarter left.
+    msg = TFMessage(transforms=[convert.transform('world', 'odom', Pose2D(2.0, 0.0, math.pi / 2),
+                                                  rig.node.get_clock().now().to_msg())])
+    assert rig.spin_until(lambda: tf.get_subscription_count() > 0)
+    tf.publish(msg)
+    assert rig.spin_until(lambda: rig.node._world)
+    e = _scan_estimate(rig)
+    assert rig.spin_until(lambda: world)
+    w = world[-1]
+    assert w.header.frame_id == 'world'
+    assert (w.pose.pose.position.x, w.pose.pose.position.y) == pytest.approx(
+        (2.0 - e.position.y, e.position.x))
+    cov = np.array(w.pose.covariance).reshape(6, 6)[:2, :2]
+    base = polar_covariance(e.range, e.bearing, e.range_stddev, e.bearing_stddev)
+    assert cov == pytest.approx(np.array([[base[1, 1], -base[0, 1]], [-base[1, 0], base[0, 0]]]))
+
+
+def test_without_a_world_frame_nothing_goes_to_the_world_topic(make_rig):
+    rig = make_rig(method='grid')
+    world = _listen(rig, PoseWithCovarianceStamped, 'rfid/tag_pose/world')
+    poses = _listen(rig, PoseWithCovarianceStamped, 'rfid/tag_pose')
+    _scan_estimate(rig)
+    assert rig.spin_until(lambda: poses)
+    assert world == []
+
+
+def test_a_bad_mount_is_refused_at_runtime(make_rig):
+    rig = make_rig(method='grid')
+    result, = rig.node.set_parameters([Parameter('antenna.yaw', value=4.0)])
+    assert not result.successful
+    assert rig.node.mount.yaw == 0.0

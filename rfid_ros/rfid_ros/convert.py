@@ -7,10 +7,17 @@ untrusted sender can put in it: a non-finite value gives None, never an exceptio
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 import math
 
 from builtin_interfaces.msg import Time as TimeMsg
-from geometry_msgs.msg import Pose, Quaternion
+from geometry_msgs.msg import (
+    Pose,
+    PoseWithCovarianceStamped,
+    Quaternion,
+    Transform,
+    TransformStamped,
+)
 
 from rfid_core.kinematics import Pose2D, yaw_from_quaternion
 
@@ -70,3 +77,45 @@ def pose(p: Pose2D) -> Pose:
     out.position.x, out.position.y = float(p.x), float(p.y)
     out.orientation = quaternion(p.yaw)
     return out
+
+
+# Variance (rad^2) of the orientation of a point estimate: not estimated, so a value no
+# consumer takes for information (the tag's height is the plane's, z variance 0).
+UNKNOWN_ORIENTATION_VARIANCE = 1e6
+
+
+def pose_with_covariance(x: float, y: float, cov: Sequence[Sequence[float]], frame_id: str,
+                         time: TimeMsg) -> PoseWithCovarianceStamped:
+    """A planar point and its 2x2 position covariance (m^2) as PoseWithCovarianceStamped (z
+    0, identity orientation, whose variances say it is unknown)."""
+    msg = PoseWithCovarianceStamped()
+    msg.header.frame_id = frame_id
+    msg.header.stamp = time
+    msg.pose.pose.position.x, msg.pose.pose.position.y = float(x), float(y)
+    msg.pose.pose.orientation.w = 1.0
+    c = [0.0] * 36
+    c[0], c[1], c[6], c[7] = (float(cov[0][0]), float(cov[0][1]), float(cov[1][0]),
+                              float(cov[1][1]))
+    c[21] = c[28] = c[35] = UNKNOWN_ORIENTATION_VARIANCE
+    msg.pose.covariance = c
+    return msg
+
+
+def transform(parent: str, child: str, p: Pose2D, time: TimeMsg) -> TransformStamped:
+    """The planar transform ``parent -> child`` placing ``child`` at ``p``."""
+    t = TransformStamped()
+    t.header.stamp = time
+    t.header.frame_id = parent
+    t.child_frame_id = child
+    t.transform.translation.x, t.transform.translation.y = float(p.x), float(p.y)
+    t.transform.rotation = quaternion(p.yaw)
+    return t
+
+
+def transform_pose2d(t: Transform) -> Pose2D | None:
+    """The planar part of a Transform (its yaw), None when it holds a non-finite value."""
+    v = t.translation
+    heading = yaw(t.rotation)
+    if heading is None or not (math.isfinite(v.x) and math.isfinite(v.y)):
+        return None
+    return Pose2D(v.x, v.y, heading)

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import sys
 
-from geometry_msgs.msg import PoseStamped, TransformStamped, Twist, TwistStamped
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -94,17 +94,6 @@ def _check(values) -> str | None:
     except ValueError as err:
         return str(err)
     return None
-
-
-def transform(parent: str, child: str, pose: Pose2D, stamp) -> TransformStamped:
-    """The planar transform ``parent -> child`` placing ``child`` at ``pose``."""
-    t = TransformStamped()
-    t.header.stamp = stamp
-    t.header.frame_id = parent
-    t.child_frame_id = child
-    t.transform.translation.x, t.transform.translation.y = float(pose.x), float(pose.y)
-    t.transform.rotation = convert.quaternion(pose.yaw)
-    return t
 
 
 class WmrSimNode(Node):
@@ -195,8 +184,9 @@ class WmrSimNode(Node):
             world_odom = world_from_odom(self.robot.true_pose, self.robot.odom_pose)
             world, odom_frame = self._frame('world_frame'), self._frame('odom_frame')
             self._tf_pub.publish(TFMessage(transforms=[
-                transform(world, odom_frame, world_odom, stamp),
-                transform(odom_frame, self._frame('base_frame'), self.robot.odom_pose, stamp)]))
+                convert.transform(world, odom_frame, world_odom, stamp),
+                convert.transform(odom_frame, self._frame('base_frame'), self.robot.odom_pose,
+                                  stamp)]))
 
 
 def main(args: list[str] | None = None) -> int:
