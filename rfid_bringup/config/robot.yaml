@@ -14,6 +14,16 @@ robot:
   # true: scan, locate and plan, but the executor commands no motion (and the antenna stays
   # fixed). Set false only after a dry run looked right ("On your robot" in the README).
   dry_run: true
+  # The robot's body: the radius of its footprint about base_link (m; a TurtleBot 4: 0.17).
+  # The planner's eps (stop radius), standoff and min_distance are measured from its edge.
+  footprint_radius: 0.0
+  # Where the antenna sits on the base (m, ahead and left of base_link) and where it looks
+  # (rad from the base's x axis, CCW positive): the localizer takes the scans in this frame,
+  # publishes it as the static transform base_link -> rfid_antenna, and gives the estimate
+  # in base_link. Set here only, not in the node sections.
+  antenna_x: 0.0
+  antenna_y: 0.0
+  antenna_yaw: 0.0
 
 rfid_reader:
   ros__parameters:

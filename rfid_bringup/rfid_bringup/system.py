@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
+from rfid_core.geometry import ROBOT_FILE_KEYS, robot_geometry, RobotGeometry
 from rfid_core.names import normalize_namespace
 from rfid_localizer.estimators import DEFAULT_METHOD
 
@@ -139,7 +140,8 @@ def parse_overrides(items: Iterable[str]) -> dict[str, dict[str, object]]:
 MOTION_EXECUTOR = ('rfid_motion', 'motion_executor')
 # Nodes of the hardware profile, and the keys of the robot file besides theirs.
 HARDWARE_NODES = ('rfid_reader', 'rfid_localizer', 'rfid_planner', 'motion_executor')
-ROBOT_DEFAULTS = {'cmd_vel_topic': '/cmd_vel', 'odom_topic': '/odom', 'dry_run': True}
+ROBOT_DEFAULTS = {'cmd_vel_topic': '/cmd_vel', 'odom_topic': '/odom', 'dry_run': True,
+                  **ROBOT_FILE_KEYS}
 # Start order on a robot: the executor (it owns the base and stands still without a
 # command), then the planner, the localizer, and the reader last (its reads begin the loop).
 HARDWARE_START_ORDER = ('motion_executor', 'rfid_planner', 'rfid_localizer', 'rfid_reader')
@@ -176,7 +178,27 @@ def load_robot_config(path: str) -> dict[str, object]:
             raise ValueError(f'{path}: robot.{key} must be a topic name, got {robot[key]!r}')
     if not isinstance(robot['dry_run'], bool):
         raise ValueError(f'{path}: robot.dry_run must be true or false, got {robot["dry_run"]!r}')
-    return {'robot': robot, 'nodes': nodes}
+    try:
+        geometry = robot_geometry(robot)
+    except ValueError as err:
+        raise ValueError(f'{path}: robot.{err}') from None
+    for node, params in geometry_parameters(geometry).items():
+        twice = sorted(set(params) & set(nodes[node]))
+        if twice:
+            raise ValueError(f'{path}: {node} sets {", ".join(twice)}: the robot section '
+                             'holds the geometry (footprint_radius, antenna_x, antenna_y, '
+                             'antenna_yaw), once for every node')
+    return {'robot': robot, 'nodes': nodes, 'geometry': geometry}
+
+
+def geometry_parameters(geometry: RobotGeometry) -> dict[str, dict[str, float]]:
+    """The robot's geometry as the parameters of the nodes that use it: the planner's
+    footprint (eps from its edge), the localizer's antenna mount (its scans' frame, the
+    static transform of the antenna)."""
+    a = geometry.antenna
+    return {'rfid_planner': {'footprint_radius': float(geometry.footprint_radius)},
+            'rfid_localizer': {'antenna.x': float(a.x), 'antenna.y': float(a.y),
+                               'antenna.yaw': float(a.yaw)}}
 
 
 def hardware_system(config: str, dry_run: bool | None = None,
@@ -192,6 +214,7 @@ def hardware_system(config: str, dry_run: bool | None = None,
     """
     loaded = load_robot_config(config)
     robot, nodes = loaded['robot'], loaded['nodes']
+    geometry = geometry_parameters(loaded['geometry'])
     dry = robot['dry_run'] if dry_run is None else bool(dry_run)
     base_topics = (('cmd_vel', robot['cmd_vel_topic']), ('odom', robot['odom_topic']))
     odom = base_topics[1:]
@@ -204,9 +227,9 @@ def hardware_system(config: str, dry_run: bool | None = None,
                  {**wall, **nodes['motion_executor'], **({'dry_run': True} if dry else {})},
                  base_topics),
         NodeSpec('rfid_mpc_planner', 'planner_node', 'rfid_planner', 'planner_node.yaml',
-                 {**wall, **nodes['rfid_planner']}),
+                 {**wall, **nodes['rfid_planner'], **geometry['rfid_planner']}),
         NodeSpec('rfid_localizer', 'localizer_node', 'rfid_localizer', 'localizer_node.yaml',
-                 {**wall, **nodes['rfid_localizer']}, odom),
+                 {**wall, **nodes['rfid_localizer'], **geometry['rfid_localizer']}, odom),
         NodeSpec('rfid_reader_driver', 'reader_node', 'rfid_reader', 'reader_node.yaml',
                  reader, odom),
     ]
