@@ -186,6 +186,10 @@ class Scenario:
     slow_step: float = _APPROACH.slow_step
     active_arrival_confidence: float = _APPROACH.active_arrival_confidence
     scale_stddev: float = _APPROACH.scale_stddev
+    # The robot's footprint radius (m; 0: a point, the paper's robot): the planner's eps,
+    # stand-off and clearance are from its edge, and so are the closest approach (collision)
+    # and the final range.
+    footprint_radius: float = 0.0
 
     def planner_settings(self) -> PlannerSettings:
         """The approach core's settings of this scenario (ValueError for bad values).
@@ -197,7 +201,8 @@ class Scenario:
         mpc = MpcConfig(mode='paper' if self.mode == NAIVE else self.mode, alpha=self.alpha,
                         eps=self.eps, window=self.window, max_speed=self.planner_max_speed,
                         scenario_sigma=self.scenario_sigma, min_distance=self.min_distance,
-                        standoff=self.standoff, gate_heading=self.gate_heading)
+                        standoff=self.standoff, gate_heading=self.gate_heading,
+                        footprint_radius=self.footprint_radius)
         mpc = with_model_edges(mpc, nominal_model(self))
         approach = ApproachSettings(arrival_confidence=self.arrival_confidence,
                                     safety_sigma=self.safety_sigma,
@@ -227,6 +232,7 @@ class RunResult:
     windows: int = 0
     travel_time: float = 0.0
     path_length: float = 0.0
+    # From the footprint's edge (the base's centre for a point robot), as the final range.
     closest_approach: float = math.inf
     final_range: float = math.nan
     final_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -339,10 +345,11 @@ class Evaluator:
         r, b = estimate.range, estimate.bearing
         if not (math.isfinite(r) and math.isfinite(b)) or r < 0.0:
             return failed(f'estimate ({r}, {b})')
-        if r < self.s.eps:
+        edge = r - self.s.footprint_radius  # eps is from the footprint's edge
+        if edge < self.s.eps:
             return ARRIVAL
         reach = self.s.planner_max_speed * self.s.window
-        distance = min(max(0.0, r - 0.5 * self.s.eps), reach)
+        distance = min(max(0.0, edge - 0.5 * self.s.eps), reach)
         heading = max(-math.pi, min(math.pi, b))
         left = r - distance
         return Decision(stop=False, plan=Plan((heading, 0.0), (distance, 0.0), 0.0,
@@ -368,7 +375,7 @@ class Evaluator:
         robot.step(now, dt)
         _odometry(executor, robot, now)
         d = math.hypot(target[0] - robot.true_pose.x, target[1] - robot.true_pose.y)
-        result.closest_approach = min(result.closest_approach, d)
+        result.closest_approach = min(result.closest_approach, d - self.s.footprint_radius)
         return now
 
     def sensing(self, seed: int = 0) -> Sensing:
@@ -425,7 +432,7 @@ class Evaluator:
         sensing = self.sensing(seed)
         core = self.core()
         result = RunResult(target, seed)
-        result.closest_approach = math.hypot(*target)
+        result.closest_approach = math.hypot(*target) - s.footprint_radius
         now = 0.0
         for k in range(1, s.max_windows + 1):
             core.tick(now)
@@ -465,7 +472,7 @@ class Evaluator:
         result.path_length = robot.path_length
         result.final_pose = (robot.true_pose.x, robot.true_pose.y, robot.true_pose.yaw)
         result.final_range = math.hypot(target[0] - robot.true_pose.x,
-                                        target[1] - robot.true_pose.y)
+                                        target[1] - robot.true_pose.y) - s.footprint_radius
         result.success = (result.outcome == Outcome.ARRIVED and result.final_range < s.eps
                           and result.closest_approach >= s.collision)
         return result
