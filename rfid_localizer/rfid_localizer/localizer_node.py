@@ -223,7 +223,9 @@ def build_pipeline(values: Mapping[str, Any]) -> Pipeline:
         radius = config.radius or model.max_range * 1.1
         per_radius = JOINT_CELLS_PER_RADIUS if config.learn_scale else 90.0
         cell = config.cell_size or max(0.05, radius / per_radius)
-        side = 2 * (math.ceil(radius / cell) + 1) + 1
+        # A cell far finer than the radius overflows the count: as many cells as it is.
+        ratio = radius / cell
+        side = 2 * (math.ceil(ratio) + 1) + 1 if math.isfinite(ratio) else math.inf
         if side * side > MAX_BELIEF_CELLS:
             raise ValueError(f'fusion: {side}^2 belief cells exceed {MAX_BELIEF_CELLS}: '
                              f'fusion.cell_size {cell} m is too fine for radius {radius} m')
