@@ -6,7 +6,8 @@ Reads the robot file (a copy of rfid_bringup/config/robot.yaml), starts the node
 prints what a person must watch: each node's health when it changes, each estimate, each
 window the planner commands, and the outcome. Ctrl-C stops every node (the executor stops
 the base). With the file's ``dry_run: true`` (the template's) or ``--dry-run`` the robot
-never moves. Exit 0 on arrival, 1 on another outcome or an early exit, 2 on a bad file.
+never moves. Exit 0 on arrival, 1 on another outcome or an early exit, 2 on a bad file
+(or a planner or executor of the same name already running), 130 on Ctrl-C / SIGTERM.
 Run it in a shell that sourced scripts/env.sh (or a ROS 2 Jazzy install with the workspace).
 """
 
@@ -16,11 +17,16 @@ import argparse
 import math
 import os
 from pathlib import Path
+import shlex
 import signal
 import sys
 import time
 
 TERMINAL = ('ARRIVED', 'NOT_FOUND', 'FAILED')
+# The shell's status of a run ended by Ctrl-C (128 + SIGINT).
+EXIT_INTERRUPTED = 130
+# Seconds of discovery before looking for another planner or executor on the graph.
+GRAPH_WAIT = 1.5
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -48,50 +54,99 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 
 def main(argv: list[str] | None = None) -> int:
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        # Ctrl-C before the handlers below are in place (while importing, starting): the
+        # System's context manager has stopped whatever had started.
+        print('robot_bringup: interrupted', file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _main(argv: list[str] | None) -> int:
     args = parse_args(argv)
     from ament_index_python.packages import PackageNotFoundError
 
-    from rfid_bringup.bringup import node_command, System
-    from rfid_bringup.system import HARDWARE_START_ORDER
+    from rfid_bringup.bringup import node_command
 
     commands = []
     for spec in args.specs:
         try:
-            commands.append(node_command(spec))
+            commands.append(node_command(spec, args.out / 'logs' / 'params'))
         except PackageNotFoundError:
             print(f'robot_bringup: package {spec.package} (for {spec.executable}) is not '
                   'installed: build the workspace with it, then source it again',
                   file=sys.stderr)
             return 2
-        except FileNotFoundError as err:
+        except (FileNotFoundError, OSError) as err:
             print(f'robot_bringup: {err}', file=sys.stderr)
             return 2
     if args.print_only:
         for command in commands:
-            print(' '.join(command))
+            print(shlex.join(command))
         return 0
     dry = next(s for s in args.specs if s.name == 'motion_executor').parameters.get('dry_run')
-    from diagnostic_msgs.msg import DiagnosticArray
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.node import Node
+    from rclpy.signals import SignalHandlerOptions
 
+    from rfid_bringup.bringup import already_running
+
+    stop: list[int] = []
+    # rclpy's own handlers would shut the context down under the spin (a traceback): the
+    # signals only set a flag, and the loop below stops the nodes.
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, lambda n, _f: stop.append(n))
+    signal.signal(signal.SIGTERM, lambda n, _f: stop.append(n))
+    watcher = Node('robot_watch')
+    executor = SingleThreadedExecutor()
+    executor.add_node(watcher)
+
+    def spin_for(seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline and not stop:
+            executor.spin_once(timeout_sec=0.05)
+
+    try:
+        # Another robot's planner or executor under the same names would command this base
+        # too: give discovery a moment, then refuse to start beside one.
+        spin_for(GRAPH_WAIT)
+        taken = already_running(args.specs, watcher.get_node_names_and_namespaces())
+        if taken:
+            print(f'robot_bringup: {", ".join(taken)} already running on this ROS domain: '
+                  'stop it first (or run this robot on another ROS_DOMAIN_ID)', file=sys.stderr)
+            return 2
+        if stop:
+            return EXIT_INTERRUPTED
+        print(f'Approach on the robot ({"DRY RUN: nothing moves" if dry else "DRIVING"}), '
+              f'logs in {args.out}/logs', flush=True)
+        return _watch(args, watcher, executor, stop, bool(dry), spin_for)
+    except ExternalShutdownException:
+        return EXIT_INTERRUPTED
+    finally:
+        executor.shutdown()
+        watcher.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _watch(args: argparse.Namespace, watcher, executor, stop: list[int], dry: bool,
+           spin_for) -> int:
+    """Start the nodes, print what happens until an outcome, an exit or a signal; stop."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from rfid_bringup.approach_monitor import is_reader_turn
+    from rfid_bringup.bringup import System
+    from rfid_bringup.system import HARDWARE_START_ORDER
     from rfid_interfaces.msg import MotionCommand, TargetEstimate
 
     outcomes = {getattr(MotionCommand, f'OUTCOME_{n}'): n for n in
                 ('NONE', 'ARRIVED', 'NOT_FOUND', 'FAILED', 'HOLD', 'CANCELED', 'SHUTDOWN')}
     levels = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
-    print(f'Approach on the robot ({"DRY RUN: nothing moves" if dry else "DRIVING"}), '
-          f'logs in {args.out}/logs', flush=True)
-    stop: list[int] = []
-    signal.signal(signal.SIGINT, lambda n, _f: stop.append(n))
-    signal.signal(signal.SIGTERM, lambda n, _f: stop.append(n))
-    rclpy.init()
-    watcher = Node('robot_watch')
     seen: dict[str, tuple[int, str]] = {}
     ended: list[str] = []
 
-    def on_diagnostics(msg: DiagnosticArray) -> None:
+    def on_diagnostics(msg) -> None:
         for s in msg.status:
             level = s.level[0] if isinstance(s.level, bytes) else int(s.level)
             key = (level, s.message if level else '')
@@ -99,15 +154,15 @@ def main(argv: list[str] | None = None) -> int:
                 seen[s.name] = key
                 print(f'[health] {s.name}: {levels.get(level, level)} {s.message}', flush=True)
 
-    def on_estimate(msg: TargetEstimate) -> None:
+    def on_estimate(msg) -> None:
         if msg.found:
             print(f'[scan {msg.scan_id}] tag at {msg.range:.2f} m, bearing '
                   f'{math.degrees(msg.bearing):+.0f} deg', flush=True)
         else:
             print(f'[scan {msg.scan_id}] tag not heard', flush=True)
 
-    def on_command(msg: MotionCommand) -> None:
-        if msg.reason.startswith('reader turn'):
+    def on_command(msg) -> None:
+        if is_reader_turn(msg):
             return  # the reader's own scan turns
         outcome = outcomes.get(msg.outcome, str(msg.outcome))
         if msg.mode == MotionCommand.MOVE:
@@ -122,28 +177,26 @@ def main(argv: list[str] | None = None) -> int:
     watcher.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 50)
     watcher.create_subscription(TargetEstimate, 'rfid/estimate', on_estimate, 10)
     watcher.create_subscription(MotionCommand, 'cmd_motion', on_command, 10)
-    executor = SingleThreadedExecutor()
-    executor.add_node(watcher)
     code = 1
+    dead = {}
     with System(args.specs, log_dir=args.out / 'logs', env=os.environ) as system:
         for name in HARDWARE_START_ORDER:
-            system.start(name)
-            deadline = time.monotonic() + 1.0
-            while time.monotonic() < deadline and not stop:
-                executor.spin_once(timeout_sec=0.05)
-        while not stop and not ended:
-            executor.spin_once(timeout_sec=0.1)
-            dead = [n for n, up in system.alive().items() if not up]
-            if dead:
-                print(f'node(s) exited: {", ".join(dead)}; see {args.out / "logs"}',
-                      file=sys.stderr)
+            if stop:
                 break
+            system.start(name)
+            spin_for(1.0)
+        while not stop and not ended and not dead:
+            executor.spin_once(timeout_sec=0.1)
+            dead = system.exited()
+        for name, why in dead.items() if not stop else ():
+            print(f'robot_bringup: {name} {why}; its log: {system.log(name)}', file=sys.stderr)
         codes = system.stop()
         if ended:
             code = 0 if ended[0] == 'ARRIVED' else 1
-    print(f'outcome: {ended[0] if ended else "stopped"}; exit codes {codes}')
-    watcher.destroy_node()
-    rclpy.try_shutdown()
+        elif stop:
+            code = EXIT_INTERRUPTED
+    print(f'outcome: {ended[0] if ended else "interrupted" if stop else "stopped"}; '
+          f'exit codes {codes}')
     return code
 
 

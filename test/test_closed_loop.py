@@ -82,7 +82,7 @@ def _run_processes(context, target, log_dir, overrides=None
                    ) -> tuple[ApproachMonitor, dict[str, int]]:
     """The five executables as separate processes, watched by a monitor in this process
     (``overrides``: sim_system's); returns the monitor and the nodes' exit codes after
-    SIGINT."""
+    SIGTERM."""
     tx, ty = target
     monitor = ApproachMonitor(context=context, parameter_overrides=_params(
         use_sim_time=True, target_x=tx, target_y=ty, quiet=True))
@@ -111,7 +111,7 @@ def _run_processes(context, target, log_dir, overrides=None
 def test_five_executables_as_processes_reach_the_tag(context, target, tmp_path):
     monitor, codes = _run_processes(context, target, tmp_path)
     _check(monitor)
-    # SIGINT is a clean shutdown for every node.
+    # SIGTERM (System.stop) is a clean shutdown for every node.
     bad = {n: (tmp_path / f'{n}.log').read_text()[-1500:] for n, c in codes.items() if c}
     assert not bad, f'exit codes {codes}: {bad}'
 

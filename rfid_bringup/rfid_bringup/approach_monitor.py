@@ -40,6 +40,14 @@ STATUS_WORDS = {getattr(MotionResult, f'STATUS_{n}'): n.lower() for n in _STATUS
 REASON_WORDS = {getattr(MotionResult, f'REASON_{n}'): n.lower() for n in _REASON_NAMES}
 # Reports kept for windows whose command has not been seen yet.
 _RESULT_MEMORY = 100
+# How the reader marks its own turns of the base (pointing: base) in cmd_motion's reason
+# (rfid_reader_driver.arbitration's nonces): they are scans, not the planner's windows.
+READER_TURN_PREFIX = 'reader turn '
+
+
+def is_reader_turn(msg: MotionCommand) -> bool:
+    """True for a MOVE the reader sent to point the antenna (not a window of the plan)."""
+    return msg.mode == MotionCommand.MOVE and msg.reason.startswith(READER_TURN_PREFIX)
 
 
 def note_result(w: WindowRecord, msg: MotionResult) -> None:

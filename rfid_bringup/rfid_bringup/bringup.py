@@ -79,20 +79,37 @@ def node_command(spec: NodeSpec, params_dir: Path | None = None) -> list[str]:
 
 # Lines of a node's output that say why it refused to start (rfid_ros.main.run_node's).
 _REFUSALS = ('invalid parameters', 'invalid arguments')
+# Levels of the ROS log lines that say why a node stopped.
+_FATAL_LEVELS = ('[FATAL]', '[ERROR]')
 
 
 def exit_reason(output: str) -> str:
     """Why a node stopped, from its output: its refusal line (run_node prints one for bad
-    parameters or arguments), else the last line of a traceback, else its last line."""
+    parameters or arguments), else its last FATAL / ERROR log line, else the last line of a
+    traceback, else its last line."""
     lines = [line.strip() for line in output.splitlines() if line.strip()]
     for line in reversed(lines):
         if any(r in line for r in _REFUSALS):
             return line
+    for level in _FATAL_LEVELS:
+        for line in reversed(lines):
+            if line.startswith(level):
+                return line
     for k in range(len(lines) - 1, 0, -1):
         if lines[k - 1].startswith('Traceback') or (
                 ':' in lines[k] and lines[k].split(':')[0].endswith(('Error', 'Exception'))):
             return lines[k]
     return lines[-1] if lines else 'no output'
+
+
+def already_running(specs: Sequence[NodeSpec], graph: Sequence[tuple[str, str]],
+                    names: Sequence[str] = ('rfid_planner', 'motion_executor')) -> list[str]:
+    """The fully qualified names of ``specs``' nodes called one of ``names`` that ``graph``
+    (the (name, namespace) pairs of ``Node.get_node_names_and_namespaces()``) already has:
+    a second planner or executor in one namespace would command the same base."""
+    present = {f'{ns.rstrip("/")}/{n}' for n, ns in graph}
+    return [f'{s.namespace}/{s.name}' for s in specs
+            if s.name in names and f'{s.namespace}/{s.name}' in present]
 
 
 @dataclass(frozen=True)
@@ -107,7 +124,7 @@ class Exit:
 
 
 class System:
-    """Processes of a running system; stops them all (SIGINT, then SIGKILL) on exit.
+    """Processes of a running system; stops them all (SIGTERM, then SIGKILL) on exit.
 
     The nodes' params files go to ``<log_dir>/params`` (a temporary folder, removed on exit,
     without a log directory)."""
@@ -134,15 +151,19 @@ class System:
                 out = open(self.log_dir / f'{spec.name}.log', 'ab')
                 # Appended to: this run's output starts here.
                 self._log_start[spec.name] = out.tell()
+            # A process group of its own: a terminal's Ctrl-C reaches the runner only, which
+            # stops the nodes in its order; a node still importing would end in a traceback.
             self.procs[spec.name] = subprocess.Popen(
                 node_command(spec, self.params_dir), stdout=out, stderr=subprocess.STDOUT,
-                env=self.env)
+                env=self.env, process_group=0)
             if out is not subprocess.DEVNULL:
                 out.close()  # the child has its own copy
 
     def stop(self, name: str | None = None, timeout: float = 10.0,
              last: Sequence[str] = ()) -> dict[str, int]:
-        """SIGINT the nodes (or one), wait up to ``timeout`` s, then SIGKILL; return codes.
+        """SIGTERM the nodes (or one), wait up to ``timeout`` s, then SIGKILL; return codes.
+        A running node takes SIGTERM as SIGINT (rfid_ros.main.run_node); one still starting
+        ends at once, without the traceback a KeyboardInterrupt would print.
         The nodes named in ``last`` are stopped once the others have ended (a recorder then
         keeps what they published up to their end)."""
         names = [n for n in self.procs if name is None or n == name]
@@ -155,7 +176,7 @@ class System:
     def _stop(self, names: Sequence[str], timeout: float) -> dict[str, int]:
         for n in names:
             if self.procs[n].poll() is None:
-                self.procs[n].send_signal(signal.SIGINT)
+                self.procs[n].send_signal(signal.SIGTERM)
         deadline = time.monotonic() + timeout
         codes = {}
         for n in names:
