@@ -15,6 +15,7 @@ import os
 from pathlib import Path
 import random
 import shutil
+import signal
 import sys
 import time
 
@@ -74,7 +75,22 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
+# Seconds of discovery before looking for another robot's planner or executor under the
+# same names; the shell's status of a run ended by Ctrl-C / SIGTERM (128 + SIGINT).
+GRAPH_WAIT = 1.5
+EXIT_INTERRUPTED = 130
+
+
 def main(argv: list[str] | None = None) -> int:
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        # Ctrl-C before the handlers are in place (while importing): nothing runs yet.
+        print('bringup: interrupted', file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _main(argv: list[str] | None) -> int:
     args = parse_args(argv)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('ROS_DOMAIN_ID', str(random.Random(os.getpid()).randint(1, 100)))
@@ -82,10 +98,11 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
     from rclpy.qos import DurabilityPolicy, QoSProfile
+    from rclpy.signals import SignalHandlerOptions
     from std_msgs.msg import Bool
 
     from rfid_bringup.approach_monitor import ApproachMonitor
-    from rfid_bringup.bringup import System
+    from rfid_bringup.bringup import already_running, System
     from rfid_bringup.system import clock_remapping, sim_system
 
     tx, ty = args.target
@@ -101,7 +118,12 @@ def main(argv: list[str] | None = None) -> int:
           f'alpha {args.alpha}, localizer {args.method}, reader {args.reader}, '
           f'real-time factor {args.rtf:g} (ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}'
           f'{", namespace " + args.namespace if args.namespace else ""})', flush=True)
-    rclpy.init()
+    # The signals only set a flag (rclpy's handlers would shut the context down under the
+    # spin, a traceback): the loops below end and the nodes are stopped in order.
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    stop: list[int] = []
+    signal.signal(signal.SIGINT, lambda n, _f: stop.append(n))
+    signal.signal(signal.SIGTERM, lambda n, _f: stop.append(n))
     # The monitor watches this robot: in its namespace, on its clock.
     remaps = [a for old, new in clock_remapping(args.namespace) for a in ('-r', f'{old}:={new}')]
     monitor = ApproachMonitor(namespace=args.namespace or None,
@@ -116,7 +138,8 @@ def main(argv: list[str] | None = None) -> int:
     def spin_until(condition, seconds: float) -> bool:
         # Ends early when a node exits: its reason is reported at once, not after a timeout.
         deadline = time.monotonic() + seconds
-        while not condition() and time.monotonic() < deadline and not system.exited():
+        while not condition() and time.monotonic() < deadline and not system.exited() \
+                and not stop:
             executor.spin_once(timeout_sec=0.05)
         return condition()
 
@@ -143,6 +166,20 @@ def main(argv: list[str] | None = None) -> int:
         rclpy.try_shutdown()
         return 2 if any(e.code == 2 for e in dead.values()) else 1
 
+    # Another robot in this namespace (``robot1/`` and ``robot1`` are one namespace) would
+    # drive on this one's estimate: give discovery a moment, then refuse to start beside it.
+    deadline = time.monotonic() + GRAPH_WAIT
+    while time.monotonic() < deadline and not stop:
+        executor.spin_once(timeout_sec=0.05)
+    taken = already_running(specs, monitor.get_node_names_and_namespaces())
+    if taken or stop:
+        if taken:
+            print(f'bringup: {", ".join(taken)} already running on this ROS domain: another '
+                  'robot has this namespace; give this one another --namespace',
+                  file=sys.stderr)
+        monitor.destroy_node()
+        rclpy.try_shutdown()
+        return 2 if taken else EXIT_INTERRUPTED
     wall_limit = time.monotonic() + args.timeout / args.rtf + 60.0
     codes: dict[str, int] = {}
     with System(specs, log_dir=args.out / 'logs') as system:
@@ -152,22 +189,30 @@ def main(argv: list[str] | None = None) -> int:
             system.start('bag_recorder')
         system.start('wmr_sim')
         spin_until(lambda: monitor.connected, 30.0)
-        if args.record and not spin_until(lambda: recording(BASE_TOPICS), 60.0):
+        if args.record and not spin_until(lambda: recording(BASE_TOPICS), 60.0) and not stop:
             return not_recording(system, 'the base', BASE_TOPICS)
-        if not system.exited():
+        if not system.exited() and not stop:
             system.start('motion_executor')
             system.start('rfid_localizer')
             system.start('rfid_planner')
         # The reader begins the loop: it starts only once the recorder records every topic
         # whose publisher runs (its ~/ready) and has subscribed to the reads.
-        if args.record and not spin_until(lambda: ready and recording(LOOP_TOPICS), 60.0):
+        if args.record and not spin_until(lambda: ready and recording(LOOP_TOPICS), 60.0) \
+                and not stop:
             return not_recording(system, 'the loop', LOOP_TOPICS)
-        if not system.exited():
+        if not system.exited() and not stop:
             system.start('rfid_reader')
-        while not monitor.done and time.monotonic() < wall_limit and not system.exited():
+        while not monitor.done and time.monotonic() < wall_limit and not system.exited() \
+                and not stop:
             executor.spin_once(timeout_sec=0.1)
         dead = system.exited()
         codes = system.stop(last=('bag_recorder',))
+    if stop and not monitor.done:
+        print(f'bringup: interrupted; the nodes stopped (exit codes {codes}); their logs are '
+              f'in {args.out / "logs"}', file=sys.stderr)
+        monitor.destroy_node()
+        rclpy.try_shutdown()
+        return EXIT_INTERRUPTED
     if dead and not monitor.done:
         # A node that refused to start (or died): say which and why; no run to report.
         for name, why in dead.items():

@@ -68,3 +68,48 @@ def test_the_reason_is_read_from_the_nodes_output():
     assert exit_reason(tb) == 'RuntimeError: boom'
     assert exit_reason('') == 'no output'
     assert exit_reason('last words\n') == 'last words'
+
+
+def test_a_namespace_taken_by_another_robot_is_refused(context, tmp_path):
+    """``robot1/`` is ``robot1``: a second robot there would drive on the first's estimate."""
+    from rclpy.node import Node
+    other = Node('rfid_planner', namespace='/robot1', context=context)
+    try:
+        run = _bringup('--namespace', 'robot1/', '--out', str(tmp_path / 'out'), timeout=60.0)
+    finally:
+        other.destroy_node()
+    assert run.returncode == 2, run.stderr
+    assert '/robot1/rfid_planner already running' in run.stderr
+    assert not list((tmp_path / 'out').glob('logs/*.log'))  # no node started
+
+
+def test_a_namespace_too_long_is_one_line_and_exit_2(tmp_path):
+    run = _bringup('--namespace', 'r' * 250, '--out', str(tmp_path / 'out'), timeout=60.0)
+    assert run.returncode == 2 and 'Traceback' not in run.stderr
+    assert 'at most 100' in run.stderr.strip().splitlines()[-1]
+
+
+def test_ctrl_c_stops_the_simulation_without_a_traceback(tmp_path):
+    import signal
+    import time
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    proc = subprocess.Popen([sys.executable, str(SCRIPT), '--out', str(tmp_path / 'out')],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=env, process_group=0)
+    lines = []
+    try:
+        for line in proc.stdout:
+            lines.append(line)
+            if line.startswith('Approach in simulation'):
+                break
+        time.sleep(4.0)  # the base and the first nodes are starting
+        os.killpg(proc.pid, signal.SIGINT)
+        rest, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    out = ''.join(lines) + rest
+    assert proc.returncode == 130, out
+    assert 'Traceback' not in out and 'interrupted' in out, out
+    logs = {p.name: p.read_text() for p in (tmp_path / 'out' / 'logs').glob('*.log')}
+    assert logs and not any('Traceback' in t for t in logs.values()), logs

@@ -28,15 +28,27 @@ SHARED_TOPICS = ('/diagnostics', '/tf', '/tf_static')
 ROS_TOPICS = ('/rosout', '/parameter_events')
 
 
+# The longest namespace: the nodes' longest names under it (an action's
+# ``/approach_tag/_action/get_result`` service, ~40 characters with DDS's prefix) must stay
+# within the 255 characters of a DDS topic name.
+MAX_NAMESPACE = 100
+
+
 def normalize_namespace(text: str) -> str:
     """``robot1``, ``/robot1/`` -> ``/robot1``; ``''`` or ``/`` -> ``''`` (the root);
-    ValueError naming what is wrong otherwise (a token must be a ROS name token)."""
+    ValueError naming what is wrong otherwise (a token must be a ROS name token, the whole at
+    most MAX_NAMESPACE characters)."""
     tokens = text.strip().strip('/').split('/') if text.strip('/ ') else []
+    shown = text if len(text) <= 40 else text[:40] + '...'
     for token in tokens:
         if not _TOKEN.fullmatch(token):
-            raise ValueError(f'namespace {text!r}: {token!r} is not a ROS name token '
+            raise ValueError(f'namespace {shown!r}: {token[:40]!r} is not a ROS name token '
                              '(letters, digits, underscores; not starting with a digit)')
-    return ''.join('/' + t for t in tokens)
+    ns = ''.join('/' + t for t in tokens)
+    if len(ns) > MAX_NAMESPACE:
+        raise ValueError(f'namespace {shown!r}: {len(ns)} characters, at most '
+                         f'{MAX_NAMESPACE}')
+    return ns
 
 
 def frame_prefix(namespace: str) -> str:

@@ -25,6 +25,13 @@ def test_a_namespace_that_is_no_ros_name_is_refused_with_the_token(text):
         normalize_namespace(text)
 
 
+def test_a_namespace_too_long_for_its_topics_is_refused_in_one_line():
+    assert normalize_namespace(' /' + 'r' * 99 + '/ ') == '/' + 'r' * 99
+    with pytest.raises(ValueError, match='251 characters, at most 100') as err:
+        normalize_namespace('r' * 250)
+    assert len(str(err.value)) < 120
+
+
 def test_relative_frames_follow_the_namespace_and_absolute_ones_do_not():
     assert frame_prefix('/robot1') == 'robot1/'
     assert resolve_frame('base_link', '/robot1') == 'robot1/base_link'
