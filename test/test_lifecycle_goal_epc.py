@@ -107,12 +107,27 @@ def test_an_epc_the_reader_refuses_aborts_the_goal(make_rig):
     result = rig.result(rig.send('not hex'))
     assert result.status == GoalStatus.STATUS_ABORTED
     assert result.result.outcome == ApproachTag.Result.OUTCOME_FAILED
-    assert "refused target_epc 'not hex'" in result.result.reason
-    assert 'EPC must be hex' in result.result.reason
+    assert "goal epc refused: EPC must be hex, whole bytes, got 'not hex'" in \
+        result.result.reason
     assert not rig.planner.active and rig.reader.core.target == TAG
     # The planner takes the next goal.
     rig.send(TAG)
     assert rig.spin_until(lambda: rig.planner.active)
+
+
+@pytest.mark.parametrize('reader', [True, False])
+@pytest.mark.parametrize('epc, says', [
+    ('-:-', 'separators only'), (' : ', 'separators only'),
+    ('A' * 1_000_000, 'at most 124 hex characters'), ('AB' * 63, 'at most 124 hex')])
+def test_a_goal_epc_that_names_no_tag_is_refused_with_the_reason(make_rig, reader, epc, says):
+    # Separators only would normalise to '' ("any tag"); a million characters is no EPC.
+    rig = make_rig(target=TAG, reader=reader)
+    result = rig.result(rig.send(epc))
+    assert result.status == GoalStatus.STATUS_ABORTED
+    assert says in result.result.reason and len(result.result.reason) < 300
+    assert not rig.planner.active
+    if reader:
+        assert rig.reader.core.target == TAG
 
 
 def test_without_a_reader_the_goal_goes_on_and_says_so(make_rig):

@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from rfid_core.epc import MAX_EPC_CHARS
 from rfid_core.sensor_model import ScanPlan
 
 ANGLE_TOLERANCE = 1e-3  # rad; float32 on the wire
@@ -31,9 +32,6 @@ INTENSITY_TOLERANCE = 1e-3  # dB
 # What a reader can report as RSSI (dBm): the M100's signed byte. A reader's RSSI is not a
 # calibrated power, so the bound is the wire format's, not a physical one.
 RSSI_RANGE_DBM = (-128.0, 127.0)
-# The longest EPC kept (hex characters): an EPC has at most 496 bits; a longer string is
-# cut, so a hostile one cannot grow a scan or a log line.
-MAX_EPC_CHARS = 124
 
 
 @dataclass(frozen=True)

@@ -55,6 +55,7 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.task import Future
 
+from rfid_core.epc import MAX_EPC_CHARS, normalise_epc
 from rfid_core.names import relative_status_name, resolve_frame
 from rfid_core.settings import setting, validate
 from rfid_interfaces.action import ApproachTag
@@ -413,13 +414,19 @@ class PlannerNode(Node):
         with self._lock:
             reason = self.core.accept_goal(goal.stop_radius)
             if reason:
-                self.get_logger().warn(f'approach goal (epc {goal.epc!r}) rejected: {reason}')
+                epc = goal.epc[:MAX_EPC_CHARS]  # a hostile one must not fill the log
+                self.get_logger().warn(f'approach goal (epc {epc!r}) rejected: {reason}')
                 self.health.count('goals_rejected')
                 return GoalResponse.REJECT
             return GoalResponse.ACCEPT
 
     async def _target_tag(self, epc: str) -> str:
         """Make the goal's ``epc`` the reader's target; why that failed, or ''."""
+        try:
+            # Refused here, reader or not: separators only would mean "any tag".
+            normalise_epc(epc)
+        except ValueError as err:
+            return f'goal epc refused: {err}'
         epc = epc.strip()
         if not epc:
             return ''  # keep the reader's current target

@@ -17,6 +17,7 @@ import math
 import threading
 import time
 
+from rfid_core.epc import normalise_epc
 from rfid_reader_driver.backend import BackendHealth, ReadResult, ReadStatus
 from rfid_reader_driver.protocols import get_protocol
 from rfid_reader_driver.protocols.base import (
@@ -77,18 +78,6 @@ def _count(value: object, name: str, low: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < low:
         raise ValueError(f'{name} must be an integer >= {low}, got {value!r}')
     return value
-
-
-def normalise_epc(epc: str) -> str:
-    """Upper-case hex without separators; ValueError if it is not whole bytes of hex."""
-    if not isinstance(epc, str):
-        raise ValueError(f'EPC must be a string, got {type(epc).__name__}')
-    text = ''.join(epc.split()).replace(':', '').replace('-', '').upper()
-    try:
-        bytes.fromhex(text)
-    except ValueError as exc:
-        raise ValueError(f'EPC must be hex, got {epc!r}') from exc
-    return text
 
 
 def _intensity_mapper(spec: IntensityMap) -> Callable[[float], float | None]:
