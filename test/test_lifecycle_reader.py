@@ -310,6 +310,10 @@ def test_target_epc_changes_at_runtime_and_is_validated(make_rig):
     # Refused with the reason; the target stays.
     bad = rig.set_param('target_epc', 'not hex')
     assert not bad.successful and 'target_epc' in bad.reason
+    # Separators only would be "any tag", a million characters no tag at all.
+    for epc, says in (('-:-', 'separators only'), ('A' * 1_000_000, 'at most 124')):
+        bad = rig.set_param('target_epc', epc)
+        assert not bad.successful and says in bad.reason and len(bad.reason) < 300
     assert rig.reader.core.target == ''
     # Another tag: the simulated tag is no longer found, from the next scan on.
     assert rig.set_param('target_epc', OTHER.lower()).successful
@@ -328,6 +332,36 @@ def test_target_epc_changes_at_runtime_and_is_validated(make_rig):
     last = max(m.scans)
     assert rig.spin_until(lambda: any(r.found for s in m.complete_scans()
                                       if s[0].scan_id > last for r in s))
+
+
+def test_what_only_a_configure_reads_is_refused_while_configured(make_rig):
+    # Answered with success and applied at no point, these made /diagnostics name a tag at
+    # (500, 500) while the reads came from the one configured.
+    rig = make_rig()
+
+    def set_(name, value):
+        return rig.reader.set_parameters([Parameter(name, value=value)])[0]
+
+    assert set_('tag_x', 3.0).successful  # unconfigured: the configure reads it
+    assert rig.change(Transition.TRANSITION_CONFIGURE)
+    for state, transition in (('inactive', None), ('active', Transition.TRANSITION_ACTIVATE)):
+        if transition is not None:
+            assert rig.change(transition)
+        for name, value in (('read_period', 0.5), ('tag_x', 500.0), ('tag_y', 500.0),
+                            ('seed', 7), ('tag_epc', 'ABCD'), ('sensor.p_false', 0.2)):
+            result = set_(name, value)
+            assert not result.successful, name
+            assert f'{name}: take effect at configure only, not while {state}' in result.reason
+            assert 'deactivate, cleanup, set, configure' in result.reason
+        # What the reader applies at once is still taken.
+        assert set_('pan_timeout', 3.0).successful and set_('still_speed', 0.01).successful
+    assert rig.reader.params['tag_x'] == 3.0 and '3.00, -1.50 m' in rig.reader.health.hardware_id
+    assert rig.change(Transition.TRANSITION_DEACTIVATE)
+    assert rig.change(Transition.TRANSITION_CLEANUP)
+    assert set_('tag_x', 0.5).successful and set_('read_period', 0.05).successful
+    assert rig.change(Transition.TRANSITION_CONFIGURE)
+    assert rig.reader.core.backend.tag_x == 0.5  # the simulated tag where it was set
+    assert '0.50, -1.50 m' in rig.reader.health.hardware_id
 
 
 def test_a_serial_reader_looks_for_the_new_target(make_rig, emulator):

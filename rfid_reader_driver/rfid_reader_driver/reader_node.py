@@ -215,6 +215,23 @@ def check_params(values: Mapping[str, Any]) -> str | None:
     return None
 
 
+# What only a configure reads (the scan plan, the read timer, the simulated reader): refused
+# while configured rather than answered with a success that changes nothing.
+CONFIGURE_ONLY = ('read_period', 'tag_epc', 'tag_x', 'tag_y', 'seed',
+                  *(p.name for p in SENSOR_PARAMS))
+
+
+def configure_only_problem(current: Mapping[str, Any], candidate: Mapping[str, Any],
+                           state: str) -> str | None:
+    """Why a change of ``current`` to ``candidate`` cannot be taken in lifecycle ``state``
+    (a configured reader keeps what its configure read), or None."""
+    changed = [n for n in CONFIGURE_ONLY if candidate.get(n) != current.get(n)]
+    if not changed or state not in ('inactive', 'active'):
+        return None
+    return (f'{", ".join(changed)}: take effect at configure only, not while {state} '
+            '(deactivate, cleanup, set, configure)')
+
+
 def serial_plan_problem(intensities_db: Sequence[float],
                         values: Mapping[str, Any]) -> str | None:
     """Why the M100 cannot send the scan plan's levels with the ``serial.*`` powers, or None.
@@ -274,7 +291,7 @@ class ReaderNode(LifecycleNode):
 
     def __init__(self, backend: ReaderBackend | None = None, **kwargs) -> None:
         super().__init__('rfid_reader', **kwargs)
-        self.params = Parameters(self, PARAMS, cross_check=check_params,
+        self.params = Parameters(self, PARAMS, cross_check=self._check_change,
                                  on_change=self._on_params)
         self._given_backend = backend
         self.core: ReaderCore | None = None
@@ -528,6 +545,14 @@ class ReaderNode(LifecycleNode):
             return port
         hardware = self.core.backend.health().hardware
         return f'{port} ({hardware})' if hardware else port
+
+    def _check_change(self, values: Mapping[str, Any]) -> str | None:
+        """The parameters' cross-check: the values' own problem, or one the node cannot
+        apply in its state."""
+        problem = check_params(values)
+        if problem or getattr(self, 'core', None) is None:
+            return problem  # at declaration, or unconfigured: configure reads them
+        return configure_only_problem(self.params.values, values, self.lifecycle_state)
 
     def _on_params(self, values: Mapping[str, Any]) -> None:
         if self.core is None:

@@ -468,10 +468,11 @@ def test_a_runtime_plan_change_the_module_cannot_send_is_refused(make_rig, emula
     result = rig.reader.set_parameters(
         [Parameter('sensor.intensities_db', value=[3.0, 6.0, 9.0, 12.5])])[0]
     assert not result.successful and '20.5 dBm' in result.reason, result.reason
-    # a plan that fits is taken
+    # a plan that fits is a plan for the next configure: refused while active, not taken
+    # and left unapplied
     result = rig.reader.set_parameters(
         [Parameter('sensor.intensities_db', value=[2.0, 6.0, 9.0, 12.0])])[0]
-    assert result.successful, result.reason
+    assert not result.successful and 'take effect at configure only' in result.reason
 
 
 def test_an_eight_level_plan_reads_at_its_own_powers(make_rig, ctx):
