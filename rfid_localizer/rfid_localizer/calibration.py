@@ -65,6 +65,19 @@ from rfid_localizer.codebook import Codebook
 from rfid_localizer.scan_sync import ReadyScan, ScanSync, SyncConfig
 
 MIN_EDGE_WIDTH = 0.01
+# What recordings must hold for a fit to identify the model: enough scans at enough distinct
+# positions (to 1 cm), within reach of a reader and not at the antenna itself, and more than
+# one code.
+MIN_SCANS = 30
+MIN_POSITIONS = 10
+MAX_TAG_DISTANCE = 100.0  # m
+MIN_TAG_DISTANCE = 0.01  # m
+# A fitted parameter this close to a bound of the search (share of its range) was not pinned
+# by the recordings but stopped by the bound. Lower bounds of the error rates and of a soft
+# edge are answers ("no misses", "a hard edge"), not failures.
+AT_BOUND = 0.01
+BOUNDS_THAT_ARE_ANSWERS = {('p_miss', 0), ('p_false', 0), ('edge_width', 0),
+                           ('front_to_back_db', 0)}
 # The profile of a range scale: ln(scale) on this grid (the posterior's support)
 SCALE_GRID = np.linspace(-0.5, 0.5, 201)
 MAX_CALIBRATION_BYTES = 1 << 20  # a calibration is a few hundred bytes
@@ -276,7 +289,8 @@ def read_recordings(path: str | Path, plan: ScanPlan | None = None) -> Recording
     expected = ['x', 'y'] + [f's{k}' for k in range(plan.n_reads)]
     with_rssi = expected + [f'r{k}' for k in range(plan.n_reads)]
     xs, ys, codes, rssis = [], [], [], []
-    with open(path, newline='') as f:
+    # utf-8-sig: a spreadsheet's CSV often starts with a byte order mark
+    with open(path, newline='', encoding='utf-8-sig') as f:
         reader = csv.reader(f)
         header = next(reader, None)
         names = [h.strip() for h in header] if header is not None else None
@@ -297,6 +311,9 @@ def read_recordings(path: str | Path, plan: ScanPlan | None = None) -> Recording
                 raise ValueError(f'{path}:{line}: x and y must be numbers') from None
             if not (math.isfinite(x) and math.isfinite(y)):
                 raise ValueError(f'{path}:{line}: x and y must be finite')
+            problem = _position_problem(x, y)
+            if problem:
+                raise ValueError(f'{path}:{line}: {problem}')
             bits = [c.strip() for c in row[2:2 + plan.n_reads]]
             if any(b not in ('0', '1') for b in bits):
                 raise ValueError(f'{path}:{line}: read flags must be 0 or 1, got {bits}')
@@ -309,6 +326,64 @@ def read_recordings(path: str | Path, plan: ScanPlan | None = None) -> Recording
         raise ValueError(f'{path}: no recordings')
     rssi = np.array(rssis) if rssis else None
     return Recordings(np.array(xs), np.array(ys), np.array(codes, dtype=bool), rssi)
+
+
+def _position_problem(x: float, y: float) -> str | None:
+    r = math.hypot(x, y)
+    if r > MAX_TAG_DISTANCE:
+        return (f'the tag at ({x:.3g}, {y:.3g}) m is beyond {MAX_TAG_DISTANCE:g} m of the '
+                'robot: no reader reads that far')
+    if r < MIN_TAG_DISTANCE:
+        return (f"the tag at ({x:.3g}, {y:.3g}) m is at the robot's origin (the antenna): "
+                'it has no bearing')
+    return None
+
+
+def identification_problem(rec: Recordings) -> str | None:
+    """Why the recordings cannot identify a sensor model (too few scans or positions, a
+    tag out of reach or at the antenna, a single code), or None."""
+    n = len(rec.x)
+    if n < MIN_SCANS:
+        return f'{n} scan(s): a calibration needs at least {MIN_SCANS}'
+    for x, y in zip(rec.x, rec.y, strict=True):
+        problem = _position_problem(float(x), float(y))
+        if problem:
+            return problem
+    positions = len({(round(float(x), 2), round(float(y), 2))
+                     for x, y in zip(rec.x, rec.y, strict=True)})
+    if positions < MIN_POSITIONS:
+        return (f'the scans were taken at {positions} distinct tag position(s): a '
+                f'calibration needs at least {MIN_POSITIONS}, spread over range and bearing')
+    flat = np.asarray(rec.codes, dtype=bool).reshape(n, -1)
+    if (flat == flat[0]).all():
+        return ('every scan has the same code: the recordings do not vary, nothing can be '
+                'fitted (spread the scans from 0 to beyond the longest read range)')
+    return None
+
+
+def bound_problem(result: FitResult, fit: Sequence[str] | None = None) -> str | None:
+    """Why a fit did not identify its parameters: one ended at a bound of the search (the
+    recordings do not pin it), or None."""
+    params = result.model.to_params()
+    keys = tuple(fit) if fit is not None else DEFAULT_FIT[str(params['model'])]
+    stuck = []
+    for k in keys:
+        lo, hi = BOUNDS[k]
+        values = params[k] if isinstance(params[k], (list, tuple)) else [params[k]]
+        margin = AT_BOUND * (hi - lo)
+        # Near a small positive lower bound (a 0.25 m read range), a share of the span
+        # would be too coarse.
+        low_margin = min(margin, 0.5 * lo) if lo > 0 else margin
+        for v in values:
+            v = float(v)  # type: ignore[arg-type]
+            if v <= lo + low_margin and (k, 0) not in BOUNDS_THAT_ARE_ANSWERS:
+                stuck.append(f'{k} {v:.4g} at its lower bound {lo:g}')
+            elif v >= hi - margin:
+                stuck.append(f'{k} {v:.4g} at its upper bound {hi:g}')
+    if not stuck:
+        return None
+    return ('the recordings do not identify the model: ' + ', '.join(stuck)
+            + ' (record more scans, spread over range and bearing, or fix these with --fit)')
 
 
 def _rssi_row(cells: Sequence[str], plan: ScanPlan, path: str | Path, line: int) -> np.ndarray:
@@ -652,7 +727,83 @@ def load_params_yaml(path: str | Path) -> dict[str, object]:
             break
     if not isinstance(doc, dict):
         raise ValueError(f'{path}: ros__parameters must be a mapping')
+    if any(str(k).startswith(SENSOR_PREFIX) for k in doc):
+        return node_model_params(doc, path)
     return dict(doc)
+
+
+SENSOR_PREFIX = 'sensor.'
+
+
+def node_model_params(values: Mapping[str, object], path: str | Path = '') -> dict[str, object]:
+    """The model parameters of a node's own parameters file (the reader's or localizer's
+    YAML, ``sensor.*`` among its other parameters): the model the node builds from them,
+    ``sensor.levels`` and ``sensor.reader`` included, the others' defaults the localizer's."""
+    from rfid_ros.sensor_params import BELIEF_SENSOR_PARAMS, sensor_model_from
+    merged: dict[str, object] = {p.name: p.default for p in BELIEF_SENSOR_PARAMS}
+    merged.update({str(k): v for k, v in values.items() if str(k).startswith(SENSOR_PREFIX)})
+    merged = {k: list(v) if isinstance(v, tuple) else v for k, v in merged.items()}
+    try:
+        return dict(sensor_model_from(merged).to_params())
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f'{path}: its sensor.* parameters are not a sensor model: {exc}') \
+            from None
+
+
+def installed_model() -> SensorModel:
+    """The sensor model the system ships (the localizer's defaults: 8 levels)."""
+    return model_from_params(node_model_params({}))
+
+
+def bag_scan_plan(path: str | Path, reads_topic: str = 'rfid/reads') -> ScanPlan:
+    """The scan plan the reads of a bag were taken with (their intensities and angles);
+    ValueError when the reads do not make one plan."""
+    from rfid_core.bag import make_typestore, read_messages
+    intensities: set[float] = set()
+    angles: set[float] = set()
+    counts: set[int] = set()
+    try:
+        for m in read_messages(path, [_topic(reads_topic)], make_typestore()):
+            if m.msgtype != RFID_READ or m.msg.status not in (READ_OK, READ_FAILED):
+                continue
+            if not (math.isfinite(m.msg.intensity_db) and math.isfinite(m.msg.angle)):
+                continue
+            intensities.add(round(float(m.msg.intensity_db), 3))
+            angles.add(round(float(m.msg.angle), 3))
+            counts.add(int(m.msg.count))
+    except Exception as exc:
+        raise ValueError(f'{path}: cannot read the bag: {exc}') from None
+    if not intensities:
+        raise ValueError(f'{path}: no RfidRead on {_topic(reads_topic)} to take the scan '
+                         'plan from (give --init)')
+    plan = ScanPlan(sorted(intensities), sorted(angles))
+    if counts != {plan.n_reads}:
+        raise ValueError(f'{path}: the reads do not make one scan plan ({len(intensities)} '
+                         f'intensities x {len(angles)} angles, scans of {sorted(counts)} '
+                         'reads): give --init')
+    # The plan as the system writes it, where it is that one (the reads carry float32).
+    for known in (installed_model().plan, ScanPlan()):
+        if _same_plan_within(known, plan, 1e-3):
+            return known
+    return plan
+
+
+def _same_plan_within(a: ScanPlan, b: ScanPlan, tolerance: float) -> bool:
+    return (a.shape == b.shape
+            and np.allclose(a.intensities_db, b.intensities_db, atol=tolerance, rtol=0)
+            and np.allclose(a.angles, b.angles, atol=tolerance, rtol=0))
+
+
+def initial_for_plan(plan: ScanPlan) -> SensorModel:
+    """A starting model for recordings of ``plan`` (its ranges are estimated from the data
+    by the fit): the installed model for its plan, else a range table over the plan."""
+    for model in (installed_model(), model_from_params({})):
+        if _same_plan_within(model.plan, plan, 1e-9):
+            return model
+    n = plan.n_intensities
+    return model_from_params({'intensities_db': list(plan.intensities_db),
+                              'angles': list(plan.angles),
+                              'ranges': [float(v) for v in np.linspace(1.0, 4.0, n)]})
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -699,6 +850,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         if is_bag(args.recordings):
             if args.tag is None:
                 raise ValueError('a bag needs --tag X Y, the world position of the tag')
+            if not args.init:
+                # The plan the bag's reads were taken with (the shipped 8 levels, ...).
+                initial = initial_for_plan(bag_scan_plan(args.recordings, args.reads_topic))
+                if args.model is not None and args.model != initial.to_params()['model']:
+                    initial = model_from_params({
+                        'model': args.model, 'intensities_db': list(initial.plan.intensities_db),
+                        'angles': list(initial.plan.angles)})
             rec, skipped = read_bag_recordings(args.recordings, tuple(args.tag), initial.plan,
                                                args.reads_topic, args.pose_topic,
                                                args.scan_timeout)
@@ -709,7 +867,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             rec = read_recordings(args.recordings, initial.plan)
         fit = [k.strip() for k in args.fit.split(',') if k.strip()] if args.fit else None
+        problem = identification_problem(rec)
+        if problem:
+            raise ValueError(f'{args.recordings}: {problem}; no calibration written')
         result = fit_model(rec, initial, fit)
+        problem = bound_problem(result, fit)
+        if problem:
+            raise ValueError(f'{args.recordings}: {problem}; no calibration written')
         scale = fit_scale(rec, result.model)
         rssi = fit_rssi_offset(rec, result.model)
         write_params_yaml(args.out, result.model, args.node_name, scale, result.n_scans, rssi)

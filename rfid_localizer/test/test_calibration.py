@@ -239,3 +239,84 @@ def test_main_fits_ranges_from_a_bag(tmp_path, capsys):
     fitted = model_from_params(load_params_yaml(out))
     np.testing.assert_allclose(fitted.ranges, TRUE_RANGES, atol=0.05)
     assert read_recordings(csv_path).codes.shape == (3000, 4, 3)
+
+
+def _main_refuses(tmp_path, capsys, rec, says, *extra):
+    path = tmp_path / 'rec.csv'
+    write_recordings(path, rec)
+    out = tmp_path / 'cal.yaml'
+    assert main([str(path), '--out', str(out), *extra]) == 2
+    err = capsys.readouterr().err
+    assert says in err and 'Traceback' not in err, err
+    assert not out.exists()
+
+
+def test_calibrate_refuses_too_few_scans(tmp_path, capsys):
+    rec = simulate(RangeTableModel(ranges=TRUE_RANGES), 1, 11)
+    _main_refuses(tmp_path, capsys, rec, '1 scan(s): a calibration needs at least 30')
+
+
+def test_calibrate_refuses_recordings_that_do_not_vary(tmp_path, capsys):
+    # 50 times the same scan: the fit once came out at a beam half-width of 3.09 rad.
+    one = simulate(RangeTableModel(ranges=TRUE_RANGES), 1, 12)
+    same = Recordings(np.repeat(one.x, 50), np.repeat(one.y, 50), np.repeat(one.codes, 50, 0))
+    _main_refuses(tmp_path, capsys, same, '1 distinct tag position(s)')
+    spread = simulate(RangeTableModel(ranges=TRUE_RANGES), 50, 13)
+    flat = Recordings(spread.x, spread.y, np.zeros_like(spread.codes))
+    _main_refuses(tmp_path, capsys, flat, 'every scan has the same code')
+
+
+def test_calibrate_refuses_a_tag_at_the_antenna_or_out_of_reach(tmp_path, capsys):
+    rec = simulate(RangeTableModel(ranges=TRUE_RANGES), 200, 14)
+    for x, says in ((0.0, "at the robot's origin"), (1e308, 'beyond 100 m')):
+        bad = Recordings(np.r_[rec.x[:-1], x], np.r_[rec.y[:-1], 0.0], rec.codes)
+        _main_refuses(tmp_path, capsys, bad, says)
+
+
+def test_a_fit_that_ends_at_a_bound_is_refused():
+    from rfid_localizer.calibration import bound_problem, FitResult
+    stuck = RangeTableModel(ranges=TRUE_RANGES, beam_half_width=3.13, p_false=0.449)
+    problem = bound_problem(FitResult(stuck, 1.0, 2.0, 100, True, ''))
+    assert 'beam_half_width 3.13 at its upper bound' in problem
+    assert 'p_false 0.449 at its upper bound' in problem
+    # No misses, no false reads, a hard edge: answers, not failures.
+    clean = RangeTableModel(ranges=TRUE_RANGES, p_miss=1e-4, p_false=1e-4, edge_width=0.01)
+    assert bound_problem(FitResult(clean, 1.0, 2.0, 100, True, '')) is None
+
+
+def test_a_csv_with_a_byte_order_mark_is_read(tmp_path):
+    rec = simulate(RangeTableModel(ranges=TRUE_RANGES), 40, 15)
+    path = tmp_path / 'rec.csv'
+    write_recordings(path, rec)
+    path.write_bytes(b'\xef\xbb\xbf' + path.read_bytes())  # as a spreadsheet saves it
+    np.testing.assert_array_equal(read_recordings(path).codes, rec.codes)
+
+
+def test_the_localizers_own_yaml_is_an_init(tmp_path):
+    from rfid_core.sensor_model import DEFAULT_LEVELS
+    from rfid_localizer.calibration import installed_model
+    from rfid_ros.sensor_params import BELIEF_SENSOR_PARAMS
+    values = {p.name: list(p.default) if isinstance(p.default, tuple) else p.default
+              for p in BELIEF_SENSOR_PARAMS}
+    doc = {'/**/rfid_localizer': {'ros__parameters': {
+        'method': 'fused', 'grid_resolution': 0.05, **values}}}
+    path = tmp_path / 'localizer.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    model = model_from_params(load_params_yaml(path))
+    assert model.plan.n_intensities == DEFAULT_LEVELS
+    assert model.to_params() == installed_model().to_params()
+
+
+def test_calibrate_reads_a_bag_of_the_shipped_8_level_system_without_init(tmp_path, capsys):
+    from rfid_localizer.calibration import installed_model
+    truth = installed_model()
+    assert truth.plan.n_intensities == 8
+    write_bag(tmp_path / 'bag', truth, 400, 16)
+    out = tmp_path / 'cal.yaml'
+    rc = main([str(tmp_path / 'bag'), '--out', str(out), '--tag', str(TAG[0]), str(TAG[1]),
+               '--fit', 'ranges,p_miss'])
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    fitted = model_from_params(load_params_yaml(out))
+    assert fitted.plan.shape == truth.plan.shape
+    np.testing.assert_allclose(fitted.ranges, truth.ranges, atol=0.15)
