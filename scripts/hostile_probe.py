@@ -5,7 +5,8 @@ Starts installed executables as processes (bounded: every probe has a wall-clock
 whole run a few minutes) on loopback only (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) and a
 ROS_DOMAIN_ID of its own, sends them bad start parameters, commands and reads stamped far in
 the past and future, runtime parameter changes, a second planner and ``fault_statuses:=[]``,
-and prints one line per probe: what was sent, what the node did (exit code, counters from
+bag_recorder under faults (SIGKILL, repeated identical messages, a full disk), and prints
+one line per probe: what was sent, what the node did (exit code, counters from
 /diagnostics, whether it stayed alive) and PASS or FAIL against what the contract says it
 should do. It reports what happens on the code it runs against; it fixes nothing.
 
@@ -330,6 +331,115 @@ def planner_probes(w: Watcher, log_dir: Path) -> None:
         p.stop()
 
 
+def _bag_count(bag: Path, topic: str) -> int | str:
+    """Messages of ``topic`` the project's reader finds in ``bag``, or why it cannot read it."""
+    from rfid_core.bag import read_messages
+    try:
+        return len(list(read_messages(bag, [topic])))
+    except Exception as err:  # the probe reports what it found
+        return f'unreadable ({type(err).__name__}: {str(err)[:60]})'
+
+
+def _recorder(log_dir: Path, ns: str, output: Path, tag: str, *extra: str,
+              wrap: list[str] | None = None) -> Probe:
+    args = ['--ros-args', '-r', f'__ns:={ns}', '-p', f'output:={output}', *extra]
+    if wrap is None:
+        return Probe('rfid_bringup', 'bag_recorder', args, log_dir, tag)
+    from rfid_bringup.bringup import resolve_executable
+    probe = Probe.__new__(Probe)
+    probe.log = log_dir / f'{tag}.log'
+    probe.out = open(probe.log, 'wb')
+    exe = str(resolve_executable('rfid_bringup', 'bag_recorder'))
+    probe.proc = subprocess.Popen([*wrap, exe, *args], stdout=probe.out,
+                                  stderr=subprocess.STDOUT)
+    return probe
+
+
+def bag_probes(w: Watcher, log_dir: Path) -> None:
+    """bag_recorder under faults: SIGKILL, repeated identical messages on a topic first seen
+    without publishers, and a full disk (a 64 KiB tmpfs, where a user namespace can mount
+    one)."""
+    from geometry_msgs.msg import Twist
+    from std_msgs.msg import String
+
+    # Killed: what it had 2 s to write must be readable.
+    ns, bag = '/probe_bag_kill', log_dir / 'bag-kill'
+    p = _recorder(log_dir, ns, bag, 'bag-kill')
+    pub = w.node.create_publisher(String, f'{ns}/chatter', 10)
+    try:
+        w.spin(lambda: pub.get_subscription_count() > 0)
+        for k in range(30):
+            pub.publish(String(data=f'm {k}'))
+        w.spin(lambda: False, 3.0)
+        p.proc.kill()
+        p.stop()
+        got = _bag_count(bag, f'{ns}/chatter')
+        report('bag_recorder: 30 messages, SIGKILL 3 s later', f'bag holds {got}', got == 30)
+    finally:
+        w.node.destroy_publisher(pub)
+        p.stop()
+
+    # /cmd_vel in the demo: a listener first, then a run of identical zero Twists.
+    ns, bag = '/probe_bag_same', log_dir / 'bag-same'
+    sub = w.node.create_subscription(Twist, f'{ns}/cmd_vel', lambda _: None, 10)
+    p = _recorder(log_dir, ns, bag, 'bag-same')
+    pub = None
+    try:
+        w.spin(lambda: w.node.count_subscribers(f'{ns}/cmd_vel') > 1)
+        pub = w.node.create_publisher(Twist, f'{ns}/cmd_vel', 10)
+        w.spin(lambda: pub.get_subscription_count() > 1)
+        for _ in range(40):
+            pub.publish(Twist())
+            w.spin(lambda: False, 0.02)
+        w.spin(lambda: False, 1.5)
+        code = p.stop()
+        got = _bag_count(bag, f'{ns}/cmd_vel')
+        report('bag_recorder: 40 identical Twists on a topic first seen without publishers',
+               f'exit {code}, bag holds {got}', got == 40)
+    finally:
+        if pub is not None:
+            w.node.destroy_publisher(pub)
+        w.node.destroy_subscription(sub)
+        p.stop()
+
+    # A full disk: the recorder in a mount namespace of its own with a 64 KiB tmpfs; its bag
+    # is copied out when it ends (the tmpfs goes with the namespace).
+    ns, out = '/probe_bag_full', log_dir / 'bag-full'
+    small = log_dir / 'tmpfs'
+    small.mkdir(exist_ok=True)
+    check = subprocess.run(['unshare', '-rm', 'sh', '-c', f'mount -t tmpfs -o size=64k tmpfs '
+                            f'{small}'], capture_output=True, timeout=LIMIT)
+    if check.returncode != 0:
+        report('bag_recorder on a full disk', 'skipped: no user namespace to mount a tmpfs',
+               True)
+        return
+    script = (f'mount -t tmpfs -o size=64k tmpfs {small} || exit 3; "$@" & pid=$!; '
+              "trap 'kill -INT $pid' INT TERM; wait $pid; rc=$?; "
+              'if [ $rc -gt 128 ]; then wait $pid; rc=$?; fi; '
+              f'cp -r {small}/bag {out} 2>/dev/null; exit $rc')
+    p = _recorder(log_dir, ns, small / 'bag', 'bag-full', '-p', 'flush_period:=0.3',
+                  wrap=['unshare', '-rm', 'sh', '-c', script, 'sh'])
+    pub = w.node.create_publisher(String, f'{ns}/chatter', 10)
+    name = f'{ns.strip("/")}/bag_recorder: recorder'
+    try:
+        w.spin(lambda: pub.get_subscription_count() > 0)
+        for k in range(60):  # 2 KB at 20 Hz: the tmpfs is full after a few flushes
+            pub.publish(String(data=f'{k:04d}' + 'x' * 2000))
+            w.spin(lambda: False, 0.05)
+        w.spin(lambda: w.level(name) == 2, 5.0)
+        level = w.level(name)
+        code = p.stop()
+        traceback = 'Traceback' in p.text()
+        got = _bag_count(out, f'{ns}/chatter')
+        report('bag_recorder: 120 KB into a 64 KiB filesystem, then SIGINT',
+               f'diagnostics level {level}, exit {code}'
+               f'{", traceback" if traceback else ""}, bag holds {got}',
+               level == 2 and code == 0 and not traceback and isinstance(got, int) and got > 0)
+    finally:
+        w.node.destroy_publisher(pub)
+        p.stop()
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -349,6 +459,7 @@ def main(argv: list[str] | None = None) -> int:
         base_probes(w, log_dir)
         localizer_probes(w, log_dir)
         planner_probes(w, log_dir)
+        bag_probes(w, log_dir)
     finally:
         w.close()
     failed = sum(not ok for _, _, ok in RESULTS)
