@@ -191,6 +191,10 @@ class Scenario:
     slow_step: float = _APPROACH.slow_step
     active_arrival_confidence: float = _APPROACH.active_arrival_confidence
     scale_stddev: float = _APPROACH.scale_stddev
+    # The active planner's guard on what the reads allow (ApproachSettings; 0: none).
+    guard_factor: float = _APPROACH.guard_factor
+    guard_confirmations: int = _APPROACH.guard_confirmations
+    guard_clearance: float = _APPROACH.guard_clearance
 
     def planner_settings(self) -> PlannerSettings:
         """The approach core's settings of this scenario (ValueError for bad values).
@@ -213,7 +217,10 @@ class Scenario:
                                     confirm_max_step=self.confirm_max_step,
                                     slow_stddev=self.slow_stddev, slow_step=self.slow_step,
                                     active_arrival_confidence=self.active_arrival_confidence,
-                                    scale_stddev=self.scale_stddev)
+                                    scale_stddev=self.scale_stddev,
+                                    guard_factor=self.guard_factor,
+                                    guard_confirmations=self.guard_confirmations,
+                                    guard_clearance=self.guard_clearance)
         timeout = max(WatchdogConfig().estimate_timeout, 1.5 * self.window)
         return PlannerSettings(mpc=mpc, approach=approach,
                                watchdog=WatchdogConfig(estimate_timeout=timeout))

@@ -28,6 +28,9 @@
     confirm_step: 0.05
     confirm_max_step: 0.07
     confirm_tries: 4
+    guard_factor: 0.5
+    guard_confirmations: 2
+    guard_clearance: 0.05
     min_step: 0.01
     max_estimate_age: 5.0
     estimate_timeout: 15.0

@@ -170,6 +170,22 @@ class ApproachSettings:
     confirm_tries: int = setting(
         4, 'confirm_arrival: after this many unconfirmed looks in a row inside eps, the belief '
         'alone decides the arrival.', 1, 100)
+    # 0.5 is 6 dB of forward link at the free-space exponent (20 dB per decade): two stddevs
+    # of 2 dB fading per read and 2 dB for a weak tag or a power step; the physical readers'
+    # 1st percentile of their low levels' read ranges is 0.78 of the model in a careful site,
+    # 0.5 in a typical room (README, Results: "The guard").
+    guard_factor: float = setting(
+        0.5, 'active mode, with a scan code: a tag the last scan did not hear at a power level '
+        "(at any scan angle) is taken to be at least this fraction of that level's read range "
+        '(guard_edges) away, whatever the belief says, and no window drives further than that '
+        'bound less guard_clearance. 0: no guard.', 0.0, 1.0)
+    guard_confirmations: int = setting(
+        2, 'active mode: where the guard allows no step and the scan confirms the arrival '
+        '(found straight ahead at a level inside eps), this many such looks in a row arrive, '
+        'whatever the belief says.', 1, 100)
+    guard_clearance: float = setting(
+        0.05, 'The guard keeps the robot this far (m) from the nearest point the reads allow '
+        'the tag to be at (the collision distance).', 0.0, 1.0)
 
     def __post_init__(self) -> None:
         validate(self)
@@ -352,6 +368,70 @@ def confirmed(estimate: PlannerEstimate, config: MpcConfig) -> bool | None:
     return level >= 0 and config.probe_edges[level] < config.eps
 
 
+def lowest_heard(estimate: PlannerEstimate, config: MpcConfig) -> int | None:
+    """The lowest power level (index) at which the estimate's scan heard the tag at any scan
+    angle, -1 at none; None when the estimate carries no code of the plan's shape.
+
+    A read counts only with a read at one of the next two levels at its angle (or at the top
+    level): a tag heard at a power is heard at more, so a lone read is a reflection (the
+    localizer allows 1 % of reads to be false: about one scan of 24 reads in five has one),
+    and two misses in a row above it (5 % each) are rare."""
+    code = estimate.code
+    n, n_levels = len(config.scan_angles), len(config.probe_edges)
+    if not isinstance(code, tuple) or len(code) != n_levels * n:
+        return None
+    for i in range(n_levels):
+        for j in range(n):
+            if code[i * n + j] and (i == n_levels - 1 or any(
+                    code[k * n + j] for k in range(i + 1, min(i + 3, n_levels)))):
+                return i
+    return -1
+
+
+def reads_lower(level: int | None, bearing: float, config: MpcConfig,
+                settings: ApproachSettings) -> float:
+    """How far (m) the reads put the tag at least, whatever the belief says.
+
+    ``level`` is the lowest power level that heard the tag at any scan angle (-1: none;
+    :func:`lowest_heard`). Not heard at a level, the tag is beyond ``guard_factor`` times that
+    level's read range as the model states it (``config.probe_edges``, not scaled by what the
+    localizer learnt, which is the belief): so beyond the level below ``level``, and nowhere
+    (0) when the lowest level heard it; heard at no level, beyond the top level's. That holds
+    only where the scan looked: toward a ``bearing`` outside the scan angles it is 0 (turn,
+    then look). inf when there is no guard (``guard_factor`` 0, or no code).
+    """
+    if level is None or settings.guard_factor == 0.0:
+        return math.inf
+    if abs(bearing) > max(abs(a) for a in config.scan_angles) + 1e-9:
+        return 0.0
+    if level == 0:
+        return 0.0
+    return settings.guard_factor * guard_edges(config)[level - 1 if level > 0 else -1]
+
+
+def guard_edges(config: MpcConfig) -> tuple[float, ...]:
+    """The read ranges the guard takes as the reader's (m, one per level): the probe edges,
+    none growing from the level below by more than the lowest two levels' ratio.
+
+    The default plan's lower levels follow the link budget (20 dB per decade, 3 dB apart),
+    its top three the paper's table (2, 3, 4 m), which a module whose range follows its power
+    does not reach (1.4, 2.0, 2.8 m): a range grows with power at most as free space lets it.
+    """
+    edges = config.probe_edges
+    if len(edges) < 2:
+        return edges
+    ratio = edges[1] / edges[0]
+    out = [edges[0]]
+    for e in edges[1:]:
+        out.append(min(e, out[-1] * ratio))
+    return tuple(out)
+
+
+def clearance(config: MpcConfig, settings: ApproachSettings) -> float:
+    """The guard's clearance (m): ``guard_clearance`` from the footprint's edge."""
+    return settings.guard_clearance + float(getattr(config, 'footprint_radius', 0.0))
+
+
 @dataclass(frozen=True)
 class Decision:
     """What to command: a MOVE of ``plan``'s first window, or a STOP with ``reason``.
@@ -443,11 +523,18 @@ class Approach:
         self.search = search if search is not None else SearchPolicy()
         # Looks in a row inside eps that the scan did not confirm (confirm_arrival).
         self.unconfirmed = 0
+        self._forget_position()
+
+    def _forget_position(self) -> None:
+        # Looks in a row at this position that the guard let no step follow while the scan
+        # confirmed the arrival.
+        self.blocked = 0
 
     def reset(self) -> None:
-        """A new approach: forget any search and any unconfirmed looks."""
+        """A new approach: forget any search, any unconfirmed looks, the guard's memory."""
         self.search.reset()
         self.unconfirmed = 0
+        self._forget_position()
 
     def decide(self, estimate: PlannerEstimate, config: MpcConfig, settings: ApproachSettings,
                eps: float | None = None) -> Decision:
@@ -455,6 +542,24 @@ class Approach:
 
         ``eps`` overrides the configuration's stop radius for this approach.
         """
+        d = self._decide(estimate, config, settings, eps)
+        if d.stop or d.plan is None or d.plan.distances[0] > 0.0:
+            # The robot leaves this position: the looks that confirmed here no longer count.
+            self._forget_position()
+        return d
+
+    @staticmethod
+    def _guard(estimate: PlannerEstimate, cfg: MpcConfig, settings: ApproachSettings) -> float:
+        """The longest window the reads allow (m; inf: no guard): :func:`reads_lower` of the
+        scan's lowest level (:func:`lowest_heard`) less the clearance."""
+        level = lowest_heard(estimate, cfg)
+        if level is None:
+            return math.inf
+        lower = reads_lower(level, estimate.bearing, cfg, settings)
+        return max(0.0, lower - clearance(cfg, settings))
+
+    def _decide(self, estimate: PlannerEstimate, config: MpcConfig,
+                settings: ApproachSettings, eps: float | None) -> Decision:
         reason = check_estimate(estimate)
         if reason:
             return failed(reason)
@@ -463,6 +568,17 @@ class Approach:
         self.search.reset()
         cfg = config if eps is None or eps == config.eps else replace(config, eps=eps)
         active = cfg.mode == 'active'
+        # The reads' bound rests on the model's read ranges, not on what the belief learnt.
+        guard = self._guard(estimate, cfg, settings) if active else math.inf
+        if guard < settings.min_step and settings.confirm_arrival and confirmed(estimate, cfg):
+            # Heard straight ahead at a level inside eps, too near for any step: after
+            # guard_confirmations such looks in a row the reader's word is the arrival,
+            # whatever range the belief holds (one look is not: fading carries it beyond eps).
+            self.blocked += 1
+            if self.blocked >= settings.guard_confirmations:
+                return ARRIVAL
+        else:
+            self.blocked = 0
         if active:
             # Probes put the believed read ranges on the tag, not the nominal ones.
             cfg = believed_edges(cfg, known_scale(estimate)[0])
@@ -478,6 +594,8 @@ class Approach:
             # apart) it would stall the approach; the stddev margin alone then holds.
             safe = bounded if bounded >= settings.min_step or r < cfg.eps else min(
                 safe, settings.creep)
+        # No window drives into where the reads allow the tag to be (see reads_lower).
+        safe = min(safe, guard)
 
         # Inside eps but not sure of it yet: step straight at the estimate, toward the
         # stand-off, by the first-window share in paper mode and all the way in the others

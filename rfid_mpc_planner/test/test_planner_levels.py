@@ -98,8 +98,13 @@ def test_evidence_arrives_even_when_the_belief_is_vague():
 
 
 def test_evidence_against_the_belief_outside_eps_does_not_arrive():
-    # A read at the lowest level (a false read) while the belief is 1 m away: plan on.
+    # Read at the lowest level while the belief is 1 m away: no arrival on one look; the
+    # guard (test_guard.py) allows no step toward a tag the lowest level hears, so it looks
+    # again. Without the guard it plans on.
     d = Approach().decide(_estimate(1.0, code=_code(SIX, 0.2, 0.0)), ACTIVE6, SETTINGS)
+    assert not d.stop and d.plan.distances[0] == 0.0
+    d = Approach().decide(_estimate(1.0, code=_code(SIX, 0.2, 0.0)), ACTIVE6,
+                          replace(SETTINGS, guard_factor=0.0))
     assert not d.stop and d.plan.distances[0] > 0.1
 
 
