@@ -130,22 +130,27 @@ class CoreWorker:
         with self._mutex:
             if not self._idle.wait_for(lambda: not self._busy, wait):
                 raise TimeoutError(f'the reader stayed busy for {wait:g} s')
-            self._busy = True
-            out, self._ready = self._ready, []
-        try:
-            return out + list(fn())
-        finally:
-            self._release()
+            ready = self._hold_locked()
+        return self._run_held(ready, fn)
 
     def _call(self, fn: Callable[[], list[Action]]) -> list[Action]:
         with self._mutex:
             if self._busy:
                 self._queue.append(fn)
                 return []
-            self._busy = True
-            out, self._ready = self._ready, []
+            ready = self._hold_locked()
+        return self._run_held(ready, fn)
+
+    def _hold_locked(self) -> list[Action]:
+        """Take the core for this thread (the mutex held, the core free); the actions ready
+        until now, which come before the caller's."""
+        self._busy = True
+        out, self._ready = self._ready, []
+        return out
+
+    def _run_held(self, ready: list[Action], fn: Callable[[], list[Action]]) -> list[Action]:
         try:
-            return out + list(fn())
+            return ready + list(fn())
         finally:
             self._release()
 
