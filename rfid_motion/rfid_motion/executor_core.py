@@ -517,7 +517,9 @@ class ExecutorCore:
     def base(self, problem: str | None) -> list[Action]:
         """What the graph says of cmd_vel: None when a subscriber takes the executor's
         commands, else why not (no subscriber, one of another type)."""
-        onset = problem is not None and problem != self.base_problem
+        # Said (and counted) when it matters: while a window must drive. Idle, the status
+        # says it (WARN), and a node that starts before its base is no problem.
+        onset = problem is not None and problem != self.base_problem and self.busy
         self.base_problem = problem
         return [Note(PROBLEM, 'no_base', problem)] if onset else []
 

@@ -267,7 +267,7 @@ class MotionExecutor(Node):
                              self._now())
         self._timer = None
         self._reset_timer()
-        self._check_graph()
+        # First look after a second (discovery), then once a second and at each command.
         self._graph_timer = self.create_timer(1.0, self._check_graph)
 
     # --- adapters --------------------------------------------------------------------------
