@@ -211,3 +211,27 @@ def test_read_run_without_metadata_has_no_target(tmp_path, store):
     data = read_run(write_run_bag(tmp_path / 'bag', store, metadata=False))
     assert data.target is None and data.eps == 0.30
     assert bag_metadata(tmp_path / 'nothing') == {}
+
+
+def test_a_bag_never_closed_is_read_up_to_its_last_whole_chunk(tmp_path, store):
+    # A writer killed mid-write: two flushed chunks, a third cut short, no summary.
+    from rfid_core.bag import mcap_finished, recover_bag
+    S = store.types[STRING]
+    bag = tmp_path / 'bag'
+    w = BagWriter(bag, store=store, metadata={'run': '3'})
+    for chunk in range(3):
+        for k in range(5):
+            w.write_message('/chatter', 1000 * chunk + k + 1, S(data=f'{chunk}.{k}'), STRING)
+        w.flush()
+    (mcap,) = bag.glob('*.mcap')
+    mcap.write_bytes(mcap.read_bytes()[:-7])
+    assert not mcap_finished(bag)
+    want = [f'{c}.{k}' for c in range(2) for k in range(5)]
+    assert [m.msg.data for m in read_messages(bag)] == want
+    assert not mcap_finished(bag)  # read from a copy: the bag is left as it was
+    assert recover_bag(bag) == 10 and mcap_finished(bag)
+    assert [m.msg.data for m in read_messages(bag)] == want
+    assert bag_metadata(bag) == {'run': '3'}
+    from rosbags.rosbag2 import Reader
+    with Reader(bag) as reader:  # what ros2 bag and Foxglove read
+        assert reader.message_count == 10
