@@ -788,6 +788,16 @@ def bag_scan_plan(path: str | Path, reads_topic: str = 'rfid/reads') -> ScanPlan
     return plan
 
 
+def _csv_reads(path: str | Path) -> int:
+    """The number of ``s<k>`` columns of a recordings CSV's header (0 if unreadable)."""
+    try:
+        with open(path, newline='', encoding='utf-8-sig') as f:
+            header = next(csv.reader(f), [])
+    except (OSError, UnicodeDecodeError, csv.Error):
+        return 0
+    return sum(1 for h in header if h.strip().startswith('s') and h.strip()[1:].isdigit())
+
+
 def _same_plan_within(a: ScanPlan, b: ScanPlan, tolerance: float) -> bool:
     return (a.shape == b.shape
             and np.allclose(a.intensities_db, b.intensities_db, atol=tolerance, rtol=0)
@@ -865,6 +875,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.save_csv:
                 write_recordings(args.save_csv, rec, initial.plan)
         else:
+            if not args.init and _csv_reads(args.recordings) == installed_model().plan.n_reads:
+                initial = initial_for_plan(installed_model().plan)  # the shipped 8 levels
             rec = read_recordings(args.recordings, initial.plan)
         fit = [k.strip() for k in args.fit.split(',') if k.strip()] if args.fit else None
         problem = identification_problem(rec)

@@ -320,3 +320,13 @@ def test_calibrate_reads_a_bag_of_the_shipped_8_level_system_without_init(tmp_pa
     fitted = model_from_params(load_params_yaml(out))
     assert fitted.plan.shape == truth.plan.shape
     np.testing.assert_allclose(fitted.ranges, truth.ranges, atol=0.15)
+
+
+def test_calibrate_reads_a_csv_of_the_shipped_8_level_system_without_init(tmp_path, capsys):
+    from rfid_localizer.calibration import installed_model
+    truth = installed_model()
+    path, out = tmp_path / 'rec.csv', tmp_path / 'cal.yaml'
+    write_recordings(path, simulate(truth, 400, 17), truth.plan)
+    assert main([str(path), '--out', str(out), '--fit', 'ranges,p_miss']) == 0, \
+        capsys.readouterr().err
+    assert model_from_params(load_params_yaml(out)).plan.shape == truth.plan.shape
