@@ -33,6 +33,9 @@ _KEPT = 8
 
 MOVE = 'move'
 STOP = 'stop'
+# How the reason of every turn of the reader begins (tools that show the planner's windows
+# leave these out).
+TURN_REASON = 'reader turn'
 
 
 @dataclass(frozen=True)
@@ -72,7 +75,7 @@ class CommandArbiter:
     def mark(self, heading: float, duration: float, scan_id: int) -> str:
         """The ``reason`` of an own turn about to be published (remembered to be recognised)."""
         self._seq += 1
-        reason = f'reader turn {self.token}-{self._seq}'
+        reason = f'{TURN_REASON} {self.token}-{self._seq}'
         self._own = self._own[-(_KEPT - 1):] + [(reason, heading, duration, scan_id)]
         return reason
 

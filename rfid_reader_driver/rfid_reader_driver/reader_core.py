@@ -31,7 +31,14 @@ from rfid_core.kinematics import Pose2D
 from rfid_core.sensor_model import ScanPlan
 from rfid_reader_driver.arbitration import Command, CommandArbiter, MOVE, STOP
 from rfid_reader_driver.backend import ReaderBackend, ReadResult, ReadStatus
-from rfid_reader_driver.pointing import BasePointer, PanPointer, PointStatus, ScanRate
+from rfid_reader_driver.pointing import (
+    BasePointer,
+    PanPointer,
+    PointStatus,
+    ScanRate,
+    TURN_STATUSES,
+    TurnReport,
+)
 from rfid_reader_driver.scanner import ReadSlot, Scanner
 from rfid_reader_driver.serial_backend import normalise_epc
 
@@ -61,12 +68,14 @@ class PointAntenna:
 
 @dataclass(frozen=True)
 class TurnBase:
-    """Publish a heading-only MOVE on ``cmd_motion`` (distance 0)."""
+    """Publish a heading-only MOVE on ``cmd_motion`` (distance 0), stamped ``stamp`` (s of
+    the core's clock: the executor's report of it names that stamp)."""
 
     heading: float
     duration: float
     scan_id: int
     reason: str
+    stamp: float
 
 
 @dataclass(frozen=True)
@@ -139,6 +148,18 @@ class Pointing:
 
     def on_command(self, cmd: Command, now: float, in_scan: bool) -> list[Action]:
         """A command seen on ``cmd_motion``; only base pointing listens."""
+        return []
+
+    def on_report(self, report: TurnReport, now: float) -> list[Action]:
+        """The motion executor's report of a window; only base pointing listens."""
+        return []
+
+    def reports_expected(self, present: bool) -> None:
+        """Whether an executor that reports its windows is there (base pointing waits for
+        the report of each turn then)."""
+
+    def step(self, now: float, scan_id: int) -> list[Action]:
+        """While a read waits for the antenna: what to command again, if anything."""
         return []
 
     def may_start(self, now: float) -> bool:
@@ -225,8 +246,11 @@ class PanPointing(Pointing):
 
 
 class BasePointing(Pointing):
-    """``pointing: base``: turn the robot in place to each angle and back (odometry confirms),
-    only while no other node's MOVE window runs; another node's command aborts the scan."""
+    """``pointing: base``: turn the robot in place to each angle and back, only while no other
+    node's MOVE window runs; another node's command aborts the scan. A turn is over once the
+    executor reports it (when one reports: :meth:`reports_expected`) or its window ends, and
+    odometry after that confirms the angle (see
+    :class:`~rfid_reader_driver.pointing.BasePointer`)."""
 
     kind = 'base'
     waiting = 'turning the robot'
@@ -257,6 +281,20 @@ class BasePointing(Pointing):
             self.foreign_in_scan = verdict.kind.upper()
         return [Count('foreign_commands')]
 
+    def on_report(self, report: TurnReport, now: float) -> list[Action]:
+        if report.status not in TURN_STATUSES:
+            return [Problem('bad_motion_results',
+                            f'motion result with an unknown status {report.status!r} ignored')]
+        return [Count('turn_reports')] if self.pointer.on_report(report) else []
+
+    def reports_expected(self, present: bool) -> None:
+        self.pointer.expect_reports = bool(present)
+
+    def step(self, now: float, scan_id: int) -> list[Action]:
+        if not self.pointer.settled_off(now):
+            return []
+        return self._turn(self.pointer.retry(), scan_id, now) + [Count('base_turn_retries')]
+
     def may_start(self, now: float) -> bool:
         # Only while the planner waits for a scan: its last window is over.
         self.arbiter.clock_reset(now)
@@ -271,29 +309,30 @@ class BasePointing(Pointing):
         # While turning, motion is expected; once at an angle, the robot must stay there.
         return 'robot moved during the scan' if self.pointer.disturbed() else ''
 
-    def _turn(self, turn: float | None, scan_id: int) -> list[Action]:
+    def _turn(self, turn: float | None, scan_id: int, now: float) -> list[Action]:
         if turn is None:
             return []
         heading = float(max(-math.pi, min(math.pi, turn)))
         duration = float(self.settings.turn_duration)
         reason = self.arbiter.mark(heading, duration, scan_id)
-        return [TurnBase(heading, duration, scan_id, reason), Count('base_turns')]
+        self.pointer.sent(now, scan_id, heading, duration)
+        return [TurnBase(heading, duration, scan_id, reason, now), Count('base_turns')]
 
     def aim(self, angle: float, now: float, scan_id: int) -> list[Action]:
-        return self._turn(self.pointer.command(angle, now), scan_id)
+        return self._turn(self.pointer.command(angle, now), scan_id, now)
 
     def check(self, now: float) -> PointStatus:
         return self.pointer.check(now)
 
     def finish(self, now: float, scan_id: int) -> list[Action]:
-        return self._turn(self.pointer.finish(now), scan_id)
+        return self._turn(self.pointer.finish(now), scan_id, now)
 
     def aborted(self, now: float, scan_id: int) -> list[Action]:
         out: list[Action] = []
         if not self.foreign_in_scan and self.pointer.turned_away():
             # Best effort: leave the robot facing the way it did, as the planner expects,
             # and start no scan before that turn is over.
-            out = self._turn(self.pointer.finish(now), scan_id)
+            out = self._turn(self.pointer.finish(now), scan_id, now)
             self.arbiter.hold(now + self.settings.turn_duration)
         self.foreign_in_scan = ''
         return out
@@ -481,6 +520,16 @@ class ReaderCore:
         self._now = now
         return self._problems(*self.pointing.on_command(cmd, now, self.in_scan))
 
+    def on_motion_result(self, report: TurnReport, now: float) -> list[Action]:
+        """The motion executor's report of a window (``motion_result``) at ``now`` (s)."""
+        self._now = now
+        return self._problems(*self.pointing.on_report(report, now))
+
+    def executor_reports(self, present: bool) -> None:
+        """Whether a motion executor that reports its windows is there now (the node asks
+        the graph): base pointing then waits for the report of each turn."""
+        self.pointing.reports_expected(present)
+
     def tick(self, now: float) -> list[Action]:
         """One read period at ``now`` (s): the next read, a pointing step, or a probe."""
         self._now = now
@@ -509,6 +558,7 @@ class ReaderCore:
             if new_angle:
                 out += self.pointing.aim(slot.angle, now, slot.scan_id)
         slot = self._pending
+        out += self.pointing.step(now, slot.scan_id)
         status = self.pointing.check(now)
         self._waiting = status == PointStatus.WAIT
         if status == PointStatus.WAIT:
@@ -657,6 +707,7 @@ class ReaderCore:
 
     def _finish_held(self, now: float, out: list[Action]) -> None:
         """Publish the held last read once the robot is back at the scan's heading."""
+        out += self.pointing.step(now, self._held[0].scan_id)
         status = self.pointing.check(now)
         self._waiting = status == PointStatus.WAIT
         if status == PointStatus.WAIT:
@@ -680,4 +731,4 @@ class ReaderCore:
 
 __all__ = ['Action', 'Alarm', 'BasePointing', 'Command', 'Count', 'ERROR', 'FixedPointing',
            'make_pointing', 'MOVE', 'OK', 'PanPointing', 'Pointing', 'PointAntenna', 'Problem',
-           'PublishRead', 'ReaderCore', 'Settings', 'STOP', 'TurnBase', 'WARN']
+           'PublishRead', 'ReaderCore', 'Settings', 'STOP', 'TurnBase', 'TurnReport', 'WARN']

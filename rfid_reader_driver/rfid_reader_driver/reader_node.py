@@ -19,12 +19,20 @@ labels of the reads.
 
 With ``pointing: base`` the antenna is fixed on the robot and the robot itself turns: before
 the reads of each angle the node publishes a heading-only MOVE on ``cmd_motion`` (distance 0,
-duration ``base_turn_duration``) and holds the reads until odometry shows the robot standing
-still within ``pan_tolerance`` of the scan's original heading plus the angle (or fails the
-rest of the scan after ``pan_timeout``). After the last read it turns the robot back to the
-original heading and only then publishes that read, so a complete scan always ends with the
-robot where the scan's frame is: the reads' angles are in that original base frame, the
-localizer takes the pose at the scan's end, and the planner's next command starts from it.
+duration ``base_turn_duration``) and holds the reads until the turn is over and odometry
+shows the robot standing still within ``pan_tolerance`` of the scan's original heading plus
+the angle (or fails the rest of the scan after ``pan_timeout``). The turn is over when the
+motion executor reports its window on ``motion_result`` (done, aborted or refused) or the
+window has ended: until then the executor may still correct the heading on its own
+tolerance, and a read made meanwhile would be aborted as soon as it does. A turn the
+executor ended off the angle is commanded again (twice at most). Without a publisher of
+``motion_result`` (a base that executes ``cmd_motion`` itself) odometry alone confirms.
+Once at an angle the robot must stay within ``pan_tolerance`` of where it stood, still.
+After the last read it turns the robot back to the original heading and only then publishes
+that read, so a complete scan always ends with the robot where the scan's frame is: the
+reads' angles are in that original base frame, the localizer takes the pose at the scan's
+end (told by its ``base_pointing`` that the robot turned in between), and the planner's next
+command starts from it.
 
 How base pointing shares the base with the planner: both command ``cmd_motion``, and a base
 runs the newest command. The reader therefore turns the robot only while the planner is
@@ -66,9 +74,10 @@ from std_msgs.msg import Float64
 
 from rfid_core.names import resolve_frame
 from rfid_core.sensor_model import SensorModel
-from rfid_interfaces.msg import MotionCommand, RfidRead
+from rfid_interfaces.msg import MotionCommand, MotionResult, RfidRead
 from rfid_reader_driver.arbitration import Command, MOVE, STOP
 from rfid_reader_driver.backend import ReaderBackend, ReadStatus
+from rfid_reader_driver.pointing import TURN_ABORTED, TURN_DONE, TURN_REFUSED, TurnReport
 from rfid_reader_driver.reader_core import (
     Action,
     Alarm,
@@ -161,7 +170,8 @@ PARAMS = (
           choices=('none', 'pan', 'base'), read_only=True),
     Param('pan_tolerance', 0.02,
           'pan/base: antenna state (pan) or odometry yaw (base) within this of the wanted '
-          'angle counts as there (rad).', 1e-4, math.pi),
+          'angle counts as there (rad); base: at an angle the robot must then stay within '
+          'this of where it stood.', 1e-4, math.pi),
     Param('pan_timeout', 5.0,
           'pan/base: time to reach an angle before the rest of the scan fails (s).',
           0.01, 600.0),
@@ -251,6 +261,18 @@ def command_from(msg: MotionCommand) -> Command:
                    float(msg.distance), float(msg.duration), int(msg.scan_id), str(msg.reason))
 
 
+_TURN_STATUS = {MotionResult.STATUS_DONE: TURN_DONE, MotionResult.STATUS_ABORTED: TURN_ABORTED,
+                MotionResult.STATUS_REFUSED: TURN_REFUSED}
+
+
+def turn_report_from(msg: MotionResult) -> TurnReport:
+    """A motion_result message as the core's :class:`TurnReport` (an unknown status keeps
+    its number)."""
+    return TurnReport(_TURN_STATUS.get(msg.status, int(msg.status)),
+                      convert.seconds(msg.command_stamp), int(msg.scan_id), float(msg.heading),
+                      float(msg.distance), float(msg.duration))
+
+
 def _transition(method):
     """A transition callback that logs an exception with its trace and returns ERROR (rclpy
     would return ERROR without a word); on_error then releases the node."""
@@ -281,6 +303,7 @@ class ReaderNode(LifecycleNode):
         self.reads_pub = None
         self.antenna_pub = None
         self.cmd_pub = None
+        self._result_sub = None
         self._subscriptions_made: list = []
         self._timer = None
         self._retry = None
@@ -468,6 +491,9 @@ class ReaderNode(LifecycleNode):
                 MotionCommand, 'cmd_motion', liveliness_qos(p['liveliness_lease']))
             subs.append(self.create_subscription(MotionCommand, 'cmd_motion', self.on_command,
                                                  reliable))
+            self._result_sub = self.create_subscription(MotionResult, 'motion_result',
+                                                        self.on_motion_result, reliable)
+            subs.append(self._result_sub)
 
     def _stop_scanning(self) -> None:
         """End the read timer; the core ends the scan and homes the antenna (published while
@@ -483,6 +509,7 @@ class ReaderNode(LifecycleNode):
         for sub in self._subscriptions_made:
             self.destroy_subscription(sub)
         self._subscriptions_made.clear()
+        self._result_sub = None
         for name in ('reads_pub', 'antenna_pub', 'cmd_pub'):
             pub = getattr(self, name)
             if pub is not None:
@@ -587,10 +614,18 @@ class ReaderNode(LifecycleNode):
         """A command on cmd_motion (the reader's own ones included)."""
         self._apply(self._configured().on_command(command_from(msg), self._now()))
 
+    def on_motion_result(self, msg: MotionResult) -> None:
+        """The motion executor's report of a window (base pointing: the end of a turn)."""
+        self._apply(self._configured().on_motion_result(turn_report_from(msg), self._now()))
+
     def tick(self) -> None:
         """One read period (active nodes only: inactive ones make no reads)."""
         core = self.core
         if core is not None and self._timer is not None:
+            sub = self._result_sub
+            if sub is not None:
+                # Whether to wait for an executor's reports: the graph says whether one is.
+                core.executor_reports(self.count_publishers(sub.topic_name) > 0)
             self._apply(core.tick(self._now()))
 
     # --- actions ---
@@ -612,7 +647,7 @@ class ReaderNode(LifecycleNode):
 
     def _turn(self, turn: TurnBase) -> None:
         cmd = MotionCommand()
-        cmd.header.stamp = self.get_clock().now().to_msg()
+        cmd.header.stamp = convert.stamp(turn.stamp)
         cmd.header.frame_id = resolve_frame(self.params['frame_id'], self.get_namespace())
         cmd.mode = MotionCommand.MOVE
         cmd.heading = turn.heading

@@ -19,6 +19,7 @@ from rfid_reader_driver.reader_core import (
     ReaderCore,
     Settings,
     TurnBase,
+    TurnReport,
     WARN,
 )
 from rfid_reader_driver.serial_backend import SerialBackend
@@ -317,3 +318,119 @@ def test_bad_inputs_are_counted():
         core_of(timeout=math.nan)
     with pytest.raises(ValueError):
         core_of('sideways')
+
+
+# --- base pointing with a motion executor that reports its windows ---
+
+class ReportingExecutor:
+    """A motion executor as rfid_motion's: a turn lands a little short on the reader's
+    tolerance, stands still there a while (settling), then corrects on its own tighter
+    tolerance and only then reports the window done."""
+
+    def __init__(self, core: ReaderCore, log: Log, yaw: float = 0.3, short: float = 0.015,
+                 settle_ticks: int = 3, land: float = 0.0) -> None:
+        self.core, self.log, self.yaw = core, log, yaw
+        self.short, self.settle_ticks, self.land = short, settle_ticks, land
+        self.turns: list[TurnBase] = []
+        self.reads_while_correcting = 0
+        self._turn: TurnBase | None = None
+        self._phase = 0
+        core.executor_reports(True)
+        log.add(core.on_odom(yaw, (0.0, 0.0, 0.0)))
+
+    def _odom(self, moving: bool) -> None:
+        self.log.add(self.core.on_odom(self.yaw, (0.0, 0.0, 0.4 if moving else 0.0)))
+
+    def step(self, now: float) -> None:
+        n_reads = len(self.log.reads)
+        for a in self.log.add(self.core.tick(now)):
+            if isinstance(a, TurnBase):
+                self.turns.append(a)
+                self.log.add(self.core.on_command(
+                    Command(MOVE, a.stamp, a.heading, 0.0, a.duration, a.scan_id, a.reason), now))
+                self._turn, self._phase, self._start = a, 0, self.yaw
+        t = self._turn
+        if t is None:
+            self._odom(False)  # a base publishes odometry all the time
+            return
+        sign = 1.0 if t.heading >= 0.0 else -1.0
+        self._phase += 1
+        if self._phase == 1:  # the turn, short of its mark
+            self.yaw = self._start + t.heading - sign * self.short
+            self._odom(True)
+        elif self._phase <= 1 + self.settle_ticks:  # settling: still, within the tolerance
+            self._odom(False)
+        elif self._phase == 2 + self.settle_ticks:  # the correction
+            if self.core.pointing.pointer._reached:
+                self.reads_while_correcting += len(self.log.reads) - n_reads
+            self.yaw = self._start + t.heading + self.land
+            self._odom(True)
+        else:
+            self._odom(False)
+            self.log.add(self.core.on_motion_result(
+                TurnReport('done', t.stamp, t.scan_id, t.heading, 0.0, t.duration), now))
+            self._turn = None
+
+
+def test_base_pointing_waits_for_the_executors_report_not_its_first_still_sample():
+    core, log = core_of('base', tolerance=0.03, timeout=3.0), Log()
+    base = ReportingExecutor(core, log)
+    t = 0.0
+    while Count('scans') not in log.actions:
+        base.step(t)
+        t += DT
+        assert t < 30.0
+    # Every read of the scan was made, none aborted by the executor's own correction.
+    assert all(r.result.status == ReadStatus.OK for r in log.reads)
+    assert not log.problems('aborted_scans') and base.reads_while_correcting == 0
+    assert len(log.of(Count)) and Count('turn_reports') in log.actions
+    assert base.yaw == pytest.approx(0.3)
+
+
+def test_a_report_of_another_command_does_not_end_the_turn_but_its_window_does():
+    core, log = core_of('base', timeout=5.0, turn_duration=1.0), Log()
+    core.executor_reports(True)
+    log.add(core.on_odom(0.0, (0.0, 0.0, 0.0)))
+    (turn,) = log.add(core.tick(0.0))[:1]
+    assert isinstance(turn, TurnBase) and turn.stamp == 0.0
+    log.add(core.on_odom(turn.heading, (0.0, 0.0, 0.0)))  # there, still: but not reported
+    log.add(core.on_motion_result(
+        TurnReport('done', turn.stamp + 0.5, turn.scan_id, turn.heading, 0.0, turn.duration),
+        0.1))
+    log.add(core.on_motion_result(
+        TurnReport('done', turn.stamp, turn.scan_id, turn.heading, 0.4, turn.duration), 0.1))
+    log.add(core.tick(0.1))
+    assert not log.reads
+    log.add(core.on_motion_result(TurnReport(9, turn.stamp, turn.scan_id, turn.heading, 0.0,
+                                             turn.duration), 0.2))
+    assert log.problems('bad_motion_results')
+    log.add(core.on_odom(turn.heading, (0.0, 0.0, 0.0)))
+    log.add(core.tick(0.9))
+    assert not log.reads
+    # The window is over: the executor acts on it no more.
+    log.add(core.tick(1.0))
+    assert len(log.reads) == 1 and log.reads[0].result.status == ReadStatus.OK
+
+
+def test_a_turn_the_executor_ended_off_the_angle_is_commanded_again():
+    core, log = core_of('base', tolerance=0.02, timeout=3.0), Log()
+    base = ReportingExecutor(core, log, short=0.1, settle_ticks=0, land=-0.05)
+    t = 0.0
+    while len(base.turns) < 2:
+        base.step(t)
+        t += DT
+        assert t < 3.0
+    assert base.turns[1].heading == pytest.approx(0.05) and not log.reads
+    assert Count('base_turn_retries') in log.actions
+
+
+def test_a_reached_angle_is_disturbed_by_motion_beyond_the_tolerance_of_where_it_stood():
+    core, log = core_of('base', tolerance=0.03), Log()
+    base = Base(core, log)
+    t = run_base(core, log, base, 0.0, lambda: len(log.reads) >= 2)
+    # A drift within the tolerance of where it stood: the scan goes on.
+    log.add(core.on_odom(base.yaw + 0.02, (0.0, 0.0, 0.0)))
+    t = run_base(core, log, base, t, lambda: len(log.reads) >= 3)
+    log.add(core.on_odom(base.yaw + 0.07, (0.0, 0.0, 0.0)))
+    log.add(core.tick(t))
+    assert 'moved' in scans(log)[1][-1].result.error
