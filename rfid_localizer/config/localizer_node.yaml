@@ -7,6 +7,8 @@
     frame_id: base_link
     scan_timeout: 5.0
     odom_wait: 5.0
+    base_pointing: false
+    base_pointing_tolerance: 0.02
     grid_range_step: 0.01
     grid_bearing_step: 0.008726646259971648
     liveliness_lease: 0.5

@@ -59,6 +59,13 @@ PARAMS = (
           'How long a complete scan may wait for odometry to reach its stamp (s); after it '
           'the fused method drops the scan, the single-scan methods do without the pose.',
           0.0, 60.0),
+    Param('base_pointing', False,
+          "The reader turns the robot in place during its scans (the reader's pointing "
+          'base): a scan is dropped only when the position moved during it or it ended off '
+          "its frame's heading (see base_pointing_tolerance), not for the turns."),
+    Param('base_pointing_tolerance', 0.02,
+          "base_pointing: the reader's pan_tolerance (rad): how far off each scan angle, and "
+          'off its heading at the end, the reader leaves the robot.', 1e-4, math.pi),
     Param('grid_range_step', 0.01, 'Range step of the polar sampling that builds the grid (m).',
           0.001, 0.5),
     Param('grid_bearing_step', math.radians(0.5),
@@ -217,7 +224,9 @@ def build_pipeline(values: Mapping[str, Any]) -> Pipeline:
     except ValueError as err:
         raise ValueError(f'{values["method"]} estimator: {err}') from None
     sync = SyncConfig(scan_timeout=values['scan_timeout'], odom_wait=values['odom_wait'],
-                      require_pose=values['method'] in FUSED_METHODS)
+                      require_pose=values['method'] in FUSED_METHODS,
+                      turning_scans=bool(values['base_pointing']),
+                      turn_tolerance=values['base_pointing_tolerance'])
     return Pipeline(model, codebook, estimator, sync, calibration)
 
 

@@ -14,6 +14,10 @@ to reach its end stamp. The rules, in one place for the localizer and the calibr
   ended later than that) for odometry up to its end; without it, the scan is released with
   no pose, or dropped when ``require_pose``;
 * a scan the robot moved through is dropped: reads from two poses describe no single place;
+  with ``turning_scans`` (the reader's base pointing turns the robot in place to each scan
+  angle and back) a scan is dropped when the robot's position moved, or when it ended off
+  the heading of the scan's frame (the first read's heading less that read's angle) by more
+  than the reader's two tolerances (``turn_tolerance`` each: at the first angle, back home);
 * a scan with the code and the pose of the last one released is marked ``repeated``: the
   same code from the same pose says nothing new, and fusing it again would only make the
   belief overconfident (and depend on how long the robot waits).
@@ -36,6 +40,9 @@ from rfid_localizer.assembler import Read, Scan, ScanAssembler
 from rfid_localizer.odom_history import OdomHistory
 
 STILL_TOLERANCE = 1e-3  # m and rad: the robot counts as standing still through a scan
+# m: how far a base turning in place may seem to move its centre in odometry (wheel slip,
+# encoder steps) during a base-pointed scan
+TURN_SLIP = 0.01
 MAX_WAITING = 1000  # complete scans held for odometry at most (a flood must not grow memory)
 
 
@@ -73,8 +80,13 @@ class SyncConfig:
     require_pose: bool = False  # drop a scan with no pose (fusion; calibration)
     require_start_pose: bool = False  # drop a scan not seen still from its start (calibration)
     future_tolerance: float | None = None  # default: scan_timeout
+    turning_scans: bool = False  # the reader turns the robot during a scan (pointing base)
+    turn_tolerance: float = 0.02  # rad: within this of each scan angle (the reader's)
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.turn_tolerance) and self.turn_tolerance > 0.0):
+            raise ValueError(f'turn_tolerance must be finite and > 0, got '
+                             f'{self.turn_tolerance}')
         if not (math.isfinite(self.scan_timeout) and self.scan_timeout > 0.0):
             raise ValueError(f'scan_timeout must be finite and > 0, got {self.scan_timeout}')
         if math.isnan(self.odom_wait) or self.odom_wait < 0.0:
@@ -197,6 +209,17 @@ class ScanSync:
         self._drain(math.inf, out, force=True)
         return out
 
+    def _moved(self, start: Pose2D, end: Pose2D) -> bool:
+        """Whether the robot moved from the scan's first read (``start``) to its end."""
+        c = self.config
+        if not c.turning_scans:
+            return moved(start, end)
+        # The first read was made turned to its angle; the scan ends back at the frame's.
+        first_angle = self.plan.angles[self.plan.read_order()[0][1]]
+        origin = start.yaw - first_angle
+        return (math.hypot(start.x - end.x, start.y - end.y) > TURN_SLIP
+                or abs(math.remainder(end.yaw - origin, math.tau)) > 2.0 * c.turn_tolerance)
+
     def _drain(self, now: float, out: SyncOutput, force: bool = False) -> None:
         while self._waiting:
             scan, completed = self._waiting[0]
@@ -206,7 +229,7 @@ class ScanSync:
                 return
             self._waiting.popleft()
             start = self._odom.pose_at(scan.start)
-            if pose is not None and start is not None and moved(start, pose):
+            if pose is not None and start is not None and self._moved(start, pose):
                 self._problem(out, 'moving_scans',
                               f'scan {scan.scan_id} dropped: the robot moved during it')
                 continue

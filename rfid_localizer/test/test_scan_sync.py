@@ -66,6 +66,34 @@ def test_without_odometry_the_wait_ends_after_odom_wait(require_pose):
         assert ready.pose is None and out.problems == []
 
 
+def _base_pointed(sync: ScanSync, scan_id: int, t: float, end_yaw: float, x: float = 0.0):
+    """A scan the reader pointed by turning the robot from heading 0: each read made at its
+    angle's heading, the last one once the robot turned back, to ``end_yaw`` (and ``x``)."""
+    order = PLAN.read_order()
+    reads = scan_reads(scan_id, t)
+    for k, r in enumerate(reads):
+        pose = Pose2D(0.0, 0.0, PLAN.angles[order[k][1]]) if k < len(reads) - 1 \
+            else Pose2D(x, 0.0, end_yaw)
+        sync.add_odom(r.stamp - 0.001, pose, t)
+    feed(sync, reads, t + 0.3)
+    return sync.add_odom(t + 0.5, Pose2D(x, 0.0, end_yaw), t + 0.5)
+
+
+def test_a_base_pointed_scan_is_kept_when_it_ends_at_its_frames_heading():
+    # Without turning_scans, the reader's own turns drop every such scan.
+    out = _base_pointed(ScanSync(PLAN), 1, NOW, 0.0)
+    assert [p.counter for p in out.problems] == ['moving_scans']
+    sync = ScanSync(PLAN, SyncConfig(turning_scans=True, turn_tolerance=0.03))
+    out = _base_pointed(sync, 1, NOW, 0.05)  # back within the reader's two tolerances
+    assert [s.scan.scan_id for s in out.scans] == [1] and out.problems == []
+    out = _base_pointed(sync, 2, NOW + 1.0, 0.07)  # left turned: not the scan's frame
+    assert [p.counter for p in out.problems] == ['moving_scans']
+    out = _base_pointed(sync, 3, NOW + 2.0, 0.0, x=0.05)  # and it drove
+    assert [p.counter for p in out.problems] == ['moving_scans']
+    with pytest.raises(ValueError):
+        SyncConfig(turning_scans=True, turn_tolerance=math.nan)
+
+
 def test_a_scan_the_robot_moved_through_is_dropped():
     sync = ScanSync(PLAN)
     sync.add_odom(NOW - 0.1, Pose2D(), NOW)
