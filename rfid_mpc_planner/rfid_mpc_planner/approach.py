@@ -645,7 +645,7 @@ class WindowReport:
 
     ``status`` / ``reason`` are None for a value the caller could not name (``code`` keeps
     the raw (status, reason) for the log); the executed turn (rad), distance (m) and the
-    window's elapsed time (s) are odometry's.
+    window's elapsed time (s) are odometry's; ``distance`` is the commanded one (m).
     """
 
     status: WindowStatus | None
@@ -656,6 +656,7 @@ class WindowReport:
     elapsed: float
     code: tuple[Any, Any] = (None, None)
     token: Any = None
+    distance: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -832,6 +833,9 @@ class ApproachCore:
         known = (self._commanded.pop(key & 0xFFFFFFFF, None) if isinstance(key, int)
                  else None)
         if known is None:
+            if report.distance == 0.0:
+                # A turn in place of another commander (the reader's base pointing): expected.
+                return [Count('other_turn_results')]
             return [Problem('unknown_window_results', f'motion result ignored: scan {key!r} '
                             'is of no window this planner commanded (or already reported)')]
         approach, window = known

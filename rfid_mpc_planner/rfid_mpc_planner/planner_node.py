@@ -147,7 +147,7 @@ def window_report(msg: MotionResult) -> WindowReport:
     """The core's event of a MotionResult (unknown status / reason values: None)."""
     return WindowReport(STATUSES.get(msg.status), REASONS.get(msg.reason), msg.scan_id,
                         msg.executed_turn, msg.executed_distance, msg.elapsed,
-                        (msg.status, msg.reason), msg)
+                        (msg.status, msg.reason), msg, msg.distance)
 
 
 def planner_settings(values) -> PlannerSettings:

@@ -133,3 +133,15 @@ def test_only_the_latest_windows_are_remembered():
         _window(core, 100 + k)
     assert _of(core.motion_result(_report(scan_id=100)), Problem)
     assert _of(core.motion_result(_report(scan_id=101)), Count) == [Count('windows.done')]
+
+
+def test_a_report_of_a_turn_in_place_it_never_commanded_is_counted_not_a_problem():
+    # The reader's base pointing turns the robot through the same executor: its reports
+    # come on motion_result too, and are no fault.
+    core = _core()
+    _window(core, 7)
+    turn = WindowReport(DONE, WindowReason.NONE, 9, 0.785, 0.0, 1.2, distance=0.0)
+    assert core.motion_result(turn) == [Count('other_turn_results')]
+    # A drive never commanded still is.
+    drive = WindowReport(DONE, WindowReason.NONE, 9, 0.0, 0.5, 3.0, distance=0.5)
+    assert [p.key for p in _of(core.motion_result(drive), Problem)] == ['unknown_window_results']
