@@ -6,7 +6,9 @@ Reads the robot file (a copy of rfid_bringup/config/robot.yaml), starts the node
 prints what a person must watch: each node's health when it changes, each estimate, each
 window the planner commands, and the outcome. Ctrl-C stops every node (the executor stops
 the base). With the file's ``dry_run: true`` (the template's) or ``--dry-run`` the robot
-never moves. Exit 0 on arrival, 1 on another outcome or an early exit, 2 on a bad file.
+never moves; with ``dry_run: turns`` or ``--dry-run-turns`` it turns in place to scan
+(base pointing) and never drives. Exit 0 on arrival, 1 on another outcome or an early exit,
+2 on a bad file.
 Run it in a shell that sourced scripts/env.sh (or a ROS 2 Jazzy install with the workspace).
 """
 
@@ -32,6 +34,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                      help='scan, locate and plan; command no motion (overrides the file)')
     dry.add_argument('--drive', dest='dry_run', action='store_false',
                      help="let the executor drive (overrides the file's dry_run)")
+    dry.add_argument('--dry-run-turns', dest='dry_run', action='store_const', const='turns',
+                     help='a dry run in which the reader turns the robot in place to scan '
+                          "(pointing base); the planner's windows are never executed "
+                          "(overrides the file's dry_run)")
     ap.add_argument('--out', type=Path, default=Path('out/robot'), help='folder of the logs')
     ap.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
                     help='extra parameter, e.g. rfid_reader.serial.port=/dev/ttyACM0')
@@ -52,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     from ament_index_python.packages import PackageNotFoundError
 
     from rfid_bringup.bringup import node_command, System
-    from rfid_bringup.system import HARDWARE_START_ORDER
+    from rfid_bringup.system import HARDWARE_START_ORDER, PLANNED_MOTION
 
     commands = []
     for spec in args.specs:
@@ -71,18 +77,25 @@ def main(argv: list[str] | None = None) -> int:
             print(' '.join(command))
         return 0
     dry = next(s for s in args.specs if s.name == 'motion_executor').parameters.get('dry_run')
+    # A dry run with turns: the planner's windows go to a topic nothing executes.
+    plans = dict(next(s for s in args.specs if s.name == 'rfid_planner').remappings).get(
+        'cmd_motion', 'cmd_motion')
+    turns = plans == PLANNED_MOTION
     from diagnostic_msgs.msg import DiagnosticArray
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
 
     from rfid_interfaces.msg import MotionCommand, TargetEstimate
+    from rfid_reader_driver.arbitration import TURN_REASON
 
     outcomes = {getattr(MotionCommand, f'OUTCOME_{n}'): n for n in
                 ('NONE', 'ARRIVED', 'NOT_FOUND', 'FAILED', 'HOLD', 'CANCELED', 'SHUTDOWN')}
     levels = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
-    print(f'Approach on the robot ({"DRY RUN: nothing moves" if dry else "DRIVING"}), '
-          f'logs in {args.out}/logs', flush=True)
+    mode = ('DRY RUN: nothing moves' if dry else
+            'DRY RUN: the robot turns in place to scan, never drives' if turns else 'DRIVING')
+    print(f'Approach on the robot ({mode}), logs in {args.out}/logs', flush=True)
+    dry = dry or turns
     stop: list[int] = []
     signal.signal(signal.SIGINT, lambda n, _f: stop.append(n))
     signal.signal(signal.SIGTERM, lambda n, _f: stop.append(n))
@@ -107,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f'[scan {msg.scan_id}] tag not heard', flush=True)
 
     def on_command(msg: MotionCommand) -> None:
-        if msg.reason.startswith('reader turn'):
+        if msg.reason.startswith(TURN_REASON):
             return  # the reader's own scan turns
         outcome = outcomes.get(msg.outcome, str(msg.outcome))
         if msg.mode == MotionCommand.MOVE:
@@ -121,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
 
     watcher.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 50)
     watcher.create_subscription(TargetEstimate, 'rfid/estimate', on_estimate, 10)
-    watcher.create_subscription(MotionCommand, 'cmd_motion', on_command, 10)
+    watcher.create_subscription(MotionCommand, plans, on_command, 10)
     executor = SingleThreadedExecutor()
     executor.add_node(watcher)
     code = 1

@@ -12,7 +12,9 @@ robot:
   cmd_vel_topic: /cmd_vel
   odom_topic: /odom
   # true: scan, locate and plan, but the executor commands no motion (and the antenna stays
-  # fixed). Set false only after a dry run looked right ("On your robot" in the README).
+  # fixed). turns: the same, but the reader turns the robot in place to each scan angle
+  # (pointing: base), so the bearings can be checked; the planner's windows never drive.
+  # Set false only after a dry run looked right ("On your robot" in the README).
   dry_run: true
 
 rfid_reader:

@@ -3,8 +3,9 @@ config:=my_robot.yaml`.
 
 The serial reader, the localizer, the planner and the motion executor (rfid_motion) on the
 base's cmd_vel and odometry; no simulator and no /clock. Arguments: config (the robot file;
-default the installed rfid_bringup/config/robot.yaml) and dry_run (true / false; empty: the
-file's robot.dry_run, which is true in the template: nothing moves until it is false).
+default the installed rfid_bringup/config/robot.yaml) and dry_run (true / false / turns;
+empty: the file's robot.dry_run, which is true in the template: nothing moves until it is
+false; turns: the reader turns the robot in place to scan, the planner never drives it).
 """
 
 import os
@@ -15,7 +16,7 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from rfid_bringup.system import hardware_system
+from rfid_bringup.system import DRY_RUN_TURNS, hardware_system
 
 DEFAULT_CONFIG = os.path.join(get_package_share_directory('rfid_bringup'), 'config',
                               'robot.yaml')
@@ -24,8 +25,11 @@ ARGS = {'config': DEFAULT_CONFIG, 'dry_run': ''}
 
 def _dry_run(text: str):
     value = text.strip().lower()
-    if value not in ('', 'true', 'false'):
-        raise ValueError(f'dry_run must be true, false or empty, got {text!r}')
+    if value not in ('', 'true', 'false', DRY_RUN_TURNS):
+        raise ValueError(f'dry_run must be true, false, {DRY_RUN_TURNS} or empty, got '
+                         f'{text!r}')
+    if value == DRY_RUN_TURNS:
+        return value
     return None if not value else value == 'true'
 
 

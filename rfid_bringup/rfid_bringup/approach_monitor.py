@@ -3,7 +3,8 @@
 Prints one line per window and the outcome; with ``output_dir`` set it writes the record as
 JSON and the trajectory as PNG when the approach ends. Each window's report of the motion
 executor (``motion_result``: status, reason, executed turn and distance) goes into its
-record, and the summary says how many windows were done, aborted (and why) or refused.
+record, and the summary says how many windows were done, aborted (and why) or refused. The
+reader's own turns (base pointing) are no windows of the approach and are left out.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from rfid_core.kinematics import Pose2D, target_in_base, yaw_from_quaternion
 from rfid_eval.run_data import final_outcome
 from rfid_eval.run_record import plot_run, RunRecord, window_line, WindowRecord
 from rfid_interfaces.msg import MotionCommand, MotionResult, TargetEstimate
+from rfid_reader_driver.arbitration import TURN_REASON
 from rfid_ros.main import run_node
 from rfid_ros.params import Param, Parameters
 
@@ -50,6 +52,10 @@ def note_result(w: WindowRecord, msg: MotionResult) -> None:
     w.executed_distance = float(msg.executed_distance)
 
 
+def _ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
 def _yaw(q) -> float:
     return yaw_from_quaternion(q.x, q.y, q.z, q.w)
 
@@ -69,6 +75,7 @@ class ApproachMonitor(Node):
         self._sim_start: float | None = None
         self._pending: list[WindowRecord] = []
         self._results: dict[int, MotionResult] = {}  # reports of windows not yet recorded
+        self._turns: dict[tuple[int, int], None] = {}  # the reader's turns: (scan, stamp ns)
         self.create_subscription(PoseStamped, 'ground_truth/pose', self._on_pose, 10)
         self.create_subscription(TargetEstimate, 'rfid/estimate', self._on_estimate, 10)
         self.create_subscription(MotionCommand, 'cmd_motion', self._on_command, 10)
@@ -109,8 +116,8 @@ class ApproachMonitor(Node):
                 print(window_line(w), flush=True)
 
     def _on_result(self, msg: MotionResult) -> None:
-        if self.done:
-            return
+        if self.done or (msg.scan_id, _ns(msg.command_stamp)) in self._turns:
+            return  # the reader's own turn (base pointing) is no window of the approach
         # The latest window of that scan (a command and its report may cross on the wire).
         for w in reversed(self.record.windows):
             if w.scan_id == msg.scan_id:
@@ -122,6 +129,15 @@ class ApproachMonitor(Node):
             self._results.pop(next(iter(self._results)))
 
     def _on_command(self, msg: MotionCommand) -> None:
+        if msg.mode == MotionCommand.MOVE and msg.reason.startswith(TURN_REASON):
+            key = (msg.scan_id, _ns(msg.header.stamp))
+            self._turns[key] = None
+            while len(self._turns) > _RESULT_MEMORY:
+                self._turns.pop(next(iter(self._turns)))
+            early = self._results.get(msg.scan_id)
+            if early is not None and _ns(early.command_stamp) == key[1]:
+                del self._results[msg.scan_id]
+            return
         if self.done or self._pose is None:
             return
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9

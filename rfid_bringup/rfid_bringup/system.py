@@ -95,9 +95,52 @@ def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5
                                'expect': list(RECORDED_BEFORE_READS),
                                'metadata': f'target_x={float(target_x)!r},'
                                            f'target_y={float(target_y)!r},eps={eps!r}'}))
+    return couple_base_pointing([NodeSpec(s.package, s.executable, s.name, s.config,
+                                          {**s.parameters, **overrides.get(s.name, {})},
+                                          s.remappings + clock_remapping(ns), ns)
+                                 for s in specs])
+
+
+def _reader_default(name: str) -> object:
+    from rfid_reader_driver.reader_node import PARAMS
+    return next(p.default for p in PARAMS if p.name == name)
+
+
+def base_pointed_scan_time(reader: dict[str, object]) -> float:
+    """The longest a base-pointed scan normally takes (s): a turn to each of the plan's three
+    angles and back, each within its window, the reads of ``sensor.levels`` levels (the
+    default plan's when not given) and the pause after it."""
+    from rfid_core.sensor_model import DEFAULT_LEVELS, range_table_for_levels
+    levels = reader.get('sensor.levels') or DEFAULT_LEVELS
+    plan = range_table_for_levels(int(levels)).plan
+
+    def value(name: str) -> float:
+        return float(reader.get(name, _reader_default(name)))
+    return ((plan.n_angles + 1) * value('base_turn_duration')
+            + plan.n_reads * value('read_period') + value('base_scan_pause'))
+
+
+def couple_base_pointing(specs: list[NodeSpec]) -> list[NodeSpec]:
+    """``specs`` fitted to a reader that turns the robot during its scans (``pointing:
+    base``), unless a node's own section says otherwise: the localizer is told so and by how
+    much the reader may leave the robot off (the reader's ``pan_tolerance``), and the
+    planner waits for an estimate for a window plus such a scan (``estimate_timeout``:
+    the default, a window plus a scan of a fixed antenna, would hold every window)."""
+    reader = next((s for s in specs if s.name == 'rfid_reader'), None)
+    if reader is None or reader.parameters.get('pointing') != 'base':
+        return specs
+    values = reader.parameters
+    tolerance = float(values.get('pan_tolerance', _reader_default('pan_tolerance')))
+    coupled = {'rfid_localizer': {'base_pointing': True, 'base_pointing_tolerance': tolerance}}
+    planner = next((s for s in specs if s.name == 'rfid_planner'), None)
+    if planner is not None:
+        from rfid_mpc_planner.planner_node import PARAMS as PLANNER_PARAMS
+        window = float(planner.parameters.get(
+            'window', next(p.default for p in PLANNER_PARAMS if p.name == 'window')))
+        coupled['rfid_planner'] = {
+            'estimate_timeout': round(window + base_pointed_scan_time(values) + 5.0, 1)}
     return [NodeSpec(s.package, s.executable, s.name, s.config,
-                     {**s.parameters, **overrides.get(s.name, {})},
-                     s.remappings + clock_remapping(ns), ns)
+                     {**coupled.get(s.name, {}), **s.parameters}, s.remappings, s.namespace)
             for s in specs]
 
 
@@ -143,6 +186,10 @@ ROBOT_DEFAULTS = {'cmd_vel_topic': '/cmd_vel', 'odom_topic': '/odom', 'dry_run':
 # Start order on a robot: the executor (it owns the base and stands still without a
 # command), then the planner, the localizer, and the reader last (its reads begin the loop).
 HARDWARE_START_ORDER = ('motion_executor', 'rfid_planner', 'rfid_localizer', 'rfid_reader')
+# ``dry_run: turns``: the reader may turn the robot in place (base pointing), the planner's
+# windows are never executed: the planner commands this topic instead of cmd_motion.
+DRY_RUN_TURNS = 'turns'
+PLANNED_MOTION = 'planned_motion'
 
 
 def load_robot_config(path: str) -> dict[str, object]:
@@ -174,12 +221,13 @@ def load_robot_config(path: str) -> dict[str, object]:
     for key in ('cmd_vel_topic', 'odom_topic'):
         if not isinstance(robot[key], str) or not robot[key].strip():
             raise ValueError(f'{path}: robot.{key} must be a topic name, got {robot[key]!r}')
-    if not isinstance(robot['dry_run'], bool):
-        raise ValueError(f'{path}: robot.dry_run must be true or false, got {robot["dry_run"]!r}')
+    if not isinstance(robot['dry_run'], bool) and robot['dry_run'] != DRY_RUN_TURNS:
+        raise ValueError(f'{path}: robot.dry_run must be true, false or {DRY_RUN_TURNS}, got '
+                         f'{robot["dry_run"]!r}')
     return {'robot': robot, 'nodes': nodes}
 
 
-def hardware_system(config: str, dry_run: bool | None = None,
+def hardware_system(config: str, dry_run: bool | str | None = None,
                     overrides: dict[str, dict[str, object]] | None = None) -> list[NodeSpec]:
     """The four nodes on a real robot: the serial reader, the localizer, the planner and the
     motion executor on the base's cmd_vel and odometry; no simulator, no /clock
@@ -187,12 +235,17 @@ def hardware_system(config: str, dry_run: bool | None = None,
     ``dry_run`` (None: the file's ``robot.dry_run``, default true) keeps the executor's output
     off: the system scans, locates and plans, and the base never moves. A dry run also fixes
     the antenna (``pointing: none``): base pointing would wait for turns that never come.
+    ``dry_run`` :data:`DRY_RUN_TURNS` (``turns``) lets the reader turn the robot in place to
+    each scan angle (base pointing, so the bearings can be checked) and never drives: the
+    planner commands :data:`PLANNED_MOTION` instead of ``cmd_motion``, which nothing executes.
     ``overrides`` (node -> {param: value}) come last. ``dry_run`` is given to the executor
     only when true: an executor that does not know it refuses to start, and so never drives.
     """
     loaded = load_robot_config(config)
     robot, nodes = loaded['robot'], loaded['nodes']
-    dry = robot['dry_run'] if dry_run is None else bool(dry_run)
+    dry = robot['dry_run'] if dry_run is None else dry_run
+    turns = dry == DRY_RUN_TURNS
+    dry = bool(dry) and not turns
     base_topics = (('cmd_vel', robot['cmd_vel_topic']), ('odom', robot['odom_topic']))
     odom = base_topics[1:]
     wall = {'use_sim_time': False}
@@ -204,16 +257,18 @@ def hardware_system(config: str, dry_run: bool | None = None,
                  {**wall, **nodes['motion_executor'], **({'dry_run': True} if dry else {})},
                  base_topics),
         NodeSpec('rfid_mpc_planner', 'planner_node', 'rfid_planner', 'planner_node.yaml',
-                 {**wall, **nodes['rfid_planner']}),
+                 {**wall, **nodes['rfid_planner']},
+                 (('cmd_motion', PLANNED_MOTION),) if turns else ()),
         NodeSpec('rfid_localizer', 'localizer_node', 'rfid_localizer', 'localizer_node.yaml',
                  {**wall, **nodes['rfid_localizer']}, odom),
         NodeSpec('rfid_reader_driver', 'reader_node', 'rfid_reader', 'reader_node.yaml',
                  reader, odom),
     ]
     overrides = overrides or {}
-    return [NodeSpec(s.package, s.executable, s.name, s.config,
-                     {**s.parameters, **overrides.get(s.name, {})}, s.remappings)
-            for s in specs]
+    return couple_base_pointing([NodeSpec(s.package, s.executable, s.name, s.config,
+                                          {**s.parameters, **overrides.get(s.name, {})},
+                                          s.remappings)
+                                 for s in specs])
 # Parameters rclpy declares on every node (an override of them is never unknown).
 BUILTIN_PARAMETERS = ('use_sim_time',)
 

@@ -11,7 +11,13 @@ from ament_index_python.packages import get_package_share_directory, PackageNotF
 import pytest
 import yaml
 
-from rfid_bringup.system import HARDWARE_NODES, HARDWARE_START_ORDER, hardware_system
+from rfid_bringup.system import (
+    DRY_RUN_TURNS,
+    HARDWARE_NODES,
+    HARDWARE_START_ORDER,
+    hardware_system,
+    PLANNED_MOTION,
+)
 
 TEMPLATE = Path(__file__).resolve().parents[1] / 'config' / 'robot.yaml'
 NODE_MODULES = {'rfid_reader': 'rfid_reader_driver.reader_node',
@@ -48,6 +54,41 @@ def test_driving_keeps_the_files_pointing_and_tells_the_executor_nothing(tmp_pat
     assert specs['rfid_reader'].parameters['pointing'] == 'base'
 
 
+
+def test_a_dry_run_with_turns_lets_the_reader_turn_and_the_planner_drive_nothing(tmp_path):
+    specs = {s.name: s for s in hardware_system(str(TEMPLATE), dry_run=DRY_RUN_TURNS)}
+    # The executor runs (the reader's turns), the reader points by turning the base, and
+    # the planner's windows go where nothing executes them.
+    assert 'dry_run' not in specs['motion_executor'].parameters
+    assert specs['rfid_reader'].parameters['pointing'] == 'base'
+    assert dict(specs['rfid_planner'].remappings) == {'cmd_motion': PLANNED_MOTION}
+    assert not specs['motion_executor'].remappings or \
+        'cmd_motion' not in dict(specs['motion_executor'].remappings)
+    data = yaml.safe_load(TEMPLATE.read_text())
+    data['robot']['dry_run'] = DRY_RUN_TURNS
+    specs = {s.name: s for s in hardware_system(_write(tmp_path, data))}
+    assert dict(specs['rfid_planner'].remappings) == {'cmd_motion': PLANNED_MOTION}
+
+
+def test_base_pointing_tells_the_localizer_and_the_planner_of_the_turns(tmp_path):
+    specs = {s.name: s for s in hardware_system(str(TEMPLATE), dry_run=False)}
+    reader = specs['rfid_reader'].parameters
+    localizer = specs['rfid_localizer'].parameters
+    assert localizer['base_pointing'] is True
+    assert localizer['base_pointing_tolerance'] == reader['pan_tolerance']
+    # A window (10 s) and a scan of four turns of 6 s, the reads and the pause, with margin.
+    assert specs['rfid_planner'].parameters['estimate_timeout'] == pytest.approx(
+        10.0 + 4 * 6.0 + 24 * 0.1 + 2.0 + 5.0)
+    # A fixed antenna: nothing is added; a section that says otherwise wins.
+    dry = {s.name: s for s in hardware_system(str(TEMPLATE), dry_run=True)}
+    assert 'base_pointing' not in dry['rfid_localizer'].parameters
+    assert 'estimate_timeout' not in dry['rfid_planner'].parameters
+    data = yaml.safe_load(TEMPLATE.read_text())
+    data['rfid_planner']['ros__parameters']['estimate_timeout'] = 60.0
+    specs = {s.name: s for s in hardware_system(_write(tmp_path, data), dry_run=False)}
+    assert specs['rfid_planner'].parameters['estimate_timeout'] == 60.0
+
+
 def test_topics_parameters_and_overrides_come_from_the_file(tmp_path):
     path = _write(tmp_path, {
         'robot': {'cmd_vel_topic': '/diff_drive_controller/cmd_vel',
@@ -69,7 +110,7 @@ def test_topics_parameters_and_overrides_come_from_the_file(tmp_path):
     ({'rfid_readr': {}}, 'unknown section(s) rfid_readr'),
     ({'robot': {'cmd_vel': '/x'}}, 'unknown robot setting(s) cmd_vel'),
     ({'robot': {'odom_topic': ''}}, 'robot.odom_topic must be a topic name'),
-    ({'robot': {'dry_run': 'yes'}}, 'robot.dry_run must be true or false'),
+    ({'robot': {'dry_run': 'yes'}}, 'robot.dry_run must be true, false or turns'),
     ({'rfid_reader': {'ros__parameters': [1]}}, 'rfid_reader must hold ros__parameters'),
     ([1, 2], 'not a mapping'),
 ])
