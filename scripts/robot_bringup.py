@@ -6,8 +6,10 @@ Reads the robot file (a copy of rfid_bringup/config/robot.yaml), starts the node
 prints what a person must watch: each node's health when it changes, each estimate, each
 window the planner commands, and the outcome. Ctrl-C stops every node (the executor stops
 the base). With the file's ``dry_run: true`` (the template's) or ``--dry-run`` the robot
-never moves. Exit 0 on arrival, 1 on another outcome or an early exit, 2 on a bad file
-(or a planner or executor of the same name already running), 130 on Ctrl-C / SIGTERM.
+never moves; with ``dry_run: turns`` or ``--dry-run-turns`` it turns in place to scan
+(base pointing) and never drives. Exit 0 on arrival, 1 on another outcome or an early exit,
+2 on a bad file (or a planner or executor of the same name already running), 130 on Ctrl-C /
+SIGTERM.
 Run it in a shell that sourced scripts/env.sh (or a ROS 2 Jazzy install with the workspace).
 """
 
@@ -38,6 +40,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                      help='scan, locate and plan; command no motion (overrides the file)')
     dry.add_argument('--drive', dest='dry_run', action='store_false',
                      help="let the executor drive (overrides the file's dry_run)")
+    dry.add_argument('--dry-run-turns', dest='dry_run', action='store_const', const='turns',
+                     help='a dry run in which the reader turns the robot in place to scan '
+                          "(pointing base); the planner's windows are never executed "
+                          "(overrides the file's dry_run)")
     ap.add_argument('--out', type=Path, default=Path('out/robot'), help='folder of the logs')
     ap.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
                     help='extra parameter, e.g. rfid_reader.serial.port=/dev/ttyACM0')
@@ -68,6 +74,7 @@ def _main(argv: list[str] | None) -> int:
     from ament_index_python.packages import PackageNotFoundError
 
     from rfid_bringup.bringup import node_command
+    from rfid_bringup.system import PLANNED_MOTION
 
     commands = []
     for spec in args.specs:
@@ -86,6 +93,10 @@ def _main(argv: list[str] | None) -> int:
             print(shlex.join(command))
         return 0
     dry = next(s for s in args.specs if s.name == 'motion_executor').parameters.get('dry_run')
+    # A dry run with turns: the planner's windows go to a topic nothing executes.
+    plans = dict(next(s for s in args.specs if s.name == 'rfid_planner').remappings).get(
+        'cmd_motion', 'cmd_motion')
+    turns = plans == PLANNED_MOTION
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.node import Node
@@ -119,9 +130,11 @@ def _main(argv: list[str] | None) -> int:
             return 2
         if stop:
             return EXIT_INTERRUPTED
-        print(f'Approach on the robot ({"DRY RUN: nothing moves" if dry else "DRIVING"}), '
-              f'logs in {args.out}/logs', flush=True)
-        return _watch(args, watcher, executor, stop, bool(dry), spin_for)
+        mode = ('DRY RUN: nothing moves' if dry else
+                'DRY RUN: the robot turns in place to scan, never drives' if turns else
+                'DRIVING')
+        print(f'Approach on the robot ({mode}), logs in {args.out}/logs', flush=True)
+        return _watch(args, watcher, executor, stop, bool(dry), turns, plans, spin_for)
     except ExternalShutdownException:
         return EXIT_INTERRUPTED
     finally:
@@ -131,7 +144,7 @@ def _main(argv: list[str] | None) -> int:
 
 
 def _watch(args: argparse.Namespace, watcher, executor, stop: list[int], dry: bool,
-           spin_for) -> int:
+           turns: bool, plans: str, spin_for) -> int:
     """Start the nodes, print what happens until an outcome, an exit or a signal; stop."""
     from diagnostic_msgs.msg import DiagnosticArray
 
@@ -143,6 +156,7 @@ def _watch(args: argparse.Namespace, watcher, executor, stop: list[int], dry: bo
     outcomes = {getattr(MotionCommand, f'OUTCOME_{n}'): n for n in
                 ('NONE', 'ARRIVED', 'NOT_FOUND', 'FAILED', 'HOLD', 'CANCELED', 'SHUTDOWN')}
     levels = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
+    dry = dry or turns
     seen: dict[str, tuple[int, str]] = {}
     ended: list[str] = []
 
@@ -176,7 +190,7 @@ def _watch(args: argparse.Namespace, watcher, executor, stop: list[int], dry: bo
 
     watcher.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 50)
     watcher.create_subscription(TargetEstimate, 'rfid/estimate', on_estimate, 10)
-    watcher.create_subscription(MotionCommand, 'cmd_motion', on_command, 10)
+    watcher.create_subscription(MotionCommand, plans, on_command, 10)
     code = 1
     dead = {}
     with System(args.specs, log_dir=args.out / 'logs', env=os.environ) as system:
