@@ -28,10 +28,10 @@ import numpy as np
 
 from rfid_core.cli import positive_int
 from rfid_core.physical_reader import analysis
+from rfid_core.run_record import WindowRecord
 from rfid_core.sensor_model import range_table_for_levels
 from rfid_eval.evaluate import range_coverage, RunResult, summarize
 from rfid_eval.montecarlo import PRESETS, run_benchmark, strategy_by_name
-from rfid_eval.run_record import WindowRecord
 from rfid_eval.truths import PHYSICAL
 
 STRATEGIES = ('default, offset learnt', 'default')

@@ -54,8 +54,8 @@ def test_monte_carlo_presets_run_the_default_on_them():
 
 
 def _run(*windows):
+    from rfid_core.run_record import WindowRecord
     from rfid_eval.evaluate import RunResult
-    from rfid_eval.run_record import WindowRecord
     r = RunResult((1.0, 0.0), 0)
     r.log = [WindowRecord(k, 0.0, k, est, 0.0, sd, 0.0, 0.0, 0.0, 0.0, 0.0, true, 0.0,
                           (0.0, 0.0, 0.0)) for k, (est, sd, true) in enumerate(windows)]
