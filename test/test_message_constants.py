@@ -25,3 +25,12 @@ def test_the_action_result_shares_the_final_outcomes():
         assert getattr(result, f'OUTCOME_{name}') == getattr(MotionCommand, f'OUTCOME_{name}')
     assert set(run_data.FINAL_OUTCOMES) == {getattr(MotionCommand, f'OUTCOME_{n}') for n in (
         'ARRIVED', 'NOT_FOUND', 'FAILED', 'CANCELED', 'SHUTDOWN')}
+
+
+def test_the_planner_knows_every_reason_the_executor_reports():
+    from rfid_interfaces.msg import MotionResult
+    from rfid_mpc_planner.approach import WindowReason
+
+    reasons = {n.removeprefix('REASON_') for n in dir(MotionResult) if n.startswith('REASON_')}
+    assert {'NONE', 'SAFETY_STOP', 'NO_BASE'} <= reasons
+    assert reasons == {r.name for r in WindowReason}

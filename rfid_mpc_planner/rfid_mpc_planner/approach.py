@@ -85,6 +85,10 @@ class WindowReason(enum.StrEnum):
     COMMANDER_LOST = 'commander_lost'
     SHUTDOWN = 'shutdown'
     INVALID = 'invalid'
+    SAFETY_STOP = 'safety_stop'
+    ODOM_JUMP = 'odom_jump'
+    NOT_FOLLOWING = 'not_following'
+    NO_BASE = 'no_base'
 
 
 # The reasons a status may come with (the executor's contract): anything else is malformed.
