@@ -124,12 +124,10 @@ class TurtleBase(Node):
 
 def _robot_file(tmp_path: Path, port: str) -> Path:
     data = yaml.safe_load(TEMPLATE.read_text())
-    data['robot'].update(cmd_vel_topic=CMD_VEL, odom_topic=ODOM)
-    # robot.footprint_radius (0.17) belongs here once the robot file has the setting.
+    # Only what a user must set: the base's topics, the robot's body, the port and the tag
+    # (the executor finds from the graph that the base takes TwistStamped).
+    data['robot'].update(cmd_vel_topic=CMD_VEL, odom_topic=ODOM, footprint_radius=RADIUS)
     data['rfid_reader']['ros__parameters'].update({'serial.port': port, 'target_epc': EPC})
-    # The base takes only TwistStamped: until the executor finds the type on the graph
-    # (twist_stamped: auto), the robot file must say so. Remove once it does.
-    data['motion_executor']['ros__parameters']['twist_stamped'] = True
     path = tmp_path / 'my_robot.yaml'
     path.write_text(yaml.safe_dump(data))
     return path

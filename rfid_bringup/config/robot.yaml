@@ -76,8 +76,9 @@ rfid_planner:
 
 motion_executor:
   ros__parameters:
-    # geometry_msgs/TwistStamped instead of Twist (Nav2 and ros2_control on Jazzy may want it).
-    twist_stamped: false
+    # The message type on cmd_vel: auto takes the type the base's subscription has on the
+    # graph (Twist or TwistStamped); true / false force TwistStamped / Twist.
+    twist_stamped: auto
     # Limits: keep them at or below the base's own.
     max_linear_speed: 0.2
     max_angular_speed: 0.8
