@@ -134,6 +134,9 @@ STRATEGIES: tuple[Strategy, ...] = (
         'rssi_offset_db': float(d), **LEARN_RSSI_OFFSET}) for d in (6, -6)),
     Strategy('default, offset learnt', dict(LEARN_RSSI_OFFSET)),
     Strategy('default, no lower bound', {'use_range_lower': False}),
+    # Without the guard on what the reads allow (ApproachSettings.guard_factor 0).
+    Strategy('default, no guard', {'guard_factor': 0.0}),
+    Strategy('default, offset learnt, no guard', {**LEARN_RSSI_OFFSET, 'guard_factor': 0.0}),
     Strategy('naive fused', {'mode': 'naive', **FIXED_MODEL}),
     Strategy('robust fused', {'mode': 'robust', **FIXED_MODEL}),
     Strategy('active fused', {'mode': 'active', **FIXED_MODEL}),

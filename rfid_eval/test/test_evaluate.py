@@ -54,8 +54,10 @@ def test_a_replay_from_elsewhere_commands_otherwise():
     run = ev.run(target)
     poses = [Pose2D(*w.pose) for w in run.log]
     moved = [poses[0], Pose2D(poses[1].x + 0.3, poses[1].y, poses[1].yaw), *poses[2:]]
-    assert ev.replay(target, moved)[1].distance != pytest.approx(run.log[1].distance,
-                                                                  abs=1e-3)
+    # (the heading too: the planner's guard may cap both distances alike)
+    other = ev.replay(target, moved)[1]
+    assert (other.heading, other.distance) != pytest.approx(
+        (run.log[1].heading, run.log[1].distance), abs=1e-3)
     # It stops at the first command that is no move.
     assert len(ev.replay(target, poses + [Pose2D(*run.final_pose)] * 3)) == len(poses) + 1
 
