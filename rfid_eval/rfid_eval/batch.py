@@ -90,8 +90,7 @@ EVALUATOR_CACHE = 32
 
 
 def run_one(scenario: Scenario, target: tuple[float, float], seed: int) -> RunResult:
-    """One approach with only its last two windows' log (what the summary's coverage needs;
-    an evaluator is kept per scenario)."""
+    """One approach, without its per-window log (an evaluator is kept per scenario)."""
     ev = _EVALUATORS.get(scenario)
     if ev is None:
         ev = _EVALUATORS[scenario] = Evaluator(scenario)
@@ -100,7 +99,7 @@ def run_one(scenario: Scenario, target: tuple[float, float], seed: int) -> RunRe
     else:
         _EVALUATORS.move_to_end(scenario)
     r = ev.run(target, seed)
-    r.log = r.log[-2:]
+    r.log = []
     return r
 
 

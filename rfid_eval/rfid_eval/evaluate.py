@@ -567,20 +567,6 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
     return max(0.0, c - h), min(1.0, c + h)
 
 
-def near_coverage(results: Iterable[RunResult], last: int = 2) -> tuple[float, float, int]:
-    """How often the range stddev covers the truth near the tag: the fractions of the
-    estimates of each run's ``last`` windows whose range error is within 1 and 2 stddevs,
-    and how many estimates that is (NaN fractions for none)."""
-    errors = [(abs(w.est_range - w.true_range), w.est_range_stddev)
-              for r in results for w in r.log[-last:]
-              if math.isfinite(w.est_range) and math.isfinite(w.true_range)]
-    if not errors:
-        return math.nan, math.nan, 0
-    e = np.array(errors)
-    return (float(np.mean(e[:, 0] <= e[:, 1])), float(np.mean(e[:, 0] <= 2.0 * e[:, 1])),
-            len(errors))
-
-
 def summarize(results: Iterable[RunResult], collision: float = 0.05,
               eps: float = 0.30) -> dict[str, Any]:
     """Metrics of one strategy's runs.
@@ -588,11 +574,9 @@ def summarize(results: Iterable[RunResult], collision: float = 0.05,
     Windows, travel time (s) and path length (m): mean, median and 95th percentile over all
     runs; closest approach (m): minimum and median; collisions: runs that came closer than
     ``collision`` to the tag; false arrivals: runs that stopped as arrived with the true range
-    not below ``eps``; outcomes: how many runs ended with each outcome; coverage: of the range
-    stddev over each run's last two windows (:func:`near_coverage`).
+    not below ``eps``; outcomes: how many runs ended with each outcome.
     """
     rs = list(results)
-    cover1, cover2, n_cover = near_coverage(rs)
     n = len(rs)
     wins = sum(bool(r.success) for r in rs)
     w = _stats([r.windows for r in rs])
@@ -609,7 +593,6 @@ def summarize(results: Iterable[RunResult], collision: float = 0.05,
         'success_rate': wins / n if n else math.nan,
         'success_ci95': [lo, hi],
         'windows_mean': w[0], 'windows_median': w[1], 'windows_p95': w[2],
-        'coverage_1sigma': cover1, 'coverage_2sigma': cover2, 'coverage_estimates': n_cover,
         'time_mean': t[0], 'time_median': t[1], 'time_p95': t[2],
         'path_mean': p[0], 'path_median': p[1], 'path_p95': p[2],
         'closest_min': float(min(closest)) if n else math.nan,
