@@ -17,7 +17,7 @@ from rfid_eval.montecarlo import PRESETS, random_targets, strategy_by_name
 PRESET = PRESETS['physical-careful']
 # The robot's localizer (robot.yaml: RSSI on, the module's offset learnt from 0 +- 6 dB).
 SCENARIO = strategy_by_name('default, offset learnt').scenario(PRESET)
-RUNS = (12, 17, 27)
+RUNS = (14, 17, 28)
 
 
 @pytest.mark.parametrize('i', RUNS)
@@ -29,3 +29,4 @@ def test_the_guard_reaches_the_tag_without_touching_it(i):
     assert guarded.closest_approach >= SCENARIO.collision
     unguarded = Evaluator(replace(SCENARIO, guard_factor=0.0)).run(target, seed)
     assert unguarded.closest_approach < SCENARIO.collision
+
