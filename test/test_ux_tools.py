@@ -3,6 +3,8 @@ checked for writability before the work starts, defaults in the help."""
 
 from __future__ import annotations
 
+import errno
+import json
 import os
 from pathlib import Path
 import subprocess
@@ -36,7 +38,10 @@ def blocked(tmp_path) -> Path:
 
 
 @pytest.mark.parametrize('args, words', [
-    (['--random', '-3'], '--random must be >= 1'),
+    (['--random', '-3'], 'must be an integer in [1, 100000], got -3'),
+    (['--random', '1e12'], "not an integer: '1e12'"),
+    (['--random', '1000000000000'], 'must be an integer in [1, 100000]'),
+    (['--seed', '-5'], 'must be an integer in [0, '),
     (['--target', 'nan', '0'], '--target must be finite numbers'),
     (['--target', '1', 'inf'], '--target must be finite numbers'),
     (['--alpha', 'nan'], '--alpha must be finite'),
@@ -60,8 +65,53 @@ def test_plot_run_refuses_what_it_cannot_read_or_write(tmp_path, blocked):
     _refused(_run(['-m', 'rfid_eval.plot_tool', str(tmp_path / 'none')]), 'does not exist')
     run_json = tmp_path / 'r.json'
     run_json.write_text('{}')
-    _refused(_run(['-m', 'rfid_eval.plot_tool', str(run_json), '-o', str(blocked)]),
-             'is a file, not a folder')
+    _refused(_run(['-m', 'rfid_eval.plot_tool', str(run_json), '-o',
+                   str(blocked.with_suffix('.png'))]), 'is a file, not a folder')
+    # matplotlib would write x.txt as PNG, and /dev/full as /dev/full.png.
+    for name in ('x.txt', '/dev/full'):
+        _refused(_run(['-m', 'rfid_eval.plot_tool', str(run_json), '-o', name]),
+                 'the name must end in .png, .pdf, .svg')
+
+
+def _disk_full_after(n: int):
+    """A write that puts ``n`` characters on the disk, then finds it full."""
+    def write(*args, **_kwargs) -> None:
+        path = next(a for a in args if isinstance(a, Path))  # Path.write_text's or plot_run's
+        with open(path, 'w') as f:
+            f.write('{"truncated": ' + 'x' * n)
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+    return write
+
+
+def test_a_full_disk_leaves_no_truncated_file_and_says_so_in_one_line(tmp_path, monkeypatch,
+                                                                        capsys):
+    from rfid_eval import evaluate, plot_tool
+    out = tmp_path / 'runs.json'
+    out.write_text('{"old": true}')
+    monkeypatch.setattr(Path, 'write_text', _disk_full_after(100))
+    assert evaluate.main(['--target', '1.0', '0.0', '--quiet', '--json', str(out)]) == 1
+    monkeypatch.undo()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith(f'evaluate: cannot write {out}: No space left on device')
+    assert out.read_text() == '{"old": true}' and sorted(tmp_path.iterdir()) == [out]
+    png = tmp_path / 'run.png'
+    monkeypatch.setattr(plot_tool, 'plot_run', _disk_full_after(10))
+    doc = {'scenario': {}, 'runs': [{'target': [1.0, 0.0], 'log': [],
+                                     'final_pose': [0.0, 0.0, 0.0]}]}
+    src = tmp_path / 'r.json'
+    src.write_text(json.dumps(doc))
+    assert plot_tool.main([str(src), '-o', str(png)]) == 1
+    assert capsys.readouterr().err.strip().splitlines()[-1].startswith(
+        f'plot_run: cannot write {png}: No space left on device')
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['r.json', 'runs.json']
+
+
+def test_the_summary_keeps_the_paths_as_given():
+    from rfid_eval.plot_tool import run_summary
+    from rfid_eval.run_record import RunRecord
+    text = run_summary(RunRecord((1.0, 0.0), 0.3), Path('~/Robots/Run.png'),
+                       Path('~/Robots/Bag'))
+    assert 'The plot is ~/Robots/Run.png and the bag is ~/Robots/Bag.' in text
 
 
 @pytest.mark.parametrize('module', ['rfid_eval.evaluate', 'rfid_eval.plot_tool'])
@@ -111,7 +161,7 @@ SCRIPT_CASES = [
     ('check_under_load.py', ['--set', 'nonode.x=1'], "no node 'nonode'"),
     ('hostile_probe.py', ['--log-dir', 'BLOCKED'], 'is a file, not a folder'),
     ('reproduce_paper.py', ['--max-windows', '0'], 'argument --max-windows'),
-    ('show_truth_readers.py', ['--draws', 'x'], "not a number: 'x'"),
+    ('show_truth_readers.py', ['--draws', 'x'], "not an integer: 'x'"),
     ('soak_localizer.py', ['--bad-share', '2'], 'must be a share in [0, 1]'),
     ('soak_localizer.py', ['--json', 'BLOCKED'], 'the folder'),
 ]

@@ -3,7 +3,8 @@ work starts, with a one-line reason (the tool then exits 2)."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
+import contextlib
 import math
 import os
 from pathlib import Path
@@ -43,7 +44,8 @@ def _number(text: str, cast: type) -> float:
     try:
         value = cast(text)
     except ValueError:
-        raise ValueError(f'not a number: {text!r}') from None
+        what = 'an integer' if cast is int else 'a number'
+        raise ValueError(f'not {what}: {text[:40]!r}') from None
     if not math.isfinite(value):
         raise ValueError(f'must be a finite number, got {text}')
     return value
@@ -75,3 +77,26 @@ positive_float = _typed(float, 0.0, low_open=True, what='a number')
 nonnegative_float = _typed(float, 0.0, what='a number')
 finite_float = _typed(float, -math.inf, what='a finite number')
 share = _typed(float, 0.0, 1.0, what='a share')
+
+
+def integer_in(low: int, high: int):
+    """An argparse ``type``: an integer in [low, high], refused with the range otherwise."""
+    return _typed(int, low, high, what='an integer')
+
+
+def write_atomically(path: Path | str, write: Callable[[Path], None]) -> None:
+    """Have ``write`` write a temporary file beside ``path``, then rename it to ``path``: a
+    full disk or an interruption leaves the old file (or none), never a truncated one. An
+    OSError of ``write`` or the rename propagates, with the temporary file removed."""
+    import tempfile
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f'.{path.stem}.', suffix=path.suffix or '.tmp',
+                               dir=path.parent)
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise

@@ -64,7 +64,7 @@ from typing import Any
 import numpy as np
 
 from rfid_core import sensor_model
-from rfid_core.cli import finite_problem, output_problem
+from rfid_core.cli import finite_problem, integer_in, output_problem, write_atomically
 from rfid_core.kinematics import Pose2D, target_in_base
 from rfid_core.reader_truth import TruthFactory, TruthReader
 from rfid_core.readers import DEFAULT as DEFAULT_READER
@@ -622,8 +622,6 @@ def _check_args(args: argparse.Namespace) -> str | None:
         v = getattr(args, name)
         if not (math.isfinite(v) and v >= 0.0):
             return f'--{name.replace("_", "-")} must be a finite number >= 0, got {v}'
-    if args.random is not None and args.random < 1:
-        return f'--random must be >= 1, got {args.random}'
     if args.max_windows < 1:
         return f'--max-windows must be >= 1, got {args.max_windows}'
     if not (math.isfinite(args.oracle_error) and args.oracle_error >= 0.0):
@@ -644,8 +642,23 @@ def _check_args(args: argparse.Namespace) -> str | None:
     return None
 
 
+# Bounds of the command line: a batch beyond MAX_RANDOM runs would take days; numpy's seeds
+# are non-negative, and seed + i must stay one.
+MAX_RANDOM = 100_000
+MAX_SEED = 2 ** 32 - 1 - MAX_RANDOM
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Command line: one target or a random batch; a per-run table and a summary."""
+    """Command line: one target or a random batch; a per-run table and a summary. Exit 0, 1
+    when the JSON cannot be written, 2 on a bad argument, 130 on Ctrl-C."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print('evaluate: interrupted; nothing written', file=sys.stderr)
+        return 130
+
+
+def _main(argv: list[str] | None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     where = ap.add_mutually_exclusive_group()
@@ -653,9 +666,11 @@ def main(argv: list[str] | None = None) -> int:
                        help='tag in the world frame (m, REP 103)')
     where.add_argument('--paper-target', nargs=2, type=float, metavar=('X_CM', 'Y_CM'),
                        help="tag in the paper's frame (cm; x right, y forward)")
-    where.add_argument('--random', type=int, metavar='N',
-                       help='N tags uniform in the field, 0.5 to 4 m, +-90 deg')
-    ap.add_argument('--seed', type=int, default=0)
+    where.add_argument('--random', type=integer_in(1, MAX_RANDOM), metavar='N',
+                       help=f'N tags uniform in the field, 0.5 to 4 m, +-90 deg (at most '
+                            f'{MAX_RANDOM})')
+    ap.add_argument('--seed', type=integer_in(0, MAX_SEED), default=0,
+                    help=f'seed of the first run (run i: seed + i), 0 to {MAX_SEED}')
     ap.add_argument('--mode', default=Scenario.mode, choices=MODES,
                     help="planner mode, or 'naive': aim at the estimate and drive all the way")
     ap.add_argument('--alpha', type=float, default=0.5)
@@ -756,9 +771,13 @@ def main(argv: list[str] | None = None) -> int:
     summary = summarize(results, scenario.collision, scenario.eps)
     print(json.dumps(summary, indent=1))
     if args.json:
-        args.json.write_text(json.dumps({'scenario': scenario_json(scenario),
-                                         'summary': summary,
-                                         'runs': [asdict(r) for r in results]}, indent=1))
+        text = json.dumps({'scenario': scenario_json(scenario), 'summary': summary,
+                           'runs': [asdict(r) for r in results]}, indent=1)
+        try:
+            write_atomically(args.json, lambda tmp: tmp.write_text(text))
+        except OSError as err:
+            print(f'evaluate: cannot write {args.json}: {err.strerror or err}', file=sys.stderr)
+            return 1
     return 0
 
 

@@ -18,7 +18,7 @@ import math
 from pathlib import Path
 import sys
 
-from rfid_core.cli import finite_problem, output_problem
+from rfid_core.cli import finite_problem, output_problem, write_atomically
 from rfid_core.kinematics import Pose2D, target_in_base
 from rfid_eval.run_data import final_outcome, read_run, RunData, STOP
 from rfid_eval.run_record import plot_run, RunRecord, WindowRecord
@@ -131,7 +131,9 @@ def run_summary(record: RunRecord, plot: Path | None = None, bag: Path | None = 
     where = [f'the plot is {plot}' if plot else '', f'the bag is {bag}' if bag else '']
     where = [w for w in where if w]
     if where:
-        text += ' ' + (' and '.join(where)).capitalize() + '.'
+        # Only the first letter: str.capitalize() would lowercase the paths.
+        joined = ' and '.join(where)
+        text += ' ' + joined[0].upper() + joined[1:] + '.'
     return text
 
 
@@ -155,8 +157,30 @@ def source_problem(source: Path) -> str | None:
     return None
 
 
+# Figure formats by the output's suffix (matplotlib's savefig picks the format from it and
+# adds .png to a name without one, so the plot would not be where it was asked for).
+IMAGE_SUFFIXES = ('.png', '.pdf', '.svg')
+
+
+def output_format_problem(path: Path) -> str | None:
+    """Why ``path`` is not the name of a figure plot_run writes, or None."""
+    if path.suffix.lower() not in IMAGE_SUFFIXES:
+        return (f'--output {path}: the name must end in {", ".join(IMAGE_SUFFIXES)} (the '
+                "figure's format)")
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of `ros2 run rfid_eval plot_run`."""
+    """Entry point of `ros2 run rfid_eval plot_run`: exit 0, 1 when the figure cannot be
+    written, 2 on a bad argument or source, 130 on Ctrl-C."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print('plot_run: interrupted', file=sys.stderr)
+        return 130
+
+
+def _main(argv: list[str] | None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument('source', type=Path, help='bag directory (or .mcap) or evaluator JSON')
@@ -169,6 +193,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.eps is not None and not (math.isfinite(args.eps) and args.eps > 0.0):
         ap.error('--eps must be positive')
     problem = (source_problem(args.source) or finite_problem(args.target, '--target')
+               or output_format_problem(args.output)
                or output_problem(args.output, '--output', make_dirs=True))
     if problem:
         ap.error(problem)
@@ -181,8 +206,12 @@ def main(argv: list[str] | None = None) -> int:
     status = 'SUCCESS' if record.success else 'FAILURE'
     title = (f'{status}: {record.outcome}{" (" + record.reason + ")" if record.reason else ""}'
              f', {len(record.windows)} windows, final range {record.final_true_range:.2f} m')
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    plot_run(record, args.output, title)
+    try:
+        args.output.parent.mkdir(parents=True, exist_ok=True)
+        write_atomically(args.output, lambda tmp: plot_run(record, tmp, title))
+    except OSError as err:
+        print(f'plot_run: cannot write {args.output}: {err.strerror or err}', file=sys.stderr)
+        return 1
     print(run_summary(record, args.output,
                       None if args.source.suffix == '.json' else args.source))
     return 0
