@@ -102,3 +102,54 @@ def test_an_unknown_status_is_recorded_as_such():
     assert rec.motion_summary() == 'Windows executed: 0 done, 0 aborted, 1 unknown 200.'
     # A record without any report (the evaluator's) says nothing of them.
     assert RunRecord((1.0, 0.0), 0.3).motion_summary() == ''
+
+
+def test_the_readers_turns_are_not_windows_and_one_truth_source_is_kept(context, tmp_path):
+    """With pointing: base the reader's turns share cmd_motion with the planner's windows;
+    two simulators on one ground_truth/pose would add both robots' poses into one path."""
+    # Simulated time without a /clock stays at 0: the monitor's timeout never comes.
+    monitor = ApproachMonitor(context=context, namespace=NS + '_two', parameter_overrides=[
+        Parameter('target_x', value=2.0), Parameter('target_y', value=0.0),
+        Parameter('quiet', value=True), Parameter('use_sim_time', value=True)])
+    src = Node('fake_system', context=context, namespace=NS + '_two')
+    other = Node('second_sim', context=context, namespace=NS + '_two')
+    pose = src.create_publisher(PoseStamped, 'ground_truth/pose', 10)
+    pose2 = other.create_publisher(PoseStamped, 'ground_truth/pose', 10)
+    cmd = src.create_publisher(MotionCommand, 'cmd_motion', 10)
+    executor = SingleThreadedExecutor(context=context)
+    for n in (monitor, src, other):
+        executor.add_node(n)
+
+    def truth(x: float, t: float) -> PoseStamped:
+        msg = PoseStamped()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = int(t), int((t % 1) * 1e9)
+        msg.pose.position.x, msg.pose.orientation.w = x, 1.0
+        return msg
+
+    try:
+        wait_while_spinning(executor, lambda: True, 0.0)
+        assert wait_until(lambda: pose.get_subscription_count() and cmd.get_subscription_count()
+                          and pose2.get_subscription_count(), TIMEOUT)
+        for k in range(30):  # the first source runs before the second starts
+            pose.publish(truth(0.0, 0.05 * k))
+        assert wait_until(lambda: monitor.connected, TIMEOUT)
+        turn = _command(1, 1.0)
+        turn.reason = 'reader turn 5f3a-1'
+        cmd.publish(turn)
+        cmd.publish(_command(1, 2.0))
+        assert wait_until(lambda: len(monitor.record.windows) == 1, TIMEOUT)
+        for k in range(40):  # 0.4 m forward, while a robot 5 m away publishes too
+            x = 0.01 * (k + 1)
+            pose2.publish(truth(5.0, 2.0 + 0.05 * k))
+            pose.publish(truth(x, 2.0 + 0.05 * k))
+            # Paced: a queue of 10 would drop samples of a burst.
+            assert wait_until(lambda x=x: monitor.record.path[-1][1] >= x - 1e-9, TIMEOUT), (
+                k, monitor._pose_seq, monitor.ignored, monitor.record.path[-3:])
+    finally:
+        stop_spinning(executor)
+        for n in (monitor, src, other):
+            n.destroy_node()
+    assert len(monitor.record.windows) == 1 and monitor.ignored['reader_turns'] == 1
+    assert monitor.ignored['other_truth_poses'] > 0
+    assert max(x for _, x, _ in monitor.record.path) < 0.5
+    assert abs(monitor.record.path_length() - 0.4) < 0.02, monitor.record.path_length()

@@ -50,6 +50,14 @@ def is_reader_turn(msg: MotionCommand) -> bool:
     return msg.mode == MotionCommand.MOVE and msg.reason.startswith(READER_TURN_PREFIX)
 
 
+def same_source(last: int | None, seq: int | None) -> bool:
+    """Whether a pose numbered ``seq`` by its publisher can continue the source whose last
+    pose was ``last``: each publisher numbers its messages 1, 2, ... (lost samples leave
+    gaps); a second publisher on the topic interleaves numbers of its own, which go back.
+    Unknown numbers (an rmw without them) pass."""
+    return last is None or seq is None or seq > last
+
+
 def note_result(w: WindowRecord, msg: MotionResult) -> None:
     """Record the executor's report ``msg`` of window ``w``."""
     w.motion_status = STATUS_WORDS.get(msg.status, f'unknown {msg.status}')
@@ -77,6 +85,10 @@ class ApproachMonitor(Node):
         self._sim_start: float | None = None
         self._pending: list[WindowRecord] = []
         self._results: dict[int, MotionResult] = {}  # reports of windows not yet recorded
+        self._pose_seq: int | None = None  # the ground-truth source's last sequence number
+        # What was not taken into the record: the reader's turns (not windows) and poses of
+        # a second ground-truth source (two simulators on one topic).
+        self.ignored = {'reader_turns': 0, 'other_truth_poses': 0}
         self.create_subscription(PoseStamped, 'ground_truth/pose', self._on_pose, 10)
         self.create_subscription(TargetEstimate, 'rfid/estimate', self._on_estimate, 10)
         self.create_subscription(MotionCommand, 'cmd_motion', self._on_command, 10)
@@ -91,7 +103,18 @@ class ApproachMonitor(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _on_pose(self, msg: PoseStamped) -> None:
+    def _on_pose(self, msg: PoseStamped, info: dict) -> None:
+        seq = info.get('publication_sequence_number') if isinstance(info, dict) else None
+        if not same_source(self._pose_seq, seq):
+            # One source: the first heard. A lone publisher that starts again is taken anew.
+            if self.count_publishers('ground_truth/pose') > 1:
+                if self.ignored['other_truth_poses'] == 0:
+                    self.get_logger().warning(
+                        'two sources of ground_truth/pose: keeping the first, ignoring the '
+                        'other (counted in the record)')
+                self.ignored['other_truth_poses'] += 1
+                return
+        self._pose_seq = seq
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         self._pose = Pose2D(msg.pose.position.x, msg.pose.position.y, _yaw(msg.pose.orientation))
         if self._sim_start is None:
@@ -131,6 +154,9 @@ class ApproachMonitor(Node):
 
     def _on_command(self, msg: MotionCommand) -> None:
         if self.done or self._pose is None:
+            return
+        if is_reader_turn(msg):
+            self.ignored['reader_turns'] += 1
             return
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         if msg.mode == MotionCommand.STOP:
@@ -189,6 +215,9 @@ class ApproachMonitor(Node):
             plot_run(self.record, Path(out) / 'run.png')
         if not self.params['quiet']:
             print(self.record.summary(), flush=True)
+            if self.ignored['other_truth_poses']:
+                print(f'Not in the record: {self.ignored["other_truth_poses"]} poses of a '
+                      'second ground_truth/pose source.', flush=True)
 
 
 def main(args: list[str] | None = None) -> int:
