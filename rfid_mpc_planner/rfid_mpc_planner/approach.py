@@ -411,11 +411,14 @@ def check_estimate(estimate: PlannerEstimate) -> str | None:
 
 
 def check_stop_radius(stop_radius: float, config: MpcConfig) -> str | None:
-    """Why a goal's stop radius is refused, or None; 0 or less means the planner's eps."""
+    """Why a goal's stop radius is refused, or None; 0 means the planner's eps (a negative
+    radius is refused: it is no radius, and no default either)."""
     if isinstance(stop_radius, bool) or not isinstance(stop_radius, numbers.Real):
         return f'stop_radius must be a number, got {stop_radius!r}'
     if not math.isfinite(stop_radius):
         return f'stop_radius must be finite, got {stop_radius}'
+    if stop_radius < 0.0:
+        return f"stop_radius must be 0 (the planner's eps) or positive, got {stop_radius}"
     if stop_radius > 0.0 and not config.standoff < stop_radius <= 10.0:
         return f'stop_radius must be in (standoff={config.standoff}, 10] m, got {stop_radius}'
     return None

@@ -55,7 +55,7 @@ def test_a_bad_estimate_given_anyway_stops_rather_than_moves():
 
 
 @pytest.mark.parametrize('radius, ok', [
-    (0.0, True), (-1.0, True), (0.5, True), (10.0, True),
+    (0.0, True), (-1.0, False), (-1e-9, False), (0.5, True), (10.0, True),
     (0.15, False), (0.1, False), (10.5, False), (math.nan, False), (math.inf, False),
     (-math.inf, False), (True, False),
 ])

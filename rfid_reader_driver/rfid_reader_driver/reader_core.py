@@ -550,7 +550,10 @@ class ReaderCore:
             return WARN, f'recent problem: {self._problem}'
         if self.in_scan and self._waiting:
             return OK, self.pointing.waiting
-        return OK, 'scanning' if self.in_scan else 'waiting for the robot to stand still'
+        if self.in_scan:
+            return OK, 'scanning'
+        return OK, ('waiting for the robot to stand still' if self.settings.scan_when_still
+                    else 'between scans')
 
     def extra(self, now: float) -> dict[str, object]:
         """Values for /diagnostics."""

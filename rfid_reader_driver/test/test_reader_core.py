@@ -84,6 +84,11 @@ def test_a_read_of_another_tag_is_not_found_and_found_reads_name_their_tag():
     assert log.reads[0].result.status == ReadStatus.FAILED
 
 
+def test_a_reader_that_scans_while_moving_does_not_wait_for_the_robot_to_stand_still():
+    assert core_of(scan_when_still=False).status(0.0) == (OK, 'between scans')
+    assert 'stand still' in core_of(scan_when_still=True).status(0.0)[1]
+
+
 # --- pointing: pan ---
 
 def test_pan_points_at_each_angle_and_waits_for_its_state():
