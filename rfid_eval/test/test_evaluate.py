@@ -253,7 +253,7 @@ def test_truth_specs_parse_in_order():
     (['--p-miss', '-0.1'], '--p-miss must be in [0, 0.5)'),
     (['--mismatch', '-1'], '--mismatch must be a finite number > -1'),
     (['--heading-noise', 'nan'], '--heading-noise must be'),
-    (['--random', '0'], '--random must be >= 1'),
+    (['--random', '0'], 'must be an integer in [1, 100000], got 0'),
 ])
 def test_the_command_line_refuses_bad_values(argv, reason, capsys):
     with pytest.raises(SystemExit) as exc:
