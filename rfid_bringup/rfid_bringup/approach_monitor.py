@@ -36,20 +36,26 @@ PARAMS = (
 
 # MotionResult's values as the record's words (an unknown value: 'unknown <n>').
 _STATUS_NAMES = ('DONE', 'ABORTED', 'REFUSED')
-_REASON_NAMES = ('NONE', 'STOP', 'REPLACED', 'DURATION', 'ODOM_STALE', 'COMMANDER_LOST',
-                 'SHUTDOWN', 'INVALID')
+_REASON_NAMES = tuple(n.removeprefix('REASON_') for n in dir(MotionResult)
+                      if n.startswith('REASON_'))
 STATUS_WORDS = {getattr(MotionResult, f'STATUS_{n}'): n.lower() for n in _STATUS_NAMES}
 REASON_WORDS = {getattr(MotionResult, f'REASON_{n}'): n.lower() for n in _REASON_NAMES}
 # Reports kept for windows whose command has not been seen yet.
 _RESULT_MEMORY = 100
-# How the reader marks its own turns of the base (pointing: base) in cmd_motion's reason
-# (rfid_reader_driver.arbitration's nonces): they are scans, not the planner's windows.
-READER_TURN_PREFIX = 'reader turn '
 
 
 def is_reader_turn(msg: MotionCommand) -> bool:
-    """True for a MOVE the reader sent to point the antenna (not a window of the plan)."""
-    return msg.mode == MotionCommand.MOVE and msg.reason.startswith(READER_TURN_PREFIX)
+    """True for a MOVE the reader sent to point the antenna (pointing: base), marked in its
+    reason by rfid_reader_driver.arbitration: a scan, not a window of the plan."""
+    return msg.mode == MotionCommand.MOVE and msg.reason.startswith(TURN_REASON)
+
+
+def same_source(last: int | None, seq: int | None) -> bool:
+    """Whether a pose numbered ``seq`` by its publisher can continue the source whose last
+    pose was ``last``: each publisher numbers its messages 1, 2, ... (lost samples leave
+    gaps); a second publisher on the topic interleaves numbers of its own, which go back.
+    Unknown numbers (an rmw without them) pass."""
+    return last is None or seq is None or seq > last
 
 
 def note_result(w: WindowRecord, msg: MotionResult) -> None:
@@ -84,6 +90,10 @@ class ApproachMonitor(Node):
         self._pending: list[WindowRecord] = []
         self._results: dict[int, MotionResult] = {}  # reports of windows not yet recorded
         self._turns: dict[tuple[int, int], None] = {}  # the reader's turns: (scan, stamp ns)
+        self._pose_seq: int | None = None  # the ground-truth source's last sequence number
+        # What was not taken into the record: the reader's turns (not windows) and poses of
+        # a second ground-truth source (two simulators on one topic).
+        self.ignored = {'reader_turns': 0, 'other_truth_poses': 0}
         self.create_subscription(PoseStamped, 'ground_truth/pose', self._on_pose, 10)
         self.create_subscription(TargetEstimate, 'rfid/estimate', self._on_estimate, 10)
         self.create_subscription(MotionCommand, 'cmd_motion', self._on_command, 10)
@@ -98,7 +108,18 @@ class ApproachMonitor(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _on_pose(self, msg: PoseStamped) -> None:
+    def _on_pose(self, msg: PoseStamped, info: dict) -> None:
+        seq = info.get('publication_sequence_number') if isinstance(info, dict) else None
+        if not same_source(self._pose_seq, seq):
+            # One source: the first heard. A lone publisher that starts again is taken anew.
+            if self.count_publishers('ground_truth/pose') > 1:
+                if self.ignored['other_truth_poses'] == 0:
+                    self.get_logger().warning(
+                        'two sources of ground_truth/pose: keeping the first, ignoring the '
+                        'other (counted in the record)')
+                self.ignored['other_truth_poses'] += 1
+                return
+        self._pose_seq = seq
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         self._pose = Pose2D(msg.pose.position.x, msg.pose.position.y, _yaw(msg.pose.orientation))
         if self._sim_start is None:
@@ -137,7 +158,8 @@ class ApproachMonitor(Node):
             self._results.pop(next(iter(self._results)))
 
     def _on_command(self, msg: MotionCommand) -> None:
-        if msg.mode == MotionCommand.MOVE and msg.reason.startswith(TURN_REASON):
+        if is_reader_turn(msg):
+            self.ignored['reader_turns'] += 1
             key = (msg.scan_id, _ns(msg.header.stamp))
             self._turns[key] = None
             while len(self._turns) > _RESULT_MEMORY:
@@ -205,6 +227,9 @@ class ApproachMonitor(Node):
             plot_run(self.record, Path(out) / 'run.png')
         if not self.params['quiet']:
             print(self.record.summary(), flush=True)
+            if self.ignored['other_truth_poses']:
+                print(f'Not in the record: {self.ignored["other_truth_poses"]} poses of a '
+                      'second ground_truth/pose source.', flush=True)
 
 
 def main(args: list[str] | None = None) -> int:
