@@ -77,7 +77,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 # Seconds of discovery before looking for another robot's planner or executor under the
 # same names; the shell's status of a run ended by Ctrl-C / SIGTERM (128 + SIGINT).
-GRAPH_WAIT = 1.5
+GRAPH_WAIT = 3.0
 EXIT_INTERRUPTED = 130
 
 

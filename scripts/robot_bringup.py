@@ -28,7 +28,7 @@ TERMINAL = ('ARRIVED', 'NOT_FOUND', 'FAILED')
 # The shell's status of a run ended by Ctrl-C (128 + SIGINT).
 EXIT_INTERRUPTED = 130
 # Seconds of discovery before looking for another planner or executor on the graph.
-GRAPH_WAIT = 1.5
+GRAPH_WAIT = 3.0
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:

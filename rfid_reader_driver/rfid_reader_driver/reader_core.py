@@ -525,10 +525,12 @@ class ReaderCore:
         self._now = now
         return self._problems(*self.pointing.on_report(report, now))
 
-    def executor_reports(self, present: bool) -> None:
+    def executor_reports(self, present: bool) -> list[Action]:
         """Whether a motion executor that reports its windows is there now (the node asks
-        the graph): base pointing then waits for the report of each turn."""
+        the graph): base pointing then waits for the report of each turn. An event like the
+        others (no actions of its own), so a worker can serialise it behind a read."""
         self.pointing.reports_expected(present)
+        return []
 
     def tick(self, now: float) -> list[Action]:
         """One read period at ``now`` (s): the next read, a pointing step, or a probe."""
