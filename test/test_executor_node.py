@@ -357,8 +357,8 @@ def test_odometry_in_a_second_frame_is_refused_and_counted(rig):
         odom.publish(msg)
     r.peer.create_timer(0.02, feed)
     assert _wait(lambda: r.counter('wrong_odom_frame') >= 5)
-    assert r.ex._odom_frame in frames
-    followed = 0.0 if r.ex._odom_frame == 'odom' else 0.55
+    assert r.ex._odom.frame in frames
+    followed = 0.0 if r.ex._odom.frame == 'odom' else 0.55
     assert r.ex.core.pose.x == followed
 
 

@@ -77,3 +77,21 @@ def relative_status_name(status: str, namespace: str) -> str:
     if status.startswith(prefix):
         return status[len(prefix):]
     return '/' + status
+
+
+class OdomFrame:
+    """The one odometry frame a node follows: the configured one, or the first it sees.
+    Odometry of a second source (an EKF beside the wheel odometry, another base on the same
+    topic) is never mixed in: its poses are in another frame and would jump the robot."""
+
+    def __init__(self, configured: str = '') -> None:
+        self.frame = configured
+
+    def refuse(self, frame: str) -> str | None:
+        """Why odometry in ``frame`` is refused, or None when it is the one followed."""
+        if not self.frame:
+            self.frame = frame
+            return None
+        if frame != self.frame:
+            return f'odometry in frame {frame[:80]!r} refused: following {self.frame!r}'
+        return None

@@ -59,3 +59,13 @@ def test_a_watcher_names_its_own_robots_statuses_relatively_and_others_absolutel
     # In the root namespace every status keeps its name (the defaults of one robot).
     assert relative_status_name('rfid_localizer: localizer', '') == 'rfid_localizer: localizer'
     assert relative_status_name(theirs, '') == theirs
+
+
+def test_odometry_is_followed_in_one_frame():
+    from rfid_core.names import OdomFrame
+    first = OdomFrame()
+    assert first.refuse('odom') is None and first.frame == 'odom'
+    assert first.refuse('odom') is None
+    assert 'odom_ekf' in first.refuse('odom_ekf') and first.frame == 'odom'
+    configured = OdomFrame('odom_ekf')
+    assert configured.refuse('odom') is not None and configured.refuse('odom_ekf') is None

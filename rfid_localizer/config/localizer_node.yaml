@@ -59,3 +59,4 @@
     antenna.yaw: 0.0
     antenna_frame: rfid_antenna
     world_frame: ''
+    odom_frame: ''

@@ -25,7 +25,7 @@ from rfid_core.geometry import (
     to_base,
 )
 from rfid_core.kinematics import Pose2D
-from rfid_core.names import resolve_frame
+from rfid_core.names import OdomFrame, resolve_frame
 from rfid_core.sensor_model import SensorModel
 from rfid_interfaces.msg import RfidRead, TargetEstimate
 from rfid_localizer.assembler import Read, Scan, TagChange, TagTracker
@@ -147,6 +147,10 @@ PARAMS = (
           'A world-fixed frame to publish the tag pose in too (rfid/tag_pose/world) once TF '
           '(/tf, /tf_static) gives its transform to the odometry frame directly; empty: the '
           'odometry frame only.'),
+    Param('odom_frame', '',
+          'The odometry frame (header.frame_id) followed; odometry in any other frame is '
+          'refused and counted (wrong_odom_frame). Empty: the first frame seen.',
+          read_only=True),
 )
 
 
@@ -314,7 +318,7 @@ class LocalizerNode(Node):
         self._estimate_markers_pub = self.create_publisher(MarkerArray, 'rfid/markers', latched)
         self.create_subscription(RfidRead, 'rfid/reads', self.on_read, 100)
         # The estimate as a standard message too, in the odometry frame, for RViz/Foxglove.
-        self._odom_frame = 'odom'
+        self._odom = OdomFrame(self.params['odom_frame'])
         self._point_pub = self.create_publisher(PointStamped, 'rfid/estimate/point', 10)
         self._tag_pose_pub = self.create_publisher(PoseWithCovarianceStamped, 'rfid/tag_pose',
                                                    10)
@@ -404,7 +408,7 @@ class LocalizerNode(Node):
         """TF (``/tf``, ``/tf_static``): keep the odometry frame's pose in ``world_frame``."""
         world = self._world_frame()
         for t in msg.transforms:
-            if t.header.frame_id != world or t.child_frame_id != self._odom_frame:
+            if t.header.frame_id != world or t.child_frame_id != self._odom_frame_id:
                 continue
             pose = convert.transform_pose2d(t.transform)
             if pose is None:
@@ -419,13 +423,21 @@ class LocalizerNode(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
+    @property
+    def _odom_frame_id(self) -> str:
+        # Before any odometry: the conventional name (REP 105).
+        return self._odom.frame or 'odom'
+
     def on_odom(self, msg: Odometry) -> None:
         """One odometry message (the ``odom`` subscription)."""
         pose = convert.pose2d(msg.pose.pose)
         if pose is None:
             self.health.problem('bad_odom', 'non-finite odometry ignored')
             return
-        self._odom_frame = msg.header.frame_id or self._odom_frame
+        refused = self._odom.refuse(msg.header.frame_id)
+        if refused:
+            self.health.problem('wrong_odom_frame', refused)
+            return
         self._act(self.sync.add_odom(convert.seconds(msg.header.stamp), pose, self._now()))
 
     def on_read(self, msg: RfidRead) -> None:
@@ -514,12 +526,12 @@ class LocalizerNode(Node):
             x, y, cov = in_frame(pose, polar(e))
             point = PointStamped()
             point.header.stamp = msg.header.stamp
-            point.header.frame_id = self._odom_frame
+            point.header.frame_id = self._odom_frame_id
             point.point.x, point.point.y = float(x), float(y)
             self._point_pub.publish(point)
             self._tag_pose_pub.publish(convert.pose_with_covariance(
-                x, y, cov, self._odom_frame, msg.header.stamp))
-            world = self._world.get((self._world_frame(), self._odom_frame))
+                x, y, cov, self._odom_frame_id, msg.header.stamp))
+            world = self._world.get((self._world_frame(), self._odom_frame_id))
             if self.params['world_frame'] and world is not None:
                 wx, wy = world.to_world(x, y)
                 self._world_pose_pub.publish(convert.pose_with_covariance(

@@ -89,9 +89,10 @@ class Rig:
         scan_id, self.next_scan = self.next_scan, self.next_scan + 1
         return [self.read(scan_id, k, t + 0.01 * k) for k in range(self.node.model.plan.n_reads)]
 
-    def publish_odom(self, t: float, x: float = 0.0) -> None:
+    def publish_odom(self, t: float, x: float = 0.0, frame: str = '') -> None:
         msg = Odometry()
         msg.header.stamp = Time(nanoseconds=int((self.t0 + t) * 1e9)).to_msg()
+        msg.header.frame_id = frame
         msg.pose.pose.position.x = x
         msg.pose.pose.orientation.w = 1.0
         self.odom.publish(msg)
@@ -545,3 +546,22 @@ def test_a_bad_mount_is_refused_at_runtime(make_rig):
     result, = rig.node.set_parameters([Parameter('antenna.yaw', value=4.0)])
     assert not result.successful
     assert rig.node.mount.yaw == 0.0
+
+
+def test_odometry_of_a_second_frame_is_refused_and_counted(make_rig):
+    """Two sources on one odom topic (wheels and an EKF) would jump the scans' poses."""
+    rig = make_rig(method='grid')
+    poses = _listen(rig, PoseWithCovarianceStamped, 'rfid/tag_pose')
+    rig.publish_odom(0.0, frame='odom')
+    assert rig.spin_until(lambda: rig.node._odom.frame == 'odom')
+    rig.publish_odom(0.1, x=5.0, frame='odom_ekf')
+    assert rig.spin_until(lambda: rig.node.health.counters['wrong_odom_frame'] == 1)
+    rig.publish_odom(-1.0, frame='odom')
+    rig.feed(rig.scan(0.0))
+    rig.publish_odom(1.0, frame='odom')
+    assert rig.spin_until(lambda: rig.estimates and poses)
+    e, p = rig.estimates[-1], poses[-1]
+    # The robot stood at the wheels' origin: the EKF's 5 m never reached the scans.
+    assert p.header.frame_id == 'odom'
+    assert p.pose.pose.position.x == pytest.approx(e.position.x)
+    assert rig.node.health.counters['wrong_odom_frame'] == 1

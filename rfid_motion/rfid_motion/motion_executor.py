@@ -28,7 +28,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool
 
-from rfid_core.names import resolve_frame
+from rfid_core.names import OdomFrame, resolve_frame
 from rfid_interfaces.msg import MotionCommand, MotionResult
 from rfid_motion import executor_core as core_mod
 from rfid_motion.executor_core import Command, ExecutorConfig, ExecutorCore, Result, Velocity
@@ -242,7 +242,7 @@ class MotionExecutor(Node):
         self.core = ExecutorCore(executor_config(p.values))
         # Callbacks may run on several threads (a MultiThreadedExecutor): one at a time.
         self._lock = threading.RLock()
-        self._odom_frame = p['odom_frame']
+        self._odom = OdomFrame(p['odom_frame'])
         self.health = Health(self, 'executor', 'motion_executor', status=self._status,
                              extra=self._extra)
         self._stamped = stamped_mode(p['twist_stamped'])
@@ -346,7 +346,7 @@ class MotionExecutor(Node):
                                      'writers_lapsed': c.writers_lost,
                                      'commanders': c.commanders, 'busy': c.busy,
                                      'cmd_vel_type': _SHORT.get(self._cmd_type, 'none'),
-                                     'odom_frame': self._odom_frame or 'none yet',
+                                     'odom_frame': self._odom.frame or 'none yet',
                                      'safety_stop': c.safety_stop or 'released'}
         values.update({f'results.{k}': v for k, v in sorted(c.results.items())})
         if last is not None:
@@ -360,7 +360,7 @@ class MotionExecutor(Node):
             if isinstance(a, Velocity):
                 self._send(a)
             elif isinstance(a, Result):
-                self._result_pub.publish(result_msg(a, now, self._odom_frame))
+                self._result_pub.publish(result_msg(a, now, self._odom.frame))
             elif a.kind == core_mod.COUNT:
                 self.health.count(a.counter)
             elif a.kind == core_mod.PROBLEM:
@@ -391,14 +391,10 @@ class MotionExecutor(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         with self._lock:
-            frame = msg.header.frame_id
-            if not self._odom_frame:
-                self._odom_frame = frame
-            elif frame != self._odom_frame:
-                # A second source (an EKF beside the wheels, a second base) is never mixed in.
-                self.core.odom_frame_problem = (f'odometry in frame {frame!r} refused: '
-                                                f'following {self._odom_frame!r}')
-                self.health.problem('wrong_odom_frame', self.core.odom_frame_problem)
+            refused = self._odom.refuse(msg.header.frame_id)
+            if refused:
+                self.core.odom_frame_problem = refused
+                self.health.problem('wrong_odom_frame', refused)
                 return
             twist = msg.twist.twist
             self._act(self.core.odom(convert.pose2d(msg.pose.pose), self._now(),
