@@ -7,10 +7,11 @@ ROS_DOMAIN_ID of its own, sends them bad start parameters, commands and reads st
 the past and future, runtime parameter changes, a second planner and ``fault_statuses:=[]``,
 a faulty base and faulty odometry (inverted, stuck, jumps, stale stamps, two frames, a bogus
 twist, no subscriber, a planner that hangs beside another writer), bag_recorder under faults
-(SIGKILL, repeated identical messages, a full disk), and prints one line per probe: what was
-sent, what the node did (exit code, counters from /diagnostics, whether it stayed alive) and
-PASS or FAIL against what the contract says it should do. It reports what happens on the code
-it runs against; it fixes nothing.
+(SIGKILL, repeated identical messages, a full disk) and hostile robot files (aliases, tabs,
+NUL, wrong shapes, typed values), and prints one line per probe: what was sent, what the node
+did (exit code, counters from /diagnostics, whether it stayed alive) and PASS or FAIL against
+what the contract says it should do. It reports what happens on the code it runs against; it
+fixes nothing.
 
 Run it in a shell that sourced scripts/env.sh. Exit status: 0 if every probe passed.
 """
@@ -663,6 +664,52 @@ def bag_probes(w: Watcher, log_dir: Path) -> None:
         p.stop()
 
 
+# Hostile robot files: (what, the file's text with TEMPLATE standing for the template's own
+# text). Each must end in one line on stderr and exit 2, before any node starts.
+HOSTILE_ROBOT_FILES = (
+    ('YAML aliases (a billion laughs)',
+     'a: &a ["x","x","x","x","x","x","x","x","x"]\nb: &b [*a,*a,*a,*a,*a,*a,*a,*a,*a]\n'
+     'c: &c [*b,*b,*b,*b,*b,*b,*b,*b,*b]\nrobot: {odom_topic: [*c,*c,*c,*c,*c,*c]}\n'),
+    ('a tab indenting a node section', 'TEMPLATE\nmotion_executor:\n\tros__parameters: {}\n'),
+    ('a NUL byte', 'TEMPLATE\n# \0\n'),
+    ('a node section without ros__parameters',
+     'robot: {dry_run: true}\nmotion_executor: {max_linear_speed: 0.05}\n'),
+    ('robot as a list', 'robot: [1, 2]\n'),
+    ('odom_topic equal to cmd_vel_topic',
+     'robot: {cmd_vel_topic: /cmd_vel, odom_topic: /cmd_vel}\n'),
+    ('a negative footprint', 'robot: {footprint_radius: -0.1}\n'),
+    ('a parameter without a value', 'rfid_planner:\n  ros__parameters:\n    eps:\n'),
+)
+
+
+def robot_file_probes(log_dir: Path) -> None:
+    """Hostile robot files through robot_bringup.py (the path a user takes): one line and
+    exit 2 each, no traceback; a quoted all-digit EPC reaches the reader as a string."""
+    script = Path(__file__).resolve().parent / 'robot_bringup.py'
+    template = Path(_config('rfid_bringup', 'robot.yaml')).read_text()
+
+    def run(text: str, tag: str, *extra: str) -> subprocess.CompletedProcess:
+        path = log_dir / f'robot_{tag}.yaml'
+        path.write_bytes(text.replace('TEMPLATE', template).encode())
+        return subprocess.run([sys.executable, str(script), '--config', str(path), '--print',
+                               '--out', str(log_dir / f'robot_{tag}'), *extra],
+                              capture_output=True, text=True, timeout=LIMIT)
+
+    for k, (what, text) in enumerate(HOSTILE_ROBOT_FILES):
+        run_ = run(text, str(k))
+        lines = [ln for ln in run_.stderr.splitlines() if ln.strip()]
+        last = lines[-1][:90] if lines else ''
+        report(f'robot_bringup --config <{what}>', f'exit {run_.returncode}: {last}',
+               run_.returncode == 2 and 'Traceback' not in run_.stderr
+               and len(run_.stderr) < 2000)
+    run_ = run(template + '\n', 'epc', '--set', "rfid_reader.target_epc='0123456789'")
+    params = list((log_dir / 'robot_epc' / 'logs' / 'params').glob('rfid_reader*.yaml'))
+    text = params[0].read_text() if params else ''
+    report("robot_bringup --set rfid_reader.target_epc='0123456789' --print",
+           f'exit {run_.returncode}, params file {"has" if params else "missing"}',
+           run_.returncode == 0 and ("'0123456789'" in text or '"0123456789"' in text))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -684,6 +731,7 @@ def main(argv: list[str] | None = None) -> int:
         localizer_probes(w, log_dir)
         planner_probes(w, log_dir)
         bag_probes(w, log_dir)
+        robot_file_probes(log_dir)
     finally:
         w.close()
     failed = sum(not ok for _, _, ok in RESULTS)

@@ -110,6 +110,11 @@ def test_parameters_reach_the_node_with_their_yaml_types(tmp_path):
     values = _parameters_rcl_reads(node_command(spec, tmp_path), 'rfid_reader', '')
     assert values['target_epc'] == '300833'
     assert values['sensor.ranges'] == [4.0, 3.5, 3.0, 2.5]
+    # Digits PyYAML would write plain (not a number to it) that rcl would read as one.
+    spec = NodeSpec('rfid_reader_driver', 'reader_node', 'rfid_reader', 'reader_node.yaml',
+                    {'target_epc': '0123456789'})
+    values = _parameters_rcl_reads(node_command(spec, tmp_path), 'rfid_reader', '')
+    assert values['target_epc'] == '0123456789'
 
 
 @pytest.mark.parametrize('package, executable, bad', [

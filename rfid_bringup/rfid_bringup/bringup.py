@@ -29,16 +29,21 @@ def resolve_executable(package: str, executable: str) -> Path:
     return path
 
 
+class _Text(str):
+    """A string parameter value, written quoted: rcl types a plain scalar by its own rules
+    (``0123456789`` would be a number to it, though not to PyYAML)."""
+
+
 def _typed(value: object) -> object:
-    """A parameter value as a params file holds it: a list mixing ints and floats is a list
-    of floats (ROS arrays have one type)."""
+    """A parameter value as a params file holds it: strings quoted, a list mixing ints and
+    floats a list of floats (ROS arrays have one type)."""
     if isinstance(value, (list, tuple)):
         items = list(value)
         if any(isinstance(v, float) for v in items):
             return [float(v) if isinstance(v, int) and not isinstance(v, bool) else v
                     for v in items]
-        return items
-    return value
+        return [_typed(v) for v in items]
+    return _Text(value) if isinstance(value, str) else value
 
 
 def write_params_file(spec: NodeSpec, folder: Path) -> Path:
@@ -54,6 +59,8 @@ def write_params_file(spec: NodeSpec, folder: Path) -> Path:
         'ros__parameters': {k: _typed(v) for k, v in spec.parameters.items()}}}
     # No aliases: rcl's parser does not read them, and a shared list would become one.
     dumper = type('NoAliases', (yaml.SafeDumper,), {'ignore_aliases': lambda *_: True})
+    dumper.add_representer(_Text, lambda d, s: d.represent_scalar(
+        'tag:yaml.org,2002:str', str(s), style="'"))
     path.write_text(yaml.dump(doc, Dumper=dumper, default_flow_style=False, sort_keys=False,
                               allow_unicode=True), encoding='utf-8')
     return path
