@@ -75,9 +75,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
-# Seconds of discovery before looking for another robot's planner or executor under the
-# same names; the shell's status of a run ended by Ctrl-C / SIGTERM (128 + SIGINT).
-GRAPH_WAIT = 3.0
+# The shell's status of a run ended by Ctrl-C / SIGTERM (128 + SIGINT).
 EXIT_INTERRUPTED = 130
 
 
@@ -102,7 +100,7 @@ def _main(argv: list[str] | None) -> int:
     from std_msgs.msg import Bool
 
     from rfid_bringup.approach_monitor import ApproachMonitor
-    from rfid_bringup.bringup import already_running, System
+    from rfid_bringup.bringup import already_running, DISCOVERY_WAIT, System
     from rfid_bringup.system import clock_remapping, sim_system
 
     tx, ty = args.target
@@ -168,7 +166,7 @@ def _main(argv: list[str] | None) -> int:
 
     # Another robot in this namespace (``robot1/`` and ``robot1`` are one namespace) would
     # drive on this one's estimate: give discovery a moment, then refuse to start beside it.
-    deadline = time.monotonic() + GRAPH_WAIT
+    deadline = time.monotonic() + DISCOVERY_WAIT
     while time.monotonic() < deadline and not stop:
         executor.spin_once(timeout_sec=0.05)
     taken = already_running(specs, monitor.get_node_names_and_namespaces())

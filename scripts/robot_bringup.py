@@ -27,8 +27,6 @@ import time
 TERMINAL = ('ARRIVED', 'NOT_FOUND', 'FAILED')
 # The shell's status of a run ended by Ctrl-C (128 + SIGINT).
 EXIT_INTERRUPTED = 130
-# Seconds of discovery before looking for another planner or executor on the graph.
-GRAPH_WAIT = 3.0
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -102,7 +100,7 @@ def _main(argv: list[str] | None) -> int:
     from rclpy.node import Node
     from rclpy.signals import SignalHandlerOptions
 
-    from rfid_bringup.bringup import already_running
+    from rfid_bringup.bringup import already_running, DISCOVERY_WAIT
 
     stop: list[int] = []
     # rclpy's own handlers would shut the context down under the spin (a traceback): the
@@ -122,7 +120,7 @@ def _main(argv: list[str] | None) -> int:
     try:
         # Another robot's planner or executor under the same names would command this base
         # too: give discovery a moment, then refuse to start beside one.
-        spin_for(GRAPH_WAIT)
+        spin_for(DISCOVERY_WAIT)
         taken = already_running(args.specs, watcher.get_node_names_and_namespaces())
         if taken:
             print(f'robot_bringup: {", ".join(taken)} already running on this ROS domain: '

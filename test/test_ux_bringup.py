@@ -102,7 +102,11 @@ def test_ctrl_c_stops_the_simulation_without_a_traceback(tmp_path):
             lines.append(line)
             if line.startswith('Approach in simulation'):
                 break
-        time.sleep(4.0)  # the base and the first nodes are starting
+        # Interrupt once nodes are starting (their logs appear), in a bounded wait.
+        logs_dir, deadline = tmp_path / 'out' / 'logs', time.monotonic() + 60.0
+        while (not list(logs_dir.glob('*.log')) and proc.poll() is None
+               and time.monotonic() < deadline):
+            time.sleep(0.05)  # a poll of the files: no event says a node has started
         os.killpg(proc.pid, signal.SIGINT)
         rest, _ = proc.communicate(timeout=60)
     finally:

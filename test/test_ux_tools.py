@@ -107,8 +107,8 @@ def test_a_full_disk_leaves_no_truncated_file_and_says_so_in_one_line(tmp_path, 
 
 
 def test_the_summary_keeps_the_paths_as_given():
+    from rfid_core.run_record import RunRecord
     from rfid_eval.plot_tool import run_summary
-    from rfid_eval.run_record import RunRecord
     text = run_summary(RunRecord((1.0, 0.0), 0.3), Path('~/Robots/Run.png'),
                        Path('~/Robots/Bag'))
     assert 'The plot is ~/Robots/Run.png and the bag is ~/Robots/Bag.' in text

@@ -109,6 +109,12 @@ def exit_reason(output: str) -> str:
     return lines[-1] if lines else 'no output'
 
 
+# Seconds of discovery before the graph is searched for another robot's planner or
+# executor: a DDS participant announces itself every 3 s, and one the newcomer's first
+# announcements did not reach is found only at its next one (then its endpoints and nodes).
+DISCOVERY_WAIT = 5.0
+
+
 def already_running(specs: Sequence[NodeSpec], graph: Sequence[tuple[str, str]],
                     names: Sequence[str] = ('rfid_planner', 'motion_executor')) -> list[str]:
     """The fully qualified names of ``specs``' nodes called one of ``names`` that ``graph``
