@@ -31,6 +31,7 @@ from rclpy.time import Time
 from rfid_core.names import resolve_frame
 from rfid_interfaces.msg import RfidRead
 from rfid_localizer.localizer_node import LocalizerNode, PARAMS
+from rfid_ros import convert
 from rfid_ros.testing import spin_until
 
 
@@ -225,9 +226,11 @@ def probe(node, sent: list) -> None:
     code = node.model.p_found(np.array([PROBE_TAG[0]]), np.array([PROBE_TAG[1]]))[0] > 0.5
     now = now_of(node)
     before = len(sent)
-    for dt in (-1.5, -0.9):
+    # A base-pointed scan begins turned to its first angle and ends back at its heading.
+    first = plan.angles[plan.read_order()[0][1]] if node.params['base_pointing'] else 0.0
+    for dt, yaw in ((-1.5, first), (-1.0, first), (-0.978, 0.0), (-0.9, 0.0)):
         odom = Odometry()
-        odom.pose.pose.orientation.w = 1.0
+        odom.pose.pose.orientation = convert.quaternion(yaw)
         odom.header.stamp = Time(nanoseconds=int((now + dt) * 1e9)).to_msg()
         node.on_odom(odom)
     scan_id = node.health.counters['estimates'] + 10_000
