@@ -57,8 +57,11 @@ def test_ctrl_c_stops_every_node_without_a_traceback(tmp_path):
             if line.startswith('Approach on the robot'):
                 break
         # While the nodes start (some still importing): a terminal's Ctrl-C goes to the
-        # runner's process group.
-        time.sleep(1.5)
+        # runner's process group. Bounded poll of the files: no event says a node started.
+        deadline = time.monotonic() + 60.0
+        while (not list((out_dir / 'logs').glob('*.log')) and proc.poll() is None
+               and time.monotonic() < deadline):
+            time.sleep(0.05)
         os.killpg(proc.pid, signal.SIGINT)
         rest, _ = proc.communicate(timeout=60)
     finally:
