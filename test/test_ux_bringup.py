@@ -13,6 +13,7 @@ import pytest
 
 from rfid_bringup.bringup import exit_reason
 from rfid_bringup.system import check_overrides, parameter_names, sim_system
+from rfid_ros.testing import wait_until
 
 SCRIPT = Path(__file__).resolve().parents[1] / 'scripts' / 'bringup.py'
 
@@ -91,7 +92,6 @@ def test_a_namespace_too_long_is_one_line_and_exit_2(tmp_path):
 
 def test_ctrl_c_stops_the_simulation_without_a_traceback(tmp_path):
     import signal
-    import time
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     proc = subprocess.Popen([sys.executable, str(SCRIPT), '--out', str(tmp_path / 'out')],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
@@ -103,10 +103,8 @@ def test_ctrl_c_stops_the_simulation_without_a_traceback(tmp_path):
             if line.startswith('Approach in simulation'):
                 break
         # Interrupt once nodes are starting (their logs appear), in a bounded wait.
-        logs_dir, deadline = tmp_path / 'out' / 'logs', time.monotonic() + 60.0
-        while (not list(logs_dir.glob('*.log')) and proc.poll() is None
-               and time.monotonic() < deadline):
-            time.sleep(0.05)  # a poll of the files: no event says a node has started
+        logs_dir = tmp_path / 'out' / 'logs'
+        wait_until(lambda: list(logs_dir.glob('*.log')) or proc.poll() is not None, 60.0)
         os.killpg(proc.pid, signal.SIGINT)
         rest, _ = proc.communicate(timeout=60)
     finally:

@@ -10,10 +10,11 @@ import shlex
 import signal
 import subprocess
 import sys
-import time
 
 from rclpy.node import Node
 import yaml
+
+from rfid_ros.testing import wait_until
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / 'scripts' / 'robot_bringup.py'
@@ -57,11 +58,9 @@ def test_ctrl_c_stops_every_node_without_a_traceback(tmp_path):
             if line.startswith('Approach on the robot'):
                 break
         # While the nodes start (some still importing): a terminal's Ctrl-C goes to the
-        # runner's process group. Bounded poll of the files: no event says a node started.
-        deadline = time.monotonic() + 60.0
-        while (not list((out_dir / 'logs').glob('*.log')) and proc.poll() is None
-               and time.monotonic() < deadline):
-            time.sleep(0.05)
+        # runner's process group.
+        wait_until(lambda: list((out_dir / 'logs').glob('*.log')) or proc.poll() is not None,
+                   60.0)
         os.killpg(proc.pid, signal.SIGINT)
         rest, _ = proc.communicate(timeout=60)
     finally:
