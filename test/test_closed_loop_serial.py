@@ -33,7 +33,7 @@ from rfid_motion.motion_executor import MotionExecutor
 from rfid_mpc_planner.planner_node import PlannerNode
 from rfid_reader_driver.emulator import M100Emulator
 from rfid_reader_driver.reader_node import ReaderNode
-from rfid_ros.testing import wait_while_spinning
+from rfid_ros.testing import stop_spinning, wait_while_spinning
 from wmr_sim.wmr_sim_node import WmrSimNode
 
 TARGET = paper_xy_to_base(150.0, 120.0)  # (1.2, -1.5) m
@@ -185,6 +185,6 @@ def test_serial_reader_in_the_closed_loop_reaches_the_tag(context, fast_thread_s
             # behind the robot after a window that passed it, the search's look back).
             assert any(any(r.found for r in scan) for scan in complete)
         finally:
-            executor.shutdown()
+            stop_spinning(executor)
             for n in nodes + [monitor]:
                 n.destroy_node()

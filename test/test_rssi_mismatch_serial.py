@@ -36,7 +36,7 @@ from rfid_mpc_planner.planner_node import PlannerNode
 from rfid_reader_driver.emulator import M100Emulator, ReaderTags
 from rfid_reader_driver.reader_node import ReaderNode
 from rfid_reader_driver.sim_backend import SimBackend
-from rfid_ros.testing import wait_while_spinning
+from rfid_ros.testing import stop_spinning, wait_while_spinning
 from wmr_sim.wmr_sim_node import WmrSimNode
 
 TARGET = paper_xy_to_base(150.0, 120.0)  # (1.2, -1.5) m
@@ -130,6 +130,6 @@ def test_adaptive_loop_reaches_the_tag_with_a_longer_reader_on_the_serial_line(
             assert along[-1].range_scale > 1.0, [
                 (e.range, e.range_scale, e.range_scale_stddev) for e in pan.estimates]
         finally:
-            executor.shutdown()
+            stop_spinning(executor)
             for n in nodes:
                 n.destroy_node()

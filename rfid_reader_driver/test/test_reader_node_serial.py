@@ -266,17 +266,15 @@ class FakeBase:
         self.yaw = yaw
         self.obey = obey
         self.commands: list[MotionCommand] = []
-        self.reads_at_command: list[int] = []
-        self.reads: list[RfidRead] = []
+        self.received_at: list[float] = []  # node-clock seconds each command arrived
         self._odom = node.create_publisher(Odometry, 'odom', 10)
         self._cmd = node.create_publisher(MotionCommand, 'cmd_motion', 10)
         node.create_subscription(MotionCommand, 'cmd_motion', self._on_command, 10)
-        node.create_subscription(RfidRead, 'rfid/reads', self.reads.append, 100)
         self.publish()
 
     def _on_command(self, msg: MotionCommand) -> None:
         self.commands.append(msg)
-        self.reads_at_command.append(len(self.reads))
+        self.received_at.append(self.node.get_clock().now().nanoseconds * 1e-9)
         if self.obey and msg.mode == MotionCommand.MOVE and msg.distance == 0.0:
             self.yaw = math.remainder(self.yaw + msg.heading, math.tau)
         self.publish()
@@ -318,11 +316,19 @@ def test_base_turns_to_each_angle_and_back_then_publishes_the_last_read(
                                                         math.pi / 4, -math.pi / 4])
     assert all(c.mode == MotionCommand.MOVE and c.distance == 0.0
                and c.duration == TURN_DURATION for c in turns)
+    # Reads and commands are two topics, delivered in no fixed order to the base, so the
+    # order is taken from the reads' stamps (when each was published) and the times the
+    # base got each command (after it was sent), both on this host's clock.
+    published = [convert.seconds(r.header.stamp) for r in scan]
+    # Each angle's first read comes out after the base was told to turn there, and the
+    # angle before's last read before it.
+    for turn, first in enumerate((0, 4, 8)):
+        assert published[first] > base.received_at[turn]
+        if first:
+            assert published[first - 1] < base.received_at[turn]
     # The robot is back at its heading before the scan's last read comes out.
-    assert base.reads_at_command[3] == 11
+    assert published[10] < base.received_at[3] < published[11]
     assert base.yaw == pytest.approx(ORIGIN)
-    # The reads of each angle were made with the robot at origin + angle.
-    assert [base.reads_at_command[i] for i in range(3)] == [0, 4, 8]
     assert rig.reader.health.counters['base_turns'] >= 4
 
 

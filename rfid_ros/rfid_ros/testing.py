@@ -51,20 +51,38 @@ def wait_until(condition: Callable[[], bool], timeout: float, poll: float = 0.02
 
 def wait_while_spinning(executor, condition: Callable[[], bool], timeout: float) -> bool:
     """Spin ``executor`` in a thread (as `rclpy.spin` would) until ``condition()`` holds or
-    ``timeout`` wall seconds pass; the executor keeps spinning until it is shut down."""
-    thread = threading.Thread(target=executor.spin, daemon=True)
+    ``timeout`` wall seconds pass; the executor keeps spinning until :func:`stop_spinning`."""
+    stop = threading.Event()
+
+    def spin() -> None:
+        # A loop of bounded spins, not Executor.spin(): rclpy's shutdown() destroys the
+        # executor's guard condition without waiting for a spin in progress, which then
+        # fails in its thread. Here the thread ends first and shutdown() comes after.
+        while not stop.is_set() and executor.context.ok():
+            try:
+                executor.spin_once(timeout_sec=0.05)
+            except Exception:
+                if stop.is_set() or not executor.context.ok():
+                    return
+                raise
+
+    thread = threading.Thread(target=spin, daemon=True)
     thread.start()
     executor.test_spin_thread = thread
+    executor.test_spin_stop = stop
     return wait_until(condition, timeout)
 
 
 def stop_spinning(executor, timeout: float = 10.0) -> None:
-    """Shut ``executor`` down and wait for the thread :func:`wait_while_spinning` started, so
+    """End the thread :func:`wait_while_spinning` started and then shut ``executor`` down, so
     that no spin is still using the nodes when they are destroyed."""
-    executor.shutdown(timeout_sec=timeout)
+    stop = getattr(executor, 'test_spin_stop', None)
     thread = getattr(executor, 'test_spin_thread', None)
+    if stop is not None:
+        stop.set()
     if thread is not None:
         thread.join(timeout)
+    executor.shutdown(timeout_sec=timeout)
 
 
 class ThreadSafeActionClient(ActionClient):
