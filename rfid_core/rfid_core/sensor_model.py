@@ -230,6 +230,70 @@ def range_table_for_levels(levels: int, lowest_range: float = LOWEST_RANGE,
     return RangeTableModel(plan, ranges=ranges, **kwargs)
 
 
+# -- the default belief: the link budget's read ranges, a gain pattern, soft edges -----------
+
+# The stddev (dB) of the forward link's per-read fade the default belief allows for: the
+# read-probability edge is a logistic in link margin whose stddev (softness * pi / sqrt 3)
+# is this. A Rician channel's fade in dB has a stddev of 1.4 to 2 dB for K 20 to 10 (a
+# careful site), 3.3 to 4.4 dB for K 4 to 2 (a typical room) and 5.1 to 5.6 dB for K 1 to 0
+# (clutter, Rayleigh); 3 dB stands for a room between the first two (judgement: a wider
+# edge costs the precision near the tag that a careful site gives; docs/belief.md).
+BELIEF_FADE_DB = 3.0
+# The default belief's antenna: a reader patch's -3 dB beam width (60 to 90 deg in patch
+# datasheets, e.g. Laird S9028PCL) and its front-to-back ratio (10 to 22 dB).
+BELIEF_BEAMWIDTH = math.radians(70.0)
+BELIEF_FRONT_TO_BACK_DB = 15.0
+# The belief's grid radius (m, fusion.radius) with the link-budget belief: the range table's
+# 4 m reach times 1.1, as before, so the grid and the update's cost stay what they were. The
+# logistic edge alone (max_range) would ask for 10 m, for up-fades no channel gives.
+BELIEF_RADIUS = 4.4
+
+
+def link_budget_ranges(intensities_db: Sequence[float]) -> tuple[float, ...]:
+    """Boresight read ranges (m) of a forward link that follows its power at every level:
+    ``1 m * 10^((I - 3) / 20)`` (free space: x sqrt 2 per 3 dB; the paper's 1 m at 3 dB the
+    anchor). At and below 3 dB this is :func:`read_range_for`; above it 1.41 / 2 / 2.83 m at
+    6 / 9 / 12 dB where the paper's table has 2 / 3 / 4 m, which would need 3.5 / 3.5 / 3 dB
+    more power than the module sends (a 26 dBm M100 at the robot file's 12 dBm + 12 dB is
+    2 dB from its ceiling; docs/belief.md)."""
+    lo = PAPER_INTENSITIES_DB[0]
+    return tuple(round(PAPER_RANGES[0] * 10.0 ** ((_finite('intensity_db', i) - lo) / 20.0), 4)
+                 for i in _float_tuple('intensities_db', intensities_db))
+
+
+def softness_for_fade(fade_db: float) -> float:
+    """The logistic softness (dB) whose stddev is ``fade_db``: s = sigma sqrt(3) / pi."""
+    f = _finite('fade_db', fade_db)
+    if f <= 0.0:
+        raise ValueError(f'fade_db must be > 0 dB, got {fade_db}')
+    return f * math.sqrt(3.0) / math.pi
+
+
+def link_budget_for_levels(levels: int, fade_db: float = BELIEF_FADE_DB,
+                           beamwidth: float = BELIEF_BEAMWIDTH,
+                           front_to_back_db: float = BELIEF_FRONT_TO_BACK_DB,
+                           angles: Sequence[float] | None = None,
+                           **kwargs: Any) -> LinkBudgetModel:
+    """The default belief of a level set: a :class:`LinkBudgetModel` over the levels of
+    :func:`level_intensities`, its transmit offset fitted so that every level's boresight
+    read range is :func:`link_budget_ranges`'s (1 m at 3 dB, 20 dB per decade), a
+    parabolic-in-dB beam of ``beamwidth`` and ``front_to_back_db``, and an edge as soft as a
+    fade of ``fade_db`` (:func:`softness_for_fade`). ``kwargs``: p_miss, p_false and the
+    other link arguments."""
+    intensities = level_intensities(levels)
+    plan = ScanPlan(intensities) if angles is None else ScanPlan(intensities, tuple(angles))
+    probe = LinkBudgetModel(plan, beamwidth=beamwidth, front_to_back_db=front_to_back_db,
+                            softness_db=softness_for_fade(fade_db), **kwargs)
+    # the offset that puts 3 dB at PAPER_RANGES[0] on boresight
+    need = (20.0 * math.log10(PAPER_RANGES[0] * 4.0 * math.pi * probe.frequency_hz
+                              / SPEED_OF_LIGHT)
+            - PAPER_INTENSITIES_DB[0] - probe.antenna_gain_dbi - probe.tag_gain_dbi
+            + probe.tag_sensitivity_dbm)
+    return LinkBudgetModel(plan, offset_dbm=round(need, 4), beamwidth=beamwidth,
+                           front_to_back_db=front_to_back_db,
+                           softness_db=softness_for_fade(fade_db), **kwargs)
+
+
 class SensorModel(abc.ABC):
     """P(tag found | tag at x, y in the base frame) for every read of a :class:`ScanPlan`."""
 

@@ -117,6 +117,8 @@ _FUSION = FusionConfig()
 
 # Power levels of the default reader's scan plan: the nodes' default (sensor.levels).
 DEFAULT_LEVELS = sensor_model.DEFAULT_LEVELS
+BELIEF_MODELS = ('link_budget', 'range_table')
+BELIEF_MODEL = 'range_table'
 # The paper's system as printed, where it differs from the project's defaults: its four
 # power levels, no near-edge clamp, no RSSI and a belief that is the nominal reader. The
 # reproduction's rows, curves and cases start here.
@@ -199,6 +201,17 @@ class Scenario:
     guard_factor: float = _APPROACH.guard_factor
     guard_confirmations: int = _APPROACH.guard_confirmations
     guard_clearance: float = _APPROACH.guard_clearance
+    # The localizer's model of the reader: 'link_budget' (the default belief,
+    # rfid_core.sensor_model.link_budget_for_levels: the link budget's read ranges, a gain
+    # pattern, edges as soft as a fade of belief_fade_db) or 'range_table' (the nominal
+    # reader's table, hard edges unless belief_edge_width). Only for the default reader.
+    belief_model: str = BELIEF_MODEL
+    belief_fade_db: float = sensor_model.BELIEF_FADE_DB
+    # The localizer's RSSI: reports at or above the ceiling are left out (a receiver
+    # saturates near the antenna), and a scan's RSSI may be an outlier (FusionConfig).
+    rssi_ceiling_dbm: float = _FUSION.rssi_ceiling_dbm
+    rssi_outlier_share: float = _FUSION.rssi_outlier_share
+    rssi_fading_db: float = _FUSION.rssi_fading_db
 
     def planner_settings(self) -> PlannerSettings:
         """The approach core's settings of this scenario (ValueError for bad values).
@@ -271,11 +284,20 @@ def nominal_model(s: Scenario, p_miss: float = 0.0, p_false: float = 0.0,
                                   edge_width=edge_width)
 
 
+def belief_model(s: Scenario, p_miss: float = 0.0, p_false: float = 0.0) -> SensorModel:
+    """The localizer's model of the scenario's reader (:attr:`Scenario.belief_model`)."""
+    if s.belief_model not in BELIEF_MODELS:
+        raise ValueError(f'belief_model must be one of {BELIEF_MODELS}, got {s.belief_model!r}')
+    if s.belief_model == 'range_table' or s.reader != DEFAULT_READER:
+        return nominal_model(s, p_miss=p_miss, p_false=p_false, edge_width=s.belief_edge_width)
+    return sensor_model.link_budget_for_levels(s.levels or DEFAULT_LEVELS, s.belief_fade_db,
+                                               p_miss=p_miss, p_false=p_false)
+
+
 def models_of(s: Scenario) -> tuple[TruthFactory, SensorModel]:
     """The scenario's truth factory and the localizer's belief (ValueError with the reason)."""
     belief_p_false = s.p_false if s.belief_p_false is None else s.belief_p_false
-    belief = nominal_model(s, p_miss=s.p_miss, p_false=belief_p_false,
-                           edge_width=s.belief_edge_width)
+    belief = belief_model(s, p_miss=s.p_miss, p_false=belief_p_false)
     reader = nominal_model(s, p_miss=s.p_miss, p_false=s.p_false)
     mismatch = float(s.mismatch)
     if not (math.isfinite(mismatch) and mismatch > -1.0):
@@ -408,8 +430,14 @@ class Evaluator:
             fusion = ({'use_rssi': self.uses_rssi,
                        'rssi_offset_db': s.belief_rssi_offset_db,
                        'rssi_offset_sigma_db': s.rssi_offset_sigma_db,
-                       'learn_rssi_offset': s.learn_rssi_offset}
+                       'learn_rssi_offset': s.learn_rssi_offset,
+                       'rssi_ceiling_dbm': s.rssi_ceiling_dbm,
+                       'rssi_outlier_share': s.rssi_outlier_share,
+                       'rssi_fading_db': s.rssi_fading_db}
                       if s.method in FUSED_METHODS else {})
+            if s.method in FUSED_METHODS and isinstance(self.belief,
+                                                        sensor_model.LinkBudgetModel):
+                fusion['radius'] = sensor_model.BELIEF_RADIUS
             estimator = make_estimator(s.method, self.belief, self.codebook, s.lower_quantile,
                                        **fusion)
         reader = (with_rssi_stream(truth, rssi_rng(seed), s.rssi_offset_db, s.rssi_noise_db)

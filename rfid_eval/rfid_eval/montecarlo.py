@@ -111,6 +111,12 @@ FIXED_MODEL: dict[str, Any] = {'method': 'fused', 'rssi': False, 'belief_p_false
 # scans from a prior of 0 +- 6 dB.
 LEARN_RSSI_OFFSET: dict[str, Any] = {'learn_rssi_offset': True, 'rssi_offset_sigma_db': 6.0}
 
+# The robust belief's parts (docs/belief.md): reports at -32 dBm or more left out of the
+# RSSI term (the physical readers saturate at -25 to -30 dBm).
+RSSI_CEILING: dict[str, Any] = {'rssi_ceiling_dbm': -32.0}
+ROBUST_BELIEF: dict[str, Any] = {'belief_model': 'link_budget', **RSSI_CEILING,
+                                 'rssi_outlier_share': 0.05, 'rssi_fading_db': 3.0}
+
 # `default` is the nodes' shipped configuration (the Scenario's defaults: the active planner,
 # the adaptive localizer with RSSI and false reads allowed for, DEFAULT_LEVELS, the near-edge
 # clamp). The `paper ...` rows are the paper's system: its four power levels (levels=4), no
@@ -133,6 +139,16 @@ STRATEGIES: tuple[Strategy, ...] = (
     *(Strategy(f'default, module rssi {d:+d} dB, offset learnt', {
         'rssi_offset_db': float(d), **LEARN_RSSI_OFFSET}) for d in (6, -6)),
     Strategy('default, offset learnt', dict(LEARN_RSSI_OFFSET)),
+    # The belief that survives physical readers (docs/belief.md), part by part: the link
+    # budget's read ranges, gain pattern and soft edges; then the RSSI's ceiling, its
+    # outlier scans and a fade of 3 dB each way.
+    Strategy('default, offset learnt, link-budget belief', {
+        **LEARN_RSSI_OFFSET, 'belief_model': 'link_budget'}),
+    Strategy('default, offset learnt, link-budget belief, rssi ceiling', {
+        **LEARN_RSSI_OFFSET, 'belief_model': 'link_budget', **RSSI_CEILING}),
+    Strategy('default, offset learnt, robust belief', {**LEARN_RSSI_OFFSET, **ROBUST_BELIEF}),
+    Strategy('default, offset learnt, robust belief, no rssi', {
+        **LEARN_RSSI_OFFSET, **ROBUST_BELIEF, 'rssi': False}),
     Strategy('default, no lower bound', {'use_range_lower': False}),
     # Without the guard on what the reads allow (ApproachSettings.guard_factor 0).
     Strategy('default, no guard', {'guard_factor': 0.0}),

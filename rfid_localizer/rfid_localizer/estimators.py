@@ -238,7 +238,8 @@ class FusedEstimator(Estimator):
 
 _FUSION = ('cell_size', 'radius', 'drift_per_m', 'drift_per_rad', 'floor', 'reset_log_ratio',
            'scale_min', 'scale_max', 'n_scales', 'scale_sigma', 'use_rssi', 'rssi_noise_db',
-           'rssi_fading_db', 'rssi_offset_db', 'rssi_offset_sigma_db', 'learn_rssi_offset')
+           'rssi_fading_db', 'rssi_offset_db', 'rssi_offset_sigma_db', 'learn_rssi_offset',
+           'rssi_ceiling_dbm', 'rssi_outlier_share')
 _PARAMS = {
     'grid': (),
     'ml': ('r_max', 'dr', 'dbearing', 'tie_tolerance'),

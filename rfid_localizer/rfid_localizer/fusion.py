@@ -75,6 +75,15 @@ class FusionConfig:
     # prior is rssi_offset_db +- rssi_offset_sigma_db, and each scan's RSSI updates it
     # (RssiTerm.learn) instead of being discounted afresh.
     learn_rssi_offset: bool = False
+    # Reports at or above this (dBm, as the module reports them) are left out of the RSSI
+    # term: a receiver compresses near the antenna, and a saturated report says the tag is
+    # further than it is (127: none left out).
+    rssi_ceiling_dbm: float = 127.0
+    # The prior probability that a scan's RSSI is not the model's at all (a reflection, a
+    # deep fade both ways, a slope the model lacks): the term is then the mixture of the
+    # model's Gaussian and reports spread evenly over RSSI_OUTLIER_SPAN_DB, so one bad scan
+    # costs a cell a bounded amount (0: the Gaussian alone).
+    rssi_outlier_share: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ('drift_per_m', 'drift_per_rad', 'floor', 'reset_log_ratio'):
@@ -119,6 +128,16 @@ class FusionConfig:
         if not 0.0 <= self.rssi_offset_sigma_db <= 50.0:
             raise ValueError('rssi_offset_sigma_db must be in [0, 50] dB, got '
                              f'{self.rssi_offset_sigma_db}')
+        for name in ('rssi_ceiling_dbm', 'rssi_outlier_share'):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f'{name} must be a finite number, got {v!r}')
+        if not -128.0 <= self.rssi_ceiling_dbm <= 127.0:
+            raise ValueError('rssi_ceiling_dbm must be in [-128, 127] dBm, got '
+                             f'{self.rssi_ceiling_dbm}')
+        if not 0.0 <= self.rssi_outlier_share < 0.5:
+            raise ValueError('rssi_outlier_share must be in [0, 0.5), got '
+                             f'{self.rssi_outlier_share}')
         if self.learn_rssi_offset and self.rssi_offset_sigma_db <= 0.0:
             raise ValueError('learn_rssi_offset needs rssi_offset_sigma_db > 0 (the stddev '
                              'of the offset before any scan); with 0 the offset is known')
@@ -316,8 +335,11 @@ class RssiTerm:
 
     def __init__(self, model: SensorModel, sigma_db: float,
                  rssi: RssiModel | None = None, offset_db: float = 0.0,
-                 offset_sigma_db: float = 0.0, learn_offset: bool = False) -> None:
+                 offset_sigma_db: float = 0.0, learn_offset: bool = False,
+                 ceiling_dbm: float = 127.0, outlier_share: float = 0.0) -> None:
         self.model = model
+        self.ceiling_dbm = float(ceiling_dbm)
+        self.outlier_share = float(outlier_share)
         self.rssi = rssi if rssi is not None else rssi_model_for(model)
         if self.rssi.plan != model.plan:
             raise ValueError('the RSSI model and the sensor model have different scan plans')
@@ -344,7 +366,8 @@ class RssiTerm:
                        ly: np.ndarray, scales: np.ndarray) -> np.ndarray | None:
         """Shape ``(len(scales),) + lx.shape`` (float32), or None when no read found has an
         RSSI."""
-        valid = np.isfinite(rssi) & code
+        with np.errstate(invalid='ignore'):
+            valid = np.isfinite(rssi) & code & (rssi < self.ceiling_dbm)
         m = int(valid.sum())
         if not m:
             return None
@@ -385,6 +408,8 @@ class RssiTerm:
         out += gamma.reshape((-1,) + (1,) * lx.ndim)
         if self.learn_offset:
             self._last = (np.asarray(s1, dtype=float), m, t)
+        if self.outlier_share > 0.0:
+            out = robust_scan_term(out, m, var, tau2, self.outlier_share)
         return out
 
     def learn(self, posterior: np.ndarray) -> bool:
@@ -419,6 +444,31 @@ class RssiTerm:
             return False  # a belief that underflowed teaches nothing; keep what was learnt
         self.set_offset(new_mean, math.sqrt(max(new_var, OFFSET_STDDEV_FLOOR_DB ** 2)))
         return True
+
+
+# The span (dB) an outlier scan's reports are spread over: the module's useful RSSI window
+# (about -95 to -25 dBm; judgement).
+RSSI_OUTLIER_SPAN_DB = 70.0
+
+
+def gaussian_log_norm(m: int, var: float, tau2: float) -> float:
+    """log of the normaliser of m Gaussian residuals of variance ``var`` sharing an offset
+    of variance ``tau2``: -(m log(2 pi var) + log(1 + m tau2 / var)) / 2 (the determinant of
+    var I + tau2 1 1^T)."""
+    return -0.5 * (m * math.log(2.0 * math.pi * var) + math.log1p(m * tau2 / var))
+
+
+def robust_scan_term(quadratic: np.ndarray, m: int, var: float, tau2: float,
+                     share: float, span_db: float = RSSI_OUTLIER_SPAN_DB) -> np.ndarray:
+    """A scan's RSSI log-likelihood as a two-part mixture: with probability ``1 - share``
+    the model's Gaussian (``quadratic``: its exponent per cell, ``m`` reads), else reports
+    spread evenly over ``span_db`` dB each (independent of the cell). Relative to the latter,
+    so an outlier scan costs a cell at most ``log(1 / (1 - share))`` nats, a fitting one
+    gains what the Gaussian gives. float32, as the quadratic."""
+    gauss = quadratic.astype(np.float64) + (gaussian_log_norm(m, var, tau2)
+                                            + math.log1p(-share))
+    flat = math.log(share) - m * math.log(span_db)
+    return (np.logaddexp(gauss, flat) - flat).astype(np.float32)
 
 
 # The learnt RSSI offset's stddev stays above this (dB), so later scans keep their say: a
@@ -470,7 +520,9 @@ class TagBelief:
         self._rssi_term = (RssiTerm(model, self.config.rssi_sigma_db,
                                     offset_db=self.config.rssi_offset_db,
                                     offset_sigma_db=self.config.rssi_offset_sigma_db,
-                                    learn_offset=self.config.learn_rssi_offset)
+                                    learn_offset=self.config.learn_rssi_offset,
+                                    ceiling_dbm=self.config.rssi_ceiling_dbm,
+                                    outlier_share=self.config.rssi_outlier_share)
                            if self.config.use_rssi else None)
         self._floor_cache: np.ndarray | None = None
         self.reset()
