@@ -26,7 +26,8 @@ def test_boresight_ranges_follow_the_power(levels):
     assert link_budget_ranges(intensities) == pytest.approx(want, abs=1e-4)
     got = [model.read_range(i) for i in intensities]
     assert got == pytest.approx(want, rel=1e-4)
-    # x sqrt 2 per 3 dB (3 dB is 2 to within 0.2 %): 1.41 / 2 / 2.83 m where the paper's table has 2 / 3 / 4 m
+    # x sqrt 2 per 3 dB (3 dB is a factor 2 to within 0.2 %): 1.41 / 2 / 2.83 m where the
+    # paper's table has 2 / 3 / 4 m
     assert got[-3:] == pytest.approx([math.sqrt(2.0), 2.0, 2.0 * math.sqrt(2.0)], rel=5e-3)
     # below 3 dB the levels' rule already is the power law
     for i, r in zip(intensities, got, strict=True):
