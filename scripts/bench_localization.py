@@ -22,8 +22,12 @@ along the approaches, with the machine's load average: wall-clock times (a load 
 core count inflates them) and CPU times of the calling thread (quote these on a shared
 machine).
 
+``--belief robust`` times the link-budget belief of docs/belief.md instead of the range
+table (rfid_core.sensor_model.link_budget_for_levels, its grid radius, the RSSI's ceiling,
+outlier scans and 3 dB fade); the truths stay the range tables.
+
 Usage (after `source scripts/env.sh`): python3 scripts/bench_localization.py [--tags N]
-[--levels N] [--timings-only]
+[--levels N] [--timings-only] [--belief range_table|robust]
 """
 
 from __future__ import annotations
@@ -40,8 +44,10 @@ from rfid_core.cli import nonnegative_int, positive_int
 from rfid_core.kinematics import Pose2D
 from rfid_core.reader_truth import TruthReader
 from rfid_core.sensor_model import (
+    BELIEF_RADIUS,
     DEFAULT_LEVELS,
     level_set,
+    link_budget_for_levels,
     RangeTableModel,
     ScanPlan,
     SensorModel,
@@ -80,6 +86,12 @@ APPROACH_SCANS = 11
 APPROACH_STEP = 0.35  # m driven toward the tag after each scan
 
 
+# The fused estimators' settings of the belief benchmarked (--belief robust sets them).
+FUSED_SETTINGS: dict[str, object] = {}
+ROBUST_SETTINGS: dict[str, object] = {'radius': BELIEF_RADIUS, 'rssi_ceiling_dbm': -32.0,
+                                      'rssi_outlier_share': 0.05, 'rssi_fading_db': 3.0}
+
+
 def scale_learning(model: SensorModel, book: Codebook, n_tags: int, seed: int,
                    timings: dict[str, list[tuple[float, float]]], quiet: bool = False) -> None:
     """Print the scale-learning estimates' scale error against the scans of an approach (the
@@ -89,10 +101,10 @@ def scale_learning(model: SensorModel, book: Codebook, n_tags: int, seed: int,
         print('| truth scale | scan | true range (m) med | localizer | found '
               '| scale err med / p95 | scale stddev med | truth within 2 sd |')
         print('|---|---|---|---|---|---|---|---|')
-    est = make_estimator('adaptive', model, book)
-    fused = make_estimator('fused', model, book)
+    est = make_estimator('adaptive', model, book, **FUSED_SETTINGS)
+    fused = make_estimator('fused', model, book, **FUSED_SETTINGS)
     # the localizer's default: adaptive, fed the reads' RSSI (M100-like, from the truth)
-    with_rssi = make_estimator('adaptive', model, book)
+    with_rssi = make_estimator('adaptive', model, book, **FUSED_SETTINGS)
     labels = ('adaptive + rssi (default)', 'adaptive')
     for s_true in (0.8, 1.0, 1.2):
         truth = TruthReader(model, range_scale=s_true)
@@ -186,17 +198,23 @@ def main() -> None:
                     help='power levels of the scan plan (rfid_core.sensor_model.level_set)')
     ap.add_argument('--timings-only', action='store_true',
                     help='print only the timings (the same scans, no error tables)')
+    ap.add_argument('--belief', choices=('range_table', 'robust'), default='range_table',
+                    help="the localizer's model: the range table or docs/belief.md's")
     args = ap.parse_args()
     quiet = args.timings_only
     load0 = os.getloadavg()
-    model = localizer_model(args.levels)
+    if args.belief == 'robust':
+        model = link_budget_for_levels(args.levels, p_miss=0.02, p_false=0.01)
+        FUSED_SETTINGS.update(ROBUST_SETTINGS)
+    else:
+        model = localizer_model(args.levels)
     t0 = time.perf_counter()
     book = Codebook.generate(model)
     t_book = time.perf_counter() - t0
     grid = make_estimator('grid', model, book)
     ml = make_estimator('ml', model, book)
-    fused = make_estimator('fused', model, book)
-    adaptive = make_estimator('adaptive', model, book)
+    fused = make_estimator('fused', model, book, **FUSED_SETTINGS)
+    adaptive = make_estimator('adaptive', model, book, **FUSED_SETTINGS)
     timings: dict[str, list[tuple[float, float]]] = {
         k: [] for k in ('decode (grid)', 'ml update', 'fused update', 'adaptive update',
                         'fused update (approaches)', 'adaptive update (approaches)',

@@ -212,6 +212,7 @@ class Scenario:
     rssi_ceiling_dbm: float = _FUSION.rssi_ceiling_dbm
     rssi_outlier_share: float = _FUSION.rssi_outlier_share
     rssi_fading_db: float = _FUSION.rssi_fading_db
+    range_sd_share: float = _FUSION.range_sd_share
 
     def planner_settings(self) -> PlannerSettings:
         """The approach core's settings of this scenario (ValueError for bad values).
@@ -433,7 +434,8 @@ class Evaluator:
                        'learn_rssi_offset': s.learn_rssi_offset,
                        'rssi_ceiling_dbm': s.rssi_ceiling_dbm,
                        'rssi_outlier_share': s.rssi_outlier_share,
-                       'rssi_fading_db': s.rssi_fading_db}
+                       'rssi_fading_db': s.rssi_fading_db,
+                       'range_sd_share': s.range_sd_share}
                       if s.method in FUSED_METHODS else {})
             if s.method in FUSED_METHODS and isinstance(self.belief,
                                                         sensor_model.LinkBudgetModel):

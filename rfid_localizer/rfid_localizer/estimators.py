@@ -232,14 +232,15 @@ class FusedEstimator(Estimator):
             ss = self.belief.scale_summary()
             if ss is not None:
                 scale, scale_sd = ss.mean, ss.stddev
-        return Estimate(True, s.range, s.bearing, s.range_stddev, s.bearing_stddev, s.x, s.y,
+        r_sd = math.hypot(s.range_stddev, self.belief.config.range_sd_share * s.range)
+        return Estimate(True, s.range, s.bearing, r_sd, s.bearing_stddev, s.x, s.y,
                         flat, cell, d.exact, s.range_lower, scale, scale_sd)
 
 
 _FUSION = ('cell_size', 'radius', 'drift_per_m', 'drift_per_rad', 'floor', 'reset_log_ratio',
            'scale_min', 'scale_max', 'n_scales', 'scale_sigma', 'use_rssi', 'rssi_noise_db',
            'rssi_fading_db', 'rssi_offset_db', 'rssi_offset_sigma_db', 'learn_rssi_offset',
-           'rssi_ceiling_dbm', 'rssi_outlier_share')
+           'rssi_ceiling_dbm', 'rssi_outlier_share', 'range_sd_share')
 _PARAMS = {
     'grid': (),
     'ml': ('r_max', 'dr', 'dbearing', 'tie_tolerance'),

@@ -84,6 +84,11 @@ class FusionConfig:
     # model's Gaussian and reports spread evenly over RSSI_OUTLIER_SPAN_DB, so one bad scan
     # costs a cell a bounded amount (0: the Gaussian alone).
     rssi_outlier_share: float = 0.0
+    # The stddev of the range (a share of it) that the model's own errors leave, added in
+    # quadrature to the belief's in every estimate: the fades of scans a few centimetres
+    # apart are one fade, not independent ones, so the grid's product of scans is surer than
+    # the reads allow (0: the belief's stddev as it is).
+    range_sd_share: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ('drift_per_m', 'drift_per_rad', 'floor', 'reset_log_ratio'):
@@ -128,7 +133,7 @@ class FusionConfig:
         if not 0.0 <= self.rssi_offset_sigma_db <= 50.0:
             raise ValueError('rssi_offset_sigma_db must be in [0, 50] dB, got '
                              f'{self.rssi_offset_sigma_db}')
-        for name in ('rssi_ceiling_dbm', 'rssi_outlier_share'):
+        for name in ('rssi_ceiling_dbm', 'rssi_outlier_share', 'range_sd_share'):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f'{name} must be a finite number, got {v!r}')
@@ -138,6 +143,8 @@ class FusionConfig:
         if not 0.0 <= self.rssi_outlier_share < 0.5:
             raise ValueError('rssi_outlier_share must be in [0, 0.5), got '
                              f'{self.rssi_outlier_share}')
+        if not 0.0 <= self.range_sd_share <= 1.0:
+            raise ValueError(f'range_sd_share must be in [0, 1], got {self.range_sd_share}')
         if self.learn_rssi_offset and self.rssi_offset_sigma_db <= 0.0:
             raise ValueError('learn_rssi_offset needs rssi_offset_sigma_db > 0 (the stddev '
                              'of the offset before any scan); with 0 the offset is known')
