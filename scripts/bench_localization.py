@@ -89,7 +89,8 @@ APPROACH_STEP = 0.35  # m driven toward the tag after each scan
 # The fused estimators' settings of the belief benchmarked (--belief robust sets them).
 FUSED_SETTINGS: dict[str, object] = {}
 ROBUST_SETTINGS: dict[str, object] = {'radius': BELIEF_RADIUS, 'rssi_ceiling_dbm': -32.0,
-                                      'rssi_outlier_share': 0.05, 'rssi_fading_db': 3.0}
+                                      'rssi_outlier_share': 0.05, 'rssi_fading_db': 3.0,
+                                      'range_sd_share': 0.25}
 
 
 def scale_learning(model: SensorModel, book: Codebook, n_tags: int, seed: int,

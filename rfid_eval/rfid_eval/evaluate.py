@@ -117,7 +117,7 @@ _FUSION = FusionConfig()
 
 # Power levels of the default reader's scan plan: the nodes' default (sensor.levels).
 DEFAULT_LEVELS = sensor_model.DEFAULT_LEVELS
-BELIEF_MODELS = ('link_budget', 'range_table')
+BELIEF_MODELS = ('link_budget', 'range_table', 'power_table')
 BELIEF_MODEL = 'range_table'
 # The paper's system as printed, where it differs from the project's defaults: its four
 # power levels, no near-edge clamp, no RSSI and a belief that is the nominal reader. The
@@ -204,7 +204,9 @@ class Scenario:
     # The localizer's model of the reader: 'link_budget' (the default belief,
     # rfid_core.sensor_model.link_budget_for_levels: the link budget's read ranges, a gain
     # pattern, edges as soft as a fade of belief_fade_db) or 'range_table' (the nominal
-    # reader's table, hard edges unless belief_edge_width). Only for the default reader.
+    # reader's table, hard edges unless belief_edge_width) or 'power_table' (a table of the
+    # link budget's read ranges, rfid_core.sensor_model.link_budget_ranges, hard edges unless
+    # belief_edge_width). Only for the default reader.
     belief_model: str = BELIEF_MODEL
     belief_fade_db: float = sensor_model.BELIEF_FADE_DB
     # The localizer's RSSI: reports at or above the ceiling are left out (a receiver
@@ -291,6 +293,12 @@ def belief_model(s: Scenario, p_miss: float = 0.0, p_false: float = 0.0) -> Sens
         raise ValueError(f'belief_model must be one of {BELIEF_MODELS}, got {s.belief_model!r}')
     if s.belief_model == 'range_table' or s.reader != DEFAULT_READER:
         return nominal_model(s, p_miss=p_miss, p_false=p_false, edge_width=s.belief_edge_width)
+    if s.belief_model == 'power_table':
+        intensities = level_set(s.levels or DEFAULT_LEVELS)[0]
+        return sensor_model.RangeTableModel(
+            sensor_model.ScanPlan(intensities),
+            ranges=sensor_model.link_budget_ranges(intensities), p_miss=p_miss,
+            p_false=p_false, edge_width=s.belief_edge_width)
     return sensor_model.link_budget_for_levels(s.levels or DEFAULT_LEVELS, s.belief_fade_db,
                                                p_miss=p_miss, p_false=p_false)
 

@@ -112,10 +112,12 @@ FIXED_MODEL: dict[str, Any] = {'method': 'fused', 'rssi': False, 'belief_p_false
 LEARN_RSSI_OFFSET: dict[str, Any] = {'learn_rssi_offset': True, 'rssi_offset_sigma_db': 6.0}
 
 # The robust belief's parts (docs/belief.md): reports at -32 dBm or more left out of the
-# RSSI term (the physical readers saturate at -25 to -30 dBm).
+# RSSI term (the physical readers saturate at -25 to -30 dBm); 5 % of scans' RSSI allowed
+# to be outliers; a fade of 3 dB each way; a quarter of the range added to the stddev.
 RSSI_CEILING: dict[str, Any] = {'rssi_ceiling_dbm': -32.0}
 ROBUST_BELIEF: dict[str, Any] = {'belief_model': 'link_budget', **RSSI_CEILING,
-                                 'rssi_outlier_share': 0.05, 'rssi_fading_db': 3.0}
+                                 'rssi_outlier_share': 0.05, 'rssi_fading_db': 3.0,
+                                 'range_sd_share': 0.25}
 
 # `default` is the nodes' shipped configuration (the Scenario's defaults: the active planner,
 # the adaptive localizer with RSSI and false reads allowed for, DEFAULT_LEVELS, the near-edge
@@ -147,6 +149,8 @@ STRATEGIES: tuple[Strategy, ...] = (
     Strategy('default, offset learnt, link-budget belief, rssi ceiling', {
         **LEARN_RSSI_OFFSET, 'belief_model': 'link_budget', **RSSI_CEILING}),
     Strategy('default, offset learnt, robust belief', {**LEARN_RSSI_OFFSET, **ROBUST_BELIEF}),
+    Strategy('default, offset learnt, robust belief, belief stddev', {
+        **LEARN_RSSI_OFFSET, **ROBUST_BELIEF, 'range_sd_share': 0.0}),
     Strategy('default, offset learnt, robust belief, no rssi', {
         **LEARN_RSSI_OFFSET, **ROBUST_BELIEF, 'rssi': False}),
     Strategy('default, no lower bound', {'use_range_lower': False}),

@@ -22,6 +22,7 @@ def test_the_link_budget_belief_has_the_power_law_ranges_and_its_grid():
     assert belief.radius == BELIEF_RADIUS
     assert belief.config.rssi_ceiling_dbm == -32.0
     assert belief.config.rssi_outlier_share == 0.05
+    assert belief.config.range_sd_share == 0.25
     # the planner's probe edges stay the nominal reader's
     assert isinstance(Evaluator(Scenario()).belief, RangeTableModel)
 
