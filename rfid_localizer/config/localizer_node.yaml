@@ -33,6 +33,10 @@
     fusion.rssi_offset_db: 0.0
     fusion.rssi_offset_sigma_db: 0.0
     fusion.learn_rssi_offset: false
+    # the robust RSSI term of docs/belief.md (off here: -32, 0.05 and 0.25 there)
+    fusion.rssi_ceiling_dbm: 127.0
+    fusion.rssi_outlier_share: 0.0
+    fusion.range_sd_share: 0.0
     sensor.reader: ''
     sensor.model: range_table
     # 8 power levels (rfid_core.sensor_model.level_set: 0.25 .. 4 m; they replace the two

@@ -139,6 +139,15 @@ PARAMS = (
     Param(FUSION + 'learn_rssi_offset', FusionConfig.learn_rssi_offset,
           "fused/adaptive: the unknown RSSI offset is the module's, one for every scan, "
           'learnt from the scans (needs rssi_offset_sigma_db > 0; reported in diagnostics).'),
+    Param(FUSION + 'rssi_ceiling_dbm', FusionConfig.rssi_ceiling_dbm,
+          'fused/adaptive: RSSI reports at or above this (dBm) are left out of the RSSI term '
+          '(a saturated receiver; 127: none; docs/belief.md uses -32).', -128.0, 127.0),
+    Param(FUSION + 'rssi_outlier_share', FusionConfig.rssi_outlier_share,
+          "fused/adaptive: prior probability that a scan's RSSI is an outlier (reflection, "
+          'deep fade): the term is then bounded (0: Gaussian only).', 0.0, 0.49),
+    Param(FUSION + 'range_sd_share', FusionConfig.range_sd_share,
+          "fused/adaptive: a share of the range added in quadrature to the estimate's range "
+          "stddev, for the model's own errors (0: the belief's stddev).", 0.0, 1.0),
 ) + BELIEF_SENSOR_PARAMS + tuple(params_of(AntennaMount, ANTENNA)) + (
     Param('antenna_frame', ANTENNA_FRAME,
           "The antenna's frame, a static transform from frame_id at the mount (antenna.*) on "
