@@ -34,3 +34,12 @@ def test_the_planner_knows_every_reason_the_executor_reports():
     reasons = {n.removeprefix('REASON_') for n in dir(MotionResult) if n.startswith('REASON_')}
     assert {'NONE', 'SAFETY_STOP', 'NO_BASE'} <= reasons
     assert reasons == {r.name for r in WindowReason}
+
+
+def test_the_reader_fields_of_a_read_are_flagged_one_bit_each_and_none_by_default():
+    from rfid_interfaces.msg import RfidRead
+
+    bits = [getattr(RfidRead, n) for n in dir(RfidRead) if n.startswith('REPORTED_')]
+    assert len(bits) == 7 and sorted(bits) == [1 << i for i in range(7)]
+    # A publisher that predates the fields reports none of them.
+    assert RfidRead().reported == 0 and RfidRead().antenna_port == 0

@@ -24,3 +24,30 @@ string epc
 float32 rssi
 # Why a read failed; empty when status is STATUS_OK.
 string error
+
+# --- What a reader reports about a read beyond found/rssi (absent: see `reported`). ---
+# Bits of `reported`: which of the fields below this read carries. A publisher that predates
+# them leaves `reported` 0, so a reader of the message never takes a 0 for a measurement.
+uint16 REPORTED_ANTENNA_PORT=1
+uint16 REPORTED_TX_POWER=2
+uint16 REPORTED_PHASE=4
+uint16 REPORTED_CHANNEL=8
+uint16 REPORTED_FREQUENCY=16
+uint16 REPORTED_DOPPLER=32
+uint16 REPORTED_READER_STAMP=64
+uint16 reported
+# Antenna port the read was made on (numbered from 1, as LLRP does); 0 when unknown.
+uint16 antenna_port
+# Transmit power of the read (dBm, at the reader's port); NaN when unknown.
+float32 tx_power_dbm
+# Backscatter phase of the tag's answer (rad, in [0, 2 pi)); NaN when unknown or not found.
+float32 phase
+# Channel the answer was heard on (the reader's hop-table index, from 1); 0 when unknown.
+uint16 channel
+# Carrier frequency of that channel (Hz); NaN when unknown.
+float64 frequency_hz
+# Doppler shift of the answer (Hz, positive: the tag approaches); NaN when unknown.
+float32 doppler_hz
+# When the reader first saw the tag in this read, its clock mapped to this node's ROS time;
+# zero when unknown (header.stamp is when the read was published).
+builtin_interfaces/Time reader_stamp

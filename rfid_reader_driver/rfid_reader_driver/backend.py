@@ -8,7 +8,7 @@ A backend never raises for a hardware fault during a read: it returns a failed
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import enum
 import math
 from typing import Protocol
@@ -23,18 +23,38 @@ class ReadStatus(enum.IntEnum):
 
 @dataclass(frozen=True)
 class ReadResult:
-    """One read: whether the target answered, and what the reader said about it."""
+    """One read: whether the target answered, and what the reader said about it.
+
+    Beyond ``found``/``epc``/``rssi`` a reader may report the antenna port (from 1; 0 when
+    unknown), the transmit power (dBm), the answer's phase (rad, [0, 2 pi)), the channel
+    (hop-table index from 1; 0 when unknown) and its frequency (Hz), the Doppler shift (Hz)
+    and when it first saw the tag (``reader_time``: its clock mapped onto this machine's
+    wall clock, ``time.time()`` seconds). NaN / 0 where the reader does not say.
+    """
 
     status: ReadStatus
     found: bool = False
     epc: str = ''
     rssi: float = math.nan
     error: str = ''
+    antenna_port: int = 0
+    tx_power_dbm: float = math.nan
+    phase: float = math.nan
+    channel: int = 0
+    frequency_hz: float = math.nan
+    doppler_hz: float = math.nan
+    reader_time: float = math.nan
 
     @classmethod
     def failed(cls, error: str) -> ReadResult:
         """A read that could not be made (device lost, timeout, refused power...)."""
         return cls(ReadStatus.FAILED, False, '', math.nan, error)
+
+    def without_tag(self) -> ReadResult:
+        """This read as a clean "not found": what the reader said about the tag dropped,
+        what it said about the read itself (port, power) kept."""
+        return replace(self, found=False, epc='', rssi=math.nan, phase=math.nan, channel=0,
+                       frequency_hz=math.nan, doppler_hz=math.nan, reader_time=math.nan)
 
 
 @dataclass

@@ -41,6 +41,8 @@ _LOG = logging.getLogger(__name__)
 DEFAULT_MAX_POWER_DBM = 20.0
 # The highest rated power among them: a plan above it fits no module.
 HIGHEST_MAX_POWER_DBM = 30.0
+# The M100 has one antenna port; it reports no phase, channel, Doppler or timestamp per read.
+M100_PORT = 1
 # The M100 takes its power in 0.01 dBm units.
 POWER_STEP_DBM = 0.01
 
@@ -424,11 +426,13 @@ class SerialBackend:
                     self._counters['retried_exchanges'] += 1
                     continue
                 if tag is not None:
-                    return ReadResult(ReadStatus.OK, True, tag.epc, tag.rssi)
+                    return ReadResult(ReadStatus.OK, True, tag.epc, tag.rssi,
+                                      antenna_port=M100_PORT, tx_power_dbm=self._power)
                 clean += 1
         except _Refused as exc:
             return ReadResult.failed(str(exc))
-        return ReadResult(ReadStatus.OK, False)
+        return ReadResult(ReadStatus.OK, False, antenna_port=M100_PORT,
+                          tx_power_dbm=self._power)
 
     def _set_power(self, dbm: float) -> None:
         self._power = math.nan

@@ -84,6 +84,17 @@ def test_scan_follows_the_power_thresholds(make, emulator):
     assert retried <= 2
 
 
+def test_reads_carry_the_port_and_the_power_read_back_and_nothing_the_m100_lacks(make):
+    backend = make()  # offset 8 dBm
+    hit, miss = backend.read(12.0, 0.0), backend.read(3.0, 0.0)
+    assert hit.found and not miss.found
+    assert (hit.antenna_port, hit.tx_power_dbm) == (1, 20.0)
+    assert (miss.antenna_port, miss.tx_power_dbm) == (1, 11.0)
+    for r in (hit, miss):
+        assert math.isnan(r.phase) and math.isnan(r.doppler_hz) and math.isnan(r.reader_time)
+        assert r.channel == 0 and math.isnan(r.frequency_hz)
+
+
 def test_empty_target_means_any_tag(make):
     backend = make(target_epc='')
     result = backend.read(3.0, 0.0)
