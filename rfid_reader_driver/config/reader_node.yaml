@@ -51,3 +51,14 @@
     sensor.tag_sensitivity_dbm: -18.0
     sensor.frequency_hz: 915000000.0
     sensor.softness_db: 1.0
+    llrp.host: ''
+    llrp.port: 5084
+    llrp.power_offset_dbm: 18.0
+    llrp.ports: [1]
+    llrp.port_angles: [0.0]
+    llrp.dwell: 0.05
+    llrp.timeout: 1.0
+    llrp.keepalive_interval: 0.5
+    llrp.link_timeout: 1.5
+    llrp.power_tolerance_db: 0.2
+    llrp.impinj_extensions: true

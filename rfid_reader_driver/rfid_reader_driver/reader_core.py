@@ -9,9 +9,10 @@ returns actions for the node to carry out
 :class:`~rfid_reader_driver.backend.ReaderBackend` it is given (backends are ROS-free).
 
 How the antenna is pointed is one :class:`Pointing` object per kind: :class:`FixedPointing`
-(``none``: the angles only label the reads), :class:`PanPointing` (a pan unit confirms each
-angle) and :class:`BasePointing` (the robot turns in place, confirmed by odometry, and turns
-back before the scan's last read is published; it shares the base with the planner through a
+(``none``: the angles only label the reads), :class:`PortPointing` (``ports``: an antenna
+per angle, on its own reader port), :class:`PanPointing` (a pan unit confirms each angle)
+and :class:`BasePointing` (the robot turns in place, confirmed by odometry, and turns back
+before the scan's last read is published; it shares the base with the planner through a
 :class:`~rfid_reader_driver.arbitration.CommandArbiter`). The node's docstring says how.
 
 Health: ERROR while the reader is not connected, or once every read the backend made (and
@@ -42,7 +43,7 @@ from rfid_reader_driver.pointing import (
 from rfid_reader_driver.scanner import ReadSlot, Scanner
 from rfid_reader_driver.serial_backend import normalise_epc
 
-POINTINGS = ('none', 'pan', 'base')
+POINTINGS = ('none', 'pan', 'base', 'ports')
 # Levels of :meth:`ReaderCore.status`; the node maps them to DiagnosticStatus levels.
 OK, WARN, ERROR = 'ok', 'warn', 'error'
 # Backend reads that must have failed in a row (over failure_window) before ERROR.
@@ -212,6 +213,14 @@ class FixedPointing(Pointing):
     """``pointing: none``: a fixed antenna; the angles only label the reads."""
 
 
+class PortPointing(Pointing):
+    """``pointing: ports``: one fixed antenna per scan angle, each on its own reader port;
+    the backend reads each angle on the port mounted there, so nothing moves and no read
+    waits."""
+
+    kind = 'ports'
+
+
 class PanPointing(Pointing):
     """``pointing: pan``: command the pan unit, wait for its state to report the angle."""
 
@@ -368,6 +377,8 @@ def make_pointing(kind: str, settings: Settings) -> Pointing:
         return PanPointing(settings)
     if kind == 'base':
         return BasePointing(settings)
+    if kind == 'ports':
+        return PortPointing()
     raise ValueError(f'pointing must be one of {", ".join(POINTINGS)}, got {kind!r}')
 
 
@@ -668,7 +679,7 @@ class ReaderCore:
         self._failures.add(result.status == ReadStatus.OK, now, result.error)
         if self.target and result.status == ReadStatus.OK and result.found \
                 and not self._is_target(result.epc):
-            result = ReadResult(ReadStatus.OK, False)
+            result = result.without_tag()
         return result
 
     def _is_target(self, epc: str) -> bool:
@@ -735,5 +746,6 @@ class ReaderCore:
 
 
 __all__ = ['Action', 'Alarm', 'BasePointing', 'Command', 'Count', 'ERROR', 'FixedPointing',
-           'make_pointing', 'MOVE', 'OK', 'PanPointing', 'Pointing', 'PointAntenna', 'Problem',
+           'make_pointing', 'MOVE', 'OK', 'PanPointing', 'Pointing', 'PointAntenna',
+           'PortPointing', 'Problem',
            'PublishRead', 'ReaderCore', 'Settings', 'STOP', 'TurnBase', 'TurnReport', 'WARN']

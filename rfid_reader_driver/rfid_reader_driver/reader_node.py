@@ -1,5 +1,7 @@
 """reader_node: scans the tag over every (antenna angle, intensity) pair and publishes each
-read on ``rfid/reads``. The backend (simulated or serial) answers the reads.
+read on ``rfid/reads``. The backend (simulated, serial M100 or LLRP) answers the reads; what
+the reader reports beyond found and RSSI (antenna port, transmit power, phase, channel and
+frequency, Doppler, its timestamp) fills the read's other fields, flagged in ``reported``.
 
 A managed (lifecycle) node: configure validates the parameters and opens the reader (a port
 that cannot be opened fails the transition, with the reason on the console and on
@@ -16,6 +18,10 @@ publishes the angle on ``rfid/antenna/command`` and holds the reads until
 ``rfid/antenna/state`` reports it (within ``pan_tolerance``), or fails the rest of the scan
 after ``pan_timeout``. With ``pointing: none`` the antenna is fixed and the angles are only
 labels of the reads.
+
+With ``pointing: ports`` (an LLRP reader with an antenna per scan angle, ``llrp.ports`` mounted
+at ``llrp.port_angles``) each read is made on the port mounted at its angle: nothing turns,
+no read waits.
 
 With ``pointing: base`` the antenna is fixed on the robot and the robot itself turns: before
 the reads of each angle the node publishes a heading-only MOVE on ``cmd_motion`` (distance 0,
@@ -80,14 +86,16 @@ from rfid_core.names import resolve_frame
 from rfid_core.sensor_model import SensorModel
 from rfid_interfaces.msg import MotionCommand, MotionResult, RfidRead
 from rfid_reader_driver.arbitration import Command, MOVE, STOP
-from rfid_reader_driver.backend import ReaderBackend, ReadStatus
+from rfid_reader_driver.backend import ReaderBackend, ReadResult, ReadStatus
 from rfid_reader_driver.core_worker import CoreWorker
+from rfid_reader_driver.llrp_backend import LlrpBackend, LlrpHealth, LlrpSettings
 from rfid_reader_driver.pointing import TURN_ABORTED, TURN_DONE, TURN_REFUSED, TurnReport
 from rfid_reader_driver.reader_core import (
     Action,
     Alarm,
     Count,
     PointAntenna,
+    POINTINGS,
     Problem,
     PublishRead,
     ReaderCore,
@@ -110,6 +118,10 @@ from rfid_ros.main import run_node
 from rfid_ros.params import Param, ParameterError, Parameters
 from rfid_ros.qos import liveliness_qos, odom_qos
 from rfid_ros.sensor_params import check_sensor, sensor_model_from, SENSOR_PARAMS
+from rfid_ros.settings_params import build, params_of
+
+BACKENDS = ('sim', 'serial', 'llrp')
+LLRP_PREFIX = 'llrp.'
 
 # The console line of a reader that cannot work (not connected) repeats at most this often (s).
 ALARM_THROTTLE = 5.0
@@ -123,8 +135,9 @@ READS_KEPT = 2000
 READS_QOS = QoSProfile(depth=READS_KEPT, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 PARAMS = (
-    Param('backend', 'sim', 'Reader backend: sim (sensor model) or serial (M100/QM100 reader).',
-          choices=('sim', 'serial'), read_only=True),
+    Param('backend', 'sim', 'Reader backend: sim (sensor model), serial (M100/QM100 reader) '
+          'or llrp (an LLRP reader: Impinj Speedway / R700, Zebra FX; llrp.*).',
+          choices=BACKENDS, read_only=True),
     Param('frame_id', 'base_link', 'Frame of the reads (the robot base); relative to the '
           "node's namespace unless it starts with /."),
     Param('read_period', 0.1, 'Time per read (s).', 0.001, 10.0),
@@ -173,9 +186,11 @@ PARAMS = (
           0.001, 60.0, read_only=True),
     Param('pointing', 'none',
           'Antenna pointing: none (fixed antenna), pan (command rfid/antenna/command and '
-          'wait for rfid/antenna/state before the reads of each angle) or base (turn the '
-          'robot in place to each angle through cmd_motion, confirmed by odom, and back).',
-          choices=('none', 'pan', 'base'), read_only=True),
+          'wait for rfid/antenna/state before the reads of each angle), base (turn the '
+          'robot in place to each angle through cmd_motion, confirmed by odom, and back) or '
+          'ports (llrp: an antenna per angle, each on the reader port llrp.ports / '
+          'llrp.port_angles mount there; nothing moves).',
+          choices=POINTINGS, read_only=True),
     Param('pan_tolerance', 0.02,
           'pan/base: antenna state (pan) or odometry yaw (base) within this of the wanted '
           'angle counts as there (rad); base: at an angle the robot must then stay within '
@@ -200,7 +215,32 @@ PARAMS = (
     Param('failure_window', 5.0,
           'Health: WARN while a problem was counted within this long (s); ERROR once every '
           'read the reader made has failed for this long.', 0.1, 3600.0),
-) + SENSOR_PARAMS
+) + SENSOR_PARAMS + tuple(params_of(LlrpSettings, LLRP_PREFIX))
+
+
+def llrp_settings_from(values: Mapping[str, Any]) -> LlrpSettings:
+    """The ``llrp.*`` parameters as :class:`LlrpSettings`; ValueError with the reason."""
+    return build(LlrpSettings, values, LLRP_PREFIX)
+
+
+def llrp_problem(values: Mapping[str, Any], angles: Sequence[float]) -> str | None:
+    """Why the ``llrp.*`` parameters cannot read the scan plan's ``angles``, or None."""
+    try:
+        llrp = llrp_settings_from(values)
+    except ValueError as err:
+        return f'llrp: {err}'
+    if values['backend'] == 'llrp' and not llrp.host.strip():
+        return 'llrp.host must not be empty with backend llrp'
+    if values['pointing'] == 'ports':
+        missing = llrp.missing_angles(tuple(angles))
+        if missing:
+            return (f'pointing ports: no antenna port mounted at scan angle(s) '
+                    f'{", ".join(f"{a:.4f}" for a in missing)} rad (llrp.port_angles '
+                    f'{list(llrp.port_angles)})')
+    elif values['backend'] == 'llrp' and len(llrp.ports) != 1:
+        return (f'llrp.ports lists {len(llrp.ports)} ports: give one with pointing '
+                f'{values["pointing"]}, or use pointing ports')
+    return None
 
 
 def check_params(values: Mapping[str, Any]) -> str | None:
@@ -219,7 +259,12 @@ def check_params(values: Mapping[str, Any]) -> str | None:
         return 'serial.port must not be empty with backend serial'
     if values['pointing'] == 'base' and not values['scan_when_still']:
         return 'pointing base needs scan_when_still (the robot turns only while still)'
+    if values['pointing'] == 'ports' and values['backend'] == 'serial':
+        return 'pointing ports needs a reader with several antenna ports (backend llrp or sim)'
     problem = check_sensor(values)
+    if problem:
+        return problem
+    problem = llrp_problem(values, sensor_model_from(values).plan.angles)
     if problem:
         return problem
     if values['backend'] == 'serial':
@@ -296,6 +341,51 @@ def turn_report_from(msg: MotionResult) -> TurnReport:
     return TurnReport(_TURN_STATUS.get(msg.status, int(msg.status)),
                       convert.seconds(msg.command_stamp), int(msg.scan_id), float(msg.heading),
                       float(msg.distance), float(msg.duration))
+
+
+def _finite(value: object) -> float | None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not math.isfinite(value):
+        return None
+    return float(value)
+
+
+def _port(value: object) -> int:
+    """A port or channel number as the message holds it (uint16; 0: unknown)."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 < value < 2**16:
+        return 0
+    return value
+
+
+def fill_reader_fields(msg: RfidRead, result: ReadResult, ros_now: float,
+                       wall_now: float) -> None:
+    """Copy what the reader reported beyond found/rssi into ``msg``, setting the bits of
+    ``msg.reported`` it carries; the rest NaN / 0. The reader's timestamp (``time.time()``
+    seconds) becomes ROS time by its age: ``ros_now - (wall_now - reader_time)``. Tag fields
+    (phase, channel, Doppler, timestamp) only on a found read."""
+    bits = 0
+    msg.antenna_port = _port(result.antenna_port)
+    bits |= RfidRead.REPORTED_ANTENNA_PORT if msg.antenna_port else 0
+    floats = [('tx_power_dbm', result.tx_power_dbm, RfidRead.REPORTED_TX_POWER, True)]
+    found = msg.found
+    phase = _finite(result.phase)
+    floats += [('phase', math.nan if phase is None else phase % math.tau,
+                RfidRead.REPORTED_PHASE, found),
+               ('frequency_hz', result.frequency_hz, RfidRead.REPORTED_FREQUENCY, found),
+               ('doppler_hz', result.doppler_hz, RfidRead.REPORTED_DOPPLER, found)]
+    for name, value, bit, allowed in floats:
+        value = _finite(value) if allowed else None
+        setattr(msg, name, math.nan if value is None else value)
+        bits |= bit if value is not None else 0
+    msg.channel = _port(result.channel) if found else 0
+    bits |= RfidRead.REPORTED_CHANNEL if msg.channel else 0
+    seen = _finite(result.reader_time) if found else None
+    if seen is not None:
+        stamp = ros_now - max(0.0, wall_now - seen)
+        if stamp > 0.0:
+            msg.reader_stamp = convert.stamp(stamp)
+            bits |= RfidRead.REPORTED_READER_STAMP
+    msg.reported = bits
 
 
 def _transition(method):
@@ -562,6 +652,15 @@ class ReaderNode(LifecycleNode):
                               self._antenna_pose, seed=p['seed'],
                               truth=sim_truth_from(model, p.values),
                               rssi_noise_db=p['sim.rssi_noise_db'])
+        if p['backend'] == 'llrp':
+            llrp = llrp_settings_from(p.values)
+            ports = llrp.port_by_angle() if p['pointing'] == 'ports' else llrp.ports[0]
+            return LlrpBackend(
+                llrp.host, llrp.port, normalise_epc(p['target_epc']), llrp.power_offset_dbm,
+                ports=ports, dwell=llrp.dwell, timeout=llrp.timeout,
+                keepalive_interval=llrp.keepalive_interval, link_timeout=llrp.link_timeout,
+                power_tolerance_db=llrp.power_tolerance_db,
+                impinj_extensions=llrp.impinj_extensions)
         max_power = p['serial.max_power_dbm']
         try:
             return SerialBackend(
@@ -584,6 +683,8 @@ class ReaderNode(LifecycleNode):
             return (f'simulated reader (truth {p["sim.truth"]}, tag {p["tag_epc"]} at '
                     f'{p["tag_x"]:.2f}, {p["tag_y"]:.2f} m)')
         port = self.params['serial.port']
+        if p['backend'] == 'llrp':
+            port = f'{p["llrp.host"]}:{p["llrp.port"]}'
         if self.core is None:
             return port
         hardware = self.core.backend.health().hardware
@@ -626,9 +727,11 @@ class ReaderNode(LifecycleNode):
             return out
         h = self.core.backend.health()
         out.update(connected=h.connected, hardware=h.hardware, target_epc=self.core.target)
-        if isinstance(h, SerialBackendHealth):
+        if isinstance(h, (SerialBackendHealth, LlrpHealth)):
             out.update(min_power_dbm=h.min_power_dbm, max_power_dbm=h.max_power_dbm,
                        power_dbm=h.power_dbm)
+        if isinstance(h, LlrpHealth):
+            out['antennas'] = h.antennas
         out.update(self.core.extra(self._now()))
         out.update({f'backend.{k}': v for k, v in h.counters.items()})
         if h.last_error:
@@ -720,6 +823,7 @@ class ReaderNode(LifecycleNode):
         msg.epc = result.epc if msg.found else ''
         msg.rssi = float(result.rssi) if msg.found else math.nan
         msg.error = result.error
+        fill_reader_fields(msg, result, self._now(), time.time())
         self._send(self.reads_pub, msg)
 
     @staticmethod
