@@ -46,6 +46,17 @@ rfid_reader:
     # The robot turns in place to each scan angle (an antenna fixed on the robot). Use pan
     # with a pan unit on rfid/antenna/command, none for a fixed antenna that is not turned.
     pointing: base
+    # An LLRP reader (Impinj Speedway / R700, Zebra FX) instead: backend llrp at its address;
+    # with an antenna per scan angle (here ports 1, 2, 3 mounted at -45, 0, +45 deg) pointing
+    # ports scans without turning the robot. The paper's four levels (sensor.levels: 4 in the
+    # reader, localizer and planner sections) fit a 10 .. 30 dBm reader at offset 18 dBm;
+    # see docs/llrp.md.
+    # backend: llrp
+    # llrp.host: 192.168.1.20
+    # llrp.power_offset_dbm: 18.0
+    # pointing: ports
+    # llrp.ports: [1, 2, 3]
+    # llrp.port_angles: [-0.7853981633974483, 0.0, 0.7853981633974483]
     pan_tolerance: 0.03
     pan_timeout: 8.0
     base_turn_duration: 6.0

@@ -364,7 +364,8 @@ def hardware_system(config: str, dry_run: bool | str | None = None,
     (use_sim_time false). ``config`` is the robot file (see :func:`load_robot_config`);
     ``dry_run`` (None: the file's ``robot.dry_run``, default true) keeps the executor's output
     off: the system scans, locates and plans, and the base never moves. A dry run also fixes
-    the antenna (``pointing: none``): base pointing would wait for turns that never come.
+    the antenna (``pointing: none``): base pointing would wait for turns that never come;
+    ``pointing: ports`` (an antenna per scan angle on an LLRP reader) stays, as nothing moves.
     ``dry_run`` :data:`DRY_RUN_TURNS` (``turns``) lets the reader turn the robot in place to
     each scan angle (base pointing, so the bearings can be checked) and never drives: the
     planner commands :data:`PLANNED_MOTION` instead of ``cmd_motion``, which nothing executes.
@@ -387,7 +388,8 @@ def hardware_system(config: str, dry_run: bool | str | None = None,
     odom = base_topics[1:]
     wall = {'use_sim_time': False}
     reader = {**wall, 'backend': 'serial', **nodes['rfid_reader']}
-    if dry:
+    if dry and reader.get('pointing') != 'ports':
+        # An antenna per port moves nothing: a dry run keeps its bearings.
         reader['pointing'] = 'none'
     specs = [
         NodeSpec(*MOTION_EXECUTOR, 'motion_executor', 'motion_executor.yaml',

@@ -55,6 +55,21 @@ def test_driving_keeps_the_files_pointing_and_tells_the_executor_nothing(tmp_pat
 
 
 
+def test_a_dry_run_keeps_an_llrp_reader_with_an_antenna_per_port_pointing_by_ports(tmp_path):
+    data = yaml.safe_load(TEMPLATE.read_text())
+    data['rfid_reader']['ros__parameters'].update({
+        'backend': 'llrp', 'llrp.host': '192.168.1.20', 'pointing': 'ports',
+        'llrp.ports': [1, 2, 3], 'llrp.port_angles': [-0.7853981633974483, 0.0,
+                                                       0.7853981633974483]})
+    specs = {s.name: s for s in hardware_system(_write(tmp_path, data))}
+    reader = specs['rfid_reader'].parameters
+    assert specs['motion_executor'].parameters['dry_run'] is True
+    assert (reader['backend'], reader['pointing']) == ('llrp', 'ports')
+    assert reader['llrp.ports'] == [1, 2, 3]
+    # Nothing turns the robot: the localizer and planner are not told of turns.
+    assert 'base_pointing' not in specs['rfid_localizer'].parameters
+
+
 def test_a_dry_run_with_turns_lets_the_reader_turn_and_the_planner_drive_nothing(tmp_path):
     specs = {s.name: s for s in hardware_system(str(TEMPLATE), dry_run=DRY_RUN_TURNS)}
     # The executor runs (the reader's turns), the reader points by turning the base, and
