@@ -58,7 +58,7 @@
     llrp.port_angles: [0.0]
     llrp.dwell: 0.05
     llrp.timeout: 1.0
-    llrp.keepalive_interval: 0.5
-    llrp.link_timeout: 1.5
+    llrp.keepalive_interval: 0.25
+    llrp.link_timeout: 1.0
     llrp.power_tolerance_db: 0.2
     llrp.impinj_extensions: true

@@ -72,9 +72,9 @@ class LlrpSettings:
     timeout: float = setting(1.0, 'llrp: time for the reader to answer a request (s); no '
                              'answer drops the link.', 0.01, 60.0, read_only=True)
     keepalive_interval: float = setting(
-        0.5, 'llrp: the reader sends a KEEPALIVE this often (s).', 0.05, 60.0, read_only=True)
+        0.25, 'llrp: the reader sends a KEEPALIVE this often (s).', 0.05, 60.0, read_only=True)
     link_timeout: float = setting(
-        1.5, 'llrp: nothing from the reader for this long (s) and the link is dead: closed, '
+        1.0, 'llrp: nothing from the reader for this long (s) and the link is dead: closed, '
         'reads failed, and connected again. Longer than llrp.keepalive_interval.', 0.1, 600.0,
         read_only=True)
     power_tolerance_db: float = setting(
@@ -172,8 +172,8 @@ class LlrpBackend:
         ports: int | Mapping[float, int] = 1,
         dwell: float = 0.05,
         timeout: float = 1.0,
-        keepalive_interval: float = 0.5,
-        link_timeout: float = 1.5,
+        keepalive_interval: float = 0.25,
+        link_timeout: float = 1.0,
         power_tolerance_db: float = 0.2,
         backoff_initial: float = 0.1,
         backoff_max: float = 1.0,
