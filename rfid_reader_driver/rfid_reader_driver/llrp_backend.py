@@ -155,7 +155,8 @@ class LlrpBackend:
     turns), or mount angle (rad, base frame) -> antenna port (``pointing: ports``).
     ``power_offset_dbm``: dBm at intensity 0 dB.
     Construction raises ValueError for bad settings, never for an absent reader; it waits up
-    to ``connect_wait`` s for the first connection (a configure then finds it connected).
+    to ``connect_wait`` s for the first connection attempt (a configure then finds it
+    connected when the reader is there, and fails at once when it is not).
     ``clock`` is the monotonic clock of the link watch (tests pass their own only with
     care: the socket timeouts are real).
     """
@@ -212,6 +213,7 @@ class LlrpBackend:
         self._wall = wall
 
         self._lock = threading.RLock()       # one read at a time
+        self._send_lock = threading.Lock()   # a read's request and a KEEPALIVE_ACK, whole
         self._state = threading.Condition()  # the link's state, responses, reports
         self._sock: socket.socket | None = None
         self._generation = 0
@@ -237,11 +239,12 @@ class LlrpBackend:
             'request_timeouts': 0, 'malformed': 0, 'reader_errors': 0, 'refused_power': 0,
             'tag_reports': 0,
         }
+        self._attempted = False  # the first connection attempt is over
         self._thread = threading.Thread(target=self._run, name='llrp-link', daemon=True)
         self._thread.start()
         deadline = self._clock() + float(connect_wait)
         with self._state:
-            while not self._connected and not self._closed and self._clock() < deadline:
+            while not self._attempted and not self._closed and self._clock() < deadline:
                 self._state.wait(0.05)
 
     # --- ReaderBackend ---
@@ -255,8 +258,11 @@ class LlrpBackend:
             except _Lost as exc:
                 result = ReadResult.failed(f'link lost: {exc}')
             except _Refused as exc:
+                # The ROSpec may be left running or half made: the next read makes it anew.
+                self._loaded = None
                 result = ReadResult.failed(str(exc))
             except Exception as exc:
+                self._loaded = None
                 _LOG.exception('unexpected error during a read')
                 result = ReadResult.failed(f'internal error: {exc!r}')
             if result.status == ReadStatus.FAILED:
@@ -299,7 +305,7 @@ class LlrpBackend:
             sock = self._sock
         if sock is not None and self._connected:
             try:
-                sock.sendall(llrp.close_connection(self._take_id()))
+                self._send(sock, llrp.close_connection(self._take_id()))
             except OSError:
                 pass
         self._drop('backend closed', count=False)
@@ -398,6 +404,10 @@ class LlrpBackend:
 
     # --- requests ---
 
+    def _send(self, sock: socket.socket, frame: bytes) -> None:
+        with self._send_lock:
+            sock.sendall(frame)
+
     def _take_id(self) -> int:
         with self._state:
             mid = self._next_id
@@ -414,7 +424,7 @@ class LlrpBackend:
         if sock is None:
             raise _Lost(self._cause)
         try:
-            sock.sendall(frame)
+            self._send(sock, frame)
         except OSError as exc:
             self._drop(f'send failed: {exc}', generation)
             raise _Lost(f'send failed: {exc}') from None
@@ -453,6 +463,9 @@ class LlrpBackend:
         backoff = self._backoff_initial
         while not self._closed:
             generation = self._connect()
+            with self._state:
+                self._attempted = True
+                self._state.notify_all()
             if generation is not None:
                 backoff = self._backoff_initial
                 with self._state:
@@ -564,7 +577,7 @@ class LlrpBackend:
         if msg.type == llrp.KEEPALIVE:
             self._counters['keepalives'] += 1
             try:
-                sock.sendall(llrp.keepalive_ack(msg.id))
+                self._send(sock, llrp.keepalive_ack(msg.id))
             except OSError as exc:
                 self._drop(f'send failed: {exc}')
             return
