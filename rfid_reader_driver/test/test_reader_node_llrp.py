@@ -7,7 +7,8 @@ from __future__ import annotations
 import math
 import os
 
-from llrp_rig import Loop, PhysicsEmulator
+from llrp_rig import Loop, PhysicsEmulator, Proxy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import pytest
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -79,6 +80,48 @@ def test_pointing_ports_scans_every_angle_on_its_port_without_moving(emulator):
             executor.shutdown()
             reader.destroy_node()
             listener.destroy_node()
+
+
+def test_a_lost_link_is_an_error_on_diagnostics_its_reads_fail_and_scans_resume(emulator):
+    proxy = Proxy(emulator.port)
+    with private_context() as ctx:
+        ns = f'/llrp_diag_{os.getpid()}'
+        values = {'backend': 'llrp', 'llrp.host': '127.0.0.1', 'llrp.port': proxy.port,
+                  'llrp.power_offset_dbm': OFFSET, 'sensor.levels': 0,
+                  'scan_when_still': False, 'read_period': 0.02, 'target_epc': EPC}
+        listener = Node('listener', namespace=ns, context=ctx)
+        reads: list[RfidRead] = []
+        statuses: list[DiagnosticStatus] = []
+        listener.create_subscription(RfidRead, 'rfid/reads', reads.append, 100)
+        reader = ReaderNode(namespace=ns, context=ctx, parameter_overrides=[
+            Parameter(k, value=v) for k, v in values.items()])
+        listener.create_subscription(
+            DiagnosticArray, '/diagnostics',
+            lambda m: statuses.extend(s for s in m.status if ns.strip('/') in s.name), 10)
+        executor = SingleThreadedExecutor(context=ctx)
+        for n in (listener, reader):
+            executor.add_node(n)
+        try:
+            assert spin_until(executor, lambda: len(reads) >= 12, timeout=20.0)
+            proxy.refuse = True
+            proxy.cut()
+            assert spin_until(executor, lambda: any(
+                s.level == DiagnosticStatus.ERROR and 'not connected' in s.message
+                for s in statuses), timeout=20.0)
+            # A read the lost link cut short failed; none of them was taken for "not found".
+            cut = [r for r in reads if r.status == RfidRead.STATUS_FAILED]
+            assert all(not r.found for r in cut)
+            n = len(reads)
+            proxy.refuse = False
+            assert spin_until(executor, lambda: any(
+                r.status == RfidRead.STATUS_OK for r in reads[n:]), timeout=20.0)
+            assert spin_until(executor, lambda: statuses[-1].level == DiagnosticStatus.OK,
+                              timeout=20.0)
+        finally:
+            executor.shutdown()
+            reader.destroy_node()
+            listener.destroy_node()
+            proxy.close()
 
 
 @pytest.mark.parametrize('overrides, reason', [
