@@ -7,8 +7,8 @@ from __future__ import annotations
 import math
 import os
 
-from llrp_rig import Loop, PhysicsEmulator, Proxy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from llrp_rig import Loop, PhysicsEmulator, Proxy
 import pytest
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
