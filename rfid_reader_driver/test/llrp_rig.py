@@ -18,7 +18,8 @@ import pytest
 emulator = pytest.importorskip('llrpkit.emulator')
 from llrpkit.protocol import messages, params  # noqa: E402
 
-# The emulator's power table: index 1..21 is 10..30 dBm.
+# The emulator's power table: index 1..21 is 10..30 dBm. ``PhysicsEmulator(quarter_db_to=)``
+# replaces it by an Impinj-like table in 0.25 dB steps from 10 dBm.
 EMULATOR_MIN_DBM = 10.0
 
 # (port, dBm) -> (found, rssi dBm) of one inventory.
@@ -30,11 +31,28 @@ class PhysicsEmulator(emulator.LLRPEmulator):
     ROSpec's antenna and power: the tag ``epc`` is in the field exactly when the physics
     says the read finds it (one draw per inventory, as a read is one draw)."""
 
-    def __init__(self, epc: str, answer: Answer | None = None, **kwargs) -> None:
+    def __init__(self, epc: str, answer: Answer | None = None,
+                 quarter_db_to: float | None = None, **kwargs) -> None:
         super().__init__(tags=[], **kwargs)
         self.epc = bytes.fromhex(epc)
         self.answer = answer
         self.starts = 0
+        self.step = 1.0
+        if quarter_db_to is not None:
+            self.step = 0.25
+            self.top = float(quarter_db_to)
+
+    def _capabilities_response(self):
+        response = super()._capabilities_response()
+        if self.step != 1.0:
+            uhf = response.regulatory_capabilities.uhf_band_capabilities
+            count = round((self.top - EMULATOR_MIN_DBM) / self.step) + 1
+            uhf.transmit_power_level_table_entrys = [
+                params.TransmitPowerLevelTableEntry(
+                    index=i, transmit_power_value=round(100 * (EMULATOR_MIN_DBM
+                                                               + (i - 1) * self.step)))
+                for i in range(1, count + 1)]
+        return response
 
     async def _handle_message(self, msg) -> None:
         if isinstance(msg, messages.START_ROSPEC) and self.answer is not None:
@@ -42,7 +60,7 @@ class PhysicsEmulator(emulator.LLRPEmulator):
             entry = self._rospecs.get(msg.ro_spec_id)
             self.tags = []
             if entry is not None:
-                port, dbm = _port_and_power(entry[0])
+                port, dbm = _port_and_power(entry[0], self.step)
                 found, rssi = self.answer(port, dbm)
                 if found:
                     # The emulator hides a tag weaker than -42 dBm - power: keep it visible.
@@ -51,7 +69,7 @@ class PhysicsEmulator(emulator.LLRPEmulator):
         await super()._handle_message(msg)
 
 
-def _port_and_power(spec: params.ROSpec) -> tuple[int, float]:
+def _port_and_power(spec: params.ROSpec, step: float) -> tuple[int, float]:
     for sp in spec.spec_parameters:
         if isinstance(sp, params.AISpec):
             port = int(sp.antenna_ids[0])
@@ -59,7 +77,7 @@ def _port_and_power(spec: params.ROSpec) -> tuple[int, float]:
                 for cfg in inv.antenna_configurations:
                     if cfg.rf_transmitter is not None:
                         index = int(cfg.rf_transmitter.transmit_power)
-                        return port, EMULATOR_MIN_DBM + index - 1
+                        return port, EMULATOR_MIN_DBM + (index - 1) * step
             return port, 30.0
     raise AssertionError('ROSpec without an AISpec')
 
