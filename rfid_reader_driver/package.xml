@@ -22,6 +22,9 @@
   <test_depend>diagnostic_msgs</test_depend>
   <test_depend>lifecycle_msgs</test_depend>
   <test_depend>builtin_interfaces</test_depend>
+  <!-- llrpkit (test/llrp_rig.py): the LLRP reader emulator the LLRP backend is tested against.
+       The rosdistro has no rosdep key for it: it comes from pip (pip install -r
+       requirements/test.txt; scripts/bootstrap.sh does), and its tests skip without it. -->
 
   <export>
     <build_type>ament_python</build_type>

@@ -31,7 +31,7 @@ ROSDEP = {
     'rosbags': 'python3-rosbags-pip',
 }
 # PyPI-only libraries with no rosdep key: the manifest names them in a comment instead.
-PIP_ONLY = {'dask', 'distributed'}
+PIP_ONLY = {'dask', 'distributed', 'llrpkit'}
 # The rosdep keys the manifests may name: each checked to be a key of rosdistro's
 # rosdep/python.yaml (python3-rosbags-pip installs with pip; dask and distributed have none).
 ROSDEP_KEYS = {'python3-numpy', 'python3-scipy', 'python3-yaml', 'python3-serial',
