@@ -542,8 +542,9 @@ def _open_reader(path: str | Path) -> Iterator[object]:
 def read_messages(path: str | Path, topics: Iterable[str] | None = None,
                   store=None) -> Iterator[BagMessage]:
     """Every message of the bag at ``path`` in receive-time order (only ``topics``, when
-    given, with or without the leading slash). Messages that do not decode are skipped. A
-    bag that was never closed is read up to its last whole chunk."""
+    given, with or without the leading slash). A message recorded with an older definition
+    than the installed one is read with the bag's own; messages that do not decode are
+    skipped. A bag that was never closed is read up to its last whole chunk."""
     store = store if store is not None else make_typestore()
     wanted = None if topics is None else {'/' + t.lstrip('/') for t in topics}
     with _open_reader(path) as reader:
@@ -551,12 +552,38 @@ def read_messages(path: str | Path, topics: Iterable[str] | None = None,
                  if (wanted is None or c.topic in wanted) and ensure_type(store, c.msgtype)]
         if not conns:
             return
+        own: dict[int, object] = {}
         for conn, stamp, raw in reader.messages(connections=conns):
             try:
                 msg = store.deserialize_cdr(raw, conn.msgtype)
             except Exception:
-                continue
+                # Recorded with another version of the message (RfidRead before its reader
+                # fields): the bag's own schema reads it, with the fields it had then.
+                if conn.id not in own:
+                    own[conn.id] = _own_store(conn)
+                if own[conn.id] is None:
+                    continue
+                try:
+                    msg = own[conn.id].deserialize_cdr(raw, conn.msgtype)
+                except Exception:
+                    continue
             yield BagMessage(conn.topic, conn.msgtype, stamp, msg)
+
+
+def _own_store(conn):
+    """A typestore with the bag's own definition of ``conn``'s type, None when the bag has
+    none or it cannot be parsed."""
+    from rosbags.typesys import get_types_from_msg, get_typestore, Stores
+    msgdef = getattr(conn, 'msgdef', None)
+    text = getattr(msgdef, 'data', '') if msgdef is not None else ''
+    if not text:
+        return None
+    try:
+        store = get_typestore(Stores.ROS2_JAZZY)
+        store.register(get_types_from_msg(text, conn.msgtype))
+        return store
+    except Exception:
+        return None
 
 
 def bag_metadata(path: str | Path) -> dict[str, str]:

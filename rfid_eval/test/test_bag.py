@@ -85,7 +85,10 @@ class Msgs:
     def read(self, t: float, scan_id: int, index: int):
         return self.t[READ](header=self.header(t), scan_id=scan_id, index=index, count=12,
                             intensity_db=3.0, angle=0.0, status=0, found=True, epc='E2',
-                            rssi=math.nan, error='')
+                            rssi=math.nan, error='', reported=3, antenna_port=2,
+                            tx_power_dbm=21.25, phase=math.nan, channel=0,
+                            frequency_hz=math.nan, doppler_hz=math.nan,
+                            reader_stamp=self.header(t).stamp)
 
 
 @pytest.fixture(scope='module')
@@ -126,6 +129,32 @@ def test_round_trip_keeps_messages_order_and_stamps(tmp_path, store, storage):
         assert store.serialize_cdr(b.msg, msgtype) == store.serialize_cdr(msg, msgtype)
     assert [b.msg.data for b in read_messages(bag, ['chatter'])] == ['hello', 'world']
     assert bag_metadata(bag) == {'target_x': '1.2'}
+
+
+def test_reads_recorded_before_the_reader_fields_are_read_with_the_bags_own_schema(
+        tmp_path, store):
+    from rosbags.typesys import get_types_from_msg, get_typestore, Stores
+
+    # RfidRead as it was before the reader fields: its definition up to them.
+    text = (bag_msg_dir() / 'RfidRead.msg').read_text()
+    old_text = text[:text.index('# --- What a reader reports')]
+    old = get_typestore(Stores.ROS2_JAZZY)
+    old.register(get_types_from_msg(old_text, READ))
+    m = Msgs(old)
+    msg = m.t[READ](header=m.header(1.5), scan_id=7, index=3, count=12, intensity_db=3.0,
+                    angle=0.0, status=0, found=True, epc='E2', rssi=-60.0, error='')
+    bag = tmp_path / 'old'
+    with BagWriter(bag, 'mcap', old) as w:
+        w.write_message('/rfid/reads', 1_500_000_000, msg, READ)
+    (back,) = list(read_messages(bag, store=store))
+    assert (back.msg.scan_id, back.msg.index, back.msg.epc, back.msg.rssi) == (7, 3, 'E2', -60.0)
+
+
+def bag_msg_dir():
+    from pathlib import Path
+
+    from ament_index_python.packages import get_package_share_directory
+    return Path(get_package_share_directory('rfid_interfaces')) / 'msg'
 
 
 def test_the_mcap_file_carries_the_schemas(tmp_path, store):
