@@ -164,7 +164,9 @@ def write_bag(path, model, n, seed, storage='mcap', moving=(), corrupt=(), futur
             header=header(t), scan_id=scan_id, index=k, count=plan.n_reads,
             intensity_db=plan.intensities_db[i],
             angle=plan.angles[j] if angle is None else angle, status=0, found=bool(found),
-            epc='E2' if found else '', rssi=math.nan, error='')
+            epc='E2' if found else '', rssi=math.nan, error='', reported=0, antenna_port=0,
+            tx_power_dbm=math.nan, phase=math.nan, channel=0, frequency_hz=math.nan,
+            doppler_hz=math.nan, reader_stamp=header(t).stamp)
         return store.serialize_cdr(msg, RFID_READ)
 
     with Writer(path, version=9, storage_plugin=plugin) as w:
