@@ -26,6 +26,12 @@ robot:
   antenna_x: 0.0
   antenna_y: 0.0
   antenna_yaw: 0.0
+  # A guided calibration of this reader, antenna and tag (`ros2 run rfid_localizer
+  # guided_calibration`, docs/calibration.md; a relative path is this file's directory's):
+  # the reader, the localizer and the planner take their sensor model (sensor.*: the read
+  # range per level, the beam) from it, the localizer its RSSI offset too; the node
+  # sections then set no sensor.* of their own. Empty: the shipped model.
+  calibration_file: ''
 
 rfid_reader:
   ros__parameters:

@@ -188,7 +188,7 @@ MOTION_EXECUTOR = ('rfid_motion', 'motion_executor')
 # Nodes of the hardware profile, and the keys of the robot file besides theirs.
 HARDWARE_NODES = ('rfid_reader', 'rfid_localizer', 'rfid_planner', 'motion_executor')
 ROBOT_DEFAULTS = {'cmd_vel_topic': '/cmd_vel', 'odom_topic': '/odom', 'dry_run': True,
-                  **ROBOT_FILE_KEYS}
+                  'calibration_file': '', **ROBOT_FILE_KEYS}
 # Start order on a robot: the executor (it owns the base and stands still without a
 # command), then the planner, the localizer, and the reader last (its reads begin the loop).
 HARDWARE_START_ORDER = ('motion_executor', 'rfid_planner', 'rfid_localizer', 'rfid_reader')
@@ -344,7 +344,48 @@ def load_robot_config(path: str) -> dict[str, object]:
             raise ValueError(f'{path}: {node} sets {", ".join(twice)}: the robot section '
                              'holds the geometry (footprint_radius, antenna_x, antenna_y, '
                              'antenna_yaw), once for every node')
-    return {'robot': robot, 'nodes': nodes, 'geometry': geometry}
+    calibration = calibration_parameters(robot['calibration_file'], path, nodes)
+    return {'robot': robot, 'nodes': nodes, 'geometry': geometry, 'calibration': calibration}
+
+
+# What a calibration gives that a node section may still set: how far the localizer may learn
+# the RSSI offset away from the calibrated one is a choice, not a measurement.
+CALIBRATION_TUNING = ('fusion.rssi_offset_sigma_db',)
+
+
+def calibration_parameters(value: object, robot_file: str,
+                           nodes: dict[str, dict[str, object]]) -> dict[str, dict[str, object]]:
+    """The robot file's ``robot.calibration_file`` (a guided calibration,
+    :mod:`rfid_core.guided_calibration`; a relative path is the robot file's directory's) as
+    the parameters of the nodes that take it: the reader's, the localizer's and the planner's
+    ``sensor.*`` and the localizer's RSSI offset. Empty: none. ValueError (one line) for a
+    file that is not a calibration, and for a node section that sets what it sets (one source
+    for each value)."""
+    from pathlib import Path
+
+    from rfid_core import guided_calibration
+    if not isinstance(value, str):
+        raise ValueError(f'{robot_file}: robot.calibration_file must be a path, got {value!r}')
+    if not value:
+        return {}
+    cal = Path(value).expanduser()
+    if not cal.is_absolute():
+        cal = Path(robot_file).resolve().parent / cal
+    try:
+        params = guided_calibration.node_parameters(guided_calibration.load_calibration(cal))
+    except ValueError as err:
+        raise ValueError(f'{robot_file}: robot.calibration_file: {err}') from None
+    for node, values in params.items():
+        for key in CALIBRATION_TUNING:  # the section's choice, when it makes one
+            if key in nodes.get(node, {}):
+                values.pop(key, None)
+        taken = set(values) | ({'calibration_file'} if node == 'rfid_localizer' else set())
+        twice = sorted(k for k in nodes.get(node, {}) if k in taken or k.startswith('sensor.'))
+        if twice:
+            raise ValueError(f'{robot_file}: {node} sets {", ".join(twice)}: robot.'
+                             'calibration_file gives the sensor model (and the RSSI offset) '
+                             'to every node; remove them from the section or the file')
+    return params
 
 
 def geometry_parameters(geometry: RobotGeometry) -> dict[str, dict[str, float]]:
@@ -372,7 +413,8 @@ def hardware_system(config: str, dry_run: bool | str | None = None,
     only when true: an executor that does not know it refuses to start, and so never drives.
     """
     loaded = load_robot_config(config)
-    robot, nodes = loaded['robot'], loaded['nodes']
+    robot, calibration = loaded['robot'], loaded['calibration']
+    nodes = {n: {**p, **calibration.get(n, {})} for n, p in loaded['nodes'].items()}
     geometry = geometry_parameters(loaded['geometry'])
     dry = robot['dry_run'] if dry_run is None else dry_run
     turns = dry == DRY_RUN_TURNS

@@ -303,8 +303,9 @@ class GuidedFit:
             raise ValueError('intensities_db must be strictly ascending')
         ranges = [_check(f'ranges_m[{i}]', v, *RANGE_LIMITS_M)
                   for i, v in enumerate(self.ranges_m)]
-        if any(b < a for a, b in zip(ranges, ranges[1:], strict=False)):
-            raise ValueError(f'ranges_m must not shrink with intensity, got {ranges}')
+        if any(b <= a for a, b in zip(ranges, ranges[1:], strict=False)):
+            raise ValueError(f'ranges_m must grow with intensity (the planner\'s probe edges '
+                             f'are one per level), got {ranges}')
         for i, v in enumerate(self.ranges_stddev_m):
             _check(f'ranges_stddev_m[{i}]', v, 0.0, 20.0)
         _check('hpbw', self.hpbw, *HPBW_LIMITS)
@@ -440,8 +441,11 @@ def fit(reads: Reads, angles: Sequence[float] = (), procedure: Mapping[str, Any]
     cov = _covariance(_hessian(lambda v: _nll(v, reads), x, np.full(len(x), 1e-3)))
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
     p = _unpack(x, n)
-    # the ranges must not shrink with power (a fit through a noisy level may invert two)
-    ranges = np.maximum.accumulate(p['ranges'])
+    # the ranges must grow with power (a fit through a noisy level may invert two; the
+    # planner takes one probe edge per level): at least 1 % from one level to the next
+    ranges = p['ranges'].copy()
+    for i in range(1, n):
+        ranges[i] = max(ranges[i], 1.01 * ranges[i - 1])
     out: dict[str, Any] = dict(
         intensities_db=tuple(reads.intensities_db),
         ranges_m=tuple(float(v) for v in ranges),

@@ -166,7 +166,7 @@ def _doc(fitted):
     (lambda d: d[gc.FILE_KEY]['ranges_m'].pop(), 'ranges_m must be a list of 8'),
     (lambda d: d[gc.FILE_KEY]['ranges_m'].__setitem__(3, -1.0), r'ranges_m\[3\]'),
     (lambda d: d[gc.FILE_KEY]['ranges_m'].__setitem__(3, 'far'), 'must be a number'),
-    (lambda d: d[gc.FILE_KEY]['ranges_m'].__setitem__(7, 0.1), 'must not shrink'),
+    (lambda d: d[gc.FILE_KEY]['ranges_m'].__setitem__(7, 0.1), 'must grow'),
     (lambda d: d[gc.FILE_KEY]['ranges_m'].__setitem__(7, 200.0), r'ranges_m\[7\]'),
     (lambda d: d[gc.FILE_KEY]['beam'].update(hpbw_rad=float('nan')), 'hpbw'),
     (lambda d: d[gc.FILE_KEY]['beam'].update(hpbw_rad=4.0), 'hpbw'),
