@@ -304,7 +304,7 @@ class GuidedFit:
         ranges = [_check(f'ranges_m[{i}]', v, *RANGE_LIMITS_M)
                   for i, v in enumerate(self.ranges_m)]
         if any(b <= a for a, b in zip(ranges, ranges[1:], strict=False)):
-            raise ValueError(f'ranges_m must grow with intensity (the planner\'s probe edges '
+            raise ValueError(f"ranges_m must grow with intensity (the planner's probe edges "
                              f'are one per level), got {ranges}')
         for i, v in enumerate(self.ranges_stddev_m):
             _check(f'ranges_stddev_m[{i}]', v, 0.0, 20.0)
