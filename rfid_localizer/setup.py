@@ -25,6 +25,7 @@ setup(
         'console_scripts': [
             'localizer_node = rfid_localizer.localizer_node:main',
             'calibrate = rfid_localizer.calibration:main',
+            'guided_calibration = rfid_localizer.guided_calibration_node:main',
         ],
     },
 )

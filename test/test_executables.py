@@ -39,6 +39,7 @@ def test_missing_executable_is_reported():
 @pytest.mark.parametrize('module, package, config', [
     ('rfid_reader_driver.reader_node', 'rfid_reader_driver', 'reader_node.yaml'),
     ('rfid_localizer.localizer_node', 'rfid_localizer', 'localizer_node.yaml'),
+    ('rfid_localizer.guided_calibration_node', 'rfid_localizer', 'guided_calibration.yaml'),
     ('rfid_mpc_planner.planner_node', 'rfid_mpc_planner', 'planner_node.yaml'),
     ('wmr_sim.wmr_sim_node', 'wmr_sim', 'wmr_sim_node.yaml'),
     ('rfid_bringup.bag_recorder', 'rfid_bringup', 'bag_recorder.yaml'),

@@ -38,6 +38,8 @@ import threading
 import time
 import tty
 
+import numpy as np
+
 from rfid_reader_driver.backend import ReadStatus
 from rfid_reader_driver.protocols import m100
 from rfid_reader_driver.protocols.base import CommandFrame, ProtocolError
@@ -114,6 +116,57 @@ class ReaderTags:
         self.answered += 1
         rssi = result.rssi if math.isfinite(result.rssi) else -128.0
         return [(result.epc, rssi)]
+
+
+class PhysicalTags:
+    """A ``tags_for`` that answers from a physical reader's link budget
+    (:class:`rfid_core.physical_reader.PhysicalReader`): the intensity is the power less
+    ``offset_dbm``, the tag at ``tag_xy`` (world, m), the antenna where ``antenna_pose()``
+    says (world x, y and the yaw its boresight looks along; None: not known yet, the read
+    answers nothing and counts in :attr:`unknown`). Each read is one draw of the reader's
+    links for the tag's range and angle off the boresight (its fades drawn there), the RSSI
+    its reverse link in whole dBm. Called from the emulator's thread only.
+    """
+
+    def __init__(self, reader, tag_xy: tuple[float, float], epc: str, offset_dbm: float,
+                 antenna_pose: Callable[[], tuple[float, float, float] | None],
+                 seed: int = 0) -> None:
+        if not callable(getattr(reader, 'sample_with_rssi', None)) or not callable(
+                antenna_pose):
+            raise ValueError('reader must be a physical reader and antenna_pose callable')
+        self.reader = reader
+        self.tag_xy = (_number(tag_xy[0], 'tag x', -1e4, 1e4),
+                       _number(tag_xy[1], 'tag y', -1e4, 1e4))
+        self.epc = epc
+        self.offset_dbm = _number(offset_dbm, 'offset_dbm', -100.0, 100.0)
+        self._pose = antenna_pose
+        self._rng = np.random.default_rng(seed)
+        angles = reader.plan.angles
+        # the column read: the plan's angle nearest ahead (the tag is turned onto it)
+        self._column = min(range(len(angles)), key=lambda j: abs(angles[j]))
+        self.unknown = 0
+        self.answered = 0
+
+    def __call__(self, power_dbm: float) -> list[tuple[str, float]]:
+        pose = self._pose()
+        intensity = power_dbm - self.offset_dbm
+        plan = self.reader.plan
+        level = next((i for i, v in enumerate(plan.intensities_db)
+                      if abs(v - intensity) < 0.006), None)
+        if pose is None or level is None:
+            self.unknown += 1
+            return []
+        x, y, yaw = pose
+        dx, dy = self.tag_xy[0] - x, self.tag_xy[1] - y
+        bearing = math.atan2(dy, dx) - yaw + plan.angles[self._column]
+        r = math.hypot(dx, dy)
+        found, rssi = self.reader.sample_with_rssi(np.array([r * math.cos(bearing)]),
+                                                   np.array([r * math.sin(bearing)]),
+                                                   self._rng)
+        if not found[0, level, self._column]:
+            return []
+        self.answered += 1
+        return [(self.epc, float(rssi[0, level, self._column]))]
 
 
 def _number(value: object, name: str, low: float, high: float) -> float:
