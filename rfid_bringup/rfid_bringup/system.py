@@ -483,3 +483,60 @@ def check_overrides(overrides: dict[str, dict[str, object]], specs: Iterable[Nod
                 hint = f' (did you mean {close[0]}?)' if close else ''
                 raise ValueError(f'--set: {node} has no parameter {param!r}{hint}; its '
                                  f'parameters: {", ".join(sorted(valid))}')
+
+
+# --- the guided calibration -------------------------------------------------------------------
+
+CALIBRATION_NODE = NodeSpec('rfid_localizer', 'guided_calibration', 'rfid_guided_calibration',
+                            'guided_calibration.yaml')
+
+
+def calibration_system(calibration: dict[str, object], config: str | None = None,
+                       sim_truth: str | None = None, truth_seed: int = 0,
+                       real_time_factor: float = 1.0) -> list[NodeSpec]:
+    """The nodes of a guided calibration (``calibration``: the guided_calibration node's
+    parameters, ``output`` and ``tag_distance`` among them): the reader and the motion
+    executor, and the calibration node driving the base through the executor. On a robot
+    (``config``, the robot file): its serial reader and executor sections, its base's topics,
+    its antenna mount, the reader's pointing; the planner and the localizer do not run. In
+    simulation (``sim_truth``, a ``sim.truth`` of the simulated reader such as
+    ``physical-typical``): the simulated base and reader, the tag ``tag_distance`` m ahead of
+    the robot's start. ValueError naming what is wrong."""
+    if (config is None) == (sim_truth is None):
+        raise ValueError('a calibration runs on a robot (its robot file) or in simulation '
+                         '(a sim.truth), one of them')
+    node = {**calibration}
+    if sim_truth is not None:
+        distance = float(node.get('tag_distance', 4.0))
+        sim = {'use_sim_time': True}
+        node.update(sim, pointing='base')
+        return [
+            NodeSpec('wmr_sim', 'wmr_sim_node', 'wmr_sim', 'wmr_sim_node.yaml',
+                     {'real_time_factor': float(real_time_factor)}),
+            NodeSpec(*MOTION_EXECUTOR, 'motion_executor', 'motion_executor.yaml',
+                     {**sim, 'max_command_age': 1.0 * float(real_time_factor),
+                      'response_delay': min(2.0, 0.01 * float(real_time_factor))}),
+            NodeSpec('rfid_reader_driver', 'reader_node', 'rfid_reader', 'reader_node.yaml',
+                     {**sim, 'backend': 'sim', 'tag_x': distance, 'tag_y': 0.0,
+                      'sim.truth': sim_truth, 'sim.truth_seed': int(truth_seed),
+                      'pointing': 'base', 'scan_when_still': True}),
+            NodeSpec(CALIBRATION_NODE.package, CALIBRATION_NODE.executable,
+                     CALIBRATION_NODE.name, CALIBRATION_NODE.config, node),
+        ]
+    loaded = load_robot_config(config)
+    robot, nodes = loaded['robot'], loaded['nodes']
+    a = loaded['geometry'].antenna
+    reader = {'use_sim_time': False, 'backend': 'serial', **nodes['rfid_reader']}
+    pointing = reader.get('pointing', _reader_default('pointing'))
+    node.update({'use_sim_time': False, 'pointing': pointing, 'antenna.x': float(a.x),
+                 'antenna.y': float(a.y), 'antenna.yaw': float(a.yaw),
+                 **{k: v for k, v in reader.items() if k.startswith('sensor.')}})
+    base_topics = (('cmd_vel', robot['cmd_vel_topic']), ('odom', robot['odom_topic']))
+    return [
+        NodeSpec(*MOTION_EXECUTOR, 'motion_executor', 'motion_executor.yaml',
+                 {'use_sim_time': False, **nodes['motion_executor']}, base_topics),
+        NodeSpec('rfid_reader_driver', 'reader_node', 'rfid_reader', 'reader_node.yaml',
+                 reader, base_topics[1:]),
+        NodeSpec(CALIBRATION_NODE.package, CALIBRATION_NODE.executable,
+                     CALIBRATION_NODE.name, CALIBRATION_NODE.config, node, base_topics[1:]),
+    ]

@@ -124,3 +124,26 @@ def test_a_calibration_file_that_is_not_a_path_is_refused(tmp_path):
     path.write_text(yaml.safe_dump(data))
     with pytest.raises(ValueError, match='calibration_file must be a path'):
         hardware_system(str(path))
+
+
+def test_the_calibration_system_on_a_robot_and_in_simulation(tmp_path):
+    from rfid_bringup.system import calibration_system
+    data = yaml.safe_load(TEMPLATE.read_text())
+    data['robot'].update(antenna_x=0.12, odom_topic='/base/odom')
+    path = tmp_path / 'robot.yaml'
+    path.write_text(yaml.safe_dump(data))
+    node = {'output': str(tmp_path / 'cal.yaml'), 'tag_distance': 3.0}
+    specs = {s.name: s for s in calibration_system(node, config=str(path))}
+    # the planner and the localizer do not run: the calibration node owns the procedure
+    assert set(specs) == {'motion_executor', 'rfid_reader', 'rfid_guided_calibration'}
+    cal = specs['rfid_guided_calibration']
+    assert cal.parameters['pointing'] == 'base' and cal.parameters['antenna.x'] == 0.12
+    assert ('odom', '/base/odom') in cal.remappings
+    assert specs['rfid_reader'].parameters['backend'] == 'serial'
+    sim = {s.name: s for s in calibration_system(node, sim_truth='physical-typical')}
+    assert sim['rfid_reader'].parameters['tag_x'] == 3.0
+    assert sim['rfid_reader'].parameters['sim.truth'] == 'physical-typical'
+    assert all(s.parameters.get('use_sim_time') for n, s in sim.items() if n != 'wmr_sim')
+    for bad in ({}, {'config': str(path), 'sim_truth': 'physical-typical'}):
+        with pytest.raises(ValueError, match='one of them'):
+            calibration_system(node, **bad)

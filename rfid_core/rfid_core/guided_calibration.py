@@ -99,6 +99,7 @@ class Step:
     kind: str
     heading: float = 0.0
     distance: float = 0.0
+    station: float = math.nan  # a drive's: the tag's distance from the antenna it ends at
 
 
 def default_stations(tag_distance: float, closest: float, n: int) -> tuple[float, ...]:
@@ -154,7 +155,7 @@ class Procedure:
                 out.append(Step('scan'))
             if k + 1 < len(self.stations):
                 out.append(Step('move', math.remainder(-facing, math.tau),
-                                station - self.stations[k + 1]))
+                                station - self.stations[k + 1], self.stations[k + 1]))
                 facing = 0.0
         if abs(facing) > 1e-9:
             out.append(Step('move', math.remainder(-facing, math.tau)))

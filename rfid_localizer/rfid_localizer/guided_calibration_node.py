@@ -207,6 +207,10 @@ class GuidedCalibrationNode(Node):
                                 float(r.rssi)):
                 self.ignored_reads += 1
         self.scans_used += 1
+        heard = sum(bool(r.found) for r in reads)
+        self.get_logger().info(f'scan {self.scans_used} of {self.procedure.n_scans()}: tag '
+                               f'{rng:.2f} m from the antenna, heard at {heard} of '
+                               f'{len(reads)} reads')
         self._next()
 
     def _next(self) -> None:
@@ -224,7 +228,15 @@ class GuidedCalibrationNode(Node):
             self._scans.clear()
             return
         self._retries = 0
-        self._send(float(s.heading), float(s.distance))
+        distance = float(s.distance)
+        if distance > 0.0 and self._pose is not None and self._tag is not None:
+            # to the station as odometry measures it: a base that stops short of each
+            # window's distance would otherwise end the procedure short of the tag
+            p = self._pose
+            turned = (p.x, p.y, p.yaw + float(s.heading))
+            r, _ = gc.antenna_geometry(turned, self._tag, self.mount)
+            distance = min(max(r - s.station, 0.0), distance + 0.2)
+        self._send(float(s.heading), distance)
 
     def _send(self, heading: float, distance: float) -> None:
         cmd = MotionCommand(mode=MotionCommand.MOVE, heading=heading, distance=distance,
