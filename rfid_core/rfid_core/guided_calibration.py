@@ -74,7 +74,7 @@ RSSI_MARGIN = 1.5
 FREE_SPACE_RSSI_SLOPE = 40.0
 RSSI_SLOPE_PRIOR_DB = 5.0  # the slope's prior stddev (dB per decade) about 20 n
 # The localizer's beam half-width is the -3 dB half-width; its soft edge the fade's width in
-# metres at the median level (one edge width for every level: RangeTableModel)
+# metres at the lowest level (one edge width for every level: RangeTableModel)
 # (a logistic of scale w is close to Phi(z / s) for w = s / 1.7)
 _LOGISTIC_PER_GAUSS = 1.0 / 1.7
 
@@ -672,7 +672,9 @@ READER, LOCALIZER, PLANNER = 'rfid_reader', 'rfid_localizer', 'rfid_planner'
 
 def range_table_params(result: GuidedFit) -> dict[str, object]:
     """The ``sensor.*`` of a range table with the fitted ranges: the -3 dB half-width as the
-    beam, the fade's width in metres at the median level as the soft edge."""
+    beam, the fade's width in metres at the lowest level as the soft edge (the range table
+    has one edge width for every level; the approach's last windows rest on the lowest
+    levels, and a width taken higher up would be wider than their ranges)."""
     ranges = np.asarray(result.ranges_m)
     # dr/dmargin at range r: r ln10 / (10 n) (free space, 20, inside 1 m)
     n_local = np.where(ranges <= BREAK_M, 2.0, result.exponent)
@@ -684,7 +686,7 @@ def range_table_params(result: GuidedFit) -> dict[str, object]:
         'sensor.intensities_db': [float(v) for v in result.intensities_db],
         'sensor.ranges': [round(float(v), 4) for v in ranges],
         'sensor.beam_half_width': round(min(0.5 * result.hpbw, math.pi), 4),
-        'sensor.edge_width': round(float(np.median(widths)), 4),
+        'sensor.edge_width': round(float(np.min(widths)), 4),
     }
     if result.angles:
         params['sensor.angles'] = [float(a) for a in result.angles]

@@ -199,6 +199,10 @@ class Scenario:
     guard_factor: float = _APPROACH.guard_factor
     guard_confirmations: int = _APPROACH.guard_confirmations
     guard_clearance: float = _APPROACH.guard_clearance
+    # A calibration's sensor model as (name, value) pairs of sensor.* parameters
+    # (rfid_core.guided_calibration.range_table_params): the localizer's belief and the
+    # planner's probe edges instead of the reader preset's; None: the preset's.
+    sensor: tuple[tuple[str, Any], ...] | None = None
 
     def planner_settings(self) -> PlannerSettings:
         """The approach core's settings of this scenario (ValueError for bad values).
@@ -261,7 +265,14 @@ def nominal_model(s: Scenario, p_miss: float = 0.0, p_false: float = 0.0,
                   edge_width: float = 0.0) -> SensorModel:
     """The scenario's reader as the localizer models it: a preset of :mod:`rfid_core.readers`
     (its own four levels), or the default reader with ``s.levels`` power levels (0:
-    :data:`DEFAULT_LEVELS`)."""
+    :data:`DEFAULT_LEVELS`); a calibration's (``s.sensor``) when the scenario has one, its soft
+    edge at least ``edge_width``."""
+    if s.sensor is not None:
+        params = {k.removeprefix('sensor.'): list(v) if isinstance(v, tuple) else v
+                  for k, v in s.sensor if k not in ('sensor.reader', 'sensor.levels')}
+        params.update(p_miss=p_miss, p_false=p_false,
+                      edge_width=max(float(edge_width), float(params.get('edge_width', 0.0))))
+        return sensor_model.model_from_params(params)
     if s.reader != DEFAULT_READER:
         if s.levels not in (0, 4):
             raise ValueError(f'levels apply to the {DEFAULT_READER} reader; the {s.reader} '

@@ -19,7 +19,7 @@
     antenna.yaw: 0.0
     window: 15.0
     scan_timeout: 120.0
-    odom_timeout: 1.0
+    odom_timeout: 2.0
     liveliness_lease: 0.5
     sensor.reader: ''
     sensor.model: range_table

@@ -12,7 +12,7 @@ start. At the end it fits the reads (:func:`rfid_core.guided_calibration.fit`), 
 calibration file ``output`` and exits 0; a procedure that cannot pin the model (a level
 read beyond the furthest station, the tag never heard) exits 2 with the reason and writes
 nothing. A move the executor aborts is completed from what odometry says was done (twice at
-most); one it refuses or aborts again, odometry older than ``odom_timeout`` or no
+most); one it refuses or aborts again, no odometry for ``odom_timeout`` or no
 complete scan within ``scan_timeout`` stops the base and ends the run (exit 1).
 
 ``pointing`` must be the reader's: with ``base`` the reader turns the robot to each scan angle
@@ -69,7 +69,8 @@ PARAMS = (
           1.0, 120.0),
     Param('scan_timeout', 120.0, 'No complete scan this long after a move ends the run (s).',
           1.0, 3600.0),
-    Param('odom_timeout', 1.0, 'Odometry older than this ends the run (s).', 0.05, 60.0),
+    Param('odom_timeout', 2.0, 'No odometry for this long ends the run (s, wall clock).',
+          0.05, 60.0),
     Param('liveliness_lease', 0.5, 'Liveliness lease offered on cmd_motion (s, wall clock; '
           'the executor stops a commander that stops asserting it).', 0.0, 60.0),
     *SENSOR_PARAMS,
@@ -115,6 +116,7 @@ class GuidedCalibrationNode(Node):
         self.result: gc.GuidedFit | None = None
         self._pose: Pose2D | None = None
         self._pose_time = -math.inf
+        self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
         self._tag: tuple[float, float] | None = None
         self._state = 'start'
         self._since = 0.0        # when the current move was sent / the scan may begin
@@ -143,6 +145,10 @@ class GuidedCalibrationNode(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
+    def _steady(self) -> float:
+        # the odometry's age on the wall clock: a simulation's clock runs with the base
+        return self._steady_clock.now().nanoseconds * 1e-9
+
     # --- inputs ---
 
     def _on_odom(self, msg: Odometry) -> None:
@@ -152,7 +158,7 @@ class GuidedCalibrationNode(Node):
         if not all(math.isfinite(v) for v in (pose.x, pose.y, pose.yaw)):
             self.get_logger().warn('non-finite odometry ignored', throttle_duration_sec=5.0)
             return
-        self._pose, self._pose_time = pose, self._now()
+        self._pose, self._pose_time = pose, self._steady()
 
     def _on_read(self, msg: RfidRead) -> None:
         if self._state != 'scanning':
@@ -260,8 +266,9 @@ class GuidedCalibrationNode(Node):
                                                              self.mount))
             self._begin()
             return
-        if now - self._pose_time > float(self.params['odom_timeout']):
-            self._fail(f'odometry is {now - self._pose_time:.1f} s old')
+        age = self._steady() - self._pose_time
+        if age > float(self.params['odom_timeout']):
+            self._fail(f'no odometry for {age:.1f} s')
         elif self._state == 'moving' and now - self._since > float(self.params['window']) + 5.0:
             self._fail(f'move {self.step} not reported done within its window')
         elif self._state == 'scanning' and now - self._since > float(self.params['scan_timeout']):
