@@ -57,7 +57,7 @@ def calibrate(rd, seed: int, tag_distance: float) -> tuple[gc.GuidedFit | None, 
             return gc.fit(reads, rd.plan.angles), attempt
         except ValueError as err:
             if 'closer' in str(err):
-                closest *= 0.6
+                closest = max(0.6 * closest, 0.05)
             else:
                 tag_distance += 1.5
     return None, 3
