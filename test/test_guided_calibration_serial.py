@@ -119,11 +119,10 @@ def test_the_guided_calibration_recovers_an_emulated_physical_reader(context, tm
     med = float(np.quantile(rician_db_samples(reader_truth.k_factor, 100_000,
                                               np.random.default_rng(0)), 0.5 ** (1.0 / 3.0)))
     truth = []
-    for i, tx in enumerate(reader_truth.tx_dbm):
+    for tx in reader_truth.tx_dbm:
         budget = (tx + reader_truth.antenna_gain_dbic + reader_truth.link_db
                   - reader_truth.tag_sensitivity_dbm + med)
         truth.append(reader_truth._range_for_loss(budget, reader_truth.exponent))
-        del i
     rel = np.asarray(fit.ranges_m) / np.asarray(truth) - 1.0
     # A short procedure (8 stations, 3 headings, 24 scans): the reads at one station share the
     # fade of the tag's position, so 8 stations are about 8 draws of it, and which draws the

@@ -24,14 +24,13 @@ def median_fade_ranges(rd: PhysicalReader) -> list[float]:
     log-distance law (free space to 1 m, the reader's exponent beyond)."""
     med = float(np.median(rician_db_samples(rd.k_factor, 100_000, np.random.default_rng(0))))
     out = []
-    for i, tx in enumerate(rd.tx_dbm):
+    for tx in rd.tx_dbm:
         budget = tx + rd.antenna_gain_dbic + rd.link_db - rd.tag_sensitivity_dbm + med
         at_1m = 20.0 * math.log10(4.0 * math.pi / 0.32764)  # free-space loss at 1 m, 915 MHz
         if budget <= at_1m:
             out.append(10.0 ** ((budget - at_1m) / 20.0))
         else:
             out.append(10.0 ** ((budget - at_1m) / (10.0 * rd.exponent)))
-        del i
     return out
 
 
