@@ -188,7 +188,7 @@ MOTION_EXECUTOR = ('rfid_motion', 'motion_executor')
 # Nodes of the hardware profile, and the keys of the robot file besides theirs.
 HARDWARE_NODES = ('rfid_reader', 'rfid_localizer', 'rfid_planner', 'motion_executor')
 ROBOT_DEFAULTS = {'cmd_vel_topic': '/cmd_vel', 'odom_topic': '/odom', 'dry_run': True,
-                  **ROBOT_FILE_KEYS}
+                  'calibration_file': '', **ROBOT_FILE_KEYS}
 # Start order on a robot: the executor (it owns the base and stands still without a
 # command), then the planner, the localizer, and the reader last (its reads begin the loop).
 HARDWARE_START_ORDER = ('motion_executor', 'rfid_planner', 'rfid_localizer', 'rfid_reader')
@@ -344,7 +344,48 @@ def load_robot_config(path: str) -> dict[str, object]:
             raise ValueError(f'{path}: {node} sets {", ".join(twice)}: the robot section '
                              'holds the geometry (footprint_radius, antenna_x, antenna_y, '
                              'antenna_yaw), once for every node')
-    return {'robot': robot, 'nodes': nodes, 'geometry': geometry}
+    calibration = calibration_parameters(robot['calibration_file'], path, nodes)
+    return {'robot': robot, 'nodes': nodes, 'geometry': geometry, 'calibration': calibration}
+
+
+# What a calibration gives that a node section may still set: how far the localizer may learn
+# the RSSI offset away from the calibrated one is a choice, not a measurement.
+CALIBRATION_TUNING = ('fusion.rssi_offset_sigma_db',)
+
+
+def calibration_parameters(value: object, robot_file: str,
+                           nodes: dict[str, dict[str, object]]) -> dict[str, dict[str, object]]:
+    """The robot file's ``robot.calibration_file`` (a guided calibration,
+    :mod:`rfid_core.guided_calibration`; a relative path is the robot file's directory's) as
+    the parameters of the nodes that take it: the reader's, the localizer's and the planner's
+    ``sensor.*`` and the localizer's RSSI offset. Empty: none. ValueError (one line) for a
+    file that is not a calibration, and for a node section that sets what it sets (one source
+    for each value)."""
+    from pathlib import Path
+
+    from rfid_core import guided_calibration
+    if not isinstance(value, str):
+        raise ValueError(f'{robot_file}: robot.calibration_file must be a path, got {value!r}')
+    if not value:
+        return {}
+    cal = Path(value).expanduser()
+    if not cal.is_absolute():
+        cal = Path(robot_file).resolve().parent / cal
+    try:
+        params = guided_calibration.node_parameters(guided_calibration.load_calibration(cal))
+    except ValueError as err:
+        raise ValueError(f'{robot_file}: robot.calibration_file: {err}') from None
+    for node, values in params.items():
+        for key in CALIBRATION_TUNING:  # the section's choice, when it makes one
+            if key in nodes.get(node, {}):
+                values.pop(key, None)
+        taken = set(values) | ({'calibration_file'} if node == 'rfid_localizer' else set())
+        twice = sorted(k for k in nodes.get(node, {}) if k in taken or k.startswith('sensor.'))
+        if twice:
+            raise ValueError(f'{robot_file}: {node} sets {", ".join(twice)}: robot.'
+                             'calibration_file gives the sensor model (and the RSSI offset) '
+                             'to every node; remove them from the section or the file')
+    return params
 
 
 def geometry_parameters(geometry: RobotGeometry) -> dict[str, dict[str, float]]:
@@ -373,7 +414,8 @@ def hardware_system(config: str, dry_run: bool | str | None = None,
     only when true: an executor that does not know it refuses to start, and so never drives.
     """
     loaded = load_robot_config(config)
-    robot, nodes = loaded['robot'], loaded['nodes']
+    robot, calibration = loaded['robot'], loaded['calibration']
+    nodes = {n: {**p, **calibration.get(n, {})} for n, p in loaded['nodes'].items()}
     geometry = geometry_parameters(loaded['geometry'])
     dry = robot['dry_run'] if dry_run is None else dry_run
     turns = dry == DRY_RUN_TURNS
@@ -443,3 +485,60 @@ def check_overrides(overrides: dict[str, dict[str, object]], specs: Iterable[Nod
                 hint = f' (did you mean {close[0]}?)' if close else ''
                 raise ValueError(f'--set: {node} has no parameter {param!r}{hint}; its '
                                  f'parameters: {", ".join(sorted(valid))}')
+
+
+# --- the guided calibration -------------------------------------------------------------------
+
+CALIBRATION_NODE = NodeSpec('rfid_localizer', 'guided_calibration', 'rfid_guided_calibration',
+                            'guided_calibration.yaml')
+
+
+def calibration_system(calibration: dict[str, object], config: str | None = None,
+                       sim_truth: str | None = None, truth_seed: int = 0,
+                       real_time_factor: float = 1.0) -> list[NodeSpec]:
+    """The nodes of a guided calibration (``calibration``: the guided_calibration node's
+    parameters, ``output`` and ``tag_distance`` among them): the reader and the motion
+    executor, and the calibration node driving the base through the executor. On a robot
+    (``config``, the robot file): its serial reader and executor sections, its base's topics,
+    its antenna mount, the reader's pointing; the planner and the localizer do not run. In
+    simulation (``sim_truth``, a ``sim.truth`` of the simulated reader such as
+    ``physical-typical``): the simulated base and reader, the tag ``tag_distance`` m ahead of
+    the robot's start. ValueError naming what is wrong."""
+    if (config is None) == (sim_truth is None):
+        raise ValueError('a calibration runs on a robot (its robot file) or in simulation '
+                         '(a sim.truth), one of them')
+    node = {**calibration}
+    if sim_truth is not None:
+        distance = float(node.get('tag_distance', 4.0))
+        sim = {'use_sim_time': True}
+        node.update(sim, pointing='base')
+        return [
+            NodeSpec('wmr_sim', 'wmr_sim_node', 'wmr_sim', 'wmr_sim_node.yaml',
+                     {'real_time_factor': float(real_time_factor)}),
+            NodeSpec(*MOTION_EXECUTOR, 'motion_executor', 'motion_executor.yaml',
+                     {**sim, 'max_command_age': 1.0 * float(real_time_factor),
+                      'response_delay': min(2.0, 0.01 * float(real_time_factor))}),
+            NodeSpec('rfid_reader_driver', 'reader_node', 'rfid_reader', 'reader_node.yaml',
+                     {**sim, 'backend': 'sim', 'tag_x': distance, 'tag_y': 0.0,
+                      'sim.truth': sim_truth, 'sim.truth_seed': int(truth_seed),
+                      'pointing': 'base', 'scan_when_still': True}),
+            NodeSpec(CALIBRATION_NODE.package, CALIBRATION_NODE.executable,
+                     CALIBRATION_NODE.name, CALIBRATION_NODE.config, node),
+        ]
+    loaded = load_robot_config(config)
+    robot, nodes = loaded['robot'], loaded['nodes']
+    a = loaded['geometry'].antenna
+    reader = {'use_sim_time': False, 'backend': 'serial', **nodes['rfid_reader']}
+    pointing = reader.get('pointing', _reader_default('pointing'))
+    node.update({'use_sim_time': False, 'pointing': pointing, 'antenna.x': float(a.x),
+                 'antenna.y': float(a.y), 'antenna.yaw': float(a.yaw),
+                 **{k: v for k, v in reader.items() if k.startswith('sensor.')}})
+    base_topics = (('cmd_vel', robot['cmd_vel_topic']), ('odom', robot['odom_topic']))
+    return [
+        NodeSpec(*MOTION_EXECUTOR, 'motion_executor', 'motion_executor.yaml',
+                 {'use_sim_time': False, **nodes['motion_executor']}, base_topics),
+        NodeSpec('rfid_reader_driver', 'reader_node', 'rfid_reader', 'reader_node.yaml',
+                 reader, base_topics[1:]),
+        NodeSpec(CALIBRATION_NODE.package, CALIBRATION_NODE.executable,
+                     CALIBRATION_NODE.name, CALIBRATION_NODE.config, node, base_topics[1:]),
+    ]
