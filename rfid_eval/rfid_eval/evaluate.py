@@ -199,6 +199,9 @@ class Scenario:
     guard_factor: float = _APPROACH.guard_factor
     guard_confirmations: int = _APPROACH.guard_confirmations
     guard_clearance: float = _APPROACH.guard_clearance
+    guard_memory: int = _APPROACH.guard_memory
+    guard_slow_step: float = _APPROACH.guard_slow_step
+    guard_agree_factor: float = _APPROACH.guard_agree_factor
 
     def planner_settings(self) -> PlannerSettings:
         """The approach core's settings of this scenario (ValueError for bad values).
@@ -225,7 +228,10 @@ class Scenario:
                                     scale_stddev=self.scale_stddev,
                                     guard_factor=self.guard_factor,
                                     guard_confirmations=self.guard_confirmations,
-                                    guard_clearance=self.guard_clearance)
+                                    guard_clearance=self.guard_clearance,
+                                    guard_memory=self.guard_memory,
+                                    guard_slow_step=self.guard_slow_step,
+                                    guard_agree_factor=self.guard_agree_factor)
         timeout = max(WatchdogConfig().estimate_timeout, 1.5 * self.window)
         return PlannerSettings(mpc=mpc, approach=approach,
                                watchdog=WatchdogConfig(estimate_timeout=timeout))

@@ -190,6 +190,24 @@ class ApproachSettings:
     guard_clearance: float = setting(
         0.05, 'The guard keeps the robot this far (m) from the nearest point the reads allow '
         'the tag to be at (the collision distance).', 0.0, 1.0)
+    # A fade fixed by the tag's position (half the scatter in the physical readers) can hide
+    # the tag at every angle of one scan; a look just before, a few centimetres away, that
+    # heard it at a lower level is the evidence that this one is faded.
+    guard_memory: int = setting(
+        3, 'active mode: the guard remembers this many looks; where one of them heard the tag '
+        'at a lower level than the last scan, the tag is taken to be no further than that '
+        "look's bound less the path driven since (the reads disagree). 0: no memory.", 0, 20)
+    guard_slow_step: float = setting(
+        0.05, 'active mode: while the reads disagree with each other (guard_memory) or with '
+        'the belief (its range beyond where the lowest level heard reaches, that read range '
+        'over guard_factor), a window drives at most half what the guard allows, or this '
+        '(m) if that is longer. 0: no slow-down.', 0.0, 1.0)
+    guard_agree_factor: float = setting(
+        0.8, 'active mode: where the belief sits between the read ranges of the lowest level '
+        'heard and the one below, every angle of the scan heard the tag from one level up '
+        '(no fade or miss to be seen) and no remembered look disagrees, the guard takes this '
+        "fraction of the level below's read range instead of guard_factor (at most 1; no "
+        'larger than guard_factor: off).', 0.0, 1.0)
 
     def __post_init__(self) -> None:
         validate(self)
@@ -393,7 +411,7 @@ def lowest_heard(estimate: PlannerEstimate, config: MpcConfig) -> int | None:
 
 
 def reads_lower(level: int | None, bearing: float, config: MpcConfig,
-                settings: ApproachSettings) -> float:
+                settings: ApproachSettings, factor: float | None = None) -> float:
     """How far (m) the reads put the tag at least, whatever the belief says.
 
     ``level`` is the lowest power level that heard the tag at any scan angle (-1: none;
@@ -402,7 +420,8 @@ def reads_lower(level: int | None, bearing: float, config: MpcConfig,
     localizer learnt, which is the belief): so beyond the level below ``level``, and nowhere
     (0) when the lowest level heard it; heard at no level, beyond the top level's. That holds
     only where the scan looked: toward a ``bearing`` outside the scan angles it is 0 (turn,
-    then look). inf when there is no guard (``guard_factor`` 0, or no code).
+    then look). inf when there is no guard (``guard_factor`` 0, or no code). ``factor``
+    replaces ``guard_factor`` (:attr:`ApproachSettings.guard_agree_factor`).
     """
     if level is None or settings.guard_factor == 0.0:
         return math.inf
@@ -410,7 +429,35 @@ def reads_lower(level: int | None, bearing: float, config: MpcConfig,
         return 0.0
     if level == 0:
         return 0.0
-    return settings.guard_factor * guard_edges(config)[level - 1 if level > 0 else -1]
+    f = settings.guard_factor if factor is None else factor
+    return f * guard_edges(config)[level - 1 if level > 0 else -1]
+
+
+def reads_upper(level: int | None, config: MpcConfig, settings: ApproachSettings) -> float:
+    """How far (m) the reads put the tag at most: heard at ``level``, within that level's
+    read range (:func:`guard_edges`) over ``guard_factor`` (the same fade margin as
+    :func:`reads_lower`, upward); inf when heard at no level, without a code or a guard."""
+    if level is None or level < 0 or settings.guard_factor == 0.0:
+        return math.inf
+    return guard_edges(config)[level] / settings.guard_factor
+
+
+def clean_code(estimate: PlannerEstimate, config: MpcConfig) -> bool:
+    """Every scan angle that heard the tag heard it from one level up to the top and at none
+    below it (a hard-edged read range, nothing missed), and one did; False for a code with a
+    gap or a lone read, a code heard nowhere or no code of the plan's shape (an angle that
+    heard nothing is one whose beam missed the tag)."""
+    code = estimate.code
+    n, n_levels = len(config.scan_angles), len(config.probe_edges)
+    if not isinstance(code, tuple) or len(code) != n_levels * n:
+        return False
+    heard = False
+    for j in range(n):
+        column = [code[i * n + j] for i in range(n_levels)]
+        if any(column[i] and not column[i + 1] for i in range(n_levels - 1)):
+            return False
+        heard = heard or column[-1]
+    return heard
 
 
 def guard_edges(config: MpcConfig) -> tuple[float, ...]:
@@ -434,6 +481,23 @@ def guard_edges(config: MpcConfig) -> tuple[float, ...]:
 def clearance(config: MpcConfig, settings: ApproachSettings) -> float:
     """The guard's clearance (m): ``guard_clearance`` from the footprint's edge."""
     return settings.guard_clearance + float(getattr(config, 'footprint_radius', 0.0))
+
+
+# The path the base drives may exceed the commanded one by its distance error (the
+# evaluator's 5 % stddev per window): the remembered bounds shrink by the commanded path
+# plus this fraction of it.
+TRAVEL_MARGIN = 0.1
+
+
+@dataclass(frozen=True)
+class Look:
+    """One scan as the guard remembers it: the lowest level heard (-1: none), the distance
+    (m) the reads put the tag at least from where the scan was taken (:func:`reads_lower`)
+    and the path (m) commanded since."""
+
+    level: int
+    lower: float
+    travel: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -532,6 +596,11 @@ class Approach:
         self.search = search if search is not None else SearchPolicy()
         # Looks in a row inside eps that the scan did not confirm (confirm_arrival).
         self.unconfirmed = 0
+        # The guard's last looks, oldest first (guard_memory).
+        self.looks: list[Look] = []
+        self._look: Look | None = None
+        # A scan of this approach had a gap or a lone read (clean_code).
+        self.faded = False
         self._forget_position()
 
     def _forget_position(self) -> None:
@@ -543,6 +612,8 @@ class Approach:
         """A new approach: forget any search, any unconfirmed looks, the guard's memory."""
         self.search.reset()
         self.unconfirmed = 0
+        self.looks = []
+        self.faded = False
         self._forget_position()
 
     def decide(self, estimate: PlannerEstimate, config: MpcConfig, settings: ApproachSettings,
@@ -551,21 +622,60 @@ class Approach:
 
         ``eps`` overrides the configuration's stop radius for this approach.
         """
+        self._look = None
         d = self._decide(estimate, config, settings, eps)
         if d.stop or d.plan is None or d.plan.distances[0] > 0.0:
             # The robot leaves this position: the looks that confirmed here no longer count.
             self._forget_position()
+        step = d.plan.distances[0] if not d.stop and d.plan is not None else 0.0
+        if self._look is not None:
+            self.looks.append(self._look)
+        self.looks = [replace(k, travel=k.travel + step)
+                      for k in self.looks[-settings.guard_memory:]] \
+            if settings.guard_memory > 0 else []
         return d
 
-    @staticmethod
-    def _guard(estimate: PlannerEstimate, cfg: MpcConfig, settings: ApproachSettings) -> float:
-        """The longest window the reads allow (m; inf: no guard): :func:`reads_lower` of the
-        scan's lowest level (:func:`lowest_heard`) less the clearance."""
+    def _guard(self, estimate: PlannerEstimate, cfg: MpcConfig,
+               settings: ApproachSettings) -> tuple[float, bool]:
+        """(the longest window the reads allow, m, inf: no guard; whether to slow down).
+
+        :func:`reads_lower` of the scan's lowest level (:func:`lowest_heard`), at most each
+        remembered look's bound less the path driven since where that look heard the tag at a
+        lower level (the reads disagree: one of them is faded, and the nearer is the safe
+        one to believe), less the clearance. Where the reads agree with each other and with
+        the belief (:func:`clean_code`, the belief's range between the read range of the
+        level below the one heard, :func:`guard_edges`, and the model's range of the level
+        heard) the bound takes ``guard_agree_factor``. Slow down
+        where the reads disagree, or the belief puts the tag beyond :func:`reads_upper`.
+        """
         level = lowest_heard(estimate, cfg)
-        if level is None:
-            return math.inf
-        lower = reads_lower(level, estimate.bearing, cfg, settings)
-        return max(0.0, lower - clearance(cfg, settings))
+        if level is None or settings.guard_factor == 0.0:
+            return math.inf, False
+        self._look = Look(level, reads_lower(level, 0.0, cfg, settings))
+        rank = len(cfg.probe_edges) if level < 0 else level
+        remembered = math.inf
+        for look in self.looks:
+            if look.level >= 0 and look.level < rank:
+                margin = (1.0 + TRAVEL_MARGIN) * look.travel
+                remembered = min(remembered, max(0.0, look.lower - margin))
+        disagree = math.isfinite(remembered)
+        edges = guard_edges(cfg)
+        r = estimate.range
+        clean = clean_code(estimate, cfg)
+        # A fade or a miss seen once in this approach says the room fades: no more relief.
+        self.faded = self.faded or not clean
+        factor = None
+        if (not disagree and not self.faded and 0 < level < len(edges)
+                and settings.guard_agree_factor > settings.guard_factor
+                and edges[level] == cfg.probe_edges[level] and self.looks
+                and edges[level - 1] <= r <= edges[level]):
+            # Two clean looks in a row (the last one not receded), the belief in the band of
+            # read ranges the reads put the tag in, where the model's ranges follow the link
+            # budget (guard_edges: not the table's top levels).
+            factor = settings.guard_agree_factor
+        lower = min(reads_lower(level, estimate.bearing, cfg, settings, factor), remembered)
+        slow = disagree or r > reads_upper(level, cfg, settings)
+        return max(0.0, lower - clearance(cfg, settings)), slow
 
     def _decide(self, estimate: PlannerEstimate, config: MpcConfig,
                 settings: ApproachSettings, eps: float | None) -> Decision:
@@ -580,7 +690,13 @@ class Approach:
         cfg = about_centre(config, eps)
         active = cfg.mode == 'active'
         # The reads' bound rests on the model's read ranges, not on what the belief learnt.
-        guard = self._guard(estimate, cfg, settings) if active else math.inf
+        guard, disagree = (self._guard(estimate, cfg, settings) if active
+                           else (math.inf, False))
+        if disagree and settings.guard_slow_step > 0.0:
+            # Slow down: half the window the reads allow (at least guard_slow_step), then
+            # another look.
+            guard = min(guard, max(settings.guard_slow_step, 0.5 * guard))
+        model = cfg
         if guard < settings.min_step and settings.confirm_arrival and confirmed(estimate, cfg):
             # Heard straight ahead at a level inside eps, too near for any step: after
             # guard_confirmations such looks in a row the reader's word is the arrival,
@@ -614,8 +730,13 @@ class Approach:
         share = cfg.alpha if cfg.mode == 'paper' else 1.0
         reach = share * max(0.0, r - cfg.standoff)  # the step before the safety clamp
         final_step = min(safe, reach) if r < cfg.eps else math.inf
-        evidence = (confirmed(estimate, cfg)
+        # The reader's word is on the model's read ranges: a scale the belief learnt wrong
+        # must not make a level that reaches beyond eps count as one inside it.
+        evidence = (confirmed(estimate, model)
                     if active and settings.confirm_arrival else None)
+        # With the guard on, the belief alone never arrives: the reads must put the tag
+        # within the lowest level's read range (heard there at some angle).
+        near_heard = self._look is None or self._look.level == 0
         if evidence is not None and self.unconfirmed < settings.confirm_tries:
             # Arrival on what the reader says: found straight ahead at a level inside eps.
             if evidence and r < cfg.eps:
@@ -630,8 +751,8 @@ class Approach:
                     final_step = 0.0  # turn to face the estimate, then look
             else:
                 self.unconfirmed = 0
-        elif confident or final_step < settings.min_step and (
-                not active or reach < settings.min_step):
+        elif near_heard and (confident or final_step < settings.min_step and (
+                not active or reach < settings.min_step)):
             # (active mode: a step the safety clamp cut short is not an arrival; the robot
             # turns to the estimate and looks again)
             return ARRIVAL

@@ -14,12 +14,15 @@ from rfid_core.sensor_model import DEFAULT_LEVELS, range_table_for_levels
 from rfid_mpc_planner.approach import (
     Approach,
     ApproachSettings,
+    clean_code,
     clearance,
     guard_edges,
     lowest_heard,
     Outcome,
     PlannerEstimate,
     reads_lower,
+    reads_upper,
+    TRAVEL_MARGIN,
 )
 from rfid_mpc_planner.config import MpcConfig, with_model_edges
 
@@ -30,6 +33,11 @@ N_LEVELS = len(ACTIVE.probe_edges)
 AHEAD = min(range(N_ANGLES), key=lambda j: abs(ACTIVE.scan_angles[j]))
 SETTINGS = ApproachSettings()
 UNGUARDED = replace(SETTINGS, guard_factor=0.0)
+ALL = tuple(range(N_ANGLES))
+EDGES = guard_edges(ACTIVE)
+F, C = SETTINGS.guard_factor, SETTINGS.guard_clearance
+# Outside the scan angles: the robot only turns, and the look is remembered.
+ASIDE = 1.3
 
 
 def _code(lowest: int, angles: tuple[int, ...] = (AHEAD,)) -> tuple[bool, ...]:
@@ -147,3 +155,145 @@ def test_the_clearance_is_measured_from_the_footprint():
     assert clearance(ACTIVE, SETTINGS) == SETTINGS.guard_clearance
     assert clearance(SimpleNamespace(footprint_radius=0.2), SETTINGS) == pytest.approx(
         SETTINGS.guard_clearance + 0.2)
+
+
+def test_the_upper_bound_is_the_level_range_over_the_factor():
+    for level in range(N_LEVELS):
+        assert reads_upper(level, ACTIVE, SETTINGS) == pytest.approx(EDGES[level] / F)
+    assert reads_upper(-1, ACTIVE, SETTINGS) == math.inf
+    assert reads_upper(None, ACTIVE, SETTINGS) == math.inf
+    assert reads_upper(2, ACTIVE, UNGUARDED) == math.inf
+
+
+def test_a_clean_code_has_no_gap_and_no_lone_read():
+    assert clean_code(_wrong(0.6, _code(3, ALL)), ACTIVE)
+    assert clean_code(_wrong(0.6, _code(3, (0, 1))), ACTIVE)  # an angle whose beam missed
+    gap = list(_code(3, ALL))
+    gap[5 * N_ANGLES + 1] = False  # level 5 missed straight ahead, levels 3, 4, 6, 7 heard
+    assert not clean_code(_wrong(0.6, tuple(gap)), ACTIVE)
+    lone = list(_code(5, ALL))
+    lone[0] = True
+    assert not clean_code(_wrong(0.6, tuple(lone)), ACTIVE)
+    assert not clean_code(_wrong(0.6, (False,) * (N_LEVELS * N_ANGLES)), ACTIVE)
+    assert not clean_code(_wrong(0.6, ()), ACTIVE)
+
+
+def test_a_look_that_heard_the_tag_nearer_bounds_the_next_one():
+    # Heard at the lowest level, then (standing, a fade later) only from level 2: the first
+    # look says the tag may be anywhere near, so no step, whatever the second says.
+    a = Approach()
+    assert _step(a.decide(_wrong(0.6, _code(0, (0,)), b=ASIDE), ACTIVE, SETTINGS)) == 0.0
+    assert _step(a.decide(_wrong(0.6, _code(2)), ACTIVE, SETTINGS)) == 0.0
+    # without the memory the second look alone allows F * edge 1 - C
+    alone = _step(Approach().decide(_wrong(0.6, _code(2)), ACTIVE, SETTINGS))
+    assert alone == pytest.approx(F * EDGES[1] - C)
+
+
+def test_the_remembered_bound_shrinks_by_the_path_driven_and_slows_the_robot():
+    # Look 1 hears from level 3 (beyond F * edge 2), the robot drives s; look 2 hears only
+    # from level 5: the bound is min(F * edge 4, F * edge 2 - (1 + margin) s) - C, and the
+    # reads disagree, so the window is half that (at least guard_slow_step).
+    a = Approach()
+    first = _step(a.decide(_wrong(0.62, _code(3)), ACTIVE, SETTINGS))
+    assert first == pytest.approx(F * EDGES[2] - C)
+    bound = min(F * EDGES[4], F * EDGES[2] - (1.0 + TRAVEL_MARGIN) * first) - C
+    assert bound < 0.0  # the robot drove up to that look's bound: nothing is left
+    assert _step(a.decide(_wrong(1.5, _code(5)), ACTIVE, SETTINGS)) == 0.0
+    # the same after a turn only: F * edge 2 - C, halved by the slow-down
+    a = Approach()
+    assert _step(a.decide(_wrong(0.62, _code(3), b=ASIDE), ACTIVE, SETTINGS)) == 0.0
+    step = _step(a.decide(_wrong(1.5, _code(5)), ACTIVE, SETTINGS))
+    expected = F * EDGES[2] - C
+    assert step == pytest.approx(max(SETTINGS.guard_slow_step, 0.5 * expected))
+    # looks older than guard_memory are forgotten
+    a = Approach()
+    a.decide(_wrong(0.62, _code(3), b=ASIDE), ACTIVE, SETTINGS)
+    for _ in range(SETTINGS.guard_memory):
+        a.decide(_wrong(1.5, _code(5), b=ASIDE), ACTIVE, SETTINGS)
+    assert _step(a.decide(_wrong(1.5, _code(5)), ACTIVE, SETTINGS)) == pytest.approx(
+        F * EDGES[4] - C)
+
+
+def test_a_belief_beyond_where_the_lowest_level_heard_reaches_slows_the_robot():
+    # Heard from level 2 (within edge 2 / F = 1 m); the belief says 1.4 m: half the window.
+    step = _step(Approach().decide(_wrong(1.4, _code(2)), ACTIVE, SETTINGS))
+    assert step == pytest.approx(max(SETTINGS.guard_slow_step, 0.5 * (F * EDGES[1] - C)))
+    # within reach of that level: the whole window the reads allow
+    step = _step(Approach().decide(_wrong(0.9, _code(2)), ACTIVE, SETTINGS))
+    assert step == pytest.approx(F * EDGES[1] - C)
+
+
+def test_clean_looks_that_agree_with_the_belief_take_the_agree_factor():
+    # Two clean looks (the first only turns), the belief between edges 2 and 3 where the
+    # reads put the tag: the bound is guard_agree_factor * edge 2 - C.
+    agree = SETTINGS.guard_agree_factor
+    a = Approach()
+    a.decide(_wrong(0.62, _code(3, ALL), b=ASIDE), ACTIVE, SETTINGS)
+    assert _step(a.decide(_wrong(0.62, _code(3, ALL), sr=0.01), ACTIVE, SETTINGS)) == \
+        pytest.approx(agree * EDGES[2] - C)
+    # the first look of an approach, a belief outside the band, a scan of this approach with
+    # a gap, or the table's top levels (not the link budget's): guard_factor
+    assert _step(Approach().decide(_wrong(0.62, _code(3, ALL), sr=0.01), ACTIVE, SETTINGS)) \
+        == pytest.approx(F * EDGES[2] - C)
+    a = Approach()
+    a.decide(_wrong(0.62, _code(3, ALL), b=ASIDE), ACTIVE, SETTINGS)
+    assert _step(a.decide(_wrong(0.9, _code(3, ALL)), ACTIVE, SETTINGS)) == pytest.approx(
+        F * EDGES[2] - C)
+    gap = list(_code(3, ALL))
+    gap[5 * N_ANGLES] = False
+    a = Approach()
+    a.decide(_wrong(0.62, tuple(gap), b=ASIDE), ACTIVE, SETTINGS)
+    assert _step(a.decide(_wrong(0.62, _code(3, ALL), sr=0.01), ACTIVE, SETTINGS)) == \
+        pytest.approx(F * EDGES[2] - C)
+    a = Approach()
+    a.decide(_wrong(2.5, _code(6, ALL), b=ASIDE), ACTIVE, SETTINGS)
+    assert _step(a.decide(_wrong(1.9, _code(6, ALL)), ACTIVE, SETTINGS)) == pytest.approx(
+        F * EDGES[5] - C)
+
+
+@settings(max_examples=200, deadline=None)
+@given(first=st.integers(-1, N_LEVELS - 1), lowest=st.integers(-1, N_LEVELS - 1),
+       r=st.floats(0.05, 5.0), sr=st.floats(0.0, 0.3), aside=st.booleans())
+def test_no_window_is_longer_than_its_closed_form(first, lowest, r, sr, aside):
+    # After any look, a window is at most the least of: this scan's bound (the agree factor
+    # only for a clean code with the belief in its band), the remembered look's bound less
+    # the path since (when it heard nearer), less the clearance.
+    def code(level):
+        return _code(level, ALL) if level >= 0 else (False,) * (N_LEVELS * N_ANGLES)
+
+    a = Approach()
+    d0 = a.decide(_wrong(r, code(first), sr=sr, b=ASIDE if aside else 0.0), ACTIVE, SETTINGS)
+    s = 0.0 if d0.stop else d0.plan.distances[0]
+    d = a.decide(_wrong(r, code(lowest), sr=sr), ACTIVE, SETTINGS)
+    if d.stop:
+        return
+    factor = max(F, SETTINGS.guard_agree_factor)
+    bound = reads_lower(lowest, 0.0, ACTIVE, SETTINGS, factor)
+    rank = N_LEVELS if lowest < 0 else lowest
+    if 0 <= first < rank:
+        bound = min(bound, reads_lower(first, 0.0, ACTIVE, SETTINGS)
+                    - (1.0 + TRAVEL_MARGIN) * s)
+    assert d.plan.distances[0] <= max(0.0, bound - C) + 1e-9
+
+
+def test_the_belief_alone_never_arrives_with_the_guard():
+    # Inside eps by the belief, heard straight ahead only from level 2 (0.5 m): however many
+    # looks, no arrival; heard at the lowest level (a side angle) after the tries, it may.
+    est = _wrong(0.2, _code(2), sr=0.01)
+    a = Approach()
+    assert not any(a.decide(est, ACTIVE, SETTINGS).stop
+                   for _ in range(SETTINGS.confirm_tries + 3))
+    a = Approach()
+    for _ in range(SETTINGS.confirm_tries):
+        a.decide(est, ACTIVE, SETTINGS)
+    d = a.decide(_wrong(0.2, _code(0, (0,)), sr=0.01), ACTIVE, SETTINGS)
+    assert d.stop and d.outcome is Outcome.ARRIVED
+
+
+def test_the_readers_word_is_on_the_models_ranges_not_a_learnt_scale():
+    # A learnt scale of 0.7 puts level 1 (0.354 m) at 0.25 m, inside eps; the model's range is
+    # not: heard there straight ahead, no arrival on that look.
+    est = _wrong(0.2, _code(1), sr=0.01, range_scale=0.7, range_scale_stddev=0.01)
+    assert not Approach().decide(est, ACTIVE, SETTINGS).stop
+    heard = _wrong(0.2, _code(0), sr=0.01, range_scale=0.7, range_scale_stddev=0.01)
+    assert Approach().decide(heard, ACTIVE, SETTINGS).outcome is Outcome.ARRIVED

@@ -108,22 +108,28 @@ def test_evidence_against_the_belief_outside_eps_does_not_arrive():
     assert not d.stop and d.plan.distances[0] > 0.1
 
 
-def test_after_the_tries_the_belief_alone_decides():
+def test_after_the_tries_the_belief_alone_decides_without_the_guard():
     est = _estimate(0.2, code=_code(SIX, 0.4, 0.0))
     approach = Approach()
-    settings = replace(SETTINGS, confirm_tries=2)
+    settings = replace(SETTINGS, confirm_tries=2, guard_factor=0.0)
     assert not approach.decide(est, ACTIVE6, settings).stop
     assert not approach.decide(est, ACTIVE6, settings).stop
     assert approach.decide(est, ACTIVE6, settings).outcome is Outcome.ARRIVED
     approach.reset()
     assert approach.unconfirmed == 0
+    # With the guard the belief alone never arrives: the lowest level has not heard the tag
+    # (test_guard.py).
+    approach = Approach()
+    settings = replace(settings, guard_factor=SETTINGS.guard_factor)
+    assert not any(approach.decide(est, ACTIVE6, settings).stop for _ in range(5))
 
 
 def test_without_a_level_inside_eps_or_without_a_code_the_rule_is_the_old_one():
     est4 = _estimate(0.2, code=_code(RangeTableModel(), 0.2, 0.0))
     assert Approach().decide(est4, ACTIVE4, SETTINGS).outcome is Outcome.ARRIVED
     assert Approach().decide(_estimate(0.2), ACTIVE6, SETTINGS).outcome is Outcome.ARRIVED
-    off = replace(SETTINGS, confirm_arrival=False)
+    # (without the guard, which never lets the belief alone arrive: test_guard.py)
+    off = replace(SETTINGS, confirm_arrival=False, guard_factor=0.0)
     est6 = _estimate(0.2, code=_code(SIX, 0.4, 0.0))
     assert Approach().decide(est6, ACTIVE6, off).outcome is Outcome.ARRIVED
 
