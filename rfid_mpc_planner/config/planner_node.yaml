@@ -34,7 +34,7 @@
     guard_clearance: 0.05
     guard_memory: 3
     guard_slow_step: 0.05
-    guard_agree_factor: 0.8
+    guard_agree_factor: 0.65
     min_step: 0.01
     max_estimate_age: 5.0
     estimate_timeout: 15.0

@@ -202,8 +202,10 @@ class ApproachSettings:
         'the belief (its range beyond where the lowest level heard reaches, that read range '
         'over guard_factor), a window drives at most half what the guard allows, or this '
         '(m) if that is longer. 0: no slow-down.', 0.0, 1.0)
+    # 0.65: the careful site's shortest reads near the tag with a clean code were 0.7 of the
+    # model's range (0.8 drove into one tag in 100 there; docs/guard.md).
     guard_agree_factor: float = setting(
-        0.8, 'active mode: where the belief sits between the read ranges of the lowest level '
+        0.65, 'active mode: where the belief sits between the read ranges of the lowest level '
         'heard and the one below, every angle of the scan heard the tag from one level up '
         '(no fade or miss to be seen) and no remembered look disagrees, the guard takes this '
         "fraction of the level below's read range instead of guard_factor (at most 1; no "
