@@ -116,7 +116,9 @@ def main(argv: list[str] | None = None) -> int:
               f'p_miss {p.p_miss}, model mismatch {p.mismatch} '
               f'(truth read ranges x {1 + p.mismatch:g}), distance noise {p.distance_noise} '
               f'(scale stddev), heading noise {p.heading_noise} rad per window; at most '
-              f'{p.max_windows} windows of 10 s. Success: arrived, final true range < eps '
+              f'{p.max_windows} windows of at most 10 s, each over when its motion is (the '
+              f"executor's report); time to the tag in seconds of the simulated clock, scans "
+              f'(a read per 0.1 s) included. Success: arrived, final true range < eps '
               f'(0.30 m), never closer than {collision} m to the tag. '
               f'{len(strategies) * args.runs} runs on {where} in {elapsed:.0f} s.\n\n')
     outcomes = '\n'.join(f'- {name}: ' + ', '.join(f'{k} {v}' for k, v in s['outcomes'].items())

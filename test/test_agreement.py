@@ -5,8 +5,10 @@ read misses, model mismatch and actuation noise, are recorded (every estimate th
 given, every command it returned) and replayed into a core made the way the node makes its
 own: settings from the node's parameter values (the declared defaults, with the scenario's
 values, its scan plan's sensor.levels included, set as parameters), estimates as
-TargetEstimate messages converted by the node's conversion, stamped on the node's clock with
-the scans starting when the last window ended.
+TargetEstimate messages and the motion executor's reports of the windows as MotionResult
+messages, converted by the node's conversions, on the node's clock: the same events at the
+same times. A window ends when its motion does (the executor's report), or, with the paper's
+fixed windows, after its full duration; both agree window for window.
 """
 
 from __future__ import annotations
@@ -14,9 +16,15 @@ from __future__ import annotations
 import pytest
 
 from rfid_eval.evaluate import DEFAULT_LEVELS, Evaluator, Scenario
-from rfid_interfaces.msg import TargetEstimate
-from rfid_mpc_planner.approach import ApproachCore, Command, PlannerEstimate
-from rfid_mpc_planner.planner_node import PARAMS, planner_settings
+from rfid_interfaces.msg import MotionResult, TargetEstimate
+from rfid_mpc_planner.approach import ApproachCore, Command, PlannerEstimate, WindowReport
+from rfid_mpc_planner.planner_node import (
+    PARAMS,
+    planner_settings,
+    REASONS,
+    STATUSES,
+    window_report,
+)
 from rfid_ros.convert import seconds, stamp
 
 CASES = {
@@ -28,6 +36,7 @@ CASES = {
                    'distance_noise': 0.05, 'heading_noise': 0.05},
     'all, robust': {'mode': 'robust', 'p_miss': 0.05, 'mismatch': 0.1,
                     'distance_noise': 0.05, 'heading_noise': 0.05},
+    "paper's fixed windows": {'mode': 'paper', 'alpha': 0.5, 'window_end': 'duration'},
 }
 TARGETS = ((1.2, -1.5), (0.5, -1.5), (2.5, 1.8), (3.2, -0.4))
 
@@ -37,13 +46,19 @@ class RecordingCore(ApproachCore):
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        self.seen: list[tuple[PlannerEstimate, float, Command | None]] = []
+        # In order: ('estimate', estimate, now, scan start, command or None) and
+        # ('result', report, now).
+        self.seen: list[tuple] = []
 
     def estimate(self, estimate, now, stamp_, scan_start, scan_id=0, token=None):
         actions = super().estimate(estimate, now, stamp_, scan_start, scan_id, token)
         cmd = next((a for a in actions if isinstance(a, Command)), None)
-        self.seen.append((estimate, now, cmd))
+        self.seen.append(('estimate', estimate, now, scan_start, cmd))
         return actions
+
+    def motion_result(self, report, now=None):
+        self.seen.append(('result', report, now))
+        return super().motion_result(report, now)
 
 
 class RecordingEvaluator(Evaluator):
@@ -59,7 +74,7 @@ def _node_core(s: Scenario, t0: float) -> ApproachCore:
                   max_speed=s.planner_max_speed, scenario_sigma=s.scenario_sigma,
                   min_distance=s.min_distance, standoff=s.standoff,
                   arrival_confidence=s.arrival_confidence, safety_sigma=s.safety_sigma,
-                  use_range_lower=s.use_range_lower, creep=s.creep)
+                  use_range_lower=s.use_range_lower, creep=s.creep, window_end=s.window_end)
     # the scenario's scan plan (its probe edges are the plan's read ranges)
     values['sensor.levels'] = s.levels or DEFAULT_LEVELS
     core = ApproachCore(planner_settings(values), t0)
@@ -67,14 +82,27 @@ def _node_core(s: Scenario, t0: float) -> ApproachCore:
     return core
 
 
-def _message(e: PlannerEstimate, t: float, scan_id: int) -> TargetEstimate:
+def _message(e: PlannerEstimate, t: float, start: float, scan_id: int) -> TargetEstimate:
     msg = TargetEstimate(found=e.found, range=e.range, bearing=e.bearing,
                          range_stddev=e.range_stddev, bearing_stddev=e.bearing_stddev,
                          range_lower=e.range_lower, scan_id=scan_id,
                          range_scale=e.range_scale, range_scale_stddev=e.range_scale_stddev,
                          code=[bool(b) for b in e.code])  # the evidence of arrival
     msg.header.stamp = stamp(t)
-    msg.scan_start = stamp(t)
+    msg.scan_start = stamp(start)
+    return msg
+
+
+_STATUS_CODE = {v: k for k, v in STATUSES.items()}
+_REASON_CODE = {v: k for k, v in REASONS.items()}
+
+
+def _result_message(r: WindowReport, t: float) -> MotionResult:
+    """The executor's report as motion_executor publishes it, stamped ``t``."""
+    msg = MotionResult(status=_STATUS_CODE[r.status], reason=_REASON_CODE[r.reason],
+                       scan_id=r.scan_id, distance=r.distance, executed_turn=r.executed_turn,
+                       executed_distance=r.executed_distance, elapsed=r.elapsed)
+    msg.header.stamp = stamp(t)
     return msg
 
 
@@ -93,15 +121,22 @@ def test_same_estimates_in_same_commands_out(case):
     moves = stops = 0
     for i, target in enumerate(TARGETS):
         run = ev.run(target, seed=11 + i)
-        # The node's clock: a robot started at some wall-clock time, scans 0.5 s long.
+        # The node's clock: a robot started at some wall-clock time; each report arrives 5 ms
+        # after it was stamped (the window's end), each estimate at its stamp (the command
+        # goes out then, as in the evaluator, so a fixed window ends at the same time).
         t0 = 1.7e9 + 0.25
         node = _node_core(scenario, t0)
-        for k, (estimate, _now, cmd) in enumerate(ev.recorded.seen, 1):
-            # Each scan starts when the last window is over: its estimate arrives 0.5 s
-            # later, the command goes out at once and its window runs from then.
-            start = t0 + (k - 1) * (scenario.window + 0.5)
-            msg = _message(estimate, start, k)
-            actions = node.estimate(PlannerEstimate.of(msg), start + 0.5,
+        k = 0
+        for event in ev.recorded.seen:
+            if event[0] == 'result':
+                _, report, now = event
+                msg = _result_message(report, t0 + now)
+                node.motion_result(window_report(msg), t0 + now + 0.005)
+                continue
+            _, estimate, now, start, cmd = event
+            k += 1
+            msg = _message(estimate, t0 + now, t0 + start, k)
+            actions = node.estimate(PlannerEstimate.of(msg), t0 + now,
                                     seconds(msg.header.stamp), seconds(msg.scan_start), k,
                                     msg)
             ours = next((a for a in actions if isinstance(a, Command)), None)
@@ -115,4 +150,20 @@ def test_same_estimates_in_same_commands_out(case):
                 stops += 1
                 assert ours.reason == cmd.reason == run.reason
         assert node.windows == run.windows
+        assert node.ready_at - t0 == pytest.approx(ev.recorded.ready_at, abs=1e-6)
     assert moves > len(TARGETS) and stops >= 1
+
+
+def test_a_window_ends_when_its_motion_does():
+    """The evaluator's scans start once the executor reports the window, not after its 10 s,
+    and its clock counts them; with the paper's fixed windows every window lasts its 10 s."""
+    target = (1.2, -1.5)
+    motion = Evaluator(Scenario()).run(target)
+    fixed = Evaluator(Scenario(window_end='duration')).run(target)
+    assert motion.windows == fixed.windows
+    starts = [w.time for w in motion.log]
+    assert all(b - a < Scenario().window for a, b in zip(starts, starts[1:], strict=False))
+    assert motion.travel_time < fixed.travel_time - 3.0 * (motion.windows - 1)
+    assert fixed.travel_time == pytest.approx(
+        motion.windows * Scenario().window + motion.scan_time, abs=1e-6)
+    assert motion.scan_time == pytest.approx((motion.windows + 1) * 2.4)

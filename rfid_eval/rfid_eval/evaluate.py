@@ -73,7 +73,13 @@ from rfid_core.readers import DEFAULT as DEFAULT_READER
 from rfid_core.readers import reader_model, READERS
 from rfid_core.rssi import RssiModel
 from rfid_core.run_record import WindowRecord
-from rfid_core.sensor_model import BELIEF_P_FALSE, level_set, range_table_for_levels, SensorModel
+from rfid_core.sensor_model import (
+    BELIEF_P_FALSE,
+    level_set,
+    range_table_for_levels,
+    ScanPlan,
+    SensorModel,
+)
 from rfid_core.units import paper_xy_to_base
 from rfid_eval.oracle import ORACLE, OracleEstimator
 from rfid_eval.truths import describe, NOMINAL, parse_truth, truth_factory
@@ -91,10 +97,15 @@ from rfid_mpc_planner.approach import (
     Command,
     Decision,
     failed,
+    GateSettings,
     Outcome,
     plan_decide,
     PlannerEstimate,
     PlannerSettings,
+    WINDOW_ENDS,
+    WindowReason,
+    WindowReport,
+    WindowStatus,
 )
 from rfid_mpc_planner.config import MODES as PLANNER_MODES
 from rfid_mpc_planner.config import MpcConfig, with_model_edges
@@ -122,6 +133,15 @@ DEFAULT_LEVELS = sensor_model.DEFAULT_LEVELS
 # reproduction's rows, curves and cases start here.
 AS_PRINTED: dict[str, Any] = {'levels': 4, 'use_range_lower': False, 'rssi': False,
                               'belief_p_false': None}
+# The paper's clock: every window lasts its full duration and a scan takes no time (its
+# simulation), so an approach takes windows x 10 s. The reproduction counts time so.
+PAPER_TIMING: dict[str, Any] = {'window_end': 'duration', 'read_period': 0.0}
+# reader_node's read_period (s): one read of the scan plan per period.
+READ_PERIOD = 0.1
+# reader_node's base_turn_duration (s): the window of each of its turns.
+TURN_WINDOW = 5.0
+# How the reader points the antenna (reader_node's pointing): the time a scan takes.
+POINTINGS = ('none', 'pan', 'base')
 
 
 @dataclass(frozen=True)
@@ -199,6 +219,13 @@ class Scenario:
     guard_factor: float = _APPROACH.guard_factor
     guard_confirmations: int = _APPROACH.guard_confirmations
     guard_clearance: float = _APPROACH.guard_clearance
+    # When a window ends (the planner's window_end): 'motion', once the executor reports it;
+    # 'duration', after its full duration (the paper's fixed windows, PAPER_TIMING).
+    window_end: str = GateSettings().window_end
+    # The reader's time per read (s; 0: scans take no time, the paper's simulation) and its
+    # pointing ('base': the robot turns to each scan angle and back; see scan_duration).
+    read_period: float = READ_PERIOD
+    pointing: str = 'none'
 
     def planner_settings(self) -> PlannerSettings:
         """The approach core's settings of this scenario (ValueError for bad values).
@@ -228,7 +255,8 @@ class Scenario:
                                     guard_clearance=self.guard_clearance)
         timeout = max(WatchdogConfig().estimate_timeout, 1.5 * self.window)
         return PlannerSettings(mpc=mpc, approach=approach,
-                               watchdog=WatchdogConfig(estimate_timeout=timeout))
+                               watchdog=WatchdogConfig(estimate_timeout=timeout),
+                               gate=GateSettings(window_end=self.window_end))
 
 
 @dataclass
@@ -242,7 +270,10 @@ class RunResult:
     reason: str = ''               # the planner's STOP reason, for people
     success: bool = False
     windows: int = 0
+    # Seconds from the start to the end of the approach (the scan the planner stopped on),
+    # scans included; ``scan_time`` of them scanning.
     travel_time: float = 0.0
+    scan_time: float = 0.0
     path_length: float = 0.0
     # From the footprint's edge (the base's centre for a point robot), as the final range.
     closest_approach: float = math.inf
@@ -344,12 +375,19 @@ class Evaluator:
                 and 0.0 <= scenario.rssi_noise_db <= 50.0):
             raise ValueError(f'rssi_noise_db must be None or in [0, 50], got '
                              f'{scenario.rssi_noise_db!r}')
+        if not (isinstance(scenario.read_period, (int, float))
+                and math.isfinite(scenario.read_period) and 0.0 <= scenario.read_period <= 10.0):
+            raise ValueError(f'read_period must be in [0, 10] s, got {scenario.read_period!r}')
+        if scenario.pointing not in POINTINGS:
+            raise ValueError(f'pointing must be one of {", ".join(POINTINGS)}, got '
+                             f'{scenario.pointing!r}')
         # Only the fused and adaptive localizers use RSSI; the others read without it.
         self.uses_rssi = scenario.rssi and scenario.method in FUSED_METHODS
         self.codebook = Codebook.generate(self.belief)
         self.planner = scenario.planner_settings()
         self.config = self.planner.mpc
         self.settings = self.planner.approach
+        self.scan_duration = scan_duration(scenario, self.belief.plan)
 
     def naive_decision(self, approach: Approach, estimate: PlannerEstimate,
                        settings: PlannerSettings, eps: float | None = None) -> Decision:
@@ -395,6 +433,17 @@ class Evaluator:
         d = math.hypot(target[0] - robot.true_pose.x, target[1] - robot.true_pose.y)
         result.closest_approach = min(result.closest_approach, d - self.s.footprint_radius)
         return now
+
+    @staticmethod
+    def _act(actions: Iterable[Any], robot: DiffDriveBase, core: ApproachCore,
+             now: float) -> None:
+        """The executor's actions at ``now``: its velocity to the base, its report of the
+        window to the planner (as motion_executor publishes it, stamped ``now``)."""
+        actions = list(actions)
+        _drive(actions, robot, now)
+        for a in actions:
+            if isinstance(a, executor_core.Result):
+                core.motion_result(window_report(a, now), now)
 
     def sensing(self, seed: int = 0) -> Sensing:
         """Run ``seed``'s reader and localizer, before its first scan."""
@@ -454,9 +503,13 @@ class Evaluator:
         now = 0.0
         for k in range(1, s.max_windows + 1):
             core.tick(now)
+            # The scan starts at ``now`` (the last window is over) and the robot stands still
+            # through it; its estimate is stamped at its end, as the localizer stamps it.
+            start = now
             estimate = sensing.scan(robot.true_pose, robot.odom_pose, target)
-            # The scan is taken at ``now`` (the last window is over), stamped as it started.
-            cmd = command_of(core.estimate(estimate, now, now, now, k))
+            now += self.scan_duration
+            result.scan_time += self.scan_duration
+            cmd = command_of(core.estimate(estimate, now, now, start, k))
             if cmd is None:
                 result.outcome = 'no command'
                 result.reason = f'the planner commanded nothing at window {k}'
@@ -474,21 +527,25 @@ class Evaluator:
             end = now + cmd.duration
             _odometry(executor, robot, now)
             executor.command(executor_core.Command(executor_core.MOVE, now, heading, distance,
-                                                   cmd.duration), now)
+                                                   cmd.duration, scan_id=k), now)
             while (executor.busy or robot.moving) and now < end - 1e-9:
-                _drive(executor.tick(now), robot, now)
+                self._act(executor.tick(now), robot, core, now)
                 now = self._step(robot, executor, now, target, result)
-            # The window is over: the executor's last word (a stop, if it was still driving);
-            # the reader scans once the base stands still, as it does in the processes.
-            now = end
-            _drive(executor.tick(now), robot, now)
+            # The executor's last word (a stop, if it was still driving at the window's end);
+            # the reader scans once the base stands still, as it does in the processes, and
+            # the planner plans from a scan that started once the window was over: when the
+            # executor reported it (window_end 'motion') or at its end ('duration').
+            if s.window_end == 'duration' or executor.busy:
+                now = max(now, end)
+            self._act(executor.tick(now), robot, core, now)
             while robot.moving:
                 now = self._step(robot, executor, now, target, result)
+            now = max(now, core.ready_at)
         result.windows = len(result.log)
         result.last_ranges = tuple((w.est_range, w.est_range_stddev, w.true_range)
                                    for w in result.log[-2:])
         result.rssi_offset = sensing.rssi_offset()
-        result.travel_time = result.windows * s.window
+        result.travel_time = now
         result.path_length = robot.path_length
         result.final_pose = (robot.true_pose.x, robot.true_pose.y, robot.true_pose.yaw)
         result.final_range = math.hypot(target[0] - robot.true_pose.x,
@@ -527,6 +584,55 @@ class Sensing:
         """The localizer's RSSI offset (mean, stddev; dB), None when it uses no RSSI."""
         belief = getattr(self.estimator, 'belief', None)
         return belief.rssi_offset() if self.reader is not None and belief is not None else None
+
+
+def window_report(r: executor_core.Result, now: float) -> WindowReport:
+    """The planner's event of an executor's result, as the nodes carry it (MotionResult,
+    stamped ``now``)."""
+    return WindowReport(WindowStatus(r.status), _REASON_OF[r.reason], r.scan_id, r.turned,
+                        r.driven, r.elapsed, (r.status, r.reason), None, r.distance, now)
+
+
+# The executor's reasons by the planner's names (MotionResult's REASON_*, as the nodes map).
+_REASON_OF = {getattr(executor_core, name): WindowReason[name]
+              for name in ('NONE', 'REPLACED', 'DURATION', 'ODOM_STALE', 'COMMANDER_LOST',
+                           'SHUTDOWN', 'INVALID', 'ODOM_JUMP', 'NOT_FOLLOWING', 'NO_BASE')}
+_REASON_OF.update({executor_core.STOPPED: WindowReason.STOP,
+                   executor_core.SAFETY: WindowReason.SAFETY_STOP})
+
+
+def scan_duration(s: Scenario, plan: ScanPlan) -> float:
+    """How long one scan of ``plan`` takes (s): a read per ``read_period`` and, with base
+    pointing, the turns to each angle and back to the heading the scan began at, each as
+    long as the executor and the base take to make it from standstill (noise-free)."""
+    reads = plan.n_reads * s.read_period
+    if s.pointing != 'base':
+        return reads
+    angles = [0.0, *plan.angles, 0.0]
+    return reads + sum(turn_duration(b - a, s) for a, b in zip(angles, angles[1:],
+                                                                  strict=False))
+
+
+def turn_duration(turn: float, s: Scenario) -> float:
+    """Seconds from a turn in place of ``turn`` rad being commanded to the executor
+    reporting it done and the base standing still (0 for no turn)."""
+    if abs(turn) < 1e-9:
+        return 0.0
+    robot = DiffDriveBase(DriveLimits(), DriveNoise(), Pose2D())
+    executor = ExecutorCore(ExecutorConfig(max_linear_speed=s.max_speed,
+                                           max_angular_speed=s.max_turn_rate,
+                                           rate_hz=s.rate_hz))
+    dt = 1.0 / s.rate_hz
+    now = 0.0
+    _odometry(executor, robot, now)
+    executor.command(executor_core.Command(executor_core.MOVE, now, turn, 0.0, TURN_WINDOW),
+                     now)
+    while (executor.busy or robot.moving) and now < TURN_WINDOW:
+        _drive(executor.tick(now), robot, now)
+        now += dt
+        robot.step(now, dt)
+        _odometry(executor, robot, now)
+    return now
 
 
 def _odometry(executor: ExecutorCore, robot: DiffDriveBase, now: float) -> None:
@@ -578,9 +684,11 @@ def summarize(results: Iterable[RunResult], collision: float = 0.05,
               eps: float = 0.30) -> dict[str, Any]:
     """Metrics of one strategy's runs.
 
-    Windows, travel time (s) and path length (m): mean, median and 95th percentile over all
-    runs; closest approach (m): minimum and median; collisions: runs that came closer than
-    ``collision`` to the tag; false arrivals: runs that stopped as arrived with the true range
+    Windows, time to the tag (s: the simulated clock from the start to the approach's end,
+    scans included; ``travel_time``) and path length (m): mean, median and 95th percentile
+    over all runs, and the time spent scanning (``scan_time``: mean and median); closest
+    approach (m): minimum and median; collisions: runs that came closer than ``collision`` to
+    the tag; false arrivals: runs that stopped as arrived with the true range
     not below ``eps``; outcomes: how many runs ended with each outcome.
     """
     rs = list(results)
@@ -588,6 +696,7 @@ def summarize(results: Iterable[RunResult], collision: float = 0.05,
     wins = sum(bool(r.success) for r in rs)
     w = _stats([r.windows for r in rs])
     t = _stats([r.travel_time for r in rs])
+    sc = _stats([r.scan_time for r in rs])
     p = _stats([r.path_length for r in rs])
     closest = [r.closest_approach for r in rs]
     outcomes: dict[str, int] = {}
@@ -601,6 +710,7 @@ def summarize(results: Iterable[RunResult], collision: float = 0.05,
         'success_ci95': [lo, hi],
         'windows_mean': w[0], 'windows_median': w[1], 'windows_p95': w[2],
         'time_mean': t[0], 'time_median': t[1], 'time_p95': t[2],
+        'scan_time_mean': sc[0], 'scan_time_median': sc[1],
         'path_mean': p[0], 'path_median': p[1], 'path_p95': p[2],
         'closest_min': float(min(closest)) if n else math.nan,
         'closest_median': float(np.median(closest)) if n else math.nan,
@@ -679,6 +789,8 @@ def _check_args(args: argparse.Namespace) -> str | None:
         return f'--max-windows must be >= 1, got {args.max_windows}'
     if not (math.isfinite(args.oracle_error) and args.oracle_error >= 0.0):
         return f'--oracle-error must be a finite number >= 0, got {args.oracle_error}'
+    if not (math.isfinite(args.read_period) and 0.0 <= args.read_period <= 10.0):
+        return f'--read-period must be in [0, 10] s, got {args.read_period}'
     for flag in ('target', 'paper_target', 'alpha', 'window', 'eps', 'min_distance', 'creep'):
         value = getattr(args, flag, None)
         problem = finite_problem(value if isinstance(value, list) or value is None
@@ -763,7 +875,17 @@ def _main(argv: list[str] | None) -> int:
                          'standstill (fraction)')
     ap.add_argument('--heading-noise', type=float, default=0.0,
                     help='heading slip stddev of the base at each start from standstill (rad)')
-    ap.add_argument('--window', type=float, default=10.0, help='control window (s)')
+    ap.add_argument('--window', type=float, default=10.0,
+                    help='control window (s): the longest a window may last')
+    ap.add_argument('--window-end', default=Scenario.window_end, choices=WINDOW_ENDS,
+                    help="when a window is over: 'motion', once the executor reports it; "
+                         "'duration', after its full duration (the paper's fixed windows)")
+    ap.add_argument('--read-period', type=float, default=Scenario.read_period,
+                    help="the reader's time per read (s; 0: scans take no time, as in the "
+                         "paper's simulation)")
+    ap.add_argument('--pointing', default=Scenario.pointing, choices=POINTINGS,
+                    help="the reader's pointing ('base': each scan turns the robot to its "
+                         'angles and back, which takes time)')
     ap.add_argument('--eps', type=float, default=0.30, help='stop radius (m)')
     ap.add_argument('--max-windows', type=int, default=30)
     ap.add_argument('--use-range-lower', action=argparse.BooleanOptionalAction,
@@ -800,7 +922,8 @@ def _main(argv: list[str] | None) -> int:
                         oracle_error=args.oracle_error,
                         gate_heading=not args.no_gate_heading, levels=args.levels,
                         use_range_lower=args.use_range_lower, min_distance=args.min_distance,
-                        creep=args.creep)
+                        creep=args.creep, window_end=args.window_end,
+                        read_period=args.read_period, pointing=args.pointing)
     if args.random:
         targets = random_targets(args.random, args.seed)
     elif args.target:
@@ -816,10 +939,12 @@ def _main(argv: list[str] | None) -> int:
         results.append(evaluator.run(target, seed=args.seed + i))
         progress_bar(i + 1, len(targets), force=args.progress)
     if not args.quiet:
-        print('| run | target x, y (m) | outcome | windows | final range (m) | closest (m) |')
-        print('|---|---|---|---|---|---|')
+        print('| run | target x, y (m) | outcome | windows | time (s) | of it scanning (s) '
+              '| final range (m) | closest (m) |')
+        print('|---|---|---|---|---|---|---|---|')
         for i, r in enumerate(results):
             print(f'| {i} | {r.target[0]:.2f}, {r.target[1]:.2f} | {r.outcome} | {r.windows} | '
+                  f'{r.travel_time:.1f} | {r.scan_time:.1f} | '
                   f'{r.final_range:.3f} | {r.closest_approach:.3f} |')
     summary = summarize(results, scenario.collision, scenario.eps)
     print(json.dumps(summary, indent=1))

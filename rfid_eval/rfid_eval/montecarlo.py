@@ -237,15 +237,17 @@ def learning_sequences(preset: Preset, strategy: Strategy, n_sequences: int, len
 def markdown_table(summaries: Mapping[str, Mapping[str, Any]]) -> str:
     """One row per strategy."""
     head = ('| strategy | success | 95 % CI | windows mean / median / p95 '
-            '| time (s) mean / median / p95 | path (m) mean / median / p95 '
+            '| time to the tag (s) mean / median / p95 | of it scanning (s) mean '
+            '| path (m) mean / median / p95 '
             '| closest (m) min / median | collisions | false arrivals |')
-    lines = [head, '|' + '---|' * 9]
+    lines = [head, '|' + '---|' * 10]
     for name, s in summaries.items():
         lo, hi = s['success_ci95']
         lines.append(
             f"| {name} | {100 * s['success_rate']:.1f} % | {100 * lo:.1f} to {100 * hi:.1f} % "
             f"| {s['windows_mean']:.1f} / {s['windows_median']:.0f} / {s['windows_p95']:.0f} "
             f"| {s['time_mean']:.0f} / {s['time_median']:.0f} / {s['time_p95']:.0f} "
+            f"| {s['scan_time_mean']:.0f} "
             f"| {s['path_mean']:.2f} / {s['path_median']:.2f} / {s['path_p95']:.2f} "
             f"| {s['closest_min']:.3f} / {s['closest_median']:.3f} | {s['collisions']} "
             f"| {s['false_arrivals']} |")
@@ -270,7 +272,7 @@ def plot_success_vs_time(summaries: Mapping[str, Mapping[str, Any]], path: str,
         ax.annotate(name, (s['time_mean'], rate), textcoords='offset points',
                     xytext=(6, 6 - 11 * (k % 3)),
                     fontsize=8)
-    ax.set_xlabel('mean travel time (s)')
+    ax.set_xlabel('mean time to the tag, scans included (s)')
     ax.set_ylabel('success rate (%), 95 % interval')
     ax.set_ylim(-3, 103)
     ax.grid(True, lw=0.3)

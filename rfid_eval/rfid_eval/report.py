@@ -44,7 +44,7 @@ from rfid_core.units import (
     paper_angle_to_bearing,
     paper_xy_to_base,
 )
-from rfid_eval.evaluate import AS_PRINTED, Evaluator, RunResult, Scenario
+from rfid_eval.evaluate import AS_PRINTED, Evaluator, PAPER_TIMING, RunResult, Scenario
 from rfid_eval.sweep import NEAR_EDGE
 from rfid_localizer.codebook import Codebook
 from rfid_mpc_planner.config import MpcConfig
@@ -234,9 +234,11 @@ def run_case(case: PaperCase, method: str, max_windows: int = 30,
     """The closed loop from a paper case, paper mode, noise-free ``reader``; with
     ``gate_heading`` False the paper's cost as printed (its heading term inside eps too).
     ``scenario``: other :class:`Scenario` fields (e.g. :data:`NEAR_EDGE`)."""
-    # the paper's planner as printed unless ``scenario`` asks for more
+    # the paper's planner as printed, on its clock (windows x 10 s), unless ``scenario`` asks
+    # for more
     s = Scenario(mode='paper', alpha=case.alpha, method=method, max_windows=max_windows,
-                 reader=reader, gate_heading=gate_heading, **{**AS_PRINTED, **scenario})
+                 reader=reader, gate_heading=gate_heading,
+                 **{**AS_PRINTED, **PAPER_TIMING, **scenario})
     r = Evaluator(s).run(paper_xy_to_base(*case.target_cm))
     angles = _in_eps_angles(r, s.eps)
     worst = max(angles, key=lambda a: abs(a - 90.0)) if angles else math.nan
@@ -674,7 +676,7 @@ def paper_table(runs: Sequence[CaseResult], cb_paper: Codebook, cb_default: Code
 
     def exact(target: tuple[float, float], alpha: float) -> str:
         s = Scenario(mode='paper', alpha=alpha, method='oracle', oracle_error=0.0,
-                     reader=PAPER_READER, gate_heading=False, levels=4)
+                     reader=PAPER_READER, gate_heading=False, levels=4, **PAPER_TIMING)
         r = Evaluator(s).run(paper_xy_to_base(*target))
         return (f'with the exact truth (`--method oracle --oracle-error 0`): {r.windows} '
                 f'windows, {"arrived" if r.success else r.outcome}; ')

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from rfid_eval.evaluate import AS_PRINTED, RunResult, summarize
+from rfid_eval.evaluate import AS_PRINTED, PAPER_TIMING, RunResult, summarize
 from rfid_eval.montecarlo import Preset, PRESETS, run_benchmark, Strategy
 
 ALPHAS: tuple[float, ...] = tuple(round(0.1 * k, 1) for k in range(1, 10))
@@ -68,14 +68,15 @@ def strategy_name(curve: str, alpha: float) -> str:
 def sweep_strategies(alphas: Sequence[float] = ALPHAS,
                      curves: Mapping[str, Mapping[str, Any]] = CURVES,
                      points: Mapping[str, Mapping[str, Any]] = POINTS) -> list[Strategy]:
-    """One strategy per (curve, alpha), then the points; ValueError for an alpha not in
-    [0, 1]."""
+    """One strategy per (curve, alpha), then the points, all on the paper's clock
+    (:data:`~rfid_eval.evaluate.PAPER_TIMING`: fixed windows, scans in no time, so the
+    times compare with the paper's); ValueError for an alpha not in [0, 1]."""
     for a in alphas:
         if isinstance(a, bool) or not (isinstance(a, (int, float)) and 0.0 <= a <= 1.0):
             raise ValueError(f'alpha must be in [0, 1], got {a!r}')
-    out = [Strategy(strategy_name(c, a), {**settings, 'alpha': float(a)})
+    out = [Strategy(strategy_name(c, a), {**PAPER_TIMING, **settings, 'alpha': float(a)})
            for c, settings in curves.items() for a in alphas]
-    out += [Strategy(name, dict(settings)) for name, settings in points.items()]
+    out += [Strategy(name, {**PAPER_TIMING, **settings}) for name, settings in points.items()]
     return out
 
 

@@ -66,7 +66,11 @@ def test_the_paper_case_arrives_without_touching_the_tag():
     r = Evaluator(Scenario()).run((1.2, -1.5))
     assert r.success and r.outcome is Outcome.ARRIVED
     assert r.final_range < 0.30 and r.closest_approach > 0.05
-    assert r.windows == len(r.log) and r.travel_time == pytest.approx(10.0 * r.windows)
+    assert r.windows == len(r.log)
+    # Seconds to the tag: every scan (24 reads at 0.1 s) and the windows' motion, each window
+    # over when the executor reports it, well before its 10 s.
+    assert r.scan_time == pytest.approx(2.4 * (r.windows + 1))
+    assert r.scan_time < r.travel_time < r.scan_time + 10.0 * r.windows - 10.0
     # The first window aims at the first estimate, as the paper's planner does.
     assert r.log[0].heading == pytest.approx(r.log[0].est_bearing)
 

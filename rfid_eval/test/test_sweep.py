@@ -25,7 +25,9 @@ def test_strategies_cover_every_alpha_of_every_curve():
     # the paper's system keeps the paper's four power levels
     assert grid.settings == {'mode': 'paper', 'method': 'grid', 'reader': 'paper',
                              'gate_heading': False, 'levels': 4, 'use_range_lower': False,
-                             'rssi': False, 'belief_p_false': None, 'alpha': 0.3}
+                             'rssi': False, 'belief_p_false': None, 'alpha': 0.3,
+                             # on the paper's clock: fixed windows, scans in no time
+                             'window_end': 'duration', 'read_period': 0.0}
     assert all(c['levels'] == 4 for c in CURVES.values())
     # the paper's planner as printed has no near-edge clamp; the one curve that has it says so
     assert [name for name, c in CURVES.items() if c['use_range_lower']] \

@@ -37,6 +37,8 @@
     estimate_timeout: 15.0
     fault_budget: 60.0
     fault_statuses: ['rfid_localizer: localizer', 'rfid_reader: reader']
+    # motion: a window ends when the executor reports it; duration: the paper's fixed windows.
+    window_end: motion
     liveliness_lease: 0.5
     estimate_lease: 1.0
     search.leg: 0.5

@@ -11,7 +11,10 @@ converts messages into events and actions into messages; the headless evaluator
 (``rfid_eval.evaluate``) drives the same object, so the two decide alike by construction.
 
 One window at a time: after a MOVE the core plans only from a scan that started once the
-window was over (the robot stood still for the whole scan); a STOP ends the wait at once.
+window was over (the robot stood still for the whole scan); a STOP ends the wait at once. A
+window is over when the motion executor reports it (its motion is done or aborted: the
+report's stamp) or its duration has passed, whichever is first; with ``window_end``
+'duration' only the latter (the paper's fixed windows).
 Per estimate, :meth:`Approach.decide` says what to do: arrive, step, plan, clamp, or search.
 A found tag is approached with the MPC (:mod:`rfid_mpc_planner.mpc`); inside the stop
 circle but not yet sure of it, a short straight step toward the stand-off is taken; every
@@ -106,6 +109,9 @@ WINDOW_MEMORY = 64
 ARRIVED = Outcome.ARRIVED
 NOT_FOUND = Outcome.NOT_FOUND
 CANCELLED = 'cancelled'
+
+# GateSettings.window_end: the motion executor's report ends a window, or its duration only.
+WINDOW_ENDS = ('motion', 'duration')
 
 # Diagnostic status levels (diagnostic_msgs/DiagnosticStatus); a watched node at ERROR holds.
 STATUS_ERROR = 2
@@ -205,6 +211,13 @@ class GateSettings:
         ('rfid_localizer: localizer', 'rfid_reader: reader'),
         '/diagnostics status names whose ERROR level stops and holds the approach; empty: '
         'watch none.', may_be_empty=True)
+    # 'motion': the executor reports each window within 2 to 5 s of motion; waiting out the
+    # rest of a 10 s window was most of an approach's time (issue 24).
+    window_end: str = setting(
+        'motion', "When a window is over for the gate: 'motion', once the motion executor "
+        "reports it (done, aborted or refused) or its duration ends, whichever is first; "
+        "'duration', at the end of its duration only (the paper's fixed windows).",
+        choices=WINDOW_ENDS)
 
     def __post_init__(self) -> None:
         if isinstance(self.fault_statuses, list):
@@ -774,7 +787,8 @@ class WindowReport:
 
     ``status`` / ``reason`` are None for a value the caller could not name (``code`` keeps
     the raw (status, reason) for the log); the executed turn (rad), distance (m) and the
-    window's elapsed time (s) are odometry's; ``distance`` is the commanded one (m).
+    window's elapsed time (s) are odometry's; ``distance`` is the commanded one (m);
+    ``stamp`` is when the window ended (s, MotionResult's header stamp; NaN: not known).
     """
 
     status: WindowStatus | None
@@ -786,6 +800,7 @@ class WindowReport:
     code: tuple[Any, Any] = (None, None)
     token: Any = None
     distance: float = math.nan
+    stamp: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -834,6 +849,8 @@ class ApproachCore:
         self.approaches = 0
         self._commanded: dict[int, tuple[int, int]] = {}
         self.last_window: WindowOutcome | None = None
+        # The last MOVE: (its scan_id key, approach number, window, the time it went out).
+        self._moving: tuple[int, int, int, float] | None = None
 
     # --- settings and goals ----------------------------------------------------------------
 
@@ -941,11 +958,16 @@ class ApproachCore:
             out.append(Count('clamped_windows'))
         return out + self._move(decision.plan, scan_id, now, token)
 
-    def motion_result(self, report: WindowReport) -> list[Act]:
-        """The executor's report of a window: counted (``windows.done``,
-        ``windows.aborted.<reason>``, ``windows.refused``) if it is of a window this core
-        commanded; a window of the current approach not done is logged at WARN (once: a
-        window has one report). Anything else is a problem, never acted on."""
+    def motion_result(self, report: WindowReport, now: float | None = None) -> list[Act]:
+        """The executor's report of a window, received at ``now``: counted
+        (``windows.done``, ``windows.aborted.<reason>``, ``windows.refused``) if it is of a
+        window this core commanded; a window of the current approach not done is logged at
+        WARN (once: a window has one report). Anything else is a problem, never acted on.
+
+        With ``window_end`` 'motion', the report of the last MOVE ends its window for the
+        gate: a scan that started from the window's end (the report's stamp, within the
+        time the MOVE went out and ``now``) is planned from (:meth:`estimate`).
+        """
         st, why = report.status, report.reason
         if st is None or why is None:
             return [Problem('bad_motion_results', f'motion result ignored: unknown status or '
@@ -969,6 +991,7 @@ class ApproachCore:
                             'is of no window this planner commanded (or already reported)')]
         approach, window = known
         outcome = WindowOutcome(window, approach == self.approaches, report)
+        self._window_over(key & 0xFFFFFFFF, approach, window, report.stamp, now)
         out: list[Act] = [Count(f'windows.{st}' if st is not WindowStatus.ABORTED
                                 else f'windows.aborted.{why}'), outcome]
         if outcome.current:
@@ -979,6 +1002,27 @@ class ApproachCore:
                                        f'{report.executed_distance:.3f} m in '
                                        f'{report.elapsed:.2f} s'))
         return out
+
+    def _window_over(self, key: int, approach: int, window: int, stamp: Any,
+                     now: float | None) -> None:
+        """The last MOVE's window ended at ``stamp`` (its report's): scans that start from
+        then on are planned from. A stamp before the MOVE went out (unset, another clock) is
+        not believed: the window ends at ``now`` then; one after ``now`` ends it at ``now``.
+        """
+        if self.settings.gate.window_end != 'motion' or self._moving is None \
+                or self._moving[:3] != (key, approach, window):
+            return
+        sent = self._moving[3]
+        self._moving = None
+        known_now = now is not None and math.isfinite(now)
+        end = _real(stamp)
+        if not (math.isfinite(end) and end >= sent):
+            if not known_now:
+                return
+            end = now
+        if known_now:
+            end = min(end, now)
+        self.ready_at = min(self.ready_at, max(end, sent))
 
     def tick(self, now: float | None) -> list[Act]:
         """The periodic check of the estimate timeout and the fault budget."""
@@ -1057,6 +1101,7 @@ class ApproachCore:
         self.ready_at = now + window
         # Remembered for its result; a scan planned from twice keeps its latest window.
         key = int(scan_id) & 0xFFFFFFFF  # as the command carries it (uint32)
+        self._moving = (key, self.approaches, self.windows, now)
         self._commanded.pop(key, None)
         self._commanded[key] = (self.approaches, self.windows)
         while len(self._commanded) > WINDOW_MEMORY:

@@ -148,7 +148,8 @@ def window_report(msg: MotionResult) -> WindowReport:
     """The core's event of a MotionResult (unknown status / reason values: None)."""
     return WindowReport(STATUSES.get(msg.status), REASONS.get(msg.reason), msg.scan_id,
                         msg.executed_turn, msg.executed_distance, msg.elapsed,
-                        (msg.status, msg.reason), msg, msg.distance)
+                        (msg.status, msg.reason), msg, msg.distance,
+                        seconds(msg.header.stamp))
 
 
 def planner_settings(values) -> PlannerSettings:
@@ -390,7 +391,7 @@ class PlannerNode(Node):
 
     def _on_motion_result(self, msg: MotionResult) -> None:
         with self._lock:
-            self._act(self.core.motion_result(window_report(msg)))
+            self._act(self.core.motion_result(window_report(msg), self._clock_time()))
 
     def stop(self, reason: str, scan_id: int = 0) -> None:
         """Command STOP now (outcome HOLD: the approach, if any, goes on)."""

@@ -10,6 +10,7 @@ from rfid_mpc_planner.approach import (
     ApproachCore,
     Command,
     Count,
+    GateSettings,
     Log,
     PlannerEstimate,
     PlannerSettings,
@@ -145,3 +146,78 @@ def test_a_report_of_a_turn_in_place_it_never_commanded_is_counted_not_a_problem
     # A drive never commanded still is.
     drive = WindowReport(DONE, WindowReason.NONE, 9, 0.0, 0.5, 3.0, distance=0.5)
     assert [p.key for p in _of(core.motion_result(drive), Problem)] == ['unknown_window_results']
+
+
+# --- a window ends when its motion ends (window_end) -----------------------------------------
+
+def _plans(core: ApproachCore, scan_start: float, now: float, scan_id: int = 99) -> bool:
+    """Whether a scan that started at ``scan_start`` is planned from (else it is counted as
+    taken before the window's end)."""
+    out = core.estimate(FAR, now, now, scan_start, scan_id)
+    if any(isinstance(a, Command) for a in out):
+        return True
+    assert Count('scans_before_window_end') in out
+    return False
+
+
+def _timed(status=DONE, reason=WindowReason.NONE, scan_id=7, stamp=math.nan) -> WindowReport:
+    return WindowReport(status, reason, scan_id, 0.2, 0.5, 3.0, stamp=stamp)
+
+
+@pytest.mark.parametrize('status, reason', [(DONE, WindowReason.NONE),
+                                            (ABORTED, WindowReason.NOT_FOLLOWING),
+                                            (REFUSED, WindowReason.INVALID)])
+def test_the_executors_report_ends_the_window_at_its_stamp(status, reason):
+    core = _core()
+    _window(core, 7)  # the MOVE goes out at 0.1; its 10 s window would end at 10.1
+    core.motion_result(_timed(status, reason, stamp=3.0), now=3.05)
+    assert core.ready_at == 3.0
+    assert not _plans(core, 2.99, 4.0)  # started while the robot drove
+    assert _plans(core, 3.0, 4.2)
+
+
+def test_with_window_end_duration_a_window_lasts_its_full_duration():
+    core = ApproachCore(PlannerSettings(gate=GateSettings(window_end='duration')), now=0.0)
+    core.start(0.0)
+    end = _window(core, 7)
+    core.motion_result(_timed(stamp=3.0), now=3.05)
+    assert core.ready_at == end == pytest.approx(10.1)
+    assert not _plans(core, 3.0, 5.5)
+
+
+def test_a_report_of_an_earlier_window_does_not_end_the_last_one():
+    core = _core()
+    _window(core, 7)
+    core.motion_result(_timed(scan_id=7, stamp=3.0), now=3.0)
+    end = _window(core, 8)  # the next MOVE, at 3.1
+    core.motion_result(_timed(scan_id=7, stamp=4.0), now=4.0)  # 7 again: already reported
+    core.motion_result(_timed(scan_id=9, stamp=4.0), now=4.0)  # no window of ours
+    core.motion_result(WindowReport(DONE, WindowReason.NONE, 5, 0.3, 0.0, 1.0, stamp=4.0,
+                                    distance=0.0), now=4.0)  # the reader's turn
+    assert core.ready_at == end
+    core.motion_result(_timed(scan_id=8, stamp=5.0), now=5.0)
+    assert core.ready_at == 5.0
+
+
+@pytest.mark.parametrize('stamp, now, end', [
+    (math.nan, 3.5, 3.5),      # no stamp: when it came
+    (0.0, 3.5, 3.5),           # unset (before the MOVE went out): when it came
+    (7.0, 3.5, 3.5),           # stamped ahead of the planner's clock: when it came
+    (2.0, 3.5, 2.0),
+    (math.nan, None, 10.1),    # neither known: the window's duration
+])
+def test_a_reports_stamp_is_believed_between_the_move_and_its_arrival(stamp, now, end):
+    core = _core()
+    _window(core, 7)
+    core.motion_result(_timed(stamp=stamp), now=now)
+    assert core.ready_at == pytest.approx(end)
+
+
+def test_a_malformed_report_ends_no_window():
+    core = _core()
+    end = _window(core, 7)
+    core.motion_result(WindowReport(DONE, WindowReason.STOP, 7, 0.2, 0.5, 3.0, stamp=3.0),
+                       now=3.0)
+    core.motion_result(WindowReport(DONE, WindowReason.NONE, 7, math.nan, 0.5, 3.0,
+                                    stamp=3.0), now=3.0)
+    assert core.ready_at == end
