@@ -119,6 +119,8 @@ STRATEGIES: tuple[Strategy, ...] = (
     *(Strategy(f'paper a={a} {m}', {'mode': 'paper', 'alpha': a, 'method': m, **AS_PRINTED})
       for m in ('grid', 'fused') for a in (0.3, 0.5, 0.7)),
     Strategy('default', {}),
+    # The paper's fixed windows: every window lasts its full 10 s (the rule before issue 24).
+    Strategy('default, fixed windows', {'window_end': 'duration'}),
     Strategy('default, no rssi', {'rssi': False}),
     Strategy('default, no false reads', {'belief_p_false': None}),
     Strategy('default, fused', {'method': 'fused'}),

@@ -14,7 +14,10 @@ and scan id. Everything else is another node's.
 Another node's MOVE is refused (counted, no effect) when its duration is not a positive
 finite number of at most :data:`MAX_WINDOW`, or when it is stamped further ahead of the
 reader's clock than :data:`STAMP_LEAD` (the base refuses such commands as well): a window
-that ends in a far future would otherwise stop the scans for good.
+that ends in a far future would otherwise stop the scans for good. Its window runs until
+its stamp plus its duration, or until the motion executor reports it (:meth:`window_over`):
+the planner plans from a scan that starts once the motion is over, not after the full
+window.
 """
 
 from __future__ import annotations
@@ -28,6 +31,8 @@ import secrets
 STAMP_LEAD = 1.0
 # The longest window a base accepts (the largest value of wmr_sim's max_window, s).
 MAX_WINDOW = 3600.0
+# Two stamps closer than this (s) are one: a stamp goes through the messages as integer ns.
+_STAMP_MATCH = 1e-6
 # Own turns still awaited back from the middleware.
 _KEPT = 8
 
@@ -71,6 +76,10 @@ class CommandArbiter:
         self._seq = 0
         self._own: list[tuple[str, float, float, int]] = []
         self.foreign_until = -math.inf
+        # The newest foreign MOVE: (stamp, scan_id, heading, distance, duration), and the
+        # holds of the reader's own (after a scan, after a turn back).
+        self._foreign: tuple[float, int, float, float, float] | None = None
+        self._held = -math.inf
 
     def mark(self, heading: float, duration: float, scan_id: int) -> str:
         """The ``reason`` of an own turn about to be published (remembered to be recognised)."""
@@ -107,13 +116,33 @@ class CommandArbiter:
             return Verdict(counter='future_commands',
                            problem=f'cmd_motion MOVE stamped {lead:.3g} s ahead ignored')
         self.foreign_until = max(self.foreign_until, stamp + duration)
+        self._foreign = (stamp, cmd.scan_id, cmd.heading, cmd.distance, duration)
         return Verdict(kind=MOVE)
+
+    def window_over(self, stamp: float, scan_id: int, heading: float, distance: float,
+                    duration: float, now: float) -> bool:
+        """The executor reported the window of the command (``stamp``, ``scan_id``,
+        ``heading``, ``distance``, ``duration``) over at ``now``: when that is the newest
+        foreign MOVE (the one the base ran last), its window ends now; True then."""
+        f = self._foreign
+        if f is None or not all(isinstance(v, (int, float)) and math.isfinite(v)
+                                for v in (stamp, heading, distance, duration, now)):
+            return False
+        if (abs(stamp - f[0]) > _STAMP_MATCH or scan_id != f[1] or heading != f[2]
+                or distance != f[3] or duration != f[4]):
+            return False
+        self._foreign = None
+        self.foreign_until = max(self._held, min(self.foreign_until, now))
+        return True
 
     def hold(self, until: float) -> None:
         """Start no turn before ``until`` (s) either (after a scan, after a turn back)."""
         self.foreign_until = max(self.foreign_until, until)
+        self._held = max(self._held, until)
 
     def clock_reset(self, now: float) -> None:
         """The clock went back (a simulation restarted): forget windows of the old clock."""
         if self.foreign_until > now + MAX_WINDOW + STAMP_LEAD:
             self.foreign_until = -math.inf
+            self._held = -math.inf
+            self._foreign = None

@@ -285,7 +285,13 @@ class BasePointing(Pointing):
         if report.status not in TURN_STATUSES:
             return [Problem('bad_motion_results',
                             f'motion result with an unknown status {report.status!r} ignored')]
-        return [Count('turn_reports')] if self.pointer.on_report(report) else []
+        if self.pointer.on_report(report):
+            return [Count('turn_reports')]
+        # Another node's window reported over: the next scan may start (its motion is done).
+        if self.arbiter.window_over(report.command_stamp, report.scan_id, report.heading,
+                                    report.distance, report.duration, now):
+            return [Count('window_reports')]
+        return []
 
     def reports_expected(self, present: bool) -> None:
         self.pointer.expect_reports = bool(present)

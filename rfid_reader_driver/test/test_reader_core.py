@@ -193,6 +193,39 @@ def test_no_scan_until_a_foreign_window_is_over():
     assert t >= 3.0
 
 
+def test_a_foreign_window_is_over_once_the_executor_reports_it():
+    # The planner's 10 s window whose motion took 1.5 s: the next scan starts then.
+    core, log = core_of('base'), Log()
+    base = Base(core, log)
+    log.add(core.on_command(Command(MOVE, 0.0, 0.1, 0.5, 10.0, scan_id=4), 0.0))
+    for t in (0.5, 1.0):
+        log.add(core.tick(t))
+    assert not log.reads
+    # Reports of other windows (another command, a malformed one) do not end it...
+    for report in (TurnReport('done', 0.0, 3, 0.1, 0.5, 10.0),
+                   TurnReport('done', 0.2, 4, 0.1, 0.5, 10.0),
+                   TurnReport('done', math.nan, 4, 0.1, 0.5, 10.0)):
+        log.add(core.on_motion_result(report, 1.5))
+    log.add(core.tick(1.6))
+    assert not log.reads
+    # ...its own does.
+    log.add(core.on_motion_result(TurnReport('aborted', 0.0, 4, 0.1, 0.5, 10.0), 1.5))
+    assert Count('window_reports') in log.actions
+    t = run_base(core, log, base, 1.6, lambda: bool(log.reads))
+    assert t < 3.0
+
+
+def test_a_window_report_does_not_end_the_pause_after_a_scan():
+    core, log = core_of('base', scan_pause=2.0), Log()
+    base = Base(core, log)
+    t = run_base(core, log, base, 0.0, lambda: Count('scans') in log.actions)
+    n = len(log.reads)
+    log.add(core.on_command(Command(MOVE, t, 0.1, 0.5, 10.0, scan_id=1), t))
+    log.add(core.on_motion_result(TurnReport('done', t, 1, 0.1, 0.5, 10.0), t + 0.1))
+    after = run_base(core, log, base, t + 0.1, lambda: len(log.reads) > n)
+    assert after >= t + 2.0
+
+
 @pytest.mark.parametrize('stamp', [1e6, 2.0**31 - 1 + 0.999999999], ids=['1e6_ahead', 'max'])
 def test_a_move_stamped_in_the_future_is_refused_and_does_not_stop_the_scans(stamp):
     core, log = core_of('base'), Log()
