@@ -107,3 +107,22 @@ def test_the_counts_are_on_diagnostics(rig):
     assert _wait(lambda: seen.get('count.windows.aborted.odom_stale') == '1')
     assert int(seen['count.windows.done']) >= 1
     assert int(seen.get('count.unknown_window_results', '0')) >= 1
+
+
+def test_a_window_ends_when_the_executor_reports_it(context, fast_thread_switching):
+    """Windows of 30 s whose motion the executor reports at once: the planner plans each next
+    window from the first scan after the report, so the approach ends within seconds, long
+    before a single window's duration."""
+    # 0.6 m a window at most: 2 m take several
+    h = Harness(context, '/t_mres_window_end', window=30.0, max_speed=0.02,
+                estimate_timeout=60.0)
+    fake = FakeExecutor(context, '/t_mres_window_end')
+    h.executor.add_node(fake)
+    try:
+        response = h.result(h.send())  # within the rig's 20 s
+        assert response.status == GoalStatus.STATUS_SUCCEEDED
+        assert response.result.windows >= 3
+        assert all(m.duration == 30.0 for m in h.fake.moves_sent())
+    finally:
+        h.close()
+        fake.destroy_node()
