@@ -139,6 +139,8 @@ class ApproachMonitor(Node):
         while self._pending and self._pending[0].scan_id in self._estimates:
             w = self._pending.pop(0)
             est = self._estimates[w.scan_id]
+            if w.window == 1:
+                self.record.first_scan_start = est.scan_start.sec + est.scan_start.nanosec * 1e-9
             w.est_range, w.est_bearing = est.range, est.bearing
             w.est_range_stddev, w.est_bearing_stddev = est.range_stddev, est.bearing_stddev
             if not self.params['quiet']:

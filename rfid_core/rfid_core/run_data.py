@@ -60,6 +60,7 @@ class EstimateSample:
     range_stddev: float
     bearing_stddev: float
     method: str
+    scan_start: float = math.nan  # s: when its scan started
 
 
 @dataclass(frozen=True)
@@ -179,7 +180,8 @@ def read_run(path: str | Path, namespace: str = '') -> RunData:
             elif kind == ESTIMATE_TOPIC:
                 data.estimates.append(EstimateSample(
                     t, int(msg.scan_id), bool(msg.found), float(msg.range), float(msg.bearing),
-                    float(msg.range_stddev), float(msg.bearing_stddev), str(msg.method)))
+                    float(msg.range_stddev), float(msg.bearing_stddev), str(msg.method),
+                    msg.scan_start.sec + msg.scan_start.nanosec * 1e-9))
             elif kind == COMMAND_TOPIC and msg.mode in (MOVE, STOP):
                 data.commands.append(CommandSample(
                     t, int(msg.mode), int(getattr(msg, 'outcome', OUTCOME_NONE)),

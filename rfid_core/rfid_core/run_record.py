@@ -55,6 +55,9 @@ class RunRecord:
     start_time: float = math.nan
     # The true pose (x, y, yaw) when the planner ended the approach: its last scan's.
     final_pose: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    # When the scan the first window was planned from started (s, the clock of start_time;
+    # NaN: not known): the time to the tag counts from it (time_to_tag).
+    first_scan_start: float = math.nan
 
     def note_pose(self, t: float, pose: Pose2D) -> None:
         """Track the true path and the closest approach to the tag.
@@ -81,6 +84,13 @@ class RunRecord:
             poses.append(Pose2D(*self.final_pose))
         return poses
 
+    def time_to_tag(self) -> float:
+        """Seconds from the start of the first scan to the end of the approach, scans
+        included (``elapsed`` counts from the first command); ``elapsed`` when the first
+        scan's start is not known."""
+        lead = self.start_time - self.first_scan_start
+        return self.elapsed + lead if math.isfinite(lead) and lead >= 0.0 else self.elapsed
+
     @property
     def success(self) -> bool:
         """Stopped inside the stop circle."""
@@ -90,7 +100,8 @@ class RunRecord:
         """One readable paragraph."""
         status = 'SUCCESS' if self.success else 'FAILURE'
         text = (f'{status}: {self.outcome}{" (" + self.reason + ")" if self.reason else ""} '
-                f'after {len(self.windows)} windows and {self.elapsed:.1f} s of simulated time; '
+                f'after {len(self.windows)} windows and {self.time_to_tag():.1f} s of '
+                f'simulated time from its first scan; '
                 f'final true range {self.final_true_range:.3f} m (stop radius {self.eps:.2f} m), '
                 f'closest approach {self.closest_approach:.3f} m, '
                 f'path length {self.path_length():.2f} m.')
@@ -122,6 +133,7 @@ class RunRecord:
         """Write the record (windows, path, outcome) as JSON."""
         data = asdict(self)
         data['success'] = self.success
+        data['time_to_tag'] = self.time_to_tag()
         data['path_length'] = self.path_length()
         path.write_text(json.dumps(data, indent=1, allow_nan=True))
 

@@ -87,3 +87,17 @@ def test_the_scan_poses_are_the_windows_and_the_end():
     assert rec.scan_poses() == poses  # not over: no final pose yet
     rec.final_pose = (1.0, -1.3, -0.8)
     assert rec.scan_poses() == [*poses, Pose2D(1.0, -1.3, -0.8)]
+
+
+def test_the_time_to_the_tag_counts_from_the_first_scan(tmp_path):
+    rec = RunRecord((1.2, 0.0), 0.30)
+    rec.note_pose(10.0, Pose2D())           # the first command, at 10 s
+    rec.note_pose(35.0, Pose2D(1.0, 0.0, 0.0))
+    assert rec.elapsed == 25.0 and rec.time_to_tag() == 25.0  # the first scan not known
+    rec.first_scan_start = 7.6                 # its scan took 2.4 s
+    assert rec.time_to_tag() == pytest.approx(27.4)
+    assert '27.4 s of simulated time from its first scan' in rec.summary()
+    rec.to_json(tmp_path / 'run.json')
+    assert json.loads((tmp_path / 'run.json').read_text())['time_to_tag'] == pytest.approx(27.4)
+    rec.first_scan_start = 12.0                # after the first command: not believed
+    assert rec.time_to_tag() == 25.0

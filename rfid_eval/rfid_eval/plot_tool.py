@@ -65,6 +65,9 @@ def record_from_bag(data: RunData, target: tuple[float, float] | None = None,
                                            (pose.x, pose.y, pose.yaw)))
     record.outcome, record.reason, end = _outcome(data)
     record.start_time = t0
+    first = estimates.get(moves[0].scan_id) if moves else None
+    if first is not None:
+        record.first_scan_start = first.scan_start
     start = data.truth_at(t0)
     for p in data.truth:
         if (p.t >= t0 or p is start) and p.t <= end:
@@ -124,7 +127,7 @@ def run_summary(record: RunRecord, plot: Path | None = None, bag: Path | None = 
                     f'{": " + record.reason if record.reason else ""})')
     inside = 'inside' if record.final_true_range < record.eps else 'outside'
     text = (f'The robot {verdict} in {len(record.windows)} windows and '
-            f'{record.elapsed:.1f} s of simulated time. It ended '
+            f'{record.time_to_tag():.1f} s of simulated time from its first scan. It ended '
             f'{record.final_true_range:.2f} m from the tag, {inside} the stop radius of '
             f'{record.eps:.2f} m; its closest approach was {record.closest_approach:.2f} m '
             f'and it drove a path of {record.path_length():.2f} m.')

@@ -79,7 +79,11 @@ def test_bag_run_becomes_a_record(tmp_path):
     last = data.truth_at(stop.t)
     assert rec.final_pose == (last.x, last.y, last.yaw)
     summary = run_summary(rec, tmp_path / 'p.png', tmp_path / 'bag')
-    assert f'reached the tag in 2 windows and {stop.t - data.moves[0].t:.1f} s' in summary
+    # The time to the tag counts from the start of the scan the first window was planned from.
+    first = next(e for e in data.estimates if e.scan_id == data.moves[0].scan_id)
+    assert first.scan_start < data.moves[0].t
+    assert rec.time_to_tag() == pytest.approx(stop.t - first.scan_start)
+    assert f'reached the tag in 2 windows and {stop.t - first.scan_start:.1f} s' in summary
     assert 'inside the stop radius of 0.30 m' in summary and 'p.png' in summary
     rec = record_from_bag(data, target=(5.0, 5.0), eps=0.1)
     assert rec.target == (5.0, 5.0) and not rec.success
