@@ -278,3 +278,25 @@ def test_the_command_line_takes_a_truth(tmp_path, capsys):
     data = json.loads(out.read_text())
     assert data['scenario']['truth'] == 'per-tag:2+fade:1'
     assert data['scenario']['p_false'] == 0.01 and data['summary']['runs'] == 2
+
+
+def test_a_scan_takes_its_reads_and_with_base_pointing_its_turns():
+    from rfid_eval.evaluate import scan_duration, turn_duration
+    plan = Evaluator(Scenario()).belief.plan
+    assert scan_duration(Scenario(), plan) == pytest.approx(0.1 * plan.n_reads)
+    assert scan_duration(Scenario(read_period=0.0), plan) == 0.0
+    quarter = turn_duration(math.pi / 4, Scenario())
+    assert 0.785 < quarter < 3.0 and turn_duration(0.0, Scenario()) == 0.0
+    # to -45 deg, to 0, to +45 deg and back: four quarter turns
+    assert scan_duration(Scenario(pointing='base'), plan) == pytest.approx(
+        0.1 * plan.n_reads + 4 * quarter)
+    slow = Evaluator(Scenario(pointing='base')).run((1.2, -1.5))
+    fast = Evaluator(Scenario()).run((1.2, -1.5))
+    assert slow.windows == fast.windows and slow.travel_time > fast.travel_time
+
+
+@pytest.mark.parametrize('field, value', [('read_period', -0.1), ('read_period', math.nan),
+                                          ('pointing', 'tilt'), ('window_end', 'never')])
+def test_bad_timing_fields_are_refused(field, value):
+    with pytest.raises(ValueError):
+        Evaluator(Scenario(**{field: value}))
