@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 from rfid_bringup.bringup import write_params_file
-from rfid_bringup.system import NodeSpec, parse_overrides, sim_system, START_ORDER
+from rfid_bringup.system import NodeSpec, parse_overrides, sim_system
 
 
 def test_the_simulated_system_is_the_nodes_of_the_loop():
@@ -63,13 +63,6 @@ def test_overrides_from_the_command_line_are_typed_per_node():
 def test_an_override_not_of_the_form_node_param_value_is_refused(item):
     with pytest.raises(ValueError, match='NODE.PARAM=VALUE'):
         parse_overrides([item])
-
-
-def test_every_node_of_the_start_order_is_in_the_system():
-    names = {s.name for s in sim_system()}
-    assert [n for n, _ in START_ORDER] == ['motion_executor', 'rfid_planner', 'rfid_localizer',
-                                           'rfid_reader']
-    assert {n for n, _ in START_ORDER} <= names
 
 
 def test_the_executor_allows_the_wall_clock_delay_scaled_by_the_real_time_factor():

@@ -17,15 +17,17 @@ from rfid_eval.sweep import (
 
 
 def test_strategies_cover_every_alpha_of_every_curve():
-    assert ALPHAS == (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
     ss = sweep_strategies()
-    assert len(ss) == len(ALPHAS) * len(CURVES) + len(POINTS)
     assert len({s.name for s in ss}) == len(ss)
-    grid = next(s for s in ss if s.name == strategy_name('grid, paper reader', 0.3))
+    # Each curve is its settings at every alpha of the sweep, in order, and nothing else;
+    # the alphas span (0, 1) and are distinct, so a curve is a curve.
+    assert len(set(ALPHAS)) == len(ALPHAS) >= 3 and all(0.0 < a < 1.0 for a in ALPHAS)
+    for curve, settings in CURVES.items():
+        mine = [s for s in ss if s.name.startswith(f'{curve}, a=')]
+        assert [s.settings for s in mine] == [{**settings, 'alpha': a} for a in ALPHAS]
+        assert [s.name for s in mine] == [strategy_name(curve, a) for a in ALPHAS]
+    assert [s.name for s in ss[-len(POINTS):]] == list(POINTS)
     # the paper's system keeps the paper's four power levels
-    assert grid.settings == {'mode': 'paper', 'method': 'grid', 'reader': 'paper',
-                             'gate_heading': False, 'levels': 4, 'use_range_lower': False,
-                             'rssi': False, 'belief_p_false': None, 'alpha': 0.3}
     assert all(c['levels'] == 4 for c in CURVES.values())
     # the paper's planner as printed has no near-edge clamp; the one curve that has it says so
     assert [name for name, c in CURVES.items() if c['use_range_lower']] \
@@ -50,8 +52,16 @@ def test_small_sweep_table_and_figure(tmp_path):
     summaries = out['noise-free']
     assert list(summaries) == [s.name for s in ss]
     for s in summaries.values():
-        assert s['runs'] == 3 and 0.0 <= s['success_rate'] <= 1.0
-        assert len(s['arrival_time_ci95']) == 2
+        # every tag of the preset ran once, and the time to arrival is over the arrivals
+        assert s['runs'] == 3 == sum(s['outcomes'].values())
+        lo, hi = s['arrival_time_ci95']
+        if s['successes']:
+            assert lo <= s['arrival_time_mean'] <= hi
+        else:
+            assert math.isnan(s['arrival_time_mean']) and math.isnan(lo) and math.isnan(hi)
+    # each strategy's alpha reaches its planner: the two alphas drive differently
+    low, high = (summaries[strategy_name('grid, paper reader', a)] for a in (0.3, 0.7))
+    assert (low['windows_mean'], low['path_mean']) != (high['windows_mean'], high['path_mean'])
     md = markdown_table(summaries)
     assert md.count('\n') == 1 + len(ss) and '| grid, paper reader | 0.3 |' in md
     plot_tradeoff(out, str(tmp_path / 't.png'), 3)
