@@ -200,6 +200,45 @@ def motion_results(draw, now: float, scan_ids: st.SearchStrategy[int] = uint32
     return msg
 
 
+# The statuses a MotionResult is published with and the reasons each may carry, as its
+# interface (MotionResult.msg) says: DONE with NONE, REFUSED with INVALID, ABORTED with any
+# other reason the interface defines.
+R = MotionResult
+ABORT_REASONS = (R.REASON_STOP, R.REASON_REPLACED, R.REASON_DURATION, R.REASON_ODOM_STALE,
+                 R.REASON_COMMANDER_LOST, R.REASON_SHUTDOWN, R.REASON_SAFETY_STOP,
+                 R.REASON_ODOM_JUMP, R.REASON_NOT_FOLLOWING, R.REASON_NO_BASE)
+REASONS_OF = {R.STATUS_DONE: (R.REASON_NONE,), R.STATUS_REFUSED: (R.REASON_INVALID,),
+              R.STATUS_ABORTED: ABORT_REASONS}
+FLAWS = ('status', 'reason', 'not_finite', 'negative_elapsed')
+
+
+@st.composite
+def labelled_motion_results(draw, now: float, scan_ids: st.SearchStrategy[int] = uint32
+                            ) -> tuple[MotionResult, bool]:
+    """A MotionResult and whether it is well formed, known by construction: a well-formed
+    one has a status of the interface with a reason that status carries and finite executed
+    values (elapsed >= 0); a malformed one is such a report given one flaw or more (a status
+    byte the interface has not, a reason its status does not carry, a non-finite executed
+    value, a negative elapsed time)."""
+    msg = draw(motion_results(now, scan_ids))
+    msg.status = draw(st.sampled_from(sorted(REASONS_OF)))
+    msg.reason = draw(st.sampled_from(REASONS_OF[msg.status]))
+    msg.executed_turn = draw(st.floats(-math.pi, math.pi))
+    msg.executed_distance = draw(st.floats(-0.1, 3.0))
+    msg.elapsed = draw(st.floats(0.0, 30.0))
+    flaws = draw(st.sets(st.sampled_from(FLAWS)))
+    if 'status' in flaws:
+        msg.status = draw(uint8.filter(lambda b: b not in REASONS_OF))
+    if 'reason' in flaws:
+        msg.reason = draw(uint8.filter(lambda b: b not in REASONS_OF.get(msg.status, ())))
+    if 'not_finite' in flaws:
+        field = draw(st.sampled_from(['executed_turn', 'executed_distance', 'elapsed']))
+        setattr(msg, field, draw(st.sampled_from([math.nan, math.inf, -math.inf])))
+    if 'negative_elapsed' in flaws:
+        msg.elapsed = -draw(st.floats(5e-324, 1e308))
+    return msg, not flaws
+
+
 # --- what the nodes may publish --------------------------------------------------------------
 
 def capture(publisher) -> list:

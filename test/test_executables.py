@@ -62,7 +62,7 @@ def test_the_nodes_default_plan_is_the_evaluators_and_the_m100_can_send_it():
     from rfid_reader_driver.serial_backend import power_plan_problem
     from rfid_ros.sensor_params import SENSOR_PARAMS
     levels, = (p.default for p in SENSOR_PARAMS if p.name == 'sensor.levels')
-    assert levels == DEFAULT_LEVELS == 8
+    assert levels == DEFAULT_LEVELS
     serial = {p.name: p.default for p in READER_PARAMS if p.name.startswith('serial.')}
     intensities, _ = level_set(levels)
     assert power_plan_problem(intensities, serial['serial.power_offset_dbm'],

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 
-from fuzzing import build, check_command, estimates, FUZZ, motion_results, text, uint8
+from fuzzing import build, check_command, estimates, FUZZ, labelled_motion_results, text, uint8
 from hypothesis import given
 from hypothesis import strategies as st
 import pytest
@@ -34,15 +34,12 @@ from rfid_mpc_planner.approach import (
     Problem,
     Result,
     WindowOutcome,
-    WindowStatus,
 )
 from rfid_mpc_planner.config import MpcConfig
 from rfid_mpc_planner.planner_node import (
     motion_command,
     PARAMS,
     PlannerNode,
-    REASONS,
-    STATUSES,
     window_report,
 )
 from rfid_ros.convert import seconds
@@ -74,21 +71,10 @@ events = st.one_of(
     st.tuples(st.just('goal'), st.one_of(st.floats(allow_nan=True), st.just(0.0)), times),
     st.tuples(st.just('cancel'), times),
     st.tuples(st.just('complete_cancel'), times),
-    # A report of any scan, or (True) of the latest window commanded.
-    st.tuples(st.just('result'), motion_results(NOW), st.booleans()),
+    # A report (and whether it is well formed) of any scan, or (True) of the latest window
+    # commanded.
+    st.tuples(st.just('result'), labelled_motion_results(NOW), st.booleans()),
 )
-
-
-def _well_formed(msg) -> bool:
-    status, reason = STATUSES.get(msg.status), REASONS.get(msg.reason)
-    if status is None or reason is None:
-        return False
-    if (status is WindowStatus.DONE) != (reason.name == 'NONE'):
-        return False
-    if (status is WindowStatus.REFUSED) != (reason.name == 'INVALID'):
-        return False
-    values = (msg.executed_turn, msg.executed_distance, msg.elapsed)
-    return all(math.isfinite(v) for v in values) and msg.elapsed >= 0.0
 
 
 def _step(core: ApproachCore, event) -> tuple[list, bool]:
@@ -114,7 +100,7 @@ def _step(core: ApproachCore, event) -> tuple[list, bool]:
     if kind == 'cancel':
         return core.cancel(event[1]), True
     if kind == 'result':
-        return core.motion_result(window_report(event[1])), True
+        return core.motion_result(window_report(event[1][0])), True
     return core.complete_cancel(event[1]), True
 
 
@@ -133,12 +119,12 @@ def test_the_approach_core_under_any_events(mode):
         for event in sequence:
             active = core.active
             if event[0] == 'result' and event[2] and latest:
-                event[1].scan_id = latest[-1]
+                event[1][0].scan_id = latest[-1]
             actions, no_move = _step(core, event)
             if event[0] == 'result':
-                msg = event[1]
+                msg, well_formed = event[1]
                 counted = [a for a in actions if isinstance(a, Count)]
-                valid = _well_formed(msg) and msg.scan_id in open_windows
+                valid = well_formed and msg.scan_id in open_windows
                 assert bool(counted) == valid, (msg, actions)
                 assert len([a for a in actions if isinstance(a, WindowOutcome)]) == valid
                 if valid:
@@ -185,7 +171,7 @@ def test_window_reports_of_commanded_windows_under_any_reports():
     @FUZZ
     @given(st.lists(st.one_of(
         st.tuples(st.just('window'), st.integers(0, 2**32 - 1)),
-        st.tuples(st.just('result'), motion_results(NOW), st.integers(-1, 8))),
+        st.tuples(st.just('result'), labelled_motion_results(NOW), st.integers(-1, 8))),
         min_size=1, max_size=16))
     def run(sequence):
         core = ApproachCore(now=0.0)
@@ -201,7 +187,7 @@ def test_window_reports_of_commanded_windows_under_any_reports():
                 assert len(moves) == 1 and moves[0].move
                 windows.append(event[1])
                 continue
-            msg, pick = event[1], event[2]
+            (msg, well_formed), pick = event[1], event[2]
             if 0 <= pick < len(windows):
                 msg.scan_id = windows[pick]
             actions = core.motion_result(window_report(msg))
@@ -210,7 +196,7 @@ def test_window_reports_of_commanded_windows_under_any_reports():
             numbers = [k + 1 for k, s in enumerate(windows) if s == msg.scan_id]
             open_ = bool(numbers) and numbers[-1] not in reported
             outcomes = [a for a in actions if isinstance(a, WindowOutcome)]
-            if _well_formed(msg) and open_:
+            if well_formed and open_:
                 assert len(outcomes) == 1 and outcomes[0].window == numbers[-1]
                 assert outcomes[0].current and core.last_window == outcomes[0]
                 reported.add(numbers[-1])
