@@ -11,6 +11,8 @@ the scans starting when the last window ended.
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 import pytest
 
 from rfid_eval.evaluate import DEFAULT_LEVELS, Evaluator, Scenario
@@ -53,13 +55,15 @@ class RecordingEvaluator(Evaluator):
         return self.recorded
 
 
+# The one planner parameter the scenario names otherwise: its max_speed is the base's.
+RENAMED = {'max_speed': 'planner_max_speed'}
+
+
 def _node_core(s: Scenario, t0: float) -> ApproachCore:
-    values = {p.name: p.default for p in PARAMS}
-    values.update(mode=s.mode, alpha=s.alpha, eps=s.eps, window=s.window,
-                  max_speed=s.planner_max_speed, scenario_sigma=s.scenario_sigma,
-                  min_distance=s.min_distance, standoff=s.standoff,
-                  arrival_confidence=s.arrival_confidence, safety_sigma=s.safety_sigma,
-                  use_range_lower=s.use_range_lower, creep=s.creep)
+    """A core made as planner_node makes its own: its declared defaults, with each parameter
+    the scenario also has (by name) set to the scenario's value, and its scan plan's levels."""
+    scenario = {f.name: getattr(s, f.name) for f in fields(s)}
+    values = {p.name: scenario.get(RENAMED.get(p.name, p.name), p.default) for p in PARAMS}
     # the scenario's scan plan (its probe edges are the plan's read ranges)
     values['sensor.levels'] = s.levels or DEFAULT_LEVELS
     core = ApproachCore(planner_settings(values), t0)
@@ -78,8 +82,15 @@ def _message(e: PlannerEstimate, t: float, scan_id: int) -> TargetEstimate:
     return msg
 
 
-def test_the_node_derives_the_evaluators_planner_settings():
-    s = Scenario()
+# Every planner value of a scenario off its default (the ranges the node accepts).
+OFF_DEFAULT = {'mode': 'robust', 'alpha': 0.3, 'eps': 0.25, 'window': 8.0,
+               'planner_max_speed': 0.15, 'min_distance': 0.08, 'creep': 0.0,
+               'use_range_lower': False, 'arrival_confidence': 0.8, 'confirm_step': 0.1}
+
+
+@pytest.mark.parametrize('values', [{}, OFF_DEFAULT], ids=['defaults', 'off_default'])
+def test_the_node_derives_the_evaluators_planner_settings(values):
+    s = Scenario(**values)
     node = _node_core(s, 0.0).settings
     ours = s.planner_settings()
     assert (node.mpc, node.approach, node.search, node.gate.max_estimate_age) == (
