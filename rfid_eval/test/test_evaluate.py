@@ -17,8 +17,10 @@ from rfid_core.sensor_model import LinkBudgetModel, RangeTableModel
 from rfid_eval.evaluate import (
     Evaluator,
     main,
+    MAX_WINDOWS,
     nominal_model,
     random_targets,
+    RunResult,
     Scenario,
     scenario_json,
     summarize,
@@ -97,13 +99,27 @@ def test_summary_and_json_output(tmp_path, capsys):
     assert main(['--random', '3', '--seed', '4', '--json', str(out), '--quiet']) == 0
     data = json.loads(out.read_text())
     assert data['summary']['runs'] == 3 and len(data['runs']) == 3
-    wins = sum(r['success'] for r in data['runs'])
-    assert data['summary']['successes'] == wins
-    assert data['summary']['success_rate'] == pytest.approx(wins / 3)
     assert sum(data['summary']['outcomes'].values()) == 3
     assert {r['outcome'] for r in data['runs']} == set(data['summary']['outcomes'])
     printed = json.loads(capsys.readouterr().out)
     assert printed == data['summary']
+    assert summarize([])['runs'] == 0
+
+
+def test_the_summary_of_known_runs():
+    runs = [RunResult((1.0, 0.0), 0, Outcome.ARRIVED, success=True, windows=2,
+                      travel_time=20.0, closest_approach=0.10, final_range=0.10),
+            # arrived as it said, but 0.4 m off: a false arrival, and it touched the tag
+            RunResult((1.0, 0.0), 1, Outcome.ARRIVED, windows=4, travel_time=40.0,
+                      closest_approach=0.03, final_range=0.40),
+            RunResult((1.0, 0.0), 2, MAX_WINDOWS, windows=9, travel_time=90.0,
+                      closest_approach=0.50, final_range=0.60)]
+    s = summarize(runs)
+    assert (s['runs'], s['successes'], s['collisions'], s['false_arrivals']) == (3, 1, 1, 1)
+    assert s['success_rate'] == pytest.approx(1 / 3)
+    assert (s['windows_mean'], s['windows_median']) == (pytest.approx(5.0), 4.0)
+    assert (s['time_mean'], s['closest_min']) == (pytest.approx(50.0), 0.03)
+    assert s['outcomes'] == {str(Outcome.ARRIVED): 2, MAX_WINDOWS: 1}
     assert summarize([])['runs'] == 0
 
 

@@ -20,7 +20,7 @@ from rfid_mpc_planner.approach import (
     safe_command,
 )
 from rfid_mpc_planner.config import MpcConfig
-from rfid_mpc_planner.mpc import Plan, plan
+from rfid_mpc_planner.mpc import Plan
 from rfid_mpc_planner.search import SearchConfig, SearchPolicy
 
 CONFIG = MpcConfig(mode='paper')
@@ -82,12 +82,21 @@ def test_inside_eps_with_no_safe_step_left_counts_as_arrived():
     assert d.stop and d.success and d.reason == ARRIVED
 
 
-def test_far_away_the_first_window_is_the_mpc_plan():
-    d = _decide(2.0, 0.4, sr=0.05, sb=0.1)
-    expected = plan(2.0, 0.4, CONFIG, 0.05, 0.1)
+def test_far_away_the_first_window_heads_at_the_tag_and_stops_short_of_it():
+    r, b = 2.0, 0.4
+    d = _decide(r, b, sr=0.05, sb=0.1)
     assert not d.stop and not d.clamped and not d.search
-    assert d.plan.headings == pytest.approx(expected.headings)
-    assert d.plan.distances == pytest.approx(expected.distances)
+    heading, distance = d.plan.headings[0], d.plan.distances[0]
+    # A sharp estimate far away: turn to it and drive within the window's reach ...
+    assert heading == pytest.approx(b, abs=1e-6)
+    assert 0.0 < distance <= CONFIG.max_speed * CONFIG.window + 1e-9
+    # ... to where the tag is nearer, still ahead, and outside the stop radius (the window
+    # ends where the plan predicts it, by the geometry of a turn then a straight drive).
+    x = r * math.cos(b) - distance * math.cos(heading)
+    y = r * math.sin(b) - distance * math.sin(heading)
+    after = math.hypot(x, y)
+    assert CONFIG.eps < after < r - 0.5
+    assert d.plan.predicted[0] == pytest.approx((after, math.atan2(y, x) - heading), abs=1e-6)
 
 
 def test_a_vague_estimate_clamps_the_window_to_its_near_edge():
