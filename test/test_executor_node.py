@@ -175,11 +175,15 @@ def test_a_silent_commander_stops_the_robot_and_a_new_one_resumes(rig):
     assert _wait(lambda: any(m.reason == MotionResult.REASON_COMMANDER_LOST
                              for m in r.results))
     assert r.travelled() == pytest.approx(stopped_at, abs=0.02)
-    # A new live writer commands again, and the robot obeys.
-    fresh = r.writer(_qos(LivelinessPolicy.AUTOMATIC, 0.1))
+    # A new live writer commands again, and the robot obeys. AUTOMATIC liveliness is
+    # asserted by DDS's threads: starved longer than the lease, as a loaded machine may starve
+    # them, the writer lapses (the executor rightly counts no live writer) until its next
+    # assertion. Its lease is the longest this executor accepts (the rig's 0.3 s), and the
+    # count is waited for, not read at one instant.
+    fresh = r.writer(_qos(LivelinessPolicy.AUTOMATIC, 0.3))
     r.move(fresh, distance=0.5)
     assert _wait(lambda: r.travelled() > stopped_at + 0.05)
-    assert r.ex.core.writers_alive >= 1
+    assert _wait(lambda: r.ex.core.writers_alive >= 1)
     assert r.counter('move_commands') == 2
 
 
