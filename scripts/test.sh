@@ -33,7 +33,16 @@ for pkg in rfid_core rfid_ros rfid_reader_driver rfid_localizer rfid_mpc_planner
   done
 done
 rm -f "$ROOT"/.coverage "$ROOT"/.coverage.*
-pytest "${cov[@]}" --cov-report=term:skip-covered "$@"
+# In parallel where pytest-xdist is installed (requirements/test.txt): RFID_TEST_WORKERS
+# processes (default 2, 0: one process), each taking tests as it frees up, in a DDS domain
+# of its own (see conftest.py).
+workers="${RFID_TEST_WORKERS:-2}"
+par=()
+if [ "$workers" != 0 ] && python3 -c 'import xdist' 2>/dev/null; then
+  par=(-n "$workers" --dist worksteal)
+fi
+echo "[test] pytest ${par[*]:-(one process)}"
+pytest "${cov[@]}" "${par[@]}" --cov-report=term:skip-covered "$@"
 # The floor holds for the ROS-free modules (the algorithms); node wrappers are exercised by
 # the integration tests, partly in other processes that coverage does not follow.
 echo "[test] line coverage of the ROS-free modules (floor 90 %)"
