@@ -49,7 +49,11 @@ def _check(monitor: ApproachMonitor) -> None:
     assert 1 <= len(record.windows) <= 20
 
 
-@pytest.mark.parametrize('target', CASES, ids=['150_120cm', '150_50cm'])
+# Each start is run once in one process and once as processes in the full set; a default
+# run samples one of each (the other start as processes runs in the agreement tests below).
+@pytest.mark.parametrize('target', [
+    pytest.param(CASES[0], id='150_120cm'),
+    pytest.param(CASES[1], id='150_50cm', marks=pytest.mark.full)])
 def test_five_nodes_in_one_process_reach_the_tag(context, fast_thread_switching, target):
     tx, ty = target
     sim = WmrSimNode(context=context, parameter_overrides=_params(real_time_factor=RTF))
@@ -107,7 +111,9 @@ def _run_processes(context, target, log_dir, overrides=None
     return monitor, codes
 
 
-@pytest.mark.parametrize('target', CASES, ids=['150_120cm', '150_50cm'])
+@pytest.mark.parametrize('target', [
+    pytest.param(CASES[0], id='150_120cm', marks=pytest.mark.full),
+    pytest.param(CASES[1], id='150_50cm')])
 def test_five_executables_as_processes_reach_the_tag(context, target, tmp_path):
     monitor, codes = _run_processes(context, target, tmp_path)
     _check(monitor)

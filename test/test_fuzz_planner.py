@@ -104,7 +104,10 @@ def _step(core: ApproachCore, event) -> tuple[list, bool]:
     return core.complete_cancel(event[1]), True
 
 
-@pytest.mark.parametrize('mode', ['paper', 'free', 'robust', 'active'])
+# The paper's planner and the default (active) one in every run; the other modes share their
+# event handling and run in the full set.
+@pytest.mark.parametrize('mode', ['paper', pytest.param('free', marks=pytest.mark.full),
+                                  pytest.param('robust', marks=pytest.mark.full), 'active'])
 def test_the_approach_core_under_any_events(mode):
     counts = {'move': 0, 'hold': 0, 'refused': 0, 'reported': 0, 'bad_report': 0}
 
