@@ -128,12 +128,16 @@ def test_the_approach_core_under_any_events(mode):
                 msg, well_formed = event[1]
                 counted = [a for a in actions if isinstance(a, Count)]
                 valid = well_formed and msg.scan_id in open_windows
-                assert bool(counted) == valid, (msg, actions)
+                # A turn in place of no window of ours: another commander's (the reader's).
+                other_turn = well_formed and not valid and msg.distance == 0.0
+                assert bool(counted) == (valid or other_turn), (msg, actions)
                 assert len([a for a in actions if isinstance(a, WindowOutcome)]) == valid
                 if valid:
                     open_windows.discard(msg.scan_id)
                     counts['reported'] += 1
                     assert counted[0].key.startswith('windows.')
+                elif other_turn:
+                    assert [a.key for a in actions] == ['other_turn_results']
                 else:
                     counts['bad_report'] += 1
                     assert [type(a) for a in actions] == [Problem]
@@ -204,6 +208,9 @@ def test_window_reports_of_commanded_windows_under_any_reports():
                 assert outcomes[0].current and core.last_window == outcomes[0]
                 reported.add(numbers[-1])
                 counts['reported'] += 1
+            elif well_formed and msg.distance == 0.0:
+                # a turn in place of no open window: another commander's, counted apart
+                assert [a.key for a in actions] == ['other_turn_results']
             else:
                 assert not outcomes and [type(a) for a in actions] == [Problem]
                 counts['ignored'] += 1
