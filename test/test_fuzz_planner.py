@@ -42,6 +42,7 @@ from rfid_mpc_planner.planner_node import (
     PlannerNode,
     window_report,
 )
+from rfid_mpc_planner.watchdog import STALE, WRITER
 from rfid_ros.convert import seconds
 
 NOW = 1000.0
@@ -80,13 +81,17 @@ events = st.one_of(
 def _step(core: ApproachCore, event) -> tuple[list, bool]:
     """Apply one event; returns the actions and whether a MOVE is forbidden for it."""
     kind = event[0]
-    holding = core.holding or core.cancelling
     if kind == 'estimate':
         msg, now = event[1], event[2]
         stamp, start = seconds(msg.header.stamp), seconds(msg.scan_start)
         future = now is not None and max(stamp, start) - now > 1.0
+        # A usable estimate is itself the news that the localizer is alive and current: it
+        # ends a hold on a lost or stale estimate publisher (the watchdog's rule), not one on
+        # a watched node at ERROR.
+        others = set(core.watchdog.faults) - {WRITER, STALE}
+        held = core.cancelling or (core.watchdog.active and bool(others))
         return core.estimate(PlannerEstimate.of(msg), now, stamp, start, msg.scan_id,
-                             msg), holding or future
+                             msg), held or future
     if kind == 'status':
         return core.statuses(event[1], event[2]), True
     if kind == 'tick':

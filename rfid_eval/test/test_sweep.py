@@ -2,7 +2,7 @@ import math
 
 import pytest
 
-from rfid_eval.evaluate import RunResult
+from rfid_eval.evaluate import PAPER_TIMING, RunResult
 from rfid_eval.sweep import (
     ALPHAS,
     arrival_time,
@@ -24,13 +24,14 @@ def test_strategies_cover_every_alpha_of_every_curve():
     assert len(set(ALPHAS)) == len(ALPHAS) >= 3 and all(0.0 < a < 1.0 for a in ALPHAS)
     for curve, settings in CURVES.items():
         mine = [s for s in ss if s.name.startswith(f'{curve}, a=')]
-        assert [s.settings for s in mine] == [{**settings, 'alpha': a} for a in ALPHAS]
+        # on the paper's clock: fixed windows, scans in no time
+        assert [s.settings for s in mine] == [{**PAPER_TIMING, **settings, 'alpha': a}
+                                              for a in ALPHAS]
         assert [s.name for s in mine] == [strategy_name(curve, a) for a in ALPHAS]
     assert [s.name for s in ss[-len(POINTS):]] == list(POINTS)
     # the paper's system keeps the paper's four power levels
-    # on the paper's clock: fixed windows, scans in no time
-    assert all(c['window_end'] == 'duration' and c['read_period'] == 0.0
-               for c in CURVES.values())
+    assert PAPER_TIMING == {'window_end': 'duration', 'read_period': 0.0}
+    assert all(s.settings['window_end'] == 'duration' for s in ss)
     assert all(c['levels'] == 4 for c in CURVES.values())
     # the paper's planner as printed has no near-edge clamp; the one curve that has it says so
     assert [name for name, c in CURVES.items() if c['use_range_lower']] \
