@@ -123,7 +123,7 @@ def test_adaptive_loop_reaches_the_tag_with_a_longer_reader_on_the_serial_line(
             assert planner.outcome == 'arrived'
             # The localizer learnt a reader longer than its model along the approach. In
             # the last half metre its scale is overconfident and can fall back towards 1
-            # (README, "How fast the scale is learnt"): there the arrival rests on the
+            # (docs/readers.md, "How fast the scale is learnt"): there the arrival rests on the
             # innermost level's answer, not on the scale, so that is not what is held here.
             along = [e for e in pan.estimates if e.found and e.range >= 0.5]
             assert along, 'no estimate beyond half a metre'

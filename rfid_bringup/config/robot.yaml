@@ -14,7 +14,7 @@ robot:
   # true: scan, locate and plan, but the executor commands no motion (and the antenna stays
   # fixed). turns: the same, but the reader turns the robot in place to each scan angle
   # (pointing: base), so the bearings can be checked; the planner's windows never drive.
-  # Set false only after a dry run looked right ("On your robot" in the README).
+  # Set false only after a dry run looked right ("On your robot" in the README, docs/robot.md).
   dry_run: true
   # The robot's body: the radius of its footprint about base_link (m; a TurtleBot 4: 0.17).
   # The planner's eps (stop radius), standoff and min_distance are measured from its edge.

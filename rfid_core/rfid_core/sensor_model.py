@@ -155,7 +155,7 @@ LEVEL_STEP_DB = 0.01
 MAX_LEVELS = 16
 # The default scan plan's number of levels (the nodes' ``sensor.levels`` and the evaluator's
 # default reader), chosen by the Monte Carlo: 8 levels gave the most successes in the fewest
-# windows on the noise-free, benchmark, short20 and long20 presets (README, results).
+# windows on the noise-free, benchmark, short20 and long20 presets (docs/results.md).
 DEFAULT_LEVELS = 8
 # The false reads the localizer's belief allows for (the localizer's ``sensor.p_false`` and
 # the evaluator's belief): a real reader answers now and then through a reflection from

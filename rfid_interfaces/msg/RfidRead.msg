@@ -12,7 +12,8 @@ uint32 scan_id
 # Position of this read in its scan (0-based) and number of reads per scan.
 uint16 index
 uint16 count
-# Relative transmit intensity (dB), the paper's I_r: 3, 6, 9 or 12 by default.
+# Relative transmit intensity (dB), the paper's I_r (3, 6, 9 or 12); the default plan has 8
+# levels, -9.04 to 12 dB.
 float32 intensity_db
 # Antenna angle in the base frame (rad, 0 ahead, counter-clockwise positive).
 float32 angle

@@ -1,5 +1,5 @@
 # Defaults of localizer_node (REP 103: metres, radians, seconds). Every parameter is
-# described in the node (ros2 param describe /rfid_localizer <name>) and in the README.
+# described in the node (ros2 param describe /rfid_localizer <name>) and in docs/nodes.md.
 /**/rfid_localizer:
   ros__parameters:
     method: adaptive

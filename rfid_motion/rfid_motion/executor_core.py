@@ -5,7 +5,7 @@ liveliness of the command writers, an odometry pose, a clock tick, shutdown) and
 actions: a :class:`Velocity` to send on ``cmd_vel``, a :class:`Result` saying what a window
 came to, and :class:`Note` s the node turns into counters, log lines and /diagnostics.
 
-Which commands it executes (the base's contract of the README, unchanged):
+Which commands it executes (the base's contract of docs/nodes.md, unchanged):
 
 - a MOVE is executed only if it is stamped neither longer ago than ``max_command_age`` nor
   further ahead than ``max_future``, its window is not over yet, its duration is positive,

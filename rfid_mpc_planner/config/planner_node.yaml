@@ -1,5 +1,5 @@
 # Defaults of planner_node (REP 103: metres, radians, seconds). Every parameter is
-# described in the node (ros2 param describe /rfid_planner <name>) and in the README.
+# described in the node (ros2 param describe /rfid_planner <name>) and in docs/nodes.md.
 /**/rfid_planner:
   ros__parameters:
     mode: active

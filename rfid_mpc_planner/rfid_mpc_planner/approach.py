@@ -145,7 +145,7 @@ class ApproachSettings:
     min_step: float = setting(
         0.01, 'Inside eps, a final step shorter than this (m) counts as arrived.', 0.0, 1.0)
     # On by default: against a reader 20 % shorter than its model it cut collisions from 7
-    # to 1 in 100 approaches, for 0.1 to 0.4 windows more on the other presets (README).
+    # to 1 in 100 approaches, for 0.1 to 0.4 windows more on the other presets (docs/results.md).
     use_range_lower: bool = setting(
         True, "Also never drive further than the estimate's range_lower - min_distance "
         '(where that leaves room outside eps; else at most creep).')
@@ -183,7 +183,7 @@ class ApproachSettings:
     # 0.5 is 6 dB of forward link at the free-space exponent (20 dB per decade): two stddevs
     # of 2 dB fading per read and 2 dB for a weak tag or a power step; the physical readers'
     # 1st percentile of their low levels' read ranges is 0.78 of the model in a careful site,
-    # 0.5 in a typical room (README, Results: "The guard").
+    # 0.5 in a typical room (docs/guard.md).
     guard_factor: float = setting(
         0.5, 'active mode, with a scan code: a tag the last scan did not hear at a power level '
         "(at any scan angle) is taken to be at least this fraction of that level's read range "

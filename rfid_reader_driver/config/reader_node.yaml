@@ -1,5 +1,5 @@
 # Defaults of reader_node (REP 103: metres, radians, seconds). Every parameter is
-# described in the node (ros2 param describe /rfid_reader <name>) and in the README.
+# described in the node (ros2 param describe /rfid_reader <name>) and in docs/nodes.md.
 /**/rfid_reader:
   ros__parameters:
     backend: sim
