@@ -15,9 +15,10 @@
   <exec_depend>python3-rosbags-pip</exec_depend>
   <!-- matplotlib: a run's trajectory plot (run_record.plot_run) -->
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- scipy: the guided calibration's maximum-likelihood fit (guided_calibration) -->
+  <exec_depend>python3-scipy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>python3-scipy</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -435,29 +435,35 @@ class SerialBackend:
                           tx_power_dbm=self._power)
 
     def _set_power(self, dbm: float) -> None:
-        self._power = math.nan
-        exchange = self._exchange(
-            self._protocol.encode_set_power(dbm),
-            lambda e: isinstance(e, (CommandAck, ErrorResponse)))
-        answer = next((m for m in exchange.messages
-                       if isinstance(m, (CommandAck, ErrorResponse))), None)
-        if answer is None:
-            raise self._fail_exchange(f'set power {dbm:g} dBm', exchange)
-        if isinstance(answer, ErrorResponse) or not answer.ok:
-            self._counters['refused_power'] += 1
-            detail = answer.description if isinstance(answer, ErrorResponse) \
-                else f'status {answer.status}'
-            raise _Refused(f'reader refused power {dbm:g} dBm ({detail})')
-        exchange = self._exchange(
-            self._protocol.encode_get_power(),
-            lambda e: isinstance(e, (PowerResponse, ErrorResponse)))
-        reply = next((m for m in exchange.messages
-                      if isinstance(m, (PowerResponse, ErrorResponse))), None)
-        if reply is None:
-            raise self._fail_exchange('read back power', exchange)
-        if isinstance(reply, ErrorResponse):
-            self._counters['reader_errors'] += 1
-            raise _Faulty(f'read back power: {reply.description}')
+        # The power reported (diagnostics, each read's tx_power_dbm) stays the last one read
+        # back until this one is: a report taken during the exchange shows no gap; a failed
+        # exchange leaves it unknown.
+        try:
+            exchange = self._exchange(
+                self._protocol.encode_set_power(dbm),
+                lambda e: isinstance(e, (CommandAck, ErrorResponse)))
+            answer = next((m for m in exchange.messages
+                           if isinstance(m, (CommandAck, ErrorResponse))), None)
+            if answer is None:
+                raise self._fail_exchange(f'set power {dbm:g} dBm', exchange)
+            if isinstance(answer, ErrorResponse) or not answer.ok:
+                self._counters['refused_power'] += 1
+                detail = answer.description if isinstance(answer, ErrorResponse) \
+                    else f'status {answer.status}'
+                raise _Refused(f'reader refused power {dbm:g} dBm ({detail})')
+            exchange = self._exchange(
+                self._protocol.encode_get_power(),
+                lambda e: isinstance(e, (PowerResponse, ErrorResponse)))
+            reply = next((m for m in exchange.messages
+                          if isinstance(m, (PowerResponse, ErrorResponse))), None)
+            if reply is None:
+                raise self._fail_exchange('read back power', exchange)
+            if isinstance(reply, ErrorResponse):
+                self._counters['reader_errors'] += 1
+                raise _Faulty(f'read back power: {reply.description}')
+        except Exception:
+            self._power = math.nan
+            raise
         self._power = reply.dbm
         if abs(reply.dbm - dbm) > self._tolerance:
             self._counters['refused_power'] += 1

@@ -311,7 +311,10 @@ def test_base_turns_to_each_angle_and_back_then_publishes_the_last_read(
     assert rig.spin_until(lambda: len(col.complete()) >= 1), 'no complete scan'
     scan = col.complete()[0]
     assert_good_scan(scan)  # the angles are the scan's, in the original base frame
-    turns = base.commands[:4]
+    # The turns of that scan (one before it may have been aborted, e.g. on a loaded machine).
+    mine = [i for i, c in enumerate(base.commands) if c.scan_id == scan[0].scan_id]
+    turns = [base.commands[i] for i in mine]
+    received = [base.received_at[i] for i in mine]
     assert [c.heading for c in turns] == pytest.approx([-math.pi / 4, math.pi / 4,
                                                         math.pi / 4, -math.pi / 4])
     assert all(c.mode == MotionCommand.MOVE and c.distance == 0.0
@@ -323,11 +326,11 @@ def test_base_turns_to_each_angle_and_back_then_publishes_the_last_read(
     # Each angle's first read comes out after the base was told to turn there, and the
     # angle before's last read before it.
     for turn, first in enumerate((0, 4, 8)):
-        assert published[first] > base.received_at[turn]
+        assert published[first] > received[turn]
         if first:
-            assert published[first - 1] < base.received_at[turn]
+            assert published[first - 1] < received[turn]
     # The robot is back at its heading before the scan's last read comes out.
-    assert published[10] < base.received_at[3] < published[11]
+    assert published[10] < received[3] < published[11]
     assert base.yaw == pytest.approx(ORIGIN)
     assert rig.reader.health.counters['base_turns'] >= 4
 
