@@ -369,7 +369,9 @@ def test_a_serial_reader_looks_for_the_new_target(make_rig, emulator):
     m = rig.manager
     assert rig.spin_until(lambda: len(m.complete_scans()) >= 1)
     assert rig.set_param('target_epc', OTHER).successful
-    assert rig.reader.backend.target == OTHER
+    # The serial backend is driven from the reader's worker thread: the new target is handed
+    # to it behind the read in progress, not at once.
+    assert rig.spin_until(lambda: rig.reader.backend.target == OTHER)
     last = max(m.scans)
     assert rig.spin_until(lambda: len([s for s in m.complete_scans()
                                        if s[0].scan_id > last]) >= 1)
