@@ -109,6 +109,10 @@ def _stamp_ns(msg) -> int:
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
+# In the full set (RFID_TEST_FULL=1): 90 s of wall clock, and its check that no scan overlaps
+# the robot's motion has failed now and then on a loaded machine (a scan's read stamps against
+# the odometry's, cause not yet found); the backend's and the node's LLRP tests run always.
+@pytest.mark.full
 def test_llrp_reader_with_an_antenna_per_angle_reaches_the_tag(context, fast_thread_switching):
     tx, ty = TARGET
     loop = llrp_rig.Loop()

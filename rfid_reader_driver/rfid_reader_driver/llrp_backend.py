@@ -638,6 +638,11 @@ class LlrpBackend:
                 return
             sock, self._sock = self._sock, None
             was = self._connected
+            if was and count:
+                # Counted before the link is seen down: a health report never shows a lost
+                # link without its disconnect.
+                self._counters['disconnects'] += 1
+                self._last_error = reason
             self._connected = False
             self._generation += 1
             self._power = math.nan
@@ -649,6 +654,4 @@ class LlrpBackend:
             except OSError:
                 pass
         if was and count:
-            self._counters['disconnects'] += 1
-            self._last_error = reason
             _LOG.warning('LLRP link lost: %s', reason)
