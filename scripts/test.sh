@@ -33,10 +33,11 @@ for pkg in rfid_core rfid_ros rfid_reader_driver rfid_localizer rfid_mpc_planner
   done
 done
 rm -f "$ROOT"/.coverage "$ROOT"/.coverage.*
-# In parallel where pytest-xdist is installed (requirements/test.txt): RFID_TEST_WORKERS
-# processes (default 2, 0: one process), each taking tests as it frees up, in a DDS domain
-# of its own (see conftest.py).
-workers="${RFID_TEST_WORKERS:-2}"
+# In parallel where pytest-xdist is installed (requirements/test.txt) and RFID_TEST_WORKERS
+# asks for it: that many processes, each taking tests as it frees up, in a DDS domain of its
+# own (see conftest.py). One process by default: on two cores two workers starve the serial
+# and lifecycle reader tests' timing waits (failures in 3 of 4 fresh runs).
+workers="${RFID_TEST_WORKERS:-0}"
 par=()
 if [ "$workers" != 0 ] && python3 -c 'import xdist' 2>/dev/null; then
   par=(-n "$workers" --dist worksteal)
