@@ -19,7 +19,7 @@ from __future__ import annotations
 import os
 import sys
 
-from nav_msgs.msg import Odometry
+from loop_record import assert_still_during, complete_scans, record_reads_and_motion
 import numpy as np
 import pytest
 from rclpy.executors import MultiThreadedExecutor
@@ -84,29 +84,12 @@ class Observer(Node):
         self.reads: list[RfidRead] = []
         self.motion: list[tuple[int, bool]] = []
         self.turns: list[MotionCommand] = []
-        self.create_subscription(RfidRead, 'rfid/reads', self.reads.append, 100)
-        self.create_subscription(Odometry, 'odom', self._on_odom, 50)
+        record_reads_and_motion(self, self.reads, self.motion)
         self.create_subscription(MotionCommand, 'cmd_motion', self._on_cmd, 50)
 
     def _on_cmd(self, msg: MotionCommand) -> None:
         if msg.mode == MotionCommand.MOVE and msg.distance == 0.0 and 'reader' in msg.reason:
             self.turns.append(msg)
-
-    def _on_odom(self, msg: Odometry) -> None:
-        t = msg.twist.twist
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        self.motion.append((stamp, abs(t.linear.x) > 1e-9 or abs(t.angular.z) > 1e-9))
-
-    def complete_scans(self, size: int) -> list[list[RfidRead]]:
-        scans: dict[int, dict[int, RfidRead]] = {}
-        for r in self.reads:
-            scans.setdefault(r.scan_id, {})[r.index] = r
-        return [[s[i] for i in range(size)] for s in scans.values()
-                if len(s) == size and all(r.status == RfidRead.STATUS_OK for r in s.values())]
-
-
-def _stamp_ns(msg) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 # In the full set (RFID_TEST_FULL=1): 90 s of wall clock, and its check that no scan overlaps
@@ -159,13 +142,10 @@ def test_llrp_reader_with_an_antenna_per_angle_reaches_the_tag(context, fast_thr
             assert health.counters['request_timeouts'] == 0, health.counters
             assert tag.unknown == 0  # every read at a plan power, on a mounted port
             assert observer.turns == []  # no scan turned the robot
-            complete = observer.complete_scans(reader.scanner.plan.n_reads)
+            complete = complete_scans(observer.reads, reader.scanner.plan.n_reads)
             assert len(complete) >= len(monitor.record.windows)
-            for scan in complete:
-                first, last = _stamp_ns(scan[0]), _stamp_ns(scan[-1])
-                assert not any(moving for stamp, moving in observer.motion
-                               if first <= stamp <= last), f'scan {scan[0].scan_id} moved'
-                assert {r.antenna_port for r in scan} == {1, 2, 3}
+            assert_still_during(complete, observer.motion)
+            assert all({r.antenna_port for r in scan} == {1, 2, 3} for scan in complete)
             found = [r for scan in complete for r in scan if r.found]
             assert found and all(r.reported & RfidRead.REPORTED_PHASE for r in found)
         finally:

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import threading
 
-from nav_msgs.msg import Odometry
+from loop_record import assert_still_during, complete_scans, record_reads_and_motion, stamp_ns
 import numpy as np
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
@@ -94,30 +94,12 @@ class Observer(Node):
         self.motion: list[tuple[int, bool]] = []  # (odom stamp ns, moving)
         self._state = self.create_publisher(Float64, 'rfid/antenna/state', 10)
         self.create_subscription(Float64, 'rfid/antenna/command', self._on_command, 10)
-        self.create_subscription(RfidRead, 'rfid/reads', self.reads.append, 100)
-        self.create_subscription(Odometry, 'odom', self._on_odom, 50)
+        record_reads_and_motion(self, self.reads, self.motion)
 
     def _on_command(self, msg: Float64) -> None:
         self.commands.append(msg.data)
         self.tag.point(msg.data)
         self._state.publish(Float64(data=msg.data))
-
-    def _on_odom(self, msg: Odometry) -> None:
-        t = msg.twist.twist
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        self.motion.append((stamp, abs(t.linear.x) > 1e-9 or abs(t.angular.z) > 1e-9))
-
-    def complete_scans(self) -> list[list[RfidRead]]:
-        scans: dict[int, dict[int, RfidRead]] = {}
-        for r in self.reads:
-            scans.setdefault(r.scan_id, {})[r.index] = r
-        size = self.tag.model.plan.n_reads
-        return [[s[i] for i in range(size)] for s in scans.values()
-                if len(s) == size and all(r.status == RfidRead.STATUS_OK for r in s.values())]
-
-
-def _stamp_ns(msg: RfidRead) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 def test_serial_reader_in_the_closed_loop_reaches_the_tag(context, fast_thread_switching):
@@ -167,20 +149,17 @@ def test_serial_reader_in_the_closed_loop_reaches_the_tag(context, fast_thread_s
             motion = sorted(observer.motion)
             moved_scans = set()
             for r in observer.reads:
-                t = _stamp_ns(r)
+                t = stamp_ns(r)
                 before = [m for s, m in motion if s <= t]
                 after = [m for s, m in motion if s > t]
                 if (r.status == RfidRead.STATUS_OK and before and before[-1] and after
                         and after[0]):
                     moved_scans.add(r.scan_id)
-            complete = observer.complete_scans()
+            complete = complete_scans(observer.reads, reader.scanner.plan.n_reads)
             assert not moved_scans & {scan[0].scan_id for scan in complete}
             assert len(moved_scans) <= reader.health.counters['aborted_scans']
             assert len(complete) >= len(monitor.record.windows)
-            for scan in complete:
-                first, last = _stamp_ns(scan[0]), _stamp_ns(scan[-1])
-                assert not any(moving for stamp, moving in observer.motion
-                               if first <= stamp <= last), f'scan {scan[0].scan_id} moved'
+            assert_still_during(complete, observer.motion)
             # The emulated tag answered in complete scans (one may find nothing: the tag
             # behind the robot after a window that passed it, the search's look back).
             assert any(any(r.found for r in scan) for scan in complete)

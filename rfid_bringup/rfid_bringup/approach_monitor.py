@@ -21,6 +21,7 @@ from rfid_core.run_data import final_outcome
 from rfid_core.run_record import plot_run, RunRecord, window_line, WindowRecord
 from rfid_interfaces.msg import MotionCommand, MotionResult, TargetEstimate
 from rfid_reader_driver.arbitration import TURN_REASON
+from rfid_ros import convert
 from rfid_ros.main import run_node
 from rfid_ros.params import Param, Parameters
 
@@ -140,7 +141,7 @@ class ApproachMonitor(Node):
             w = self._pending.pop(0)
             est = self._estimates[w.scan_id]
             if w.window == 1:
-                self.record.first_scan_start = est.scan_start.sec + est.scan_start.nanosec * 1e-9
+                self.record.first_scan_start = convert.seconds(est.scan_start)
             w.est_range, w.est_bearing = est.range, est.bearing
             w.est_range_stddev, w.est_bearing_stddev = est.range_stddev, est.bearing_stddev
             if not self.params['quiet']:

@@ -181,7 +181,7 @@ def read_run(path: str | Path, namespace: str = '') -> RunData:
                 data.estimates.append(EstimateSample(
                     t, int(msg.scan_id), bool(msg.found), float(msg.range), float(msg.bearing),
                     float(msg.range_stddev), float(msg.bearing_stddev), str(msg.method),
-                    msg.scan_start.sec + msg.scan_start.nanosec * 1e-9))
+                    _seconds(msg.scan_start)))
             elif kind == COMMAND_TOPIC and msg.mode in (MOVE, STOP):
                 data.commands.append(CommandSample(
                     t, int(msg.mode), int(getattr(msg, 'outcome', OUTCOME_NONE)),

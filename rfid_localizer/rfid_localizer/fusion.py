@@ -110,7 +110,8 @@ class FusionConfig:
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f'{name} must be a bool, got {getattr(self, name)!r}')
         for name in ('scale_min', 'scale_max', 'scale_sigma', 'rssi_noise_db',
-                     'rssi_fading_db', 'rssi_offset_db', 'rssi_offset_sigma_db'):
+                     'rssi_fading_db', 'rssi_offset_db', 'rssi_offset_sigma_db',
+                     'rssi_ceiling_dbm', 'rssi_outlier_share', 'range_sd_share'):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f'{name} must be a finite number, got {v!r}')
@@ -133,10 +134,6 @@ class FusionConfig:
         if not 0.0 <= self.rssi_offset_sigma_db <= 50.0:
             raise ValueError('rssi_offset_sigma_db must be in [0, 50] dB, got '
                              f'{self.rssi_offset_sigma_db}')
-        for name in ('rssi_ceiling_dbm', 'rssi_outlier_share', 'range_sd_share'):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ValueError(f'{name} must be a finite number, got {v!r}')
         if not -128.0 <= self.rssi_ceiling_dbm <= 127.0:
             raise ValueError('rssi_ceiling_dbm must be in [-128, 127] dBm, got '
                              f'{self.rssi_ceiling_dbm}')

@@ -9,8 +9,8 @@ returns actions for the node to carry out
 :class:`~rfid_reader_driver.backend.ReaderBackend` it is given (backends are ROS-free).
 
 How the antenna is pointed is one :class:`Pointing` object per kind: :class:`FixedPointing`
-(``none``: the angles only label the reads), :class:`PortPointing` (``ports``: an antenna
-per angle, on its own reader port), :class:`PanPointing` (a pan unit confirms each angle)
+(``none``: the angles only label the reads; ``ports``: an antenna per angle, on its own
+reader port), :class:`PanPointing` (a pan unit confirms each angle)
 and :class:`BasePointing` (the robot turns in place, confirmed by odometry, and turns back
 before the scan's last read is published; it shares the base with the planner through a
 :class:`~rfid_reader_driver.arbitration.CommandArbiter`). The node's docstring says how.
@@ -118,7 +118,8 @@ class Settings:
     failure_window: float = 5.0
 
 
-def _number(value: object) -> float | None:
+def finite_number(value: object) -> float | None:
+    """``value`` as a float if it is a finite real number (not a bool), else None."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) \
             or not math.isfinite(value):
         return None
@@ -210,15 +211,9 @@ class Pointing:
 
 
 class FixedPointing(Pointing):
-    """``pointing: none``: a fixed antenna; the angles only label the reads."""
-
-
-class PortPointing(Pointing):
-    """``pointing: ports``: one fixed antenna per scan angle, each on its own reader port;
-    the backend reads each angle on the port mounted there, so nothing moves and no read
-    waits."""
-
-    kind = 'ports'
+    """``pointing: none``: a fixed antenna; the angles only label the reads. Also
+    ``pointing: ports``: one fixed antenna per scan angle, each on its own reader port; the
+    backend reads each angle on the port mounted there, so nothing moves and no read waits."""
 
 
 class PanPointing(Pointing):
@@ -377,14 +372,12 @@ class BasePointing(Pointing):
 
 def make_pointing(kind: str, settings: Settings) -> Pointing:
     """The strategy of ``pointing: kind``."""
-    if kind == 'none':
+    if kind in ('none', 'ports'):
         return FixedPointing()
     if kind == 'pan':
         return PanPointing(settings)
     if kind == 'base':
         return BasePointing(settings)
-    if kind == 'ports':
-        return PortPointing()
     raise ValueError(f'pointing must be one of {", ".join(POINTINGS)}, got {kind!r}')
 
 
@@ -445,7 +438,7 @@ class ReaderCore:
     def _check(s: Settings) -> None:
         for name in ('still_speed', 'tolerance', 'timeout', 'turn_duration', 'scan_pause',
                      'failure_window'):
-            value = _number(getattr(s, name))
+            value = finite_number(getattr(s, name))
             if value is None or value < 0.0:
                 raise ValueError(f'{name} must be a finite number >= 0, got {getattr(s, name)!r}')
 
@@ -508,18 +501,19 @@ class ReaderCore:
 
     def on_truth(self, pose: Pose2D | None) -> list[Action]:
         """The robot's true pose (simulation); None for one that could not be converted."""
-        if pose is None or not all(_number(v) is not None for v in (pose.x, pose.y, pose.yaw)):
+        if pose is None or not all(finite_number(v) is not None
+                                   for v in (pose.x, pose.y, pose.yaw)):
             return self._problems(Problem('bad_truth', 'non-finite ground-truth pose ignored'))
         self.true_pose = pose
         return []
 
     def on_odom(self, yaw: float | None, speeds: Sequence[float]) -> list[Action]:
         """An odometry sample: its yaw (None when unusable) and its speeds (m/s, rad/s)."""
-        values = [_number(v) for v in speeds]
+        values = [finite_number(v) for v in speeds]
         if not values or any(v is None for v in values):
             return self._problems(Problem('bad_odom', 'non-finite odometry twist ignored'))
         still = all(abs(v) <= self.settings.still_speed for v in values)
-        yaw = _number(yaw)
+        yaw = finite_number(yaw)
         if not self.pointing.on_odom(yaw, still):
             return self._problems(Problem('bad_odom', 'non-finite odometry pose ignored'))
         self._odom_seen = True
@@ -751,7 +745,7 @@ class ReaderCore:
         self.pointing.scan_done(now)
 
 
-__all__ = ['Action', 'Alarm', 'BasePointing', 'Command', 'Count', 'ERROR', 'FixedPointing',
-           'make_pointing', 'MOVE', 'OK', 'PanPointing', 'Pointing', 'PointAntenna',
-           'PortPointing', 'Problem',
-           'PublishRead', 'ReaderCore', 'Settings', 'STOP', 'TurnBase', 'TurnReport', 'WARN']
+__all__ = ['Action', 'Alarm', 'BasePointing', 'Command', 'Count', 'ERROR', 'finite_number',
+           'FixedPointing', 'make_pointing', 'MOVE', 'OK', 'PanPointing', 'Pointing',
+           'PointAntenna', 'Problem', 'PublishRead', 'ReaderCore', 'Settings', 'STOP',
+           'TurnBase', 'TurnReport', 'WARN']

@@ -94,6 +94,7 @@ from rfid_reader_driver.reader_core import (
     Action,
     Alarm,
     Count,
+    finite_number,
     PointAntenna,
     POINTINGS,
     Problem,
@@ -343,13 +344,6 @@ def turn_report_from(msg: MotionResult) -> TurnReport:
                       float(msg.distance), float(msg.duration))
 
 
-def _finite(value: object) -> float | None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) \
-            or not math.isfinite(value):
-        return None
-    return float(value)
-
-
 def _port(value: object) -> int:
     """A port or channel number as the message holds it (uint16; 0: unknown)."""
     if isinstance(value, bool) or not isinstance(value, int) or not 0 < value < 2**16:
@@ -368,18 +362,18 @@ def fill_reader_fields(msg: RfidRead, result: ReadResult, ros_now: float,
     bits |= RfidRead.REPORTED_ANTENNA_PORT if msg.antenna_port else 0
     floats = [('tx_power_dbm', result.tx_power_dbm, RfidRead.REPORTED_TX_POWER, True)]
     found = msg.found
-    phase = _finite(result.phase)
+    phase = finite_number(result.phase)
     floats += [('phase', math.nan if phase is None else phase % math.tau,
                 RfidRead.REPORTED_PHASE, found),
                ('frequency_hz', result.frequency_hz, RfidRead.REPORTED_FREQUENCY, found),
                ('doppler_hz', result.doppler_hz, RfidRead.REPORTED_DOPPLER, found)]
     for name, value, bit, allowed in floats:
-        value = _finite(value) if allowed else None
+        value = finite_number(value) if allowed else None
         setattr(msg, name, math.nan if value is None else value)
         bits |= bit if value is not None else 0
     msg.channel = _port(result.channel) if found else 0
     bits |= RfidRead.REPORTED_CHANNEL if msg.channel else 0
-    seen = _finite(result.reader_time) if found else None
+    seen = finite_number(result.reader_time) if found else None
     if seen is not None:
         stamp = ros_now - max(0.0, wall_now - seen)
         if stamp > 0.0:

@@ -48,19 +48,6 @@ KEEPALIVE_ACK = 72
 ERROR_MESSAGE = 100
 CUSTOM_MESSAGE = 1023
 
-# The response type of each request.
-RESPONSE_OF = {
-    GET_READER_CAPABILITIES: GET_READER_CAPABILITIES_RESPONSE,
-    SET_READER_CONFIG: SET_READER_CONFIG_RESPONSE,
-    CLOSE_CONNECTION: CLOSE_CONNECTION_RESPONSE,
-    ADD_ROSPEC: ADD_ROSPEC_RESPONSE,
-    DELETE_ROSPEC: DELETE_ROSPEC_RESPONSE,
-    START_ROSPEC: START_ROSPEC_RESPONSE,
-    STOP_ROSPEC: STOP_ROSPEC_RESPONSE,
-    ENABLE_ROSPEC: ENABLE_ROSPEC_RESPONSE,
-    CUSTOM_MESSAGE: CUSTOM_MESSAGE,
-}
-
 # TLV parameter types.
 P_UTC_TIMESTAMP = 128
 P_UPTIME = 129
@@ -474,12 +461,6 @@ def reader_event(body: bytes) -> ReaderEvent:
     return ReaderEvent(**out)
 
 
-def custom_message(body: bytes) -> tuple[int, int, bytes]:
-    """(vendor, subtype, rest) of a CUSTOM_MESSAGE body."""
-    vendor, sub = _unpack('!IB', body)
-    return vendor, sub, body[5:]
-
-
 def nearest_power(powers: dict[int, float], dbm: float) -> tuple[int, float] | None:
     """The power table entry (index, dBm) nearest ``dbm``; None for an empty table."""
     if not powers:
@@ -489,4 +470,4 @@ def nearest_power(powers: dict[int, float], dbm: float) -> tuple[int, float] | N
 
 
 __all__ = [n for n in dir() if not n.startswith('_') and n not in (
-    'annotations', 'dataclass', 'field', 'math', 'struct', 'Iterator', 'Sequence')]
+    'annotations', 'dataclass', 'field', 'math', 'struct', 'Iterator')]
