@@ -344,8 +344,7 @@ def load_robot_config(path: str) -> dict[str, object]:
             raise ValueError(f'{path}: {node} sets {", ".join(twice)}: the robot section '
                              'holds the geometry (footprint_radius, antenna_x, antenna_y, '
                              'antenna_yaw), once for every node')
-    calibration = calibration_parameters(robot['calibration_file'], path, nodes)
-    return {'robot': robot, 'nodes': nodes, 'geometry': geometry, 'calibration': calibration}
+    return {'robot': robot, 'nodes': nodes, 'geometry': geometry}
 
 
 # What a calibration gives that a node section may still set: how far the localizer may learn
@@ -414,7 +413,10 @@ def hardware_system(config: str, dry_run: bool | str | None = None,
     only when true: an executor that does not know it refuses to start, and so never drives.
     """
     loaded = load_robot_config(config)
-    robot, calibration = loaded['robot'], loaded['calibration']
+    robot = loaded['robot']
+    # Expanded here, not on loading: the calibration run itself (calibration_system) must
+    # start whatever the file the robot file names holds, to write a new one.
+    calibration = calibration_parameters(robot['calibration_file'], config, loaded['nodes'])
     nodes = {n: {**p, **calibration.get(n, {})} for n, p in loaded['nodes'].items()}
     geometry = geometry_parameters(loaded['geometry'])
     dry = robot['dry_run'] if dry_run is None else dry_run

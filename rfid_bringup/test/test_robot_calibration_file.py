@@ -147,3 +147,24 @@ def test_the_calibration_system_on_a_robot_and_in_simulation(tmp_path):
     for bad in ({}, {'config': str(path), 'sim_truth': 'physical-typical'}):
         with pytest.raises(ValueError, match='one of them'):
             calibration_system(node, **bad)
+
+
+def test_every_reader_pointing_can_be_calibrated():
+    # calibration_system hands the reader's pointing to the calibration node, which must take
+    # each (an LLRP reader with an antenna per port included).
+    from rfid_localizer.guided_calibration_node import POINTINGS as CALIBRATED
+    from rfid_reader_driver.reader_core import POINTINGS as READER
+    assert set(READER) <= set(CALIBRATED)
+
+
+def test_a_robot_whose_calibration_is_missing_can_calibrate_again(tmp_path):
+    from rfid_bringup.system import calibration_system
+    data = yaml.safe_load(TEMPLATE.read_text())
+    data['robot']['calibration_file'] = 'gone.yaml'
+    path = tmp_path / 'robot.yaml'
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ValueError, match='gone.yaml'):
+        hardware_system(str(path))
+    node = {'output': str(tmp_path / 'gone.yaml'), 'tag_distance': 3.0}
+    names = {s.name for s in calibration_system(node, config=str(path))}
+    assert 'rfid_guided_calibration' in names

@@ -34,7 +34,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from rfid_core import guided_calibration as gc
-from rfid_core.kinematics import Pose2D, yaw_from_quaternion
+from rfid_core.kinematics import Pose2D
 from rfid_interfaces.msg import MotionCommand, MotionResult, RfidRead
 from rfid_ros import convert
 from rfid_ros.main import run_node
@@ -45,7 +45,7 @@ from rfid_ros.sensor_params import check_sensor, sensor_model_from, SENSOR_PARAM
 EXIT_DONE, EXIT_FAILED, EXIT_REFUSED = 0, 1, 2
 _PERIOD = 0.1
 _ASSERTS_PER_LEASE = 4
-POINTINGS = ('base', 'pan', 'none')
+POINTINGS = ('base', 'pan', 'ports', 'none')
 MOVE_RETRIES = 2  # a move the executor aborted (the base stalled) is completed this often
 
 PARAMS = (
@@ -152,10 +152,8 @@ class GuidedCalibrationNode(Node):
     # --- inputs ---
 
     def _on_odom(self, msg: Odometry) -> None:
-        q = msg.pose.pose.orientation
-        pose = Pose2D(msg.pose.pose.position.x, msg.pose.pose.position.y,
-                      yaw_from_quaternion(q.x, q.y, q.z, q.w))
-        if not all(math.isfinite(v) for v in (pose.x, pose.y, pose.yaw)):
+        pose = convert.pose2d(msg.pose.pose)
+        if pose is None:
             self.get_logger().warn('non-finite odometry ignored', throttle_duration_sec=5.0)
             return
         self._pose, self._pose_time = pose, self._steady()
@@ -207,8 +205,10 @@ class GuidedCalibrationNode(Node):
                 rng, phi = gc.antenna_geometry((pose.x, pose.y, pose.yaw + angle), self._tag,
                                                self.mount)
             else:
+                # a pan unit, or an antenna per port, points the read's angle
+                pointed = angle if kind in ('pan', 'ports') else 0.0
                 rng, phi = gc.antenna_geometry((pose.x, pose.y, pose.yaw), self._tag,
-                                               self.mount, angle if kind == 'pan' else 0.0)
+                                               self.mount, pointed)
             if not self.log.add(float(r.intensity_db), rng, phi, bool(r.found),
                                 float(r.rssi)):
                 self.ignored_reads += 1
