@@ -263,22 +263,9 @@ class Scenario:
                         standoff=self.standoff, gate_heading=self.gate_heading,
                         footprint_radius=self.footprint_radius)
         mpc = with_model_edges(mpc, nominal_model(self))
-        approach = ApproachSettings(arrival_confidence=self.arrival_confidence,
-                                    safety_sigma=self.safety_sigma,
-                                    use_range_lower=self.use_range_lower, creep=self.creep,
-                                    confirm_arrival=self.confirm_arrival,
-                                    confirm_step=self.confirm_step,
-                                    confirm_tries=self.confirm_tries,
-                                    confirm_max_step=self.confirm_max_step,
-                                    slow_stddev=self.slow_stddev, slow_step=self.slow_step,
-                                    active_arrival_confidence=self.active_arrival_confidence,
-                                    scale_stddev=self.scale_stddev,
-                                    guard_factor=self.guard_factor,
-                                    guard_confirmations=self.guard_confirmations,
-                                    guard_clearance=self.guard_clearance,
-                                    guard_memory=self.guard_memory,
-                                    guard_slow_step=self.guard_slow_step,
-                                    guard_agree_factor=self.guard_agree_factor)
+        # Every approach setting the scenario names, by its name (they mean the same).
+        approach = ApproachSettings(**{f.name: getattr(self, f.name)
+                                       for f in fields(ApproachSettings) if hasattr(self, f.name)})
         timeout = max(WatchdogConfig().estimate_timeout, 1.5 * self.window)
         return PlannerSettings(mpc=mpc, approach=approach,
                                watchdog=WatchdogConfig(estimate_timeout=timeout),

@@ -118,7 +118,7 @@ from rfid_ros.health import ERROR, Health, OK, WARN
 from rfid_ros.main import run_node
 from rfid_ros.params import Param, ParameterError, Parameters
 from rfid_ros.qos import liveliness_qos, odom_qos
-from rfid_ros.sensor_params import check_sensor, sensor_model_from, SENSOR_PARAMS
+from rfid_ros.sensor_params import sensor_model_from, SENSOR_PARAMS
 from rfid_ros.settings_params import build, params_of
 
 BACKENDS = ('sim', 'serial', 'llrp')
@@ -262,18 +262,19 @@ def check_params(values: Mapping[str, Any]) -> str | None:
         return 'pointing base needs scan_when_still (the robot turns only while still)'
     if values['pointing'] == 'ports' and values['backend'] == 'serial':
         return 'pointing ports needs a reader with several antenna ports (backend llrp or sim)'
-    problem = check_sensor(values)
-    if problem:
-        return problem
-    problem = llrp_problem(values, sensor_model_from(values).plan.angles)
+    try:
+        model = sensor_model_from(values)  # once: every check below reads it
+    except ValueError as err:
+        return f'sensor: {err}'
+    problem = llrp_problem(values, model.plan.angles)
     if problem:
         return problem
     if values['backend'] == 'serial':
-        return serial_plan_problem(sensor_model_from(values).plan.intensities_db, values)
+        return serial_plan_problem(model.plan.intensities_db, values)
     if values['backend'] != 'sim':
         return None
     try:
-        sim_truth_from(sensor_model_from(values), values)
+        sim_truth_from(model, values)
     except ValueError as err:
         return f'sim: {err}'
     return None
