@@ -23,7 +23,7 @@ from std_msgs.msg import Float64
 
 from rfid_interfaces.msg import MotionCommand, RfidRead
 from rfid_reader_driver.emulator import M100Emulator, static_tags, StaticTag
-from rfid_reader_driver.reader_node import ReaderNode
+from rfid_reader_driver.reader_node import ReaderNode, READS_QOS
 from rfid_ros import convert
 from rfid_ros.params import ParameterError
 from rfid_ros.testing import private_context, spin_until
@@ -61,7 +61,9 @@ class Collector:
     def __init__(self, node: Node) -> None:
         self.reads: list[RfidRead] = []
         self.scans: dict[int, dict[int, RfidRead]] = defaultdict(dict)
-        node.create_subscription(RfidRead, 'rfid/reads', self._on_read, 100)
+        # The reader keeps its last reads for a late subscriber (transient local): asked for,
+        # what it published before this one matched (a loaded machine) is not lost.
+        node.create_subscription(RfidRead, 'rfid/reads', self._on_read, READS_QOS)
 
     def _on_read(self, msg: RfidRead) -> None:
         self.reads.append(msg)
