@@ -14,6 +14,7 @@
   <exec_depend>rfid_localizer</exec_depend>
   <exec_depend>rfid_mpc_planner</exec_depend>
   <exec_depend>rfid_reader_driver</exec_depend>
+  <exec_depend>rfid_motion</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>

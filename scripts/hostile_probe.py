@@ -181,17 +181,19 @@ def base_probes(w: Watcher, log_dir: Path) -> None:
     from rclpy.node import Node
 
     from rfid_interfaces.msg import MotionCommand
+    from rfid_motion.executor_core import on_simulated_clock
     from rfid_ros.qos import liveliness_qos
 
     rtf = 5.0
     sim = Probe('wmr_sim', 'wmr_sim_node',
                 ['--ros-args', '--params-file', _config('wmr_sim', 'wmr_sim_node.yaml'),
                  '-p', f'real_time_factor:={rtf}'], log_dir, 'wmr_sim')
-    # As the bringup runs it on a simulated clock: commands age rtf times as fast.
+    # As the bringup runs it on a simulated clock: its delays' allowances rtf times as long.
+    clock = [a for k, v in on_simulated_clock(rtf).items() for a in ('-p', f'{k}:={v}')]
     base = Probe('rfid_motion', 'motion_executor',
                  ['--ros-args', '--params-file',
                   _config('rfid_motion', 'motion_executor.yaml'), '-p', 'use_sim_time:=true',
-                  '-p', f'max_command_age:={rtf}'], log_dir, 'motion_executor')
+                  *clock], log_dir, 'motion_executor')
     name = 'motion_executor: executor'
     planner = Node('probe_planner', context=w.node.context)
     second = Node('probe_second_planner', context=w.node.context)

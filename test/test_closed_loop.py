@@ -19,6 +19,7 @@ from rfid_bringup.bringup import System
 from rfid_bringup.system import sim_system
 from rfid_core.units import paper_xy_to_base
 from rfid_localizer.localizer_node import LocalizerNode
+from rfid_motion.executor_core import on_simulated_clock
 from rfid_motion.motion_executor import MotionExecutor
 from rfid_mpc_planner.planner_node import PlannerNode
 from rfid_reader_driver.reader_node import ReaderNode
@@ -64,7 +65,7 @@ def test_five_nodes_in_one_process_reach_the_tag(context, fast_thread_switching,
         LocalizerNode(context=context, parameter_overrides=_params(use_sim_time=True)),
         PlannerNode(context=context, parameter_overrides=_params(use_sim_time=True, alpha=0.5)),
         MotionExecutor(context=context, parameter_overrides=_params(
-            use_sim_time=True, max_command_age=RTF)),
+            use_sim_time=True, **on_simulated_clock(RTF))),
     ]
     monitor = ApproachMonitor(context=context, parameter_overrides=_params(
         use_sim_time=True, target_x=tx, target_y=ty, quiet=True))

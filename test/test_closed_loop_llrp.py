@@ -32,6 +32,7 @@ from rfid_core.sensor_model import DEFAULT_LEVELS, range_table_for_levels
 from rfid_core.units import paper_xy_to_base
 from rfid_interfaces.msg import MotionCommand, RfidRead
 from rfid_localizer.localizer_node import LocalizerNode
+from rfid_motion.executor_core import on_simulated_clock
 from rfid_motion.motion_executor import MotionExecutor
 from rfid_mpc_planner.planner_node import PlannerNode
 from rfid_reader_driver.reader_node import ReaderNode
@@ -123,7 +124,7 @@ def test_llrp_reader_with_an_antenna_per_angle_reaches_the_tag(context, fast_thr
             Observer(context),
             MotionExecutor(namespace=NAMESPACE, context=context,
                            parameter_overrides=_params(use_sim_time=True,
-                                                       max_command_age=RTF)),
+                                                       **on_simulated_clock(RTF))),
         ]
         monitor = ApproachMonitor(namespace=NAMESPACE, context=context,
                                   parameter_overrides=_params(

@@ -29,6 +29,7 @@ from rfid_core.sensor_model import DEFAULT_LEVELS, range_table_for_levels
 from rfid_core.units import paper_xy_to_base
 from rfid_interfaces.msg import RfidRead
 from rfid_localizer.localizer_node import LocalizerNode
+from rfid_motion.executor_core import on_simulated_clock
 from rfid_motion.motion_executor import MotionExecutor
 from rfid_mpc_planner.planner_node import PlannerNode
 from rfid_reader_driver.emulator import M100Emulator
@@ -121,7 +122,7 @@ def test_serial_reader_in_the_closed_loop_reaches_the_tag(context, fast_thread_s
             Observer(context, tag),
             MotionExecutor(namespace=NAMESPACE, context=context,
                            parameter_overrides=_params(use_sim_time=True,
-                                                       max_command_age=RTF)),
+                                                       **on_simulated_clock(RTF))),
         ]
         monitor = ApproachMonitor(namespace=NAMESPACE, context=context,
                                   parameter_overrides=_params(

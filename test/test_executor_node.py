@@ -57,7 +57,7 @@ class Rig:
             Parameter('real_time_factor', value=RTF),
             Parameter('twist_stamped', value=stamped)]) if sim else None
         overrides = {'use_sim_time': sim, 'command_lease': lease, 'twist_stamped': stamped,
-                     'max_command_age': RTF, **params}
+                     **(executor_core.on_simulated_clock(RTF) if sim else {}), **params}
         # In a context of its own, the executor is another DDS participant, as another
         # process is (one participant holds a topic with one type only).
         self.ex = MotionExecutor(context=executor_context or context, namespace=namespace,
@@ -296,7 +296,8 @@ def _another_type(r: Rig) -> None:
     result = r.results[0]
     assert (result.status, result.reason) == (MotionResult.STATUS_ABORTED,
                                               MotionResult.REASON_NO_BASE)
-    assert result.elapsed < 3.0 and 'TwistStamped' in result.message
+    assert result.elapsed < r.ex.core.config.follow_timeout + 2.0
+    assert 'TwistStamped' in result.message
     assert r.travelled() == 0.0
     level, message = r.ex.core.status(r.now())
     assert level == executor_core.ERROR and 'TwistStamped' in message

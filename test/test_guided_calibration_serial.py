@@ -27,6 +27,7 @@ from rfid_core import guided_calibration as gc
 from rfid_core.physical_reader import family, rician_db_samples
 from rfid_core.sensor_model import DEFAULT_LEVELS, range_table_for_levels
 from rfid_localizer.guided_calibration_node import GuidedCalibrationNode
+from rfid_motion.executor_core import on_simulated_clock
 from rfid_motion.motion_executor import MotionExecutor
 from rfid_reader_driver.emulator import M100Emulator, PhysicalTags
 from rfid_reader_driver.reader_node import ReaderNode
@@ -92,7 +93,7 @@ def test_the_guided_calibration_recovers_an_emulated_physical_reader(context, tm
         nodes = [sim, pan, reader, calibration,
                  MotionExecutor(namespace=NAMESPACE, context=context,
                                 parameter_overrides=_params(use_sim_time=True,
-                                                            max_command_age=RTF))]
+                                                            **on_simulated_clock(RTF)))]
         executor = MultiThreadedExecutor(num_threads=4, context=context)
         for n in nodes:
             executor.add_node(n)

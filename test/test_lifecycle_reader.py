@@ -370,9 +370,10 @@ def test_a_serial_reader_looks_for_the_new_target(make_rig, emulator):
     assert rig.spin_until(lambda: len(m.complete_scans()) >= 1)
     assert rig.set_param('target_epc', OTHER).successful
     # The serial backend is driven from the reader's worker thread: the new target is handed
-    # to it behind the read in progress, not at once.
+    # to it behind the read in progress, not at once. That read may be the first of a scan
+    # not heard yet: the scans judged begin one after the next.
     assert rig.spin_until(lambda: rig.reader.backend.target == OTHER)
-    last = max(m.scans)
+    last = max(m.scans) + 1
     assert rig.spin_until(lambda: len([s for s in m.complete_scans()
                                        if s[0].scan_id > last]) >= 1)
     after = [r for s in m.complete_scans() if s[0].scan_id > last for r in s]

@@ -31,6 +31,7 @@ from rfid_core.sensor_model import DEFAULT_LEVELS, range_table_for_levels
 from rfid_core.units import paper_xy_to_base
 from rfid_interfaces.msg import RfidRead, TargetEstimate
 from rfid_localizer.localizer_node import LocalizerNode
+from rfid_motion.executor_core import on_simulated_clock
 from rfid_motion.motion_executor import MotionExecutor
 from rfid_mpc_planner.planner_node import PlannerNode
 from rfid_reader_driver.emulator import M100Emulator, ReaderTags
@@ -104,7 +105,7 @@ def test_adaptive_loop_reaches_the_tag_with_a_longer_reader_on_the_serial_line(
         # the simulated base takes cmd_vel: the executor runs the planner's windows on it
         base = MotionExecutor(namespace=NAMESPACE, context=context,
                               parameter_overrides=_params(use_sim_time=True,
-                                                          max_command_age=RTF))
+                                                          **on_simulated_clock(RTF)))
         nodes = [sim, reader, localizer, planner, pan, monitor, base]
         executor = MultiThreadedExecutor(num_threads=4, context=context)
         for n in nodes:

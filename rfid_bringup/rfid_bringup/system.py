@@ -13,6 +13,7 @@ import re
 from rfid_core.geometry import ROBOT_FILE_KEYS, robot_geometry, RobotGeometry
 from rfid_core.names import normalize_namespace
 from rfid_localizer.estimators import DEFAULT_METHOD
+from rfid_motion.executor_core import on_simulated_clock
 
 
 @dataclass(frozen=True)
@@ -84,11 +85,8 @@ def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5
                  {'use_sim_time': True, 'method': method, **sensor}),
         NodeSpec('rfid_mpc_planner', 'planner_node', 'rfid_planner', 'planner_node.yaml',
                  {'use_sim_time': True, 'mode': mode, 'alpha': alpha, **sensor}),
-        # Delivery delays are wall-clock: at a real-time factor k a command may be k times
-        # as old on the simulated clock its stamp is on, and takes k times as long to act.
         NodeSpec('rfid_motion', 'motion_executor', 'motion_executor', 'motion_executor.yaml',
-                 {'use_sim_time': True, 'max_command_age': 1.0 * float(real_time_factor),
-                  'response_delay': min(2.0, 0.01 * float(real_time_factor))}),
+                 {'use_sim_time': True, **on_simulated_clock(real_time_factor)}),
     ]
     if record:
         eps = float(overrides.get('rfid_planner', {}).get('eps', 0.30))
@@ -518,8 +516,7 @@ def calibration_system(calibration: dict[str, object], config: str | None = None
             NodeSpec('wmr_sim', 'wmr_sim_node', 'wmr_sim', 'wmr_sim_node.yaml',
                      {'real_time_factor': float(real_time_factor)}),
             NodeSpec(*MOTION_EXECUTOR, 'motion_executor', 'motion_executor.yaml',
-                     {**sim, 'max_command_age': 1.0 * float(real_time_factor),
-                      'response_delay': min(2.0, 0.01 * float(real_time_factor))}),
+                     {**sim, **on_simulated_clock(real_time_factor)}),
             NodeSpec('rfid_reader_driver', 'reader_node', 'rfid_reader', 'reader_node.yaml',
                      {**sim, 'backend': 'sim', 'tag_x': distance, 'tag_y': 0.0,
                       'sim.truth': sim_truth, 'sim.truth_seed': int(truth_seed),

@@ -146,6 +146,23 @@ class ExecutorConfig:
         return max(self.odom_timeout, self.max_future)
 
 
+def on_simulated_clock(real_time_factor: float) -> dict[str, float]:
+    """The executor's settings for a node clock that runs ``real_time_factor`` times as fast
+    as the wall (a simulator's ``/clock``). What delays a message or a tick is wall-clock (the
+    middleware, the threads' turns), so each allowance for a delay is that many times as long
+    on the simulated clock: a command's age (1 s of wall), odometry's silence (0.5 s), the
+    progress a base must show (1 s), and the response delay the finish allows for (10 ms, at
+    most 2 s). At 1 they are the defaults. ValueError unless finite and > 0."""
+    k = float(real_time_factor)
+    if not (math.isfinite(k) and k > 0.0):
+        raise ValueError(f'real_time_factor must be finite and > 0, got {real_time_factor}')
+    d = ExecutorConfig()
+    return {'max_command_age': min(3600.0, d.max_command_age * k),
+            'odom_timeout': min(60.0, max(d.odom_timeout, d.odom_timeout * k)),
+            'follow_timeout': min(60.0, max(d.follow_timeout, d.follow_timeout * k)),
+            'response_delay': min(2.0, 0.01 * k)}
+
+
 # Odometry twist beyond this many times the limits (plus a little) is not believed: a base
 # cannot move that fast, and the finish would extrapolate the pose by it.
 TWIST_FACTOR = 2.0

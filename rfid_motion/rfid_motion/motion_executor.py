@@ -114,7 +114,8 @@ PARAMS = (
           'Turn rate per radian of heading error while driving (1/s).', 0.01, 50.0),
     Param('odom_timeout', 0.5,
           'Odometry older than this is stale (s, node clock): the window is aborted and '
-          'MOVEs are refused until it comes again.', 0.01, 60.0),
+          'MOVEs are refused until it comes again. In simulation the bringup sets it to '
+          '0.5 s of wall clock times the real-time factor.', 0.01, 60.0),
     Param('response_delay', 0.0,
           'How long a velocity command takes to show in odometry beyond the age of its '
           'stamp (s): the finish allows for it (predicts that far ahead, slows the last bit '
@@ -145,8 +146,9 @@ PARAMS = (
     Param('follow_timeout', 1.0,
           'A window ends aborted at ERROR when, over this long (s, node clock), the base '
           'made less than a quarter of the turn or drive commanded (stuck, inverted, another '
-          'type on cmd_vel), or when nothing on cmd_vel takes its commands for this long.',
-          0.1, 60.0),
+          'type on cmd_vel), or when nothing on cmd_vel takes its commands for this long. '
+          'In simulation the bringup sets it to 1 s of wall clock times the real-time '
+          'factor.', 0.1, 60.0),
     Param('odom_frame', '',
           'The odometry frame (header.frame_id) followed; odometry in any other frame is '
           'refused and counted. Empty: the first frame seen.', read_only=True),

@@ -24,6 +24,7 @@ from rfid_motion.executor_core import (
     NO_BASE,
     NOT_FOLLOWING,
     ODOM_JUMP,
+    on_simulated_clock,
     PROBLEM,
     REFUSED,
     Result,
@@ -234,19 +235,45 @@ def test_a_base_that_does_not_follow_ends_the_window_at_error_within_two_seconds
 def test_a_lagging_base_is_followed_to_the_end():
     # Commands that take effect 0.3 s late: most of what is asked is made, no fault.
     loop = FaultyLoop()
+    _lagging(loop, 6)
+    loop.command(heading=0.0, distance=1.0, duration=15.0)
+    loop.run(16.0)
+    assert loop.results and loop.results[0].reason != NOT_FOLLOWING
+    assert loop.base.true_pose.x > 0.9
+
+
+def _lagging(loop: FaultyLoop, ticks: int) -> None:
+    """The base gets each command ``ticks`` ticks late."""
     pending: list[Velocity] = []
     base_cmd = loop.base.cmd_vel
 
     def late(linear: float, angular: float, now: float) -> None:
         pending.append(Velocity(linear, angular))
-        if len(pending) > 6:
+        if len(pending) > ticks:
             v = pending.pop(0)
             base_cmd(v.linear, v.angular, now)
     loop.base.cmd_vel = late
-    loop.command(heading=0.0, distance=1.0, duration=15.0)
-    loop.run(16.0)
-    assert loop.results and loop.results[0].reason != NOT_FOLLOWING
-    assert loop.base.true_pose.x > 0.9
+
+
+def test_on_a_simulated_clock_the_allowance_for_a_wall_clock_delay_grows_with_its_factor():
+    # 0.2 s of wall clock between a command and the base (a loaded machine) is 1 s on a
+    # simulated clock five times as fast: a base that follows, seen through that delay.
+    delay = round(1.0 / DT)
+    fast = FaultyLoop(**on_simulated_clock(5.0))
+    _lagging(fast, delay)
+    fast.command(heading=0.0, distance=1.0, duration=15.0)
+    fast.run(16.0)
+    assert fast.results[0].status == DONE and fast.base.true_pose.x > 0.99
+    # With the wall clock's allowances the same delay looks like a stuck base.
+    plain = FaultyLoop()
+    _lagging(plain, delay)
+    plain.command(heading=0.0, distance=1.0, duration=15.0)
+    plain.run(16.0)
+    assert plain.results[0].reason == NOT_FOLLOWING
+    assert on_simulated_clock(1.0)['follow_timeout'] == ExecutorConfig().follow_timeout
+    for bad in (0.0, -1.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match='real_time_factor'):
+            on_simulated_clock(bad)
 
 
 # --- outside stops -----------------------------------------------------------------------------
