@@ -152,10 +152,14 @@ def on_simulated_clock(real_time_factor: float) -> dict[str, float]:
     middleware, the threads' turns), so each allowance for a delay is that many times as long
     on the simulated clock: a command's age (1 s of wall), odometry's silence (0.5 s), the
     progress a base must show (1 s), and the response delay the finish allows for (10 ms, at
-    most 2 s). At 1 they are the defaults. ValueError unless finite and > 0."""
-    k = float(real_time_factor)
+    most 2 s). At 1 they are the defaults. A factor that is not a finite number > 0 gives no
+    settings: the simulator refuses it, with its reason, and the system does not start."""
+    try:
+        k = float(real_time_factor)
+    except (TypeError, ValueError):
+        return {}
     if not (math.isfinite(k) and k > 0.0):
-        raise ValueError(f'real_time_factor must be finite and > 0, got {real_time_factor}')
+        return {}
     d = ExecutorConfig()
     return {'max_command_age': min(3600.0, d.max_command_age * k),
             'odom_timeout': min(60.0, max(d.odom_timeout, d.odom_timeout * k)),

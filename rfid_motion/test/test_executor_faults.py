@@ -271,9 +271,8 @@ def test_on_a_simulated_clock_the_allowance_for_a_wall_clock_delay_grows_with_it
     plain.run(16.0)
     assert plain.results[0].reason == NOT_FOLLOWING
     assert on_simulated_clock(1.0)['follow_timeout'] == ExecutorConfig().follow_timeout
-    for bad in (0.0, -1.0, math.nan, math.inf):
-        with pytest.raises(ValueError, match='real_time_factor'):
-            on_simulated_clock(bad)
+    # A factor the simulator refuses changes nothing here.
+    assert all(on_simulated_clock(bad) == {} for bad in (0.0, -1.0, math.nan, math.inf, 'x'))
 
 
 # --- outside stops -----------------------------------------------------------------------------
