@@ -25,6 +25,7 @@ from rfid_core.kinematics import relative_after
 from rfid_interfaces.action import ApproachTag
 from rfid_interfaces.msg import MotionCommand, TargetEstimate
 from rfid_mpc_planner.planner_node import PlannerNode
+from rfid_mpc_planner.search import SearchConfig
 from rfid_ros.qos import liveliness_qos
 from rfid_ros.testing import (
     stop_spinning,
@@ -272,9 +273,10 @@ def test_a_tag_never_found_searches_then_fails_with_a_reason(harness):
     assert not result.success and result.reason == 'tag not found'
     assert not result.final_estimate.found
     moves = h.fake.moves_sent()
-    # Look back, one leg, look back where it ended: then the search gives up.
-    assert [m.distance for m in moves] == pytest.approx([0.0, 0.5, 0.0])
-    assert [abs(m.heading) for m in moves] == pytest.approx([math.pi, 0.0, math.pi])
+    # Look back, one leg where the robot faced when the search began (a half turn back),
+    # look back where it ended: then the search gives up.
+    assert [m.distance for m in moves] == pytest.approx([0.0, SearchConfig().leg, 0.0])
+    assert [abs(m.heading) for m in moves] == pytest.approx([math.pi] * 3)
     assert result.windows == 3
     assert _wait(lambda: h.fake.stops_sent())
     assert h.fake.stops_sent()[-1].reason == 'tag not found'

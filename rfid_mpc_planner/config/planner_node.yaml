@@ -44,10 +44,10 @@
     window_end: motion
     liveliness_lease: 0.5
     estimate_lease: 1.0
-    search.leg: 0.5
+    search.leg: 1.25
     search.max_legs: 8
     search.max_steps: 20
-    search.max_travel: 10.0
+    search.max_travel: 20.0
     autostart: true
     frame_id: base_link
     # The localizer's sensor model: its read ranges straight ahead are the probe edges.

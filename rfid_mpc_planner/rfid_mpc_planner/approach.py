@@ -697,12 +697,12 @@ class Approach:
         reason = check_estimate(estimate)
         if reason:
             return failed(reason)
-        if not estimate.found:
-            return self._search()
-        self.search.reset()
         # The estimate is of the base's centre; eps, the stand-off and the clearance are
         # from the footprint's edge.
         cfg = about_centre(config, eps)
+        if not estimate.found:
+            return self._search(cfg, settings)
+        self.search.reset()
         active = cfg.mode == 'active'
         # The reads' bound rests on the model's read ranges, not on what the belief learnt.
         guard, disagree = (self._guard(estimate, cfg, settings) if active
@@ -801,8 +801,14 @@ class Approach:
         p = Plan(p.headings, (safe,) + p.distances[1:], p.cost, p.predicted, False)
         return Decision(stop=False, plan=p, clamped=True)
 
-    def _search(self) -> Decision:
-        step = self.search.next(False)
+    def _search(self, cfg: MpcConfig, settings: ApproachSettings) -> Decision:
+        # Heard at no level, the tag is beyond the guard's share of the top level's range:
+        # a search leg drives no further than that, less the clearance (the look back and
+        # the scan before it looked both ways).
+        longest = math.inf
+        if cfg.mode == 'active' and settings.guard_factor > 0.0 and cfg.probe_edges:
+            longest = max(0.0, reads_lower(-1, 0.0, cfg, settings) - clearance(cfg, settings))
+        step = self.search.next(False, longest)
         if step.done:
             return Decision(stop=True, reason=NOT_FOUND, outcome=Outcome.NOT_FOUND,
                             detail=step.reason)

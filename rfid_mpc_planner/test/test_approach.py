@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 import math
 
 import numpy as np
 import pytest
 
+from rfid_core.sensor_model import DEFAULT_LEVELS, range_table_for_levels
 from rfid_mpc_planner import approach as approach_module
 from rfid_mpc_planner.approach import (
     Approach,
@@ -14,12 +16,13 @@ from rfid_mpc_planner.approach import (
     ARRIVED,
     check_estimate,
     check_stop_radius,
+    guard_edges,
     NOT_FOUND,
     plan_poses,
     PlannerEstimate,
     safe_command,
 )
-from rfid_mpc_planner.config import MpcConfig
+from rfid_mpc_planner.config import MpcConfig, with_model_edges
 from rfid_mpc_planner.mpc import Plan
 from rfid_mpc_planner.search import SearchConfig, SearchPolicy
 
@@ -171,6 +174,28 @@ def test_a_missed_tag_drives_the_search_then_fails_with_a_reason():
     last = decisions[3]
     assert last.stop and last.done and not last.success
     assert last.reason == NOT_FOUND and 'search legs' in last.detail
+
+
+def test_a_search_leg_drives_no_further_than_a_tag_heard_at_no_level_can_be():
+    # Heard at no level, the tag is beyond guard_factor of the top level's range (the
+    # guard's edges): no leg drives further than that less the clearance, in equal steps.
+    model = range_table_for_levels(DEFAULT_LEVELS)
+    active = with_model_edges(MpcConfig(mode='active'), model)
+    bound = SETTINGS.guard_factor * guard_edges(active)[-1] - SETTINGS.guard_clearance
+    config = SearchConfig(leg=3.0, max_legs=1, max_steps=20, max_travel=10.0)
+    guarded = Approach(SearchPolicy(config))
+    drives = [d.plan.distances[0] for d in
+              (guarded.decide(PlannerEstimate(False), active, SETTINGS) for _ in range(8))
+              if not d.stop]
+    legs = [x for x in drives if x > 0.0]
+    n = math.ceil(3.0 / bound)
+    assert legs == pytest.approx([3.0 / n] * n) and max(legs) <= bound
+    # Without the guard the leg is driven in one.
+    free = Approach(SearchPolicy(config))
+    unguarded = replace(SETTINGS, guard_factor=0.0)
+    drives = [free.decide(PlannerEstimate(False), active, unguarded).plan.distances[0]
+              for _ in range(2)]
+    assert drives == [0.0, 3.0]
 
 
 def test_finding_the_tag_resets_the_search():

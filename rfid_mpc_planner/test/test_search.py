@@ -27,32 +27,65 @@ def test_first_miss_turns_round_without_driving():
     assert not step.done and not step.failed
 
 
-def test_sequence_alternates_look_back_and_spiral_legs():
+def _drives(steps: list[SearchStep]) -> list[tuple[float, float]]:
+    """(absolute direction, distance) of each drive, the yaw where the search began 0."""
+    yaw, out = 0.0, []
+    for s in steps:
+        yaw = wrap_angle(yaw + s.heading)
+        if s.distance > 0.0:
+            out.append((yaw, s.distance))
+    return out
+
+
+def test_sequence_alternates_look_back_and_spiral_legs_a_first_leg_at_a_time():
     config = SearchConfig(leg=0.5, max_legs=4, max_steps=50, max_travel=10.0)
     steps = _misses(SearchPolicy(config))
     moves = steps[:-1]
-    # look back, leg, look back, leg, ... and a last look back where the last leg ended
-    assert [s.distance == 0.0 for s in moves] == [True, False] * 4 + [True]
-    assert [s.distance for s in moves[1::2]] == pytest.approx([0.5, 0.5, 1.0, 1.0])
-    assert moves[1].heading == pytest.approx(0.0)   # first leg: straight on after turning
-    # The legs' absolute directions make a square spiral.
-    yaw, leg_dirs = 0.0, []
-    for s in moves:
-        yaw = wrap_angle(yaw + s.heading)
-        if s.distance > 0.0:
-            leg_dirs.append(yaw)
-    turns = [wrap_angle(b - a) for a, b in zip(leg_dirs, leg_dirs[1:], strict=False)]
-    assert turns == pytest.approx([math.pi / 2.0] * 3)
+    # Legs of 0.5, 0.5, 1, 1 m, each driven in steps of 0.5 m: look back, step, look back,
+    # step, ... and a last look back where the last step ended.
+    assert [s.distance == 0.0 for s in moves] == [True, False] * 6 + [True]
+    drives = _drives(moves)
+    assert [d for _, d in drives] == pytest.approx([0.5] * 6)
+    # The first leg goes where the robot faced when the search began (it turns back from
+    # the look back), the legs after it make a square spiral.
+    assert abs(moves[1].heading) == pytest.approx(math.pi)
+    directions = [wrap_angle(a) for a, _ in drives]
+    expected = [0.0, math.pi / 2, math.pi, math.pi, -math.pi / 2, -math.pi / 2]
+    assert [abs(wrap_angle(a - b)) for a, b in zip(directions, expected, strict=True)] == \
+        pytest.approx([0.0] * 6, abs=1e-9)
 
 
 def test_pattern_budget_ends_in_failure_with_reason():
-    config = SearchConfig(max_legs=3, max_steps=100, max_travel=100.0)
+    config = SearchConfig(leg=1.0, max_legs=3, max_steps=100, max_travel=100.0)
     steps = _misses(SearchPolicy(config))
     last = steps[-1]
     assert last.done and last.failed
     assert '3 search legs' in last.reason
     assert (last.heading, last.distance) == (0.0, 0.0)
-    assert sum(1 for s in steps if s.distance > 0.0) == 3
+    # 1 + 1 + 2 m, the last leg in two steps.
+    assert [d for _, d in _drives(steps)] == pytest.approx([1.0, 1.0, 1.0, 1.0])
+
+
+def test_a_drive_is_no_longer_than_the_reads_allow_and_a_leg_is_cut_in_equal_steps():
+    policy = SearchPolicy(SearchConfig(leg=1.25, max_legs=1, max_steps=100))
+    steps = []
+    while not (step := policy.next(False, longest=0.5)).done:
+        steps.append(step)
+    # 1.25 m in steps of at most 0.5 m: three of 0.4167 m, no short remainder.
+    assert [d for _, d in _drives(steps)] == pytest.approx([1.25 / 3] * 3)
+    # Nothing allowed: the search turns and looks, and ends on its command budget.
+    still = SearchPolicy(SearchConfig(max_steps=6))
+    out = []
+    while not (step := still.next(False, longest=0.0)).done:
+        out.append(step)
+    assert all(s.distance == 0.0 for s in out) and len(out) == 6
+    assert '6 search commands' in step.reason
+
+
+@pytest.mark.parametrize('longest', [-0.1, math.nan, '1', None])
+def test_a_bad_bound_is_refused(longest):
+    with pytest.raises(ValueError, match='longest'):
+        SearchPolicy().next(False, longest)
 
 
 def test_step_budget_bounds_the_number_of_commands():
