@@ -126,6 +126,10 @@ class _Refused(Exception):
     """The reader answered a request with an error status."""
 
 
+# The node's defaults (llrp.* parameters) are the library's: one place for each.
+_DEFAULTS = LlrpSettings()
+
+
 def _positive(value: object, name: str, high: float = 3600.0) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) \
             or not math.isfinite(value) or not 0.0 < value <= high:
@@ -168,18 +172,18 @@ class LlrpBackend:
         host: str,
         port: int = LLRP_PORT,
         target_epc: str = '',
-        power_offset_dbm: float = 12.0,
+        power_offset_dbm: float = _DEFAULTS.power_offset_dbm,
         *,
         ports: int | Mapping[float, int] = 1,
-        dwell: float = 0.05,
-        timeout: float = 1.0,
-        keepalive_interval: float = 0.25,
-        link_timeout: float = 1.0,
-        power_tolerance_db: float = 0.2,
+        dwell: float = _DEFAULTS.dwell,
+        timeout: float = _DEFAULTS.timeout,
+        keepalive_interval: float = _DEFAULTS.keepalive_interval,
+        link_timeout: float = _DEFAULTS.link_timeout,
+        power_tolerance_db: float = _DEFAULTS.power_tolerance_db,
         backoff_initial: float = 0.1,
         backoff_max: float = 1.0,
         connect_wait: float = 2.0,
-        impinj_extensions: bool = True,
+        impinj_extensions: bool = _DEFAULTS.impinj_extensions,
         clock: Callable[[], float] = time.monotonic,
         wall: Callable[[], float] = time.time,
     ) -> None:
@@ -197,7 +201,7 @@ class LlrpBackend:
             self._ports, self._single = port_map(ports), None
         else:
             self._ports, self._single = {}, next(iter(port_map({0.0: ports}).values()))
-        self._dwell = _positive(dwell, 'dwell', 60.0)
+        self._dwell = _positive(dwell, 'dwell', 10.0)  # as llrp.dwell's range
         self._timeout = _positive(timeout, 'timeout', 60.0)
         self._keepalive = _positive(keepalive_interval, 'keepalive_interval', 60.0)
         self._link_timeout = _positive(link_timeout, 'link_timeout', 600.0)

@@ -193,6 +193,16 @@ def test_settings_are_refused_with_the_reason(kwargs, message):
         LlrpSettings(**kwargs)
 
 
+@pytest.mark.parametrize('name, value', [('dwell', 20.0), ('dwell', 0.0),
+                                         ('power_tolerance_db', 0.0), ('timeout', 100.0)])
+def test_the_backend_refuses_what_the_node_refuses(name, value):
+    # A library user and the node's llrp.* parameters meet the same limits.
+    with pytest.raises(ValueError, match=name):
+        LlrpSettings(**{name: value})
+    with pytest.raises(ValueError, match=name):
+        LlrpBackend('127.0.0.1', 9, **{name: value})
+
+
 def test_settings_find_the_angles_no_port_is_mounted_at():
     s = LlrpSettings(ports=(1, 2), port_angles=(-math.pi / 4, 0.0))
     assert s.missing_angles(MODEL.plan.angles) == [MODEL.plan.angles[2]]
