@@ -72,9 +72,12 @@ def test_a_dry_run_scans_and_plans_on_wall_time(context, tmp_path):
                 for name in HARDWARE_START_ORDER:
                     if name != 'motion_executor':
                         system.start(name)
+                # The window, and the estimate it was planned from: the two come on
+                # topics of their own, so either may reach this node first.
                 assert spin_until(executor, lambda: any(
-                    c.mode == MotionCommand.MOVE for c in base.commands), TIMEOUT), \
-                    f'no window planned; see {tmp_path / "logs"}'
+                    c.mode == MotionCommand.MOVE for c in base.commands) and any(
+                    e.found for e in base.estimates), TIMEOUT), \
+                    f'no window planned from an estimate; see {tmp_path / "logs"}'
                 assert all(system.alive().values())
         finally:
             executor.shutdown()
