@@ -227,6 +227,7 @@ class LlrpBackend:
         self._next_id = 1
         self._answers: dict[int, llrp.Message] = {}
         self._collecting: list[llrp.TagRead] | None = None
+        self._heard = False  # the target is among self._collecting
         self._report_fault = ''
         self._clock_offset = math.inf  # local wall - reader UTC, its running minimum
         self._caps: llrp.Capabilities | None = None
@@ -355,13 +356,16 @@ class LlrpBackend:
         self._power = dbm
         with self._state:
             self._collecting = []
+            self._heard = False
             self._report_fault = ''
         try:
             self._request(llrp.rospec_command(llrp.START_ROSPEC, 0, ROSPEC_ID), 'START_ROSPEC')
             deadline = self._clock() + self._dwell
             with self._state:
+                # Each report is looked at once, as it comes (_on_report); a bad one ends
+                # the read too.
                 while self._clock() < deadline and self._generation == generation \
-                        and not self._target_in(self._collecting):
+                        and not self._heard and not self._report_fault:
                     self._state.wait(max(0.0, deadline - self._clock()))
             self._request(llrp.rospec_command(llrp.STOP_ROSPEC, 0, ROSPEC_ID), 'STOP_ROSPEC')
         finally:
@@ -390,9 +394,6 @@ class LlrpBackend:
 
     def _is_target(self, epc: str) -> bool:
         return not self._target or epc == self._target
-
-    def _target_in(self, tags: list[llrp.TagRead] | None) -> bool:
-        return bool(tags) and any(self._is_target(t.epc) for t in tags)
 
     def _load(self, port: int, index: int, generation: int) -> None:
         """Replace the ROSpec by one on ``port`` at power entry ``index``."""
@@ -616,6 +617,7 @@ class LlrpBackend:
                                              received - t.first_seen_us * 1e-6)
             if self._collecting is not None:
                 self._collecting.extend(tags)
+                self._heard = self._heard or any(self._is_target(t.epc) for t in tags)
                 self._state.notify_all()
 
     def _on_event(self, msg: llrp.Message) -> None:
