@@ -92,6 +92,9 @@ def test_localizer_complete_scans_with_any_odometry(context):
             if not finite(p.x, p.y, q.x, q.y, q.z, q.w):
                 assert node.health.counters['bad_odom'] > 0 and problems(node) > before
         still = Odometry()
+        # In the frame the localizer follows: the first frame seen, which may be any of the
+        # hostile ones (a second frame is refused by design).
+        still.header.frame_id = node._odom.frame
         still.pose.pose.orientation.w = 1.0
         still.header.stamp = Time(nanoseconds=int((now_of(node) + 0.05) * 1e9)).to_msg()
         node.on_odom(still)

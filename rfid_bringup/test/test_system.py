@@ -69,5 +69,6 @@ def test_the_executor_allows_the_wall_clock_delay_scaled_by_the_real_time_factor
     specs = {s.name: s for s in sim_system(real_time_factor=20.0)}
     assert specs['motion_executor'].parameters['max_command_age'] == 20.0
     assert specs['motion_executor'].parameters['follow_timeout'] == 20.0
-    assert specs['motion_executor'].parameters['odom_timeout'] == 10.0
+    # Odometry's age is not scaled: the executor steers on it.
+    assert 'odom_timeout' not in specs['motion_executor'].parameters
     assert specs['motion_executor'].parameters['use_sim_time'] is True

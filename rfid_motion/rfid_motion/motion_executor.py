@@ -114,8 +114,7 @@ PARAMS = (
           'Turn rate per radian of heading error while driving (1/s).', 0.01, 50.0),
     Param('odom_timeout', 0.5,
           'Odometry older than this is stale (s, node clock): the window is aborted and '
-          'MOVEs are refused until it comes again. In simulation the bringup sets it to '
-          '0.5 s of wall clock times the real-time factor.', 0.01, 60.0),
+          'MOVEs are refused until it comes again.', 0.01, 60.0),
     Param('response_delay', 0.0,
           'How long a velocity command takes to show in odometry beyond the age of its '
           'stamp (s): the finish allows for it (predicts that far ahead, slows the last bit '
