@@ -150,12 +150,11 @@ def on_simulated_clock(real_time_factor: float) -> dict[str, float]:
     """The executor's settings for a node clock that runs ``real_time_factor`` times as fast
     as the wall (a simulator's ``/clock``). What delays a message or a tick is wall-clock (the
     middleware, the threads' turns), so each allowance for a delay is that many times as long
-    on the simulated clock: a command's age (1 s of wall), the progress a base must show (1
-    s), and the response delay the finish allows for (10 ms, at most 2 s). Not odometry's
-    age (``odom_timeout``): the executor steers on odometry, and on odometry k times as old it
-    overshoots; a window it aborts for stale odometry is the safe side. At 1 they are the
-    defaults. A factor that is not a finite number > 0 gives no settings: the simulator
-    refuses it, with its reason, and the system does not start."""
+    on the simulated clock: a command's age (1 s of wall) and the progress a base must show
+    (1 s). Not odometry's age (``odom_timeout``): the executor steers on odometry, and a
+    window it aborts for stale odometry is the safe side. At 1 they are the defaults. A
+    factor that is not a finite number > 0 gives no settings: the simulator refuses it, with
+    its reason, and the system does not start."""
     try:
         k = float(real_time_factor)
     except (TypeError, ValueError):
@@ -164,8 +163,7 @@ def on_simulated_clock(real_time_factor: float) -> dict[str, float]:
         return {}
     d = ExecutorConfig()
     return {'max_command_age': min(3600.0, d.max_command_age * k),
-            'follow_timeout': min(60.0, max(d.follow_timeout, d.follow_timeout * k)),
-            'response_delay': min(2.0, 0.01 * k)}
+            'follow_timeout': min(60.0, max(d.follow_timeout, d.follow_timeout * k))}
 
 
 # Odometry twist beyond this many times the limits (plus a little) is not believed: a base
