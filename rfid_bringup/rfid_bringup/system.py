@@ -16,6 +16,14 @@ from rfid_localizer.estimators import DEFAULT_METHOD
 from rfid_motion.executor_core import on_simulated_clock
 
 
+def _simulated_executor(real_time_factor: float) -> dict[str, float]:
+    """The executor's overrides beside a simulator at ``real_time_factor``: its allowances
+    for wall-clock delays (:func:`on_simulated_clock`) and 10 ms of wall clock's response
+    delay, on the simulated clock."""
+    return {**on_simulated_clock(real_time_factor),
+            'response_delay': min(2.0, 0.01 * float(real_time_factor))}
+
+
 @dataclass(frozen=True)
 class NodeSpec:
     """One node of the system."""
@@ -86,8 +94,7 @@ def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5
         NodeSpec('rfid_mpc_planner', 'planner_node', 'rfid_planner', 'planner_node.yaml',
                  {'use_sim_time': True, 'mode': mode, 'alpha': alpha, **sensor}),
         NodeSpec('rfid_motion', 'motion_executor', 'motion_executor', 'motion_executor.yaml',
-                 {'use_sim_time': True, **on_simulated_clock(real_time_factor),
-                  'response_delay': min(2.0, 0.01 * float(real_time_factor))}),
+                 {'use_sim_time': True, **_simulated_executor(real_time_factor)}),
     ]
     if record:
         eps = float(overrides.get('rfid_planner', {}).get('eps', 0.30))
@@ -517,8 +524,7 @@ def calibration_system(calibration: dict[str, object], config: str | None = None
             NodeSpec('wmr_sim', 'wmr_sim_node', 'wmr_sim', 'wmr_sim_node.yaml',
                      {'real_time_factor': float(real_time_factor)}),
             NodeSpec(*MOTION_EXECUTOR, 'motion_executor', 'motion_executor.yaml',
-                     {**sim, **on_simulated_clock(real_time_factor),
-                      'response_delay': min(2.0, 0.01 * float(real_time_factor))}),
+                     {**sim, **_simulated_executor(real_time_factor)}),
             NodeSpec('rfid_reader_driver', 'reader_node', 'rfid_reader', 'reader_node.yaml',
                      {**sim, 'backend': 'sim', 'tag_x': distance, 'tag_y': 0.0,
                       'sim.truth': sim_truth, 'sim.truth_seed': int(truth_seed),
