@@ -38,7 +38,10 @@ from rfid_ros.testing import private_context, stop_spinning, wait_until, wait_wh
 from wmr_sim.wmr_sim_node import WmrSimNode
 
 TIMEOUT = 20.0
-RTF = 5.0
+# Real time, as on a robot: the executor steers on odometry, and at a factor k a wall-clock
+# delay in this busy process (coverage, two cores) is k times as long on the clock it steers
+# by (a turn overshoots, odometry goes stale).
+RTF = 1.0
 
 
 def _wait(condition: Callable[[], bool], timeout: float = TIMEOUT) -> bool:
@@ -159,15 +162,25 @@ def test_a_window_is_executed_on_the_base_and_reported(rig, stamped):
 
 
 def test_a_silent_commander_stops_the_robot_and_a_new_one_resumes(rig):
-    r = rig('/t_ex_lost_writer')
-    hung = r.writer(_qos(LivelinessPolicy.MANUAL_BY_TOPIC, 0.1))
-    r.move(hung)
-    assert _wait(lambda: r.travelled() > 0.05)
+    # The executor's default lease: AUTOMATIC liveliness is asserted by DDS's threads, and a
+    # loaded machine may starve them longer than a short lease (a live writer then lapses).
+    lease = 1.0
+    r = rig('/t_ex_lost_writer', lease=lease)
+    hung = r.writer(_qos(LivelinessPolicy.MANUAL_BY_TOPIC, lease))
+    r.move(hung, duration=4.0)
+
+    def alive_until_moving() -> bool:
+        hung.assert_liveliness()
+        return r.travelled() > 0.05
+
+    assert _wait(alive_until_moving)
+    silent_at = r.travelled()
     # No more commands and no more liveliness: the last live writer is lost.
     assert _wait(lambda: r.counter('commanders_lost') == 1)
     assert _wait(lambda: not r.sim.robot.moving)
     stopped_at = r.travelled()
-    assert stopped_at < 2.4, 'the 4 m window ran on without its commander'
+    # Within its lease at top speed and a stop (0.25 m + 0.06 m), not the window's 0.9 m.
+    assert stopped_at < silent_at + 0.5, 'the window ran on without its commander'
     assert r.ex.core.status(r.now()) == (executor_core.WARN,
                                          'stopped: no live writer of cmd_motion')
     # The robot stays where it stopped, past the end of the window it was given, which is
@@ -175,12 +188,9 @@ def test_a_silent_commander_stops_the_robot_and_a_new_one_resumes(rig):
     assert _wait(lambda: any(m.reason == MotionResult.REASON_COMMANDER_LOST
                              for m in r.results))
     assert r.travelled() == pytest.approx(stopped_at, abs=0.02)
-    # A new live writer commands again, and the robot obeys. AUTOMATIC liveliness is
-    # asserted by DDS's threads: starved longer than the lease, as a loaded machine may starve
-    # them, the writer lapses (the executor rightly counts no live writer) until its next
-    # assertion. Its lease is the longest this executor accepts (the rig's 0.3 s), and the
-    # count is waited for, not read at one instant.
-    fresh = r.writer(_qos(LivelinessPolicy.AUTOMATIC, 0.3))
+    # A new live writer commands again, and the robot obeys. Its count is waited for, not read
+    # at one instant (its liveliness is asserted by DDS's threads).
+    fresh = r.writer(_qos(LivelinessPolicy.AUTOMATIC, lease))
     r.move(fresh, distance=0.5)
     assert _wait(lambda: r.travelled() > stopped_at + 0.05)
     assert _wait(lambda: r.ex.core.writers_alive >= 1)
@@ -310,14 +320,16 @@ def test_a_hung_planner_stops_the_robot_while_the_reader_is_alive(rig):
     # would: one writer alive, one not alive.
     r = rig('/t_ex_hung_planner', lease=0.0)
     planner = r.writer(liveliness_qos(0.0))
-    r.move(planner, distance=4.0, duration=10.0)
+    r.move(planner, distance=4.0, duration=4.0)
     assert _wait(lambda: r.travelled() > 0.05)
+    lapsed_at = r.travelled()
     r.ex._on_liveliness(SimpleNamespace(alive_count=1, alive_count_change=-1,
                                         not_alive_count=1, not_alive_count_change=1))
     assert r.counter('writers_lapsed') == 1
     assert _wait(lambda: not r.sim.robot.moving)
     stopped_at = r.travelled()
-    assert stopped_at < 2.4, 'the 4 m window ran on without its commander'
+    # A stop at once (0.06 m at top speed), not the window's 0.9 m.
+    assert stopped_at < lapsed_at + 0.25, 'the window ran on without its commander'
     assert _wait(lambda: any(m.reason == MotionResult.REASON_COMMANDER_LOST
                              for m in r.results))
     assert r.travelled() == pytest.approx(stopped_at, abs=0.02)

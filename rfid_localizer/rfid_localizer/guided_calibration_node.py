@@ -11,8 +11,9 @@ Where the tag was at each read comes from odometry only (``odom``), from the pos
 start. At the end it fits the reads (:func:`rfid_core.guided_calibration.fit`), writes the
 calibration file ``output`` and exits 0; a procedure that cannot pin the model (a level
 read beyond the furthest station, the tag never heard) exits 2 with the reason and writes
-nothing. A move the executor aborts is completed from what odometry says was done (twice at
-most); one it refuses or aborts again, no odometry for ``odom_timeout`` or no
+nothing. A move the executor aborts is completed from what odometry says was done, and one it
+refuses (odometry it judged stale for a moment) is sent again on the next odometry message
+(twice at most in all); one it refuses or aborts again, no odometry for ``odom_timeout`` or no
 complete scan within ``scan_timeout`` stops the base and ends the run (exit 1).
 
 ``pointing`` must be the reader's: with ``base`` the reader turns the robot to each scan angle
@@ -46,7 +47,7 @@ EXIT_DONE, EXIT_FAILED, EXIT_REFUSED = 0, 1, 2
 _PERIOD = 0.1
 _ASSERTS_PER_LEASE = 4
 POINTINGS = ('base', 'pan', 'ports', 'none')
-MOVE_RETRIES = 2  # a move the executor aborted (the base stalled) is completed this often
+MOVE_RETRIES = 2  # a move the executor refused or aborted is sent again this often
 
 PARAMS = (
     Param('output', '', 'The calibration file to write (YAML; must not be empty).'),
@@ -116,6 +117,7 @@ class GuidedCalibrationNode(Node):
         self.result: gc.GuidedFit | None = None
         self._pose: Pose2D | None = None
         self._pose_time = -math.inf
+        self._resend_after = -math.inf   # a refused move goes again on odometry newer than this
         self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
         self._tag: tuple[float, float] | None = None
         self._state = 'start'
@@ -180,12 +182,21 @@ class GuidedCalibrationNode(Node):
             self._next()
             return
         why = f'the executor ended move {self.step} ({msg.message or msg.status})'
-        if msg.status != MotionResult.STATUS_ABORTED or self._retries >= MOVE_RETRIES:
+        if msg.status not in (MotionResult.STATUS_ABORTED, MotionResult.STATUS_REFUSED) \
+                or self._retries >= MOVE_RETRIES:
             self._fail(why)
+            return
+        self._retries += 1
+        if msg.status == MotionResult.STATUS_REFUSED:
+            # Nothing was executed. The executor refuses a move on odometry it judges stale,
+            # which a moment's delay on a loaded machine makes so: the same move, once newer
+            # odometry has come (a command it refuses for good is refused again).
+            self.get_logger().warn(f'{why}: sent again on the next odometry, retry '
+                                   f'{self._retries} of {MOVE_RETRIES}')
+            self._state, self._resend_after = 'resend', self._pose_time
             return
         # a base that stalled under way (the executor's safety stop): the rest of the move,
         # from what odometry says was done, once more
-        self._retries += 1
         turn = math.remainder(self._move[0] - float(msg.executed_turn), math.tau)
         rest = max(self._move[1] - max(float(msg.executed_distance), 0.0), 0.0)
         self.get_logger().warn(f'{why}: sending the rest (turn {turn:+.2f} rad, drive '
@@ -269,6 +280,8 @@ class GuidedCalibrationNode(Node):
         age = self._steady() - self._pose_time
         if age > float(self.params['odom_timeout']):
             self._fail(f'no odometry for {age:.1f} s')
+        elif self._state == 'resend' and self._pose_time > self._resend_after:
+            self._send(*self._move)
         elif self._state == 'moving' and now - self._since > float(self.params['window']) + 5.0:
             self._fail(f'move {self.step} not reported done within its window')
         elif self._state == 'scanning' and now - self._since > float(self.params['scan_timeout']):
