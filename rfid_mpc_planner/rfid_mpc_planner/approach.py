@@ -651,13 +651,13 @@ class Approach:
         return d
 
     def _guard(self, estimate: PlannerEstimate, cfg: MpcConfig,
-               settings: ApproachSettings) -> tuple[float, bool]:
+               settings: ApproachSettings, clear: float) -> tuple[float, bool]:
         """(the longest window the reads allow, m, inf: no guard; whether to slow down).
 
         :func:`reads_lower` of the scan's lowest level (:func:`lowest_heard`), at most each
         remembered look's bound less the path driven since where that look heard the tag at a
         lower level (the reads disagree: one of them is faded, and the nearer is the safe
-        one to believe), less the clearance. Where the reads agree with each other and with
+        one to believe), less ``clear`` (:func:`clearance`: from the footprint's edge). Where the reads agree with each other and with
         the belief (:func:`clean_code`, the belief's range between the read range of the
         level below the one heard, :func:`guard_edges`, and the model's range of the level
         heard) the bound takes ``guard_agree_factor``. Slow down
@@ -690,7 +690,7 @@ class Approach:
             factor = settings.guard_agree_factor
         lower = min(reads_lower(level, estimate.bearing, cfg, settings, factor), remembered)
         slow = disagree or r > reads_upper(level, cfg, settings)
-        return max(0.0, lower - clearance(cfg, settings)), slow
+        return max(0.0, lower - clear), slow
 
     def _decide(self, estimate: PlannerEstimate, config: MpcConfig,
                 settings: ApproachSettings, eps: float | None) -> Decision:
@@ -698,14 +698,16 @@ class Approach:
         if reason:
             return failed(reason)
         # The estimate is of the base's centre; eps, the stand-off and the clearance are
-        # from the footprint's edge.
+        # from the footprint's edge (about_centre leaves the config no footprint: the
+        # guard's clearance is taken first).
+        clear = clearance(config, settings)
         cfg = about_centre(config, eps)
         if not estimate.found:
-            return self._search(cfg, settings)
+            return self._search(cfg, settings, clear)
         self.search.reset()
         active = cfg.mode == 'active'
         # The reads' bound rests on the model's read ranges, not on what the belief learnt.
-        guard, disagree = (self._guard(estimate, cfg, settings) if active
+        guard, disagree = (self._guard(estimate, cfg, settings, clear) if active
                            else (math.inf, False))
         if disagree and settings.guard_slow_step > 0.0:
             # Slow down: half the window the reads allow (at least guard_slow_step), then
@@ -801,13 +803,13 @@ class Approach:
         p = Plan(p.headings, (safe,) + p.distances[1:], p.cost, p.predicted, False)
         return Decision(stop=False, plan=p, clamped=True)
 
-    def _search(self, cfg: MpcConfig, settings: ApproachSettings) -> Decision:
+    def _search(self, cfg: MpcConfig, settings: ApproachSettings, clear: float) -> Decision:
         # Heard at no level, the tag is beyond the guard's share of the top level's range:
         # a search leg drives no further than that, less the clearance (the look back and
         # the scan before it looked both ways).
         longest = math.inf
         if cfg.mode == 'active' and settings.guard_factor > 0.0 and cfg.probe_edges:
-            longest = max(0.0, reads_lower(-1, 0.0, cfg, settings) - clearance(cfg, settings))
+            longest = max(0.0, reads_lower(-1, 0.0, cfg, settings) - clear)
         step = self.search.next(False, longest)
         if step.done:
             return Decision(stop=True, reason=NOT_FOUND, outcome=Outcome.NOT_FOUND,

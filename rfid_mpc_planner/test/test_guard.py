@@ -157,6 +157,22 @@ def test_the_clearance_is_measured_from_the_footprint():
         SETTINGS.guard_clearance + 0.2)
 
 
+@settings(max_examples=200, deadline=None)
+@given(lowest=st.integers(-1, N_LEVELS - 1), r=st.floats(0.05, 5.0),
+       sr=st.floats(0.0, 0.3), radius=st.floats(0.01, 0.4))
+def test_with_a_footprint_no_window_brings_its_edge_within_the_clearance(lowest, r, sr,
+                                                                         radius):
+    # The reads bound the tag's range from the antenna at the base's centre; the body
+    # reaches radius further. Heard nowhere, the window is a search leg under the same bound.
+    body = replace(ACTIVE, footprint_radius=radius)
+    code = _code(lowest) if lowest >= 0 else (False,) * (N_LEVELS * N_ANGLES)
+    est = replace(_wrong(r, code, sr=sr), found=lowest >= 0)
+    bound = reads_lower(lowest_heard(est, body), 0.0, body, SETTINGS)
+    d = Approach().decide(est, body, SETTINGS)
+    if not d.stop:
+        assert d.plan.distances[0] <= max(0.0, bound - SETTINGS.guard_clearance - radius) + 1e-9
+
+
 def test_the_upper_bound_is_the_level_range_over_the_factor():
     for level in range(N_LEVELS):
         assert reads_upper(level, ACTIVE, SETTINGS) == pytest.approx(EDGES[level] / F)
