@@ -521,7 +521,8 @@ class Decision:
 
     A STOP ends the approach with ``outcome`` (ARRIVED, NOT_FOUND or FAILED). ``detail``
     says more than the reason (e.g. which search budget ran out); ``clamped`` marks a window
-    shortened by the safety clamp, ``search`` a search step.
+    shortened by the safety clamp, ``search`` a search step, ``blocked`` a turn in place where
+    the reads allow no step (the guard's bound, less the clearance from the body's edge).
     """
 
     stop: bool
@@ -531,6 +532,7 @@ class Decision:
     detail: str = ''
     clamped: bool = False
     search: bool = False
+    blocked: bool = False
 
     @property
     def done(self) -> bool:
@@ -614,6 +616,8 @@ class Approach:
         # The guard's last looks, oldest first (guard_memory).
         self.looks: list[Look] = []
         self._look: Look | None = None
+        # The longest step the guard allowed at the last estimate (m; inf: no guard).
+        self._guard_step = math.inf
         # A scan of this approach had a gap or a lone read (clean_code).
         self.faded = False
         self._forget_position()
@@ -638,7 +642,11 @@ class Approach:
         ``eps`` overrides the configuration's stop radius for this approach.
         """
         self._look = None
+        self._guard_step = math.inf
         d = self._decide(estimate, config, settings, eps)
+        if (not d.stop and d.plan is not None and d.plan.distances[0] == 0.0
+                and self._guard_step < settings.min_step):
+            d = replace(d, blocked=True)
         if d.stop or d.plan is None or d.plan.distances[0] > 0.0:
             # The robot leaves this position: the looks that confirmed here no longer count.
             self._forget_position()
@@ -657,10 +665,11 @@ class Approach:
         :func:`reads_lower` of the scan's lowest level (:func:`lowest_heard`), at most each
         remembered look's bound less the path driven since where that look heard the tag at a
         lower level (the reads disagree: one of them is faded, and the nearer is the safe
-        one to believe), less ``clear`` (:func:`clearance`: from the footprint's edge). Where the reads agree with each other and with
-        the belief (:func:`clean_code`, the belief's range between the read range of the
-        level below the one heard, :func:`guard_edges`, and the model's range of the level
-        heard) the bound takes ``guard_agree_factor``. Slow down
+        one to believe), less ``clear`` (:func:`clearance`: from the footprint's edge).
+        Where the reads agree with each other and with the belief (:func:`clean_code`, the
+        belief's range between the read range of the level below the one heard,
+        :func:`guard_edges`, and the model's range of the level heard) the bound takes
+        ``guard_agree_factor``. Slow down
         where the reads disagree, or the belief puts the tag beyond :func:`reads_upper`.
         """
         level = lowest_heard(estimate, cfg)
@@ -709,6 +718,7 @@ class Approach:
         # The reads' bound rests on the model's read ranges, not on what the belief learnt.
         guard, disagree = (self._guard(estimate, cfg, settings, clear) if active
                            else (math.inf, False))
+        self._guard_step = guard
         if disagree and settings.guard_slow_step > 0.0:
             # Slow down: half the window the reads allow (at least guard_slow_step), then
             # another look.
@@ -1091,6 +1101,10 @@ class ApproachCore:
                                f'{decision.detail}'))
         if decision.clamped:
             out.append(Count('clamped_windows'))
+        if decision.blocked:
+            out.append(Problem('guard_blocked', f'scan {scan_id}: the reads allow no step '
+                               'nearer the tag (their bound, less the clearance from the '
+                               "body's edge): turning to the estimate and looking again"))
         return out + self._move(decision.plan, scan_id, now, token)
 
     def motion_result(self, report: WindowReport, now: float | None = None) -> list[Act]:

@@ -7,6 +7,7 @@ import math
 
 import pytest
 
+from rfid_core.sensor_model import DEFAULT_LEVELS, range_table_for_levels
 from rfid_mpc_planner.approach import (
     ApproachCore,
     CANCELLED,
@@ -21,7 +22,7 @@ from rfid_mpc_planner.approach import (
     Result,
     STATUS_ERROR,
 )
-from rfid_mpc_planner.config import DEFAULT_MODE, MODES, MpcConfig
+from rfid_mpc_planner.config import DEFAULT_MODE, MODES, MpcConfig, with_model_edges
 from rfid_mpc_planner.watchdog import WatchdogConfig
 
 FAR = PlannerEstimate(True, 3.0, 0.2, 0.05, 0.05)
@@ -202,3 +203,20 @@ def test_outcomes_name_every_message_constant():
     assert {o.name for o in Outcome} == {'NONE', 'ARRIVED', 'NOT_FOUND', 'FAILED', 'HOLD',
                                          'CANCELED', 'SHUTDOWN'}
     assert math.isnan(PlannerEstimate.of(PlannerEstimate(False, 1.0)).range)
+
+
+def test_a_turn_where_the_reads_allow_no_step_is_a_problem_said():
+    mpc = with_model_edges(MpcConfig(mode='active', footprint_radius=0.17),
+                           range_table_for_levels(DEFAULT_LEVELS))
+    core = ApproachCore(PlannerSettings(mpc=mpc), now=0.0)
+    assert core.start(0.0) == []
+    n_angles = len(mpc.scan_angles)
+    # heard straight ahead from the third level up: the tag beyond 0.177 m of the antenna,
+    # which a 0.17 m body and its 0.05 m clearance already reach
+    code = tuple(i >= 2 and j == n_angles // 2 for i in range(len(mpc.probe_edges))
+                 for j in range(n_angles))
+    est = PlannerEstimate(True, 0.8, 0.0, 0.05, 0.02, range_lower=0.7, code=code)
+    actions = _scan(core, 1.0, est)
+    (move,) = _commands(actions)
+    assert move.move and move.distance == 0.0
+    assert [a.key for a in actions if isinstance(a, Problem)] == ['guard_blocked']

@@ -313,3 +313,15 @@ def test_the_readers_word_is_on_the_models_ranges_not_a_learnt_scale():
     assert not Approach().decide(est, ACTIVE, SETTINGS).stop
     heard = _wrong(0.2, _code(0), sr=0.01, range_scale=0.7, range_scale_stddev=0.01)
     assert Approach().decide(heard, ACTIVE, SETTINGS).outcome is Outcome.ARRIVED
+
+
+def test_where_a_body_leaves_no_step_the_robot_turns_and_says_so():
+    # Heard lowest at the third level (missed at 0.354 m): the reads put the tag beyond
+    # 0.177 m of the antenna. A point robot steps; a 0.17 m body, whose edge with its
+    # clearance reaches 0.22 m, only turns to the estimate and looks again.
+    est = _wrong(0.8, _code(2), sr=0.05, b=0.3)
+    point = Approach().decide(est, ACTIVE, SETTINGS)
+    assert _step(point) > 0.0 and not point.blocked
+    body = Approach().decide(est, replace(ACTIVE, footprint_radius=0.17), SETTINGS)
+    assert _step(body) == 0.0 and body.blocked
+    assert body.plan.headings[0] == pytest.approx(0.3)
