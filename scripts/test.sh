@@ -43,7 +43,8 @@ if [ "$workers" != 0 ] && python3 -c 'import xdist' 2>/dev/null; then
   par=(-n "$workers" --dist worksteal)
 fi
 echo "[test] pytest ${par[*]:-(one process)}"
-pytest "${cov[@]}" "${par[@]}" --cov-report=term:skip-covered "$@"
+# The slowest tests are listed at the end: where the suite's time goes.
+pytest "${cov[@]}" "${par[@]}" --cov-report=term:skip-covered --durations=20 "$@"
 # The floor holds for the ROS-free modules (the algorithms); node wrappers are exercised by
 # the integration tests, partly in other processes that coverage does not follow.
 echo "[test] line coverage of the ROS-free modules (floor 90 %)"
