@@ -448,6 +448,12 @@ def reads_lower(level: int | None, bearing: float, config: MpcConfig,
     return f * guard_edges(config)[level - 1 if level > 0 else -1]
 
 
+def blind_bound(config: MpcConfig, settings: ApproachSettings) -> float:
+    """How far (m) a tag that the scan heard at no level is at least, straight ahead:
+    :func:`reads_lower` of no level (inf without a guard)."""
+    return reads_lower(-1, 0.0, config, settings)
+
+
 def reads_upper(level: int | None, config: MpcConfig, settings: ApproachSettings) -> float:
     """How far (m) the reads put the tag at most: heard at ``level``, within that level's
     read range (:func:`guard_edges`) over ``guard_factor`` (the same fade margin as
@@ -819,7 +825,7 @@ class Approach:
         # the scan before it looked both ways).
         longest = math.inf
         if cfg.mode == 'active' and settings.guard_factor > 0.0 and cfg.probe_edges:
-            longest = max(0.0, reads_lower(-1, 0.0, cfg, settings) - clear)
+            longest = max(0.0, blind_bound(cfg, settings) - clear)
         step = self.search.next(False, longest)
         if step.done:
             return Decision(stop=True, reason=NOT_FOUND, outcome=Outcome.NOT_FOUND,

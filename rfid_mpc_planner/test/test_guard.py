@@ -14,6 +14,7 @@ from rfid_core.sensor_model import DEFAULT_LEVELS, range_table_for_levels
 from rfid_mpc_planner.approach import (
     Approach,
     ApproachSettings,
+    blind_bound,
     clean_code,
     clearance,
     guard_edges,
@@ -101,7 +102,8 @@ def test_the_bound_follows_the_lowest_level_heard():
             SETTINGS.guard_factor * guard_edges(ACTIVE)[level - 1])
     # heard nowhere: beyond the top level where the scan looked
     assert reads_lower(-1, 0.0, ACTIVE, SETTINGS) == pytest.approx(
-        SETTINGS.guard_factor * guard_edges(ACTIVE)[-1])
+        SETTINGS.guard_factor * guard_edges(ACTIVE)[-1]) == blind_bound(ACTIVE, SETTINGS)
+    assert blind_bound(ACTIVE, UNGUARDED) == math.inf
     # toward a bearing the scan did not look at, nothing is known: turn, then look
     assert reads_lower(5, 1.2, ACTIVE, SETTINGS) == 0.0
     # no code, or no guard: no bound
