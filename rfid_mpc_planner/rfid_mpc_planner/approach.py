@@ -1108,9 +1108,11 @@ class ApproachCore:
         if decision.clamped:
             out.append(Count('clamped_windows'))
         if decision.blocked:
-            out.append(Problem('guard_blocked', f'scan {scan_id}: the reads allow no step '
-                               'nearer the tag (their bound, less the clearance from the '
-                               "body's edge): turning to the estimate and looking again"))
+            # Not a fault: a later look may hear the tag otherwise and allow a step.
+            out += [Count('guard_blocked_windows'),
+                    Log('info', f'scan {scan_id}: the reads allow no step nearer the tag '
+                        "(their bound, less the clearance from the body's edge): turning to "
+                        'the estimate and looking again')]
         return out + self._move(decision.plan, scan_id, now, token)
 
     def motion_result(self, report: WindowReport, now: float | None = None) -> list[Act]:

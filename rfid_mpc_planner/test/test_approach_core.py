@@ -15,6 +15,7 @@ from rfid_mpc_planner.approach import (
     Count,
     Feedback,
     GateSettings,
+    Log,
     Outcome,
     PlannerEstimate,
     PlannerSettings,
@@ -205,7 +206,7 @@ def test_outcomes_name_every_message_constant():
     assert math.isnan(PlannerEstimate.of(PlannerEstimate(False, 1.0)).range)
 
 
-def test_a_turn_where_the_reads_allow_no_step_is_a_problem_said():
+def test_a_turn_where_the_reads_allow_no_step_is_counted_and_said():
     mpc = with_model_edges(MpcConfig(mode='active', footprint_radius=0.17),
                            range_table_for_levels(DEFAULT_LEVELS))
     core = ApproachCore(PlannerSettings(mpc=mpc), now=0.0)
@@ -219,4 +220,7 @@ def test_a_turn_where_the_reads_allow_no_step_is_a_problem_said():
     actions = _scan(core, 1.0, est)
     (move,) = _commands(actions)
     assert move.move and move.distance == 0.0
-    assert [a.key for a in actions if isinstance(a, Problem)] == ['guard_blocked']
+    assert Count('guard_blocked_windows') in actions
+    (said,) = [a for a in actions if isinstance(a, Log)]
+    assert said.level == 'info' and 'the reads allow no step nearer the tag' in said.text
+    assert not [a for a in actions if isinstance(a, Problem)]
