@@ -675,8 +675,8 @@ class Approach:
         Where the reads agree with each other and with the belief (:func:`clean_code`, the
         belief's range between the read range of the level below the one heard,
         :func:`guard_edges`, and the model's range of the level heard) the bound takes
-        ``guard_agree_factor``. Slow down
-        where the reads disagree, or the belief puts the tag beyond :func:`reads_upper`.
+        ``guard_agree_factor``. Slow down where the reads disagree, or the belief puts the tag
+        beyond :func:`reads_upper`.
         """
         level = lowest_heard(estimate, cfg)
         if level is None or settings.guard_factor == 0.0:
