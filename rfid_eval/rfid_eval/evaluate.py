@@ -221,6 +221,7 @@ class Scenario:
     guard_factor: float = _APPROACH.guard_factor
     guard_confirmations: int = _APPROACH.guard_confirmations
     guard_clearance: float = _APPROACH.guard_clearance
+    guard_body: bool = _APPROACH.guard_body
     guard_memory: int = _APPROACH.guard_memory
     guard_slow_step: float = _APPROACH.guard_slow_step
     guard_agree_factor: float = _APPROACH.guard_agree_factor

@@ -13,7 +13,7 @@ from rfid_eval.evaluate import Evaluator, Scenario
 TARGET = (1.2, -1.5)  # the paper's tag (m, REP 103)
 
 
-@pytest.mark.parametrize('radius', [0.1, 0.17])
+@pytest.mark.parametrize('radius', [0.17, 0.3])
 def test_a_robot_with_a_body_arrives_from_its_edge_and_never_touches(radius):
     scenario = Scenario(footprint_radius=radius)
     assert scenario.planner_settings().mpc.footprint_radius == radius
@@ -26,10 +26,10 @@ def test_a_robot_with_a_body_arrives_from_its_edge_and_never_touches(radius):
     assert centre == pytest.approx(result.final_range + radius)
 
 
-def test_a_body_the_reads_cannot_clear_stops_short_and_never_touches():
+def test_with_guard_body_a_body_the_reads_cannot_clear_stops_short_and_never_touches():
     # 0.3 m: no level's miss keeps the tag 0.35 m (body and clearance) from the antenna
     # within the last metre, so the guard lets no step follow there (docs/guard.md).
-    scenario = Scenario(footprint_radius=0.3)
+    scenario = Scenario(footprint_radius=0.3, guard_body=True)
     result = Evaluator(scenario).run(TARGET, seed=1)
     assert not result.success and result.outcome == 'max windows'
     assert result.closest_approach >= scenario.collision

@@ -32,6 +32,7 @@
     guard_factor: 0.5
     guard_confirmations: 2
     guard_clearance: 0.05
+    guard_body: false
     guard_memory: 3
     guard_slow_step: 0.05
     guard_agree_factor: 0.65

@@ -196,6 +196,12 @@ class ApproachSettings:
     guard_clearance: float = setting(
         0.05, 'The guard keeps the robot this far (m) from the nearest point the reads allow '
         'the tag to be at (the collision distance).', 0.0, 1.0)
+    # Off by default: with the antenna at the centre and the default plan's lowest levels, a
+    # body's clearance leaves no step within about 0.5 m of the tag (docs/guard.md, "A body").
+    guard_body: bool = setting(
+        False, "active mode: the guard keeps the footprint's edge, not the base's centre, "
+        'guard_clearance from where the reads allow the tag to be. Safer near the tag for a '
+        'robot with a body, which then often stops short of it (docs/guard.md).')
     # A fade fixed by the tag's position (half the scatter in the physical readers) can hide
     # the tag at every angle of one scan; a look just before, a few centimetres away, that
     # heard it at a lower level is the evidence that this one is faded.
@@ -500,8 +506,10 @@ def guard_edges(config: MpcConfig) -> tuple[float, ...]:
 
 
 def clearance(config: MpcConfig, settings: ApproachSettings) -> float:
-    """The guard's clearance (m): ``guard_clearance`` from the footprint's edge."""
-    return settings.guard_clearance + float(getattr(config, 'footprint_radius', 0.0))
+    """The guard's clearance (m): ``guard_clearance``, from the footprint's edge with
+    ``guard_body`` (else from the base's centre)."""
+    body = float(getattr(config, 'footprint_radius', 0.0)) if settings.guard_body else 0.0
+    return settings.guard_clearance + body
 
 
 # The path the base drives may exceed the commanded one by its distance error (the
@@ -528,7 +536,7 @@ class Decision:
     A STOP ends the approach with ``outcome`` (ARRIVED, NOT_FOUND or FAILED). ``detail``
     says more than the reason (e.g. which search budget ran out); ``clamped`` marks a window
     shortened by the safety clamp, ``search`` a search step, ``blocked`` a turn in place where
-    the reads allow no step (the guard's bound, less the clearance from the body's edge).
+    the reads allow no step (the guard's bound, less its clearance).
     """
 
     stop: bool
@@ -671,7 +679,7 @@ class Approach:
         :func:`reads_lower` of the scan's lowest level (:func:`lowest_heard`), at most each
         remembered look's bound less the path driven since where that look heard the tag at a
         lower level (the reads disagree: one of them is faded, and the nearer is the safe
-        one to believe), less ``clear`` (:func:`clearance`: from the footprint's edge).
+        one to believe), less ``clear`` (:func:`clearance`).
         Where the reads agree with each other and with the belief (:func:`clean_code`, the
         belief's range between the read range of the level below the one heard,
         :func:`guard_edges`, and the model's range of the level heard) the bound takes
@@ -712,7 +720,7 @@ class Approach:
         reason = check_estimate(estimate)
         if reason:
             return failed(reason)
-        # The estimate is of the base's centre; eps, the stand-off and the clearance are
+        # The estimate is of the base's centre; eps, the stand-off and min_distance are
         # from the footprint's edge (about_centre leaves the config no footprint: the
         # guard's clearance is taken first).
         clear = clearance(config, settings)
@@ -1111,8 +1119,8 @@ class ApproachCore:
             # Not a fault: a later look may hear the tag otherwise and allow a step.
             out += [Count('guard_blocked_windows'),
                     Log('info', f'scan {scan_id}: the reads allow no step nearer the tag '
-                        "(their bound, less the clearance from the body's edge): turning to "
-                        'the estimate and looking again')]
+                        '(their bound, less the clearance): turning to the estimate and '
+                        'looking again')]
         return out + self._move(decision.plan, scan_id, now, token)
 
     def motion_result(self, report: WindowReport, now: float | None = None) -> list[Act]:

@@ -10,6 +10,7 @@ import pytest
 from rfid_core.sensor_model import DEFAULT_LEVELS, range_table_for_levels
 from rfid_mpc_planner.approach import (
     ApproachCore,
+    ApproachSettings,
     CANCELLED,
     Command,
     Count,
@@ -209,7 +210,8 @@ def test_outcomes_name_every_message_constant():
 def test_a_turn_where_the_reads_allow_no_step_is_counted_and_said():
     mpc = with_model_edges(MpcConfig(mode='active', footprint_radius=0.17),
                            range_table_for_levels(DEFAULT_LEVELS))
-    core = ApproachCore(PlannerSettings(mpc=mpc), now=0.0)
+    core = ApproachCore(PlannerSettings(mpc=mpc, approach=ApproachSettings(guard_body=True)),
+                        now=0.0)
     assert core.start(0.0) == []
     n_angles = len(mpc.scan_angles)
     # heard straight ahead from the third level up: the tag beyond 0.177 m of the antenna,

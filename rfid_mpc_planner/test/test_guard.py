@@ -34,6 +34,7 @@ N_LEVELS = len(ACTIVE.probe_edges)
 AHEAD = min(range(N_ANGLES), key=lambda j: abs(ACTIVE.scan_angles[j]))
 SETTINGS = ApproachSettings()
 UNGUARDED = replace(SETTINGS, guard_factor=0.0)
+BODY = replace(SETTINGS, guard_body=True)
 ALL = tuple(range(N_ANGLES))
 EDGES = guard_edges(ACTIVE)
 F, C = SETTINGS.guard_factor, SETTINGS.guard_clearance
@@ -153,16 +154,17 @@ def test_other_modes_are_not_guarded():
         _step(Approach().decide(est, paper, UNGUARDED)))
 
 
-def test_the_clearance_is_measured_from_the_footprint():
+def test_the_clearance_is_measured_from_the_footprint_with_guard_body():
     assert clearance(ACTIVE, SETTINGS) == SETTINGS.guard_clearance
-    assert clearance(SimpleNamespace(footprint_radius=0.2), SETTINGS) == pytest.approx(
-        SETTINGS.guard_clearance + 0.2)
+    body = SimpleNamespace(footprint_radius=0.2)
+    assert clearance(body, SETTINGS) == SETTINGS.guard_clearance
+    assert clearance(body, BODY) == pytest.approx(SETTINGS.guard_clearance + 0.2)
 
 
 @settings(max_examples=200, deadline=None)
 @given(lowest=st.integers(-1, N_LEVELS - 1), r=st.floats(0.05, 5.0),
        sr=st.floats(0.0, 0.3), radius=st.floats(0.01, 0.4))
-def test_with_a_footprint_no_window_brings_its_edge_within_the_clearance(lowest, r, sr,
+def test_with_guard_body_no_window_brings_the_edge_within_the_clearance(lowest, r, sr,
                                                                          radius):
     # The reads bound the tag's range from the antenna at the base's centre; the body
     # reaches radius further. Heard nowhere, the window is a search leg under the same bound.
@@ -170,7 +172,7 @@ def test_with_a_footprint_no_window_brings_its_edge_within_the_clearance(lowest,
     code = _code(lowest) if lowest >= 0 else (False,) * (N_LEVELS * N_ANGLES)
     est = replace(_wrong(r, code, sr=sr), found=lowest >= 0)
     bound = reads_lower(lowest_heard(est, body), 0.0, body, SETTINGS)
-    d = Approach().decide(est, body, SETTINGS)
+    d = Approach().decide(est, body, BODY)
     if not d.stop:
         assert d.plan.distances[0] <= max(0.0, bound - SETTINGS.guard_clearance - radius) + 1e-9
 
@@ -317,13 +319,13 @@ def test_the_readers_word_is_on_the_models_ranges_not_a_learnt_scale():
     assert Approach().decide(heard, ACTIVE, SETTINGS).outcome is Outcome.ARRIVED
 
 
-def test_where_a_body_leaves_no_step_the_robot_turns_and_says_so():
+def test_where_guard_body_leaves_no_step_the_robot_turns_and_says_so():
     # Heard lowest at the third level (missed at 0.354 m): the reads put the tag beyond
     # 0.177 m of the antenna. A point robot steps; a 0.17 m body, whose edge with its
     # clearance reaches 0.22 m, only turns to the estimate and looks again.
     est = _wrong(0.8, _code(2), sr=0.05, b=0.3)
     point = Approach().decide(est, ACTIVE, SETTINGS)
     assert _step(point) > 0.0 and not point.blocked
-    body = Approach().decide(est, replace(ACTIVE, footprint_radius=0.17), SETTINGS)
+    body = Approach().decide(est, replace(ACTIVE, footprint_radius=0.17), BODY)
     assert _step(body) == 0.0 and body.blocked
     assert body.plan.headings[0] == pytest.approx(0.3)
