@@ -100,6 +100,9 @@ class Step:
     heading: float = 0.0
     distance: float = 0.0
     station: float = math.nan  # a drive's: the tag's distance from the antenna it ends at
+    # a move's: the heading it ends at (rad, CCW from facing the tag), so that a robot that
+    # turned more or less than it was told can be turned to it (turn_to_face)
+    facing: float = 0.0
 
 
 def default_stations(tag_distance: float, closest: float, n: int) -> tuple[float, ...]:
@@ -150,7 +153,7 @@ class Procedure:
         for k, station in enumerate(self.stations):
             for h in self.headings:
                 if abs(h - facing) > 1e-9:
-                    out.append(Step('move', math.remainder(h - facing, math.tau)))
+                    out.append(Step('move', math.remainder(h - facing, math.tau), facing=h))
                     facing = h
                 out.append(Step('scan'))
             if k + 1 < len(self.stations):
@@ -205,6 +208,27 @@ def antenna_geometry(pose: tuple[float, float, float], tag_xy: tuple[float, floa
     dx, dy = tag_xy[0] - ax, tag_xy[1] - ay
     bearing = math.atan2(dy, dx) - (yaw + myaw + antenna_angle)
     return math.hypot(dx, dy), abs(math.remainder(bearing, math.tau))
+
+
+def turn_to_face(pose: tuple[float, float, float], tag_xy: tuple[float, float],
+                 facing: float, mount: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> float:
+    """The turn in place (rad, CCW, within +-pi) after which the antenna's boresight is
+    ``facing`` rad CCW of the line from the antenna to the tag at ``tag_xy``, for a robot at
+    ``pose`` with the antenna at ``mount``. An antenna off the centre moves as the robot
+    turns: a few fixed-point steps (exact in one for an antenna at the centre)."""
+    x, y, yaw = pose
+    mx, my, myaw = mount
+    turn = 0.0
+    for _ in range(8):
+        heading = yaw + turn
+        ax = x + mx * math.cos(heading) - my * math.sin(heading)
+        ay = y + mx * math.sin(heading) + my * math.cos(heading)
+        to_tag = math.atan2(tag_xy[1] - ay, tag_xy[0] - ax)
+        step = math.remainder(to_tag + facing - (heading + myaw), math.tau)
+        turn = math.remainder(turn + step, math.tau)
+        if abs(step) < 1e-9:
+            break
+    return turn
 
 
 def start_tag_xy(tag_distance: float, mount: tuple[float, float, float] = (0.0, 0.0, 0.0)

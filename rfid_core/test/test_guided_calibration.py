@@ -135,6 +135,30 @@ def test_antenna_geometry_in_the_odometry_frame():
     assert phi == pytest.approx(0.0, abs=1e-12)
 
 
+def test_each_move_says_the_heading_it_ends_at():
+    facing = 0.0
+    for s in PROCEDURE.steps():
+        if s.kind == 'move':
+            facing = math.remainder(facing + s.heading, math.tau)
+            assert s.facing == pytest.approx(facing, abs=1e-9)
+
+
+@pytest.mark.parametrize('mount', [(0.0, 0.0, 0.0), (0.15, 0.05, 0.3)])
+@pytest.mark.parametrize('facing', [0.0, 1.2, -1.2])
+def test_a_turn_to_face_leaves_the_antenna_at_the_heading_asked(mount, facing):
+    # a robot turned 0.25 rad further than it was told (a base decelerating after an abort)
+    tag = (2.0, 0.5)
+    pose = (0.3, -0.2, 0.25 + 0.4)
+    turn = gc.turn_to_face(pose, tag, facing, mount)
+    x, y, yaw = pose[0], pose[1], pose[2] + turn
+    ax = x + mount[0] * math.cos(yaw) - mount[1] * math.sin(yaw)
+    ay = y + mount[0] * math.sin(yaw) + mount[1] * math.cos(yaw)
+    boresight = yaw + mount[2]
+    to_tag = math.atan2(tag[1] - ay, tag[0] - ax)
+    assert math.remainder(boresight - to_tag, math.tau) == pytest.approx(facing, abs=1e-6)
+    assert abs(turn) <= math.pi
+
+
 @pytest.fixture(scope='module')
 def fitted():
     rd = family('typical', PLAN)(np.random.default_rng(0))

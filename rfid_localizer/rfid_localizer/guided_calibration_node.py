@@ -245,15 +245,21 @@ class GuidedCalibrationNode(Node):
             self._scans.clear()
             return
         self._retries = 0
-        distance = float(s.distance)
-        if distance > 0.0 and self._pose is not None and self._tag is not None:
-            # to the station as odometry measures it: a base that stops short of each
-            # window's distance would otherwise end the procedure short of the tag
+        heading, distance = float(s.heading), float(s.distance)
+        if self._pose is not None and self._tag is not None:
             p = self._pose
-            turned = (p.x, p.y, p.yaw + float(s.heading))
-            r, _ = gc.antenna_geometry(turned, self._tag, self.mount)
-            distance = min(max(r - s.station, 0.0), distance + 0.2)
-        self._send(float(s.heading), distance)
+            # to the step's heading as odometry measures it, not by the step's turn: a turn
+            # that ended long (a base decelerating after an abort) would otherwise stay in
+            # every heading after it
+            heading = gc.turn_to_face((p.x, p.y, p.yaw), self._tag, float(s.facing),
+                                      self.mount)
+            if distance > 0.0:
+                # to the station as odometry measures it: a base that stops short of each
+                # window's distance would otherwise end the procedure short of the tag
+                turned = (p.x, p.y, p.yaw + heading)
+                r, _ = gc.antenna_geometry(turned, self._tag, self.mount)
+                distance = min(max(r - s.station, 0.0), distance + 0.2)
+        self._send(heading, distance)
 
     def _send(self, heading: float, distance: float) -> None:
         cmd = MotionCommand(mode=MotionCommand.MOVE, heading=heading, distance=distance,
