@@ -764,7 +764,9 @@ class ReaderNode(LifecycleNode):
             sub = self._result_sub
             if sub is not None:
                 # Whether to wait for an executor's reports: the graph says whether one is.
-                core.executor_reports(self.count_publishers(sub.topic_name) > 0)
+                # An event: a worker's call returns the actions it had ready before it (a
+                # read's publication whose notice is still on its way), so they are applied.
+                self._apply(core.executor_reports(self.count_publishers(sub.topic_name) > 0))
             self._apply(core.tick(self._now()))
 
     def _on_io_done(self) -> None:

@@ -22,7 +22,9 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
 
 from rfid_interfaces.msg import MotionCommand, RfidRead
+from rfid_reader_driver.core_worker import CoreWorker
 from rfid_reader_driver.emulator import M100Emulator, static_tags, StaticTag
+from rfid_reader_driver.reader_core import Count
 from rfid_reader_driver.reader_node import ReaderNode, READS_QOS
 from rfid_ros import convert
 from rfid_ros.params import ParameterError
@@ -373,6 +375,22 @@ def test_moving_robot_aborts_a_scan_between_turns(make_rig, emulator, ctx):
     assert rig.spin_until(lambda: len(col.scans[scan_id]) == 12)
     failed = [r for r in col.scans[scan_id].values() if r.status == RfidRead.STATUS_FAILED]
     assert failed and all('moved' in r.error for r in failed)
+
+
+def test_a_tick_carries_out_what_the_worker_had_ready(make_rig, emulator, ctx):
+    # A read ends on the worker and its notice waits behind the read timer: the timer's tick
+    # asks the worker whether an executor reports (an event) before its tick, and that event
+    # hands back the read's actions. They were dropped there: a scan lost a read (it never
+    # completed) or a turn (the robot never reached the angle).
+    rig, base = base_rig(make_rig, emulator, ctx)
+    worker = rig.reader.core
+    assert isinstance(worker, CoreWorker)
+    assert rig.spin_until(lambda: len(rig.collector.reads) >= 1)
+    # Not spinning, the worker starts no tick: idle, it stays idle.
+    assert worker.run_when_free(lambda: [], 5.0) == []
+    worker._ready_add([Count('ready_before_the_tick')])  # the read's actions, not yet taken
+    rig.reader.tick()
+    assert rig.reader.health.counters['ready_before_the_tick'] == 1
 
 
 def test_base_pointing_needs_scan_when_still(make_rig, emulator):
