@@ -425,6 +425,10 @@ class ReaderCore:
         self.true_pose: Pose2D | None = None
         self._odom_seen = False
         self._still = False
+        # Why the scan in progress must end, latched when an event says so: a robot that
+        # moved and stopped again between two ticks (odometry queued behind a read) still
+        # moved during the scan.
+        self._broken = ''
         self._pending: ReadSlot | None = None
         self._held: tuple[ReadSlot, ReadResult] | None = None
         self._last_angle: float | None = None
@@ -518,6 +522,8 @@ class ReaderCore:
             return self._problems(Problem('bad_odom', 'non-finite odometry pose ignored'))
         self._odom_seen = True
         self._still = still
+        if self.in_scan and not self._broken:
+            self._broken = self.pointing.broken(self._motion_allows_scans())
         return []
 
     def on_antenna(self, angle: object) -> list[Action]:
@@ -553,8 +559,9 @@ class ReaderCore:
                 return self._problems(*out)
             self.pointing.scan_started()
             self.scanner.start()
+            self._broken = ''
         else:
-            why = self._scan_broken()
+            why = self._broken or self._scan_broken()
             if why:
                 self._abort(why, 'aborted_scans', now, out)
                 return self._problems(*out)
@@ -635,11 +642,10 @@ class ReaderCore:
         return list(actions)
 
     def _may_scan(self) -> bool:
-        if not self._connected():
-            return False
-        if not self.settings.scan_when_still:
-            return True
-        return self._odom_seen and self._still
+        return self._connected() and self._motion_allows_scans()
+
+    def _motion_allows_scans(self) -> bool:
+        return not self.settings.scan_when_still or (self._odom_seen and self._still)
 
     def _may_start(self, now: float) -> bool:
         return self._may_scan() and self.pointing.may_start(now)
@@ -709,6 +715,7 @@ class ReaderCore:
             rest.append(self._held[0])
         self._pending = None
         self._held = None
+        self._broken = ''
         self._last_angle = None
         self._waiting = False
         if counter == self.pointing.timeout_counter:

@@ -73,6 +73,36 @@ def test_scan_when_still_waits_for_odometry_and_aborts_on_motion():
     assert log.problems('aborted_scans')
 
 
+@pytest.mark.parametrize('pointing', ['none', 'pan', 'base'])
+def test_motion_between_two_ticks_aborts_the_scan(pointing):
+    # Odometry queued behind a slow read arrives all at once: the robot moved and stopped
+    # again before the next tick. It moved during the scan all the same.
+    core, log = core_of(pointing, scan_when_still=True), Log()
+    base = Base(core, log)
+
+    def run(t: float, until) -> float:
+        for _ in range(500):
+            (answer_pan(core, log, t) if pointing == 'pan' else base.step(t))
+            t += DT
+            if until():
+                return t
+        raise AssertionError('condition not reached')
+
+    t = run(0.0, lambda: len(log.reads) >= 2)
+    log.add(core.on_odom(base.yaw, (0.2, 0.0, 0.0)))
+    log.add(core.on_odom(base.yaw, (0.0, 0.0, 0.0)))
+    n = len(log.reads)
+    run(t, lambda: len(scans(log)[1]) == PLAN.n_reads)
+    scan = scans(log)[1]
+    assert n < PLAN.n_reads
+    assert all(r.result.status == ReadStatus.FAILED and 'moved' in r.result.error
+               for r in scan[n:])
+    assert log.problems('aborted_scans')
+    # The next scan starts afresh.
+    run(t + 10.0, lambda: 2 in scans(log) and len(scans(log)[2]) >= 2)
+    assert all(r.result.status == ReadStatus.OK for r in scans(log)[2])
+
+
 def test_a_read_of_another_tag_is_not_found_and_found_reads_name_their_tag():
     other = FakeBackend(lambda i, a: ReadResult(ReadStatus.OK, True, 'E2 00 99', -50.0))
     core = ReaderCore(PLAN, other, 'none', Settings(scan_when_still=False), target_epc=EPC)
