@@ -1,13 +1,18 @@
-"""The guided calibration node against an executor that refuses: a refused move is sent again
-on newer odometry, a bounded number of times, and then ends the run.
+"""The guided calibration node against an executor that refuses or stops short: the step
+goes again on newer odometry, from where odometry says the robot is, a bounded number of
+times, and then ends the run.
 
 One process: the node, and a peer that publishes odometry and answers every MOVE on
-``cmd_motion`` with a refusal (as the motion executor does for odometry it judges stale).
+``cmd_motion`` with a refusal (as the motion executor does for odometry it judges stale), or
+with an abort part way.
 """
 
 from __future__ import annotations
 
+import math
+
 from nav_msgs.msg import Odometry
+import pytest
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -73,3 +78,55 @@ def test_a_refused_move_is_sent_again_then_ends_the_run(context, tmp_path):
     assert node.exit_code == gcn.EXIT_FAILED
     assert 'the executor ended move 0' in node.message and 'no fresh odometry' in node.message
     assert not out.exists()
+
+
+class StallingExecutor(RefusingExecutor):
+    """A base that turns: the first MOVE stops part way (aborted, the base turning on after
+    the report says it stopped); every later one is done in full."""
+
+    def __init__(self, context) -> None:
+        self.yaw = 0.0
+        super().__init__(context)
+
+    def _publish_odom(self) -> None:
+        msg = Odometry()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = 'odom'
+        msg.pose.pose.orientation.z = math.sin(self.yaw / 2.0)
+        msg.pose.pose.orientation.w = math.cos(self.yaw / 2.0)
+        self._odom.publish(msg)
+
+    def _on_command(self, cmd: MotionCommand) -> None:
+        if cmd.mode != MotionCommand.MOVE:
+            return
+        self.moves.append(cmd)
+        first = len(self.moves) == 1
+        self.yaw += 0.6 * cmd.heading if first else cmd.heading
+        self._result.publish(MotionResult(
+            status=MotionResult.STATUS_ABORTED if first else MotionResult.STATUS_DONE,
+            reason=MotionResult.REASON_SAFETY_STOP if first else MotionResult.REASON_NONE,
+            command_stamp=cmd.header.stamp, heading=cmd.heading, distance=cmd.distance,
+            duration=cmd.duration, executed_turn=(0.4 if first else 1.0) * cmd.heading,
+            message='stalled' if first else ''))
+
+
+def test_an_aborted_move_goes_again_from_where_odometry_says_the_robot_is(context, tmp_path):
+    peer = StallingExecutor(context)
+    node = gcn.GuidedCalibrationNode(namespace=NAMESPACE, context=context, parameter_overrides=[
+        Parameter('output', value=str(tmp_path / 'cal.yaml')),
+        Parameter('tag_distance', value=2.0), Parameter('headings', value=[0.5, -0.5])])
+    executor = MultiThreadedExecutor(num_threads=2, context=context)
+    executor.add_node(peer)
+    executor.add_node(node)
+    try:
+        assert wait_while_spinning(executor, lambda: len(peer.moves) >= 2, TIMEOUT)
+    finally:
+        stop_spinning(executor)
+        node.destroy_node()
+        peer.destroy_node()
+    first, again = peer.moves[:2]
+    assert abs(first.heading) > 0.1
+    # The rest of the turn as odometry measures it (0.4 of it), not as the report has it
+    # (which would leave 0.6): a base that turned on after its stop is not turned twice.
+    assert again.heading == pytest.approx(0.4 * first.heading, abs=0.02)
+    assert node.exit_code is None  # the retry went out; the run goes on

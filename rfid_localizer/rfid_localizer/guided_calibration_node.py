@@ -11,9 +11,9 @@ Where the tag was at each read comes from odometry only (``odom``), from the pos
 start. At the end it fits the reads (:func:`rfid_core.guided_calibration.fit`), writes the
 calibration file ``output`` and exits 0; a procedure that cannot pin the model (a level
 read beyond the furthest station, the tag never heard) exits 2 with the reason and writes
-nothing. A move the executor aborts is completed from what odometry says was done, and one it
-refuses (odometry it judged stale for a moment) is sent again on the next odometry message
-(twice at most in all); one it refuses or aborts again, no odometry for ``odom_timeout`` or no
+nothing. A move the executor aborts or refuses (odometry it judged stale for a moment) goes
+again once newer odometry has come, computed from where odometry says the robot is (twice
+at most in all); one it refuses or aborts again, no odometry for ``odom_timeout`` or no
 complete scan within ``scan_timeout`` stops the base and ends the run (exit 1).
 
 ``pointing`` must be the reader's: with ``base`` the reader turns the robot to each scan angle
@@ -47,7 +47,7 @@ EXIT_DONE, EXIT_FAILED, EXIT_REFUSED = 0, 1, 2
 _PERIOD = 0.1
 _ASSERTS_PER_LEASE = 4
 POINTINGS = ('base', 'pan', 'ports', 'none')
-MOVE_RETRIES = 2  # a move the executor refused or aborted is sent again this often
+MOVE_RETRIES = 2  # a move the executor refused or aborted goes again this often
 
 PARAMS = (
     Param('output', '', 'The calibration file to write (YAML; must not be empty).'),
@@ -117,13 +117,12 @@ class GuidedCalibrationNode(Node):
         self.result: gc.GuidedFit | None = None
         self._pose: Pose2D | None = None
         self._pose_time = -math.inf
-        self._resend_after = -math.inf   # a refused move goes again on odometry newer than this
+        self._resend_after = -math.inf   # a retried step goes on odometry newer than this
         self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
         self._tag: tuple[float, float] | None = None
         self._state = 'start'
         self._since = 0.0        # when the current move was sent / the scan may begin
         self._command_stamp = None
-        self._move = (0.0, 0.0)
         self._retries = 0
         self._scans: dict[int, dict[int, RfidRead]] = {}
         self.scans_used = 0
@@ -186,22 +185,14 @@ class GuidedCalibrationNode(Node):
                 or self._retries >= MOVE_RETRIES:
             self._fail(why)
             return
+        # A refusal (odometry the executor judged stale: a moment's delay on a loaded
+        # machine) or a stall under way (its safety stop): the step again, from where
+        # odometry newer than the report says the robot is. A command refused for good is
+        # refused again.
         self._retries += 1
-        if msg.status == MotionResult.STATUS_REFUSED:
-            # Nothing was executed. The executor refuses a move on odometry it judges stale,
-            # which a moment's delay on a loaded machine makes so: the same move, once newer
-            # odometry has come (a command it refuses for good is refused again).
-            self.get_logger().warn(f'{why}: sent again on the next odometry, retry '
-                                   f'{self._retries} of {MOVE_RETRIES}')
-            self._state, self._resend_after = 'resend', self._pose_time
-            return
-        # a base that stalled under way (the executor's safety stop): the rest of the move,
-        # from what odometry says was done, once more
-        turn = math.remainder(self._move[0] - float(msg.executed_turn), math.tau)
-        rest = max(self._move[1] - max(float(msg.executed_distance), 0.0), 0.0)
-        self.get_logger().warn(f'{why}: sending the rest (turn {turn:+.2f} rad, drive '
-                               f'{rest:.2f} m), retry {self._retries} of {MOVE_RETRIES}')
-        self._send(turn, rest)
+        self.get_logger().warn(f'{why}: the step again on the next odometry, retry '
+                               f'{self._retries} of {MOVE_RETRIES}')
+        self._state, self._resend_after = 'resend', self._pose_time
 
     # --- the procedure ---
 
@@ -245,6 +236,11 @@ class GuidedCalibrationNode(Node):
             self._scans.clear()
             return
         self._retries = 0
+        self._send(*self._step_move())
+
+    def _step_move(self) -> tuple[float, float]:
+        """(turn, distance) of the current move step from where odometry says the robot is."""
+        s = self.steps[self.step]
         heading, distance = float(s.heading), float(s.distance)
         if self._pose is not None and self._tag is not None:
             p = self._pose
@@ -259,7 +255,7 @@ class GuidedCalibrationNode(Node):
                 turned = (p.x, p.y, p.yaw + heading)
                 r, _ = gc.antenna_geometry(turned, self._tag, self.mount)
                 distance = min(max(r - s.station, 0.0), distance + 0.2)
-        self._send(heading, distance)
+        return heading, distance
 
     def _send(self, heading: float, distance: float) -> None:
         cmd = MotionCommand(mode=MotionCommand.MOVE, heading=heading, distance=distance,
@@ -268,7 +264,6 @@ class GuidedCalibrationNode(Node):
         cmd.header.stamp = self.get_clock().now().to_msg()
         cmd.header.frame_id = 'base_link'
         self._command_stamp = cmd.header.stamp
-        self._move = (heading, distance)
         self._state, self._since = 'moving', self._now()
         self._pub.publish(cmd)
 
@@ -287,7 +282,7 @@ class GuidedCalibrationNode(Node):
         if age > float(self.params['odom_timeout']):
             self._fail(f'no odometry for {age:.1f} s')
         elif self._state == 'resend' and self._pose_time > self._resend_after:
-            self._send(*self._move)
+            self._send(*self._step_move())
         elif self._state == 'moving' and now - self._since > float(self.params['window']) + 5.0:
             self._fail(f'move {self.step} not reported done within its window')
         elif self._state == 'scanning' and now - self._since > float(self.params['scan_timeout']):
