@@ -508,7 +508,7 @@ def guard_edges(config: MpcConfig) -> tuple[float, ...]:
 def clearance(config: MpcConfig, settings: ApproachSettings) -> float:
     """The guard's clearance (m): ``guard_clearance``, from the footprint's edge with
     ``guard_body`` (else from the base's centre)."""
-    body = float(getattr(config, 'footprint_radius', 0.0)) if settings.guard_body else 0.0
+    body = config.footprint_radius if settings.guard_body else 0.0
     return settings.guard_clearance + body
 
 

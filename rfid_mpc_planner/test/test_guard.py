@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from dataclasses import replace
 import math
-from types import SimpleNamespace
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -156,7 +155,7 @@ def test_other_modes_are_not_guarded():
 
 def test_the_clearance_is_measured_from_the_footprint_with_guard_body():
     assert clearance(ACTIVE, SETTINGS) == SETTINGS.guard_clearance
-    body = SimpleNamespace(footprint_radius=0.2)
+    body = replace(ACTIVE, footprint_radius=0.2)
     assert clearance(body, SETTINGS) == SETTINGS.guard_clearance
     assert clearance(body, BODY) == pytest.approx(SETTINGS.guard_clearance + 0.2)
 
