@@ -386,8 +386,10 @@ def test_a_tick_carries_out_what_the_worker_had_ready(make_rig, emulator, ctx):
     worker = rig.reader.core
     assert isinstance(worker, CoreWorker)
     assert rig.spin_until(lambda: len(rig.collector.reads) >= 1)
-    # Not spinning, the worker starts no tick: idle, it stays idle.
-    assert worker.run_when_free(lambda: [], 5.0) == []
+    # Once free, and not spinning, the worker starts no tick: it stays idle. (What it had
+    # ready is handed to this call and dropped: the test wants none but its own.)
+    worker.run_when_free(lambda: [], 5.0)
+    assert not worker.busy
     worker._ready_add([Count('ready_before_the_tick')])  # the read's actions, not yet taken
     rig.reader.tick()
     assert rig.reader.health.counters['ready_before_the_tick'] == 1
