@@ -35,8 +35,7 @@ done
 rm -f "$ROOT"/.coverage "$ROOT"/.coverage.*
 # In parallel where pytest-xdist is installed (requirements/test.txt) and RFID_TEST_WORKERS
 # asks for it: that many processes, each taking tests as it frees up, in a DDS domain of its
-# own (see conftest.py). One process by default: on two cores two workers starve the serial
-# and lifecycle reader tests' timing waits (failures in 3 of 4 fresh runs).
+# own (see conftest.py). One process by default (docs/testing.md says why).
 workers="${RFID_TEST_WORKERS:-0}"
 par=()
 if [ "$workers" != 0 ] && python3 -c 'import xdist' 2>/dev/null; then
