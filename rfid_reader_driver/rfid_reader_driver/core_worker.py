@@ -78,11 +78,20 @@ class CoreWorker:
 
     def configure(self, settings: Settings) -> None:
         """New settings (validated by the node's parameters), applied when the core is free;
-        an error of a queued one is counted (``core_errors``)."""
+        an error of a queued one is counted (``core_errors``). Returns nothing: the actions
+        ready for :meth:`take` stay there, in their order."""
         def apply() -> list[Action]:
             self.core.configure(settings)
             return []
-        self._ready_add(self._call(apply))
+        with self._mutex:
+            if self._busy:
+                self._queue.append(apply)
+                return
+            self._busy = True
+        try:
+            self.core.configure(settings)
+        finally:
+            self._release()
 
     def set_target(self, epc: str, now: float) -> list[Action]:
         return self._call(lambda: self.core.set_target(epc, now))
@@ -153,11 +162,6 @@ class CoreWorker:
             return ready + list(fn())
         finally:
             self._release()
-
-    def _ready_add(self, actions: list[Action]) -> None:
-        if actions:
-            with self._mutex:
-                self._ready = actions + self._ready
 
     def _release(self) -> None:
         with self._mutex:

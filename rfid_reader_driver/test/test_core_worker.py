@@ -95,6 +95,27 @@ def test_a_read_in_progress_holds_up_no_event_and_the_core_sees_them_after_it(ri
     assert len(backend.reads) == 1
 
 
+def test_new_settings_leave_the_ready_actions_to_take_in_order(rig):
+    worker, backend, notified = rig
+    _still(worker)
+    worker.tick(1.0)
+    assert backend.reading.wait(WAIT)
+    settings = Settings(scan_when_still=True, timeout=2.0)
+    assert worker.configure(settings) is None  # queued behind the read
+    backend.gate.set()
+    assert notified.event.wait(WAIT)
+    notified.event.clear()
+    # The first read's actions wait for take(); settings given now (the core free, at once)
+    # neither hand them out nor reorder them.
+    assert worker.configure(settings) is None
+    assert worker.core.settings == settings
+    actions = worker.tick(1.1)  # the next read starts; the ready actions come out
+    assert notified.event.wait(WAIT)
+    actions += worker.take()
+    reads = [a for a in actions if isinstance(a, PublishRead)]
+    assert [r.slot.index for r in reads] == [0, 1]
+
+
 def test_stop_waits_for_the_read_and_ends_the_scan(rig):
     worker, backend, notified = rig
     _still(worker)

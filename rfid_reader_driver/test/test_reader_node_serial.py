@@ -390,7 +390,8 @@ def test_a_tick_carries_out_what_the_worker_had_ready(make_rig, emulator, ctx):
     # ready is handed to this call and dropped: the test wants none but its own.)
     worker.run_when_free(lambda: [], 5.0)
     assert not worker.busy
-    worker._ready_add([Count('ready_before_the_tick')])  # the read's actions, not yet taken
+    with worker._mutex:  # the read's actions, not yet taken
+        worker._ready.append(Count('ready_before_the_tick'))
     rig.reader.tick()
     assert rig.reader.health.counters['ready_before_the_tick'] == 1
 
