@@ -49,10 +49,12 @@ class RefusingExecutor(Node):
         if cmd.mode != MotionCommand.MOVE:
             return
         self.moves.append(cmd)
-        self._result.publish(MotionResult(
+        result = MotionResult(
             status=MotionResult.STATUS_REFUSED, reason=MotionResult.REASON_INVALID,
             command_stamp=cmd.header.stamp, heading=cmd.heading, distance=cmd.distance,
-            duration=cmd.duration, message='no fresh odometry (none for 0.65 s)'))
+            duration=cmd.duration, message='no fresh odometry (none for 0.65 s)')
+        result.header.stamp = self.get_clock().now().to_msg()
+        self._result.publish(result)
 
 
 def test_a_refused_move_is_sent_again_then_ends_the_run(context, tmp_path):
@@ -81,17 +83,32 @@ def test_a_refused_move_is_sent_again_then_ends_the_run(context, tmp_path):
 
 
 class StallingExecutor(RefusingExecutor):
-    """A base that turns: the first MOVE stops part way (aborted, the base turning on after
-    the report says it stopped); every later one is done in full."""
+    """A base that turns: the first MOVE stops part way, reported aborted with 0.4 of its
+    turn done, and the base turns on for COAST s after the report (decelerating) to 0.6 of
+    it; every later MOVE is done in full at once."""
+
+    COAST = 0.5
 
     def __init__(self, context) -> None:
         self.yaw = 0.0
+        self._coast: tuple[float, float, float] | None = None  # (from, to, until)
         super().__init__(context)
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
 
     def _publish_odom(self) -> None:
         msg = Odometry()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = 'odom'
+        if self._coast is not None:
+            start, end, until = self._coast
+            left = until - self._now()
+            if left > 0.0:
+                self.yaw = end - (end - start) * left / self.COAST
+                msg.twist.twist.angular.z = (end - start) / self.COAST
+            else:
+                self.yaw, self._coast = end, None
         msg.pose.pose.orientation.z = math.sin(self.yaw / 2.0)
         msg.pose.pose.orientation.w = math.cos(self.yaw / 2.0)
         self._odom.publish(msg)
@@ -101,13 +118,19 @@ class StallingExecutor(RefusingExecutor):
             return
         self.moves.append(cmd)
         first = len(self.moves) == 1
-        self.yaw += 0.6 * cmd.heading if first else cmd.heading
-        self._result.publish(MotionResult(
+        if first:
+            self.yaw += 0.4 * cmd.heading
+            self._coast = (self.yaw, self.yaw + 0.2 * cmd.heading, self._now() + self.COAST)
+        else:
+            self.yaw += cmd.heading
+        result = MotionResult(
             status=MotionResult.STATUS_ABORTED if first else MotionResult.STATUS_DONE,
             reason=MotionResult.REASON_SAFETY_STOP if first else MotionResult.REASON_NONE,
             command_stamp=cmd.header.stamp, heading=cmd.heading, distance=cmd.distance,
             duration=cmd.duration, executed_turn=(0.4 if first else 1.0) * cmd.heading,
-            message='stalled' if first else ''))
+            message='stalled' if first else '')
+        result.header.stamp = self.get_clock().now().to_msg()
+        self._result.publish(result)
 
 
 def test_an_aborted_move_goes_again_from_where_odometry_says_the_robot_is(context, tmp_path):
@@ -126,7 +149,7 @@ def test_an_aborted_move_goes_again_from_where_odometry_says_the_robot_is(contex
         peer.destroy_node()
     first, again = peer.moves[:2]
     assert abs(first.heading) > 0.1
-    # The rest of the turn as odometry measures it (0.4 of it), not as the report has it
-    # (which would leave 0.6): a base that turned on after its stop is not turned twice.
+    # The rest of the turn from where the base came to rest (0.4 of it), not as the report
+    # has it (0.6 left), nor from odometry while it still turned on (between the two).
     assert again.heading == pytest.approx(0.4 * first.heading, abs=0.02)
     assert node.exit_code is None  # the retry went out; the run goes on

@@ -12,9 +12,10 @@ start. At the end it fits the reads (:func:`rfid_core.guided_calibration.fit`), 
 calibration file ``output`` and exits 0; a procedure that cannot pin the model (a level
 read beyond the furthest station, the tag never heard) exits 2 with the reason and writes
 nothing. A move the executor aborts or refuses (odometry it judged stale for a moment) goes
-again once newer odometry has come, computed from where odometry says the robot is (twice
-at most in all); one it refuses or aborts again, no odometry for ``odom_timeout`` or no
-complete scan within ``scan_timeout`` stops the base and ends the run (exit 1).
+again once the base stands still after the report, computed from where odometry says the
+robot is (twice at most per move); one it refuses or aborts again, no odometry for
+``odom_timeout`` or no complete scan within ``scan_timeout`` stops the base and ends the run
+(exit 1).
 
 ``pointing`` must be the reader's: with ``base`` the reader turns the robot to each scan angle
 and back (the reads' angles are in the scan's frame), with ``pan`` a pan unit turns the
@@ -48,6 +49,11 @@ _PERIOD = 0.1
 _ASSERTS_PER_LEASE = 4
 POINTINGS = ('base', 'pan', 'ports', 'none')
 MOVE_RETRIES = 2  # a move the executor refused or aborted goes again this often
+# A retried move waits for odometry taken after the report with the base standing still
+# (below STILL_SPEED, m/s and rad/s), or RETRY_WAIT s (wall clock) for a base that never
+# reads still or stamps on a clock of its own.
+STILL_SPEED = 0.005
+RETRY_WAIT = 2.0
 
 PARAMS = (
     Param('output', '', 'The calibration file to write (YAML; must not be empty).'),
@@ -117,7 +123,12 @@ class GuidedCalibrationNode(Node):
         self.result: gc.GuidedFit | None = None
         self._pose: Pose2D | None = None
         self._pose_time = -math.inf
-        self._resend_after = -math.inf   # a retried step goes on odometry newer than this
+        self._odom_stamp = -math.inf
+        self._still = False
+        # a retried step goes on odometry stamped after the report (s, the nodes' clock), or
+        # on any newer than at the report (s, steady) once RETRY_WAIT is over
+        self._resend_after = -math.inf
+        self._resend_at = -math.inf
         self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
         self._tag: tuple[float, float] | None = None
         self._state = 'start'
@@ -158,6 +169,9 @@ class GuidedCalibrationNode(Node):
             self.get_logger().warn('non-finite odometry ignored', throttle_duration_sec=5.0)
             return
         self._pose, self._pose_time = pose, self._steady()
+        t = msg.twist.twist
+        self._still = all(abs(v) <= STILL_SPEED for v in (t.linear.x, t.linear.y, t.angular.z))
+        self._odom_stamp = convert.seconds(msg.header.stamp)
 
     def _on_read(self, msg: RfidRead) -> None:
         if self._state != 'scanning':
@@ -186,13 +200,21 @@ class GuidedCalibrationNode(Node):
             self._fail(why)
             return
         # A refusal (odometry the executor judged stale: a moment's delay on a loaded
-        # machine) or a stall under way (its safety stop): the step again, from where
-        # odometry newer than the report says the robot is. A command refused for good is
-        # refused again.
+        # machine) or a stall under way (its safety stop): the step again, from where the
+        # base came to rest after the report (a base decelerating after its stop turns on).
+        # A command refused for good is refused again.
         self._retries += 1
-        self.get_logger().warn(f'{why}: the step again on the next odometry, retry '
+        self.get_logger().warn(f'{why}: the step again once the base stands still, retry '
                                f'{self._retries} of {MOVE_RETRIES}')
-        self._state, self._resend_after = 'resend', self._pose_time
+        self._state = 'resend'
+        self._resend_after = convert.seconds(msg.header.stamp)
+        self._resend_at = self._steady()
+
+    def _resend_ready(self) -> bool:
+        if self._odom_stamp > self._resend_after and self._still:
+            return True
+        return (self._steady() - self._resend_at >= RETRY_WAIT
+                and self._pose_time > self._resend_at)
 
     # --- the procedure ---
 
@@ -281,7 +303,7 @@ class GuidedCalibrationNode(Node):
         age = self._steady() - self._pose_time
         if age > float(self.params['odom_timeout']):
             self._fail(f'no odometry for {age:.1f} s')
-        elif self._state == 'resend' and self._pose_time > self._resend_after:
+        elif self._state == 'resend' and self._resend_ready():
             self._send(*self._step_move())
         elif self._state == 'moving' and now - self._since > float(self.params['window']) + 5.0:
             self._fail(f'move {self.step} not reported done within its window')
