@@ -83,15 +83,7 @@ class CoreWorker:
         def apply() -> list[Action]:
             self.core.configure(settings)
             return []
-        with self._mutex:
-            if self._busy:
-                self._queue.append(apply)
-                return
-            self._busy = True
-        try:
-            self.core.configure(settings)
-        finally:
-            self._release()
+        self._call(apply, hand_ready=False)
 
     def set_target(self, epc: str, now: float) -> list[Action]:
         return self._call(lambda: self.core.set_target(epc, now))
@@ -142,18 +134,21 @@ class CoreWorker:
             ready = self._hold_locked()
         return self._run_held(ready, fn)
 
-    def _call(self, fn: Callable[[], list[Action]]) -> list[Action]:
+    def _call(self, fn: Callable[[], list[Action]], hand_ready: bool = True) -> list[Action]:
         with self._mutex:
             if self._busy:
                 self._queue.append(fn)
                 return []
-            ready = self._hold_locked()
+            ready = self._hold_locked(hand_ready)
         return self._run_held(ready, fn)
 
-    def _hold_locked(self) -> list[Action]:
-        """Take the core for this thread (the mutex held, the core free); the actions ready
-        until now, which come before the caller's."""
+    def _hold_locked(self, hand_ready: bool = True) -> list[Action]:
+        """Take the core for this thread (the mutex held, the core free); with
+        ``hand_ready``, the actions ready until now, which come before the caller's (else
+        they stay for :meth:`take`)."""
         self._busy = True
+        if not hand_ready:
+            return []
         out, self._ready = self._ready, []
         return out
 
