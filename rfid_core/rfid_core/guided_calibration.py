@@ -51,6 +51,8 @@ from typing import Any
 
 import numpy as np
 
+from rfid_core.kinematics import Pose2D
+
 FILE_KEY = 'rfid_calibration'
 VERSION = 1
 MAX_FILE_BYTES = 1 << 16  # a calibration is about a kilobyte
@@ -203,8 +205,7 @@ def antenna_geometry(pose: tuple[float, float, float], tag_xy: tuple[float, floa
     robot itself has turned)."""
     x, y, yaw = pose
     mx, my, myaw = mount
-    ax = x + mx * math.cos(yaw) - my * math.sin(yaw)
-    ay = y + mx * math.sin(yaw) + my * math.cos(yaw)
+    ax, ay = Pose2D(x, y, yaw).to_world(mx, my)
     dx, dy = tag_xy[0] - ax, tag_xy[1] - ay
     bearing = math.atan2(dy, dx) - (yaw + myaw + antenna_angle)
     return math.hypot(dx, dy), abs(math.remainder(bearing, math.tau))
@@ -221,8 +222,7 @@ def turn_to_face(pose: tuple[float, float, float], tag_xy: tuple[float, float],
     turn = 0.0
     for _ in range(8):
         heading = yaw + turn
-        ax = x + mx * math.cos(heading) - my * math.sin(heading)
-        ay = y + mx * math.sin(heading) + my * math.cos(heading)
+        ax, ay = Pose2D(x, y, heading).to_world(mx, my)
         to_tag = math.atan2(tag_xy[1] - ay, tag_xy[0] - ax)
         step = math.remainder(to_tag + facing - (heading + myaw), math.tau)
         turn = math.remainder(turn + step, math.tau)
