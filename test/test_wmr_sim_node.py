@@ -79,6 +79,8 @@ def test_velocity_commands_drive_the_base_and_odometry_follows(rig, stamped):
     for _ in range(20):
         r.send(0.2, 0.0)
         wait_until(lambda: False, 0.1)
+    # every command taken (the node's thread may still be on the last ones on a busy machine)
+    assert _wait(lambda: r.sim.health.counters['velocity_commands'] >= 20)
     assert r.sim.robot.true_pose.x > 0.5
     last = r.odom[-1]
     # the frames follow the node's namespace
@@ -86,7 +88,6 @@ def test_velocity_commands_drive_the_base_and_odometry_follows(rig, stamped):
     assert last.header.frame_id == resolve_frame('odom', ns) == f'{ns[1:]}/odom'
     assert last.child_frame_id == resolve_frame('base_link', ns)
     assert last.pose.pose.position.x > 0.5
-    assert r.sim.health.counters['velocity_commands'] >= 20
 
 
 def test_the_base_stops_by_itself_when_commands_stop(rig):
