@@ -12,7 +12,9 @@ executor. The actions of the worker's work come back through :meth:`CoreWorker.t
 finds the core free runs at once, on the caller's thread, and returns its actions.
 
 Queries that decide nothing (``status``, ``extra``, ``backend``, ``target``...) go straight
-to the core at any time: a report taken during a read describes the state before it. ROS-free.
+to the core at any time: a report taken during a read describes the state before it. So does
+each odometry sample's speed (``ReaderCore.heard_odom``), besides the queued sample: a read
+during which the base moved fails when it returns, even the last of its scan. ROS-free.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from rfid_reader_driver.reader_core import Action, Problem, ReaderCore, Settings
 # progress: far above any read's own bound (timeout x retries x attempts of the backend).
 DEFAULT_WAIT = 30.0
 # Methods of the core that decide nothing: they run on the caller's thread at any time.
-QUERIES = frozenset({'status', 'extra', 'antenna_pose'})
+QUERIES = frozenset({'status', 'extra', 'antenna_pose', 'heard_odom'})
 
 
 class CoreWorker:
@@ -68,6 +70,9 @@ class CoreWorker:
         return self._call(lambda: self.core.on_truth(pose))
 
     def on_odom(self, yaw: float | None, speeds) -> list[Action]:
+        # Told at once, on this thread: a read in progress is then known to be one made while
+        # the base moved when it returns, before the queued sample reaches on_odom.
+        self.core.heard_odom(speeds)
         return self._call(lambda: self.core.on_odom(yaw, speeds))
 
     def on_antenna(self, angle: object) -> list[Action]:

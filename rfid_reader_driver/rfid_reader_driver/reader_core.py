@@ -26,6 +26,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 import math
+import threading
 from typing import Any
 
 from rfid_core.kinematics import Pose2D
@@ -429,6 +430,12 @@ class ReaderCore:
         # moved and stopped again between two ticks (odometry queued behind a read) still
         # moved during the scan.
         self._broken = ''
+        # Odometry samples that said the base moved, counted as the node receives them
+        # (heard_odom, from any thread). A worker (CoreWorker) hands on_odom the samples that
+        # arrive during a blocking read only after the read, by when the scan's last read
+        # would have completed its scan: the count says at once that the base moved.
+        self._moves_heard = 0
+        self._moves_lock = threading.Lock()
         self._pending: ReadSlot | None = None
         self._held: tuple[ReadSlot, ReadResult] | None = None
         self._last_angle: float | None = None
@@ -526,6 +533,19 @@ class ReaderCore:
             self._broken = self.pointing.broken(self._motion_allows_scans())
         return []
 
+    def heard_odom(self, speeds: Sequence[float]) -> None:
+        """An odometry sample as the node receives it, before :meth:`on_odom` takes it in
+        order: thread-safe, decides nothing. A sample that says the base moves makes the read
+        in progress (if any) one made while the base moved."""
+        values = [finite_number(v) for v in speeds]
+        if any(v is not None and abs(v) > self.settings.still_speed for v in values):
+            with self._moves_lock:
+                self._moves_heard += 1
+
+    def _moves(self) -> int:
+        with self._moves_lock:
+            return self._moves_heard
+
     def on_antenna(self, angle: object) -> list[Action]:
         """A pan unit's state report (rad)."""
         if not self.pointing.on_antenna(angle):
@@ -588,7 +608,13 @@ class ReaderCore:
                         f'{self.settings.timeout:g} s', self.pointing.timeout_counter, now, out)
             return self._problems(*out)
         self._pending = None
+        moves = self._moves()
         result = self._read(slot, now)
+        if self.settings.scan_when_still and self._moves() != moves:
+            # The base moved while this read was made: the read and the rest of the scan fail.
+            self._pending = slot
+            self._abort('robot moved during the scan', 'aborted_scans', now, out)
+            return self._problems(*out)
         if self.pointing.holds_last_read and slot.index == slot.count - 1:
             # The scan ends with the robot back at its original heading.
             self._held = (slot, result)

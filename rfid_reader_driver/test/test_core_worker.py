@@ -88,11 +88,48 @@ def test_a_read_in_progress_holds_up_no_event_and_the_core_sees_them_after_it(ri
     assert notified.event.wait(WAIT)
     actions = worker.take()
     reads = [a for a in actions if isinstance(a, PublishRead)]
-    assert len(reads) == 1 and reads[0].result.status == ReadStatus.OK
+    # The read was made while the base moved: it fails, and the rest of the scan with it.
+    assert [r.result.status for r in reads] == [ReadStatus.FAILED] * 2
+    assert reads[0].result.error == 'robot moved during the scan'
     # The queued events reached the core after the read, in order: the bad sample last.
-    assert [a.counter for a in actions if isinstance(a, Problem)] == ['bad_odom']
+    assert [a.counter for a in actions if isinstance(a, Problem)] == [
+        'failed_reads', 'failed_reads', 'aborted_scans', 'bad_odom']
     assert not worker.core._still and not worker.busy
     assert len(backend.reads) == 1
+
+
+@pytest.mark.parametrize('moving', [False, True])
+def test_the_base_moving_during_the_last_read_fails_the_scan(rig, moving):
+    # The last read of a scan completes it: odometry queued behind that read reaches the core
+    # only after it. What the node heard during the read must fail it even so.
+    worker, backend, notified = rig
+    _still(worker)
+    backend.gate.set()
+    worker.tick(1.0)
+    assert notified.event.wait(WAIT)
+    notified.event.clear()
+    backend.gate.clear()
+    first = worker.take()
+    worker.tick(1.1)
+    assert backend.reading.wait(WAIT)
+    speed = 0.2 if moving else 0.0
+    assert worker.on_odom(0.0, (speed, 0.0, 0.0)) == []  # queued behind the read
+    backend.gate.set()
+    assert notified.event.wait(WAIT)
+    actions = first + worker.take()
+    reads = [a for a in actions if isinstance(a, PublishRead)]
+    assert [r.slot.index for r in reads] == [0, 1]
+    assert reads[0].result.status == ReadStatus.OK
+    counts = [a.counter for a in actions if isinstance(a, Count)]
+    if moving:
+        assert reads[1].result.status == ReadStatus.FAILED
+        assert reads[1].result.error == 'robot moved during the scan'
+        assert 'scans' not in counts
+        assert 'aborted_scans' in [a.counter for a in actions if isinstance(a, Problem)]
+    else:
+        assert reads[1].result.status == ReadStatus.OK
+        assert 'scans' in counts
+    assert not worker.in_scan
 
 
 def test_new_settings_leave_the_ready_actions_to_take_in_order(rig):
