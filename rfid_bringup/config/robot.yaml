@@ -22,7 +22,9 @@ robot:
   # Where the antenna sits on the base (m, ahead and left of base_link) and where it looks
   # (rad from the base's x axis, CCW positive): the localizer takes the scans in this frame,
   # publishes it as the static transform base_link -> rfid_antenna, and gives the estimate
-  # in base_link. Set here only, not in the node sections.
+  # in base_link; the planner bounds the tag's distance from the antenna. On a body, mount
+  # the antenna on its front edge looking ahead (antenna_x = footprint_radius: docs/robot.md,
+  # "Geometry"). Set here only, not in the node sections.
   antenna_x: 0.0
   antenna_y: 0.0
   antenna_yaw: 0.0

@@ -395,10 +395,12 @@ def calibration_parameters(value: object, robot_file: str,
 
 def geometry_parameters(geometry: RobotGeometry) -> dict[str, dict[str, float]]:
     """The robot's geometry as the parameters of the nodes that use it: the planner's
-    footprint (eps from its edge), the localizer's antenna mount (its scans' frame, the
-    static transform of the antenna)."""
+    footprint (eps from its edge) and antenna mount (the reads' bounds are from the antenna),
+    the localizer's antenna mount (its scans' frame, the static transform of the antenna)."""
     a = geometry.antenna
-    return {'rfid_planner': {'footprint_radius': float(geometry.footprint_radius)},
+    return {'rfid_planner': {'footprint_radius': float(geometry.footprint_radius),
+                             'antenna_x': float(a.x), 'antenna_y': float(a.y),
+                             'antenna_yaw': float(a.yaw)},
             'rfid_localizer': {'antenna.x': float(a.x), 'antenna.y': float(a.y),
                                'antenna.yaw': float(a.yaw)}}
 

@@ -39,7 +39,10 @@ def test_the_geometry_goes_to_the_nodes_that_use_it(tmp_path):
     assert load_robot_config(path)['geometry'] == RobotGeometry(
         0.17, AntennaMount(0.12, -0.03, 0.2))
     specs = {s.name: s for s in hardware_system(path)}
-    assert specs['rfid_planner'].parameters['footprint_radius'] == 0.17
+    plan = specs['rfid_planner'].parameters
+    assert plan['footprint_radius'] == 0.17
+    # the planner bounds the tag from the antenna: it takes the mount too
+    assert (plan['antenna_x'], plan['antenna_y'], plan['antenna_yaw']) == (0.12, -0.03, 0.2)
     local = specs['rfid_localizer'].parameters
     assert (local['antenna.x'], local['antenna.y'], local['antenna.yaw']) == (0.12, -0.03, 0.2)
     assert not any(k.startswith('antenna') or k == 'footprint_radius'
@@ -58,6 +61,11 @@ def test_the_nodes_take_the_geometry_as_they_declare_it(tmp_path):
     values.update({k: v for k, v in specs['rfid_localizer'].parameters.items()
                    if k in values})
     assert build_pipeline(values).mount == AntennaMount(0.12, 0.0, 0.0)
+    from rfid_mpc_planner.planner_node import planner_settings
+    values = {p.name: p.default for p in PLANNER}
+    values.update({k: v for k, v in specs['rfid_planner'].parameters.items() if k in values})
+    mpc = planner_settings(values).mpc
+    assert (mpc.footprint_radius, mpc.antenna_x, mpc.antenna_y) == (0.17, 0.12, 0.0)
 
 
 @pytest.mark.parametrize('robot, says', [
@@ -76,6 +84,7 @@ def test_a_bad_geometry_is_refused_with_the_reason(tmp_path, robot, says):
 
 
 @pytest.mark.parametrize('node, key', [('rfid_planner', 'footprint_radius'),
+                                       ('rfid_planner', 'antenna_x'),
                                        ('rfid_localizer', 'antenna.x')])
 def test_the_geometry_is_set_once_in_the_robot_section(tmp_path, node, key):
     data = yaml.safe_load(TEMPLATE.read_text())

@@ -37,16 +37,31 @@ def footprint_setting() -> Any:
                    "0: a point robot (the paper's).", 0.0, MAX_RADIUS)
 
 
+def antenna_x_setting() -> Any:
+    """The dataclass field of the antenna's forward position (the one declaration of it)."""
+    return setting(0.0, "The antenna's position ahead of the base frame's origin (m).",
+                   -MAX_RADIUS, MAX_RADIUS)
+
+
+def antenna_y_setting() -> Any:
+    """The dataclass field of the antenna's leftward position."""
+    return setting(0.0, "The antenna's position left of the base frame's origin (m).",
+                   -MAX_RADIUS, MAX_RADIUS)
+
+
+def antenna_yaw_setting() -> Any:
+    """The dataclass field of the antenna's boresight."""
+    return setting(0.0, "The antenna's boresight from the base's x axis (rad, CCW "
+                   "positive): the reads' angle 0.", -math.pi, math.pi)
+
+
 @dataclass(frozen=True)
 class AntennaMount:
     """Where the antenna sits on the base and where it looks (base frame)."""
 
-    x: float = setting(0.0, "The antenna's position ahead of the base frame's origin (m).",
-                       -MAX_RADIUS, MAX_RADIUS)
-    y: float = setting(0.0, "The antenna's position left of the base frame's origin (m).",
-                       -MAX_RADIUS, MAX_RADIUS)
-    yaw: float = setting(0.0, "The antenna's boresight from the base's x axis (rad, CCW "
-                         "positive): the reads' angle 0.", -math.pi, math.pi)
+    x: float = antenna_x_setting()
+    y: float = antenna_y_setting()
+    yaw: float = antenna_yaw_setting()
 
     def __post_init__(self) -> None:
         validate(self)
@@ -67,6 +82,28 @@ class AntennaMount:
             return base
         x, y = base.to_world(self.x, self.y)
         return Pose2D(x, y, wrap_angle(base.yaw + self.yaw))
+
+
+def body_ahead_of_antenna(footprint_radius: float, x: float, y: float = 0.0,
+                          yaw: float = 0.0, half_angle: float = math.pi / 2) -> float:
+    """How much nearer (m) the body can be than the antenna to a tag within ``half_angle``
+    of the antenna's boresight: such a tag ``d`` from the antenna is at least ``d`` less this
+    from the footprint.
+
+    The footprint is a disc of ``footprint_radius`` ``R`` about the base's origin. For an
+    antenna at ``(x, 0)``, ``x >= 0``, looking ahead, a tag at ``d`` and ``phi`` off the
+    boresight is ``sqrt(x^2 + d^2 + 2 x d cos(phi))`` from the disc's centre; less ``R``, it
+    is nearer the disc than ``d`` by at most ``R - x cos(phi)`` (the limit far away), so by
+    ``R - x cos(half_angle)`` within the cone: ``R`` for an antenna at the centre,
+    ``R (1 - cos 45 deg)`` for one on the front edge of a scan 45 deg each way, never below 0.
+    An antenna off the axis, looking elsewhere or behind the centre gets ``R``. A disc turning
+    in place covers itself, so the bound holds after any turn; a drive of ``s`` takes ``s``
+    off it.
+    """
+    r = footprint_radius
+    if y != 0.0 or yaw != 0.0 or x <= 0.0:
+        return r
+    return max(0.0, r - x * math.cos(min(abs(half_angle), math.pi / 2)))
 
 
 @dataclass(frozen=True)
@@ -117,10 +154,13 @@ def to_base(mount: AntennaMount, e: PolarEstimate) -> PolarEstimate:
     """An estimate made in the antenna frame, in the base frame.
 
     The position is moved by the mount; the stddevs follow by the Jacobians (antenna polar
-    -> Cartesian, rotated by the mount's yaw, -> base polar); the lower bound on the range
-    from the antenna bounds the range from the base's origin by the triangle inequality
-    (``lower - offset``, at least 0 and at most the range). At the origin the estimate is
-    returned as it is.
+    -> Cartesian, rotated by the mount's yaw, -> base polar); the range's lower bound moves
+    with the estimate, as its range does: the point at the lower bound along the estimate's
+    bearing, seen from the base's origin (at most the range). The triangle inequality's
+    ``lower - offset`` would hold for a tag anywhere about the antenna; a tag the antenna
+    heard is in front of it, and for an antenna ahead of the origin that bound would be
+    ``2 x`` short of the tag straight ahead, which stops the planner's near-edge clamp a
+    body's depth early. At the origin the estimate is returned as it is.
     """
     if mount.at_origin:
         return e
@@ -134,7 +174,8 @@ def to_base(mount: AntennaMount, e: PolarEstimate) -> PolarEstimate:
     r = math.hypot(x, y)
     lower = e.range_lower
     if not math.isnan(lower):
-        lower = min(r, max(0.0, lower - mount.offset))
+        lx, ly = place.to_world(lower * math.cos(e.bearing), lower * math.sin(e.bearing))
+        lower = min(r, math.hypot(lx, ly))
     px, py = place.to_world(e.x, e.y)
     return PolarEstimate(r, math.atan2(y, x), sr, sb, lower, px, py)
 

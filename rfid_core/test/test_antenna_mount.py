@@ -10,6 +10,7 @@ import pytest
 
 from rfid_core.geometry import (
     AntennaMount,
+    body_ahead_of_antenna,
     in_frame,
     polar_covariance,
     polar_stddevs,
@@ -39,7 +40,9 @@ def test_a_forward_antenna_adds_its_offset_to_a_tag_straight_ahead():
     assert (b.range, b.bearing, b.x, b.y) == pytest.approx((1.2, 0.0, 1.2, 0.0))
     assert b.range_stddev == pytest.approx(0.05)
     assert b.bearing_stddev == pytest.approx(0.1 * 1.0 / 1.2)
-    assert b.range_lower == pytest.approx(0.7)
+    # the lower bound moves with the estimate: 0.9 m ahead of the antenna is 1.1 m ahead of
+    # the base (the triangle inequality's 0.7 would be a body's depth short)
+    assert b.range_lower == pytest.approx(1.1)
 
 
 def test_a_turned_antenna_turns_the_bearing_rep103():
@@ -62,7 +65,12 @@ def test_the_position_is_moved_as_the_point_of_range_and_bearing():
 
 def test_the_lower_bound_stays_in_zero_to_the_range():
     mount = AntennaMount(x=-0.3)
-    assert to_base(mount, _estimate(1.0, 0.0, lower=0.1)).range_lower == 0.0
+    # 0.1 m ahead of an antenna 0.3 m behind the base: 0.2 m behind the base
+    assert to_base(mount, _estimate(1.0, 0.0, lower=0.1)).range_lower == pytest.approx(0.2)
+    # off the axis: the point at the lower bound along the bearing, from the base
+    b = to_base(AntennaMount(x=0.2), _estimate(1.0, 0.6, lower=0.5))
+    assert b.range_lower == pytest.approx(math.hypot(0.2 + 0.5 * math.cos(0.6),
+                                                     0.5 * math.sin(0.6)))
     # behind the base the range shrinks; the bound never exceeds it
     b = to_base(AntennaMount(x=-0.3, yaw=math.pi), _estimate(0.5, 0.0, lower=0.5))
     assert b.range == pytest.approx(0.8) and b.range_lower <= b.range
@@ -141,3 +149,34 @@ def test_the_robot_file_geometry_refuses_with_the_key(section, says):
     with pytest.raises(ValueError) as err:
         robot_geometry(section)
     assert says in str(err.value)
+
+
+def test_the_body_ahead_of_the_antenna_in_closed_form():
+    r, cone = 0.17, math.pi / 4
+    assert body_ahead_of_antenna(r, 0.0, half_angle=cone) == r  # at the centre: the radius
+    assert body_ahead_of_antenna(r, r, half_angle=cone) == pytest.approx(r * (1 - 0.5 ** 0.5))
+    assert body_ahead_of_antenna(r, r) == pytest.approx(r)       # a tag anywhere in front
+    assert body_ahead_of_antenna(r, 0.3, half_angle=cone) == 0.0  # well beyond the edge
+    assert body_ahead_of_antenna(r, 0.1, y=0.02, half_angle=cone) == r  # off the axis
+    assert body_ahead_of_antenna(r, 0.1, yaw=0.2, half_angle=cone) == r
+    assert body_ahead_of_antenna(0.0, 0.1) == 0.0                 # a point robot
+
+
+@pytest.mark.parametrize('x', [0.0, 0.05, 0.12, 0.17, 0.25])
+def test_no_body_point_is_nearer_a_tag_in_the_cone_than_the_bound(x):
+    # Tags sampled within 45 deg of the boresight out to 3 m, body points over the disc: each
+    # tag d from the antenna is at least d - body_ahead_of_antenna from every body point, and
+    # far along the cone's edge the bound is met.
+    rng = np.random.default_rng(5)
+    r, cone = 0.17, math.pi / 4
+    reach = body_ahead_of_antenna(r, x, half_angle=cone)
+    d, phi = rng.uniform(0.0, 3.0, 4000), rng.uniform(-cone, cone, 4000)
+    d[:20], phi[:20] = 3.0, cone
+    tags = np.column_stack([x + d * np.cos(phi), d * np.sin(phi)])
+    rho, psi = r * np.sqrt(rng.uniform(0, 1, 3000)), rng.uniform(-math.pi, math.pi, 3000)
+    body = np.column_stack([rho * np.cos(psi), rho * np.sin(psi)])
+    d_body = np.min(np.hypot(tags[:, None, 0] - body[None, :, 0],
+                             tags[:, None, 1] - body[None, :, 1]), axis=1)
+    assert np.all(d_body >= d - reach - 1e-9)
+    if reach > 0.0:
+        assert np.min(d_body - (d - reach)) < 0.01

@@ -66,6 +66,7 @@ import numpy as np
 
 from rfid_core import sensor_model
 from rfid_core.cli import finite_problem, integer_in, output_problem, write_atomically
+from rfid_core.geometry import AntennaMount, PolarEstimate, to_base
 from rfid_core.kinematics import Pose2D, target_in_base
 from rfid_core.physical_reader import PhysicalReader
 from rfid_core.reader_truth import TruthFactory, TruthReader
@@ -217,6 +218,10 @@ class Scenario:
     # stand-off and clearance are from its edge, and so are the closest approach (collision)
     # and the final range.
     footprint_radius: float = 0.0
+    # The antenna's position ahead of the base's centre (m; rfid_core.geometry.AntennaMount,
+    # looking ahead): the reader reads from there, the localizer works in its frame and the
+    # planner is told the mount, as the robot file tells the nodes.
+    antenna_x: float = 0.0
     # The active planner's guard on what the reads allow (ApproachSettings; 0: none).
     guard_factor: float = _APPROACH.guard_factor
     guard_confirmations: int = _APPROACH.guard_confirmations
@@ -262,7 +267,7 @@ class Scenario:
                         eps=self.eps, window=self.window, max_speed=self.planner_max_speed,
                         scenario_sigma=self.scenario_sigma, min_distance=self.min_distance,
                         standoff=self.standoff, gate_heading=self.gate_heading,
-                        footprint_radius=self.footprint_radius)
+                        footprint_radius=self.footprint_radius, antenna_x=self.antenna_x)
         mpc = with_model_edges(mpc, nominal_model(self))
         # Every approach setting the scenario names, by its name (they mean the same).
         approach = ApproachSettings(**{f.name: getattr(self, f.name)
@@ -506,7 +511,8 @@ class Evaluator:
                                        **fusion)
         reader = (with_rssi_stream(truth, rssi_rng(seed), s.rssi_offset_db, s.rssi_noise_db)
                   if self.uses_rssi else None)
-        return Sensing(truth, np.random.default_rng(seed), reader, estimator)
+        return Sensing(truth, np.random.default_rng(seed), reader, estimator,
+                       AntennaMount(s.antenna_x))
 
     def replay(self, target: tuple[float, float], poses: Sequence[Pose2D],
                seed: int = 0) -> list[Command | None]:
@@ -607,21 +613,35 @@ class Sensing:
     # the truth reporting RSSI; None: reads without it
     reader: TruthReader | PhysicalReader | None
     estimator: Any                 # a localizer estimator, or the oracle
+    mount: AntennaMount = AntennaMount()  # where the antenna sits on the base
 
     def scan(self, true_pose: Pose2D, odom_pose: Pose2D,
              target: tuple[float, float]) -> PlannerEstimate:
-        """The reader scans from ``true_pose``, the localizer updates at ``odom_pose``."""
-        x, y = true_pose.to_local(*target)
+        """The reader scans from the antenna at ``true_pose``, the localizer updates at the
+        antenna's pose by odometry (``odom_pose``, the base's); the estimate comes back in
+        the base frame, as the localizer node publishes it."""
+        x, y = self.mount.antenna_pose(true_pose).to_local(*target)
         if isinstance(self.estimator, OracleEstimator):
             self.truth.sample(np.array([x]), np.array([y]), self.rng)  # the stream moves on
-            return PlannerEstimate.of(self.estimator.observe(float(x), float(y)))
+            return self._in_base(PlannerEstimate.of(self.estimator.observe(float(x),
+                                                                           float(y))))
         if self.reader is None:
             code, rssi = self.truth.sample(np.array([x]), np.array([y]), self.rng)[0], None
         else:
             codes, rssis = self.reader.sample_with_rssi(np.array([x]), np.array([y]),
                                                         self.rng)
             code, rssi = codes[0], rssis[0]
-        return PlannerEstimate.of(self.estimator.update(code, odom_pose, rssi))
+        return self._in_base(PlannerEstimate.of(self.estimator.update(
+            code, self.mount.antenna_pose(odom_pose), rssi)))
+
+    def _in_base(self, e: PlannerEstimate) -> PlannerEstimate:
+        if self.mount.at_origin or not e.found:
+            return e
+        b = to_base(self.mount, PolarEstimate(
+            e.range, e.bearing, e.range_stddev, e.bearing_stddev, e.range_lower,
+            e.range * math.cos(e.bearing), e.range * math.sin(e.bearing)))
+        return replace(e, range=b.range, bearing=b.bearing, range_stddev=b.range_stddev,
+                       bearing_stddev=b.bearing_stddev, range_lower=b.range_lower)
 
     def rssi_offset(self) -> tuple[float, float] | None:
         """The localizer's RSSI offset (mean, stddev; dB), None when it uses no RSSI."""

@@ -159,6 +159,13 @@ STRATEGIES: tuple[Strategy, ...] = (
     # Without the guard on what the reads allow (ApproachSettings.guard_factor 0).
     Strategy('default, no guard', {'guard_factor': 0.0}),
     Strategy('default, offset learnt, no guard', {**LEARN_RSSI_OFFSET, 'guard_factor': 0.0}),
+    # A body like a TurtleBot 4's (0.17 m in radius: eps, the stand-off and collisions from
+    # its edge), the antenna at its centre, and on its front edge with the planner told the
+    # mount (docs/guard.md, "What a body costs").
+    Strategy('default, offset learnt, body 0.17', {**LEARN_RSSI_OFFSET,
+                                                   'footprint_radius': 0.17}),
+    Strategy('default, offset learnt, body 0.17, antenna on its front edge', {
+        **LEARN_RSSI_OFFSET, 'footprint_radius': 0.17, 'antenna_x': 0.17}),
     Strategy('naive fused', {'mode': 'naive', **FIXED_MODEL}),
     Strategy('robust fused', {'mode': 'robust', **FIXED_MODEL}),
     Strategy('active fused', {'mode': 'active', **FIXED_MODEL}),

@@ -48,3 +48,42 @@ def test_a_body_planned_for_as_a_point_collides():
     result = Evaluator(_PointPlanner(footprint_radius=0.3)).run(TARGET, seed=1)
     assert result.closest_approach < Scenario().collision
     assert not result.success
+
+
+@pytest.mark.parametrize('index', [4, 7, 16])
+def test_an_antenna_on_the_front_edge_brings_a_body_to_the_tag_the_centre_one_hits(index):
+    # A careful site's reader written from physics, a 0.17 m body: with the antenna at the
+    # centre the reads bound the tag from there and the body's front runs into it; on the
+    # front edge, the planner told the mount, the same tag is reached without a touch.
+    from rfid_eval.evaluate import random_targets
+    from rfid_eval.montecarlo import PRESETS, strategy_by_name
+    preset = PRESETS['physical-careful']
+    target = random_targets(30, preset.seed)[index]  # the draw depends on the count
+    seed = preset.seed + index
+    centre = strategy_by_name('default, offset learnt, body 0.17').scenario(preset)
+    front = strategy_by_name('default, offset learnt, body 0.17, antenna on its front edge'
+                             ).scenario(preset)
+    assert front.planner_settings().mpc.antenna_x == 0.17
+    hit = Evaluator(centre).run(target, seed)
+    assert hit.closest_approach < centre.collision
+    result = Evaluator(front).run(target, seed)
+    assert result.success, result.reason
+    assert result.closest_approach >= front.collision and result.final_range < front.eps
+
+
+def test_the_localizer_works_in_the_antenna_frame_and_the_planner_in_the_base_frame():
+    # An exact oracle seeing the tag from an antenna 0.17 m ahead: the estimate the planner
+    # gets is of the base's centre.
+    from rfid_core.kinematics import Pose2D
+    tag = (1.6, 0.4)
+    ev = Evaluator(Scenario(footprint_radius=0.17, antenna_x=0.17, method='oracle',
+                            oracle_error=0.0))
+    est = ev.sensing(0).scan(Pose2D(), Pose2D(), tag)
+    assert est.found
+    assert est.range == pytest.approx(math.hypot(*tag))
+    assert est.bearing == pytest.approx(math.atan2(tag[1], tag[0]))
+    # and from a turned base somewhere else
+    pose = Pose2D(0.5, -0.2, 0.7)
+    est = ev.sensing(0).scan(pose, pose, tag)
+    x, y = pose.to_local(*tag)
+    assert (est.range, est.bearing) == pytest.approx((math.hypot(x, y), math.atan2(y, x)))

@@ -17,6 +17,9 @@
     probe_sharp: 0.06
     probe_inner_sharp: 0.15
     footprint_radius: 0.0
+    antenna_x: 0.0
+    antenna_y: 0.0
+    antenna_yaw: 0.0
     arrival_confidence: 0.5
     safety_sigma: 1.0
     use_range_lower: true

@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from rfid_core.geometry import body_ahead_of_antenna
 from rfid_core.settings import setting, validate
 from rfid_mpc_planner.config import about_centre, MAX_STOP_RADIUS, MpcConfig
 from rfid_mpc_planner.mpc import Plan, plan
@@ -390,9 +391,16 @@ def level_ahead(estimate: PlannerEstimate, config: MpcConfig) -> int | None:
     return -1
 
 
+def antenna_offset(config: MpcConfig) -> float:
+    """The antenna's distance from the base's centre (m): a tag ``d`` from the antenna is
+    at most ``d`` plus this from the centre."""
+    return math.hypot(config.antenna_x, config.antenna_y)
+
+
 def confirms(config: MpcConfig) -> bool:
-    """The plan has a level whose (believed) read range is inside eps: a scan can confirm."""
-    return config.probe_edges[0] < config.eps
+    """The plan has a level whose (believed) read range, from the antenna, is inside eps of
+    the base's centre: a scan can confirm."""
+    return config.probe_edges[0] + antenna_offset(config) < config.eps
 
 
 def confirmed(estimate: PlannerEstimate, config: MpcConfig) -> bool | None:
@@ -408,7 +416,7 @@ def confirmed(estimate: PlannerEstimate, config: MpcConfig) -> bool | None:
     level = level_ahead(estimate, config)
     if level is None:
         return None
-    return level >= 0 and config.probe_edges[level] < config.eps
+    return level >= 0 and config.probe_edges[level] + antenna_offset(config) < config.eps
 
 
 def lowest_heard(estimate: PlannerEstimate, config: MpcConfig) -> int | None:
@@ -506,10 +514,17 @@ def guard_edges(config: MpcConfig) -> tuple[float, ...]:
 
 
 def clearance(config: MpcConfig, settings: ApproachSettings) -> float:
-    """The guard's clearance (m): ``guard_clearance``, from the footprint's edge with
-    ``guard_body`` (else from the base's centre)."""
-    body = config.footprint_radius if settings.guard_body else 0.0
-    return settings.guard_clearance + body
+    """The guard's clearance (m), taken off the distance the reads put the tag at from the
+    antenna: ``guard_clearance``, and with ``guard_body`` how much nearer the footprint can be
+    than the antenna to a tag within the scan's angles
+    (:func:`rfid_core.geometry.body_ahead_of_antenna`: the radius for an antenna at the
+    centre, 0.29 of it for one on the front edge of a 45 deg scan). The reads' bound holds
+    only where the scan looked (:func:`reads_lower`): the same cone."""
+    if not settings.guard_body:
+        return settings.guard_clearance
+    cone = max((abs(a) for a in config.scan_angles), default=0.0)
+    return settings.guard_clearance + body_ahead_of_antenna(
+        config.footprint_radius, config.antenna_x, config.antenna_y, config.antenna_yaw, cone)
 
 
 # The path the base drives may exceed the commanded one by its distance error (the
@@ -781,7 +796,7 @@ class Approach:
         # range at the stand-off can never meet that rule: there the belief decides, as with
         # no guard.
         near_heard = (self._look is None or self._look.level == 0
-                      or model.probe_edges[0] < model.standoff)
+                      or model.probe_edges[0] < model.standoff - model.antenna_x)
         if evidence is not None and self.unconfirmed < settings.confirm_tries:
             # Arrival on what the reader says: found straight ahead at a level inside eps.
             if evidence and r < cfg.eps:

@@ -14,7 +14,12 @@ import numbers
 
 import numpy as np
 
-from rfid_core.geometry import footprint_setting
+from rfid_core.geometry import (
+    antenna_x_setting,
+    antenna_y_setting,
+    antenna_yaw_setting,
+    footprint_setting,
+)
 from rfid_core.reader_truth import nominal_read_ranges
 from rfid_core.sensor_model import SensorModel
 from rfid_core.settings import freeze_sequences, reals, setting, validate
@@ -147,6 +152,11 @@ class MpcConfig:
     # eps, standoff and min_distance are from the footprint's edge; the plans are made about
     # the base's centre (about_centre).
     footprint_radius: float = footprint_setting()
+    # The antenna's mount (rfid_core.geometry.AntennaMount): the reads bound the tag's
+    # distance from the antenna, which the guard and the arrival rules take from there.
+    antenna_x: float = antenna_x_setting()
+    antenna_y: float = antenna_y_setting()
+    antenna_yaw: float = antenna_yaw_setting()
 
     def __post_init__(self) -> None:
         # Lists are accepted for the sequences but stored as tuples: the config stays hashable.

@@ -16,6 +16,7 @@ from rfid_mpc_planner.approach import (
     blind_bound,
     clean_code,
     clearance,
+    confirmed,
     guard_edges,
     lowest_heard,
     Outcome,
@@ -24,7 +25,7 @@ from rfid_mpc_planner.approach import (
     reads_upper,
     TRAVEL_MARGIN,
 )
-from rfid_mpc_planner.config import MpcConfig, with_model_edges
+from rfid_mpc_planner.config import about_centre, MpcConfig, with_model_edges
 
 MODEL = range_table_for_levels(DEFAULT_LEVELS)
 ACTIVE = with_model_edges(MpcConfig(mode='active'), MODEL)
@@ -158,6 +159,42 @@ def test_the_clearance_is_measured_from_the_footprint_with_guard_body():
     body = replace(ACTIVE, footprint_radius=0.2)
     assert clearance(body, SETTINGS) == SETTINGS.guard_clearance
     assert clearance(body, BODY) == pytest.approx(SETTINGS.guard_clearance + 0.2)
+
+
+def test_an_antenna_on_the_front_edge_leaves_the_body_little_clearance_of_its_own():
+    # The reads bound the tag's distance from the antenna; a tag within the scan's angles of
+    # an antenna on the footprint's front edge is at most R (1 - cos 45 deg) nearer the body.
+    cone = max(abs(a) for a in ACTIVE.scan_angles)
+    assert cone == pytest.approx(math.pi / 4)
+    edge = replace(ACTIVE, footprint_radius=0.17, antenna_x=0.17)
+    assert clearance(edge, BODY) == pytest.approx(
+        SETTINGS.guard_clearance + 0.17 * (1.0 - math.cos(cone)))
+    inside = replace(ACTIVE, footprint_radius=0.17, antenna_x=0.08)
+    assert clearance(inside, BODY) == pytest.approx(
+        SETTINGS.guard_clearance + 0.17 - 0.08 * math.cos(cone))
+    # off the axis or turned: the whole radius, as for an antenna anywhere on the body
+    for mount in ({'antenna_y': 0.05}, {'antenna_yaw': 0.3}, {'antenna_x': -0.1}):
+        assert clearance(replace(inside, **mount), BODY) == pytest.approx(
+            SETTINGS.guard_clearance + 0.17)
+    # so the body steps nearly as a point robot does where the reads bound the tag, and
+    # further than with the antenna at its centre
+    est = _wrong(0.9, _code(3))
+    point = _step(Approach().decide(est, ACTIVE, BODY))
+    front = _step(Approach().decide(est, edge, BODY))
+    centre = _step(Approach().decide(est, replace(edge, antenna_x=0.0), BODY))
+    assert point - front == pytest.approx(0.17 * (1.0 - math.cos(cone)))
+    assert point - centre == pytest.approx(0.17)
+
+
+def test_a_level_confirms_only_where_its_range_from_the_antenna_is_inside_eps():
+    # eps is from the edge: 0.47 m from the centre of a 0.17 m body. An antenna at the centre
+    # hears the 0.354 m level inside it; one on the front edge puts that tag up to 0.52 m
+    # from the centre, outside: only the 0.25 m level confirms there.
+    centre = replace(ACTIVE, footprint_radius=0.17)
+    edge = replace(centre, antenna_x=0.17)
+    assert confirmed(_wrong(0.4, _code(1)), about_centre(centre))
+    assert not confirmed(_wrong(0.4, _code(1)), about_centre(edge))
+    assert confirmed(_wrong(0.4, _code(0)), about_centre(edge))
 
 
 @settings(max_examples=200, deadline=None)
