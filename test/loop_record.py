@@ -7,6 +7,12 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from rfid_interfaces.msg import RfidRead
+from rfid_reader_driver.reader_core import Settings
+
+# What the reader calls still (its still_speed, m/s and rad/s, as the tests' reader runs):
+# the promise checked is its own. A simulated base creeping at 3e-4 rad/s after a window
+# stood still for the reader and moved for a stricter test, now and then.
+STILL_SPEED = Settings().still_speed
 
 
 def stamp_ns(msg) -> int:
@@ -17,10 +23,11 @@ def stamp_ns(msg) -> int:
 def record_reads_and_motion(node: Node, reads: list[RfidRead],
                             motion: list[tuple[int, bool]]) -> None:
     """Append ``node``'s reads to ``reads`` and each odometry sample's (stamp ns, moving) to
-    ``motion``."""
+    ``motion``: moving beyond the reader's :data:`STILL_SPEED`."""
     def on_odom(msg: Odometry) -> None:
         t = msg.twist.twist
-        motion.append((stamp_ns(msg), abs(t.linear.x) > 1e-9 or abs(t.angular.z) > 1e-9))
+        motion.append((stamp_ns(msg), abs(t.linear.x) > STILL_SPEED
+                       or abs(t.angular.z) > STILL_SPEED))
 
     node.create_subscription(RfidRead, 'rfid/reads', reads.append, 100)
     node.create_subscription(Odometry, 'odom', on_odom, 50)
