@@ -511,8 +511,9 @@ class Evaluator:
                                        **fusion)
         reader = (with_rssi_stream(truth, rssi_rng(seed), s.rssi_offset_db, s.rssi_noise_db)
                   if self.uses_rssi else None)
+        swing = self.belief.plan.angles if s.pointing == 'base' else ()
         return Sensing(truth, np.random.default_rng(seed), reader, estimator,
-                       AntennaMount(s.antenna_x))
+                       AntennaMount(s.antenna_x), tuple(swing))
 
     def replay(self, target: tuple[float, float], poses: Sequence[Pose2D],
                seed: int = 0) -> list[Command | None]:
@@ -614,25 +615,53 @@ class Sensing:
     reader: TruthReader | PhysicalReader | None
     estimator: Any                 # a localizer estimator, or the oracle
     mount: AntennaMount = AntennaMount()  # where the antenna sits on the base
+    # The scan angles when the base turns the antenna to them (pointing base): an antenna
+    # off the base's centre then reads each angle from where the turn took it. Empty: the
+    # antenna turns about itself (pan, or fixed).
+    swing: tuple[float, ...] = ()
 
     def scan(self, true_pose: Pose2D, odom_pose: Pose2D,
              target: tuple[float, float]) -> PlannerEstimate:
         """The reader scans from the antenna at ``true_pose``, the localizer updates at the
         antenna's pose by odometry (``odom_pose``, the base's); the estimate comes back in
-        the base frame, as the localizer node publishes it."""
+        the base frame, as the localizer node publishes it. The localizer takes a scan as
+        made from one pose, as the node does, also where the antenna swung between angles."""
         x, y = self.mount.antenna_pose(true_pose).to_local(*target)
         if isinstance(self.estimator, OracleEstimator):
             self.truth.sample(np.array([x]), np.array([y]), self.rng)  # the stream moves on
             return self._in_base(PlannerEstimate.of(self.estimator.observe(float(x),
                                                                            float(y))))
-        if self.reader is None:
-            code, rssi = self.truth.sample(np.array([x]), np.array([y]), self.rng)[0], None
+        if self.swing and not self.mount.at_origin:
+            code, rssi = self._swung(true_pose, target)
         else:
-            codes, rssis = self.reader.sample_with_rssi(np.array([x]), np.array([y]),
-                                                        self.rng)
-            code, rssi = codes[0], rssis[0]
+            code, rssi = self._reads(x, y)
         return self._in_base(PlannerEstimate.of(self.estimator.update(
             code, self.mount.antenna_pose(odom_pose), rssi)))
+
+    def _reads(self, x: float, y: float) -> tuple[np.ndarray, np.ndarray | None]:
+        """One scan's (found, rssi) for a tag at ``x, y`` in the antenna's frame at angle 0."""
+        if self.reader is None:
+            return self.truth.sample(np.array([x]), np.array([y]), self.rng)[0], None
+        codes, rssis = self.reader.sample_with_rssi(np.array([x]), np.array([y]), self.rng)
+        return codes[0], rssis[0]
+
+    def _swung(self, true_pose: Pose2D,
+               target: tuple[float, float]) -> tuple[np.ndarray, np.ndarray | None]:
+        """A base-pointed scan: each angle's reads from where the antenna is with the base
+        turned to that angle (a column of a scan made there, the tag seen in a frame that
+        faces the scan's heading, as the reader's angles are)."""
+        code = rssi = None
+        for j, a in enumerate(self.swing):
+            turned = Pose2D(true_pose.x, true_pose.y, true_pose.yaw + a)
+            antenna = self.mount.antenna_pose(turned)
+            x, y = Pose2D(antenna.x, antenna.y, antenna.yaw - a).to_local(*target)
+            c, r = self._reads(x, y)
+            code = np.array(c, copy=True) if code is None else code
+            code[:, j] = c[:, j]
+            if r is not None:
+                rssi = np.array(r, copy=True) if rssi is None else rssi
+                rssi[:, j] = r[:, j]
+        return code, rssi
 
     def _in_base(self, e: PlannerEstimate) -> PlannerEstimate:
         if self.mount.at_origin or not e.found:

@@ -166,6 +166,12 @@ STRATEGIES: tuple[Strategy, ...] = (
                                                    'footprint_radius': 0.17}),
     Strategy('default, offset learnt, body 0.17, antenna on its front edge', {
         **LEARN_RSSI_OFFSET, 'footprint_radius': 0.17, 'antenna_x': 0.17}),
+    # ... with the base turned to each scan angle (the robot file's pointing: base), which
+    # swings an antenna off the centre along a circle; the localizer takes a scan from one pose.
+    Strategy('default, offset learnt, body 0.17, base pointing', {
+        **LEARN_RSSI_OFFSET, 'footprint_radius': 0.17, 'pointing': 'base'}),
+    Strategy('default, offset learnt, body 0.17, antenna on its front edge, base pointing', {
+        **LEARN_RSSI_OFFSET, 'footprint_radius': 0.17, 'antenna_x': 0.17, 'pointing': 'base'}),
     Strategy('naive fused', {'mode': 'naive', **FIXED_MODEL}),
     Strategy('robust fused', {'mode': 'robust', **FIXED_MODEL}),
     Strategy('active fused', {'mode': 'active', **FIXED_MODEL}),

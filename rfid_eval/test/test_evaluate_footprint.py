@@ -87,3 +87,26 @@ def test_the_localizer_works_in_the_antenna_frame_and_the_planner_in_the_base_fr
     est = ev.sensing(0).scan(pose, pose, tag)
     x, y = pose.to_local(*tag)
     assert (est.range, est.bearing) == pytest.approx((math.hypot(x, y), math.atan2(y, x)))
+
+
+def test_a_base_pointed_antenna_off_the_centre_reads_each_angle_from_where_it_swung():
+    # The base turns to +45 deg: an antenna 0.17 m ahead of the centre is then at
+    # (0.12, 0.12), looking along +45 deg. A tag d along that line reads, at that angle, as a
+    # tag d straight along the 45 deg beam of an antenna that turns about itself.
+    from rfid_core.kinematics import Pose2D
+    scenario = Scenario(antenna_x=0.17, pointing='base')
+    sensing = Evaluator(scenario).sensing(0)
+    assert sensing.swing == pytest.approx((-math.pi / 4, 0.0, math.pi / 4))
+    left = 2
+    for d in (0.2, 0.3, 0.45, 0.8, 1.2):
+        c = math.cos(math.pi / 4)
+        tag = (0.17 * c + d * c, 0.17 * c + d * c)
+        code, _ = sensing._swung(Pose2D(), tag)
+        alone, _ = sensing._reads(d * c, d * c)
+        assert list(code[:, left]) == list(alone[:, left])
+    # and from the antenna as if it turned about itself, that tag reads otherwise
+    d = 0.3
+    tag = (0.17 * c + d * c, 0.17 * c + d * c)
+    code, _ = sensing._swung(Pose2D(), tag)
+    fixed, _ = sensing._reads(*Pose2D(0.17, 0.0, 0.0).to_local(*tag))
+    assert list(code[:, left]) != list(fixed[:, left])
