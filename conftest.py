@@ -47,9 +47,12 @@ FULL = os.environ.get('RFID_TEST_FULL', '') not in ('', '0')
 def pytest_configure(config) -> None:
     config.addinivalue_line('markers', 'full: a case run only in the full set (RFID_TEST_FULL=1)')
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    # The controller's domain (the run's) stays its own; each worker takes another. The
-    # variable is read when a Context is initialised and by the processes tests start.
-    if os.environ.get('PYTEST_XDIST_WORKER') and not _held:
+    # The controller's domain (the run's) stays its own; each worker takes another, and a
+    # run started without one (pytest straight from a shell) takes one too, so two runs side
+    # by side never hear each other. The variable is read when a Context is initialised and
+    # by the processes tests start.
+    if not _held and (os.environ.get('PYTEST_XDIST_WORKER')
+                      or not os.environ.get('ROS_DOMAIN_ID')):
         os.environ['ROS_DOMAIN_ID'] = str(take_domain())
 
 

@@ -42,6 +42,10 @@ WALL_TIMEOUT = 420.0
 NAMESPACE = '/t_guided_calibration_serial'
 TAG_DISTANCE = 3.5
 PLAN = range_table_for_levels(DEFAULT_LEVELS).plan
+# Two headings each side, near the beam's half-power angle and beyond it: with 0 and +-1 rad
+# only, the width's fit is biased (+9 +- 7 deg on this reader, ROS-free, 300 seeds); these
+# four give +1 +- 5 deg, the worst of 300 seeds 17 deg.
+HEADINGS = (-0.5, 0.5, -1.0, 1.0)
 
 
 class PanUnit(Node):
@@ -88,7 +92,7 @@ def test_the_guided_calibration_recovers_an_emulated_physical_reader(context, tm
         calibration = GuidedCalibrationNode(
             namespace=NAMESPACE, context=context, parameter_overrides=_params(
                 use_sim_time=True, output=str(out), tag_distance=TAG_DISTANCE,
-                closest=0.15, n_stations=8, headings=[0.0, -1.0, 1.0], pointing='pan',
+                closest=0.15, n_stations=8, headings=list(HEADINGS), pointing='pan',
                 window=15.0, scan_timeout=60.0))
         nodes = [sim, pan, reader, calibration,
                  MotionExecutor(namespace=NAMESPACE, context=context,
@@ -103,7 +107,7 @@ def test_the_guided_calibration_recovers_an_emulated_physical_reader(context, tm
             assert calibration.exit_code == 0, calibration.message
             # every scan of the procedure was used, every read at a power of the plan
             assert calibration.scans_used == gc.Procedure(
-                TAG_DISTANCE, closest=0.15, n_stations=8, headings=(0.0, -1.0, 1.0)).n_scans()
+                TAG_DISTANCE, closest=0.15, n_stations=8, headings=HEADINGS).n_scans()
             assert tags.unknown == 0
             # the robot drove toward the tag and stopped at the last station, short of it
             p = sim.robot.true_pose
@@ -125,12 +129,14 @@ def test_the_guided_calibration_recovers_an_emulated_physical_reader(context, tm
                   - reader_truth.tag_sensitivity_dbm + med)
         truth.append(reader_truth._range_for_loss(budget, reader_truth.exponent))
     rel = np.asarray(fit.ranges_m) / np.asarray(truth) - 1.0
-    # A short procedure (8 stations, 3 headings, 24 scans): the reads at one station share the
+    # A short procedure (8 stations, 4 headings, 32 scans): the reads at one station share the
     # fade of the tag's position, so 8 stations are about 8 draws of it, and which draws the
     # emulator makes depends on the reads' timing (scans aborted while the base moved,
-    # inventory rounds): each level within 40 %, their mean within 25 % (the ROS-free test's
-    # 80 scans: 30 % and 15 %).
-    assert np.all(np.abs(rel) < 0.40), rel
+    # inventory rounds). The same procedure ROS-free on this reader, 300 seeds: the worst
+    # level off by 47 % (99th percentile 44 %), the mean of the levels by 21 %, the width by
+    # 17 deg. Bounds: each level within 50 %, their mean within 25 %, the width within 20 deg
+    # (the ROS-free test's 80 scans: 30 %, 15 % and 15 deg).
+    assert np.all(np.abs(rel) < 0.50), rel
     assert abs(float(np.mean(rel))) < 0.25, rel
     assert abs(math.degrees(fit.hpbw - reader_truth.hpbw)) < 20.0
     assert math.isfinite(fit.rssi_offset_db)
