@@ -66,7 +66,7 @@ import numpy as np
 
 from rfid_core import sensor_model
 from rfid_core.cli import finite_problem, integer_in, output_problem, write_atomically
-from rfid_core.geometry import AntennaMount, PolarEstimate, to_base
+from rfid_core.geometry import AntennaMount
 from rfid_core.kinematics import Pose2D, target_in_base
 from rfid_core.physical_reader import PhysicalReader
 from rfid_core.reader_truth import TruthFactory, TruthReader
@@ -85,7 +85,7 @@ from rfid_core.units import paper_xy_to_base
 from rfid_eval.oracle import ORACLE, OracleEstimator
 from rfid_eval.truths import describe, NOMINAL, parse_truth, truth_factory
 from rfid_localizer.codebook import Codebook
-from rfid_localizer.estimators import DEFAULT_METHOD, FUSED_METHODS, make_estimator
+from rfid_localizer.estimators import DEFAULT_METHOD, FUSED_METHODS, in_base, make_estimator
 from rfid_localizer.estimators import METHODS as LOCALIZER_METHODS
 from rfid_localizer.fusion import FusionConfig
 from rfid_motion import executor_core
@@ -629,13 +629,14 @@ class Sensing:
         x, y = self.mount.antenna_pose(true_pose).to_local(*target)
         if isinstance(self.estimator, OracleEstimator):
             self.truth.sample(np.array([x]), np.array([y]), self.rng)  # the stream moves on
-            return self._in_base(PlannerEstimate.of(self.estimator.observe(float(x),
-                                                                           float(y))))
+            return PlannerEstimate.of(in_base(self.mount, self.estimator.observe(float(x),
+                                                                                 float(y))))
         if self.swing and not self.mount.at_origin:
             code, rssi = self._swung(true_pose, target)
         else:
             code, rssi = self._reads(x, y)
-        return self._in_base(PlannerEstimate.of(self.estimator.update(
+        # the node's conversion, on the localizer's own estimate (its x, y included)
+        return PlannerEstimate.of(in_base(self.mount, self.estimator.update(
             code, self.mount.antenna_pose(odom_pose), rssi)))
 
     def _reads(self, x: float, y: float) -> tuple[np.ndarray, np.ndarray | None]:
@@ -662,15 +663,6 @@ class Sensing:
                 rssi = np.array(r, copy=True) if rssi is None else rssi
                 rssi[:, j] = r[:, j]
         return code, rssi
-
-    def _in_base(self, e: PlannerEstimate) -> PlannerEstimate:
-        if self.mount.at_origin or not e.found:
-            return e
-        b = to_base(self.mount, PolarEstimate(
-            e.range, e.bearing, e.range_stddev, e.bearing_stddev, e.range_lower,
-            e.range * math.cos(e.bearing), e.range * math.sin(e.bearing)))
-        return replace(e, range=b.range, bearing=b.bearing, range_stddev=b.range_stddev,
-                       bearing_stddev=b.bearing_stddev, range_lower=b.range_lower)
 
     def rssi_offset(self) -> tuple[float, float] | None:
         """The localizer's RSSI offset (mean, stddev; dB), None when it uses no RSSI."""

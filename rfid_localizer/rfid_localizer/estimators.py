@@ -15,19 +15,22 @@
 Every ``update`` takes an optional ``rssi`` (dBm, the code's shape, NaN unknown); the fused
 methods use it when their ``use_rssi`` is set, the single-scan ones ignore it.
 
-Every estimate is in the base frame at scan time. When the code says nothing was found (and,
-for ``fused``, no belief exists), ``found`` is False and the numbers are NaN.
+Every estimate is in the frame of the pose ``update`` was given at scan time: the antenna's,
+which :func:`in_base` moves to the base (the node and the evaluator both do). When the code
+says nothing was found (and, for ``fused``, no belief exists), ``found`` is False and the
+numbers are NaN.
 """
 
 from __future__ import annotations
 
 import abc
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 from typing import Any
 
 import numpy as np
 
+from rfid_core.geometry import AntennaMount, PolarEstimate, to_base
 from rfid_core.kinematics import Pose2D
 from rfid_core.sensor_model import PROB_CLIP, SensorModel
 from rfid_localizer.codebook import Codebook
@@ -280,3 +283,23 @@ def make_estimator(method: str, model: SensorModel, codebook: Codebook | None = 
     if method == 'adaptive':
         params['learn_scale'] = True
     return FusedEstimator(model, codebook, FusionConfig(**params), lower_quantile)
+
+
+def polar(e: Estimate) -> PolarEstimate:
+    """The numbers of an estimate :mod:`rfid_core.geometry` transforms."""
+    return PolarEstimate(e.range, e.bearing, e.range_stddev, e.bearing_stddev, e.range_lower,
+                         e.x, e.y)
+
+
+def in_base(mount: AntennaMount, e: Estimate) -> Estimate:
+    """An estimate made in the antenna frame, in the base frame (as it is at the origin, not
+    found or not finite: the publisher refuses a non-finite one)."""
+    if mount.at_origin or not e.found:
+        return e
+    p = polar(e)
+    if not all(math.isfinite(v) for v in (p.range, p.bearing, p.range_stddev,
+                                          p.bearing_stddev, p.x, p.y)):
+        return e
+    b = to_base(mount, p)
+    return replace(e, range=b.range, bearing=b.bearing, range_stddev=b.range_stddev,
+                   bearing_stddev=b.bearing_stddev, range_lower=b.range_lower, x=b.x, y=b.y)

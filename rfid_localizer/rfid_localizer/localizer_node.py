@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 import math
 import sys
 from typing import Any
@@ -20,9 +20,7 @@ from rfid_core.geometry import (
     ANTENNA_FRAME,
     AntennaMount,
     in_frame,
-    PolarEstimate,
     rotate_covariance,
-    to_base,
 )
 from rfid_core.kinematics import Pose2D
 from rfid_core.names import OdomFrame, resolve_frame
@@ -36,8 +34,10 @@ from rfid_localizer.estimators import (
     Estimate,
     Estimator,
     FUSED_METHODS,
+    in_base,
     make_estimator,
     METHODS,
+    polar,
 )
 from rfid_localizer.fusion import FusionConfig, JOINT_CELLS_PER_RADIUS, MAX_JOINT_VALUES
 from rfid_localizer.markers import cell_markers, estimate_markers
@@ -277,26 +277,6 @@ def check_params(values: Mapping[str, Any]) -> str | None:
     except ValueError as err:
         return str(err)
     return None
-
-
-def polar(e: Estimate) -> PolarEstimate:
-    """The numbers of an estimate :mod:`rfid_core.geometry` transforms."""
-    return PolarEstimate(e.range, e.bearing, e.range_stddev, e.bearing_stddev, e.range_lower,
-                         e.x, e.y)
-
-
-def in_base(mount: AntennaMount, e: Estimate) -> Estimate:
-    """An estimate made in the antenna frame, in the base frame (as it is at the origin, not
-    found or not finite: the publisher refuses a non-finite one)."""
-    if mount.at_origin or not e.found:
-        return e
-    p = polar(e)
-    if not all(math.isfinite(v) for v in (p.range, p.bearing, p.range_stddev,
-                                          p.bearing_stddev, p.x, p.y)):
-        return e
-    b = to_base(mount, p)
-    return replace(e, range=b.range, bearing=b.bearing, range_stddev=b.range_stddev,
-                   bearing_stddev=b.bearing_stddev, range_lower=b.range_lower, x=b.x, y=b.y)
 
 
 def _key(values: Mapping[str, Any]) -> tuple:
