@@ -52,11 +52,6 @@ def polar_to_xy(r, bearing):
     return r * np.cos(bearing), r * np.sin(bearing)
 
 
-def xy_to_polar(x, y):
-    """x/y (m) to range/bearing (m, rad in [-pi, pi]); scalars or numpy arrays."""
-    return np.hypot(x, y), np.arctan2(y, x)
-
-
 def relative_after(r, bearing, heading, distance):
     """Target range/bearing in the robot frame after one turn-then-drive window.
 
@@ -67,27 +62,6 @@ def relative_after(r, bearing, heading, distance):
     x = r * np.cos(rel) - distance
     y = r * np.sin(rel)
     return np.hypot(x, y), np.arctan2(y, x)
-
-
-def paper_step(r_cm: float, theta_deg: float, u_r_cm: float, u_theta_deg: float,
-               reexpress: bool = True) -> tuple[float, float]:
-    """The paper's (2.3) in its own units and frame (cm, deg, 90 = ahead).
-
-    With ``reexpress`` false this is (2.3) exactly as printed: the new target angle in the
-    frame of step k. With it true the angle is re-expressed in the turned robot's frame by
-    adding ``u_theta`` (a right turn makes the target appear further left), which is what
-    the next window must act on.
-    """
-    th = math.radians(theta_deg)
-    a = math.radians(90.0 - u_theta_deg)
-    r_next = math.sqrt(max(0.0, r_cm ** 2 + u_r_cm ** 2
-                           - 2.0 * r_cm * u_r_cm * math.cos(th + math.radians(u_theta_deg)
-                                                           - math.pi / 2.0)))
-    theta_next = math.degrees(math.atan2(r_cm * math.sin(th) - u_r_cm * math.sin(a),
-                                         r_cm * math.cos(th) - u_r_cm * math.cos(a)))
-    if reexpress:
-        theta_next += u_theta_deg
-    return r_next, theta_next
 
 
 def target_in_base(pose: Pose2D, target_x: float, target_y: float) -> tuple[float, float]:

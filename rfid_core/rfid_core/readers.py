@@ -75,8 +75,3 @@ def reader_model(name: str = DEFAULT, p_miss: float = 0.0, p_false: float = 0.0,
     beam = half_widths[0] if len(set(half_widths)) == 1 else half_widths
     return RangeTableModel(ranges=ranges, beam_half_width=beam, p_miss=p_miss,
                            p_false=p_false, edge_width=edge_width)
-
-
-def innermost_range(name: str = DEFAULT) -> float:
-    """The preset's shortest read range (m)."""
-    return reader_model(name).ranges[0]

@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 
 from rfid_core.bag import bag_metadata, read_messages
-from rfid_core.kinematics import Pose2D, yaw_from_quaternion
+from rfid_core.kinematics import yaw_from_quaternion
 
 TRUTH_TOPIC = 'ground_truth/pose'
 ODOM_TOPIC = 'odom'
@@ -200,7 +200,3 @@ def read_run(path: str | Path, namespace: str = '') -> RunData:
             data.dropped += 1
     return data
 
-
-def plan_in_world(plan: PlanSample, pose: Pose2D) -> list[tuple[float, float]]:
-    """A plan's poses in the world, the base at ``pose`` when it was planned."""
-    return [pose.to_world(x, y) for x, y, _ in plan.poses]

@@ -4,7 +4,29 @@ import numpy as np
 import pytest
 
 from rfid_core import units
-from rfid_core.kinematics import paper_step, polar_to_xy, Pose2D, relative_after, xy_to_polar
+from rfid_core.kinematics import polar_to_xy, Pose2D, relative_after
+
+
+def paper_step(r_cm: float, theta_deg: float, u_r_cm: float, u_theta_deg: float,
+               reexpress: bool = True) -> tuple[float, float]:
+    """The paper's (2.3) in its own units and frame (cm, deg, 90 = ahead): the reference
+    the REP 103 kinematics are checked against.
+
+    With ``reexpress`` false this is (2.3) exactly as printed: the new target angle in the
+    frame of step k. With it true the angle is re-expressed in the turned robot's frame by
+    adding ``u_theta`` (a right turn makes the target appear further left), which is what
+    the next window must act on.
+    """
+    th = math.radians(theta_deg)
+    a = math.radians(90.0 - u_theta_deg)
+    r_next = math.sqrt(max(0.0, r_cm ** 2 + u_r_cm ** 2
+                           - 2.0 * r_cm * u_r_cm * math.cos(th + math.radians(u_theta_deg)
+                                                           - math.pi / 2.0)))
+    theta_next = math.degrees(math.atan2(r_cm * math.sin(th) - u_r_cm * math.sin(a),
+                                         r_cm * math.cos(th) - u_r_cm * math.cos(a)))
+    if reexpress:
+        theta_next += u_theta_deg
+    return r_next, theta_next
 
 
 def test_paper_step_straight_ahead_by_hand():
@@ -63,7 +85,7 @@ def test_polar_round_trip_vectorised():
     r = np.array([0.5, 1.0, 2.0])
     b = np.array([-1.0, 0.0, 2.5])
     x, y = polar_to_xy(r, b)
-    r2, b2 = xy_to_polar(x, y)
+    r2, b2 = np.hypot(x, y), np.arctan2(y, x)
     assert np.allclose(r2, r) and np.allclose(b2, b)
 
 

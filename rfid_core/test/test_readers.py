@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from rfid_core.readers import DEFAULT, innermost_range, PAPER, reader_model, READERS
+from rfid_core.readers import DEFAULT, PAPER, reader_model, READERS
 from rfid_core.sensor_model import model_from_params, RangeTableModel
 
 RINGS_M = (0.10, 0.50, 1.00, 1.50, 2.00, 2.50, 3.00, 3.50, 4.00)
@@ -15,8 +15,8 @@ def test_presets_by_name():
     assert reader_model(DEFAULT, p_miss=0.05).p_miss == 0.05
     with pytest.raises(ValueError, match='reader must be one of'):
         reader_model('papers')
-    assert innermost_range(PAPER) == pytest.approx(0.10)
-    assert innermost_range() == pytest.approx(1.0)
+    assert reader_model(PAPER).ranges[0] == pytest.approx(0.10)
+    assert reader_model().ranges[0] == pytest.approx(1.0)
 
 
 def test_paper_reader_gives_table_1_straight_ahead_inside_its_innermost_range():

@@ -14,7 +14,6 @@ from rfid_core.run_data import (
     OUTCOME_ARRIVED,
     OUTCOME_NONE,
     OUTCOME_SHUTDOWN,
-    plan_in_world,
     read_run,
     STOP,
 )
@@ -232,8 +231,9 @@ def test_read_run_returns_the_run_as_data(tmp_path, store):
     assert data.estimates[0].range == pytest.approx(math.hypot(1.2, 1.5))
     assert data.truth_at(6.9).t == 1.0
     assert data.truth_at(7.0).t == 7.0 and data.truth_at(0.0).t == 1.0
-    world = plan_in_world(data.plans[0], Pose2D(1.0, 0.0, math.pi / 2))
-    assert world[1] == pytest.approx((1.0, 0.5))
+    # the plan's second pose, the base at (1, 0) facing +y when it was planned
+    x, y, _ = data.plans[0].poses[1]
+    assert Pose2D(1.0, 0.0, math.pi / 2).to_world(x, y) == pytest.approx((1.0, 0.5))
 
 
 def test_read_run_without_metadata_has_no_target(tmp_path, store):

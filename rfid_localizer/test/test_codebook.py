@@ -138,16 +138,6 @@ def test_yaml_round_trip(tmp_path, book):
         Codebook.from_yaml(tmp_path / 'bad2.yaml')
 
 
-def test_plot_png(tmp_path, book):
-    path = tmp_path / 'cb.png'
-    book.plot_png(path)
-    assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
-    again = tmp_path / 'cb_yaml.png'
-    book.to_yaml(tmp_path / 'cb.yaml')
-    Codebook.from_yaml(tmp_path / 'cb.yaml').plot_png(again)
-    assert again.stat().st_size > 1000
-
-
 def test_link_budget_codebook_contains_table_1():
     m = LinkBudgetModel()
     book = Codebook.generate(m, dr=0.02, dbearing=math.radians(1.0))

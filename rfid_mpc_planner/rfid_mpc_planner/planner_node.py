@@ -393,11 +393,6 @@ class PlannerNode(Node):
         with self._lock:
             self._act(self.core.motion_result(window_report(msg), self._clock_time()))
 
-    def stop(self, reason: str, scan_id: int = 0) -> None:
-        """Command STOP now (outcome HOLD: the approach, if any, goes on)."""
-        with self._lock:
-            self._publish(Command(False, Outcome.HOLD, reason, scan_id=scan_id))
-
     def on_shutdown(self) -> None:
         """A planner that goes away leaves the robot stopped."""
         with self._lock:
