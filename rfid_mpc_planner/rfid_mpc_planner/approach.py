@@ -792,11 +792,12 @@ class Approach:
                     if active and settings.confirm_arrival else None)
         # With the guard on, the belief alone never arrives: the reads must put the tag
         # within the lowest level's read range (heard there at some angle).
-        # A body that keeps the centre (the antenna's mount) beyond the lowest level's read
-        # range at the stand-off can never meet that rule: there the belief decides, as with
-        # no guard.
+        # A body that keeps the antenna beyond the lowest level's read range from a tag
+        # straight ahead at the stand-off can never meet that rule: there the belief decides,
+        # as with no guard.
         near_heard = (self._look is None or self._look.level == 0
-                      or model.probe_edges[0] < model.standoff - model.antenna_x)
+                      or model.probe_edges[0] < math.hypot(model.standoff - model.antenna_x,
+                                                           model.antenna_y))
         if evidence is not None and self.unconfirmed < settings.confirm_tries:
             # Arrival on what the reader says: found straight ahead at a level inside eps.
             if evidence and r < cfg.eps:

@@ -365,3 +365,17 @@ def test_where_guard_body_leaves_no_step_the_robot_turns_and_says_so():
     body = Approach().decide(est, replace(ACTIVE, footprint_radius=0.17), BODY)
     assert _step(body) == 0.0 and body.blocked
     assert body.plan.headings[0] == pytest.approx(0.3)
+
+
+def test_where_the_lowest_level_cannot_reach_the_stand_off_the_belief_decides():
+    # Inside eps by the belief, heard only from level 2. From an antenna at the centre the
+    # stand-off (0.15 m ahead) is inside the lowest level's 0.25 m: the belief alone never
+    # arrives. From one 0.25 m to the left, a tag at the stand-off is 0.29 m away, beyond
+    # what the lowest level can hear: the rule could never be met, so the belief decides.
+    est = _wrong(0.2, _code(2), sr=0.01)
+    assert not Approach().decide(est, ACTIVE, SETTINGS).stop
+    aside = replace(ACTIVE, antenna_y=0.25)
+    assert math.hypot(aside.standoff, 0.25) > aside.probe_edges[0]
+    assert Approach().decide(est, aside, SETTINGS).outcome is Outcome.ARRIVED
+    # 0.15 m to the left, 0.21 m from the stand-off: the lowest level must hear it still
+    assert not Approach().decide(est, replace(ACTIVE, antenna_y=0.15), SETTINGS).stop
