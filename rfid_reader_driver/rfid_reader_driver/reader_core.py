@@ -520,10 +520,9 @@ class ReaderCore:
 
     def on_odom(self, yaw: float | None, speeds: Sequence[float]) -> list[Action]:
         """An odometry sample: its yaw (None when unusable) and its speeds (m/s, rad/s)."""
-        values = [finite_number(v) for v in speeds]
-        if not values or any(v is None for v in values):
+        still = self._standing(speeds)
+        if still is None:
             return self._problems(Problem('bad_odom', 'non-finite odometry twist ignored'))
-        still = all(abs(v) <= self.settings.still_speed for v in values)
         yaw = finite_number(yaw)
         if not self.pointing.on_odom(yaw, still):
             return self._problems(Problem('bad_odom', 'non-finite odometry pose ignored'))
@@ -537,10 +536,17 @@ class ReaderCore:
         """An odometry sample as the node receives it, before :meth:`on_odom` takes it in
         order: thread-safe, decides nothing. A sample that says the base moves makes the read
         in progress (if any) one made while the base moved."""
-        values = [finite_number(v) for v in speeds]
-        if any(v is not None and abs(v) > self.settings.still_speed for v in values):
+        if self._standing(speeds) is False:
             with self._moves_lock:
                 self._moves_heard += 1
+
+    def _standing(self, speeds: Sequence[float]) -> bool | None:
+        """Whether the speeds say the base stands still (every one within still_speed);
+        None when they are no speeds (empty, or one not a finite number)."""
+        values = [finite_number(v) for v in speeds]
+        if not values or any(v is None for v in values):
+            return None
+        return all(abs(v) <= self.settings.still_speed for v in values)
 
     def _moves(self) -> int:
         with self._moves_lock:
