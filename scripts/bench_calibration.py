@@ -12,7 +12,10 @@ calibration's errors: the fitted boresight read ranges against where P(found) is
 (per level, median |relative error|), the beam width's error.
 
 Usage: source scripts/env.sh && python3 scripts/bench_calibration.py [--runs N]
-       [--preset P ...] [--tag-distance M]
+       [--preset P ...] [--tag-distance M] [--strategy NAME]
+
+``--strategy``: the Monte Carlo strategy calibrated (default ``default, offset learnt``;
+e.g. ``default, offset learnt, body 0.17, antenna on its front edge`` for a body).
 """
 
 from __future__ import annotations
@@ -69,11 +72,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--runs', type=positive_int, default=30, help='tags per preset')
     ap.add_argument('--preset', action='append', choices=PHYSICAL)
     ap.add_argument('--tag-distance', type=float, default=4.0)
+    ap.add_argument('--strategy', default=STRATEGY, help='the strategy calibrated')
     args = ap.parse_args(argv)
     rows, errors = [], []
     for name in args.preset or PHYSICAL:
         preset = PRESETS[name]
-        base = strategy_by_name(STRATEGY).scenario(preset)
+        base = strategy_by_name(args.strategy).scenario(preset)
         family = physical_factory(preset.truth, nominal_model(base))
         targets = random_targets(args.runs, preset.seed)
         before, after, rel, beam, retries, failed = [], [], [], [], 0, 0
@@ -100,7 +104,8 @@ def main(argv: list[str] | None = None) -> int:
             after.append(Evaluator(calibrated).run(target, seed))
             print(f'{name} {i + 1}/{args.runs}: before {before[-1].outcome}, after '
                   f'{after[-1].outcome}', file=sys.stderr, flush=True)
-        rows += [row(name, STRATEGY, before), row(name, f'{STRATEGY}, calibrated', after)]
+        rows += [row(name, args.strategy, before),
+                 row(name, f'{args.strategy}, calibrated', after)]
         r = np.abs(np.array(rel))
         errors.append(f'| {name} | {args.runs} | {100 * np.median(r):.1f} % | '
                       f'{100 * np.quantile(r, 0.9):.1f} % | '
