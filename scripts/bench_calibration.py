@@ -4,12 +4,12 @@
 For each physical preset and each of its Monte Carlo tags (the tags and seeds of
 ``scripts/bench_physical.py`` and ``bench_montecarlo.py --preset P``): the shipped default as
 the robot file configures it (``default, offset learnt``) with the shipped model, then the
-same run with the sensor model and RSSI offset a guided calibration of that run's reader gives
-(:mod:`rfid_core.guided_calibration`, the procedure simulated on the same physical reader with
-a wheel odometry's drift; a procedure the fit refuses is run again with the tag further away,
-as the refusal asks). Prints a markdown table (the columns of ``bench_physical.py``) and the
-calibration's errors: the fitted boresight read ranges against where P(found) is one half
-(per level, median |relative error|), the beam width's error.
+same run with the sensor model, RSSI offset and RSSI ceiling a guided calibration of that
+run's reader gives (:mod:`rfid_core.guided_calibration`, the procedure simulated on the same
+physical reader with a wheel odometry's drift; a procedure the fit refuses is run again with
+the tag further away, as the refusal asks). Prints a markdown table (the columns of
+``bench_physical.py``) and the calibration's errors: the fitted boresight read ranges against
+where P(found) is one half (per level, median |relative error|), the beam width's error.
 
 Usage: source scripts/env.sh && python3 scripts/bench_calibration.py [--runs N]
        [--preset P ...] [--tag-distance M] [--strategy NAME]
@@ -99,6 +99,8 @@ def main(argv: list[str] | None = None) -> int:
                            for k, v in params[gc.READER].items())
             calibrated = replace(base, sensor=sensor,
                                  belief_rssi_offset_db=local.get('fusion.rssi_offset_db', 0.0),
+                                 rssi_ceiling_dbm=local.get('fusion.rssi_ceiling_dbm',
+                                                            base.rssi_ceiling_dbm),
                                  rssi_offset_sigma_db=max(
                                      local.get('fusion.rssi_offset_sigma_db', 6.0), 2.0))
             after.append(Evaluator(calibrated).run(target, seed))

@@ -363,9 +363,9 @@ def calibration_parameters(value: object, robot_file: str,
     """The robot file's ``robot.calibration_file`` (a guided calibration,
     :mod:`rfid_core.guided_calibration`; a relative path is the robot file's directory's) as
     the parameters of the nodes that take it: the reader's, the localizer's and the planner's
-    ``sensor.*`` and the localizer's RSSI offset. Empty: none. ValueError (one line) for a
-    file that is not a calibration, and for a node section that sets what it sets (one source
-    for each value)."""
+    ``sensor.*`` and the localizer's RSSI offset and ceiling. Empty: none. ValueError (one
+    line) for a file that is not a calibration, and for a node section that sets what it sets
+    (one source for each value)."""
     from pathlib import Path
 
     from rfid_core import guided_calibration
@@ -388,8 +388,8 @@ def calibration_parameters(value: object, robot_file: str,
         twice = sorted(k for k in nodes.get(node, {}) if k in taken or k.startswith('sensor.'))
         if twice:
             raise ValueError(f'{robot_file}: {node} sets {", ".join(twice)}: robot.'
-                             'calibration_file gives the sensor model (and the RSSI offset) '
-                             'to every node; remove them from the section or the file')
+                             'calibration_file gives the sensor model (and the RSSI offset and '
+                             'ceiling) to every node; remove them from the section or the file')
     return params
 
 

@@ -75,6 +75,10 @@ MIN_RSSI_READS = 20
 RSSI_MARGIN = 1.5
 FREE_SPACE_RSSI_SLOPE = 40.0
 RSSI_SLOPE_PRIOR_DB = 5.0  # the slope's prior stddev (dB per decade) about 20 n
+# A ceiling is the top RSSI reported by at least this many reads, this many times as many as
+# in the dB below it (the physical readers' procedures: 60 to 280 at the top, 6 to 18 below).
+CEILING_MIN_READS = 10
+CEILING_PILE_UP = 3.0
 # The localizer's beam half-width is the -3 dB half-width; its soft edge the fade's width in
 # metres at the lowest level (one edge width for every level: RangeTableModel)
 # (a logistic of scale w is close to Phi(z / s) for w = s / 1.7)
@@ -312,6 +316,9 @@ class GuidedFit:
     rssi_slope_db_per_decade: float = math.nan
     rssi_slope_stddev_db: float = math.nan
     rssi_residual_db: float = math.nan
+    # The module's RSSI ceiling (dBm): the top value it reported, where reads piled up
+    # (a saturated receiver); NaN: none seen.
+    rssi_ceiling_dbm: float = math.nan
     n_reads: int = 0
     n_rssi_reads: int = 0
     angles: tuple[float, ...] = ()
@@ -348,6 +355,8 @@ class GuidedFit:
             _check('rssi_offset_db', self.rssi_offset_db, *RSSI_OFFSET_LIMITS_DB)
             _check('rssi_slope_db_per_decade', self.rssi_slope_db_per_decade,
                    *SLOPE_LIMITS_DB)
+        if not math.isnan(self.rssi_ceiling_dbm):
+            _check('rssi_ceiling_dbm', self.rssi_ceiling_dbm, -128.0, 127.0)
         for i, a in enumerate(self.angles):
             _check(f'angles[{i}]', a, -math.pi, math.pi)
 
@@ -386,6 +395,24 @@ def _initial_ranges(reads: Reads) -> np.ndarray:
         if np.isnan(out[i]):
             out[i] = 0.5 * np.nanmin(out) if i == 0 else out[i - 1]
     return np.clip(np.maximum.accumulate(out), *RANGE_LIMITS_M)
+
+
+def rssi_ceiling(rssi: np.ndarray) -> float:
+    """The RSSI ceiling of a module (dBm), NaN when its reports show none: the top value
+    reported, where at least ``CEILING_MIN_READS`` piled up, ``CEILING_PILE_UP`` times as
+    many as in the dB below it. A receiver that saturates reports its ceiling for every
+    read nearer than where it saturates (10 to 35 % of a procedure's reads on the physical
+    readers); the tail of an unsaturated one thins out toward its top."""
+    v = np.asarray(rssi, dtype=float)
+    v = v[np.isfinite(v)]
+    if v.size < CEILING_MIN_READS:
+        return math.nan
+    top = float(np.max(v))
+    at_top = int(np.sum(v >= top - 0.5))
+    below = int(np.sum((v < top - 0.5) & (v >= top - 1.5)))
+    if at_top >= CEILING_MIN_READS and at_top >= CEILING_PILE_UP * below:
+        return top
+    return math.nan
 
 
 def _unpack(v: np.ndarray, n: int) -> dict[str, Any]:
@@ -490,10 +517,10 @@ def fit(reads: Reads, angles: Sequence[float] = (), procedure: Mapping[str, Any]
               - path_loss_db(reads.r, p['exponent'])
               + pattern_db(reads.phi, p['hpbw'], p['fb']))
     ok &= margin > RSSI_MARGIN * p['fade']
-    if ok.any():
-        top = float(np.max(rssi[ok]))
-        if int(np.sum(rssi[ok] >= top - 0.5)) >= 3:
-            ok &= rssi < top - 0.5
+    ceiling = rssi_ceiling(rssi[reads.found & np.isfinite(rssi)])
+    if math.isfinite(ceiling):
+        out['rssi_ceiling_dbm'] = ceiling
+        ok &= rssi < ceiling - 0.5
     if int(ok.sum()) >= MIN_RSSI_READS:
         lv, rr, ph = reads.level[ok], reads.r[ok], reads.phi[ok]
         y = rssi[ok] - (np.asarray(reads.intensities_db)[lv]
@@ -584,7 +611,8 @@ def to_document(result: GuidedFit) -> dict[str, Any]:
             'offset_stddev_db': rnd(result.rssi_offset_stddev_db, 3),
             'slope_db_per_decade': rnd(result.rssi_slope_db_per_decade, 3),
             'slope_stddev_db': rnd(result.rssi_slope_stddev_db, 3),
-            'residual_db': rnd(result.rssi_residual_db, 3), 'n_reads': result.n_rssi_reads},
+            'residual_db': rnd(result.rssi_residual_db, 3), 'n_reads': result.n_rssi_reads,
+            'ceiling_dbm': rnd(result.rssi_ceiling_dbm, 1)},
         'n_reads': result.n_reads,
         'procedure': dict(result.procedure),
     }
@@ -654,6 +682,7 @@ def from_document(doc: Any, where: str = 'calibration') -> GuidedFit:
                       rssi_slope_db_per_decade=num(rssi, 'slope_db_per_decade'),
                       rssi_slope_stddev_db=num(rssi, 'slope_stddev_db', math.nan),
                       rssi_residual_db=num(rssi, 'residual_db', math.nan),
+                      rssi_ceiling_dbm=num(rssi, 'ceiling_dbm', math.nan),
                       n_rssi_reads=int(num(rssi, 'n_reads', 0.0)))
         procedure = d.get('procedure') or {}
         if not isinstance(procedure, dict):
@@ -743,7 +772,8 @@ def belief_rssi_offset(result: GuidedFit, params: Mapping[str, object]) -> float
 def node_parameters(result: GuidedFit) -> dict[str, dict[str, object]]:
     """The calibration as each node's parameters: the reader and the planner the range table
     (the planner's probe edges are its ranges straight ahead), the localizer the same belief
-    and the module's RSSI offset against it, with its stddev as the learnt offset's prior."""
+    and the module's RSSI offset against it, with its stddev as the learnt offset's prior, and
+    its RSSI ceiling: reports there say "saturated", not how far, and are left out."""
     sensor = range_table_params(result)
     localizer = dict(sensor)
     offset = belief_rssi_offset(result, sensor)
@@ -752,6 +782,9 @@ def node_parameters(result: GuidedFit) -> dict[str, dict[str, object]]:
         sd = result.rssi_offset_stddev_db
         localizer['fusion.rssi_offset_sigma_db'] = round(
             float(np.clip(max(sd if math.isfinite(sd) else 0.0, 1.0), 0.0, 50.0)), 3)
+    if math.isfinite(result.rssi_ceiling_dbm):
+        # the ceiling is a whole dBm: every report at it is at or above half a dB below
+        localizer['fusion.rssi_ceiling_dbm'] = round(result.rssi_ceiling_dbm - 0.5, 1)
     return {READER: dict(sensor), LOCALIZER: localizer, PLANNER: dict(sensor)}
 
 

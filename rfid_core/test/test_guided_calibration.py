@@ -175,6 +175,7 @@ def test_the_file_round_trips(tmp_path, fitted):
     assert back.rssi_offset_db == pytest.approx(fitted.rssi_offset_db, abs=1e-3)
     assert back.angles == pytest.approx(PLAN.angles)
     assert back.procedure == {'tag_distance': 4.5}
+    assert back.rssi_ceiling_dbm == fitted.rssi_ceiling_dbm
     assert gc.node_parameters(back) == gc.node_parameters(gc.load_calibration(path))
 
 
@@ -246,3 +247,27 @@ def test_node_parameters_are_one_model_for_every_node(fitted):
     predicted = rssi_model_for(model).predicted_dbm(np.array([1.0]), np.array([0.0]))[0, 4, j]
     ours = fitted.rssi_dbm(np.array([4]), np.array([1.0]), np.array([0.0]))[0]
     assert abs(predicted + loc['fusion.rssi_offset_db'] - ours) < 3.0
+
+
+def test_a_receiver_that_saturates_is_found_and_its_ceiling_left_out_by_the_localizer(fitted):
+    # The typical reader saturates at -30 dBm, inside the procedure's reach: its reports pile
+    # up there. The localizer leaves every report at the ceiling out (a whole dBm).
+    rd = family('typical', PLAN)(np.random.default_rng(0))
+    assert fitted.rssi_ceiling_dbm == rd.rssi_saturation_dbm
+    local = gc.node_parameters(fitted)[gc.LOCALIZER]
+    assert local['fusion.rssi_ceiling_dbm'] == rd.rssi_saturation_dbm - 0.5
+    # the same reader with a receiver that never saturates in reach: no ceiling, none given
+    open_top = replace(rd, rssi_saturation_dbm=10.0)
+    fit = gc.fit(gc.simulate(PROCEDURE, open_top, np.random.default_rng(100)), PLAN.angles)
+    assert math.isnan(fit.rssi_ceiling_dbm)
+    assert 'fusion.rssi_ceiling_dbm' not in gc.node_parameters(fit)[gc.LOCALIZER]
+
+
+def test_a_ceiling_is_a_pile_up_at_the_top_not_a_thin_tail():
+    rng = np.random.default_rng(4)
+    tail = np.round(rng.normal(-60.0, 8.0, 2000))
+    assert math.isnan(gc.rssi_ceiling(tail))  # its top value is reported by a few reads
+    clipped = np.minimum(tail, -55.0)
+    assert gc.rssi_ceiling(clipped) == -55.0
+    assert math.isnan(gc.rssi_ceiling(clipped[:5]))  # too few reads to tell
+    assert math.isnan(gc.rssi_ceiling(np.array([np.nan] * 50)))

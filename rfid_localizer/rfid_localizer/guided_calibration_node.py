@@ -343,7 +343,9 @@ class GuidedCalibrationNode(Node):
                                                                strict=True))
         rssi = ('no RSSI' if math.isnan(result.rssi_offset_db) else
                 f'RSSI {result.rssi_offset_db:.1f} +- {result.rssi_offset_stddev_db:.1f} dBm at '
-                f'1 m, {result.rssi_slope_db_per_decade:.0f} dB per decade beyond')
+                f'1 m, {result.rssi_slope_db_per_decade:.0f} dB per decade beyond, '
+                + ('no ceiling' if math.isnan(result.rssi_ceiling_dbm) else
+                   f'saturated at {result.rssi_ceiling_dbm:.0f} dBm'))
         self.get_logger().info(
             f'wrote {Path(out).resolve()}: read ranges {ranges} m; beam '
             f'{math.degrees(result.hpbw):.0f} +- {math.degrees(result.hpbw_stddev):.0f} deg; '
