@@ -611,8 +611,10 @@ def to_document(result: GuidedFit) -> dict[str, Any]:
             'offset_stddev_db': rnd(result.rssi_offset_stddev_db, 3),
             'slope_db_per_decade': rnd(result.rssi_slope_db_per_decade, 3),
             'slope_stddev_db': rnd(result.rssi_slope_stddev_db, 3),
-            'residual_db': rnd(result.rssi_residual_db, 3), 'n_reads': result.n_rssi_reads,
-            'ceiling_dbm': rnd(result.rssi_ceiling_dbm, 1)},
+            'residual_db': rnd(result.rssi_residual_db, 3), 'n_reads': result.n_rssi_reads},
+        # Beside the RSSI fit, not in it: a ceiling can be found where too few reads were
+        # left below it to fit the offset and slope.
+        'rssi_ceiling_dbm': rnd(result.rssi_ceiling_dbm, 1),
         'n_reads': result.n_reads,
         'procedure': dict(result.procedure),
     }
@@ -682,8 +684,11 @@ def from_document(doc: Any, where: str = 'calibration') -> GuidedFit:
                       rssi_slope_db_per_decade=num(rssi, 'slope_db_per_decade'),
                       rssi_slope_stddev_db=num(rssi, 'slope_stddev_db', math.nan),
                       rssi_residual_db=num(rssi, 'residual_db', math.nan),
-                      rssi_ceiling_dbm=num(rssi, 'ceiling_dbm', math.nan),
                       n_rssi_reads=int(num(rssi, 'n_reads', 0.0)))
+            # files of the same version written before the ceiling moved beside the block
+            kw['rssi_ceiling_dbm'] = num(rssi, 'ceiling_dbm', math.nan)
+        if d.get('rssi_ceiling_dbm') is not None:
+            kw['rssi_ceiling_dbm'] = num(d, 'rssi_ceiling_dbm')
         procedure = d.get('procedure') or {}
         if not isinstance(procedure, dict):
             raise ValueError('procedure must be a mapping')

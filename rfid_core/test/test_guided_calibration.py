@@ -179,6 +179,26 @@ def test_the_file_round_trips(tmp_path, fitted):
     assert gc.node_parameters(back) == gc.node_parameters(gc.load_calibration(path))
 
 
+def test_a_ceiling_found_without_an_rssi_fit_survives_the_file(tmp_path, fitted):
+    # too few reads below the ceiling to fit the offset and slope: the ceiling alone is known
+    alone = replace(fitted, rssi_offset_db=math.nan, rssi_offset_stddev_db=math.nan,
+                    rssi_slope_db_per_decade=math.nan, rssi_slope_stddev_db=math.nan,
+                    rssi_residual_db=math.nan, rssi_ceiling_dbm=-31.0)
+    path = tmp_path / 'cal.yaml'
+    gc.write_calibration(path, alone)
+    back = gc.load_calibration(path)
+    assert math.isnan(back.rssi_offset_db)
+    assert back.rssi_ceiling_dbm == -31.0
+    assert gc.node_parameters(back)[gc.LOCALIZER]['fusion.rssi_ceiling_dbm'] == -31.5
+
+
+def test_a_file_with_the_ceiling_inside_the_rssi_block_still_loads_it(fitted):
+    doc = _doc(replace(fitted, rssi_ceiling_dbm=-33.0))
+    d = doc[gc.FILE_KEY]
+    d['rssi']['ceiling_dbm'] = d.pop('rssi_ceiling_dbm')
+    assert gc.from_document(doc).rssi_ceiling_dbm == -33.0
+
+
 def _doc(fitted):
     return yaml.safe_load(yaml.safe_dump(gc.to_document(fitted)))
 
