@@ -21,7 +21,6 @@ e.g. ``default, offset learnt, body 0.17, antenna on its front edge`` for a body
 from __future__ import annotations
 
 import argparse
-from dataclasses import replace
 import math
 import sys
 
@@ -30,6 +29,7 @@ import numpy as np
 from rfid_core import guided_calibration as gc
 from rfid_core.cli import positive_int
 from rfid_core.physical_reader import rician_db_samples
+from rfid_eval.evaluate import calibrated as calibrated_scenario
 from rfid_eval.evaluate import Evaluator, nominal_model, random_targets, truth_rng
 from rfid_eval.montecarlo import PRESETS, strategy_by_name
 from rfid_eval.truths import PHYSICAL, physical_factory
@@ -93,16 +93,11 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             rel.append(np.asarray(fit.ranges_m) / median_ranges(rd) - 1.0)
             beam.append(math.degrees(fit.hpbw - rd.hpbw))
+            # the robot file's prior beside the calibration (docs/calibration.md, step 5):
+            # the calibration's offset stddev, at least 2 dB
             params = gc.node_parameters(fit)
-            local = params[gc.LOCALIZER]
-            sensor = tuple((k, tuple(v) if isinstance(v, list) else v)
-                           for k, v in params[gc.READER].items())
-            calibrated = replace(base, sensor=sensor,
-                                 belief_rssi_offset_db=local.get('fusion.rssi_offset_db', 0.0),
-                                 rssi_ceiling_dbm=local.get('fusion.rssi_ceiling_dbm',
-                                                            base.rssi_ceiling_dbm),
-                                 rssi_offset_sigma_db=max(
-                                     local.get('fusion.rssi_offset_sigma_db', 6.0), 2.0))
+            sigma = max(params[gc.LOCALIZER].get('fusion.rssi_offset_sigma_db', 6.0), 2.0)
+            calibrated = calibrated_scenario(base, params, rssi_offset_sigma_db=sigma)
             after.append(Evaluator(calibrated).run(target, seed))
             print(f'{name} {i + 1}/{args.runs}: before {before[-1].outcome}, after '
                   f'{after[-1].outcome}', file=sys.stderr, flush=True)

@@ -307,6 +307,26 @@ class RunResult:
     last_ranges: tuple[tuple[float, float, float], ...] = ()
 
 
+def calibrated(s: Scenario, params: dict[str, dict[str, Any]],
+               rssi_offset_sigma_db: float | None = None) -> Scenario:
+    """``s`` as the nodes run with a calibration file: ``params`` is
+    :func:`rfid_core.guided_calibration.node_parameters` of the fit (the reader's range table
+    as the belief and the planner's edges; the localizer's RSSI offset, its prior stddev and
+    ceiling where the file has them). ``rssi_offset_sigma_db`` stands for a robot file's own
+    ``fusion.rssi_offset_sigma_db`` beside the calibration (None: the file's)."""
+    from rfid_core.guided_calibration import LOCALIZER, READER
+    local = params[LOCALIZER]
+    sensor = tuple((k, tuple(v) if isinstance(v, list) else v)
+                   for k, v in params[READER].items())
+    sigma = local.get('fusion.rssi_offset_sigma_db', s.rssi_offset_sigma_db)
+    return replace(s, sensor=sensor,
+                   belief_rssi_offset_db=local.get('fusion.rssi_offset_db',
+                                                   s.belief_rssi_offset_db),
+                   rssi_offset_sigma_db=sigma if rssi_offset_sigma_db is None
+                   else rssi_offset_sigma_db,
+                   rssi_ceiling_dbm=local.get('fusion.rssi_ceiling_dbm', s.rssi_ceiling_dbm))
+
+
 def nominal_model(s: Scenario, p_miss: float = 0.0, p_false: float = 0.0,
                   edge_width: float = 0.0) -> SensorModel:
     """The scenario's reader as the localizer models it: a preset of :mod:`rfid_core.readers`
