@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass
 import math
@@ -26,7 +25,7 @@ from rfid_core.kinematics import Pose2D
 from rfid_core.names import OdomFrame, resolve_frame
 from rfid_core.sensor_model import SensorModel
 from rfid_interfaces.msg import RfidRead, TargetEstimate
-from rfid_localizer.assembler import Read, Scan, TagChange, TagTracker
+from rfid_localizer.assembler import Read, Scan
 from rfid_localizer.calibration import Calibration, load_calibration
 from rfid_localizer.codebook import Codebook
 from rfid_localizer.estimators import (
@@ -34,14 +33,14 @@ from rfid_localizer.estimators import (
     Estimate,
     Estimator,
     FUSED_METHODS,
-    in_base,
     make_estimator,
     METHODS,
     polar,
 )
 from rfid_localizer.fusion import FusionConfig, JOINT_CELLS_PER_RADIUS, MAX_JOINT_VALUES
+from rfid_localizer.localizer_core import LocalizerCore, LocalizerOutput
 from rfid_localizer.markers import cell_markers, estimate_markers
-from rfid_localizer.scan_sync import ScanSync, SyncConfig, SyncOutput
+from rfid_localizer.scan_sync import SyncConfig
 from rfid_ros import convert
 from rfid_ros.health import Health, OK
 from rfid_ros.main import run_node
@@ -286,7 +285,7 @@ def _key(values: Mapping[str, Any]) -> tuple:
 
 class LocalizerNode(Node):
     """Reads in, one estimate per complete scan out: parameters, topics and conversions
-    around a :class:`~rfid_localizer.scan_sync.ScanSync` and an estimator."""
+    around a :class:`~rfid_localizer.localizer_core.LocalizerCore`."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__('rfid_localizer', **kwargs)
@@ -294,9 +293,7 @@ class LocalizerNode(Node):
         self.params = Parameters(self, PARAMS, cross_check=self._check,
                                  on_change=lambda _: self._configure())
         self.health = Health(self, 'localizer', '', status=self._status)
-        self.sync: ScanSync | None = None
-        self._last_estimate: Estimate | None = None
-        self._tags = TagTracker()
+        self.core: LocalizerCore | None = None
         # AUTOMATIC liveliness: the planner learns within its lease that this node is gone.
         self.estimate_pub = self.create_publisher(TargetEstimate, 'rfid/estimate',
                                           liveliness_qos(self.params['liveliness_lease']))
@@ -349,11 +346,11 @@ class LocalizerNode(Node):
             self.create_subscription(TFMessage, '/tf_static', self.on_tf, QoSProfile(
                 depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL))
             self._tf_subscribed = True
-        self._last_estimate = None
-        if self.sync is None:
-            self.sync = ScanSync(self.model.plan, pipeline.sync)
+        if self.core is None:
+            self.core = LocalizerCore(self.estimator, self.model.plan, pipeline.sync,
+                                      self.mount)
         else:
-            self.sync.reconfigure(self.model.plan, pipeline.sync)
+            self.core.configure(self.estimator, self.model.plan, pipeline.sync, self.mount)
         self.health.set_hardware_id(f'{p["method"]} localizer on a grid of '
                                     f'{len(self.codebook.cells)} cells')
         # The grid is the antenna's (the scans' frame).
@@ -369,12 +366,10 @@ class LocalizerNode(Node):
 
     def _status(self) -> tuple[bytes, str]:
         # Dropped reads and incomplete scans are Health problems: WARN while recent only.
-        text = f'{self.sync.assembler.completed} scans localized'
-        belief = getattr(self.estimator, 'belief', None)
-        if self.params['fusion.learn_rssi_offset'] and belief is not None:
-            offset = belief.rssi_offset()
-            if offset is not None:
-                text += f'; RSSI offset {offset[0]:+.1f} +- {offset[1]:.1f} dB'
+        text = f'{self.core.completed} scans localized'
+        offset = self.core.rssi_offset() if self.params['fusion.learn_rssi_offset'] else None
+        if offset is not None:
+            text += f'; RSSI offset {offset[0]:+.1f} +- {offset[1]:.1f} dB'
         return OK, text
 
     def _frame(self) -> str:
@@ -427,7 +422,7 @@ class LocalizerNode(Node):
         if refused:
             self.health.problem('wrong_odom_frame', refused)
             return
-        self._act(self.sync.add_odom(convert.seconds(msg.header.stamp), pose, self._now()))
+        self._act(self.core.add_odom(convert.seconds(msg.header.stamp), pose, self._now()))
 
     def on_read(self, msg: RfidRead) -> None:
         """One read (the ``rfid/reads`` subscription)."""
@@ -437,59 +432,23 @@ class LocalizerNode(Node):
         read = Read(msg.scan_id, msg.index, msg.count, msg.intensity_db, msg.angle,
                     msg.status == RfidRead.STATUS_OK, bool(msg.found),
                     convert.seconds(msg.header.stamp), float(msg.rssi), msg.epc)
-        ignored = self.sync.assembler.rssi_ignored
-        before = Counter(ignored)
-        out = self.sync.add_read(read, self._now())
-        for reason in ignored - before:
-            self.health.problem(f'rssi_ignored.{reason}',
-                                f'RSSI {msg.rssi} of read {msg.index} of scan {msg.scan_id} '
-                                f'ignored ({reason})')
-        self._act(out)
+        self._act(self.core.add_read(read, self._now()))
 
     def on_timer(self) -> None:
         """The clock tick: silent scans time out, waits for odometry end."""
-        self._act(self.sync.tick(self._now()))
+        self._act(self.core.tick(self._now()))
 
-    def _act(self, out: SyncOutput) -> None:
+    def _act(self, out: LocalizerOutput) -> None:
         for problem in out.problems:
             self.health.problem(problem.counter, problem.message)
-        for ready in out.scans:
-            if ready.repeated and self._last_estimate is not None:
-                self.health.count('repeated_scans')
-                self._publish(ready.scan, self._last_estimate, ready.pose)
-                continue
-            self._follow_tag(ready.scan)
-            # The scans are the antenna's: the estimator follows the antenna's pose, and its
-            # estimate is re-expressed in the base frame. The estimator uses the RSSI only
-            # when fusion.use_rssi is set (NaN: none).
-            antenna = None if ready.pose is None else self.mount.antenna_pose(ready.pose)
-            estimate = in_base(self.mount, self.estimator.update(ready.scan.code, antenna,
-                                                                 ready.scan.rssi))
-            if ready.pose is not None:
-                self._last_estimate = estimate
-            self._publish(ready.scan, estimate, ready.pose)
-
-    def _follow_tag(self, scan: Scan) -> None:
-        change = self._tags.observe(scan.tags)
-        if change is TagChange.CHANGED:
-            # The belief is of the tag before: a new target starts afresh (a learnt RSSI
-            # offset is the module's and stays).
-            self.estimator.reset()
-            self._last_estimate = None
-            self.health.count('tag_changes')
-            self.get_logger().info(f'scan {scan.scan_id} is of tag {self._tags.tag}: the '
-                                   'belief of the tag before is dropped')
-        elif change is TagChange.SEVERAL:
-            self.health.problem('several_tags', f'scan {scan.scan_id} found '
-                                f'{len(scan.tags)} tags ({", ".join(sorted(scan.tags))}): '
-                                "its estimate mixes them; set the reader's target_epc")
+        for name in out.counts:
+            self.health.count(name)
+        for line in out.logs:
+            self.get_logger().info(line)
+        for p in out.published:
+            self._publish(p.scan, p.estimate, p.pose)
 
     def _publish(self, scan: Scan, e: Estimate, pose: Pose2D | None = None) -> None:
-        numbers = (e.range, e.bearing, e.range_stddev, e.bearing_stddev, e.x, e.y)
-        if e.found and not all(math.isfinite(v) for v in numbers):
-            # Never hand the planner a number it cannot trust.
-            self.health.problem('bad_estimates', f'non-finite estimate for scan {scan.scan_id}')
-            return
         msg = TargetEstimate()
         msg.header.stamp = convert.stamp(scan.end)
         msg.header.frame_id = self._frame()
@@ -509,7 +468,6 @@ class LocalizerNode(Node):
         msg.method = self.params['method']
         msg.range_scale = float(e.range_scale) if e.found else math.nan
         msg.range_scale_stddev = float(e.range_scale_stddev) if e.found else math.nan
-        self.health.count('estimates')
         self.estimate_pub.publish(msg)
         if e.found and pose is not None:
             x, y, cov = in_frame(pose, polar(e))

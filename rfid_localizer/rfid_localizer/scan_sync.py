@@ -159,11 +159,14 @@ class ScanSync:
             return out
         a = self.assembler
         before = sum(a.dropped.values()), sum(a.incomplete.values())
-        reasons = Counter(a.dropped)
+        reasons, ignored = Counter(a.dropped), Counter(a.rssi_ignored)
         scan = a.add(read)
         if sum(a.dropped.values()) > before[0]:
             reason, = (a.dropped - reasons).keys()
             self._problem(out, 'dropped_reads', f'dropped a read ({reason})')
+        for reason in a.rssi_ignored - ignored:
+            self._problem(out, f'rssi_ignored.{reason}', f'RSSI {read.rssi} of read '
+                          f'{read.index} of scan {read.scan_id} ignored ({reason})')
         if sum(a.incomplete.values()) > before[1]:
             self._problem(out, 'incomplete_scans', 'a scan did not complete')
         if scan is not None:
@@ -243,11 +246,18 @@ class ScanSync:
                 self._problem(out, 'odom_lag', f'scan {scan.scan_id} dropped: no odometry '
                               'from its start')
                 continue
-            last = self._last
-            repeated = (last is not None and pose is not None and not moved(last[0], pose)
-                        and np.array_equal(last[1], scan.code))
-            if repeated:
-                self.counters['repeated_scans'] += 1
-            elif pose is not None:
-                self._last = (pose, scan.code.copy())
-            out.scans.append(ReadyScan(scan, pose, repeated))
+            out.scans.append(self.release(scan, pose))
+
+    def release(self, scan: Scan, pose: Pose2D | None) -> ReadyScan:
+        """``scan``, complete at odom ``pose`` (None: unknown), released: marked repeated when
+        it has the code and the pose of the last scan released with a pose. The path of every
+        scan :meth:`add_read` completes; a caller with scans that need no assembling (the
+        evaluator's) releases them here."""
+        last = self._last
+        repeated = (last is not None and pose is not None and not moved(last[0], pose)
+                    and np.array_equal(last[1], scan.code))
+        if repeated:
+            self.counters['repeated_scans'] += 1
+        elif pose is not None:
+            self._last = (pose, scan.code.copy())
+        return ReadyScan(scan, pose, repeated)

@@ -104,7 +104,7 @@ class Rig:
             self.publish_odom(odom_after)
 
     def dropped(self) -> int:
-        return sum(self.node.sync.assembler.dropped.values())
+        return sum(self.node.core.sync.assembler.dropped.values())
 
     def close(self) -> None:
         self.executor.shutdown()
@@ -160,7 +160,7 @@ def test_malformed_reads_are_dropped_and_counted(make_rig):
     ]
     rig.feed(good[:-1] + bad)
     assert rig.spin_until(lambda: rig.dropped() == len(bad))
-    a = rig.node.sync.assembler
+    a = rig.node.core.sync.assembler
     assert {k: v for k, v in a.dropped.items() if v} == {
         'non_finite': 1, 'unknown_intensity': 1, 'duplicate': 1, 'index_out_of_range': 1,
         'late_or_mixed_scan': 1}
@@ -178,7 +178,7 @@ def test_unknown_status_is_dropped(make_rig):
     rig = make_rig(method='grid')
     rig.feed([rig.read(1, 0, 0.0, status=7)])
     assert rig.spin_until(lambda: rig.node.health.counters['dropped.bad_status'] == 1)
-    assert rig.node.sync.assembler.open_scan is None
+    assert rig.node.core.sync.assembler.open_scan is None
 
 
 def test_a_failed_read_gives_no_estimate(make_rig):
@@ -189,7 +189,7 @@ def test_a_failed_read_gives_no_estimate(make_rig):
     reads[5].found = False
     reads[5].error = 'timeout'
     rig.feed(reads, odom_after=1.0)
-    assert rig.spin_until(lambda: rig.node.sync.assembler.incomplete['failed_reads'] == 1)
+    assert rig.spin_until(lambda: rig.node.core.sync.assembler.incomplete['failed_reads'] == 1)
     assert rig.estimates == []
     rig.feed(rig.scan(2.0), odom_after=3.0)
     assert rig.spin_until(lambda: rig.estimates)
