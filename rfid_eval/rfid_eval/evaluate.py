@@ -84,10 +84,12 @@ from rfid_core.sensor_model import (
 from rfid_core.units import paper_xy_to_base
 from rfid_eval.oracle import ORACLE, OracleEstimator
 from rfid_eval.truths import describe, NOMINAL, parse_truth, truth_factory
+from rfid_localizer.assembler import Scan
 from rfid_localizer.codebook import Codebook
 from rfid_localizer.estimators import DEFAULT_METHOD, FUSED_METHODS, in_base, make_estimator
 from rfid_localizer.estimators import METHODS as LOCALIZER_METHODS
 from rfid_localizer.fusion import FusionConfig
+from rfid_localizer.localizer_core import LocalizerCore
 from rfid_motion import executor_core
 from rfid_motion.executor_core import ExecutorConfig, ExecutorCore, Velocity
 from rfid_mpc_planner.approach import (
@@ -532,8 +534,11 @@ class Evaluator:
         reader = (with_rssi_stream(truth, rssi_rng(seed), s.rssi_offset_db, s.rssi_noise_db)
                   if self.uses_rssi else None)
         swing = self.belief.plan.angles if s.pointing == 'base' else ()
-        return Sensing(truth, np.random.default_rng(seed), reader, estimator,
-                       AntennaMount(s.antenna_x), tuple(swing))
+        mount = AntennaMount(s.antenna_x)
+        core = (None if isinstance(estimator, OracleEstimator)
+                else LocalizerCore(estimator, self.belief.plan, mount=mount))
+        return Sensing(truth, np.random.default_rng(seed), reader, estimator, mount,
+                       tuple(swing), core)
 
     def replay(self, target: tuple[float, float], poses: Sequence[Pose2D],
                seed: int = 0) -> list[Command | None]:
@@ -639,6 +644,9 @@ class Sensing:
     # off the base's centre then reads each angle from where the turn took it. Empty: the
     # antenna turns about itself (pan, or fixed).
     swing: tuple[float, ...] = ()
+    # The localizer's core around ``estimator``, as the node drives it (None: the oracle).
+    core: LocalizerCore | None = None
+    scans: int = 0
 
     def scan(self, true_pose: Pose2D, odom_pose: Pose2D,
              target: tuple[float, float]) -> PlannerEstimate:
@@ -655,9 +663,14 @@ class Sensing:
             code, rssi = self._swung(true_pose, target)
         else:
             code, rssi = self._reads(x, y)
-        # the node's conversion, on the localizer's own estimate (its x, y included)
-        return PlannerEstimate.of(in_base(self.mount, self.estimator.update(
-            code, self.mount.antenna_pose(odom_pose), rssi)))
+        # the node's path from a complete scan: its rules (a repeated scan is not fused
+        # again), the antenna's pose, the estimate in the base frame
+        self.scans += 1
+        out = self.core.scan(Scan(self.scans, np.asarray(code, dtype=bool), 0.0, 0.0, rssi),
+                             odom_pose)
+        if not out.published:
+            raise RuntimeError('; '.join(p.message for p in out.problems))
+        return PlannerEstimate.of(out.published[0].estimate)
 
     def _reads(self, x: float, y: float) -> tuple[np.ndarray, np.ndarray | None]:
         """One scan's (found, rssi) for a tag at ``x, y`` in the antenna's frame at angle 0."""
@@ -686,8 +699,7 @@ class Sensing:
 
     def rssi_offset(self) -> tuple[float, float] | None:
         """The localizer's RSSI offset (mean, stddev; dB), None when it uses no RSSI."""
-        belief = getattr(self.estimator, 'belief', None)
-        return belief.rssi_offset() if self.reader is not None and belief is not None else None
+        return self.core.rssi_offset() if self.reader is not None and self.core else None
 
 
 def window_report(r: executor_core.Result, now: float) -> WindowReport:
