@@ -7,7 +7,8 @@ headless evaluator (``rfid_eval.evaluate``) hands it the scans it simulates at
 :class:`~rfid_localizer.scan_sync.ScanSync` has paired them with a pose. The rules:
 
 * a scan with the code and the pose of the last one (``ReadyScan.repeated``) is not fused
-  again: the last estimate is published once more (counted in ``repeated_scans``);
+  again: the last estimate is published once more (counted in ``repeated_scans``; every
+  estimate published, fresh or again, in ``estimates``);
 * a scan that names another tag alone than the scans before starts the belief afresh (a learnt
   RSSI offset is the module's and stays; ``tag_changes``); one that names several tags is a
   problem (``several_tags``), its estimate mixes them;
@@ -101,7 +102,7 @@ class LocalizerCore:
         out = LocalizerOutput(problems=list(sync.problems))
         for ready in sync.scans:
             if ready.repeated and self._last is not None:
-                out.counts.append('repeated_scans')
+                out.counts += ['repeated_scans', 'estimates']
                 out.published.append(Published(ready.scan, self._last, ready.pose))
                 continue
             self._follow_tag(ready.scan, out)

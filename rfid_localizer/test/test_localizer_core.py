@@ -84,7 +84,7 @@ def test_the_same_code_from_the_same_pose_is_published_again_not_fused_again():
     again, = published(outs)
     assert len(est.updates) == 1
     assert again.estimate == first.estimate and again.scan.scan_id == 2
-    assert [c for o in outs for c in o.counts] == ['repeated_scans']
+    assert [c for o in outs for c in o.counts] == ['repeated_scans', 'estimates']
     # a step away: fused
     moved, = published(run(core, reads(3, NOW + 4.0), Pose2D(0.1, 0.0, 0.0), NOW + 4.0))
     assert len(est.updates) == 2 and moved.estimate != first.estimate
@@ -98,7 +98,8 @@ def test_the_evaluators_scans_follow_the_same_rules():
     pose = Pose2D(0.5, 0.0, 0.0)
     first, = core.scan(Scan(1, code, NOW, NOW), pose).published
     again = core.scan(Scan(2, code, NOW + 1, NOW + 1), pose)
-    assert again.counts == ['repeated_scans'] and again.published[0].estimate == first.estimate
+    assert again.counts == ['repeated_scans', 'estimates']
+    assert again.published[0].estimate == first.estimate
     assert est.updates == [(tuple(code.ravel()), MOUNT.antenna_pose(pose))]
 
 
