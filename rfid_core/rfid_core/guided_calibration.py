@@ -24,7 +24,7 @@ planner's probe edges need, with the physics of a passive tag's links as the mod
 
   (Rappaport's log-distance model with a 1 m reference; the pattern as
   :mod:`rfid_core.physical_reader` writes it), and the RSSI's offset and slope by a robust
-  least-squares fit on the reads found:
+  fit on the reads found (censored at the receiver's ceiling, where it saturates):
 
     rssi = offset_db + I_i + 2 G(phi) - 40 log10(r) (r <= 1 m), - slope log10(r) beyond
 
@@ -477,7 +477,7 @@ def fit(reads: Reads, angles: Sequence[float] = (), procedure: Mapping[str, Any]
         ) -> GuidedFit:
     """Fit the read model and the RSSI to the procedure's reads; ValueError with the reason
     when the reads cannot pin it (see :func:`identification_problem`)."""
-    from scipy.optimize import least_squares, minimize
+    from scipy.optimize import minimize
     problem = identification_problem(reads)
     if problem:
         raise ValueError(problem)
@@ -518,43 +518,84 @@ def fit(reads: Reads, angles: Sequence[float] = (), procedure: Mapping[str, Any]
               + pattern_db(reads.phi, p['hpbw'], p['fb']))
     ok &= margin > RSSI_MARGIN * p['fade']
     ceiling = rssi_ceiling(rssi[reads.found & np.isfinite(rssi)])
+    censored = np.zeros_like(ok)
     if math.isfinite(ceiling):
         out['rssi_ceiling_dbm'] = ceiling
-        ok &= rssi < ceiling - 0.5
+        # a report at the ceiling says the link was at least there (whole dBm), not where
+        censored = ok & (rssi >= ceiling - 0.5)
+        ok &= ~censored
     if int(ok.sum()) >= MIN_RSSI_READS:
-        lv, rr, ph = reads.level[ok], reads.r[ok], reads.phi[ok]
-        y = rssi[ok] - (np.asarray(reads.intensities_db)[lv]
-                        + 2.0 * pattern_db(ph, p['hpbw'], p['fb']))
-        near = np.minimum(np.log10(np.maximum(rr, NEAR_FIELD_M)), 0.0)
-        far = np.maximum(np.log10(rr), 0.0)
-
-        # beyond 1 m the slope is pinned by few reads: a prior of both links at the fitted
-        # forward exponent (20 n dB per decade) keeps it where the reads do not say otherwise
-        prior = 20.0 * p['exponent']
-
-        def resid(c: np.ndarray) -> np.ndarray:
-            return c[0] - FREE_SPACE_RSSI_SLOPE * near - c[1] * far - y
-
-        def resid_prior(c: np.ndarray) -> np.ndarray:
-            return np.append(resid(c), (c[1] - prior) / RSSI_SLOPE_PRIOR_DB * 3.0)
-
-        ls = least_squares(resid_prior, [float(np.median(y)), prior],
-                           loss='soft_l1', f_scale=3.0,
-                           bounds=([RSSI_OFFSET_LIMITS_DB[0], SLOPE_LIMITS_DB[0]],
-                                   [RSSI_OFFSET_LIMITS_DB[1], SLOPE_LIMITS_DB[1]]))
-        e = resid(ls.x)
-        scale = float(1.4826 * np.median(np.abs(e - np.median(e))))
-        c_cov = _covariance(ls.jac.T @ ls.jac) * max(scale, 0.5) ** 2
-        out.update(rssi_offset_db=float(ls.x[0]),
-                   rssi_offset_stddev_db=float(math.sqrt(max(c_cov[0, 0], 0.0))),
-                   rssi_slope_db_per_decade=float(ls.x[1]),
-                   rssi_slope_stddev_db=float(math.sqrt(max(c_cov[1, 1], 0.0))),
-                   rssi_residual_db=scale, n_rssi_reads=int(ok.sum()))
+        out.update(_rssi_fit(reads, ok, censored, ceiling - 0.5, p))
     result = GuidedFit(**out)
     problem = coverage_problem(result, reads)
     if problem:
         raise ValueError(problem)
     return result
+
+
+def _rssi_fit(reads: Reads, ok: np.ndarray, censored: np.ndarray, floor_dbm: float,
+              p: Mapping[str, Any]) -> dict[str, Any]:
+    """The RSSI's offset and slope (dB at 1 m at the 0 dB level; dB per decade beyond 1 m)
+    from the reads ``ok`` (reported) and ``censored`` (at the receiver's ceiling: their link
+    at least ``floor_dbm``), with their stddevs and the residual scale.
+
+    A robust least-squares fit of the reported reads first; where reads sit at the ceiling,
+    then a censored (Tobit) maximum likelihood from there: a fit of the reported reads alone
+    leaves out the reads that faded up near the antenna and keeps the ones that faded down,
+    and lands several dB low (7 dB on a cluttered room's reader).
+    """
+    from scipy.optimize import least_squares, minimize
+    from scipy.special import log_ndtr
+
+    rssi = reads.rssi
+    gain = np.asarray(reads.intensities_db)[reads.level] + 2.0 * pattern_db(
+        reads.phi, p['hpbw'], p['fb'])
+    near_all = np.minimum(np.log10(np.maximum(reads.r, NEAR_FIELD_M)), 0.0)
+    far_all = np.maximum(np.log10(np.maximum(reads.r, 1e-9)), 0.0)
+    y, near, far = rssi[ok] - gain[ok], near_all[ok], far_all[ok]
+    # beyond 1 m the slope is pinned by few reads: a prior of both links at the fitted
+    # forward exponent (20 n dB per decade) keeps it where the reads do not say otherwise
+    prior = 20.0 * p['exponent']
+
+    def resid(c: np.ndarray) -> np.ndarray:
+        return c[0] - FREE_SPACE_RSSI_SLOPE * near - c[1] * far - y
+
+    def resid_prior(c: np.ndarray) -> np.ndarray:
+        return np.append(resid(c), (c[1] - prior) / RSSI_SLOPE_PRIOR_DB * 3.0)
+
+    bounds = ([RSSI_OFFSET_LIMITS_DB[0], SLOPE_LIMITS_DB[0]],
+              [RSSI_OFFSET_LIMITS_DB[1], SLOPE_LIMITS_DB[1]])
+    ls = least_squares(resid_prior, [float(np.median(y)), prior], loss='soft_l1',
+                       f_scale=3.0, bounds=bounds)
+    e = resid(ls.x)
+    scale = float(1.4826 * np.median(np.abs(e - np.median(e))))
+    c_cov = _covariance(ls.jac.T @ ls.jac) * max(scale, 0.5) ** 2
+    c, n_censored = ls.x, int(censored.sum())
+    if n_censored:
+        yc = floor_dbm - gain[censored]
+        near_c, far_c = near_all[censored], far_all[censored]
+        k = 3.0  # the soft-l1 knee, in residual stddevs (reflections are the tail)
+
+        def nll(v: np.ndarray) -> float:
+            sigma = math.exp(v[2])
+            z = (v[0] - FREE_SPACE_RSSI_SLOPE * near - v[1] * far - y) / sigma
+            zc = (v[0] - FREE_SPACE_RSSI_SLOPE * near_c - v[1] * far_c - yc) / sigma
+            reported = np.sum(k * k * (np.sqrt(1.0 + (z / k) ** 2) - 1.0)) + len(z) * v[2]
+            return float(reported - np.sum(log_ndtr(zc))
+                         + 0.5 * ((v[1] - prior) / RSSI_SLOPE_PRIOR_DB) ** 2)
+
+        x0 = np.array([c[0], c[1], math.log(max(scale, 0.5))])
+        res = minimize(nll, x0, method='L-BFGS-B',
+                       bounds=list(zip(bounds[0], bounds[1], strict=True))
+                       + [(math.log(0.3), math.log(30.0))])
+        if res.success or res.fun <= nll(x0):
+            c, scale = res.x[:2], math.exp(res.x[2])
+            c_cov = _covariance(_hessian(nll, res.x, np.array([1e-2, 1e-2, 1e-3])))[:2, :2]
+    return dict(rssi_offset_db=float(c[0]),
+                rssi_offset_stddev_db=float(math.sqrt(max(c_cov[0, 0], 0.0))),
+                rssi_slope_db_per_decade=float(c[1]),
+                rssi_slope_stddev_db=float(math.sqrt(max(c_cov[1, 1], 0.0))),
+                rssi_residual_db=float(scale), n_rssi_reads=int(ok.sum()) + n_censored)
 
 
 def identification_problem(reads: Reads) -> str | None:

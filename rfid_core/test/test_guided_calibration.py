@@ -283,6 +283,29 @@ def test_a_receiver_that_saturates_is_found_and_its_ceiling_left_out_by_the_loca
     assert 'fusion.rssi_ceiling_dbm' not in gc.node_parameters(fit)[gc.LOCALIZER]
 
 
+@pytest.mark.parametrize(('preset', 'seed'), [('typical', 0), ('cluttered', 1)])
+def test_reports_at_the_ceiling_are_censored_not_left_out(preset, seed):
+    # Left out, the reports at the ceiling take with them the reads that faded up near the
+    # antenna and leave the ones that faded down: the offset came out 4.5 and 7.3 dB below
+    # the same reader's with a receiver that never saturates. Censored (the link was at
+    # least at the ceiling), within a dB of it.
+    rd = family(preset, PLAN)(np.random.default_rng(seed))
+    saturating = gc.fit(gc.simulate(PROCEDURE, rd, np.random.default_rng(100 + seed)),
+                        PLAN.angles)
+    open_top = gc.fit(gc.simulate(PROCEDURE, replace(rd, rssi_saturation_dbm=10.0),
+                                  np.random.default_rng(100 + seed)), PLAN.angles)
+    assert saturating.rssi_ceiling_dbm == rd.rssi_saturation_dbm
+    assert math.isnan(open_top.rssi_ceiling_dbm)
+    diff = saturating.rssi_offset_db - open_top.rssi_offset_db
+    assert abs(diff) < 1.5
+    assert abs(diff) < 3.0 * math.hypot(saturating.rssi_offset_stddev_db,
+                                        open_top.rssi_offset_stddev_db)
+    assert abs(saturating.rssi_slope_db_per_decade
+               - open_top.rssi_slope_db_per_decade) < 5.0
+    # the censored reads count among the RSSI's reads
+    assert saturating.n_rssi_reads > open_top.n_rssi_reads / 2
+
+
 def test_a_ceiling_is_a_pile_up_at_the_top_not_a_thin_tail():
     rng = np.random.default_rng(4)
     tail = np.round(rng.normal(-60.0, 8.0, 2000))
