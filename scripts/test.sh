@@ -33,10 +33,16 @@ for pkg in rfid_core rfid_ros rfid_reader_driver rfid_localizer rfid_mpc_planner
   done
 done
 rm -f "$ROOT"/.coverage "$ROOT"/.coverage.*
-# In parallel where pytest-xdist is installed (requirements/test.txt) and RFID_TEST_WORKERS
-# asks for it: that many processes, each taking tests as it frees up, in a DDS domain of its
-# own (see conftest.py). One process by default (docs/testing.md says why).
-workers="${RFID_TEST_WORKERS:-0}"
+# In parallel where pytest-xdist is installed (requirements/test.txt): RFID_TEST_WORKERS
+# processes (by default two where the machine has two cores or more; 0: one process), each
+# taking tests as it frees up, in a DDS domain of its own (see conftest.py, docs/testing.md).
+if [ -n "${RFID_TEST_WORKERS:-}" ]; then
+  workers="$RFID_TEST_WORKERS"
+elif [ "$(nproc 2>/dev/null || echo 1)" -ge 2 ]; then
+  workers=2
+else
+  workers=0
+fi
 par=()
 if [ "$workers" != 0 ] && python3 -c 'import xdist' 2>/dev/null; then
   par=(-n "$workers" --dist worksteal)
