@@ -37,9 +37,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     where.add_argument('--paper-target', nargs=2, type=float, metavar=('X_CM', 'Y_CM'),
                        help="tag in the paper's frame (cm; x right, y forward); "
                             "default 150 120, the paper's first case")
-    ap.add_argument('--alpha', type=float, default=0.5, help='first-window share (paper mode)')
-    ap.add_argument('--mode', default='active',
-                    choices=('paper', 'free', 'robust', 'active'))
+    ap.add_argument('--alpha', type=float,
+                    help="first-window share (paper mode); None: the planner's own")
+    ap.add_argument('--mode', choices=('paper', 'free', 'robust', 'active'),
+                    help="the planner's mode; None: the planner's own")
     ap.add_argument('--method', default=DEFAULT_METHOD, choices=METHODS)
     ap.add_argument('--reader', default='default', choices=('default', 'paper'),
                     help='reader preset of the simulated reader and the localizer '
@@ -101,7 +102,7 @@ def _main(argv: list[str] | None) -> int:
 
     from rfid_bringup.approach_monitor import ApproachMonitor
     from rfid_bringup.bringup import already_running, DISCOVERY_WAIT, System
-    from rfid_bringup.system import clock_remapping, sim_system
+    from rfid_bringup.system import clock_remapping, planner_default, sim_system
 
     tx, ty = args.target
     bag = args.out / 'bag'
@@ -111,9 +112,13 @@ def _main(argv: list[str] | None) -> int:
     specs = sim_system(tx, ty, args.alpha, args.mode, args.method, args.rtf, args.overrides,
                        record=str(bag.resolve()) if args.record else None, reader=args.reader,
                        namespace=args.namespace)
-    eps = float(args.overrides.get('rfid_planner', {}).get('eps', 0.30))
-    print(f'Approach in simulation: tag at ({tx:.2f}, {ty:.2f}) m, mode {args.mode}, '
-          f'alpha {args.alpha}, localizer {args.method}, reader {args.reader}, '
+    planner = args.overrides.get('rfid_planner', {})
+    eps = float(planner.get('eps', planner_default('eps')))
+    # what the planner runs with: an override over the option over its own default
+    mode = planner.get('mode', args.mode or planner_default('mode'))
+    alpha = planner.get('alpha', planner_default('alpha') if args.alpha is None else args.alpha)
+    print(f'Approach in simulation: tag at ({tx:.2f}, {ty:.2f}) m, mode {mode}, '
+          f'alpha {alpha}, localizer {args.method}, reader {args.reader}, '
           f'real-time factor {args.rtf:g} (ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}'
           f'{", namespace " + args.namespace if args.namespace else ""})', flush=True)
     # The signals only set a flag (rclpy's handlers would shut the context down under the

@@ -20,6 +20,7 @@ from rfid_core.kinematics import Pose2D, target_in_base, yaw_from_quaternion
 from rfid_core.run_data import final_outcome
 from rfid_core.run_record import plot_run, RunRecord, window_line, WindowRecord
 from rfid_interfaces.msg import MotionCommand, MotionResult, TargetEstimate
+from rfid_mpc_planner.config import MpcConfig
 from rfid_reader_driver.arbitration import TURN_REASON
 from rfid_ros import convert
 from rfid_ros.main import run_node
@@ -28,7 +29,8 @@ from rfid_ros.params import Param, Parameters
 PARAMS = (
     Param('target_x', 1.2, 'x of the tag in the world frame (m).', -1e4, 1e4),
     Param('target_y', -1.5, 'y of the tag in the world frame (m).', -1e4, 1e4),
-    Param('eps', 0.30, 'Stop radius the approach is judged by (m).', 0.01, 10.0),
+    Param('eps', MpcConfig.eps, "Stop radius the approach is judged by (m; the planner's "
+          'default).', 0.01, 10.0),
     Param('timeout', 600.0, 'The approach fails if not over after this long (s, sim time).',
           1.0, 1e6),
     Param('output_dir', '', 'Where to write run.json and run.png; empty: nowhere.'),

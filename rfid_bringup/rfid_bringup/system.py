@@ -57,8 +57,8 @@ RECORDED_BEFORE_READS = ('/clock', '/odom', '/ground_truth/pose', '/cmd_motion',
                          '/approach_tag/_action/status', '/approach_tag/_action/feedback')
 
 
-def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5,
-               mode: str = 'active', method: str = DEFAULT_METHOD,
+def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float | None = None,
+               mode: str | None = None, method: str = DEFAULT_METHOD,
                real_time_factor: float = 1.0,
                overrides: dict[str, dict[str, object]] | None = None,
                record: str | None = None, reader: str = 'default',
@@ -69,6 +69,7 @@ def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5
     directory that must not exist yet) a fifth, bag_recorder, that records every topic; the
     bag's metadata holds the tag position and the stop radius the run is judged by.
 
+    ``alpha`` and ``mode`` set the planner's (None: its own, from its YAML).
     ``overrides`` maps a node name (wmr_sim, rfid_reader, rfid_localizer, rfid_planner,
     motion_executor, bag_recorder) to extra parameter values. ``reader`` is a preset of
     :mod:`rfid_core.readers`: the simulated reader and the localizer use it
@@ -92,12 +93,13 @@ def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5
         NodeSpec('rfid_localizer', 'localizer_node', 'rfid_localizer', 'localizer_node.yaml',
                  {'use_sim_time': True, 'method': method, **sensor}),
         NodeSpec('rfid_mpc_planner', 'planner_node', 'rfid_planner', 'planner_node.yaml',
-                 {'use_sim_time': True, 'mode': mode, 'alpha': alpha, **sensor}),
+                 {'use_sim_time': True, **({} if mode is None else {'mode': mode}),
+                  **({} if alpha is None else {'alpha': alpha}), **sensor}),
         NodeSpec('rfid_motion', 'motion_executor', 'motion_executor', 'motion_executor.yaml',
                  {'use_sim_time': True, **_simulated_executor(real_time_factor)}),
     ]
     if record:
-        eps = float(overrides.get('rfid_planner', {}).get('eps', 0.30))
+        eps = float(overrides.get('rfid_planner', {}).get('eps', planner_default('eps')))
         specs.append(NodeSpec('rfid_bringup', 'bag_recorder', 'bag_recorder', 'bag_recorder.yaml',
                               {'use_sim_time': True, 'output': str(record),
                                'expect': list(RECORDED_BEFORE_READS),
@@ -107,6 +109,12 @@ def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float = 0.5
                                           {**s.parameters, **overrides.get(s.name, {})},
                                           s.remappings + clock_remapping(ns), ns)
                                  for s in specs])
+
+
+def planner_default(name: str) -> object:
+    """The planner's default of parameter ``name`` (its declaration, which its YAML holds)."""
+    from rfid_mpc_planner.planner_node import PARAMS
+    return next(p.default for p in PARAMS if p.name == name)
 
 
 def _reader_default(name: str) -> object:
