@@ -23,13 +23,14 @@ import numpy as np
 
 from rfid_core.cli import positive_int
 from rfid_core.units import wrap_angle
-from rfid_eval.evaluate import Evaluator, random_targets, RunResult
+from rfid_eval.evaluate import Evaluator, random_targets, RunResult, Scenario
 from rfid_eval.montecarlo import PRESETS, strategy_by_name
 from rfid_eval.truths import PHYSICAL
 from rfid_mpc_planner.approach import Outcome
 
 
-def ending(r: RunResult, collision: float = 0.05, eps: float = 0.30) -> str:
+def ending(r: RunResult, collision: float = Scenario.collision,
+           eps: float = Scenario.eps) -> str:
     """One word for how a run ended."""
     if r.closest_approach < collision:
         return 'collision'

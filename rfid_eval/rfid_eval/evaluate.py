@@ -796,8 +796,8 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
     return max(0.0, c - h), min(1.0, c + h)
 
 
-def summarize(results: Iterable[RunResult], collision: float = 0.05,
-              eps: float = 0.30) -> dict[str, Any]:
+def summarize(results: Iterable[RunResult], collision: float = Scenario.collision,
+              eps: float = Scenario.eps) -> dict[str, Any]:
     """Metrics of one strategy's runs.
 
     Windows, time to the tag (s: the simulated clock from the start to the approach's end,
@@ -954,7 +954,8 @@ def _main(argv: list[str] | None) -> int:
                     help=f'seed of the first run (run i: seed + i), 0 to {MAX_SEED}')
     ap.add_argument('--mode', default=Scenario.mode, choices=MODES,
                     help="planner mode, or 'naive': aim at the estimate and drive all the way")
-    ap.add_argument('--alpha', type=float, default=0.5)
+    ap.add_argument('--alpha', type=float, default=Scenario.alpha,
+                    help='first-window share (paper mode; default: %(default)s)')
     ap.add_argument('--method', default=Scenario.method, choices=METHODS,
                     help="localizer method, or 'oracle': the true position plus an error "
                          "bounded by the grid's cell size there (default: %(default)s)")
@@ -991,7 +992,7 @@ def _main(argv: list[str] | None) -> int:
                          'standstill (fraction)')
     ap.add_argument('--heading-noise', type=float, default=0.0,
                     help='heading slip stddev of the base at each start from standstill (rad)')
-    ap.add_argument('--window', type=float, default=10.0,
+    ap.add_argument('--window', type=float, default=Scenario.window,
                     help='control window (s): the longest a window may last')
     ap.add_argument('--window-end', default=Scenario.window_end, choices=WINDOW_ENDS,
                     help="when a window is over: 'motion', once the executor reports it; "
@@ -1002,7 +1003,8 @@ def _main(argv: list[str] | None) -> int:
     ap.add_argument('--pointing', default=Scenario.pointing, choices=POINTINGS,
                     help="the reader's pointing ('base': each scan turns the robot to its "
                          'angles and back, which takes time)')
-    ap.add_argument('--eps', type=float, default=0.30, help='stop radius (m)')
+    ap.add_argument('--eps', type=float, default=Scenario.eps,
+                    help='stop radius (m; default: %(default)s)')
     ap.add_argument('--max-windows', type=int, default=30)
     ap.add_argument('--use-range-lower', action=argparse.BooleanOptionalAction,
                     default=Scenario.use_range_lower,

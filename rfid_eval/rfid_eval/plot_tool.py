@@ -22,6 +22,7 @@ from rfid_core.cli import finite_problem, output_problem, write_atomically
 from rfid_core.kinematics import Pose2D, target_in_base
 from rfid_core.run_data import final_outcome, read_run, RunData, STOP
 from rfid_core.run_record import plot_run, RunRecord, WindowRecord
+from rfid_eval.evaluate import Scenario
 
 
 def _outcome(data: RunData) -> tuple[str, str, float]:
@@ -91,11 +92,11 @@ def record_from_evaluator(doc: dict, run: int = 0) -> RunRecord:
     if not 0 <= run < len(runs):
         raise IndexError(f'run {run} out of range: the file has {len(runs)} runs')
     scenario = doc.get('scenario') or {}
-    window = float(scenario.get('window', 10.0))
+    window = float(scenario.get('window', Scenario.window))
     r = runs[run]
     try:
         record = RunRecord((float(r['target'][0]), float(r['target'][1])),
-                           float(scenario.get('eps', 0.30)))
+                           float(scenario.get('eps', Scenario.eps)))
         for w in r['log']:
             pose = tuple(float(v) for v in w['pose'])
             k = int(w['window'])
