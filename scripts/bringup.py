@@ -102,7 +102,7 @@ def _main(argv: list[str] | None) -> int:
 
     from rfid_bringup.approach_monitor import ApproachMonitor
     from rfid_bringup.bringup import already_running, DISCOVERY_WAIT, System
-    from rfid_bringup.system import clock_remapping, planner_default, sim_system
+    from rfid_bringup.system import clock_remapping, planner_value, sim_system
 
     tx, ty = args.target
     bag = args.out / 'bag'
@@ -112,11 +112,8 @@ def _main(argv: list[str] | None) -> int:
     specs = sim_system(tx, ty, args.alpha, args.mode, args.method, args.rtf, args.overrides,
                        record=str(bag.resolve()) if args.record else None, reader=args.reader,
                        namespace=args.namespace)
-    planner = args.overrides.get('rfid_planner', {})
-    eps = float(planner.get('eps', planner_default('eps')))
-    # what the planner runs with: an override over the option over its own default
-    mode = planner.get('mode', args.mode or planner_default('mode'))
-    alpha = planner.get('alpha', planner_default('alpha') if args.alpha is None else args.alpha)
+    eps = float(planner_value(specs, 'eps'))
+    mode, alpha = planner_value(specs, 'mode'), planner_value(specs, 'alpha')
     print(f'Approach in simulation: tag at ({tx:.2f}, {ty:.2f}) m, mode {mode}, '
           f'alpha {alpha}, localizer {args.method}, reader {args.reader}, '
           f'real-time factor {args.rtf:g} (ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}'

@@ -111,15 +111,27 @@ def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float | Non
                                  for s in specs])
 
 
+def _declared_default(module: str, name: str) -> object:
+    """The default a node declares for parameter ``name`` (its module's ``PARAMS``, which its
+    YAML holds)."""
+    import importlib
+    return next(p.default for p in importlib.import_module(module).PARAMS if p.name == name)
+
+
 def planner_default(name: str) -> object:
-    """The planner's default of parameter ``name`` (its declaration, which its YAML holds)."""
-    from rfid_mpc_planner.planner_node import PARAMS
-    return next(p.default for p in PARAMS if p.name == name)
+    """The planner's default of parameter ``name``."""
+    return _declared_default('rfid_mpc_planner.planner_node', name)
+
+
+def planner_value(specs: Iterable[NodeSpec], name: str) -> object:
+    """What the planner of ``specs`` runs with for ``name``: the value its spec sets (the
+    options and overrides, merged), else its default."""
+    planner = next(s for s in specs if s.name == 'rfid_planner')
+    return planner.parameters.get(name, planner_default(name))
 
 
 def _reader_default(name: str) -> object:
-    from rfid_reader_driver.reader_node import PARAMS
-    return next(p.default for p in PARAMS if p.name == name)
+    return _declared_default('rfid_reader_driver.reader_node', name)
 
 
 def base_pointed_scan_time(reader: dict[str, object]) -> float:

@@ -72,3 +72,19 @@ def test_the_executor_allows_the_wall_clock_delay_scaled_by_the_real_time_factor
     # Odometry's age is not scaled: the executor steers on it.
     assert 'odom_timeout' not in specs['motion_executor'].parameters
     assert specs['motion_executor'].parameters['use_sim_time'] is True
+
+
+def test_the_planner_runs_with_its_own_alpha_mode_and_eps_unless_asked_otherwise():
+    from rfid_bringup.system import planner_value
+    from rfid_mpc_planner.config import MpcConfig
+    specs = sim_system()
+    planner = next(s for s in specs if s.name == 'rfid_planner')
+    # its YAML decides: the system sets neither
+    assert 'alpha' not in planner.parameters and 'mode' not in planner.parameters
+    assert (planner_value(specs, 'alpha'), planner_value(specs, 'mode'),
+            planner_value(specs, 'eps')) == (MpcConfig.alpha, MpcConfig.mode, MpcConfig.eps)
+    # an option, and an override over it
+    specs = sim_system(alpha=0.3, mode='paper', overrides={'rfid_planner': {'alpha': 0.7,
+                                                                            'eps': 0.25}})
+    assert (planner_value(specs, 'alpha'), planner_value(specs, 'mode'),
+            planner_value(specs, 'eps')) == (0.7, 'paper', 0.25)

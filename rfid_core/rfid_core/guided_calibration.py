@@ -557,8 +557,11 @@ def _rssi_fit(reads: Reads, ok: np.ndarray, censored: np.ndarray, floor_dbm: flo
     # forward exponent (20 n dB per decade) keeps it where the reads do not say otherwise
     prior = 20.0 * p['exponent']
 
+    def model(c: np.ndarray, near: np.ndarray, far: np.ndarray) -> np.ndarray:
+        return c[0] - FREE_SPACE_RSSI_SLOPE * near - c[1] * far
+
     def resid(c: np.ndarray) -> np.ndarray:
-        return c[0] - FREE_SPACE_RSSI_SLOPE * near - c[1] * far - y
+        return model(c, near, far) - y
 
     def resid_prior(c: np.ndarray) -> np.ndarray:
         return np.append(resid(c), (c[1] - prior) / RSSI_SLOPE_PRIOR_DB * 3.0)
@@ -578,8 +581,8 @@ def _rssi_fit(reads: Reads, ok: np.ndarray, censored: np.ndarray, floor_dbm: flo
 
         def nll(v: np.ndarray) -> float:
             sigma = math.exp(v[2])
-            z = (v[0] - FREE_SPACE_RSSI_SLOPE * near - v[1] * far - y) / sigma
-            zc = (v[0] - FREE_SPACE_RSSI_SLOPE * near_c - v[1] * far_c - yc) / sigma
+            z = resid(v) / sigma
+            zc = (model(v, near_c, far_c) - yc) / sigma
             reported = np.sum(k * k * (np.sqrt(1.0 + (z / k) ** 2) - 1.0)) + len(z) * v[2]
             return float(reported - np.sum(log_ndtr(zc))
                          + 0.5 * ((v[1] - prior) / RSSI_SLOPE_PRIOR_DB) ** 2)
