@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rfid_core</exec_depend>
+  <exec_depend>rfid_sim</exec_depend>
   <exec_depend>rfid_localizer</exec_depend>
   <exec_depend>rfid_mpc_planner</exec_depend>
   <exec_depend>rfid_motion</exec_depend>

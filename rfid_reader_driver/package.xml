@@ -10,6 +10,8 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rfid_interfaces</exec_depend>
   <exec_depend>rfid_core</exec_depend>
+  <!-- the simulated backend (backend: sim) and the serial emulator answer from its readers -->
+  <exec_depend>rfid_sim</exec_depend>
   <exec_depend>rfid_ros</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>

@@ -28,11 +28,11 @@ import numpy as np
 
 from rfid_core import guided_calibration as gc
 from rfid_core.cli import positive_int
-from rfid_core.physical_reader import rician_db_samples
 from rfid_eval.evaluate import calibrated as calibrated_scenario
 from rfid_eval.evaluate import Evaluator, nominal_model, random_targets, truth_rng
 from rfid_eval.montecarlo import PRESETS, strategy_by_name
 from rfid_eval.truths import PHYSICAL, physical_factory
+from rfid_sim.physical_reader import rician_db_samples
 
 STRATEGY = 'default, offset learnt'
 sys.path.insert(0, __file__.rsplit('/', 1)[0])

@@ -9,7 +9,7 @@ learnt). Errors are binned by the true distance at scan time.
 
 Scenarios: the truth is the localizer's own model (perfect); the truth misses 5 % of the
 reads the localizer's model expects; the truth's read ranges are 10 % longer than the
-localizer's; 20 % shorter; 20 % longer (truth readers of rfid_core.reader_truth).
+localizer's; 20 % shorter; 20 % longer (truth readers of rfid_sim.truth_readers).
 
 Then the scale learnt along approaches: the robot starts 4 m from a tag (bearing within
 +-60 deg), turns to the true line of sight and drives 0.35 m after every scan; the table
@@ -42,7 +42,6 @@ import numpy as np
 
 from rfid_core.cli import nonnegative_int, positive_int
 from rfid_core.kinematics import Pose2D
-from rfid_core.reader_truth import TruthReader
 from rfid_core.sensor_model import (
     BELIEF_RADIUS,
     DEFAULT_LEVELS,
@@ -56,6 +55,7 @@ from rfid_core.units import wrap_angle
 from rfid_eval.evaluate import with_rssi_stream
 from rfid_localizer.codebook import Codebook
 from rfid_localizer.estimators import make_estimator
+from rfid_sim.truth_readers import TruthReader
 
 BANDS = ((0.0, 1.0), (1.0, 2.0), (2.0, 3.0), (3.0, 4.0))
 N_SCANS = 3

@@ -7,7 +7,7 @@ baseline, robust mode) meets the same N tags under the same disturbances (a name
 'benchmark', 'noise-free', 'realistic' (a real deployment's reader, drawn per tag), 'short20'
 or 'long20' (the benchmark with read ranges 20 % shorter / longer than the model), or
 'physical-careful', 'physical-typical', 'physical-cluttered' (readers written from the link
-budget, rfid_core.physical_reader, drawn per tag)). Writes
+budget, rfid_sim.physical_reader, drawn per tag)). Writes
 out/bench/MONTECARLO.md, out/bench/montecarlo.json and out/bench/success_vs_time.png (success
 rate against mean travel time per strategy).
 

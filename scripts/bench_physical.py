@@ -4,13 +4,13 @@
 Runs the shipped default as the robot file configures it (``default, offset learnt``: RSSI on,
 the module's offset learnt from 0 +- 6 dB) and the simulation's default (``default``: the
 offset known to be 0) on the Monte Carlo presets ``physical-careful``, ``physical-typical``
-and ``physical-cluttered`` (:mod:`rfid_core.physical_reader`; the same tags and seeds as
+and ``physical-cluttered`` (:mod:`rfid_sim.physical_reader`; the same tags and seeds as
 ``scripts/bench_montecarlo.py --preset P``), or summarises ``montecarlo.json`` files that
 script wrote (``--json``). Prints a markdown table: success, collisions (closer than 5 cm),
 false arrivals, mean windows, the closest approach's 10 % / median, the share of runs within
 10 cm, and how often the reported range stddev covers the truth at 1 and 2 sigma over each
 run's last two windows (:func:`rfid_eval.evaluate.range_coverage`). Then the default plan's
-read ranges against the link budget's (:func:`rfid_core.physical_reader.analysis`).
+read ranges against the link budget's (:func:`rfid_sim.physical_reader.analysis`).
 
 Usage: source scripts/env.sh && python3 scripts/bench_physical.py [--runs N] [--workers N]
        [--preset P ...] [--strategy NAME ...] | --json out/bench/montecarlo.json ...
@@ -27,12 +27,12 @@ from typing import Any
 import numpy as np
 
 from rfid_core.cli import positive_int
-from rfid_core.physical_reader import analysis
 from rfid_core.run_record import WindowRecord
 from rfid_core.sensor_model import range_table_for_levels
 from rfid_eval.evaluate import range_coverage, RunResult, summarize
 from rfid_eval.montecarlo import PRESETS, run_benchmark, strategy_by_name
 from rfid_eval.truths import PHYSICAL
+from rfid_sim.physical_reader import analysis
 
 STRATEGIES = ('default, offset learnt', 'default')
 

@@ -6,7 +6,7 @@ set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="${RFID_VENV:-$ROOT/.venv}"
-PACKAGES=(rfid_interfaces rfid_core rfid_ros rfid_reader_driver rfid_localizer rfid_mpc_planner rfid_motion wmr_sim rfid_eval rfid_bringup)
+PACKAGES=(rfid_interfaces rfid_core rfid_ros rfid_reader_driver rfid_localizer rfid_mpc_planner rfid_motion wmr_sim rfid_sim rfid_eval rfid_bringup)
 FORCE=0
 [ "${1:-}" = "--force" ] && FORCE=1
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Print how the truth readers of rfid_core.reader_truth differ from the default belief.
+"""Print how the truth readers of rfid_sim.truth_readers differ from the default belief.
 
 Per truth: the boresight read ranges (m) of the centre antenna at each intensity, and for the
 per-run factories the spread of the longest read range over N draws (5th, 50th, 95th
@@ -15,17 +15,15 @@ import argparse
 import numpy as np
 
 from rfid_core.cli import nonnegative_int, positive_int
-from rfid_core.reader_truth import (
+from rfid_core.equivalent_models import (
     boresight_read_ranges,
     link_budget_like,
     nominal_read_ranges,
-    PerTagScale,
-    Realistic,
     rssi_model_for,
-    TruthReader,
     with_edges,
 )
 from rfid_core.sensor_model import RangeTableModel
+from rfid_sim.truth_readers import PerTagScale, Realistic, TruthReader
 
 
 def main() -> None:

@@ -27,7 +27,7 @@ ruff check .
 # Line coverage of the packages as installed (the copies the tests import), reported
 # against the sources (see [tool.coverage.paths] in pyproject.toml).
 cov=()
-for pkg in rfid_core rfid_ros rfid_reader_driver rfid_localizer rfid_mpc_planner rfid_motion wmr_sim rfid_eval rfid_bringup; do
+for pkg in rfid_core rfid_ros rfid_reader_driver rfid_localizer rfid_mpc_planner rfid_motion wmr_sim rfid_sim rfid_eval rfid_bringup; do
   for dir in "$ROOT"/install/"$pkg"/lib/python3*/site-packages/"$pkg"; do
     [ -d "$dir" ] && cov+=("--cov=$dir")
   done

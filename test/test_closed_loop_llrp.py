@@ -27,7 +27,7 @@ from rclpy.node import Node
 from test_closed_loop import _check, _params
 
 from rfid_bringup.approach_monitor import ApproachMonitor
-from rfid_core.reader_truth import rssi_model_for
+from rfid_core.equivalent_models import rssi_model_for
 from rfid_core.sensor_model import DEFAULT_LEVELS, range_table_for_levels
 from rfid_core.units import paper_xy_to_base
 from rfid_interfaces.msg import MotionCommand, RfidRead

@@ -27,8 +27,8 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 import yaml
 
+from rfid_core.equivalent_models import rssi_model_for
 from rfid_core.kinematics import Pose2D
-from rfid_core.reader_truth import rssi_model_for
 from rfid_core.sensor_model import DEFAULT_LEVELS, range_table_for_levels
 from rfid_interfaces.msg import MotionCommand
 from rfid_reader_driver.emulator import M100Emulator

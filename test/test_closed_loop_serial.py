@@ -24,7 +24,7 @@ from std_msgs.msg import Float64
 from test_closed_loop import _check, _params
 
 from rfid_bringup.approach_monitor import ApproachMonitor
-from rfid_core.reader_truth import rssi_model_for
+from rfid_core.equivalent_models import rssi_model_for
 from rfid_core.sensor_model import DEFAULT_LEVELS, range_table_for_levels
 from rfid_core.units import paper_xy_to_base
 from rfid_interfaces.msg import RfidRead

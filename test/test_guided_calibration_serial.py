@@ -24,7 +24,6 @@ import yaml
 
 from rfid_bringup.system import hardware_system
 from rfid_core import guided_calibration as gc
-from rfid_core.physical_reader import family, rician_db_samples
 from rfid_core.sensor_model import DEFAULT_LEVELS, range_table_for_levels
 from rfid_localizer.guided_calibration_node import GuidedCalibrationNode
 from rfid_motion.executor_core import on_simulated_clock
@@ -32,6 +31,7 @@ from rfid_motion.motion_executor import MotionExecutor
 from rfid_reader_driver.emulator import M100Emulator, PhysicalTags
 from rfid_reader_driver.reader_node import ReaderNode
 from rfid_ros.testing import stop_spinning, wait_while_spinning
+from rfid_sim.physical_reader import family, rician_db_samples
 from wmr_sim.wmr_sim_node import WmrSimNode
 
 EPC = 'E28011700000020ABCDEF002'

@@ -86,7 +86,8 @@ def _python_packages() -> list[str]:
 
 def test_the_workspace_has_the_packages_the_readme_names():
     assert {'rfid_interfaces', 'rfid_core', 'rfid_ros', 'rfid_reader_driver', 'rfid_localizer',
-            'rfid_mpc_planner', 'wmr_sim', 'rfid_eval', 'rfid_bringup'} <= set(PACKAGES)
+            'rfid_mpc_planner', 'wmr_sim', 'rfid_sim', 'rfid_eval',
+            'rfid_bringup'} <= set(PACKAGES)
 
 
 @pytest.mark.parametrize('pkg', _python_packages())
@@ -237,6 +238,13 @@ def test_the_robot_stack_does_not_need_the_evaluation_tools(pkg):
     needs = _run_closure(pkg)
     assert 'rfid_eval' not in needs, f'{pkg} needs rfid_eval: {sorted(needs)}'
     assert not needs & {'wmr_sim'}, f'{pkg} needs the simulator: {sorted(needs)}'
+
+
+@pytest.mark.parametrize('pkg', ['rfid_core', 'rfid_ros', 'rfid_localizer', 'rfid_mpc_planner',
+                                 'rfid_motion'])
+def test_the_belief_never_reaches_the_simulated_readers(pkg):
+    """The models the nodes believe and the readers a simulation answers with stay apart."""
+    assert 'rfid_sim' not in _run_closure(pkg), sorted(_run_closure(pkg))
 
 
 def test_the_closure_sees_a_dependency_two_steps_away():

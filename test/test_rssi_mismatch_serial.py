@@ -4,7 +4,7 @@ One process, as ``test_closed_loop_serial``: the simulated base, a reader node w
 ``backend: serial`` on the M100 pty emulator, the localizer, the planner and the monitor. The
 emulator answers as a *truth* reader whose every read range is 20 % longer than the
 localizer's model (:class:`~rfid_reader_driver.emulator.ReaderTags` over the simulated
-backend with a scaled :class:`~rfid_core.reader_truth.TruthReader`), with the RSSI that
+backend with a scaled :class:`~rfid_sim.truth_readers.TruthReader`), with the RSSI that
 reader would report (the reverse-link budget, noise, whole dBm, through the M100 frames).
 
 What it measures: whether the adaptive localizer (the range scale learnt jointly with the
@@ -26,7 +26,6 @@ from std_msgs.msg import Float64
 from test_closed_loop import _check, _params
 
 from rfid_bringup.approach_monitor import ApproachMonitor
-from rfid_core.reader_truth import TruthReader
 from rfid_core.sensor_model import DEFAULT_LEVELS, range_table_for_levels
 from rfid_core.units import paper_xy_to_base
 from rfid_interfaces.msg import RfidRead, TargetEstimate
@@ -38,6 +37,7 @@ from rfid_reader_driver.emulator import M100Emulator, ReaderTags
 from rfid_reader_driver.reader_node import ReaderNode
 from rfid_reader_driver.sim_backend import SimBackend
 from rfid_ros.testing import stop_spinning, wait_while_spinning
+from rfid_sim.truth_readers import TruthReader
 from wmr_sim.wmr_sim_node import WmrSimNode
 
 TARGET = paper_xy_to_base(150.0, 120.0)  # (1.2, -1.5) m

@@ -15,7 +15,7 @@ def test_the_paper_reader_goes_to_reader_localizer_and_planner():
         assert values['sensor.levels'] == 8
         assert sensor_model_from(values).plan.intensities_db == (3.0, 6.0, 9.0, 12.0)
     # the planner's probe edges are that reader's read ranges straight ahead
-    from rfid_core.reader_truth import nominal_read_ranges
+    from rfid_core.equivalent_models import nominal_read_ranges
     from rfid_core.readers import reader_model
     ahead = nominal_read_ranges(reader_model('paper'))[:, 1]
     assert ahead == pytest.approx([0.1, 0.5, 2.0, 4.0])

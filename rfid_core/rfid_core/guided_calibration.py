@@ -23,7 +23,7 @@ planner's probe edges need, with the physics of a passive tag's links as the mod
                        10 n log10 r (beyond),     G(phi) = max(10 q log10 cos phi, -fb)
 
   (Rappaport's log-distance model with a 1 m reference; the pattern as
-  :mod:`rfid_core.physical_reader` writes it), and the RSSI's offset and slope by a robust
+  :mod:`rfid_sim.physical_reader` writes it), and the RSSI's offset and slope by a robust
   fit on the reads found (censored at the receiver's ceiling, where it saturates):
 
     rssi = offset_db + I_i + 2 G(phi) - 40 log10(r) (r <= 1 m), - slope log10(r) beyond
@@ -802,7 +802,7 @@ def belief_rssi_offset(result: GuidedFit, params: Mapping[str, object]) -> float
     RSSI fit."""
     if math.isnan(result.rssi_offset_db):
         return math.nan
-    from rfid_core.reader_truth import rssi_model_for
+    from rfid_core.equivalent_models import rssi_model_for
     from rfid_core.sensor_model import model_from_params
     model = model_from_params({k.removeprefix('sensor.'): v for k, v in params.items()
                                if k not in ('sensor.reader', 'sensor.levels')})
@@ -852,7 +852,7 @@ class Odometry:
 
 def simulate(procedure: Procedure, reader: Any, rng: np.random.Generator,
              odometry: Odometry | None = None) -> Reads:
-    """The procedure's reads from a physical reader (:class:`rfid_core.physical_reader.
+    """The procedure's reads from a physical reader (:class:`rfid_sim.physical_reader.
     PhysicalReader`, one complete scan per station and heading, its plan's angles by base
     pointing), with the geometry as ``odometry`` reports it (None: exact)."""
     odo = odometry if odometry is not None else Odometry(0.0, 0.0, 0.0)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from rfid_core.reader_truth import nominal_read_ranges
+from rfid_core.equivalent_models import nominal_read_ranges
 from rfid_core.sensor_model import (
     level_intensities,
     level_set,

@@ -27,7 +27,7 @@ per run does not shift the reads' stream. ``mismatch`` scales every read range o
 probe edges are its read ranges.
 
 With ``rssi`` (``--rssi``) the reads carry RSSI the way the M100 reports it (the truth
-reader's :meth:`~rfid_core.reader_truth.TruthReader.sample_with_rssi`: the reverse-link budget
+reader's :meth:`~rfid_sim.truth_readers.TruthReader.sample_with_rssi`: the reverse-link budget
 at the geometry that decided the read, noise, whole dBm) and the localizer (fused or
 adaptive) uses it (its ``use_rssi``). The RSSI noise is drawn from a stream of its own
 (``default_rng([seed, 11])``), so a run with RSSI reads the same codes as without it.
@@ -68,8 +68,6 @@ from rfid_core import sensor_model
 from rfid_core.cli import finite_problem, integer_in, output_problem, write_atomically
 from rfid_core.geometry import AntennaMount
 from rfid_core.kinematics import Pose2D, target_in_base
-from rfid_core.physical_reader import PhysicalReader
-from rfid_core.reader_truth import TruthFactory, TruthReader
 from rfid_core.readers import DEFAULT as DEFAULT_READER
 from rfid_core.readers import reader_model, READERS
 from rfid_core.rssi import RssiModel
@@ -114,6 +112,8 @@ from rfid_mpc_planner.config import MODES as PLANNER_MODES
 from rfid_mpc_planner.config import MpcConfig, with_model_edges
 from rfid_mpc_planner.mpc import Plan
 from rfid_mpc_planner.watchdog import WatchdogConfig
+from rfid_sim.physical_reader import PhysicalReader
+from rfid_sim.truth_readers import TruthFactory, TruthReader
 from wmr_sim.diff_drive import DiffDriveBase, DriveLimits, DriveNoise
 
 # A run's reader: one the belief's code makes (a SensorModel) or one physics makes

@@ -67,7 +67,7 @@ PRESETS: dict[str, Preset] = {
     'benchmark': Preset('benchmark', p_miss=0.05, mismatch=0.10, distance_noise=0.05,
                         heading_noise=0.05),
     'noise-free': Preset('noise-free'),
-    # A real deployment (rfid_core.reader_truth.Realistic over the belief: a link-budget
+    # A real deployment (rfid_sim.truth_readers.Realistic over the belief: a link-budget
     # reader with soft edges, tag orientation and spread, power-step, surroundings and beam
     # errors drawn per run, 2 dB fading per read, 5 % misses, 1 % false reads) with the
     # benchmark's belief (5 % misses) and actuation noise.
@@ -78,7 +78,7 @@ PRESETS: dict[str, Preset] = {
                       heading_noise=0.05),
     'long20': Preset('long20', p_miss=0.05, mismatch=0.20, distance_noise=0.05,
                      heading_noise=0.05),
-    # Readers written from the link budget (rfid_core.physical_reader: a careful site, a
+    # Readers written from the link budget (rfid_sim.physical_reader: a careful site, a
     # typical room, a cluttered one; every run draws its reader, antenna, room and tag), the
     # shipped belief (no misses) and the benchmark's actuation noise.
     **{spec: Preset(spec, distance_noise=0.05, heading_noise=0.05, truth=spec)

@@ -15,13 +15,13 @@ is a ``+``-joined list of terms applied left to right, starting from the *nomina
 ``softness:DB``           a link budget's edge softness (dB, > 0 to 100)
 ``beam:S``                every beam's width times S (0.1 to 10)
 ``link-budget``           the other kind of reader: a link budget with the same boresight
-                          read ranges (:func:`rfid_core.reader_truth.link_budget_like`)
+                          read ranges (:func:`rfid_core.equivalent_models.link_budget_like`)
 ``fade:SIGMA_DB``         multipath fading of SIGMA_DB dB per read (0 to 20)
 ``miss:P`` ``false:P``    the truth's own miss / false-read probability, [0, 0.5)
-``realistic``             :class:`rfid_core.reader_truth.Realistic` over the reader so far
+``realistic``             :class:`rfid_sim.truth_readers.Realistic` over the reader so far
                           (first: over the belief); per run
 ``physical-careful``      a reader written from the link budget, not from the belief
-``physical-typical``      (:mod:`rfid_core.physical_reader`: a careful site, a typical room, a
+``physical-typical``      (:mod:`rfid_sim.physical_reader`: a careful site, a typical room, a
 ``physical-cluttered``    cluttered one); drawn per run; only on its own, without mismatch
 ========================  =====================================================================
 
@@ -42,21 +42,14 @@ from typing import Any
 
 import numpy as np
 
-from rfid_core.physical_reader import FAMILIES, family, PhysicalFamily
-from rfid_core.reader_truth import (
-    Fixed,
-    link_budget_like,
-    PerTagScale,
-    Realistic,
-    TruthFactory,
-    TruthReader,
-    with_edges,
-)
+from rfid_core.equivalent_models import link_budget_like, ScaledModel, with_edges
 from rfid_core.sensor_model import SensorModel
+from rfid_sim.physical_reader import FAMILIES, family, PhysicalFamily
+from rfid_sim.truth_readers import Fixed, PerTagScale, Realistic, TruthFactory, TruthReader
 
 NOMINAL = 'nominal'
 REALISTIC = 'realistic'
-# The physical readers' specs: 'physical-' and a preset of rfid_core.physical_reader.FAMILIES
+# The physical readers' specs: 'physical-' and a preset of rfid_sim.physical_reader.FAMILIES
 PHYSICAL_PREFIX = 'physical-'
 PHYSICAL = tuple(PHYSICAL_PREFIX + n for n in FAMILIES)
 
@@ -108,7 +101,9 @@ class Term:
         if self.name == 'softness':
             return with_edges(model, softness_db=v)
         if self.name == 'link-budget':
-            return link_budget_like(model)
+            like = link_budget_like(model)
+            # a per-level scale samples its RSSI at the effective geometry, as a reader's does
+            return TruthReader(like) if isinstance(like, ScaledModel) else like
         if rng is None:
             raise ValueError(f'{self.name} is drawn per run and needs a generator')
         if self.name == 'per-tag':
@@ -184,7 +179,7 @@ def truth_factory(truth: str | SensorModel | Callable[[np.random.Generator], Sen
     times ``range_scale`` (the scenario's mismatch) unless it is 1. ValueError with the reason.
 
     Leading terms that are not drawn per run are applied once here, so a spec without
-    per-run terms is a :class:`~rfid_core.reader_truth.Fixed` model.
+    per-run terms is a :class:`~rfid_sim.truth_readers.Fixed` model.
     """
     scale = float(range_scale)
     if not (math.isfinite(scale) and scale > 0.0):

@@ -5,14 +5,8 @@ import pickle
 import numpy as np
 import pytest
 
+from rfid_core.equivalent_models import nominal_read_ranges
 from rfid_core.kinematics import Pose2D
-from rfid_core.reader_truth import (
-    Fixed,
-    nominal_read_ranges,
-    PerTagScale,
-    Realistic,
-    TruthReader,
-)
 from rfid_core.sensor_model import LinkBudgetModel, RangeTableModel
 from rfid_eval.evaluate import (
     Evaluator,
@@ -27,6 +21,7 @@ from rfid_eval.evaluate import (
 )
 from rfid_eval.truths import parse_truth, Term, truth_factory
 from rfid_mpc_planner.approach import Approach, Outcome, PlannerEstimate
+from rfid_sim.truth_readers import Fixed, PerTagScale, Realistic, TruthReader
 
 
 def test_same_seed_same_result():

@@ -9,10 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from rfid_core.reader_truth import TruthReader
 from rfid_core.sensor_model import RangeTableModel
 from rfid_eval.evaluate import Evaluator, main, Scenario, truth_rng, with_rssi_stream
 from rfid_eval.montecarlo import STRATEGIES
+from rfid_sim.truth_readers import TruthReader
 
 TARGET = (1.6, 0.4)
 

@@ -1,6 +1,6 @@
 """The closed loop on a reader that is not the belief: it reaches the tag without touching it.
 
-The reader is the ``physical-careful`` preset's (rfid_core.physical_reader: a patch antenna,
+The reader is the ``physical-careful`` preset's (rfid_sim.physical_reader: a patch antenna,
 ranges that follow the module's power, Rician fades): on these three of its tags the shipped
 planner without its guard drives into the tag; with it, it arrives short of it.
 """

@@ -1,6 +1,6 @@
 """The closed loop on each physical preset reaches the tag without touching it.
 
-Readers written from the link budget (rfid_core.physical_reader), the robot's localizer
+Readers written from the link budget (rfid_sim.physical_reader), the robot's localizer
 (robot.yaml: RSSI on, the module's offset learnt from 0 +- 6 dB), through the headless
 evaluator. The tags are of the presets' 100-tag benchmark (``scripts/bench_physical.py``):
 on the typical and cluttered ones the guard of a single scan (no memory of the looks, no

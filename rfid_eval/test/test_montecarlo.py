@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rfid_core.reader_truth import nominal_read_ranges, Realistic, TruthReader
+from rfid_core.equivalent_models import nominal_read_ranges
 from rfid_eval.batch import batch_client
 from rfid_eval.evaluate import (
     Evaluator,
@@ -28,6 +28,7 @@ from rfid_eval.montecarlo import (
     Strategy,
     strategy_by_name,
 )
+from rfid_sim.truth_readers import Realistic, TruthReader
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from rfid_core.physical_reader import PhysicalFamily, PhysicalReader
 from rfid_eval.evaluate import Evaluator, Scenario
 from rfid_eval.montecarlo import PRESETS, run_benchmark, strategy_by_name
 from rfid_eval.truths import parse_truth, PHYSICAL
+from rfid_sim.physical_reader import PhysicalFamily, PhysicalReader
 
 
 def test_specs_parse_on_their_own_only():

@@ -58,6 +58,7 @@ import numpy as np
 import yaml
 
 from rfid_core.cli import finite_float, output_problem, positive_float
+from rfid_core.equivalent_models import rssi_model_for, ScaledModel
 from rfid_core.kinematics import Pose2D, yaw_from_quaternion
 from rfid_core.sensor_model import model_from_params, PROB_CLIP, ScanPlan, SensorModel
 from rfid_localizer.assembler import Read, RSSI_RANGE_DBM
@@ -119,8 +120,9 @@ class Recordings:
 
 @dataclass(frozen=True)
 class RssiFit:
-    """The module's RSSI against a model's reverse link (:func:`rfid_core.reader_truth.
-    rssi_model_for`): reported minus predicted, over the reads found with an RSSI."""
+    """The module's RSSI against a model's reverse link
+    (:func:`rfid_core.equivalent_models.rssi_model_for`): reported minus predicted, over the
+    reads found with an RSSI."""
 
     offset_db: float          # median
     residual_stddev_db: float  # about the median
@@ -135,7 +137,6 @@ def fit_rssi_offset(rec: Recordings, model: SensorModel) -> RssiFit | None:
     """The RSSI offset of the recordings against ``model`` (None: fewer than
     :data:`MIN_RSSI_READS` reads found with an RSSI). The median, so that a few reads
     through a reflection do not move it."""
-    from rfid_core.reader_truth import rssi_model_for
     if rec.rssi is None:
         return None
     rssi = np.asarray(rec.rssi, dtype=float)
@@ -173,9 +174,8 @@ def fit_scale(rec: Recordings, model: SensorModel) -> ScaleFit:
     """The posterior of a range scale of ``model`` given the recordings, on
     :data:`SCALE_GRID` (its stddev at least the grid step: a hard-edged model's likelihood is
     piecewise constant and the grid its resolution)."""
-    from rfid_core.reader_truth import TruthReader
     codes = np.asarray(rec.codes, dtype=bool)
-    ll = np.array([_ll_many(TruthReader(model, range_scale=math.exp(v)), codes, rec).sum()
+    ll = np.array([_ll_many(ScaledModel(model, range_scale=math.exp(v)), codes, rec).sum()
                    for v in SCALE_GRID])
     w = np.exp(ll - ll.max())
     w /= w.sum()

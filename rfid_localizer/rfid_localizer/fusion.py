@@ -38,8 +38,8 @@ from scipy.ndimage import (
     uniform_filter,
 )
 
+from rfid_core.equivalent_models import rssi_model_for
 from rfid_core.kinematics import Pose2D
-from rfid_core.reader_truth import rssi_model_for
 from rfid_core.rssi import RssiModel
 from rfid_core.sensor_model import PROB_CLIP, SensorModel
 from rfid_core.units import wrap_angle

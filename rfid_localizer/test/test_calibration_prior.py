@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 import yaml
 
-from rfid_core.reader_truth import TruthReader
 from rfid_core.sensor_model import LinkBudgetModel, RangeTableModel, ScanPlan
 from rfid_localizer.calibration import (
     fit_rssi_offset,
@@ -22,6 +21,7 @@ from rfid_localizer.calibration import (
     write_recordings,
 )
 from rfid_localizer.localizer_node import build_pipeline, check_params, PARAMS
+from rfid_sim.truth_readers import TruthReader
 
 TRUE_RANGES = (0.8, 1.7, 2.6, 3.5)
 # The paper's plan (the lists as given), the plan of the recordings here.
@@ -141,7 +141,7 @@ def test_calibrate_fits_the_modules_rssi_offset(tmp_path, capsys):
     # A module reporting 4 dB above the model's reverse link, with its noise, and a few scans
     # 20 dB weaker (reflections): the fitted offset is the module's (the median), the CSV
     # keeps the RSSI, and the localizer takes the offset as fusion.rssi_offset_db.
-    from rfid_core.reader_truth import rssi_model_for
+    from rfid_core.equivalent_models import rssi_model_for
     truth = RangeTableModel(ranges=TRUE_RANGES, p_miss=0.05, p_false=0.02)
     rec = simulate(truth, 2000, 11)
     rng = np.random.default_rng(3)

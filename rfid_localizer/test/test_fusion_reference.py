@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 from scipy.ndimage import correlate1d, uniform_filter
 
+from rfid_core.equivalent_models import rssi_model_for
 from rfid_core.kinematics import Pose2D
-from rfid_core.reader_truth import rssi_model_for, TruthReader
 from rfid_core.sensor_model import range_table_for_levels, RangeTableModel, ScanPlan
 from rfid_localizer import fusion
 from rfid_localizer.fusion import (
@@ -35,6 +35,7 @@ from rfid_localizer.fusion import (
     UpdateResult,
     weighted_quantile,
 )
+from rfid_sim.truth_readers import TruthReader
 
 MODEL = RangeTableModel(p_miss=0.02, p_false=0.01)
 

@@ -336,7 +336,7 @@ def _rssi_scan(rig: Rig, t: float, value: Callable[[int, int], float]) -> list[R
 
 
 def test_rssi_of_the_reads_reaches_the_estimator(make_rig):
-    from rfid_core.reader_truth import rssi_model_for
+    from rfid_core.equivalent_models import rssi_model_for
     params = {'method': 'fused', 'fusion.use_rssi': True, 'fusion.rssi_fading_db': 0.0}
     with_rssi, without, garbage = make_rig(**params), make_rig(**params), make_rig(**params)
     predicted = rssi_model_for(with_rssi.node.model).predicted_dbm(
@@ -406,7 +406,7 @@ def test_a_scan_of_two_tags_is_said_and_counted(make_rig):
 
 
 def test_the_rssi_offset_learnt_is_in_the_status(make_rig):
-    from rfid_core.reader_truth import rssi_model_for
+    from rfid_core.equivalent_models import rssi_model_for
     rig = make_rig(**{'method': 'fused', 'fusion.use_rssi': True,
                       'fusion.learn_rssi_offset': True, 'fusion.rssi_offset_sigma_db': 6.0})
     assert rig.node._status()[1].endswith('RSSI offset +0.0 +- 6.0 dB')

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.stats import multivariate_normal
 
-from rfid_core.reader_truth import rssi_model_for
+from rfid_core.equivalent_models import rssi_model_for
 from rfid_core.sensor_model import link_budget_for_levels
 from rfid_localizer.fusion import (
     FusionConfig,

@@ -7,11 +7,12 @@ import math
 import numpy as np
 import pytest
 
+from rfid_core.equivalent_models import rssi_model_for
 from rfid_core.kinematics import Pose2D
-from rfid_core.reader_truth import rssi_model_for, TruthReader
 from rfid_core.sensor_model import RangeTableModel
 from rfid_localizer.estimators import make_estimator
 from rfid_localizer.fusion import FusionConfig, ScaleBelief, SUBSAMPLES, TagBelief
+from rfid_sim.truth_readers import TruthReader
 
 MODEL = RangeTableModel(p_miss=0.02, p_false=0.01)
 

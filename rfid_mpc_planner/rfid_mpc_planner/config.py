@@ -14,13 +14,13 @@ import numbers
 
 import numpy as np
 
+from rfid_core.equivalent_models import nominal_read_ranges
 from rfid_core.geometry import (
     antenna_x_setting,
     antenna_y_setting,
     antenna_yaw_setting,
     footprint_setting,
 )
-from rfid_core.reader_truth import nominal_read_ranges
 from rfid_core.sensor_model import SensorModel
 from rfid_core.settings import freeze_sequences, reals, setting, validate
 
@@ -54,7 +54,7 @@ def extend_weights(weights: Sequence[float], horizon: int) -> tuple[float, ...]:
 
 def read_range_edges(model: SensorModel) -> tuple[float, ...]:
     """The sensor model's nominal read ranges straight ahead (m, one per intensity): the
-    active mode's ``probe_edges`` (:func:`rfid_core.reader_truth.nominal_read_ranges`, the
+    active mode's ``probe_edges`` (:func:`rfid_core.equivalent_models.nominal_read_ranges`, the
     column of the antenna angle nearest 0 rad). ValueError if they do not grow strictly
     with power (two levels with one range are one edge to the planner)."""
     angles = np.abs(np.asarray(model.plan.angles))

@@ -26,7 +26,7 @@ class SearchConfig:
     leg: float = setting(1.25, 'First leg of the search spiral when the tag is not seen (m); '
                          'legs grow by this every second leg, and are driven this far at '
                          'most between two looks.', 0.01, 10.0)
-    # A real module's top level reaches 2 to 2.8 m (rfid_core.physical_reader.analysis), not
+    # A real module's top level reaches 2 to 2.8 m (rfid_sim.physical_reader.analysis), not
     # the paper's 4 m: looks 1.25 m apart (inside the guard's blind bound, 1.36 m with the
     # default plan) keep the gaps between them inside its reach. Legs of 1.25, 1.25, 2.5,
     # 2.5, 3.75 ... m walk a square about 4 m across within max_travel (docs/guard.md,

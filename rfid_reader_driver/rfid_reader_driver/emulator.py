@@ -120,7 +120,7 @@ class ReaderTags:
 
 class PhysicalTags:
     """A ``tags_for`` that answers from a physical reader's link budget
-    (:class:`rfid_core.physical_reader.PhysicalReader`): the intensity is the power less
+    (:class:`rfid_sim.physical_reader.PhysicalReader`): the intensity is the power less
     ``offset_dbm``, the tag at ``tag_xy`` (world, m), the antenna where ``antenna_pose()``
     says (world x, y and the yaw its boresight looks along; None: not known yet, the read
     answers nothing and counts in :attr:`unknown`). Each read is one draw of the reader's

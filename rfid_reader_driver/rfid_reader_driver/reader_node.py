@@ -152,10 +152,10 @@ PARAMS = (
     Param('seed', 0, 'sim: seed of the read outcomes.', 0, 2**31 - 1),
     Param('sim.truth', NOMINAL,
           'sim: the simulated reader: nominal (the sensor.* model itself), realistic (a '
-          "real deployment's reader over it: rfid_core.reader_truth.Realistic, drawn once "
+          "real deployment's reader over it: rfid_sim.truth_readers.Realistic, drawn once "
           'from sim.truth_seed) or physical-careful / physical-typical / physical-cluttered '
           '(a reader written from the link budget, not the model: '
-          'rfid_core.physical_reader, drawn once from sim.truth_seed, sending '
+          'rfid_sim.physical_reader, drawn once from sim.truth_seed, sending '
           'serial.power_offset_dbm + intensity dBm).', choices=SIM_TRUTHS, read_only=True),
     Param('sim.range_scale', 1.0,
           'sim: every read range of the simulated reader times this (a reader shorter or '

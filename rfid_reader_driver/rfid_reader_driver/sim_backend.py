@@ -2,10 +2,10 @@
 
 The reads come from a *truth* reader (:func:`sim_truth`): the node's sensor model as it is
 (``nominal``, the default) or a real deployment's reader over it (``realistic``:
-:class:`rfid_core.reader_truth.Realistic`, one draw from its seed), with every read range
+:class:`rfid_sim.truth_readers.Realistic`, one draw from its seed), with every read range
 times ``range_scale``; or a reader written from the link budget instead of the model
 (``physical-careful``, ``physical-typical``, ``physical-cluttered``:
-:mod:`rfid_core.physical_reader`, one draw from its seed, at the node's transmit powers; its
+:mod:`rfid_sim.physical_reader`, one draw from its seed, at the node's transmit powers; its
 RSSI is its own reverse link, and ``range_scale`` must stay 1). A found read carries RSSI
 the way the M100 reports it: the received backscatter power of the read's transmit level
 and geometry plus noise, whole dBm (:mod:`rfid_core.rssi`); NaN when not found.
@@ -25,12 +25,13 @@ import math
 
 import numpy as np
 
+from rfid_core.equivalent_models import rssi_model_for
 from rfid_core.kinematics import Pose2D
-from rfid_core.physical_reader import family, PhysicalReader, ROBOT_POWER_OFFSET_DBM
-from rfid_core.reader_truth import Realistic, rssi_model_for, TruthReader
 from rfid_core.rssi import RssiModel
 from rfid_core.sensor_model import ScanPlan, SensorModel
 from rfid_reader_driver.backend import BackendHealth, ReadResult, ReadStatus
+from rfid_sim.physical_reader import family, PhysicalReader, ROBOT_POWER_OFFSET_DBM
+from rfid_sim.truth_readers import Realistic, TruthReader
 
 NOMINAL = 'nominal'
 REALISTIC = 'realistic'

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from rfid_core.physical_reader import family
 from rfid_core.sensor_model import range_table_for_levels
 from rfid_reader_driver.emulator import PhysicalTags
+from rfid_sim.physical_reader import family
 
 PLAN = range_table_for_levels(8).plan
 READER = family('careful', PLAN)(np.random.default_rng(1))

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from rfid_core.kinematics import Pose2D
-from rfid_core.reader_truth import TruthReader
 from rfid_core.sensor_model import RangeTableModel
 from rfid_reader_driver.emulator import ReaderTags
 from rfid_reader_driver.sim_backend import SimBackend
+from rfid_sim.truth_readers import TruthReader
 
 EPC = 'E2003412AABB'
 

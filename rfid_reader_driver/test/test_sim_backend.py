@@ -7,12 +7,13 @@ import math
 import numpy as np
 import pytest
 
+from rfid_core.equivalent_models import nominal_read_ranges
 from rfid_core.kinematics import Pose2D
-from rfid_core.reader_truth import nominal_read_ranges, TruthReader
 from rfid_core.sensor_model import LinkBudgetModel, RangeTableModel, ScanPlan
 from rfid_reader_driver.backend import ReadStatus
 from rfid_reader_driver.reader_node import check_params, PARAMS
 from rfid_reader_driver.sim_backend import sim_truth, SimBackend
+from rfid_sim.truth_readers import TruthReader
 
 TOP = 12.0  # dB, the default plan's highest level (4 m)
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from rfid_core.kinematics import Pose2D
-from rfid_core.physical_reader import PhysicalReader
 from rfid_core.sensor_model import range_table_for_levels
 from rfid_reader_driver.reader_node import check_params, PARAMS
 from rfid_reader_driver.sim_backend import sim_truth, SIM_TRUTHS, SimBackend
+from rfid_sim.physical_reader import PhysicalReader
 
 MODEL = range_table_for_levels(8)
 

@@ -6,23 +6,25 @@ import pickle
 import numpy as np
 import pytest
 
-from rfid_core.reader_truth import (
+from rfid_core.equivalent_models import (
     boresight_read_ranges,
-    Fixed,
-    half_wave_dipole_scale,
     link_budget_like,
     nominal_read_ranges,
-    PerTagScale,
     range_table_like,
-    Realistic,
     rssi_model_for,
-    sample_with_rssi,
-    truth_from_params,
-    TruthReader,
     with_edges,
 )
 from rfid_core.rssi import log_bin_probability, RSSI_MAX_DBM, RSSI_MIN_DBM, RssiModel
 from rfid_core.sensor_model import LinkBudgetModel, RangeTableModel
+from rfid_sim.truth_readers import (
+    Fixed,
+    half_wave_dipole_scale,
+    PerTagScale,
+    Realistic,
+    sample_with_rssi,
+    truth_from_params,
+    TruthReader,
+)
 
 
 def _crossing(model, angle_index: int, level_index: int) -> float:

@@ -3,7 +3,7 @@
 A :class:`PhysicalReader` decides every read of a scan from the two links of a passive UHF
 tag, not from the localizer's model (this module imports nothing of
 :mod:`rfid_core.sensor_model` but the :class:`~rfid_core.sensor_model.ScanPlan`, the list of
-levels and angles a scan reads, and nothing of :mod:`rfid_core.reader_truth` or
+levels and angles a scan reads, and nothing of :mod:`rfid_sim.truth_readers` or
 :mod:`rfid_core.rssi`). A :class:`PhysicalFamily` is a distribution of such readers (one draw
 per tag, per Monte Carlo run); :data:`FAMILIES` holds the presets ``careful``, ``typical`` and
 ``cluttered``.

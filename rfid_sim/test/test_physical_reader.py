@@ -10,9 +10,9 @@ import pytest
 from scipy import stats
 from scipy.special import j0
 
-from rfid_core import physical_reader as pr
-from rfid_core.physical_reader import FAMILIES, family, PhysicalReader
 from rfid_core.sensor_model import range_table_for_levels, ScanPlan
+from rfid_sim import physical_reader as pr
+from rfid_sim.physical_reader import FAMILIES, family, PhysicalReader
 
 PLAN = range_table_for_levels(8).plan
 ONE_ANGLE = ScanPlan((0.0, 3.0, 6.0), (0.0,))
@@ -244,7 +244,8 @@ def test_module_imports_nothing_of_the_belief_but_the_plan():
 
 
 def test_reads_without_the_belief(monkeypatch):
-    from rfid_core import reader_truth, rssi, sensor_model
+    from rfid_core import rssi, sensor_model
+    from rfid_sim import truth_readers
 
     def boom(*a, **k):
         raise AssertionError('the physical reader called the belief')
@@ -255,8 +256,8 @@ def test_reads_without_the_belief(monkeypatch):
                 monkeypatch.setattr(cls, name, boom)
     monkeypatch.setattr(sensor_model.SensorModel, 'sample', boom)
     monkeypatch.setattr(sensor_model.SensorModel, 'p_found', boom)
-    monkeypatch.setattr(reader_truth.TruthReader, 'sample_with_rssi', boom)
-    monkeypatch.setattr(reader_truth, 'sample_with_rssi', boom)
+    monkeypatch.setattr(truth_readers.TruthReader, 'sample_with_rssi', boom)
+    monkeypatch.setattr(truth_readers, 'sample_with_rssi', boom)
     monkeypatch.setattr(rssi.RssiModel, 'observe', boom)
     monkeypatch.setattr(rssi.RssiModel, 'predicted_rb', boom)
     for name in FAMILIES:

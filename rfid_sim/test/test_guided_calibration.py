@@ -9,8 +9,8 @@ import pytest
 import yaml
 
 from rfid_core import guided_calibration as gc
-from rfid_core.physical_reader import family, PhysicalReader, rician_db_samples
 from rfid_core.sensor_model import model_from_params, range_table_for_levels
+from rfid_sim.physical_reader import family, PhysicalReader, rician_db_samples
 
 PLAN = range_table_for_levels(8).plan
 # The procedure the tests run: the tag 4.5 m ahead (the longest physical preset reaches
@@ -262,7 +262,7 @@ def test_node_parameters_are_one_model_for_every_node(fitted):
     loc = params['rfid_localizer']
     assert -50.0 <= loc['fusion.rssi_offset_db'] <= 50.0
     assert loc['fusion.rssi_offset_sigma_db'] >= 1.0
-    from rfid_core.reader_truth import rssi_model_for
+    from rfid_core.equivalent_models import rssi_model_for
     j = PLAN.angles.index(0.0)
     predicted = rssi_model_for(model).predicted_dbm(np.array([1.0]), np.array([0.0]))[0, 4, j]
     ours = fitted.rssi_dbm(np.array([4]), np.array([1.0]), np.array([0.0]))[0]
