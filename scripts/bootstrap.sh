@@ -112,6 +112,16 @@ build_workspace() {
       rm -rf "$ROOT/build/$(basename "$pkg")"
     fi
   done
+  # A Python package's install is a copy that colcon only adds to: a module moved or removed
+  # from the sources would stay importable there and hide the imports it broke.
+  local site
+  for pkg in "${PACKAGES[@]}"; do
+    pkg="$(basename "$pkg")"
+    for site in "$ROOT"/install/"$pkg"/lib/python3*/site-packages/"$pkg" \
+                "$ROOT"/build/"$pkg"/build/lib/"$pkg"; do
+      [ -d "$site" ] && [ -d "$ROOT/$pkg/$pkg" ] && rm -rf "$site"
+    done
+  done
   (cd "$ROOT" && colcon --log-base "$ROOT/log" build \
      --base-paths "${PACKAGES[@]}" --build-base "$ROOT/build" --install-base "$ROOT/install" \
      --event-handlers console_cohesion- summary- status- \
