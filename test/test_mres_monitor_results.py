@@ -11,8 +11,10 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from rfid_bringup.approach_monitor import ApproachMonitor, note_result
-from rfid_core.run_record import RunRecord, WindowRecord
+from rfid_bringup.approach_monitor import ApproachMonitor, command_sample, result_sample
+from rfid_core.run_data import PoseSample
+from rfid_core.run_monitor import RunMonitor
+from rfid_core.run_record import RunRecord
 from rfid_interfaces.msg import MotionCommand, MotionResult
 from rfid_ros.testing import stop_spinning, wait_until, wait_while_spinning
 
@@ -95,8 +97,11 @@ def test_each_windows_result_is_recorded_and_summarised(context, tmp_path, capsy
 
 
 def test_an_unknown_status_is_recorded_as_such():
-    w = WindowRecord(1, 0.0, 5, *([math.nan] * 4), 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, (0, 0, 0))
-    note_result(w, _result(5, 200, 99, 0.0, 0.0))
+    monitor = RunMonitor((1.0, 0.0), 0.3)
+    monitor.pose(PoseSample(0.0, 0.0, 0.0, 0.0))
+    monitor.command(command_sample(_command(5, 1.0)))
+    monitor.result(result_sample(_result(5, 200, 99, 0.0, 0.0)))
+    w = monitor.record.windows[0]
     assert (w.motion_status, w.motion_reason) == ('unknown 200', 'unknown 99')
     rec = RunRecord((1.0, 0.0), 0.3, windows=[w])
     assert rec.motion_summary() == 'Windows executed: 0 done, 0 aborted, 1 unknown 200.'

@@ -26,6 +26,9 @@ _TOKEN = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')
 SHARED_TOPICS = ('/diagnostics', '/tf', '/tf_static')
 # Topics rclpy itself keeps in the root namespace.
 ROS_TOPICS = ('/rosout', '/parameter_events')
+# How the reason of every turn the reader sends on cmd_motion begins (pointing: base): tools
+# that show the planner's windows leave these MOVEs out.
+READER_TURN_REASON = 'reader turn'
 
 
 # The longest namespace: the nodes' longest names under it (an action's

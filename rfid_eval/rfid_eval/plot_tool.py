@@ -19,68 +19,50 @@ from pathlib import Path
 import sys
 
 from rfid_core.cli import finite_problem, output_problem, write_atomically
-from rfid_core.kinematics import Pose2D, target_in_base
-from rfid_core.run_data import final_outcome, read_run, RunData, STOP
+from rfid_core.kinematics import Pose2D
+from rfid_core.run_data import read_run, RunData, STOP
+from rfid_core.run_monitor import RunMonitor
 from rfid_core.run_record import plot_run, RunRecord, WindowRecord
 from rfid_eval.evaluate import Scenario
 
 
-def _outcome(data: RunData) -> tuple[str, str, float]:
-    """(outcome, reason, end time) as approach_monitor judges it: the first STOP that ends
-    the approach, else the last STOP, else unfinished at the end of the recording."""
-    stops = [c for c in data.commands if c.mode == STOP]
-    for c in stops:
-        outcome = final_outcome(c.mode, c.outcome)
-        if outcome is not None:
-            return outcome, ('' if outcome == 'arrived' else c.reason), c.t
-    if stops:
-        return 'stopped', stops[-1].reason, stops[-1].t
-    return 'unfinished', 'no final STOP in the recording', math.inf
-
-
 def record_from_bag(data: RunData, target: tuple[float, float] | None = None,
                     eps: float | None = None) -> RunRecord:
-    """The RunRecord of a bag's run: one window per MOVE, with the estimate of its scan and
-    the true pose when it was commanded; the path from the first command to the STOP that
-    ended the approach.
+    """The RunRecord of a bag's run, as approach_monitor keeps it live: the bag's true
+    poses, estimates and commands in time order through the same
+    :class:`~rfid_core.run_monitor.RunMonitor`. A run without the STOP that ends an approach
+    ends at its last STOP ('stopped'), else it is 'unfinished'.
 
     ``target`` / ``eps`` override the bag's metadata; ValueError if the tag is unknown.
     """
     target = target if target is not None else data.target
     if target is None:
         raise ValueError('the tag position is not in the bag: give it with --target X Y')
-    record = RunRecord((float(target[0]), float(target[1])),
-                       float(eps if eps is not None else data.eps))
-    moves = data.moves
-    t0 = moves[0].t if moves else (data.truth[0].t if data.truth else 0.0)
-    estimates = {e.scan_id: e for e in data.estimates}
-    for k, c in enumerate(moves, start=1):
-        truth = data.truth_at(c.t)
-        pose = Pose2D(truth.x, truth.y, truth.yaw) if truth else Pose2D()
-        e = estimates.get(c.scan_id)
-        est = (e.range, e.bearing, e.range_stddev, e.bearing_stddev) if e and e.found \
-            else (math.nan,) * 4
-        r, b = target_in_base(pose, *record.target)
-        record.windows.append(WindowRecord(k, c.t - t0, c.scan_id, *est, c.heading, c.distance,
-                                           c.next_heading, c.next_distance, r, b,
-                                           (pose.x, pose.y, pose.yaw)))
-    record.outcome, record.reason, end = _outcome(data)
-    record.start_time = t0
-    first = estimates.get(moves[0].scan_id) if moves else None
-    if first is not None:
-        record.first_scan_start = first.scan_start
-    start = data.truth_at(t0)
-    for p in data.truth:
-        if (p.t >= t0 or p is start) and p.t <= end:
-            record.note_pose(max(p.t, t0), Pose2D(p.x, p.y, p.yaw))
-    if math.isfinite(end) and moves:
-        # The approach lasts until the STOP that ended it, not until the last pose sample
-        # recorded before that STOP.
-        record.elapsed = end - t0
-    last = data.truth_at(end) if math.isfinite(end) else None
-    if last is not None:
-        record.final_pose = (last.x, last.y, last.yaw)
-    return record
+    monitor = RunMonitor(target, float(eps if eps is not None else data.eps))
+    # At one stamp the pose comes first: the record's pose of a command is the last one
+    # stamped at or before it.
+    events = sorted([(p.t, 0, k) for k, p in enumerate(data.truth)]
+                    + [(e.t, 1, k) for k, e in enumerate(data.estimates)]
+                    + [(c.t, 2, k) for k, c in enumerate(data.commands)])
+    for _, kind, k in events:
+        if monitor.done:
+            break
+        if kind == 0:
+            monitor.pose(data.truth[k])
+        elif kind == 1:
+            monitor.estimate(data.estimates[k])
+        else:
+            monitor.command(data.commands[k])
+    if not monitor.done:
+        stops = [c for c in data.commands if c.mode == STOP]
+        end = stops[-1].t if stops else math.inf
+        monitor.finish(*(('stopped', stops[-1].reason) if stops
+                         else ('unfinished', 'no final STOP in the recording')))
+        last = data.truth_at(end) if math.isfinite(end) else None
+        if last is not None and monitor.started:
+            monitor.end_at(end)
+            monitor.record.final_pose = (last.x, last.y, last.yaw)
+    return monitor.record
 
 
 def record_from_evaluator(doc: dict, run: int = 0) -> RunRecord:

@@ -26,6 +26,8 @@ from dataclasses import dataclass
 import math
 import secrets
 
+from rfid_core.names import READER_TURN_REASON
+
 # How far ahead of the reader's clock a stamp may be (s): the clock messages of a simulation
 # reach the nodes a tick or two apart, wall clocks of two hosts a little more.
 STAMP_LEAD = 1.0
@@ -40,7 +42,7 @@ MOVE = 'move'
 STOP = 'stop'
 # How the reason of every turn of the reader begins (tools that show the planner's windows
 # leave these out).
-TURN_REASON = 'reader turn'
+TURN_REASON = READER_TURN_REASON
 
 
 @dataclass(frozen=True)

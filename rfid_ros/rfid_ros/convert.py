@@ -31,6 +31,11 @@ def seconds(stamp: TimeMsg) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
+def nanoseconds(stamp: TimeMsg) -> int:
+    """A stamp as integer nanoseconds, exactly (two stamps compare equal only so)."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
 def stamp(t: float) -> TimeMsg:
     """Float seconds as a stamp, clamped to what the message can hold.
 
