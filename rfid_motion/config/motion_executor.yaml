@@ -15,11 +15,11 @@
     max_command_age: 1.0
     max_future: 0.5
     conflict_window: 30.0
+    follow_timeout: 1.0
+    idle_zero_ticks: 3
     command_lease: 1.0
     twist_stamped: auto
-    base_frame: base_link
-    dry_run: false
-    idle_zero_ticks: 3
-    follow_timeout: 1.0
     odom_frame: ''
     safety_required: false
+    base_frame: base_link
+    dry_run: false

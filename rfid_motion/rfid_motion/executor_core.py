@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 import math
 
 from rfid_core.kinematics import Pose2D
+from rfid_core.settings import setting, validate
 from rfid_core.units import wrap_angle
 
 # Command kinds, as the node maps MotionCommand.mode onto them.
@@ -89,41 +90,58 @@ SETTLE = 'settle'   # on the mark by the commands: zero until odometry shows it 
 
 @dataclass(frozen=True)
 class ExecutorConfig:
-    """Acceptance limits (s, on the clock of stamps and ``now``) and motion limits."""
+    """Acceptance limits (s, on the clock of stamps and ``now``) and motion limits: the
+    motion executor's parameters are these fields (``rfid_ros.settings_params``)."""
 
-    max_window: float = 15.0
-    max_command_age: float = 1.0
-    max_future: float = 0.5
-    conflict_window: float = 30.0
-    max_linear_speed: float = 0.25    # m/s
-    max_angular_speed: float = 1.0    # rad/s
-    linear_accel: float = 0.5         # m/s^2
-    angular_accel: float = 2.0        # rad/s^2
-    heading_tolerance: float = 0.01   # rad
-    distance_tolerance: float = 0.005  # m
-    heading_gain: float = 2.0         # 1/s: turn rate per rad of heading error while driving
-    odom_timeout: float = 0.5         # s without odometry: stale
-    rate_hz: float = 20.0             # ticks per second (cmd_vel rate)
-    response_delay: float = 0.0       # s from a command to its effect, beyond odometry's age
-    idle_zero_ticks: int = 3
-    follow_timeout: float = 1.0       # s: progress looked at over this; a missing base waited
-    check_progress: bool = True       # False in a dry run: the base is not commanded
+    rate_hz: float = setting(
+        20.0, 'cmd_vel messages per second while a window runs.', 1.0, 200.0)
+    max_linear_speed: float = setting(0.25, 'Top forward speed (m/s).', 1e-3, 5.0)
+    max_angular_speed: float = setting(1.0, 'Top turn rate (rad/s).', 1e-3, 10.0)
+    linear_accel: float = setting(
+        0.5, 'Forward acceleration and deceleration limit (m/s^2).', 1e-3, 50.0)
+    angular_accel: float = setting(
+        2.0, 'Angular acceleration and deceleration limit (rad/s^2).', 1e-3, 100.0)
+    heading_tolerance: float = setting(
+        0.01, 'The turn is done within this of the commanded heading (rad).', 1e-4, 0.5)
+    distance_tolerance: float = setting(
+        0.005, 'The drive is done within this of the commanded distance (m).', 1e-4, 0.5)
+    heading_gain: float = setting(
+        2.0, 'Turn rate per radian of heading error while driving (1/s).', 0.01, 50.0)
+    odom_timeout: float = setting(
+        0.5, 'Odometry older than this is stale (s, node clock): the window is aborted and '
+        'MOVEs are refused until it comes again.', 0.01, 60.0)
+    response_delay: float = setting(
+        0.0, 'How long a velocity command takes to show in odometry beyond the age of its '
+        'stamp (s): the finish allows for it (predicts that far ahead, slows the last bit '
+        'down). 0: only the measured age of odometry. In simulation the bringup sets 10 ms '
+        'of wall clock times the real-time factor.', 0.0, 2.0)
+    max_window: float = setting(
+        15.0, 'Longest command duration accepted (s): no single command drives for longer '
+        "without a fresh one (longer than the planner's window, 10 s by default).",
+        0.1, 3600.0)
+    max_command_age: float = setting(
+        1.0, 'Commands stamped longer ago than this (s, node clock) are refused as stale. In '
+        'simulation the bringup sets it to 1 s of wall clock times the real-time factor. '
+        'A command whose window is already over is refused whatever its age.', 0.0, 3600.0)
+    max_future: float = setting(
+        0.5, 'Commands stamped further ahead than this (s) are refused.', 0.0, 60.0)
+    conflict_window: float = setting(
+        30.0, 'Two writers that each commanded a drive (MOVE with distance > 0) within this '
+        'long (s) are two commanders: ERROR on /diagnostics.', 0.1, 3600.0)
+    follow_timeout: float = setting(
+        1.0, 'A window ends aborted at ERROR when, over this long (s, node clock), the base '
+        'made less than a quarter of the turn or drive commanded (stuck, inverted, another '
+        'type on cmd_vel), or when nothing on cmd_vel takes its commands for this long. '
+        'In simulation the bringup sets it to 1 s of wall clock times the real-time '
+        'factor.', 0.1, 60.0)
+    idle_zero_ticks: int = setting(
+        3, 'Zero velocities sent after a window ends (one per tick), so one lost message '
+        'cannot leave the base moving until its own timeout.', 0, 100)
+    # False in a dry run: the base is not commanded (the node's dry_run, not a parameter)
+    check_progress: bool = True
 
     def __post_init__(self) -> None:
-        positive = ('max_window', 'conflict_window', 'max_linear_speed', 'max_angular_speed',
-                    'linear_accel', 'angular_accel', 'heading_tolerance',
-                    'distance_tolerance', 'heading_gain', 'odom_timeout', 'rate_hz',
-                    'follow_timeout')
-        for name in positive:
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
-                raise ValueError(f'{name} must be finite and > 0, got {value}')
-        for name in ('max_command_age', 'max_future', 'response_delay'):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
-                raise ValueError(f'{name} must be finite and >= 0, got {value}')
-        if not (isinstance(self.idle_zero_ticks, int) and self.idle_zero_ticks >= 0):
-            raise ValueError(f'idle_zero_ticks must be an int >= 0, got {self.idle_zero_ticks}')
+        validate(self)
         if self.odom_timeout < 1.0 / self.rate_hz:
             raise ValueError(f'odom_timeout ({self.odom_timeout:g} s) must be at least one '
                              f'tick (1 / rate_hz = {1.0 / self.rate_hz:g} s)')

@@ -16,6 +16,7 @@ second executor in the namespace (ERROR).
 
 from __future__ import annotations
 
+from dataclasses import replace
 import sys
 import threading
 
@@ -37,6 +38,7 @@ from rfid_ros.health import ERROR, Health, OK, WARN
 from rfid_ros.main import run_node
 from rfid_ros.params import Param, Parameters
 from rfid_ros.qos import liveliness_qos, odom_qos
+from rfid_ros.settings_params import build, params_of
 
 TWIST = 'geometry_msgs/msg/Twist'
 TWIST_STAMPED = 'geometry_msgs/msg/TwistStamped'
@@ -99,40 +101,7 @@ def choose_type(stamped: bool | None, subscriber_types: list[str],
 
 
 PARAMS = (
-    Param('rate_hz', 20.0, 'cmd_vel messages per second while a window runs.', 1.0, 200.0),
-    Param('max_linear_speed', 0.25, 'Top forward speed (m/s).', 1e-3, 5.0),
-    Param('max_angular_speed', 1.0, 'Top turn rate (rad/s).', 1e-3, 10.0),
-    Param('linear_accel', 0.5, 'Forward acceleration and deceleration limit (m/s^2).',
-          1e-3, 50.0),
-    Param('angular_accel', 2.0, 'Angular acceleration and deceleration limit (rad/s^2).',
-          1e-3, 100.0),
-    Param('heading_tolerance', 0.01,
-          'The turn is done within this of the commanded heading (rad).', 1e-4, 0.5),
-    Param('distance_tolerance', 0.005,
-          'The drive is done within this of the commanded distance (m).', 1e-4, 0.5),
-    Param('heading_gain', 2.0,
-          'Turn rate per radian of heading error while driving (1/s).', 0.01, 50.0),
-    Param('odom_timeout', 0.5,
-          'Odometry older than this is stale (s, node clock): the window is aborted and '
-          'MOVEs are refused until it comes again.', 0.01, 60.0),
-    Param('response_delay', 0.0,
-          'How long a velocity command takes to show in odometry beyond the age of its '
-          'stamp (s): the finish allows for it (predicts that far ahead, slows the last bit '
-          'down). 0: only the measured age of odometry. In simulation the bringup sets 10 ms '
-          'of wall clock times the real-time factor.', 0.0, 2.0),
-    Param('max_window', 15.0,
-          'Longest command duration accepted (s): no single command drives for longer '
-          "without a fresh one (longer than the planner's window, 10 s by default).",
-          0.1, 3600.0),
-    Param('max_command_age', 1.0,
-          'Commands stamped longer ago than this (s, node clock) are refused as stale. In '
-          'simulation the bringup sets it to 1 s of wall clock times the real-time factor. '
-          'A command whose window is already over is refused whatever its age.', 0.0, 3600.0),
-    Param('max_future', 0.5,
-          'Commands stamped further ahead than this (s) are refused.', 0.0, 60.0),
-    Param('conflict_window', 30.0,
-          'Two writers that each commanded a drive (MOVE with distance > 0) within this long '
-          '(s) are two commanders: ERROR on /diagnostics.', 0.1, 3600.0),
+    *params_of(ExecutorConfig),
     Param('command_lease', 1.0,
           'Liveliness lease requested on cmd_motion (AUTOMATIC, s of wall clock): a writer is '
           'lost after this long without a sign of life, and the robot stands still when the '
@@ -142,12 +111,6 @@ PARAMS = (
                  'The type sent on cmd_vel: auto (the type its subscribers take, from the '
                  'graph), true (geometry_msgs/TwistStamped) or false (Twist); booleans are '
                  'taken as true / false.', choices=('auto', 'true', 'false'), read_only=True),
-    Param('follow_timeout', 1.0,
-          'A window ends aborted at ERROR when, over this long (s, node clock), the base '
-          'made less than a quarter of the turn or drive commanded (stuck, inverted, another '
-          'type on cmd_vel), or when nothing on cmd_vel takes its commands for this long. '
-          'In simulation the bringup sets it to 1 s of wall clock times the real-time '
-          'factor.', 0.1, 60.0),
     Param('odom_frame', '',
           'The odometry frame (header.frame_id) followed; odometry in any other frame is '
           'refused and counted. Empty: the first frame seen.', read_only=True),
@@ -161,9 +124,6 @@ PARAMS = (
           'they end aborted when the base does not move), for a first run on a robot that '
           'scans and plans but must not drive. Read-only: driving takes a restart.',
           read_only=True),
-    Param('idle_zero_ticks', 3,
-          'Zero velocities sent after a window ends (one per tick), so one lost message '
-          'cannot leave the base moving until its own timeout.', 0, 100),
 )
 
 _LEVELS = {core_mod.OK: OK, core_mod.WARN: WARN, core_mod.ERROR: ERROR}
@@ -185,17 +145,7 @@ _REASON = {core_mod.NONE: MotionResult.REASON_NONE, core_mod.STOPPED: MotionResu
 
 def executor_config(values) -> ExecutorConfig:
     """The core's config from the node's parameter values (ValueError with the reason)."""
-    return ExecutorConfig(
-        max_window=values['max_window'], max_command_age=values['max_command_age'],
-        max_future=values['max_future'], conflict_window=values['conflict_window'],
-        max_linear_speed=values['max_linear_speed'],
-        max_angular_speed=values['max_angular_speed'], linear_accel=values['linear_accel'],
-        angular_accel=values['angular_accel'], heading_tolerance=values['heading_tolerance'],
-        distance_tolerance=values['distance_tolerance'], heading_gain=values['heading_gain'],
-        odom_timeout=values['odom_timeout'], rate_hz=values['rate_hz'],
-        response_delay=values['response_delay'],
-        idle_zero_ticks=values['idle_zero_ticks'], follow_timeout=values['follow_timeout'],
-        check_progress=not values['dry_run'])
+    return replace(build(ExecutorConfig, values), check_progress=not values['dry_run'])
 
 
 def _check(values) -> str | None:
