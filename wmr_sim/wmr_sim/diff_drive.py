@@ -22,33 +22,27 @@ import math
 import numpy as np
 
 from rfid_core.kinematics import Pose2D
+from rfid_core.settings import setting, validate
 from rfid_core.units import wrap_angle
-
-
-def _check(obj: object, names: tuple[str, ...], low: float, inclusive: bool,
-           high: float = math.inf) -> None:
-    for name in names:
-        value = getattr(obj, name)
-        ok = (isinstance(value, (int, float)) and math.isfinite(value)
-              and (value >= low if inclusive else value > low) and value <= high)
-        if not ok:
-            relation = '>=' if inclusive else '>'
-            raise ValueError(f'{name} must be finite, {relation} {low:g} and <= {high:g}, '
-                             f'got {value}')
 
 
 @dataclass(frozen=True)
 class DriveLimits:
-    """Geometry and limits of the base."""
+    """Geometry and limits of the base (the simulator node's parameters of the same names;
+    its ``cmd_timeout`` is wall clock, this one the clock the base steps on)."""
 
-    wheel_separation: float = 0.30   # m
-    max_wheel_speed: float = 0.5     # m/s at the rim
-    max_wheel_accel: float = 2.0     # m/s^2 at the rim
-    cmd_timeout: float = 0.5         # s: a command older than this is dropped
+    wheel_separation: float = setting(0.30, 'Distance between the wheels (m).', 0.01, 5.0)
+    max_wheel_speed: float = setting(
+        0.5, 'Top rim speed of a wheel (m/s): the top forward speed; turning in place, '
+        '2 * max_wheel_speed / wheel_separation rad/s.', 1e-3, 10.0)
+    max_wheel_accel: float = setting(
+        2.0, 'Top rim acceleration of a wheel (m/s^2).', 1e-3, 100.0)
+    cmd_timeout: float = setting(
+        0.5, 'A velocity command older than this (s) is dropped and the base stops.', 0.0,
+        lo_open=True)
 
     def __post_init__(self) -> None:
-        _check(self, ('wheel_separation', 'max_wheel_speed', 'max_wheel_accel', 'cmd_timeout'),
-               0.0, False)
+        validate(self)
 
     @property
     def max_linear_speed(self) -> float:
@@ -65,16 +59,23 @@ class DriveLimits:
 class DriveNoise:
     """Slip (truth only) and odometry noise (odometry only); all zero: an ideal base."""
 
-    distance_scale_stddev: float = 0.0  # fraction, drawn at each start from standstill
-    heading_stddev: float = 0.0         # rad, drawn at each start from standstill
-    slip: float = 0.0                   # fraction of every wheel's travel lost
-    odom_linear_stddev: float = 0.0     # fraction of each step's travel
-    odom_angular_stddev: float = 0.0    # fraction of each step's turn
+    distance_scale_stddev: float = setting(
+        0.0, 'Stddev of the distance scale error drawn at each start from standstill '
+        '(fraction, truth only).', 0.0, 1.0)
+    heading_stddev: float = setting(
+        0.0, 'Stddev of the heading slip at each start from standstill (rad, truth only).',
+        0.0, 1.0)
+    slip: float = setting(
+        0.0, 'Fraction of every wheel travel lost to slip (truth only).', 0.0, 0.9)
+    odom_linear_stddev: float = setting(
+        0.0, 'Odometry noise: stddev of each step travel error (fraction, odometry only).',
+        0.0, 1.0)
+    odom_angular_stddev: float = setting(
+        0.0, 'Odometry noise: stddev of each step turn error (fraction, odometry only).',
+        0.0, 1.0)
 
     def __post_init__(self) -> None:
-        _check(self, ('distance_scale_stddev', 'heading_stddev', 'odom_linear_stddev',
-                      'odom_angular_stddev'), 0.0, True, 1.0)
-        _check(self, ('slip',), 0.0, True, 0.9)
+        validate(self)
 
 
 class DiffDriveBase:

@@ -11,6 +11,7 @@ them). It executes no MotionCommand: ``motion_executor`` does, on this base as o
 
 from __future__ import annotations
 
+from dataclasses import replace
 import math
 import sys
 
@@ -26,6 +27,7 @@ from rfid_ros import convert
 from rfid_ros.health import Health, OK, WARN
 from rfid_ros.main import run_node
 from rfid_ros.params import Param, Parameters
+from rfid_ros.settings_params import build, params_of
 from wmr_sim.diff_drive import DiffDriveBase, DriveLimits, DriveNoise, world_from_odom
 
 # Simulated time starts here rather than at 0, which ROS tools read as "time not set".
@@ -38,30 +40,14 @@ PARAMS = (
     Param('initial_y', 0.0, 'Initial y of the robot in the world frame (m).', -1e4, 1e4),
     Param('initial_yaw', 0.0, 'Initial yaw of the robot in the world frame (rad).',
           -math.pi, math.pi),
-    Param('wheel_separation', 0.30, 'Distance between the wheels (m).', 0.01, 5.0),
-    Param('max_wheel_speed', 0.5,
-          'Top rim speed of a wheel (m/s): the top forward speed; turning in place, '
-          '2 * max_wheel_speed / wheel_separation rad/s.', 1e-3, 10.0),
-    Param('max_wheel_accel', 2.0, 'Top rim acceleration of a wheel (m/s^2).', 1e-3, 100.0),
+    *params_of(DriveLimits, exclude=('cmd_timeout',)),
     Param('cmd_timeout', 0.5,
           'A velocity command older than this is dropped and the base stops (s of wall clock, '
           'as diff_drive_controller; on the simulated clock real_time_factor times as long).',
           0.01, 60.0),
     Param('twist_stamped', False,
           'cmd_vel is geometry_msgs/TwistStamped (else Twist).', read_only=True),
-    Param('slip', 0.0, 'Fraction of every wheel travel lost to slip (truth only).', 0.0, 0.9),
-    Param('distance_scale_stddev', 0.0,
-          'Stddev of the distance scale error drawn at each start from standstill (fraction, '
-          'truth only).', 0.0, 1.0),
-    Param('heading_stddev', 0.0,
-          'Stddev of the heading slip at each start from standstill (rad, truth only).',
-          0.0, 1.0),
-    Param('odom_linear_stddev', 0.0,
-          'Odometry noise: stddev of each step travel error (fraction, odometry only).',
-          0.0, 1.0),
-    Param('odom_angular_stddev', 0.0,
-          'Odometry noise: stddev of each step turn error (fraction, odometry only).',
-          0.0, 1.0),
+    *params_of(DriveNoise),
     Param('seed', 0, 'Seed of the slip and odometry noise.', 0, 2**31 - 1),
     Param('publish_tf', True, 'Publish odom -> base_link and world -> odom on /tf.'),
     Param('odom_frame', 'odom', 'Frame of the odometry; relative to the '
@@ -76,15 +62,12 @@ PARAMS = (
 def _limits(values) -> DriveLimits:
     # The timeout is wall-clock (what a commander's silence means): at a real-time factor
     # k it is k times as long on the simulated clock the base steps on.
-    return DriveLimits(values['wheel_separation'], values['max_wheel_speed'],
-                       values['max_wheel_accel'],
-                       values['cmd_timeout'] * values['real_time_factor'])
+    return replace(build(DriveLimits, values, exclude=('cmd_timeout',)),
+                   cmd_timeout=values['cmd_timeout'] * values['real_time_factor'])
 
 
 def _noise(values) -> DriveNoise:
-    return DriveNoise(values['distance_scale_stddev'], values['heading_stddev'],
-                      values['slip'], values['odom_linear_stddev'],
-                      values['odom_angular_stddev'])
+    return build(DriveNoise, values)
 
 
 def _check(values) -> str | None:
