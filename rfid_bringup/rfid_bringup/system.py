@@ -105,10 +105,11 @@ def sim_system(target_x: float = 1.2, target_y: float = -1.5, alpha: float | Non
                                'expect': list(RECORDED_BEFORE_READS),
                                'metadata': f'target_x={float(target_x)!r},'
                                            f'target_y={float(target_y)!r},eps={eps!r}'}))
-    return couple_base_pointing([NodeSpec(s.package, s.executable, s.name, s.config,
-                                          {**s.parameters, **overrides.get(s.name, {})},
-                                          s.remappings + clock_remapping(ns), ns)
-                                 for s in specs])
+    return check_system(couple_base_pointing([
+        NodeSpec(s.package, s.executable, s.name, s.config,
+                 {**s.parameters, **overrides.get(s.name, {})},
+                 s.remappings + clock_remapping(ns), ns)
+        for s in specs]))
 
 
 def _declared_default(module: str, name: str) -> object:
@@ -170,6 +171,82 @@ def couple_base_pointing(specs: list[NodeSpec]) -> list[NodeSpec]:
     return [NodeSpec(s.package, s.executable, s.name, s.config,
                      {**coupled.get(s.name, {}), **s.parameters}, s.remappings, s.namespace)
             for s in specs]
+
+
+def node_values(spec: NodeSpec) -> dict[str, object] | None:
+    """The parameter values ``spec``'s node starts with: its declared defaults (which its
+    installed YAML holds) under the spec's own; None when its module cannot say."""
+    import importlib
+    try:
+        params = importlib.import_module(f'{spec.package}.{spec.executable}').PARAMS
+    except Exception:  # not importable here, or no PARAMS table
+        return None
+    return {**{p.name: p.default for p in params}, **spec.parameters}
+
+
+def system_problems(specs: Iterable[NodeSpec]) -> list[str]:
+    """What the nodes of ``specs`` would disagree on, each node's values being fine alone:
+    the planner's speed and window against what the executor accepts, and one sensor model
+    (``sensor.*``) for the reader, the localizer and the planner (the planner's probe edges
+    are the reader's read ranges, the localizer believes them)."""
+    values = {s.executable: v for s in specs if (v := node_values(s)) is not None}
+    out = []
+    planner, executor = values.get('planner_node'), values.get('motion_executor')
+    if planner is not None and executor is not None:
+        if float(planner['max_speed']) > float(executor['max_linear_speed']):
+            out.append(f'the planner plans at max_speed {planner["max_speed"]} m/s, the '
+                       f'executor drives at most max_linear_speed '
+                       f'{executor["max_linear_speed"]} m/s: its windows could not end in '
+                       'their duration')
+        if float(planner['window']) > float(executor['max_window']):
+            out.append(f'the planner\'s window ({planner["window"]} s) is longer than the '
+                       f'executor\'s max_window ({executor["max_window"]} s): it would refuse '
+                       'every MOVE')
+    out.extend(_sensing_problems(values))
+    return out
+
+
+def _sensing_problems(values: dict[str, dict[str, object]]) -> list[str]:
+    # One scan plan for the three (the reader sends it, the localizer decodes it, the planner
+    # probes its levels), and the planner's read ranges the localizer's belief. The reader's
+    # model beyond its plan is the simulated truth, and the rates of misses and false reads
+    # are each node's own tolerance: those may differ.
+    from rfid_ros.sensor_params import sensor_model_from
+    models = {}
+    for node in ('reader_node', 'localizer_node', 'planner_node'):
+        if node in values:
+            try:
+                models[node] = sensor_model_from(values[node])
+            except (KeyError, ValueError):
+                return []  # the node refuses its own values, with its reason, at start
+    out = []
+    plans = {n: (tuple(m.plan.intensities_db), tuple(m.plan.angles)) for n, m in models.items()}
+    if len(set(plans.values())) > 1:
+        out.append('the scan plans differ (' + ', '.join(
+            f'{n}: {len(p[0])} levels {list(p[0])} dB at {len(p[1])} angles'
+            for n, p in plans.items()) + '): set the same sensor.* for the reader, the '
+            'localizer and the planner')
+    shapes = {n: _shape(models[n]) for n in ('localizer_node', 'planner_node') if n in models}
+    if len(set(map(repr, shapes.values()))) > 1:
+        out.append("the planner's sensor model is not the localizer's (its probe edges are "
+                   "the localizer's read ranges): set the same sensor.* for both")
+    return out
+
+
+def _shape(model: object) -> dict[str, object]:
+    params = dict(model.to_params())  # type: ignore[attr-defined]
+    for rate in ('p_miss', 'p_false'):
+        params.pop(rate, None)
+    return params
+
+
+def check_system(specs: list[NodeSpec]) -> list[NodeSpec]:
+    """``specs``, or ValueError with every rule across nodes they break
+    (:func:`system_problems`)."""
+    problems = system_problems(specs)
+    if problems:
+        raise ValueError('the nodes disagree: ' + '; '.join(problems))
+    return specs
 
 
 # Start order of the simulated system after the base: each node's listeners exist before the
@@ -475,10 +552,10 @@ def hardware_system(config: str, dry_run: bool | str | None = None,
         NodeSpec('rfid_reader_driver', 'reader_node', 'rfid_reader', 'reader_node.yaml',
                  reader, odom),
     ]
-    return couple_base_pointing([NodeSpec(s.package, s.executable, s.name, s.config,
-                                          {**s.parameters, **overrides.get(s.name, {})},
-                                          s.remappings)
-                                 for s in specs])
+    return check_system(couple_base_pointing([
+        NodeSpec(s.package, s.executable, s.name, s.config,
+                 {**s.parameters, **overrides.get(s.name, {})}, s.remappings)
+        for s in specs]))
 # Parameters rclpy declares on every node (an override of them is never unknown).
 BUILTIN_PARAMETERS = ('use_sim_time',)
 

@@ -88,3 +88,27 @@ def test_the_planner_runs_with_its_own_alpha_mode_and_eps_unless_asked_otherwise
                                                                             'eps': 0.25}})
     assert (planner_value(specs, 'alpha'), planner_value(specs, 'mode'),
             planner_value(specs, 'eps')) == (0.7, 'paper', 0.25)
+
+
+@pytest.mark.parametrize('overrides, words', [
+    ({'rfid_planner': {'max_speed': 0.3}}, 'max_linear_speed 0.25'),
+    ({'motion_executor': {'max_window': 5.0}}, 'max_window (5.0 s)'),
+    ({'rfid_localizer': {'sensor.levels': 4}}, 'the scan plans differ'),
+    ({'rfid_reader': {'sensor.levels': 6}}, 'reader_node: 6 levels'),
+    ({'rfid_planner': {'sensor.reader': 'paper'}}, "the planner's sensor model is not"),
+])
+def test_a_system_whose_nodes_disagree_is_refused_with_the_rule(overrides, words):
+    with pytest.raises(ValueError, match='the nodes disagree') as err:
+        sim_system(overrides=overrides)
+    assert words in str(err.value)
+
+
+def test_what_each_node_may_choose_alone_is_no_disagreement():
+    # the simulated reader's truth (its read ranges), and each node's rates of misses and
+    # false reads, are the node's own; so is a slower planner
+    sim_system(overrides={'rfid_reader': {'sensor.levels': 0, 'sensor.model': 'range_table',
+                                          'sensor.intensities_db': [
+                                              -9.04, -6.03, -3.02, -0.01, 3.0, 6.0, 9.0, 12.0],
+                                          'sensor.ranges': [0.3, 0.4, 0.55, 0.75, 1.1, 2.2,
+                                                            3.3, 4.4], 'sensor.p_miss': 0.1},
+                          'rfid_planner': {'max_speed': 0.1}})
