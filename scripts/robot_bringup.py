@@ -146,9 +146,10 @@ def _watch(args: argparse.Namespace, watcher, executor, stop: list[int], dry: bo
     """Start the nodes, print what happens until an outcome, an exit or a signal; stop."""
     from diagnostic_msgs.msg import DiagnosticArray
 
-    from rfid_bringup.approach_monitor import is_reader_turn
+    from rfid_bringup.approach_monitor import command_sample
     from rfid_bringup.bringup import System
     from rfid_bringup.system import HARDWARE_START_ORDER
+    from rfid_core.run_monitor import is_reader_turn
     from rfid_interfaces.msg import MotionCommand, TargetEstimate
 
     outcomes = {getattr(MotionCommand, f'OUTCOME_{n}'): n for n in
@@ -174,7 +175,7 @@ def _watch(args: argparse.Namespace, watcher, executor, stop: list[int], dry: bo
             print(f'[scan {msg.scan_id}] tag not heard', flush=True)
 
     def on_command(msg) -> None:
-        if is_reader_turn(msg):
+        if is_reader_turn(command_sample(msg)):
             return  # the reader's own scan turns
         outcome = outcomes.get(msg.outcome, str(msg.outcome))
         if msg.mode == MotionCommand.MOVE:
