@@ -42,106 +42,94 @@ from rfid_core.equivalent_models import rssi_model_for
 from rfid_core.kinematics import Pose2D
 from rfid_core.rssi import RssiModel
 from rfid_core.sensor_model import PROB_CLIP, SensorModel
+from rfid_core.settings import setting, validate
 from rfid_core.units import wrap_angle
 
 
 @dataclass(frozen=True)
 class FusionConfig:
-    """Tuning of :class:`TagBelief`; lengths in m, angles in rad."""
+    """Tuning of :class:`TagBelief`; lengths in m, angles in rad. The localizer node's
+    ``fusion.*`` parameters are these fields (``rfid_ros.settings_params``), but for
+    ``cell_size`` and ``radius``, which the node takes as 0 for "auto"."""
 
     cell_size: float | None = None  # default: radius / 90, at least 0.05 m
     radius: float | None = None  # default: the model's max_range * 1.1
-    drift_per_m: float = 0.05  # odometry position drift stddev per metre driven
-    drift_per_rad: float = 0.05  # bearing drift stddev (rad) per rad turned, times range
-    floor: float = 1e-4
-    reset_log_ratio: float = 6.9  # nats, e^6.9 ~ 1000
+    drift_per_m: float = setting(
+        0.05, 'fused: odometry position drift stddev per metre driven.', 0.0, 10.0)
+    drift_per_rad: float = setting(
+        0.05, 'fused: bearing drift stddev (rad) per rad turned, times the range.', 0.0, 10.0)
+    floor: float = setting(
+        1e-4, 'fused: smallest probability of a belief cell relative to uniform.', 1e-9, 0.49)
+    reset_log_ratio: float = setting(
+        6.9, 'fused: a scan this much (nats) better explained by a fresh prior than by the '
+        'prediction resets the belief (e^6.9 ~ 1000).', 1e-3, 1e12)
     # The reader's range scale, learnt jointly with the position (ScaleBelief) when asked.
-    learn_scale: bool = False
-    scale_min: float = 0.6
-    scale_max: float = 1.6
-    n_scales: int = 17  # log-spaced from scale_min to scale_max
-    scale_sigma: float = 0.2  # prior: log-normal about 1, this stddev of ln(scale)
+    learn_scale: bool = setting(
+        False, "fused: learn the reader's range scale jointly with the position (as "
+        'adaptive).')
+    scale_min: float = setting(
+        0.6, 'fused/adaptive: smallest range scale of the belief (read ranges times it).',
+        0.05, 1.0)
+    scale_max: float = setting(1.6, 'fused/adaptive: largest range scale of the belief.',
+                               1.0, 20.0)
+    n_scales: int = setting(
+        17, 'fused/adaptive: range scales of the belief, log-spaced from scale_min to '
+        'scale_max (the update costs about this many times a position-only one).', 1, 64)
+    scale_sigma: float = setting(
+        0.2, 'fused/adaptive: prior stddev of ln(range scale) about 0 (log-normal about 1).',
+        0.01, 5.0)
     # RSSI as an extra likelihood term where reads carry it (NaN: not known).
-    use_rssi: bool = True
-    rssi_noise_db: float = 2.0  # the reader's RSSI noise
-    rssi_fading_db: float = 2.0  # fading margin stddev; it enters the reverse link twice
+    use_rssi: bool = setting(
+        True, "fused/adaptive: use the reads' RSSI as an extra likelihood term (NaN "
+        'ignored).')
+    rssi_noise_db: float = setting(
+        2.0, "fused/adaptive: the reader's RSSI noise stddev (dB).", 0.1, 50.0)
+    rssi_fading_db: float = setting(
+        2.0, 'fused/adaptive: fading margin stddev (dB); it enters the RSSI twice, so the '
+        'likelihood uses hypot(noise, 2 fading).', 0.0, 50.0)
     # The module's RSSI against the model: reported = model + rssi_offset_db (calibrate fits
     # it), give or take an offset unknown to the model of this stddev (dB), common to the
     # reads of a scan and marginalised per scan, so an uncalibrated module is not believed
     # to the last dB.
-    rssi_offset_db: float = 0.0
-    rssi_offset_sigma_db: float = 0.0
+    rssi_offset_db: float = setting(
+        0.0, "fused/adaptive: the module's RSSI minus the model's (dB); calibrate fits it, "
+        'and a calibration_file with one replaces this value.', -50.0, 50.0)
+    rssi_offset_sigma_db: float = setting(
+        0.0, 'fused/adaptive: stddev (dB) of an RSSI offset the model does not know, common '
+        "to a scan's reads and integrated out per scan (0: rssi_offset_db is exact); with "
+        'learn_rssi_offset, its stddev before the first scan.', 0.0, 50.0)
     # With learn_rssi_offset that unknown offset is the module's, one for every scan: its
     # prior is rssi_offset_db +- rssi_offset_sigma_db, and each scan's RSSI updates it
     # (RssiTerm.learn) instead of being discounted afresh.
-    learn_rssi_offset: bool = False
-    # Reports at or above this (dBm, as the module reports them) are left out of the RSSI
-    # term: a receiver compresses near the antenna, and a saturated report says the tag is
-    # further than it is (127: none left out).
-    rssi_ceiling_dbm: float = 127.0
-    # The prior probability that a scan's RSSI is not the model's at all (a reflection, a
-    # deep fade both ways, a slope the model lacks): the term is then the mixture of the
-    # model's Gaussian and reports spread evenly over RSSI_OUTLIER_SPAN_DB, so one bad scan
-    # costs a cell a bounded amount (0: the Gaussian alone).
-    rssi_outlier_share: float = 0.0
-    # The stddev of the range (a share of it) that the model's own errors leave, added in
-    # quadrature to the belief's in every estimate: the fades of scans a few centimetres
-    # apart are one fade, not independent ones, so the grid's product of scans is surer than
-    # the reads allow (0: the belief's stddev as it is).
-    range_sd_share: float = 0.0
+    learn_rssi_offset: bool = setting(
+        False, "fused/adaptive: the unknown RSSI offset is the module's, one for every scan, "
+        'learnt from the scans (needs rssi_offset_sigma_db > 0; reported in diagnostics).')
+    # A receiver compresses near the antenna, and a saturated report says the tag is
+    # further than it is.
+    rssi_ceiling_dbm: float = setting(
+        127.0, 'fused/adaptive: RSSI reports at or above this (dBm) are left out of the RSSI '
+        'term (a saturated receiver; 127: none; docs/belief.md uses -32).', -128.0, 127.0)
+    # The model's Gaussian mixed with reports spread evenly over RSSI_OUTLIER_SPAN_DB, so one
+    # bad scan (a reflection, a deep fade both ways, a slope the model lacks) costs a cell a
+    # bounded amount.
+    rssi_outlier_share: float = setting(
+        0.0, "fused/adaptive: prior probability that a scan's RSSI is an outlier "
+        '(reflection, deep fade): the term is then bounded (0: Gaussian only).', 0.0, 0.49)
+    # The fades of scans a few centimetres apart are one fade, not independent ones, so the
+    # grid's product of scans is surer than the reads allow.
+    range_sd_share: float = setting(
+        0.0, "fused/adaptive: a share of the range added in quadrature to the estimate's "
+        "range stddev, for the model's own errors (0: the belief's stddev).", 0.0, 1.0)
 
     def __post_init__(self) -> None:
-        for name in ('drift_per_m', 'drift_per_rad', 'floor', 'reset_log_ratio'):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ValueError(f'{name} must be a finite number, got {v!r}')
-        if self.drift_per_m < 0.0 or self.drift_per_rad < 0.0:
-            raise ValueError('drift_per_m and drift_per_rad must be >= 0')
-        if not 0.0 < self.floor < 0.5:
-            raise ValueError(f'floor must be in (0, 0.5), got {self.floor}')
-        if self.reset_log_ratio <= 0.0:
-            raise ValueError(f'reset_log_ratio must be > 0, got {self.reset_log_ratio}')
+        validate(self)
         for name in ('radius', 'cell_size'):
             v = getattr(self, name)
             if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
                                   or not math.isfinite(v) or v <= 0.0):
                 raise ValueError(f'{name} must be a finite number > 0 m, got {v!r}')
-        for name in ('learn_scale', 'use_rssi', 'learn_rssi_offset'):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f'{name} must be a bool, got {getattr(self, name)!r}')
-        for name in ('scale_min', 'scale_max', 'scale_sigma', 'rssi_noise_db',
-                     'rssi_fading_db', 'rssi_offset_db', 'rssi_offset_sigma_db',
-                     'rssi_ceiling_dbm', 'rssi_outlier_share', 'range_sd_share'):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ValueError(f'{name} must be a finite number, got {v!r}')
-        if not 0.05 <= self.scale_min <= 1.0 <= self.scale_max <= 20.0:
-            raise ValueError('scale_min and scale_max must satisfy 0.05 <= scale_min <= 1 <= '
-                             f'scale_max <= 20, got {self.scale_min}, {self.scale_max}')
-        n = self.n_scales
-        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 64:
-            raise ValueError(f'n_scales must be an integer in [1, 64], got {n!r}')
-        if n > 1 and self.scale_max <= self.scale_min:
+        if self.n_scales > 1 and self.scale_max <= self.scale_min:
             raise ValueError('scale_max must exceed scale_min when n_scales > 1')
-        if not 0.0 < self.scale_sigma <= 5.0:
-            raise ValueError(f'scale_sigma must be in (0, 5], got {self.scale_sigma}')
-        if not 0.0 < self.rssi_noise_db <= 50.0:
-            raise ValueError(f'rssi_noise_db must be in (0, 50] dB, got {self.rssi_noise_db}')
-        if not 0.0 <= self.rssi_fading_db <= 50.0:
-            raise ValueError(f'rssi_fading_db must be in [0, 50] dB, got {self.rssi_fading_db}')
-        if not -50.0 <= self.rssi_offset_db <= 50.0:
-            raise ValueError(f'rssi_offset_db must be in [-50, 50] dB, got {self.rssi_offset_db}')
-        if not 0.0 <= self.rssi_offset_sigma_db <= 50.0:
-            raise ValueError('rssi_offset_sigma_db must be in [0, 50] dB, got '
-                             f'{self.rssi_offset_sigma_db}')
-        if not -128.0 <= self.rssi_ceiling_dbm <= 127.0:
-            raise ValueError('rssi_ceiling_dbm must be in [-128, 127] dBm, got '
-                             f'{self.rssi_ceiling_dbm}')
-        if not 0.0 <= self.rssi_outlier_share < 0.5:
-            raise ValueError('rssi_outlier_share must be in [0, 0.5), got '
-                             f'{self.rssi_outlier_share}')
-        if not 0.0 <= self.range_sd_share <= 1.0:
-            raise ValueError(f'range_sd_share must be in [0, 1], got {self.range_sd_share}')
         if self.learn_rssi_offset and self.rssi_offset_sigma_db <= 0.0:
             raise ValueError('learn_rssi_offset needs rssi_offset_sigma_db > 0 (the stddev '
                              'of the offset before any scan); with 0 the offset is known')

@@ -24,6 +24,7 @@ from rfid_core.geometry import (
 from rfid_core.kinematics import Pose2D
 from rfid_core.names import OdomFrame, resolve_frame
 from rfid_core.sensor_model import SensorModel
+from rfid_core.settings import specs
 from rfid_interfaces.msg import RfidRead, TargetEstimate
 from rfid_localizer.assembler import Read, Scan
 from rfid_localizer.calibration import Calibration, load_calibration
@@ -99,55 +100,8 @@ PARAMS = (
     Param(FUSION + 'radius', 0.0,
           "fused: radius of the belief histogram (m); 0 for auto (1.1 times the model's "
           'maximum read range).', 0.0, 200.0),
-    Param(FUSION + 'drift_per_m', FusionConfig.drift_per_m,
-          'fused: odometry position drift stddev per metre driven.', 0.0, 10.0),
-    Param(FUSION + 'drift_per_rad', FusionConfig.drift_per_rad,
-          'fused: bearing drift stddev (rad) per rad turned, times the range.', 0.0, 10.0),
-    Param(FUSION + 'floor', FusionConfig.floor,
-          'fused: smallest probability of a belief cell relative to uniform.', 1e-9, 0.49),
-    Param(FUSION + 'reset_log_ratio', FusionConfig.reset_log_ratio,
-          'fused: a scan this much (nats) better explained by a fresh prior than by the '
-          'prediction resets the belief.', 1e-3, 1000.0),
-    Param(FUSION + 'learn_scale', FusionConfig.learn_scale,
-          "fused: learn the reader's range scale jointly with the position (as adaptive)."),
-    Param(FUSION + 'scale_min', FusionConfig.scale_min,
-          'fused/adaptive: smallest range scale of the belief (read ranges times it).',
-          0.05, 1.0),
-    Param(FUSION + 'scale_max', FusionConfig.scale_max,
-          'fused/adaptive: largest range scale of the belief.', 1.0, 20.0),
-    Param(FUSION + 'n_scales', FusionConfig.n_scales,
-          'fused/adaptive: range scales of the belief, log-spaced from scale_min to '
-          'scale_max (the update costs about this many times a position-only one).', 1, 64),
-    Param(FUSION + 'scale_sigma', FusionConfig.scale_sigma,
-          'fused/adaptive: prior stddev of ln(range scale) about 0 (log-normal about 1).',
-          0.01, 5.0),
-    Param(FUSION + 'use_rssi', FusionConfig.use_rssi,
-          "fused/adaptive: use the reads' RSSI as an extra likelihood term (NaN ignored)."),
-    Param(FUSION + 'rssi_noise_db', FusionConfig.rssi_noise_db,
-          "fused/adaptive: the reader's RSSI noise stddev (dB).", 0.1, 50.0),
-    Param(FUSION + 'rssi_fading_db', FusionConfig.rssi_fading_db,
-          'fused/adaptive: fading margin stddev (dB); it enters the RSSI twice, so the '
-          'likelihood uses hypot(noise, 2 fading).', 0.0, 50.0),
-    Param(FUSION + 'rssi_offset_db', FusionConfig.rssi_offset_db,
-          "fused/adaptive: the module's RSSI minus the model's (dB); calibrate fits it, and a "
-          'calibration_file with one replaces this value.', -50.0, 50.0),
-    Param(FUSION + 'rssi_offset_sigma_db', FusionConfig.rssi_offset_sigma_db,
-          'fused/adaptive: stddev (dB) of an RSSI offset the model does not know, common to '
-          "a scan's reads and integrated out per scan (0: rssi_offset_db is exact); with "
-          'learn_rssi_offset, its stddev before the first scan.', 0.0, 50.0),
-    Param(FUSION + 'learn_rssi_offset', FusionConfig.learn_rssi_offset,
-          "fused/adaptive: the unknown RSSI offset is the module's, one for every scan, "
-          'learnt from the scans (needs rssi_offset_sigma_db > 0; reported in diagnostics).'),
-    Param(FUSION + 'rssi_ceiling_dbm', FusionConfig.rssi_ceiling_dbm,
-          'fused/adaptive: RSSI reports at or above this (dBm) are left out of the RSSI term '
-          '(a saturated receiver; 127: none; docs/belief.md uses -32).', -128.0, 127.0),
-    Param(FUSION + 'rssi_outlier_share', FusionConfig.rssi_outlier_share,
-          "fused/adaptive: prior probability that a scan's RSSI is an outlier (reflection, "
-          'deep fade): the term is then bounded (0: Gaussian only).', 0.0, 0.49),
-    Param(FUSION + 'range_sd_share', FusionConfig.range_sd_share,
-          "fused/adaptive: a share of the range added in quadrature to the estimate's range "
-          "stddev, for the model's own errors (0: the belief's stddev).", 0.0, 1.0),
-) + BELIEF_SENSOR_PARAMS + tuple(params_of(AntennaMount, ANTENNA)) + (
+) + tuple(params_of(FusionConfig, FUSION)) + BELIEF_SENSOR_PARAMS + tuple(
+    params_of(AntennaMount, ANTENNA)) + (
     Param('antenna_frame', ANTENNA_FRAME,
           "The antenna's frame, a static transform from frame_id at the mount (antenna.*) on "
           "/tf_static; relative to the node's namespace unless it starts with /."),
@@ -165,20 +119,10 @@ PARAMS = (
 def fusion_params(values: Mapping[str, Any], method: str = 'fused') -> dict[str, Any]:
     """FusionConfig keyword arguments from the node's ``fusion.*`` values (0 size = auto);
     for ``adaptive`` without ``learn_scale`` (always on there)."""
-    out: dict[str, Any] = {}
-    for k, v in values.items():
-        if not k.startswith(FUSION):
-            continue
-        name = k[len(FUSION):]
-        if isinstance(getattr(FusionConfig, name, None), bool):
-            out[name] = bool(v)
-        elif name == 'n_scales':
-            out[name] = int(v)
-        else:
-            out[name] = float(v)
+    out: dict[str, Any] = {f.name: values[FUSION + f.name] for f, _ in specs(FusionConfig)}
     for key in ('cell_size', 'radius'):
-        if out.get(key) == 0.0:
-            out[key] = None
+        size = values[FUSION + key]
+        out[key] = None if size == 0.0 else size
     if method == 'adaptive':
         out.pop('learn_scale', None)
     return out
