@@ -31,6 +31,7 @@ from typing import Any
 
 from rfid_core.kinematics import Pose2D
 from rfid_core.sensor_model import ScanPlan
+from rfid_core.settings import setting, validate
 from rfid_reader_driver.arbitration import Command, CommandArbiter, MOVE, STOP
 from rfid_reader_driver.backend import ReaderBackend, ReadResult, ReadStatus
 from rfid_reader_driver.pointing import (
@@ -108,15 +109,32 @@ Action = PublishRead | PointAntenna | TurnBase | Problem | Count | Alarm
 
 @dataclass(frozen=True)
 class Settings:
-    """What the core reads from the node's parameters (s, rad, m/s)."""
+    """What the core reads from the node's parameters (s, rad, m/s): the reader node's
+    parameters of these names are these fields (``rfid_ros.settings_params``)."""
 
-    scan_when_still: bool = True
-    still_speed: float = 0.005
-    tolerance: float = 0.02
-    timeout: float = 5.0
-    turn_duration: float = 5.0
-    scan_pause: float = 2.0
-    failure_window: float = 5.0
+    scan_when_still: bool = setting(
+        True, 'Start scans only while odometry says the robot stands still; abort on motion.')
+    still_speed: float = setting(
+        0.005, 'Below this speed (m/s and rad/s) the robot stands still.', 0.0, 1.0)
+    pan_tolerance: float = setting(
+        0.02, 'pan/base: antenna state (pan) or odometry yaw (base) within this of the wanted '
+        'angle counts as there (rad); base: at an angle the robot must then stay within '
+        'this of where it stood.', 1e-4, math.pi)
+    pan_timeout: float = setting(
+        5.0, 'pan/base: time to reach an angle before the rest of the scan fails (s).',
+        0.01, 600.0)
+    base_turn_duration: float = setting(
+        5.0, 'base: duration of the heading-only MOVE commands that turn the robot (s).',
+        0.01, 600.0)
+    base_scan_pause: float = setting(
+        2.0, 'base: after a scan, time the planner has to command the base before the next '
+        'scan turns the robot (s).', 0.0, 600.0)
+    failure_window: float = setting(
+        5.0, 'Health: WARN while a problem was counted within this long (s); ERROR once every '
+        'read the reader made has failed for this long.', 0.1, 3600.0)
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
 def finite_number(value: object) -> float | None:
@@ -223,10 +241,10 @@ class PanPointing(Pointing):
     kind = 'pan'
 
     def __init__(self, settings: Settings) -> None:
-        self.pointer = PanPointer(settings.tolerance, settings.timeout)
+        self.pointer = PanPointer(settings.pan_tolerance, settings.pan_timeout)
 
     def configure(self, settings: Settings) -> None:
-        self.pointer.tolerance, self.pointer.timeout = settings.tolerance, settings.timeout
+        self.pointer.tolerance, self.pointer.timeout = settings.pan_tolerance, settings.pan_timeout
 
     def on_antenna(self, angle: object) -> bool:
         return self.pointer.on_state(angle)
@@ -264,14 +282,14 @@ class BasePointing(Pointing):
     holds_last_read = True
 
     def __init__(self, settings: Settings, arbiter: CommandArbiter | None = None) -> None:
-        self.pointer = BasePointer(settings.tolerance, settings.timeout)
+        self.pointer = BasePointer(settings.pan_tolerance, settings.pan_timeout)
         self.arbiter = arbiter or CommandArbiter()
         self.settings = settings
         self.foreign_in_scan = ''
 
     def configure(self, settings: Settings) -> None:
         self.settings = settings
-        self.pointer.tolerance, self.pointer.timeout = settings.tolerance, settings.timeout
+        self.pointer.tolerance, self.pointer.timeout = settings.pan_tolerance, settings.pan_timeout
 
     def on_odom(self, yaw: float | None, still: bool) -> bool:
         return yaw is not None and self.pointer.on_odom(yaw, still)
@@ -324,7 +342,7 @@ class BasePointing(Pointing):
         if turn is None:
             return []
         heading = float(max(-math.pi, min(math.pi, turn)))
-        duration = float(self.settings.turn_duration)
+        duration = float(self.settings.base_turn_duration)
         reason = self.arbiter.mark(heading, duration, scan_id)
         self.pointer.sent(now, scan_id, heading, duration)
         return [TurnBase(heading, duration, scan_id, reason, now), Count('base_turns')]
@@ -344,7 +362,7 @@ class BasePointing(Pointing):
             # Best effort: leave the robot facing the way it did, as the planner expects,
             # and start no scan before that turn is over.
             out = self._turn(self.pointer.finish(now), scan_id, now)
-            self.arbiter.hold(now + self.settings.turn_duration)
+            self.arbiter.hold(now + self.settings.base_turn_duration)
         self.foreign_in_scan = ''
         return out
 
@@ -352,7 +370,7 @@ class BasePointing(Pointing):
         self.foreign_in_scan = ''
 
     def scan_done(self, now: float) -> None:
-        self.arbiter.hold(now + self.settings.scan_pause)
+        self.arbiter.hold(now + self.settings.base_scan_pause)
 
     def reset(self) -> None:
         self.pointer.reset()
@@ -447,11 +465,9 @@ class ReaderCore:
 
     @staticmethod
     def _check(s: Settings) -> None:
-        for name in ('still_speed', 'tolerance', 'timeout', 'turn_duration', 'scan_pause',
-                     'failure_window'):
-            value = finite_number(getattr(s, name))
-            if value is None or value < 0.0:
-                raise ValueError(f'{name} must be a finite number >= 0, got {getattr(s, name)!r}')
+        # A Settings checks its values when made: only its type is left to check.
+        if not isinstance(s, Settings):
+            raise ValueError(f'settings must be a Settings, got {type(s).__name__}')
 
     def configure(self, settings: Settings) -> None:
         """New settings (an accepted runtime parameter change)."""
@@ -611,7 +627,8 @@ class ReaderCore:
             return self._problems(*out)
         if status == PointStatus.TIMED_OUT:
             self._abort(f'{self.pointing.what} did not reach {slot.angle:.4f} rad within '
-                        f'{self.settings.timeout:g} s', self.pointing.timeout_counter, now, out)
+                        f'{self.settings.pan_timeout:g} s', self.pointing.timeout_counter,
+                        now, out)
             return self._problems(*out)
         self._pending = None
         moves = self._moves()
@@ -771,7 +788,7 @@ class ReaderCore:
         self._held = None
         if status == PointStatus.TIMED_OUT:
             result = ReadResult.failed(f'robot did not turn back to its heading within '
-                                       f'{self.settings.timeout:g} s')
+                                       f'{self.settings.pan_timeout:g} s')
             out.append(Problem(self.pointing.timeout_counter, result.error))
         self.pointing.reset()
         self._last_angle = None

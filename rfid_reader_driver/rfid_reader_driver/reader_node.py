@@ -142,10 +142,7 @@ PARAMS = (
     Param('frame_id', 'base_link', 'Frame of the reads (the robot base); relative to the '
           "node's namespace unless it starts with /."),
     Param('read_period', 0.1, 'Time per read (s).', 0.001, 10.0),
-    Param('scan_when_still', True,
-          'Start scans only while odometry says the robot stands still; abort on motion.'),
-    Param('still_speed', 0.005, 'Below this speed (m/s and rad/s) the robot stands still.',
-          0.0, 1.0),
+    *params_of(Settings),
     Param('tag_epc', 'E28011606000020663A1B2C3', 'sim: EPC of the simulated tag (hex).'),
     Param('tag_x', 1.2, 'sim: x of the tag in the world frame (m).', -1e4, 1e4),
     Param('tag_y', -1.5, 'sim: y of the tag in the world frame (m).', -1e4, 1e4),
@@ -192,19 +189,6 @@ PARAMS = (
           'ports (llrp: an antenna per angle, each on the reader port llrp.ports / '
           'llrp.port_angles mount there; nothing moves).',
           choices=POINTINGS, read_only=True),
-    Param('pan_tolerance', 0.02,
-          'pan/base: antenna state (pan) or odometry yaw (base) within this of the wanted '
-          'angle counts as there (rad); base: at an angle the robot must then stay within '
-          'this of where it stood.', 1e-4, math.pi),
-    Param('pan_timeout', 5.0,
-          'pan/base: time to reach an angle before the rest of the scan fails (s).',
-          0.01, 600.0),
-    Param('base_turn_duration', 5.0,
-          'base: duration of the heading-only MOVE commands that turn the robot (s).',
-          0.01, 600.0),
-    Param('base_scan_pause', 2.0,
-          'base: after a scan, time the planner has to command the base before the next '
-          'scan turns the robot (s).', 0.0, 600.0),
     Param('liveliness_lease', 0.5,
           'base: liveliness lease offered on cmd_motion (AUTOMATIC, s of wall clock); '
           'shorter than the lease the base requests. 0: none offered.', 0.0, 3600.0,
@@ -213,9 +197,6 @@ PARAMS = (
           'Configure and activate at start (and retry configure every 2 s while the reader '
           'cannot be opened); false: wait for a lifecycle manager (rfid_reader/change_state).',
           read_only=True),
-    Param('failure_window', 5.0,
-          'Health: WARN while a problem was counted within this long (s); ERROR once every '
-          'read the reader made has failed for this long.', 0.1, 3600.0),
 ) + SENSOR_PARAMS + tuple(params_of(LlrpSettings, LLRP_PREFIX))
 
 
@@ -258,6 +239,10 @@ def check_params(values: Mapping[str, Any]) -> str | None:
         return 'tag_epc must not be empty: a found read names its tag'
     if values['backend'] == 'serial' and not values['serial.port'].strip():
         return 'serial.port must not be empty with backend serial'
+    try:
+        settings_from(values)
+    except ValueError as err:
+        return str(err)
     if values['pointing'] == 'base' and not values['scan_when_still']:
         return 'pointing base needs scan_when_still (the robot turns only while still)'
     if values['pointing'] == 'ports' and values['backend'] == 'serial':
@@ -317,12 +302,8 @@ def sim_truth_from(model: SensorModel, values: Mapping[str, Any]) -> SimTruth:
 
 
 def settings_from(values: Mapping[str, Any]) -> Settings:
-    """The core's settings from the parameter values."""
-    return Settings(
-        scan_when_still=bool(values['scan_when_still']), still_speed=values['still_speed'],
-        tolerance=values['pan_tolerance'], timeout=values['pan_timeout'],
-        turn_duration=values['base_turn_duration'], scan_pause=values['base_scan_pause'],
-        failure_window=values['failure_window'])
+    """The core's settings from the parameter values (ValueError with the reason)."""
+    return build(Settings, values)
 
 
 def command_from(msg: MotionCommand) -> Command:

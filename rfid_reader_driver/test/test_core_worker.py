@@ -137,7 +137,7 @@ def test_new_settings_leave_the_ready_actions_to_take_in_order(rig):
     _still(worker)
     worker.tick(1.0)
     assert backend.reading.wait(WAIT)
-    settings = Settings(scan_when_still=True, timeout=2.0)
+    settings = Settings(scan_when_still=True, pan_timeout=2.0)
     assert worker.configure(settings) is None  # queued behind the read
     backend.gate.set()
     assert notified.event.wait(WAIT)

@@ -31,8 +31,8 @@ DT = 0.1
 
 
 def core_of(pointing='none', backend=None, **settings) -> ReaderCore:
-    values = {'scan_when_still': pointing == 'base', 'timeout': 1.0, 'turn_duration': 2.0,
-              'scan_pause': 0.0, **settings}
+    values = {'scan_when_still': pointing == 'base', 'pan_timeout': 1.0, 'base_turn_duration': 2.0,
+              'base_scan_pause': 0.0, **settings}
     return ReaderCore(PLAN, backend or FakeBackend(), pointing, Settings(**values))
 
 
@@ -139,7 +139,7 @@ def test_pan_points_at_each_angle_and_waits_for_its_state():
 
 
 def test_pan_timeout_fails_the_rest_of_the_scan():
-    core, log = core_of('pan', timeout=0.5), Log()
+    core, log = core_of('pan', pan_timeout=0.5), Log()
     for k in range(7):
         log.add(core.tick(k * DT))
     scan = scans(log)[1]
@@ -151,7 +151,7 @@ def test_pan_timeout_fails_the_rest_of_the_scan():
 
 
 def test_a_pan_unit_that_never_answers_is_an_error():
-    core, log = core_of('pan', timeout=0.5, failure_window=1.0), Log()
+    core, log = core_of('pan', pan_timeout=0.5, failure_window=1.0), Log()
     levels = []
     for k in range(40):
         log.add(core.tick(k * DT))
@@ -185,7 +185,7 @@ def test_base_turns_to_each_angle_and_back_before_the_last_read():
 
 
 def test_base_timeout_fails_the_rest_of_the_scan():
-    core, log = core_of('base', timeout=0.5), Log()
+    core, log = core_of('base', pan_timeout=0.5), Log()
     base = Base(core, log, obey=False)
     run_base(core, log, base, 0.0, lambda: len(log.reads) >= PLAN.n_reads)
     assert all('robot did not reach' in r.result.error for r in log.reads[:PLAN.n_reads])
@@ -246,7 +246,7 @@ def test_a_foreign_window_is_over_once_the_executor_reports_it():
 
 
 def test_a_window_report_does_not_end_the_pause_after_a_scan():
-    core, log = core_of('base', scan_pause=2.0), Log()
+    core, log = core_of('base', base_scan_pause=2.0), Log()
     base = Base(core, log)
     t = run_base(core, log, base, 0.0, lambda: Count('scans') in log.actions)
     n = len(log.reads)
@@ -383,7 +383,7 @@ def test_bad_inputs_are_counted():
     log.add(core.on_truth(None))
     assert len(log.problems('bad_odom')) == 2 and log.problems('bad_truth')
     with pytest.raises(ValueError):
-        core_of(timeout=math.nan)
+        core_of(pan_timeout=math.nan)
     with pytest.raises(ValueError):
         core_of('sideways')
 
@@ -441,7 +441,7 @@ class ReportingExecutor:
 
 
 def test_base_pointing_waits_for_the_executors_report_not_its_first_still_sample():
-    core, log = core_of('base', tolerance=0.03, timeout=3.0), Log()
+    core, log = core_of('base', pan_tolerance=0.03, pan_timeout=3.0), Log()
     base = ReportingExecutor(core, log)
     t = 0.0
     while Count('scans') not in log.actions:
@@ -456,7 +456,7 @@ def test_base_pointing_waits_for_the_executors_report_not_its_first_still_sample
 
 
 def test_a_report_of_another_command_does_not_end_the_turn_but_its_window_does():
-    core, log = core_of('base', timeout=5.0, turn_duration=1.0), Log()
+    core, log = core_of('base', pan_timeout=5.0, base_turn_duration=1.0), Log()
     core.executor_reports(True)
     log.add(core.on_odom(0.0, (0.0, 0.0, 0.0)))
     (turn,) = log.add(core.tick(0.0))[:1]
@@ -481,7 +481,7 @@ def test_a_report_of_another_command_does_not_end_the_turn_but_its_window_does()
 
 
 def test_a_turn_the_executor_ended_off_the_angle_is_commanded_again():
-    core, log = core_of('base', tolerance=0.02, timeout=3.0), Log()
+    core, log = core_of('base', pan_tolerance=0.02, pan_timeout=3.0), Log()
     base = ReportingExecutor(core, log, short=0.1, settle_ticks=0, land=-0.05)
     t = 0.0
     while len(base.turns) < 2:
@@ -493,7 +493,7 @@ def test_a_turn_the_executor_ended_off_the_angle_is_commanded_again():
 
 
 def test_a_reached_angle_is_disturbed_by_motion_beyond_the_tolerance_of_where_it_stood():
-    core, log = core_of('base', tolerance=0.03), Log()
+    core, log = core_of('base', pan_tolerance=0.03), Log()
     base = Base(core, log)
     t = run_base(core, log, base, 0.0, lambda: len(log.reads) >= 2)
     # A drift within the tolerance of where it stood: the scan goes on.

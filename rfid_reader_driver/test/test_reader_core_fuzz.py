@@ -135,8 +135,8 @@ def test_core_survives_hostile_events_and_recovers():
     def run(pointing, script, answers):
         backend = ScriptedBackend(answers)
         core = ReaderCore(PLAN, backend, pointing,
-                          Settings(scan_when_still=pointing == 'base', timeout=1.0,
-                                   turn_duration=1.0, scan_pause=0.0), target_epc='')
+                          Settings(scan_when_still=pointing == 'base', pan_timeout=1.0,
+                                   base_turn_duration=1.0, base_scan_pause=0.0), target_epc='')
         log = Log()
         latest = feed(core, backend, log, script)
         # Recovery: a good reader, a robot that obeys, an antenna that answers, and only the

@@ -26,8 +26,8 @@ DT = 0.1
 
 
 def core_of(pointing='none', backend=None, target='', **settings) -> ReaderCore:
-    values = {'scan_when_still': pointing == 'base', 'timeout': 1.0, 'turn_duration': 2.0,
-              'scan_pause': 0.0, **settings}
+    values = {'scan_when_still': pointing == 'base', 'pan_timeout': 1.0, 'base_turn_duration': 2.0,
+              'base_scan_pause': 0.0, **settings}
     return ReaderCore(PLAN, backend or FakeBackend(), pointing, Settings(**values), target)
 
 
