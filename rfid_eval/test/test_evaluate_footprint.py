@@ -50,7 +50,7 @@ def test_a_body_planned_for_as_a_point_collides():
     assert not result.success
 
 
-@pytest.mark.parametrize('index', [4, 8, 16])
+@pytest.mark.parametrize('index', [4, 9, 16])
 def test_an_antenna_on_the_front_edge_brings_a_body_to_the_tag_the_centre_one_hits(index):
     # A careful site's reader written from physics, a 0.17 m body: with the antenna at the
     # centre the reads bound the tag from there and the body's front runs into it; on the

@@ -779,6 +779,12 @@ class Approach:
                 safe, settings.creep)
         # No window drives into where the reads allow the tag to be (see reads_lower).
         safe = min(safe, guard)
+        if self._look is not None and self._look.level < 0 and math.isfinite(guard):
+            # Heard at no level: the reads put the tag beyond the top level's reach (less
+            # what a remembered look allows), whatever the belief's spread. A vague belief's
+            # near edge is at the robot, and waiting on it would stall the approach for good
+            # (it learns nothing from scans that hear nothing where it stands).
+            safe = max(safe, guard)
 
         # Inside eps but not sure of it yet: step straight at the estimate, toward the
         # stand-off, by the first-window share in paper mode and all the way in the others
