@@ -212,8 +212,6 @@ class Scenario:
     confirm_step: float = _APPROACH.confirm_step
     confirm_tries: int = _APPROACH.confirm_tries
     confirm_max_step: float = _APPROACH.confirm_max_step
-    slow_stddev: float = _APPROACH.slow_stddev
-    slow_step: float = _APPROACH.slow_step
     active_arrival_confidence: float = _APPROACH.active_arrival_confidence
     scale_stddev: float = _APPROACH.scale_stddev
     # The robot's footprint radius (m; 0: a point, the paper's robot): the planner's eps,

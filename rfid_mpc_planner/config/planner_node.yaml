@@ -26,8 +26,6 @@
     creep: 0.1
     active_arrival_confidence: 0.5
     scale_stddev: 0.0
-    slow_stddev: 0.0
-    slow_step: 0.1
     confirm_arrival: true
     confirm_step: 0.05
     confirm_max_step: 0.07

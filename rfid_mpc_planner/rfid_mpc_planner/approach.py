@@ -130,10 +130,9 @@ class ApproachSettings:
     ``range - safety_sigma * range_stddev - min_distance`` long, and with ``use_range_lower``
     at most ``range_lower - min_distance`` too (the estimate's lower range bound, when it has
     one) unless that leaves less than ``min_step`` outside eps, where ``creep`` is the limit;
-    inside eps a final step shorter than ``min_step`` counts as arrived. In active mode, while
-    the stddev exceeds ``slow_stddev`` inside the innermost read range, windows are at most
-    ``slow_step``; with ``confirm_arrival`` and a level whose believed read range is inside eps,
-    arrival needs the scan's evidence (:func:`confirmed`).
+    inside eps a final step shorter than ``min_step`` counts as arrived. In active mode, with
+    ``confirm_arrival`` and a level whose believed read range is inside eps, arrival needs the
+    scan's evidence (:func:`confirmed`).
     """
 
     arrival_confidence: float = setting(
@@ -161,12 +160,6 @@ class ApproachSettings:
         'assumed when the estimate carries none (range_scale_stddev NaN); it widens the range '
         'stddev of arrival, clamp and probes by scale_stddev * max(range, innermost read '
         'range). 0: trust the model.', 0.0, 1.0)
-    slow_stddev: float = setting(
-        0.0, 'active mode: inside the innermost read range, while the range stddev (with the '
-        'scale term) exceeds this (m), a window drives at most slow_step. 0: never slow down.',
-        0.0, 10.0)
-    slow_step: float = setting(
-        0.1, 'active mode: the longest window (m) while slowed down (slow_stddev).', 0.01, 10.0)
     confirm_arrival: bool = setting(
         True, 'active mode, with a power level whose believed read range is inside eps: arrive '
         'only on evidence, the last scan having found the tag straight ahead at such a level '
@@ -827,12 +820,6 @@ class Approach:
             # Inside eps with no scan to confirm the arrival (none, or no level whose believed
             # read range is inside eps): short steps, each followed by a look.
             final_step = min(final_step, settings.confirm_max_step)
-        slow = (active and settings.slow_stddev > 0.0 and sr > settings.slow_stddev
-                and r < cfg.probe_edges[0])
-        if slow:
-            # Unsure near the tag: a short window and another look rather than a guess.
-            safe = min(safe, settings.slow_step)
-            final_step = min(final_step, safe)
         try:
             if math.isfinite(final_step):
                 p = Plan((estimate.bearing, 0.0), (final_step, 0.0), 0.0,

@@ -67,7 +67,7 @@ def test_the_scale_term_grows_with_the_range_beyond_the_innermost_edge():
 @pytest.mark.parametrize('mode', ['paper', 'free', 'robust'])
 def test_the_other_modes_ignore_the_scale(mode):
     config = MpcConfig(mode=mode)
-    settings = replace(SETTINGS, scale_stddev=0.2, slow_stddev=0.01)
+    settings = replace(SETTINGS, scale_stddev=0.2)
     for r, sr in ((0.22, 0.06), (0.6, 0.2), (2.5, 0.3)):
         plain = Approach().decide(PlannerEstimate(True, r, 0.1, sr, 0.1), config, SETTINGS)
         scaled = Approach().decide(_estimate(r, 0.1, sr, 0.1, 1.3, 0.2), config, settings)
@@ -104,25 +104,6 @@ def test_edges_the_config_cannot_hold_stay_nominal():
     assert believed_edges(ACTIVE, 30.0).probe_edges == ACTIVE.probe_edges  # 120 m > 100
 
 
-def test_unsure_near_the_tag_it_slows_down():
-    settings = replace(SETTINGS, slow_stddev=0.1, slow_step=0.1)
-    # Inside the innermost read range with a vague range: one short window, then look again.
-    fast = _decide(_estimate(0.8, sr=0.12), settings=SETTINGS)
-    slow = _decide(_estimate(0.8, sr=0.12), settings=settings)
-    assert fast.plan.distances[0] > 0.3
-    assert slow.plan.distances[0] == pytest.approx(0.1)
-    # The scale's uncertainty alone is reason enough.
-    unsure = replace(settings, scale_stddev=0.15)
-    assert _decide(_estimate(0.8, sr=0.02), settings=unsure).plan.distances[0] <= 0.1 + 1e-12
-    # A sharp estimate, or one beyond the innermost read range, is not slowed down.
-    assert _decide(_estimate(0.8, sr=0.05), settings=settings).plan.distances[0] > 0.3
-    assert _decide(_estimate(2.5, sr=0.12), settings=settings).plan.distances[0] > 0.3
-    # Inside eps the final step is slowed too.
-    step = _decide(_estimate(0.29, sr=0.0),
-                   settings=replace(settings, scale_stddev=0.05, slow_stddev=0.04, slow_step=0.05))
-    assert not step.stop and step.plan.distances[0] == pytest.approx(0.05)
-
-
 def test_the_estimate_takes_the_scale_where_its_source_has_one():
     old = SimpleNamespace(found=True, range=1.0, bearing=0.1, range_stddev=0.2,
                           bearing_stddev=0.1, range_lower=0.5)
@@ -133,8 +114,7 @@ def test_the_estimate_takes_the_scale_where_its_source_has_one():
     assert PlannerEstimate.of(new).range_scale_stddev == 0.05
 
 
-@pytest.mark.parametrize('field', ['active_arrival_confidence', 'scale_stddev', 'slow_stddev',
-                                   'slow_step'])
+@pytest.mark.parametrize('field', ['active_arrival_confidence', 'scale_stddev'])
 @pytest.mark.parametrize('bad', [-0.1, math.nan, math.inf, True, '1', 20.0])
 def test_the_new_settings_are_validated(field, bad):
     with pytest.raises(ValueError, match=field):
