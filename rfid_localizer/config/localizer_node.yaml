@@ -21,7 +21,6 @@
     fusion.drift_per_rad: 0.05
     fusion.floor: 0.0001
     fusion.reset_log_ratio: 6.9
-    fusion.learn_scale: false
     fusion.scale_min: 0.6
     fusion.scale_max: 1.6
     fusion.n_scales: 17

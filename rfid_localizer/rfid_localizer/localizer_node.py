@@ -51,6 +51,9 @@ from rfid_ros.sensor_params import BELIEF_SENSOR_PARAMS, check_sensor, sensor_mo
 from rfid_ros.settings_params import build, params_of
 
 FUSION = 'fusion.'
+# FusionConfig's fields the node does not declare: the method says whether the range scale
+# is learnt (adaptive) or not (fused).
+NODE_FUSION_EXCLUDED = ('learn_scale',)
 ANTENNA = 'antenna.'
 MAX_BELIEF_CELLS = 1_000_000  # the most TagBelief accepts
 
@@ -100,8 +103,8 @@ PARAMS = (
     Param(FUSION + 'radius', 0.0,
           "fused: radius of the belief histogram (m); 0 for auto (1.1 times the model's "
           'maximum read range).', 0.0, 200.0),
-) + tuple(params_of(FusionConfig, FUSION)) + BELIEF_SENSOR_PARAMS + tuple(
-    params_of(AntennaMount, ANTENNA)) + (
+) + tuple(params_of(FusionConfig, FUSION, exclude=NODE_FUSION_EXCLUDED)) + BELIEF_SENSOR_PARAMS + (
+    tuple(params_of(AntennaMount, ANTENNA))) + (
     Param('antenna_frame', ANTENNA_FRAME,
           "The antenna's frame, a static transform from frame_id at the mount (antenna.*) on "
           "/tf_static; relative to the node's namespace unless it starts with /."),
@@ -116,15 +119,15 @@ PARAMS = (
 )
 
 
-def fusion_params(values: Mapping[str, Any], method: str = 'fused') -> dict[str, Any]:
-    """FusionConfig keyword arguments from the node's ``fusion.*`` values (0 size = auto);
-    for ``adaptive`` without ``learn_scale`` (always on there)."""
-    out: dict[str, Any] = {f.name: values[FUSION + f.name] for f, _ in specs(FusionConfig)}
+def fusion_params(values: Mapping[str, Any]) -> dict[str, Any]:
+    """FusionConfig keyword arguments from the node's ``fusion.*`` values (0 size = auto).
+    The node has no ``fusion.learn_scale``: its method says whether the range scale is learnt
+    (adaptive) or not (fused)."""
+    out: dict[str, Any] = {f.name: values[FUSION + f.name] for f, _ in specs(FusionConfig)
+                           if f.name not in NODE_FUSION_EXCLUDED}
     for key in ('cell_size', 'radius'):
         size = values[FUSION + key]
         out[key] = None if size == 0.0 else size
-    if method == 'adaptive':
-        out.pop('learn_scale', None)
     return out
 
 
@@ -172,7 +175,7 @@ def build_pipeline(values: Mapping[str, Any]) -> Pipeline:
         model = calibration.model
     tuning: dict[str, Any] = {}
     if values['method'] in FUSED_METHODS:
-        tuning = fusion_params(values, values['method'])
+        tuning = fusion_params(values)
         if (calibration is not None and values.get('calibration_scale_prior', True)
                 and math.isfinite(calibration.range_scale_stddev)):
             tuning['scale_sigma'] = min(max(calibration.range_scale_stddev, 0.01), 5.0)
