@@ -682,47 +682,72 @@ class TagBelief:
     def update(self, code: np.ndarray, pose: Pose2D,
                rssi: np.ndarray | None = None) -> UpdateResult:
         """Fuse one scan taken at ``pose`` (robot in the odom frame); ``rssi`` (dBm, the
-        code's shape, NaN unknown) is used when the config says so."""
+        code's shape, NaN unknown) is used when the config says so.
+
+        The steps are every belief's; how a likelihood is made, weighed and kept are the
+        hooks a subclass replaces (:meth:`_likelihood`, :meth:`_weigh`, :meth:`_evidence`,
+        :meth:`_absorb`)."""
         c = self.model.plan.validate_code(code)
         rssi = check_rssi(self.model.plan, rssi)
         if not isinstance(pose, Pose2D) or not all(
                 math.isfinite(v) for v in (pose.x, pose.y, pose.yaw)):
             raise ValueError(f'pose must be a finite Pose2D, got {pose!r}')
-        self._moments_cache = None
+        self._forget_summaries()
+        reset, log_ratio = False, 0.0
         if self._p is None:
             if not c.any():
                 return UpdateResult(False, False, 0.0)
             self._recentre(pose)
-            self._p = self._fresh_prior(pose).copy()
-            self._pose = pose
-            reset = False
-            log_ratio = 0.0
-            ll = self._scan_log_likelihood(c, pose, rssi)
-            lik = np.exp(ll - ll.max())
+            lik = self._likelihood(c, pose, rssi)
+            q, total = self._weigh(self._fresh_prior(pose), lik)
         else:
             self._predict(pose)
-            ll = self._scan_log_likelihood(c, pose, rssi)
-            lik = np.exp(ll - ll.max())
-            flat = lik.reshape(-1)
-            ev_pred = _dot(self._p.reshape(-1), flat)
-            ev_fresh = _dot(self._fresh_prior(pose).reshape(-1), flat)
-            log_ratio = math.log(max(ev_pred, 1e-300)) - math.log(max(ev_fresh, 1e-300))
+            lik = self._likelihood(c, pose, rssi)
+            # the prediction's evidence is the sum of its product with the likelihood
+            q, total = self._weigh(self._p, lik)
+            ev_fresh = self._evidence(self._fresh_prior(pose), lik)
+            log_ratio = math.log(max(total, 1e-300)) - math.log(max(ev_fresh, 1e-300))
             reset = log_ratio < -self.config.reset_log_ratio
             if reset:
                 if not c.any():
                     self.reset()
                     return UpdateResult(False, True, log_ratio)
-                self._p = self._fresh_prior(pose).copy()
+                q, total = self._weigh(self._fresh_prior(pose), lik)
         self._pose = pose
-        self._p *= lik
-        self._p /= self._p.sum()
+        if not total > 0.0:  # every cell underflowed: start afresh from this scan alone
+            q, total = self._weigh(self._fresh_prior(pose), lik)
+        self._absorb(q, total, pose)
+        return UpdateResult(True, reset, log_ratio)
+
+    def _forget_summaries(self) -> None:
+        self._moments_cache = None
+
+    def _likelihood(self, code: np.ndarray, pose: Pose2D,
+                    rssi: np.ndarray | None) -> np.ndarray:
+        """The scan's likelihood over the belief's cells, scaled to a maximum of 1."""
+        ll = self._scan_log_likelihood(code, pose, rssi)
+        return np.exp(ll - ll.max())
+
+    @staticmethod
+    def _weigh(prior: np.ndarray, lik: np.ndarray) -> tuple[np.ndarray, float]:
+        """The unnormalised posterior of ``prior`` and its sum."""
+        q = prior * lik
+        return q, float(q.sum())
+
+    @staticmethod
+    def _evidence(prior: np.ndarray, lik: np.ndarray) -> float:
+        """The sum of ``prior`` times ``lik``."""
+        return _dot(prior.reshape(-1), lik.reshape(-1))
+
+    def _absorb(self, q: np.ndarray, total: float, pose: Pose2D) -> None:
+        """Keep the posterior ``q`` (its sum ``total``) and what is read from it."""
+        self._p = q / total
         if self._rssi_term is not None:
             self._rssi_term.learn(self._p[None])  # one scale: 1
         # Values ~1e-200 below the floor's mean no scan can bring back (a scan's likelihood
         # ratio is within PROB_CLIP^reads); subnormal numbers would slow every later pass.
         np.putmask(self._p, self._p < TINY, 0.0)
         self._mean_range = math.hypot(*self._moments(pose)[:2])
-        return UpdateResult(True, reset, log_ratio)
 
     def _moments(self, pose: Pose2D) -> tuple[float, float, float, float, float]:
         """Mean (x, y) and covariance (xx, xy, yy) of the position in the robot's frame at
@@ -956,46 +981,24 @@ class ScaleBelief(TagBelief):
         self._p *= (1.0 - f) / total if total > 0.0 else 0.0
         self._p += self._floor32
 
-    def update(self, code: np.ndarray, pose: Pose2D,
-               rssi: np.ndarray | None = None) -> UpdateResult:
-        """As :meth:`TagBelief.update`, over the joint (in place, single precision)."""
+    def _forget_summaries(self) -> None:
         self._moments_cache = None
         self._pxy_cache = self._ps_cache = None
-        c = self.model.plan.validate_code(code)
-        rssi = check_rssi(self.model.plan, rssi)
-        if not isinstance(pose, Pose2D) or not all(
-                math.isfinite(v) for v in (pose.x, pose.y, pose.yaw)):
-            raise ValueError(f'pose must be a finite Pose2D, got {pose!r}')
-        reset = False
-        log_ratio = 0.0
-        if self._p is None:
-            if not c.any():
-                return UpdateResult(False, False, 0.0)
-            self._recentre(pose)
-            lik = self._likelihood(c, pose, rssi)
-            q = np.multiply(self._fresh, lik, dtype=np.float64)
-            total = float(q.sum())
-        else:
-            self._predict(pose)
-            lik = self._likelihood(c, pose, rssi)
-            # products and sums in float64: a float32 product of two small values is often
-            # subnormal (a hundred times slower); the prediction's evidence is the product's sum
-            q = np.multiply(self._p, lik, dtype=np.float64)
-            total = ev_pred = float(q.sum())
-            ev_fresh = _dot64(self._fresh.reshape(-1), lik.reshape(-1))
-            log_ratio = math.log(max(ev_pred, 1e-300)) - math.log(max(ev_fresh, 1e-300))
-            reset = log_ratio < -self.config.reset_log_ratio
-            if reset:
-                if not c.any():
-                    self.reset()
-                    return UpdateResult(False, True, log_ratio)
-                q = np.multiply(self._fresh, lik, dtype=np.float64)
-                total = float(q.sum())
-        self._pose = pose
-        if not total > 0.0:  # every cell underflowed: start afresh from this scan alone
-            q = np.multiply(self._fresh, lik, dtype=np.float64)
-            total = float(q.sum())
-        np.putmask(q, q < TINY32 * total, 0.0)  # no subnormals (see TagBelief.update)
+
+    @staticmethod
+    def _weigh(prior: np.ndarray, lik: np.ndarray) -> tuple[np.ndarray, float]:
+        # products and sums in float64: a float32 product of two small values is often
+        # subnormal (a hundred times slower)
+        q = np.multiply(prior, lik, dtype=np.float64)
+        return q, float(q.sum())
+
+    @staticmethod
+    def _evidence(prior: np.ndarray, lik: np.ndarray) -> float:
+        return _dot64(prior.reshape(-1), lik.reshape(-1))
+
+    def _absorb(self, q: np.ndarray, total: float, pose: Pose2D) -> None:
+        # the joint in place, single precision
+        np.putmask(q, q < TINY32 * total, 0.0)  # no subnormals (see TagBelief._absorb)
         q *= 1.0 / total
         if self._rssi_term is not None:
             self._rssi_term.learn(q)
@@ -1004,7 +1007,6 @@ class ScaleBelief(TagBelief):
         self._pxy_cache = q.sum(axis=0)
         self._ps_cache = q.sum(axis=(1, 2))
         self._mean_range = self._mean_range_from(pose)
-        return UpdateResult(True, reset, log_ratio)
 
     def _likelihood(self, code: np.ndarray, pose: Pose2D,
                     rssi: np.ndarray | None) -> np.ndarray:
