@@ -230,6 +230,7 @@ class Scenario:
     guard_memory: int = _APPROACH.guard_memory
     guard_slow_step: float = _APPROACH.guard_slow_step
     guard_agree_factor: float = _APPROACH.guard_agree_factor
+    guard_silent_looks: int = _APPROACH.guard_silent_looks
     # The localizer's model of the reader: 'link_budget' (the default belief,
     # rfid_core.sensor_model.link_budget_for_levels: the link budget's read ranges, a gain
     # pattern, edges as soft as a fade of belief_fade_db) or 'range_table' (the nominal

@@ -37,6 +37,7 @@
     guard_memory: 3
     guard_slow_step: 0.05
     guard_agree_factor: 0.65
+    guard_silent_looks: 2
     min_step: 0.01
     max_estimate_age: 5.0
     estimate_timeout: 15.0

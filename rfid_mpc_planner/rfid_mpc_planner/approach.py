@@ -216,6 +216,14 @@ class ApproachSettings:
         '(no fade or miss to be seen) and no remembered look disagrees, the guard takes this '
         "fraction of the level below's read range instead of guard_factor (at most 1; no "
         'larger than guard_factor: off).', 0.0, 1.0)
+    # Two: a fade fixed by the tag's position is shared by the looks from one spot, but the
+    # parts per angle and per read are not, so a deep fade at every level and angle twice
+    # in a row is far rarer than once (clutter: one silent look allowed 38 collisions in 400
+    # front-edge approaches, two 31, as without the rule; docs/guard.md).
+    guard_silent_looks: int = setting(
+        2, 'active mode: looks in a row from one position that heard the tag at no level, '
+        "after which a window may drive the reads' bound (the top level's, less what a "
+        "remembered look allows) however vague the belief; 0: never.", 0, 100)
 
     def __post_init__(self) -> None:
         validate(self)
@@ -648,6 +656,8 @@ class Approach:
         # Looks in a row at this position that the guard let no step follow while the scan
         # confirmed the arrival.
         self.blocked = 0
+        # Looks in a row at this position that heard the tag at no level.
+        self.silent = 0
 
     def reset(self) -> None:
         """A new approach: forget any search, any unconfirmed looks, the guard's memory."""
@@ -772,11 +782,14 @@ class Approach:
                 safe, settings.creep)
         # No window drives into where the reads allow the tag to be (see reads_lower).
         safe = min(safe, guard)
-        if self._look is not None and self._look.level < 0 and math.isfinite(guard):
-            # Heard at no level: the reads put the tag beyond the top level's reach (less
-            # what a remembered look allows), whatever the belief's spread. A vague belief's
-            # near edge is at the robot, and waiting on it would stall the approach for good
-            # (it learns nothing from scans that hear nothing where it stands).
+        self.silent = self.silent + 1 if self._look is not None and self._look.level < 0 else 0
+        if (settings.guard_silent_looks and self.silent >= settings.guard_silent_looks
+                and math.isfinite(guard)):
+            # Heard at no level, guard_silent_looks times here: the reads put the tag beyond
+            # the top level's reach (less what a remembered look allows), whatever the
+            # belief's spread. A vague belief's near edge is at the robot, and waiting on it
+            # would stall the approach for good (it learns nothing from scans that hear
+            # nothing where it stands).
             safe = max(safe, guard)
 
         # Inside eps but not sure of it yet: step straight at the estimate, toward the

@@ -384,16 +384,29 @@ def test_where_the_lowest_level_cannot_reach_the_stand_off_the_belief_decides():
 def test_a_vague_belief_heard_at_no_level_drives_what_the_reads_allow():
     # A belief spread over the room (its near edge at the robot) and scans that hear the tag
     # at no level: the reads put it beyond F * the top level's range. Waiting on the belief
-    # would turn in place for good; the window drives the reads' bound instead.
+    # would turn in place for good; after guard_silent_looks such looks from one spot the
+    # window drives the reads' bound instead.
     silent = (False,) * (N_LEVELS * N_ANGLES)
     vague = PlannerEstimate(True, 1.7, 0.0, 1.86, 0.5, range_lower=0.44, code=silent)
-    step = _step(Approach().decide(vague, ACTIVE, SETTINGS))
+    assert SETTINGS.guard_silent_looks == 2
+    a = Approach()
+    assert _step(a.decide(vague, ACTIVE, SETTINGS)) == 0.0  # one silent look: a fade?
+    step = _step(a.decide(vague, ACTIVE, SETTINGS))
     assert 1.0 < step <= blind_bound(ACTIVE, SETTINGS) - C + 1e-9
+    # having driven, the robot counts its silent looks afresh
+    assert _step(a.decide(vague, ACTIVE, SETTINGS)) == 0.0
+    # 0: the belief's near edge keeps the robot where it is
+    never = replace(SETTINGS, guard_silent_looks=0)
+    a = Approach()
+    assert all(_step(a.decide(vague, ACTIVE, never)) == 0.0 for _ in range(5))
     # a look that heard the tag nearer still bounds it (the reads disagree: slowed)
     a = Approach()
     assert _step(a.decide(_wrong(0.6, _code(2), b=ASIDE), ACTIVE, SETTINGS)) == 0.0
+    assert _step(a.decide(vague, ACTIVE, SETTINGS)) == 0.0
     remembered = F * EDGES[1] - C
     assert _step(a.decide(vague, ACTIVE, SETTINGS)) == pytest.approx(
         max(SETTINGS.guard_slow_step, 0.5 * remembered))
     # heard somewhere, the belief's near edge keeps its say
-    assert _step(Approach().decide(replace(vague, code=_code(6)), ACTIVE, SETTINGS)) == 0.0
+    a = Approach()
+    heard = replace(vague, code=_code(6))
+    assert all(_step(a.decide(heard, ACTIVE, SETTINGS)) == 0.0 for _ in range(3))
