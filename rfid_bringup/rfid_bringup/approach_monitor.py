@@ -109,7 +109,7 @@ class ApproachMonitor(Node):
         return self.monitor.pose_now is not None
 
     def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+        return convert.clock_seconds(self.get_clock())
 
     def _print(self, windows: list[WindowRecord], note: str = '') -> None:
         if not self.params['quiet']:

@@ -155,11 +155,11 @@ class GuidedCalibrationNode(Node):
             f'writing {p["output"]}')
 
     def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+        return convert.clock_seconds(self.get_clock())
 
     def _steady(self) -> float:
         # the odometry's age on the wall clock: a simulation's clock runs with the base
-        return self._steady_clock.now().nanoseconds * 1e-9
+        return convert.clock_seconds(self._steady_clock)
 
     # --- inputs ---
 

@@ -352,7 +352,7 @@ class LocalizerNode(Node):
         return resolve_frame(self.params['world_frame'], self.get_namespace())
 
     def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+        return convert.clock_seconds(self.get_clock())
 
     @property
     def _odom_frame_id(self) -> str:

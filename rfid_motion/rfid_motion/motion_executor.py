@@ -224,7 +224,7 @@ class MotionExecutor(Node):
     # --- adapters --------------------------------------------------------------------------
 
     def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+        return convert.clock_seconds(self.get_clock())
 
     def _on_params(self, values) -> None:
         with self._lock:

@@ -84,7 +84,7 @@ from rfid_mpc_planner.config import MpcConfig, with_model_edges
 from rfid_mpc_planner.mpc import Plan
 from rfid_mpc_planner.search import SearchConfig
 from rfid_mpc_planner.watchdog import WatchdogConfig
-from rfid_ros.convert import seconds, stamp
+from rfid_ros.convert import clock_seconds, seconds, stamp
 from rfid_ros.health import Health, OK, WARN
 from rfid_ros.main import run_node
 from rfid_ros.params import Parameters
@@ -270,7 +270,7 @@ class PlannerNode(Node):
             self.core.configure(planner_settings(values))
 
     def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+        return clock_seconds(self.get_clock())
 
     def _clock_time(self) -> float | None:
         """The node's time, None while simulated time is not set yet."""

@@ -683,7 +683,7 @@ class ReaderNode(LifecycleNode):
             self.get_logger().info(f'target tag: {self.core.target or "any tag"}')
 
     def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+        return convert.clock_seconds(self.get_clock())
 
     def _status(self) -> tuple[bytes, str]:
         state = self.lifecycle_state

@@ -31,6 +31,12 @@ def seconds(stamp: TimeMsg) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
+def clock_seconds(clock: object) -> float:
+    """What an rclpy clock (a node's ``get_clock()``, a steady clock) reads now, in float
+    seconds."""
+    return clock.now().nanoseconds * 1e-9  # type: ignore[attr-defined]
+
+
 def nanoseconds(stamp: TimeMsg) -> int:
     """A stamp as integer nanoseconds, exactly (two stamps compare equal only so)."""
     return stamp.sec * 1_000_000_000 + stamp.nanosec

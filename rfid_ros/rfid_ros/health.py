@@ -51,7 +51,7 @@ class Health:
         self._status = status or (lambda: (OK, 'ok'))
         self._extra = extra or dict
         self._throttle = throttle
-        self._now = now or (lambda: node.get_clock().now().nanoseconds * 1e-9)
+        self._now = now or (lambda: convert.clock_seconds(node.get_clock()))
         self._logged: dict[str, float] = {}
         self.counters: Counter[str] = Counter()
         self.recent = RecentProblems(window)

@@ -47,3 +47,20 @@ def test_a_non_finite_position_has_no_pose():
     msg = convert.pose(Pose2D(0.0, 0.0, 0.0))
     msg.position.y = math.nan
     assert convert.pose2d(msg) is None
+
+
+def test_a_clock_reads_as_the_seconds_of_its_time():
+    from rclpy.clock import Clock, ClockType
+    from rclpy.time import Time
+    clock = Clock(clock_type=ClockType.ROS_TIME)
+    # ROS time without a time source reads the system clock: compare with its own reading
+    before = clock.now().nanoseconds
+    t = convert.clock_seconds(clock)
+    after = clock.now().nanoseconds
+    assert before * 1e-9 <= t <= after * 1e-9
+
+    class Fixed:
+        def now(self) -> Time:
+            return Time(seconds=12, nanoseconds=500_000_000)
+
+    assert convert.clock_seconds(Fixed()) == 12.5
