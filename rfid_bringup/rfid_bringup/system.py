@@ -186,9 +186,8 @@ def node_values(spec: NodeSpec) -> dict[str, object] | None:
 
 def system_problems(specs: Iterable[NodeSpec]) -> list[str]:
     """What the nodes of ``specs`` would disagree on, each node's values being fine alone:
-    the planner's speed and window against what the executor accepts, and one sensor model
-    (``sensor.*``) for the reader, the localizer and the planner (the planner's probe edges
-    are the reader's read ranges, the localizer believes them)."""
+    the planner's speed and window against what the executor accepts, and one scan plan
+    (``sensor.*`` levels and angles) for the reader, the localizer and the planner."""
     values = {s.executable: v for s in specs if (v := node_values(s)) is not None}
     out = []
     planner, executor = values.get('planner_node'), values.get('motion_executor')
@@ -207,10 +206,10 @@ def system_problems(specs: Iterable[NodeSpec]) -> list[str]:
 
 
 def _sensing_problems(values: dict[str, dict[str, object]]) -> list[str]:
-    # One scan plan for the three (the reader sends it, the localizer decodes it, the planner
-    # probes its levels), and the planner's read ranges the localizer's belief. The reader's
-    # model beyond its plan is the simulated truth, and the rates of misses and false reads
-    # are each node's own tolerance: those may differ.
+    # One scan plan for the three: the reader sends it, the localizer decodes it, the
+    # planner probes its levels. The read ranges beyond it may differ: the simulated reader's
+    # are its truth, and the localizer may carry a belief of its own (docs/belief.md, "On a
+    # robot": the link-budget belief there, the nominal table in the planner's probe edges).
     from rfid_ros.sensor_params import sensor_model_from
     models = {}
     for node in ('reader_node', 'localizer_node', 'planner_node'):
@@ -226,18 +225,7 @@ def _sensing_problems(values: dict[str, dict[str, object]]) -> list[str]:
             f'{n}: {len(p[0])} levels {list(p[0])} dB at {len(p[1])} angles'
             for n, p in plans.items()) + '): set the same sensor.* for the reader, the '
             'localizer and the planner')
-    shapes = {n: _shape(models[n]) for n in ('localizer_node', 'planner_node') if n in models}
-    if len(set(map(repr, shapes.values()))) > 1:
-        out.append("the planner's sensor model is not the localizer's (its probe edges are "
-                   "the localizer's read ranges): set the same sensor.* for both")
     return out
-
-
-def _shape(model: object) -> dict[str, object]:
-    params = dict(model.to_params())  # type: ignore[attr-defined]
-    for rate in ('p_miss', 'p_false'):
-        params.pop(rate, None)
-    return params
 
 
 def check_system(specs: list[NodeSpec]) -> list[NodeSpec]:

@@ -95,7 +95,7 @@ def test_the_planner_runs_with_its_own_alpha_mode_and_eps_unless_asked_otherwise
     ({'motion_executor': {'max_window': 5.0}}, 'max_window (5.0 s)'),
     ({'rfid_localizer': {'sensor.levels': 4}}, 'the scan plans differ'),
     ({'rfid_reader': {'sensor.levels': 6}}, 'reader_node: 6 levels'),
-    ({'rfid_planner': {'sensor.reader': 'paper'}}, "the planner's sensor model is not"),
+    ({'rfid_planner': {'sensor.reader': 'paper'}}, 'planner_node: 4 levels'),
 ])
 def test_a_system_whose_nodes_disagree_is_refused_with_the_rule(overrides, words):
     with pytest.raises(ValueError, match='the nodes disagree') as err:
@@ -105,10 +105,15 @@ def test_a_system_whose_nodes_disagree_is_refused_with_the_rule(overrides, words
 
 def test_what_each_node_may_choose_alone_is_no_disagreement():
     # the simulated reader's truth (its read ranges), and each node's rates of misses and
-    # false reads, are the node's own; so is a slower planner
+    # false reads, are the node's own; so is a slower planner, and the localizer's belief
+    # over the same plan (docs/belief.md, "On a robot")
     sim_system(overrides={'rfid_reader': {'sensor.levels': 0, 'sensor.model': 'range_table',
                                           'sensor.intensities_db': [
                                               -9.04, -6.03, -3.02, -0.01, 3.0, 6.0, 9.0, 12.0],
                                           'sensor.ranges': [0.3, 0.4, 0.55, 0.75, 1.1, 2.2,
                                                             3.3, 4.4], 'sensor.p_miss': 0.1},
-                          'rfid_planner': {'max_speed': 0.1}})
+                          'rfid_planner': {'max_speed': 0.1},
+                          'rfid_localizer': {'sensor.model': 'link_budget',
+                                             'sensor.offset_dbm': 2.6762,
+                                             'sensor.softness_db': 1.6539866862653763,
+                                             'fusion.radius': 4.4}})
